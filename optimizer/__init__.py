@@ -1,0 +1,1 @@
+"""Everything that solves: the Solution type, solvers, plots and the CLI."""

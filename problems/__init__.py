@@ -1,0 +1,1 @@
+"""Problem schema, loader and the shipped TOML scenarios."""
