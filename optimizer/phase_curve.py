@@ -1,0 +1,192 @@
+"""Phase-curve integration of the recursion baseline (SPEC section 5, thesis Eqs. 2.22-2.23).
+
+The state is (s, s_dot) on a CoM path; the path acceleration u = s_ddot comes
+from a callback (the single-contact closed form of SPEC section 4, or the
+two-contact rule of the leap planner). One step of length epsilon [s] is
+
+    s_dot[k+1] = s_dot[k] + u[k] epsilon
+    s[k+1]     = s[k] + s_dot[k] epsilon + 0.5 u[k] epsilon**2        (T2.23)
+
+which is first order in epsilon. The thesis's Eq. 2.24 divides by u and breaks
+at every apex of an inverted pendulum (u = 0); it is not used. A negative
+epsilon integrates backward in time.
+
+Integration stops, and says why, at a horizon in s (the last step is shortened
+so that the curve ends on the horizon), where the speed reaches zero (the last
+step is shortened to end at s_dot = 0), where the acceleration is singular, or
+when the step budget is spent.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from models.errors import McsynthError, SingularConfigurationError
+
+
+class Stop(str, enum.Enum):
+    """Why a phase curve ended."""
+
+    HORIZON = "horizon"
+    ZERO_SPEED = "zero_speed"
+    SINGULAR = "singular"
+    STEP_BUDGET = "step_budget"
+    INFEASIBLE = "infeasible"  # the acceleration rule found no feasible value
+
+
+class AccelerationUnavailable(McsynthError):
+    """Raised by an acceleration callback when no admissible u exists at a state
+    (e.g. no (u, tension) pair keeps the forces in their cones)."""
+
+
+@dataclass
+class PhaseCurve:
+    """A sampled phase curve in integration order.
+
+    Attributes
+    ----------
+    t: [s], (K,), time from the start state (negative when integrating backward).
+    s: [m or path parameter], (K,).
+    sdot: [1/s * parameter], (K,), path-parameter rate.
+    u: (K,), path acceleration used at each sample (the last one evaluated at the end state
+        where possible, else repeated).
+    stop: why integration ended; message: one sentence on it.
+    extra: per-sample arrays a rule attaches (e.g. "tension" [N]).
+    """
+
+    t: np.ndarray
+    s: np.ndarray
+    sdot: np.ndarray
+    u: np.ndarray
+    stop: Stop
+    message: str
+    epsilon: float
+    extra: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.s)
+
+    def time_ordered(self) -> PhaseCurve:
+        """The same curve with time increasing (reverses a backward curve)."""
+        if self.epsilon > 0:
+            return self
+        rev = slice(None, None, -1)
+        return PhaseCurve(
+            self.t[rev], self.s[rev], self.sdot[rev], self.u[rev], self.stop, self.message,
+            self.epsilon, {k: v[rev] for k, v in self.extra.items()},
+        )
+
+
+def _check_start(s0: float, sdot0: float, epsilon: float, s_range: tuple[float, float]) -> None:
+    if not (math.isfinite(s0) and math.isfinite(sdot0)):
+        raise McsynthError(f"start state (s = {s0}, s_dot = {sdot0}) is not finite")
+    if not (math.isfinite(epsilon) and epsilon != 0.0):
+        raise McsynthError(f"epsilon must be a finite non-zero time step [s], got {epsilon}")
+    lo, hi = s_range
+    if not (lo - 1e-9 <= s0 <= hi + 1e-9):
+        raise McsynthError(f"start s = {s0:.6g} is off the path's range [{lo:.6g}, {hi:.6g}]")
+
+
+def _fraction_to(target: float, s: float, sdot: float, u: float, epsilon: float) -> float:
+    """Smallest tau in (0, 1] with s + sdot tau eps + 0.5 u (tau eps)^2 = target."""
+    a, b, c = 0.5 * u * epsilon * epsilon, sdot * epsilon, s - target
+    if abs(a) < 1e-300:
+        return min(1.0, max(0.0, -c / b)) if b != 0 else 1.0
+    disc = b * b - 4 * a * c
+    if disc < 0:
+        return 1.0
+    r = math.sqrt(disc)
+    roots = sorted(x for x in ((-b - r) / (2 * a), (-b + r) / (2 * a)) if 0.0 <= x <= 1.0 + 1e-12)
+    return min(roots[0], 1.0) if roots else 1.0
+
+
+def integrate(
+    acceleration: Callable[[float, float], float],
+    s0: float,
+    sdot0: float,
+    epsilon: float,
+    s_range: tuple[float, float],
+    max_steps: int = 200_000,
+    extra: Callable[[float, float, float], dict[str, float]] | None = None,
+) -> PhaseCurve:
+    """Integrate a phase curve with the T2.23 update.
+
+    Parameters
+    ----------
+    acceleration: u(s, s_dot); may raise SingularConfigurationError (singular point) or
+        AccelerationUnavailable (no admissible u), which end the curve with that reason.
+    s0, sdot0: start state.
+    epsilon: [s] time step; negative integrates backward in time.
+    s_range: (lo, hi), the horizon: the curve ends where s leaves this interval.
+    max_steps: step budget.
+    extra: optional callback (s, s_dot, u) -> {name: value} recorded per sample.
+
+    Returns
+    -------
+    PhaseCurve in integration order.
+    """
+    _check_start(s0, sdot0, epsilon, s_range)
+    lo, hi = s_range
+    s_list, sd_list, u_list, t_list = [s0], [sdot0], [], [0.0]
+    extras: dict[str, list[float]] = {}
+    s, sd, t = s0, sdot0, 0.0
+    stop, message = Stop.STEP_BUDGET, f"step budget of {max_steps} steps spent"
+
+    def record_extra(s_: float, sd_: float, u_: float) -> None:
+        if extra is not None:
+            for k, v in extra(s_, sd_, u_).items():
+                extras.setdefault(k, []).append(v)
+
+    for _ in range(max_steps):
+        try:
+            u = float(acceleration(s, sd))
+        except SingularConfigurationError as exc:
+            stop, message = Stop.SINGULAR, str(exc)
+            break
+        except AccelerationUnavailable as exc:
+            stop, message = Stop.INFEASIBLE, str(exc)
+            break
+        u_list.append(u)
+        record_extra(s, sd, u)
+        sd_next = sd + u * epsilon
+        s_next = s + sd * epsilon + 0.5 * u * epsilon * epsilon
+        tau = 1.0
+        if s_next > hi or s_next < lo:
+            tau = _fraction_to(hi if s_next > hi else lo, s, sd, u, epsilon)
+            stop, message = Stop.HORIZON, f"reached the horizon s = {hi if s_next > hi else lo:.6g}"
+        if sd != 0.0 and sd * (sd + u * epsilon * tau) < 0.0:
+            tau_zero = -sd / (u * epsilon)
+            if tau_zero <= tau:
+                tau = tau_zero
+                stop, message = Stop.ZERO_SPEED, "the speed reached zero"
+        if tau < 1.0 or stop in (Stop.HORIZON, Stop.ZERO_SPEED):
+            h = tau * epsilon
+            s = s + sd * h + 0.5 * u * h * h
+            sd = 0.0 if stop == Stop.ZERO_SPEED else sd + u * h
+            t += h
+            s_list.append(min(max(s, lo), hi))
+            sd_list.append(sd)
+            t_list.append(t)
+            break
+        s, sd, t = s_next, sd_next, t + epsilon
+        s_list.append(s)
+        sd_list.append(sd)
+        t_list.append(t)
+    # acceleration at the last sample, where it can be evaluated
+    try:
+        u_last = float(acceleration(s_list[-1], sd_list[-1]))
+    except (SingularConfigurationError, AccelerationUnavailable):
+        u_last = u_list[-1] if u_list else 0.0
+    if len(u_list) < len(s_list):
+        u_list.append(u_last)
+        record_extra(s_list[-1], sd_list[-1], u_last)
+    n = len(s_list)
+    return PhaseCurve(
+        np.asarray(t_list), np.asarray(s_list), np.asarray(sd_list), np.asarray(u_list[:n]),
+        stop, message, epsilon, {k: np.asarray(v[:n]) for k, v in extras.items()},
+    )

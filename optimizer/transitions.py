@@ -1,0 +1,157 @@
+"""Transitions between neighbouring phase curves (SPEC section 5, thesis section 3.1).
+
+Two neighbouring phase curves meet where both position and speed agree: the
+state at which the contacts change. Two methods are offered and reported side
+by side:
+
+- ``exact``: the crossing of the two sampled curves (each is piecewise linear
+  in the (s, s_dot) plane and monotone in s, since a phase curve ends where its
+  speed reaches zero); sign changes of the difference on the merged grid are
+  refined by root bracketing (Brent) on the piecewise-linear difference.
+- ``polyfit``: the thesis's method: a degree-5 least-squares polynomial fitted
+  to each curve over the overlap, real roots of the difference inside it.
+
+A pair of curves that do not cross is a planning failure; the smallest gap
+between them over their overlap, and where, is reported.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.polynomial import Polynomial
+from scipy.optimize import brentq
+
+from models.errors import McsynthError
+
+POLYFIT_DEGREE = 5
+
+
+class NoTransitionError(McsynthError):
+    """Two neighbouring phase curves do not cross: the plan fails there."""
+
+    def __init__(self, message: str, gap: float, at_s: float) -> None:
+        super().__init__(message)
+        self.gap = gap
+        self.at_s = at_s
+
+
+@dataclass(frozen=True)
+class Transition:
+    """Where two phase curves cross.
+
+    s: path parameter of the crossing; sdot: its path-parameter rate (exact method).
+    polyfit_s, polyfit_sdot: the thesis's polynomial estimate (None where it finds no root).
+    disagreement: |polyfit - exact| in s, and in s_dot, as a pair (None without polyfit).
+    polyfit_poor: True where the polyfit misses the exact crossing by more than the tolerance
+        or finds no root in the overlap.
+    """
+
+    s: float
+    sdot: float
+    polyfit_s: float | None
+    polyfit_sdot: float | None
+    disagreement: tuple[float, float] | None
+    polyfit_poor: bool
+
+
+def _monotone(s: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    order = np.argsort(s, kind="stable")
+    s, v = s[order], v[order]
+    keep = np.concatenate(([True], np.diff(s) > 0))
+    return s[keep], v[keep]
+
+
+def exact_crossings(s_a, v_a, s_b, v_b) -> tuple[list[tuple[float, float]], float, float]:
+    """All crossings of two sampled curves monotone in s.
+
+    Returns (crossings [(s, v), ...] sorted by s, smallest |gap| over the overlap, s of it).
+    Raises NoTransitionError when the curves do not overlap in s.
+    """
+    s_a, v_a = _monotone(np.asarray(s_a, float), np.asarray(v_a, float))
+    s_b, v_b = _monotone(np.asarray(s_b, float), np.asarray(v_b, float))
+    lo, hi = max(s_a[0], s_b[0]), min(s_a[-1], s_b[-1])
+    if not lo < hi:
+        raise NoTransitionError(
+            f"the phase curves do not overlap in s: one covers [{s_a[0]:.4g}, {s_a[-1]:.4g}], "
+            f"the other [{s_b[0]:.4g}, {s_b[-1]:.4g}]",
+            gap=float("inf"), at_s=float(0.5 * (lo + hi)),
+        )
+    grid = np.union1d(s_a[(s_a >= lo) & (s_a <= hi)], s_b[(s_b >= lo) & (s_b <= hi)])
+    grid = np.union1d(grid, [lo, hi])
+
+    def diff(x):
+        return np.interp(x, s_a, v_a) - np.interp(x, s_b, v_b)
+
+    d = diff(grid)
+    k_gap = int(np.argmin(np.abs(d)))
+    crossings: list[tuple[float, float]] = []
+    for k in np.nonzero(d == 0.0)[0]:
+        crossings.append((float(grid[k]), float(np.interp(grid[k], s_a, v_a))))
+    for k in np.nonzero(d[:-1] * d[1:] < 0)[0]:
+        x = brentq(diff, grid[k], grid[k + 1], xtol=1e-14, rtol=1e-14)
+        crossings.append((float(x), float(np.interp(x, s_a, v_a))))
+    crossings.sort()
+    return crossings, float(abs(d[k_gap])), float(grid[k_gap])
+
+
+def polyfit_crossings(s_a, v_a, s_b, v_b, degree: int = POLYFIT_DEGREE) -> list[tuple[float, float]]:
+    """The thesis's transition: real roots of the difference of two degree-5 fits inside the overlap.
+
+    Each fit uses the samples of its curve that lie in the overlap (the thesis fits each whole
+    phase; restricting to the overlap keeps the fit where it is used, and is what makes the
+    method usable on long curves). Returns [(s, v), ...] sorted by s.
+    """
+    s_a, v_a = np.asarray(s_a, float), np.asarray(v_a, float)
+    s_b, v_b = np.asarray(s_b, float), np.asarray(v_b, float)
+    lo, hi = max(s_a.min(), s_b.min()), min(s_a.max(), s_b.max())
+    if not lo < hi:
+        return []
+    ia = (s_a >= lo) & (s_a <= hi)
+    ib = (s_b >= lo) & (s_b <= hi)
+    if ia.sum() <= degree or ib.sum() <= degree:
+        return []
+    fa = Polynomial.fit(s_a[ia], v_a[ia], degree)
+    fb = Polynomial.fit(s_b[ib], v_b[ib], degree)
+    difference = fa.convert() - fb.convert()
+    roots = difference.roots()
+    real = [float(r.real) for r in roots if abs(r.imag) <= 1e-9 * max(1.0, abs(r.real))]
+    inside = sorted(r for r in real if lo <= r <= hi)
+    return [(r, float(fa(r))) for r in inside]
+
+
+def find_transition(
+    s_a, v_a, s_b, v_b, *, names: tuple[str, str] = ("a", "b"), prefer: str = "first",
+    tolerance_s: float = 5e-3, tolerance_v: float = 2e-2,
+) -> Transition:
+    """The crossing of two neighbouring phase curves, by both methods.
+
+    Parameters
+    ----------
+    s_a, v_a, s_b, v_b: samples (K,) of the two curves in (s, s_dot).
+    names: the phases' names, for messages.
+    prefer: which exact crossing to take where there are several: "first" (smallest s),
+        "last" (largest s).
+    tolerance_s, tolerance_v: polyfit-vs-exact disagreement above which the polyfit is flagged
+        as poor [m], [1/s].
+
+    Raises
+    ------
+    NoTransitionError: the curves do not cross (with the smallest gap and where).
+    """
+    crossings, gap, at_s = exact_crossings(s_a, v_a, s_b, v_b)
+    if not crossings:
+        raise NoTransitionError(
+            f"phase curves of {names[0]} and {names[1]} do not cross: the smallest gap is "
+            f"{gap:.4g} (path-parameter rate) at s = {at_s:.4g}",
+            gap=gap, at_s=at_s,
+        )
+    s_x, v_x = crossings[0] if prefer == "first" else crossings[-1]
+    fits = polyfit_crossings(s_a, v_a, s_b, v_b)
+    if fits:
+        ps, pv = min(fits, key=lambda c: abs(c[0] - s_x))
+        dis = (abs(ps - s_x), abs(pv - v_x))
+        poor = dis[0] > tolerance_s or dis[1] > tolerance_v
+        return Transition(s_x, v_x, ps, pv, dis, poor)
+    return Transition(s_x, v_x, None, None, None, True)
