@@ -1,0 +1,206 @@
+"""Figures of a Solution (SPEC section 12): phase portrait, path with contacts and
+cones, reaction forces against their cone limits, tension, time trajectories.
+
+Every function takes Solutions (and optional overlays) and writes one PNG; axes
+carry units. Matplotlib runs on the Agg backend: no screen is needed.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from models.contacts import Contact  # noqa: E402
+from models.paths import path_from_dict  # noqa: E402
+from optimizer.solution import Solution  # noqa: E402
+
+_COLOURS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+
+
+def _speed(sol: Solution) -> np.ndarray:
+    smp = sol.samples
+    sign = np.sign(np.gradient(smp.s)) if len(smp.s) > 1 else np.ones(1)
+    sign[sign == 0] = 1.0
+    return np.hypot(smp.xd, smp.zd) * sign
+
+
+def _phase_spans(ax, sol: Solution, axis: str = "t") -> None:
+    for k, ph in enumerate(sol.phases):
+        if axis == "t" and ph.get("t0") is not None and ph.get("t1") is not None:
+            ax.axvspan(ph["t0"], ph["t1"], color=_COLOURS[k % len(_COLOURS)], alpha=0.06, lw=0)
+
+
+def _save(fig, path: Path) -> None:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def phase_portrait(
+    path: Path, solutions: Sequence[Solution], labels: Sequence[str] | None = None,
+    band: dict | None = None, curves: Sequence[dict] | None = None,
+) -> None:
+    """CoM speed along the path against s, per phase, with transitions marked.
+
+    band: the optional feasible band {"s", "speed_lo", "speed_hi"} to shade.
+    curves: optional raw phase curves [{"s", "speed", "label"}] (e.g. the recursion's
+        forward and backward curves before they are cut at the transitions).
+    """
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    if band is not None:
+        ax.fill_between(band["s"], band["speed_lo"], band["speed_hi"], color="0.85", label="feasible band", lw=0)
+    for c in curves or []:
+        ax.plot(c["s"], c["speed"], lw=0.8, ls=":", color="0.4")
+    labels = labels or [s.solver for s in solutions]
+    for j, (sol, label) in enumerate(zip(solutions, labels, strict=True)):
+        smp = sol.samples
+        speed = _speed(sol)
+        style = "-" if j == 0 else "--"
+        for k, ph in enumerate(sol.phases):
+            m = smp.phase == k
+            if m.any():
+                ax.plot(smp.s[m], speed[m], style, color=_COLOURS[k % len(_COLOURS)],
+                        label=f"{label}: {ph['name']}")
+        for tr in sol.transitions:
+            ax.plot(tr["s"], tr["speed"], "o", mfc="none", mec="k", ms=8)
+            if tr.get("polyfit"):
+                ax.plot(tr["polyfit"]["s"], tr["polyfit"]["speed"], "x", color="k", ms=6)
+    ax.set_xlabel("path parameter s [m]")
+    ax.set_ylabel("CoM speed along the path [m/s]")
+    ax.set_title(f"{solutions[0].problem}: phase portrait (o exact transition, x polyfit)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="best")
+    _save(fig, path)
+
+
+def path_and_contacts(path: Path, sol: Solution, cone_length: float = 0.15) -> None:
+    """The CoM path with the solved samples, contacts, their normals and friction cones."""
+    fig, ax = plt.subplots(figsize=(6, 6))
+    geometry = path_from_dict(sol.path)
+    pts = geometry.sample(400)
+    ax.plot(pts[:, 0], pts[:, 1], color="0.6", lw=1, label="seeded CoM path")
+    smp = sol.samples
+    for k, ph in enumerate(sol.phases):
+        m = smp.phase == k
+        ax.plot(smp.x[m], smp.z[m], color=_COLOURS[k % len(_COLOURS)], lw=2, label=ph["name"])
+    for name, d in sol.contacts.items():
+        c = Contact.from_dict(name, d)
+        p, n, t = c.position, c.normal, c.tangent
+        ax.plot(*p, "ks", ms=6)
+        ax.annotate(name, p, textcoords="offset points", xytext=(5, -12), fontsize=8)
+        if c.kind == "surface":
+            half = math.atan(c.mu)
+            for sgn in (-1, 1):
+                edge = math.cos(half) * n + sgn * math.sin(half) * t
+                ax.plot(*np.c_[p, p + cone_length * edge], color="tab:green", lw=1)
+            ax.plot(*np.c_[p - 0.08 * t, p + 0.08 * t], color="k", lw=2)
+        else:
+            ax.plot(*np.c_[p, p + cone_length * n], color="tab:purple", lw=1)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("z [m]")
+    ax.set_title(f"{sol.problem}: CoM path, contacts and friction cones")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    _save(fig, path)
+
+
+def forces(path: Path, sol: Solution) -> None:
+    """Per contact: normal and tangential force against the cone (or box) limits."""
+    names = list(sol.contacts)
+    fig, axes = plt.subplots(len(names), 1, figsize=(7, 2.4 * len(names) + 0.5), sharex=True, squeeze=False)
+    smp = sol.samples
+    for ax, name in zip(axes[:, 0], names, strict=True):
+        c = Contact.from_dict(name, sol.contacts[name])
+        f = np.asarray(smp.forces[name])
+        active = np.linalg.norm(f, axis=1) > 0
+        fn = np.where(active, f @ c.normal, np.nan)
+        ft = np.where(active, f @ c.tangent, np.nan)
+        ax.plot(smp.t, fn, label="normal f.n")
+        ax.plot(smp.t, ft, label="tangential f.t")
+        if c.kind == "surface":
+            ax.fill_between(smp.t, -c.mu * fn, c.mu * fn, color="tab:orange", alpha=0.15, label="friction limit")
+            ax.axhline(c.f_min, color="tab:blue", lw=0.6, ls=":")
+            if c.f_max is not None:
+                ax.axhline(c.f_max, color="tab:blue", lw=0.6, ls="--")
+        else:
+            for v in c.normal_force:
+                ax.axhline(v, color="tab:blue", lw=0.6, ls="--")
+            for v in c.tangential_force:
+                ax.axhline(v, color="tab:orange", lw=0.6, ls="--")
+        _phase_spans(ax, sol)
+        ax.set_ylabel(f"{name} [N]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="upper right")
+    axes[-1, 0].set_xlabel("time t [s]")
+    axes[0, 0].set_title(f"{sol.problem}: reaction forces against their limits")
+    _save(fig, path)
+
+
+def tension(path: Path, sol: Solution, limits: tuple[float, float] | None = None) -> None:
+    """Internal tension f_t [N] over time, with the feasible interval where known."""
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    smp = sol.samples
+    ti = sol.tension_interval
+    if ti:
+        lo, hi = np.asarray(ti["lo"], float), np.asarray(ti["hi"], float)
+        ok = lo <= hi
+        ax.fill_between(ti["t"], np.where(ok, lo, np.nan), np.where(ok, hi, np.nan),
+                        color="tab:green", alpha=0.2, label="feasible tension")
+    ax.plot(smp.t, smp.tension, color="k", label="tension f_t")
+    if limits is not None:
+        for v in limits:
+            ax.axhline(v, color="tab:red", lw=0.6, ls="--")
+    _phase_spans(ax, sol)
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("tension f_t [N]")
+    ax.set_title(f"{sol.problem}: internal tension (f_t > 0 pushes the contacts apart)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    _save(fig, path)
+
+
+def trajectories(path: Path, solutions: Sequence[Solution], labels: Sequence[str] | None = None) -> None:
+    """x(t), z(t) and their velocities."""
+    fig, axes = plt.subplots(2, 2, figsize=(8, 5), sharex=True)
+    labels = labels or [s.solver for s in solutions]
+    for j, (sol, label) in enumerate(zip(solutions, labels, strict=True)):
+        smp = sol.samples
+        style = "-" if j == 0 else "--"
+        axes[0, 0].plot(smp.t, smp.x, style, label=label)
+        axes[0, 1].plot(smp.t, smp.z, style, label=label)
+        axes[1, 0].plot(smp.t, smp.xd, style, label=label)
+        axes[1, 1].plot(smp.t, smp.zd, style, label=label)
+    for ax, name in zip(axes.flat, ["x [m]", "z [m]", "x velocity [m/s]", "z velocity [m/s]"], strict=True):
+        ax.set_ylabel(name)
+        ax.grid(alpha=0.3)
+        _phase_spans(ax, solutions[0])
+    for ax in axes[1]:
+        ax.set_xlabel("time t [s]")
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle(f"{solutions[0].problem}: CoM time trajectories")
+    _save(fig, path)
+
+
+def standard_figures(sol: Solution, baseline: Solution | None = None,
+                     tension_limits: tuple[float, float] | None = None,
+                     curves: Sequence[dict] | None = None) -> dict:
+    """The figure writers every solve produces, for :func:`optimizer.output.write_result`."""
+    sols = [sol] + ([baseline] if baseline is not None else [])
+    labels = [sol.solver] + ([f"{baseline.solver} (baseline)"] if baseline is not None else [])
+    figs = {
+        "phase_portrait.png": lambda p: phase_portrait(p, sols, labels, band=sol.band, curves=curves),
+        "path.png": lambda p: path_and_contacts(p, sol),
+        "forces.png": lambda p: forces(p, sol),
+        "trajectories.png": lambda p: trajectories(p, sols, labels),
+    }
+    if np.isfinite(np.asarray(sol.samples.tension, float)).any():
+        figs["tension.png"] = lambda p: tension(p, sol, tension_limits)
+    return figs

@@ -1,0 +1,147 @@
+"""Phase-curve integration (T2.23) against closed forms; transitions."""
+
+import math
+
+import numpy as np
+import pytest
+
+from models.errors import McsynthError, SingularConfigurationError
+from optimizer.phase_curve import AccelerationUnavailable, Stop, integrate
+from optimizer.transitions import NoTransitionError, exact_crossings, find_transition, polyfit_crossings
+
+G = 9.81
+HEIGHT = 0.95  # [m] straight path's height above the contact at x = c_x
+BETA = G / HEIGHT
+
+
+def lipm(s: float, sdot: float) -> float:
+    """x'' = beta x: a point mass on a level line above a contact at x = 0 (SPEC section 4)."""
+    return BETA * s
+
+
+def orbital_energy_error(curve) -> float:
+    e0 = curve.sdot[0] ** 2 - BETA * curve.s[0] ** 2
+    return float(np.max(np.abs(curve.sdot**2 - BETA * curve.s**2 - e0)))
+
+
+def test_orbital_energy_error_is_first_order():
+    errors = []
+    for eps in (4e-3, 2e-3, 1e-3, 5e-4):
+        curve = integrate(lipm, -0.3, 1.2, eps, (-0.3, 0.3))
+        assert curve.stop == Stop.HORIZON
+        assert curve.s[-1] == pytest.approx(0.3, abs=1e-12)
+        errors.append(orbital_energy_error(curve))
+    ratios = [errors[k] / errors[k + 1] for k in range(len(errors) - 1)]
+    # first order: the error halves as epsilon halves
+    assert all(1.8 < r < 2.2 for r in ratios), ratios
+
+
+def test_apex_is_crossed_where_u_is_zero():
+    # the thesis's T2.24 divides by u = 0 at the apex x = 0; T2.23 passes it
+    curve = integrate(lipm, -0.2, 0.8, 1e-4, (-0.2, 0.2))
+    assert curve.stop == Stop.HORIZON
+    k = int(np.argmin(np.abs(curve.s)))
+    assert abs(curve.s[k]) < 1e-3
+    apex_speed = math.sqrt(0.8**2 - BETA * 0.2**2)
+    assert curve.sdot[k] == pytest.approx(apex_speed, rel=2e-3)
+
+
+def test_forward_then_backward_returns_within_order_epsilon():
+    gaps = []
+    for eps in (2e-3, 1e-3):
+        fwd = integrate(lipm, -0.25, 1.0, eps, (-0.25, 0.25))
+        back = integrate(lipm, fwd.s[-1], fwd.sdot[-1], -eps, (-0.25, 0.25))
+        assert back.stop == Stop.HORIZON
+        gaps.append(abs(back.sdot[-1] - 1.0))
+    assert gaps[0] < 0.05
+    assert 1.6 < gaps[0] / gaps[1] < 2.4
+
+
+def test_zero_speed_stop_is_exact():
+    # falling back: start at the apex side with too little speed to cross it
+    curve = integrate(lipm, -0.3, 0.5, 1e-4, (-0.5, 0.5))
+    assert curve.stop == Stop.ZERO_SPEED
+    assert curve.sdot[-1] == 0.0
+    # turning point of x'' = beta x with energy e = v^2 - beta x^2 < 0: x = -sqrt(-e/beta)
+    e = 0.5**2 - BETA * 0.3**2
+    assert curve.s[-1] == pytest.approx(-math.sqrt(-e / BETA), abs=2e-4)
+
+
+def test_step_budget_singular_and_infeasible_stops():
+    assert integrate(lipm, 0.0, 0.1, 1e-3, (-1, 1), max_steps=10).stop == Stop.STEP_BUDGET
+
+    def singular(s, sd):
+        if s > 0.1:
+            raise SingularConfigurationError(f"angle of attack zero at s = {s:.3f}")
+        return 1.0
+
+    curve = integrate(singular, 0.0, 1.0, 1e-3, (-1, 1))
+    assert curve.stop == Stop.SINGULAR and "angle of attack" in curve.message
+    assert curve.s[-1] > 0.1 - 2e-3
+
+    def none_feasible(s, sd):
+        raise AccelerationUnavailable("no tension keeps board inside its cone at s = 0")
+
+    assert integrate(none_feasible, 0.0, 1.0, 1e-3, (-1, 1)).stop == Stop.INFEASIBLE
+
+
+@pytest.mark.parametrize(
+    "s0, sdot0, eps, match",
+    [(0.0, 1.0, 0.0, "epsilon"), (math.nan, 1.0, 1e-3, "not finite"), (0.0, math.inf, 1e-3, "not finite"),
+     (2.0, 1.0, 1e-3, "off the path")],
+)
+def test_bad_starts_are_clear_errors(s0, sdot0, eps, match):
+    with pytest.raises(McsynthError, match=match):
+        integrate(lipm, s0, sdot0, eps, (-1.0, 1.0))
+
+
+def test_backward_curve_time_ordered():
+    back = integrate(lipm, 0.2, 1.0, -1e-3, (-0.2, 0.2))
+    ordered = back.time_ordered()
+    assert np.all(np.diff(ordered.t) > 0)
+    assert ordered.s[0] == pytest.approx(-0.2, abs=1e-12)
+
+
+# --- transitions -------------------------------------------------------------
+
+
+def two_pendulum_curves(eps=1e-3):
+    """Two steps over contacts at x = 0 and x = 0.6 with apex speeds 0.6 and 0.5."""
+    step1 = integrate(lipm, 0.0, 0.6, eps, (0.0, 0.6))
+    step2 = integrate(lambda s, sd: BETA * (s - 0.6), 0.6, 0.5, -eps, (0.0, 0.6))
+    return step1, step2
+
+
+def test_exact_transition_against_closed_form():
+    step1, step2 = two_pendulum_curves(1e-4)
+    tr = find_transition(step1.s, step1.sdot, step2.s, step2.sdot)
+    # closed form: 0.36 + beta x^2 = 0.25 + beta (x - 0.6)^2  ->  x = (0.36*beta - 0.11) / (1.2 beta)
+    x = (BETA * 0.36 - 0.11) / (1.2 * BETA)
+    assert tr.s == pytest.approx(x, abs=2e-4)
+    assert tr.sdot == pytest.approx(math.sqrt(0.36 + BETA * x * x), abs=1e-3)
+    # polyfit agrees on this smooth case
+    assert not tr.polyfit_poor
+    assert tr.disagreement[0] < 1e-3 and tr.disagreement[1] < 1e-3
+
+
+def test_polyfit_poor_case_is_detected():
+    # a curve with a kink (a polyline corner with keep-xdot): a degree-5 fit cannot follow it
+    s = np.linspace(0.0, 1.0, 2001)
+    v_a = np.where(s < 0.5, 1.0 + 0.8 * s, 1.4 - 3.0 * (s - 0.5)) + 0.3 * np.sign(s - 0.52) * (s > 0.52)
+    v_b = 1.25 + 0.0 * s
+    tr = find_transition(s, v_a, s, v_b)
+    exact, _, _ = exact_crossings(s, v_a, s, v_b)
+    assert tr.s == pytest.approx(exact[0][0])
+    fits = polyfit_crossings(s, v_a, s, v_b)
+    assert tr.polyfit_poor
+    assert not fits or min(abs(f[0] - tr.s) for f in fits) > 5e-3
+
+
+def test_no_intersection_reports_gap():
+    s = np.linspace(0, 1, 101)
+    with pytest.raises(NoTransitionError, match="do not cross") as info:
+        find_transition(s, 1.0 + 0.1 * s, s, 0.8 + 0.0 * s, names=("swing1", "swing2"))
+    assert info.value.gap == pytest.approx(0.2)
+    assert info.value.at_s == pytest.approx(0.0)
+    with pytest.raises(NoTransitionError, match="do not overlap"):
+        find_transition(s, s, s + 2.0, s)
