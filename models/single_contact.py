@@ -227,6 +227,34 @@ def angle_of_attack(p: Any, dp: Any, contact: Any) -> Any:
     return _result(angle)
 
 
+def acceleration_terms(p: Any, dp: Any, ddp: Any, contact: Any, mass: float, gravity: float,
+                       moment: Any = 0.0) -> tuple[Any, Any, Any]:
+    """The parts of the single-contact path acceleration, ``u = (n0 + n1 b) / d`` (SPEC section 4).
+
+    ``n0 = m_y/M + r_x g``, ``n1 = r_x p''_z - r_z p''_x``, ``d = r_z p'_x - r_x p'_z = r x p'``,
+    ``r = c - p``. Where ``d`` vanishes (angle of attack zero) a finite u needs
+    ``n0 + n1 b = 0``: the one speed at which a phase curve can cross that point.
+    No checks: :func:`path_acceleration` is the checked entry point.
+
+    Parameters
+    ----------
+    p, dp, ddp: [m], (2,), (N, 2) or CasADi 2x1: p(s), p'(s), p''(s).
+    contact: a :class:`Contact` or its position [m].
+    mass: [kg]; gravity: [m/s^2]; moment: [N m], m_y about the CoM.
+
+    Returns
+    -------
+    n0 [m^2/s^2], n1 [m^2/unit s^2], d [m^2/unit s]: scalars, (N,) or CasADi.
+    """
+    c, _ = contact_position(contact)
+    rx, rz = component(c, 0) - component(p, 0), component(c, 1) - component(p, 1)
+    dpx, dpz = component(dp, 0), component(dp, 1)
+    ddpx, ddpz = component(ddp, 0), component(ddp, 1)
+    n0 = moment / mass + rx * gravity
+    n1 = rx * ddpz - rz * ddpx
+    return n0, n1, cross_y(rx, rz, dpx, dpz)
+
+
 def path_acceleration(
     p: Any,
     dp: Any,
@@ -276,13 +304,10 @@ def path_acceleration(
         sdot_sq, moment = as_numeric(sdot_sq), as_numeric(moment)
         check_mass(mass)
         check_finite("path_acceleration", s, p=p, dp=dp, ddp=ddp, sdot_sq=sdot_sq, moment=moment, contact=c)
-    px, pz = component(p, 0), component(p, 1)
+    rx, rz = component(c, 0) - component(p, 0), component(c, 1) - component(p, 1)
     dpx, dpz = component(dp, 0), component(dp, 1)
-    ddpx, ddpz = component(ddp, 0), component(ddp, 1)
-    rx, rz = component(c, 0) - px, component(c, 1) - pz
-    b = sdot_sq
-    numerator = moment / mass - rz * ddpx * b + rx * (ddpz * b + gravity)
-    denominator = cross_y(rx, rz, dpx, dpz)
+    n0, n1, denominator = acceleration_terms(p, dp, ddp, c, mass, gravity, moment)
+    numerator = n0 + n1 * sdot_sq
     if symbolic:
         return numerator / denominator
     shape = np.broadcast(numerator, denominator).shape
@@ -293,7 +318,7 @@ def path_acceleration(
         k = first_index(singular)
         detail = "CoM on the contact" if leg_length.reshape(-1)[k] == 0 else "path tangent along the leg"
         raise SingularConfigurationError(
-            f"angle of attack zero at {where(s, k if shape else None, p)} (contact {name}: {detail})"
+            f"angle of attack zero at {where(s, k if shape else None, p)} ({name}: {detail})"
         )
     return _result(numerator / denominator)
 
@@ -499,7 +524,9 @@ def board_acceleration_interval(
     n = unit_normal(vector=normal)
     check_mass(mass)
     if not all(math.isfinite(float(v)) for v in (slope, gravity, f_min)):
-        raise McsynthError(f"board_acceleration_interval: non-finite slope {slope}, g {gravity} or f_min {f_min}")
+        raise McsynthError(
+            f"board_acceleration_interval: non-finite slope {slope}, gravity {gravity} or f_min {f_min}"
+        )
     divisor = float(n[0] + slope * n[1])
     rhs = float(f_min - mass * gravity * n[1])
     if abs(divisor) <= BOARD_DIVISOR_TOL * math.hypot(1.0, slope):

@@ -178,13 +178,16 @@ def integrate(
         sd_list.append(sd)
         t_list.append(t)
     # acceleration at the last sample, where it can be evaluated
-    try:
-        u_last = float(acceleration(s_list[-1], sd_list[-1]))
-    except (SingularConfigurationError, AccelerationUnavailable):
-        u_last = u_list[-1] if u_list else 0.0
     if len(u_list) < len(s_list):
-        u_list.append(u_last)
-        record_extra(s_list[-1], sd_list[-1], u_last)
+        try:
+            u_last = float(acceleration(s_list[-1], sd_list[-1]))
+            u_list.append(u_last)
+            record_extra(s_list[-1], sd_list[-1], u_last)
+        except (SingularConfigurationError, AccelerationUnavailable):
+            # the end state has no admissible u: keep the last one used (it brought the curve here)
+            u_list.append(u_list[-1] if u_list else 0.0)
+            for v in extras.values():
+                v.append(v[-1] if v else math.nan)
     n = len(s_list)
     return PhaseCurve(
         np.asarray(t_list), np.asarray(s_list), np.asarray(sd_list), np.asarray(u_list[:n]),

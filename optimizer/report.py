@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from problems import Problem
+from problems.schema import Problem
 
 
 def _fmt_pair(v) -> str:

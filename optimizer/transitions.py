@@ -122,7 +122,7 @@ def polyfit_crossings(s_a, v_a, s_b, v_b, degree: int = POLYFIT_DEGREE) -> list[
 
 
 def find_transition(
-    s_a, v_a, s_b, v_b, *, names: tuple[str, str] = ("a", "b"), prefer: str = "first",
+    s_a, v_a, s_b, v_b, *, names: tuple[str, str] = ("a", "b"), prefer: str | float = "first",
     tolerance_s: float = 5e-3, tolerance_v: float = 2e-2,
 ) -> Transition:
     """The crossing of two neighbouring phase curves, by both methods.
@@ -132,7 +132,7 @@ def find_transition(
     s_a, v_a, s_b, v_b: samples (K,) of the two curves in (s, s_dot).
     names: the phases' names, for messages.
     prefer: which exact crossing to take where there are several: "first" (smallest s),
-        "last" (largest s).
+        "last" (largest s), or a number: the crossing nearest that s.
     tolerance_s, tolerance_v: polyfit-vs-exact disagreement above which the polyfit is flagged
         as poor [m], [1/s].
 
@@ -147,7 +147,12 @@ def find_transition(
             f"{gap:.4g} (path-parameter rate) at s = {at_s:.4g}",
             gap=gap, at_s=at_s,
         )
-    s_x, v_x = crossings[0] if prefer == "first" else crossings[-1]
+    if prefer == "first":
+        s_x, v_x = crossings[0]
+    elif prefer == "last":
+        s_x, v_x = crossings[-1]
+    else:
+        s_x, v_x = min(crossings, key=lambda c: abs(c[0] - float(prefer)))
     fits = polyfit_crossings(s_a, v_a, s_b, v_b)
     if fits:
         ps, pv = min(fits, key=lambda c: abs(c[0] - s_x))

@@ -1,1 +1,45 @@
-"""Problem schema, loader and the shipped TOML scenarios."""
+"""Problem schema, loader and the shipped TOML scenarios.
+
+``load_problem("leap")`` reads a shipped scenario (or a path to any TOML
+file), validates it against the schema of PROBLEM_FORMAT.md and returns a
+frozen :class:`Problem`; every rule it breaks is a one-line
+:class:`~models.errors.ProblemError`.
+"""
+
+from problems.loader import find_problem, list_problems, load_problem
+from problems.schema import (
+    Apex,
+    BaselineOptions,
+    Body,
+    Boundary,
+    ContactSearch,
+    Limits,
+    Moment,
+    Motion,
+    Objective,
+    Phase,
+    Problem,
+    Search,
+    SolverOptions,
+    problem_from_dict,
+)
+
+__all__ = [
+    "Apex",
+    "BaselineOptions",
+    "Body",
+    "Boundary",
+    "ContactSearch",
+    "Limits",
+    "Moment",
+    "Motion",
+    "Objective",
+    "Phase",
+    "Problem",
+    "Search",
+    "SolverOptions",
+    "find_problem",
+    "list_problems",
+    "load_problem",
+    "problem_from_dict",
+]

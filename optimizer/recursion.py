@@ -1,0 +1,770 @@
+"""The recursion baseline: phase-curve planning as in the thesis (SPEC section 5).
+
+Two planners, chosen by the shape of the problem:
+
+- **walking** (thesis chapter 3): every phase has one contact and an apex state.
+  Each step's phase curve is integrated forward and backward from its apex with
+  the T2.23 update (:mod:`optimizer.phase_curve`) over the span between its
+  neighbours' apexes; polyline corners are crossed by the problem's corner rule
+  (SPEC section 10.3); neighbouring curves meet at the transitions
+  (:mod:`optimizer.transitions`).
+- **leap** (thesis section 5.3, Algorithms 1 and 2): two contacts, one, two; start
+  and end at rest. The single-contact phase is integrated from a seed state whose
+  speed is found by bisection so that the curve reaches its apex (default: the top
+  of the path) with the apex speed asked (default 0: just reaching it); the
+  takeoff is integrated forward from rest and the landing backward from rest,
+  choosing at each step a feasible (u, f_t) pair by the two-contact rule:
+
+  * ``fastest`` (default): the largest path acceleration in the direction of
+    travel, i.e. the largest u forward in time (fastest takeoff) and the smallest
+    u backward in time (hardest braking, seen backward), with the tension the
+    middle of its feasible interval at that u. SPEC section 5 finds this u by
+    bisection on u with the tension interval at each trial; here the feasible u
+    interval is computed exactly by eliminating the tension from the cone rows
+    (:func:`models.force_rows.u_interval_at`), which gives the same u without a
+    bisection tolerance.
+  * ``least_effort``: the middle of the feasible u interval, and the tension in
+    its interval at that u that minimises the summed squared reaction forces.
+
+Every sample's reaction forces are recomputed from the chosen motion, and the
+plan is "feasible" only if every force lies in its set at every sample; else it
+is "infeasible" naming the first violation (contact, row, sample, margin).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from models.contacts import Contact
+from models.errors import McsynthError, SingularConfigurationError, SolverError
+from models.force_rows import phase_rows, tension_interval_at, u_interval_at
+from models.multicontact import planar_reaction_forces
+from models.paths import Polyline
+from models.single_contact import acceleration_terms, attack_denominator, path_acceleration
+from optimizer.phase_curve import AccelerationUnavailable, PhaseCurve, Stop, integrate
+from optimizer.solution import Samples, Solution, Status
+from optimizer.transitions import NoTransitionError, Transition, exact_crossings, find_transition
+from problems.schema import Problem
+
+log = logging.getLogger(__name__)
+
+#: the pre-corner sample sits this far [m of s] before the vertex, on the incoming
+#: segment, so that it carries the incoming velocity direction (same t as the post-corner one)
+CORNER_NUDGE = 1e-12
+
+
+class PlanningError(McsynthError):
+    """The baseline cannot produce a motion (no transition, a corner rule that does not
+    apply, a curve that stops before its horizon)."""
+
+
+@dataclass
+class Curve:
+    """A phase curve in time order, possibly with corner jumps (two samples at one corner)."""
+
+    label: str
+    t: np.ndarray
+    s: np.ndarray
+    sdot: np.ndarray
+    stops: list[str] = field(default_factory=list)
+    corners: list[dict] = field(default_factory=list)
+
+    def speed(self, problem: Problem) -> np.ndarray:
+        return np.linalg.norm(problem.path.tangent(np.clip(self.s, 0, problem.path.s_max)), axis=-1) * self.sdot
+
+
+@dataclass
+class RecursionPlan:
+    """What the baseline produced: the Solution, and the raw curves for the phase portrait."""
+
+    solution: Solution
+    curves: list[Curve]
+    transitions: list[Transition]
+
+    def curve_dicts(self, problem: Problem) -> list[dict]:
+        return [{"label": c.label, "s": c.s, "speed": c.speed(problem)} for c in self.curves]
+
+
+# --------------------------------------------------------------------------- moments
+
+
+def _moment_function(problem: Problem) -> Callable[[float], float]:
+    """m_y [N m] as a function of s; a moment given over time needs absolute time, which the
+    apex-anchored curves of the baseline do not have until the plan is assembled."""
+    m = problem.moment
+    if m is None:
+        return lambda s: 0.0
+    if m.kind == "constant":
+        value = float(m.value)
+        return lambda s: value
+    if m.over == "s":
+        return lambda s: float(m.value_at(s))
+    raise SolverError(
+        "the recursion baseline takes moments as a constant or a table over s; "
+        "moment.over = \"t\" needs the NLP (--solver nlp)"
+    )
+
+
+# --------------------------------------------------------------------------- accelerations
+
+
+def single_contact_rule(problem: Problem, contact: Contact, moment: Callable[[float], float]):
+    """u(s, s_dot) of the closed form of SPEC section 4 on the problem's path."""
+    path, mass, g = problem.path, problem.body.mass, problem.body.gravity
+
+    def accel(s: float, sdot: float) -> float:
+        p, dp, ddp = path.evaluate(min(max(s, 0.0), path.s_max))
+        return float(path_acceleration(p, dp, ddp, sdot * sdot, contact, mass, g, moment(s), s=s))
+
+    return accel
+
+
+def two_contact_rule(
+    problem: Problem, contacts: tuple[Contact, Contact], moment: Callable[[float], float],
+    forward: bool, rule: str, fraction: float = 1.0,
+):
+    """(u, f_t) chooser of a two-contact phase; returns (accel, extra, choose) callbacks.
+
+    u = u_slow + fraction (u_fast - u_slow), with u_fast the feasible u farthest in the
+    direction of travel and u_slow the feasible u nearest zero; fraction 1 is the
+    ``fastest`` rule, ``least_effort`` uses 1/2 and the least-effort tension.
+    """
+    path, mass, g = problem.path, problem.body.mass, problem.body.gravity
+    bounds = problem.limits.tension
+    chosen: dict[tuple[float, float], float] = {}
+
+    def rows_at(s: float):
+        p, dp, ddp = path.evaluate(min(max(s, 0.0), path.s_max))
+        return phase_rows(p[None], dp[None], ddp[None], contacts, mass, g, s=np.array([s]))
+
+    def choose(s: float, sdot: float) -> tuple[float, float]:
+        rows = rows_at(s)
+        b, m = sdot * sdot, moment(s)
+        iv = u_interval_at(rows, 0, b, m, bounds)
+        names = " and ".join(c.name for c in contacts)
+        if iv.empty:
+            raise AccelerationUnavailable(
+                f"no (acceleration, tension) pair keeps {names} inside their force sets at s = {s:.4f} "
+                f"({iv.binding_lo} conflict)"
+            )
+        u_fast = iv.hi if forward else iv.lo
+        if not math.isfinite(u_fast):
+            raise AccelerationUnavailable(
+                f"the fastest acceleration at s = {s:.4f} is unbounded (set [limits] tension)"
+            )
+        u_slow = min(max(0.0, iv.lo), iv.hi)
+        u = u_slow + (fraction if rule == "fastest" else 0.5 * fraction) * (u_fast - u_slow)
+        # stay a hair inside the binding rows so that rounding cannot put a force outside its set
+        u -= math.copysign(1e-9 * max(1.0, abs(u)), 1.0 if forward else -1.0)
+        u = min(max(u, iv.lo), iv.hi)
+        ti = tension_interval_at(rows, 0, u, b, m, bounds)
+        lo, hi = (ti.lo, ti.hi) if not ti.empty else (ti.hi, ti.hi)
+        if rule == "fastest" or not (math.isfinite(lo) and math.isfinite(hi)):
+            tension = 0.5 * (lo + hi) if math.isfinite(lo) and math.isfinite(hi) else (
+                lo if math.isfinite(lo) else (hi if math.isfinite(hi) else 0.0))
+        else:
+            # summed squared forces are quadratic in f_t: minimise, then clip to the interval
+            f = rows.force
+            a = sum(float(f[c.name]["ct"][0] @ f[c.name]["ct"][0]) for c in contacts)
+            rest = {c.name: f[c.name]["c0"][0] + f[c.name]["cu"][0] * u + f[c.name]["cb"][0] * b
+                    + f[c.name]["cm"][0] * m for c in contacts}
+            lin = sum(float(rest[c.name] @ f[c.name]["ct"][0]) for c in contacts)
+            tension = float(np.clip(-lin / a, lo, hi)) if a > 0 else 0.5 * (lo + hi)
+        chosen[(s, sdot)] = tension
+        return u, tension
+
+    def accel(s: float, sdot: float) -> float:
+        return choose(s, sdot)[0]
+
+    def extra(s: float, sdot: float, u: float) -> dict[str, float]:
+        t = chosen.pop((s, sdot), None)
+        if t is None:
+            t = choose(s, sdot)[1]
+        return {"tension": t}
+
+    return accel, extra, choose
+
+
+# --------------------------------------------------------------------------- corners
+
+
+def corner_ratio(problem: Problem, corner, contact: Contact) -> float:
+    """s_dot after / s_dot before a polyline corner by the problem's corner rule (SPEC 10.3).
+
+    Raises PlanningError where the rule would reverse the motion, divide by zero, or (for
+    leg_impulse) need an impulse that pulls or leaves the cone.
+    """
+    rule = problem.path.corner_rule
+    t_in, t_out = np.asarray(corner.t_in), np.asarray(corner.t_out)
+    where = f"corner at vertex {corner.index} (s = {corner.s:.4f})"
+    if rule == "keep_xdot":
+        num, den = t_in[0], t_out[0]
+        if abs(den) < 1e-9 or abs(num) < 1e-9:
+            raise PlanningError(f"corner_rule keep_xdot cannot cross the {where}: a vertical segment there")
+    elif rule == "keep_zdot":
+        num, den = t_in[1], t_out[1]
+        if abs(den) < 1e-9 or abs(num) < 1e-9:
+            raise PlanningError(f"corner_rule keep_zdot cannot cross the {where}: a horizontal segment there")
+    elif rule == "leg_impulse":
+        r = np.asarray(corner.vertex) - contact.position
+        num = r[0] * t_in[1] - r[1] * t_in[0]
+        den = r[0] * t_out[1] - r[1] * t_out[0]
+        if abs(den) < 1e-9 * np.linalg.norm(r):
+            raise PlanningError(f"corner_rule leg_impulse cannot cross the {where}: the leg is along the path")
+    else:
+        raise PlanningError(f"path.corner_rule must be set to cross the {where}")
+    ratio = float(num / den)
+    if ratio <= 0:
+        raise PlanningError(f"corner_rule {rule} reverses the motion at the {where}")
+    if rule == "leg_impulse":
+        impulse = ratio * t_out - t_in  # per unit of M s_dot_before
+        margins = contact.margins(impulse * 1e3) - contact.rows()[1] * (1.0 - 1e-3 * 0.0)
+        G, h = contact.rows()
+        # a cone is scale-free: test the direction only (f_min, f_max do not bind an impulse)
+        homogeneous = -(impulse @ G.T)
+        cone_rows = [i for i, n in enumerate(contact.row_names) if n.startswith(("unilateral", "friction"))]
+        if any(homogeneous[i] < -1e-12 for i in cone_rows):
+            raise PlanningError(
+                f"corner_rule leg_impulse at the {where} needs an impulse outside the cone of {contact.name}"
+            )
+        del margins
+    return ratio
+
+
+def _integrate_across_corners(
+    problem: Problem, accel, s0: float, sdot0: float, eps: float, lo: float, hi: float,
+    contact: Contact | None, label: str, extra=None,
+) -> tuple[list[PhaseCurve], list[dict]]:
+    """Integrate over [lo, hi], crossing polyline corners by the corner rule (one contact)."""
+    path = problem.path
+    corners = path.corners() if isinstance(path, Polyline) else []
+    forward = eps > 0
+    pieces: list[PhaseCurve] = []
+    events: list[dict] = []
+    s, sd = s0, sdot0
+    budget = problem.baseline.max_steps
+    while True:
+        if forward:
+            ahead = [c for c in corners if s + 1e-12 < c.s < hi - 1e-12]
+            target = ahead[0] if ahead else None
+            horizon = (lo, target.s if target else hi)
+        else:
+            ahead = [c for c in corners if lo + 1e-12 < c.s < s - 1e-12]
+            target = ahead[-1] if ahead else None
+            horizon = (target.s if target else lo, hi)
+        start_s = s if pieces == [] else s + (CORNER_NUDGE if forward else -CORNER_NUDGE)
+        curve = integrate(accel, min(max(start_s, horizon[0]), horizon[1]), sd, eps, horizon, budget, extra)
+        budget -= len(curve)
+        pieces.append(curve)
+        if curve.stop != Stop.HORIZON or target is None or abs(curve.s[-1] - target.s) > 1e-9 or budget <= 0:
+            break
+        if contact is None:
+            raise PlanningError(f"{label}: a polyline corner inside a two-contact phase is not supported")
+        ratio = corner_ratio(problem, target, contact)
+        before = curve.sdot[-1]
+        after = before * ratio if forward else before / ratio
+        events.append({"corner": target, "sdot_in": before, "sdot_out": after})
+        s, sd = target.s, after
+    return pieces, events
+
+
+def _join(pieces: list[PhaseCurve], label: str) -> Curve:
+    """Concatenate integration pieces (in integration order) into one time-ordered curve."""
+    t, s, sd, extra = [], [], [], {}
+    offset = 0.0
+    for piece in pieces:
+        t.append(piece.t + offset)
+        s.append(piece.s)
+        sd.append(piece.sdot)
+        for k, v in piece.extra.items():
+            extra.setdefault(k, []).append(v)
+        offset += piece.t[-1]
+    t, s, sd = np.concatenate(t), np.concatenate(s), np.concatenate(sd)
+    if pieces[0].epsilon < 0:
+        t, s, sd = t[::-1], s[::-1], sd[::-1]
+    return Curve(label, t, s, sd, stops=[p.stop.value + ": " + p.message for p in pieces])
+
+
+def _merge(backward: Curve, forward: Curve, label: str) -> Curve:
+    """A backward curve (ending at the anchor) and a forward one (starting there) as one curve."""
+    t = np.concatenate([backward.t, forward.t[1:]])
+    return Curve(
+        label, t, np.concatenate([backward.s, forward.s[1:]]), np.concatenate([backward.sdot, forward.sdot[1:]]),
+        stops=backward.stops + forward.stops, corners=backward.corners + forward.corners,
+    )
+
+
+# --------------------------------------------------------------------------- assembly
+
+
+def _slice(curve: Curve, s_a: float, s_b: float, state_a: tuple[float, float], state_b: tuple[float, float]):
+    """(t, s, sdot) of the curve between s_a and s_b, endpoints set to the transition states."""
+    inside = (curve.s > s_a + 1e-12) & (curve.s < s_b - 1e-12)
+    s_mono, order = np.unique(curve.s, return_index=True)
+    t_a = float(np.interp(s_a, s_mono, curve.t[order]))
+    t_b = float(np.interp(s_b, s_mono, curve.t[order]))
+    t = np.concatenate([[t_a], curve.t[inside], [t_b]])
+    s = np.concatenate([[s_a], curve.s[inside], [s_b]])
+    sd = np.concatenate([[state_a[1]], curve.sdot[inside], [state_b[1]]])
+    return t - t_a, s, sd
+
+
+def _samples(
+    problem: Problem, phase_slices: list[tuple[np.ndarray, np.ndarray, np.ndarray]],
+    choosers: list, moment: Callable[[float], float],
+) -> tuple[Samples, list[dict], list[dict]]:
+    """Samples of the assembled plan; u and forces recomputed at every sample."""
+    path, mass, g = problem.path, problem.body.mass, problem.body.gravity
+    names = list(problem.contacts)
+    T, S, SD, U, PH, TEN, MOM = [], [], [], [], [], [], []
+    F = {n: [] for n in names}
+    phases, impulses = [], []
+    t0 = 0.0
+    corners = path.corners() if isinstance(path, Polyline) else []
+    for k, ((t, s, sd), choose) in enumerate(zip(phase_slices, choosers, strict=True)):
+        ph = problem.phases[k]
+        contacts = problem.phase_contacts(k)
+        # samples sitting on a corner vertex twice: the first carries the incoming segment
+        s_eval = s.copy()
+        for c in corners:
+            hits = np.nonzero(np.abs(s - c.s) < 1e-10)[0]
+            if len(hits) == 2:
+                s_eval[hits[0]] = c.s - CORNER_NUDGE
+                dt_ = t[hits[1]] - t[hits[0]]
+                if abs(dt_) < 1e-12:
+                    v_in = np.asarray(c.t_in) * sd[hits[0]]
+                    v_out = np.asarray(c.t_out) * sd[hits[1]]
+                    impulses.append({
+                        "s": float(c.s), "vertex": int(c.index),
+                        "speed_before": float(np.linalg.norm(v_in)), "speed_after": float(np.linalg.norm(v_out)),
+                        "impulse": [float(v) for v in mass * (v_out - v_in)],
+                        "rule": path.corner_rule,
+                    })
+        s_eval = np.clip(s_eval, 0.0, path.s_max)
+        u = np.empty_like(s)
+        tension = np.full_like(s, np.nan)
+        mom = np.array([moment(x) for x in s_eval])
+        for i in range(len(s)):
+            if len(contacts) == 1:
+                u[i] = choose(s_eval[i], sd[i])
+            else:
+                u[i], tension[i] = choose(s_eval[i], sd[i])
+        p, dp, ddp = path.evaluate(s_eval)
+        acc = dp * u[:, None] + ddp * (sd * sd)[:, None]
+        for n in names:
+            F[n].append(np.zeros((len(s), 2)))
+        if len(contacts) == 1:
+            F[contacts[0].name][-1] = mass * (acc + np.array([0.0, g]))
+        else:
+            f1, f2 = planar_reaction_forces(contacts[0], contacts[1], p, mass, g, acc, mom, tension)
+            F[contacts[0].name][-1] = np.asarray(f1)
+            F[contacts[1].name][-1] = np.asarray(f2)
+        T.append(t + t0)
+        S.append(s_eval)
+        SD.append(sd)
+        U.append(u)
+        PH.append(np.full(len(s), k))
+        TEN.append(tension)
+        MOM.append(mom)
+        phases.append({"name": ph.name, "contacts": list(ph.contacts), "t0": float(t0), "t1": float(t0 + t[-1])})
+        t0 += t[-1]
+    cat = np.concatenate
+    samples = Samples.from_path_motion(
+        path, cat(T), cat(S), cat(SD), cat(U), cat(PH), {n: cat(v) for n, v in F.items()},
+        tension=cat(TEN), moment=cat(MOM),
+    )
+    return samples, phases, impulses
+
+
+def _first_violation(problem: Problem, samples: Samples, phases: list[dict]) -> str | None:
+    """The first sample whose force leaves its set, as one sentence."""
+    tol = 1e-6 * problem.body.mass * problem.body.gravity
+    for k in range(len(samples.t)):
+        ph = int(samples.phase[k])
+        for c in problem.phase_contacts(ph):
+            margin, row = c.worst_margin(samples.forces[c.name][k])
+            if margin < -tol:
+                return (
+                    f"{row} of {c.name} violated at sample {k} (phase {phases[ph]['name']}, "
+                    f"t = {samples.t[k]:.3f} s, s = {samples.s[k]:.4f}), short by {-margin:.1f} N"
+                )
+            reach = float(c.reach_margin(np.array([samples.x[k], samples.z[k]])))
+            if reach < -1e-9:
+                return (
+                    f"reach of {c.name} exceeded at sample {k} (phase {phases[ph]['name']}, "
+                    f"t = {samples.t[k]:.3f} s) by {-reach:.3f} m"
+                )
+    return None
+
+
+def _solution(
+    problem: Problem, samples: Samples, phases: list[dict], transitions: list[dict], impulses: list[dict],
+    wall: float, epsilon: float, extra: dict,
+) -> Solution:
+    violation = _first_violation(problem, samples, phases)
+    status = Status.INFEASIBLE if violation else Status.FEASIBLE
+    message = violation or (
+        f"planned {len(phases)} phases with {len(transitions)} transitions; every reaction force "
+        "lies in its set at every sample"
+    )
+    duration = float(samples.t[-1] - samples.t[0])
+    return Solution(
+        problem=problem.name,
+        problem_file=str(problem.source) if problem.source else None,
+        solver="recursion",
+        status=status,
+        message=message,
+        mass=problem.body.mass,
+        gravity=problem.body.gravity,
+        path=problem.path.to_dict(),
+        contacts={n: c.to_dict() for n, c in problem.contacts.items()},
+        phases=phases,
+        samples=samples,
+        transitions=transitions,
+        corner_impulses=impulses,
+        objective=None,
+        metrics={"duration_s": duration, "epsilon_s": epsilon},
+        solve={"backend": "recursion", "iterations": None, "wall_time_s": wall, "converged": status == Status.FEASIBLE},
+        extra={"baseline": extra},
+    )
+
+
+def _transition_dict(problem: Problem, a: str, b: str, tr: Transition) -> dict:
+    norm = lambda s: float(np.linalg.norm(problem.path.tangent(s)))  # noqa: E731
+    d = {"from": a, "to": b, "s": tr.s, "speed": tr.sdot * norm(tr.s), "method": "exact"}
+    if tr.polyfit_s is not None and 0 <= tr.polyfit_s <= problem.path.s_max:
+        d["polyfit"] = {"s": tr.polyfit_s, "speed": tr.polyfit_sdot * norm(tr.polyfit_s),
+                        "poor": tr.polyfit_poor}
+    else:
+        d["polyfit"] = None
+    return d
+
+
+def _failed(problem: Problem, message: str, wall: float) -> Solution:
+    empty = np.zeros(0)
+    samples = Samples(
+        t=empty, s=empty, x=empty, z=empty, xd=empty, zd=empty, xdd=empty, zdd=empty,
+        phase=np.zeros(0, int), moment=empty, tension=empty,
+        forces={n: np.zeros((0, 2)) for n in problem.contacts},
+    )
+    return Solution(
+        problem=problem.name, problem_file=str(problem.source) if problem.source else None,
+        solver="recursion", status=Status.FAILED, message=message, mass=problem.body.mass,
+        gravity=problem.body.gravity, path=problem.path.to_dict(),
+        contacts={n: c.to_dict() for n, c in problem.contacts.items()},
+        phases=[{"name": ph.name, "contacts": list(ph.contacts), "t0": 0.0, "t1": 0.0} for ph in problem.phases],
+        samples=samples, metrics={}, solve={"backend": "recursion", "wall_time_s": wall, "converged": False},
+    )
+
+
+# --------------------------------------------------------------------------- walking
+
+
+def _speed_to_sdot(problem: Problem, s: float, speed: float) -> float:
+    return speed / float(np.linalg.norm(problem.path.tangent(s)))
+
+
+def plan_walking(problem: Problem, epsilon: float | None = None) -> RecursionPlan:
+    """Thesis chapter 3: one curve per step from its apex, transitions between neighbours."""
+    started = time.perf_counter()
+    eps = epsilon or problem.baseline.epsilon
+    moment = _moment_function(problem)
+    n = len(problem.phases)
+    apex_s = [problem.apex_s(k) for k in range(n)]
+    lo_all = problem.start.s if problem.start.s is not None else 0.0
+    hi_all = problem.end.s if problem.end.s is not None else problem.path.s_max
+    curves: list[Curve] = []
+    rules = []
+    for k in range(n):
+        contact = problem.phase_contacts(k)[0]
+        accel = single_contact_rule(problem, contact, moment)
+        rules.append(accel)
+        s_apex = apex_s[k]
+        sdot_apex = _speed_to_sdot(problem, s_apex, problem.phases[k].apex.speed)
+        lo = apex_s[k - 1] if k > 0 else lo_all
+        hi = apex_s[k + 1] if k + 1 < n else hi_all
+        label = problem.phases[k].name
+        fwd, ev_f = _integrate_across_corners(problem, accel, s_apex, sdot_apex, eps, lo, hi, contact, label)
+        back, ev_b = _integrate_across_corners(problem, accel, s_apex, sdot_apex, -eps, lo, hi, contact, label)
+        curve = _merge(_join(back, label), _join(fwd, label), label)
+        curve.corners = ev_b + ev_f
+        curves.append(curve)
+    transitions: list[Transition] = []
+    bounds = [(curves[0].s[0], (curves[0].s[0], curves[0].sdot[0]))]
+    for k in range(n - 1):
+        a, b = curves[k], curves[k + 1]
+        tr = find_transition(a.s, a.sdot, b.s, b.sdot, names=(a.label, b.label))
+        transitions.append(tr)
+        bounds.append((tr.s, (tr.s, tr.sdot)))
+    bounds.append((curves[-1].s[-1], (curves[-1].s[-1], curves[-1].sdot[-1])))
+    slices = [_slice(curves[k], bounds[k][0], bounds[k + 1][0], bounds[k][1], bounds[k + 1][1]) for k in range(n)]
+    samples, phases, impulses = _samples(problem, slices, rules, moment)
+    trs = [_transition_dict(problem, problem.phases[k].name, problem.phases[k + 1].name, tr)
+           for k, tr in enumerate(transitions)]
+    extra = {"planner": "walking", "curve_stops": {c.label: c.stops for c in curves}}
+    sol = _solution(problem, samples, phases, trs, impulses, time.perf_counter() - started, eps, extra)
+    return RecursionPlan(sol, curves, transitions)
+
+
+# --------------------------------------------------------------------------- singular points
+
+
+def singular_points(problem: Problem, contact: Contact, lo: float, hi: float, n: int = 4001) -> list[float]:
+    """Where the path tangent is along the leg of ``contact`` (angle of attack zero) in [lo, hi]."""
+    from scipy.optimize import brentq
+
+    path = problem.path
+    grid = np.linspace(lo, hi, n)
+
+    def sine(x):
+        p, dp, _ = path.evaluate(x)
+        return attack_denominator(p, dp, contact)
+
+    d = np.asarray(sine(grid))
+    return [float(brentq(sine, grid[k], grid[k + 1], xtol=1e-13)) for k in np.nonzero(d[:-1] * d[1:] < 0)[0]]
+
+
+def crossing_state(problem: Problem, contact: Contact, s_star: float, moment: Callable[[float], float],
+                   h: float = 1e-5) -> tuple[float, float]:
+    """(b*, db/ds) of the one phase curve that crosses a singular point s* of one contact.
+
+    At s* the denominator d of u = (n0 + n1 b)/d vanishes, so a finite u needs
+    n0 + n1 b* = 0. Writing b = b* + beta (s - s*) and u = beta/2 (since u = 1/2 db/ds)
+    and expanding to first order gives beta (d' - 2 n1) = 2 (n0' + n1' b*).
+    """
+    path, mass, g = problem.path, problem.body.mass, problem.body.gravity
+
+    def terms(x: float):
+        p, dp, ddp = path.evaluate(x)
+        return np.array(acceleration_terms(p, dp, ddp, contact, mass, g, moment(x)), float)
+
+    n0, n1, _ = terms(s_star)
+    lo, hi = max(s_star - h, 0.0), min(s_star + h, path.s_max)
+    dn0, dn1, dd = (terms(hi) - terms(lo)) / (hi - lo)
+    if abs(n1) < 1e-12:
+        raise PlanningError(f"the singular point s = {s_star:.4f} of {contact.name} cannot be crossed (n1 = 0)")
+    b_star = -n0 / n1
+    if b_star <= 0:
+        raise PlanningError(
+            f"the one-contact phase on {contact.name} cannot cross s = {s_star:.4f}, where the path "
+            "tangent is along the leg: no speed gives a finite acceleration there"
+        )
+    beta = 2.0 * (dn0 + dn1 * b_star) / (dd - 2.0 * n1)
+    return float(b_star), float(beta)
+
+
+# --------------------------------------------------------------------------- leap
+
+
+def _flight_search(problem: Problem, accel, seed: float, s_apex: float, apex_sdot: float, eps: float):
+    """Bisection on the seed speed so that the forward curve reaches s_apex with apex_sdot."""
+    lo_v, hi_v = problem.baseline.flight_speed_range
+    path = problem.path
+
+    def miss(v: float) -> float:
+        sdot0 = _speed_to_sdot(problem, seed, v)
+        c = integrate(accel, seed, sdot0, eps, (0.0, s_apex), problem.baseline.max_steps)
+        if c.stop == Stop.HORIZON and c.s[-1] >= s_apex - 1e-9:
+            return c.sdot[-1] ** 2 - apex_sdot**2
+        return -(s_apex - c.s[-1])  # fell short: negative, growing with the shortfall
+
+    f_lo, f_hi = miss(lo_v), miss(hi_v)
+    if f_lo > 0 or f_hi < 0:
+        raise PlanningError(
+            f"no seed speed in baseline.flight_speed_range [{lo_v:g}, {hi_v:g}] m/s at s = {seed:.3f} reaches "
+            f"the apex s = {s_apex:.3f} with speed {apex_sdot * np.linalg.norm(path.tangent(s_apex)):.3f} m/s"
+        )
+    for _ in range(60):
+        mid = 0.5 * (lo_v + hi_v)
+        if miss(mid) < 0:
+            lo_v = mid
+        else:
+            hi_v = mid
+        if hi_v - lo_v < 1e-10:
+            break
+    return hi_v
+
+
+def plan_leap(problem: Problem, epsilon: float | None = None, rule: str | None = None) -> RecursionPlan:
+    """Thesis Algorithms 1 and 2: takeoff forward from rest, flight from a searched seed,
+    landing backward from rest; transitions at the crossings."""
+    started = time.perf_counter()
+    eps = epsilon or problem.baseline.epsilon
+    rule = rule or problem.baseline.two_contact_rule
+    moment = _moment_function(problem)
+    path = problem.path
+    s_start = problem.start.s if problem.start.s is not None else 0.0
+    s_end = problem.end.s if problem.end.s is not None else path.s_max
+    takeoff_c, flight_c, landing_c = (problem.phase_contacts(k) for k in range(3))
+    flight_phase = problem.phases[1]
+    if flight_phase.apex is not None:
+        s_apex = problem.apex_s(1)
+        apex_speed = flight_phase.apex.speed
+    else:
+        s_apex, apex_speed = path.highest_s(), 0.0
+    apex_sdot = _speed_to_sdot(problem, s_apex, apex_speed)
+    seed = problem.baseline.flight_seed_s
+    if seed is None:
+        seed = 0.5 * (s_start + s_apex)
+    if not s_start < seed < s_apex:
+        raise PlanningError(f"baseline.flight_seed_s = {seed:.3f} must lie between the start and the apex "
+                            f"s = {s_apex:.3f}")
+    flight_accel = single_contact_rule(problem, flight_c[0], moment)
+    singular = [x for x in singular_points(problem, flight_c[0], s_start, s_end) if s_start < x < s_end]
+    before_apex = [x for x in singular if x < s_apex]
+    if before_apex:
+        # The top lies beyond a point where the board leg is along the path: the only
+        # one-contact curve that passes it goes through (s*, b*); it replaces the seed search.
+        if flight_phase.apex is not None:
+            raise PlanningError(
+                f"the flight apex at s = {s_apex:.4f} lies beyond s = {before_apex[0]:.4f}, where the path is "
+                f"along the leg of {flight_c[0].name}; only one speed crosses that point, so the apex speed "
+                "cannot be chosen"
+            )
+        s_star = before_apex[0]
+        b_star, beta = crossing_state(problem, flight_c[0], s_star, moment)
+        delta = 2e-4
+        b_lo, b_hi = b_star - beta * delta, b_star + beta * delta
+        back, _ = _integrate_across_corners(problem, flight_accel, s_star - delta, math.sqrt(max(b_lo, 0.0)), -eps,
+                                            s_start, s_end, flight_c[0], "flight")
+        ahead, _ = _integrate_across_corners(problem, flight_accel, s_star + delta, math.sqrt(max(b_hi, 0.0)), eps,
+                                             s_start, s_end, flight_c[0], "flight")
+        b_back, b_ahead = _join(back, "flight"), _join(ahead, "flight")
+        t_gap = 2 * delta / math.sqrt(b_star)
+        flight = Curve("flight", np.concatenate([b_back.t, b_ahead.t + b_back.t[-1] + t_gap]),
+                       np.concatenate([b_back.s, b_ahead.s]), np.concatenate([b_back.sdot, b_ahead.sdot]),
+                       stops=b_back.stops + b_ahead.stops)
+        seed, v_seed = s_star, math.sqrt(b_star) * float(np.linalg.norm(path.tangent(s_star)))
+        flight_mode = "singular_crossing"
+        log.info("flight crosses the angle-of-attack singularity at s = %.4f with speed %.4f m/s", seed, v_seed)
+    else:
+        v_seed = _flight_search(problem, flight_accel, seed, s_apex, apex_sdot, eps)
+        sdot_seed = _speed_to_sdot(problem, seed, v_seed)
+        log.info("flight seed: s = %.3f, speed %.4f m/s", seed, v_seed)
+        back, _ = _integrate_across_corners(problem, flight_accel, seed, sdot_seed, -eps, s_start, s_end,
+                                            flight_c[0], "flight")
+        up, _ = _integrate_across_corners(problem, flight_accel, seed, sdot_seed, eps, s_start, s_apex,
+                                          flight_c[0], "flight")
+        top_state = (up[-1].s[-1], up[-1].sdot[-1])
+        down, _ = _integrate_across_corners(problem, flight_accel, top_state[0], top_state[1], eps, s_start,
+                                            s_end, flight_c[0], "flight")
+        flight = _merge(_join(back, "flight"), _merge(_join(up, "flight"), _join(down, "flight"), "flight"),
+                        "flight")
+        flight_mode = "apex_search"
+
+    names = [ph.name for ph in problem.phases]
+    budget = problem.baseline.max_steps
+
+    def two_contact_curve(contacts, forward: bool, fraction: float, k: int):
+        accel, extra_fn, choose = two_contact_rule(problem, contacts, moment, forward, rule, fraction)
+        if forward:
+            c = integrate(accel, s_start, 0.0, eps, (s_start, s_apex), budget, extra_fn)
+        else:
+            c = integrate(accel, s_end, 0.0, -eps, (s_apex, s_end), budget, extra_fn)
+        return _join([c], names[k]), choose
+
+    def assemble(takeoff, to_choose, landing, la_choose, c1, c2):
+        tr1 = find_transition(takeoff.s, takeoff.sdot, flight.s, flight.sdot, names=(names[0], names[1]), prefer=c1)
+        tr2 = find_transition(flight.s, flight.sdot, landing.s, landing.sdot, names=(names[1], names[2]), prefer=c2)
+        bounds = [(s_start, 0.0), (tr1.s, tr1.sdot), (tr2.s, tr2.sdot), (s_end, 0.0)]
+        slices = [
+            _slice(c, bounds[k][0], bounds[k + 1][0], bounds[k], bounds[k + 1])
+            for k, c in enumerate((takeoff, flight, landing))
+        ]
+        samples, phases, impulses = _samples(problem, slices, [to_choose, flight_accel, la_choose], moment)
+        trs = [_transition_dict(problem, names[0], names[1], tr1), _transition_dict(problem, names[1], names[2], tr2)]
+        return samples, phases, impulses, trs, [tr1, tr2]
+
+    # The thesis picks the two-contact (u, f_t) pairs "by trial". The rule's fraction of the fastest
+    # acceleration is tried from 1 (fastest) down, landing first at full braking, and every
+    # pairing of the curves' crossings is assembled; the first plan whose forces all lie in
+    # their sets is kept. Without one, the fastest plan is reported with its first violation.
+    fractions = (1.0, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.2, 0.1)
+    fallback = None
+    tried = 0
+    chosen = None
+    for lam_land in fractions[::2]:
+        landing, la_choose = two_contact_curve(landing_c, False, lam_land, 2)
+        for lam_take in fractions:
+            takeoff, to_choose = two_contact_curve(takeoff_c, True, lam_take, 0)
+            try:
+                first, _, _ = exact_crossings(takeoff.s, takeoff.sdot, flight.s, flight.sdot)
+                second, _, _ = exact_crossings(flight.s, flight.sdot, landing.s, landing.sdot)
+            except NoTransitionError:
+                continue
+            for c1 in first:
+                for c2 in reversed(second):
+                    if not c1[0] < c2[0]:
+                        continue
+                    tried += 1
+                    parts = assemble(takeoff, to_choose, landing, la_choose, c1[0], c2[0])
+                    feasible = _first_violation(problem, parts[0], parts[1]) is None
+                    if fallback is None:
+                        fallback = (parts, takeoff, landing, lam_take, lam_land)
+                    if feasible:
+                        chosen = (parts, takeoff, landing, lam_take, lam_land)
+                        break
+                if chosen:
+                    break
+            if chosen:
+                break
+        if chosen:
+            break
+    if fallback is None:
+        # no pairing of crossings at all: report the fastest curves' gap
+        landing, _ = two_contact_curve(landing_c, False, 1.0, 2)
+        takeoff, _ = two_contact_curve(takeoff_c, True, 1.0, 0)
+        find_transition(takeoff.s, takeoff.sdot, flight.s, flight.sdot, names=(names[0], names[1]))
+        find_transition(flight.s, flight.sdot, landing.s, landing.sdot, names=(names[1], names[2]))
+        raise PlanningError("the takeoff, flight and landing curves cross, but never in that order along the path")
+    (samples, phases, impulses, trs, transitions), takeoff, landing, lam_take, lam_land = chosen or fallback
+    extra = {
+        "planner": "leap", "two_contact_rule": rule, "flight_mode": flight_mode,
+        "flight_seed_s": seed, "flight_seed_speed": v_seed,
+        "apex_s": s_apex, "apex_speed": apex_speed,
+        "takeoff_fraction": lam_take, "landing_fraction": lam_land, "pairings_tried": tried,
+        "curve_stops": {c.label: c.stops for c in (takeoff, flight, landing)},
+    }
+    sol = _solution(problem, samples, phases, trs, impulses, time.perf_counter() - started, eps, extra)
+    if chosen is None:
+        sol.message += f" (no trial of {tried} pairings of the two-contact rule gave a feasible plan)"
+    return RecursionPlan(sol, [takeoff, flight, landing], transitions)
+
+
+# --------------------------------------------------------------------------- entry point
+
+
+def planner_kind(problem: Problem) -> str:
+    """Which baseline planner applies: "walking", "leap", or raise SolverError saying why none."""
+    counts = [len(ph.contacts) for ph in problem.phases]
+    if problem.motion is not None:
+        raise SolverError(
+            "the recursion baseline plans motions from apex states or rest; this problem prescribes its "
+            "motion ([motion]): check it with --solver qp (feasible tension interval) or --solver nlp"
+        )
+    if all(c == 1 for c in counts) and all(ph.apex is not None for ph in problem.phases):
+        return "walking"
+    if counts == [2, 1, 2]:
+        return "leap"
+    raise SolverError(
+        "the recursion baseline plans walking (one contact and an apex in every phase) or a leap "
+        f"(two contacts, one, two); this problem's phases have {counts} contacts"
+    )
+
+
+def plan(problem: Problem, epsilon: float | None = None, rule: str | None = None) -> RecursionPlan:
+    """Plan a problem with the baseline; failures become a Solution with status "failed"."""
+    started = time.perf_counter()
+    kind = planner_kind(problem)
+    try:
+        if kind == "walking":
+            return plan_walking(problem, epsilon)
+        return plan_leap(problem, epsilon, rule)
+    except (NoTransitionError, PlanningError, SingularConfigurationError) as exc:
+        return RecursionPlan(_failed(problem, str(exc), time.perf_counter() - started), [], [])
