@@ -56,11 +56,76 @@ def _cmd_check_solution(args: argparse.Namespace) -> int:
     return EXIT_OK if report.passed else EXIT_CHECK_FAILED
 
 
+def _cmd_solve(args: argparse.Namespace) -> int:
+    import time
+
+    from optimizer.output import write_result
+    from optimizer.plots import standard_figures
+    from optimizer.solvers import default_solver, get_solver, verify
+    from problems import load_problem
+
+    started = time.perf_counter()
+    problem = load_problem(args.problem)
+    solver_name = args.solver or default_solver()
+    solve = get_solver(solver_name)
+    _progress(args, f"solving {problem.name} with {solver_name} ...")
+    output = solve(problem, args)
+    solution = output.solution
+    report = verify(solution)
+    out = args.out or f"results/{problem.name}/{solver_name}"
+    figures = standard_figures(
+        solution, baseline=output.baseline, tension_limits=problem.limits.tension, curves=output.curves
+    ) if len(solution.samples.t) else {}
+    _progress(args, f"writing {out} ...")
+    write_result(out, solution, figures, extra_files=output.files)
+    print(_summary(solution, report, out, time.perf_counter() - started))
+    return EXIT_OK if solution.is_feasible_status else EXIT_CHECK_FAILED
+
+
+def _progress(args: argparse.Namespace, text: str) -> None:
+    if sys.stderr.isatty() or args.verbose:
+        print(text, file=sys.stderr, flush=True)
+
+
+def _summary(solution, report, out: str, wall: float) -> str:
+    lines = [f"{solution.problem} / {solution.solver}: {solution.status.value}", f"  {solution.message}"]
+    if solution.objective:
+        lines.append(f"  objective  {solution.objective['name']} = {solution.objective['value']:.6g}")
+    if "duration_s" in solution.metrics:
+        lines.append(f"  duration   {solution.metrics['duration_s']:.3f} s")
+    for tr in solution.transitions:
+        poly = tr.get("polyfit")
+        extra = f" (polyfit s = {poly['s']:.4f}, {poly['speed']:.3f} m/s)" if poly else ""
+        lines.append(f"  transition {tr['from']} -> {tr['to']} at s = {tr['s']:.4f} m, {tr['speed']:.3f} m/s{extra}")
+    if solution.corner_impulses:
+        lines.append(f"  corners    {len(solution.corner_impulses)} crossed with rule "
+                     f"{solution.corner_impulses[0].get('rule')}")
+    it = solution.solve.get("iterations")
+    solve_time = solution.solve.get("wall_time_s")
+    lines.append("  solve      " + ", ".join(
+        x for x in (f"{it} iterations" if it is not None else "", f"{solve_time:.3f} s" if solve_time else "") if x
+    ))
+    lines.append(f"  check      {'passed' if report.passed else 'FAILED: ' + ', '.join(report.failed)}")
+    lines.append(f"  wall time  {wall:.2f} s; written to {out}/")
+    return "\n".join(lines)
+
+
 COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], int], str]] = {
     "list": (_cmd_list, "list the shipped problems, one line each"),
     "show": (_cmd_show, "validate a problem and describe it"),
     "check-solution": (_cmd_check_solution, "recompute every physics invariant of a solution.json"),
+    "solve": (_cmd_solve, "solve a problem and write solution.json and figures"),
 }
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not value > 0 or value != value or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
+    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -71,6 +136,14 @@ def build_parser() -> argparse.ArgumentParser:
         p = sub.add_parser(name, help=help_text, description=help_text)
         if name == "show":
             p.add_argument("problem", help="a shipped problem name (see `mcsynth list`) or a TOML path")
+        elif name == "solve":
+            from optimizer.solvers import SOLVERS
+
+            p.add_argument("problem", help="a shipped problem name (see `mcsynth list`) or a TOML path")
+            p.add_argument("--solver", choices=list(SOLVERS), help="which solver (default: the best available)")
+            p.add_argument("--out", help="result folder (default results/<problem>/<solver>)")
+            p.add_argument("--epsilon", type=_positive, help="[s] recursion time step (overrides [baseline])")
+            p.add_argument("--rule", choices=["fastest", "least_effort"], help="recursion two-contact rule")
         elif name == "check-solution":
             p.add_argument("file", help="a solution.json")
             p.add_argument("--dense", action="store_true", help="also check the refined `dense` samples")

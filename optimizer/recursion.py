@@ -46,11 +46,11 @@ from models.errors import McsynthError, SingularConfigurationError, SolverError
 from models.force_rows import phase_rows, tension_interval_at, u_interval_at
 from models.multicontact import planar_reaction_forces
 from models.paths import Polyline
-from models.single_contact import acceleration_terms, attack_denominator, path_acceleration
+from models.single_contact import attack_denominator, path_acceleration
 from optimizer.phase_curve import AccelerationUnavailable, PhaseCurve, Stop, integrate
 from optimizer.solution import Samples, Solution, Status
 from optimizer.transitions import NoTransitionError, Transition, exact_crossings, find_transition
-from problems.schema import Problem
+from problems import Problem
 
 log = logging.getLogger(__name__)
 
@@ -127,13 +127,15 @@ def single_contact_rule(problem: Problem, contact: Contact, moment: Callable[[fl
 
 def two_contact_rule(
     problem: Problem, contacts: tuple[Contact, Contact], moment: Callable[[float], float],
-    forward: bool, rule: str, fraction: float = 1.0,
+    forward: bool, rule: str, fraction: float = 1.0, cap: SpeedCap | None = None, epsilon: float = 0.0,
 ):
     """(u, f_t) chooser of a two-contact phase; returns (accel, extra, choose) callbacks.
 
     u = u_slow + fraction (u_fast - u_slow), with u_fast the feasible u farthest in the
     direction of travel and u_slow the feasible u nearest zero; fraction 1 is the
-    ``fastest`` rule, ``least_effort`` uses 1/2 and the least-effort tension.
+    ``fastest`` rule, ``least_effort`` uses 1/2 and the least-effort tension. With a ``cap``
+    (:func:`speed_cap`), u is also limited so that the state after the next step of
+    ``epsilon`` [s] stays below it.
     """
     path, mass, g = problem.path, problem.body.mass, problem.body.gravity
     bounds = problem.limits.tension
@@ -160,6 +162,11 @@ def two_contact_rule(
             )
         u_slow = min(max(0.0, iv.lo), iv.hi)
         u = u_slow + (fraction if rule == "fastest" else 0.5 * fraction) * (u_fast - u_slow)
+        if cap is not None and epsilon != 0.0:
+            # (s_dot + u eps)^2 <= cap(s + s_dot eps): the speed after one step stays controllable
+            limit = math.sqrt(max(cap(s + sdot * epsilon), 0.0))
+            u_cap = (limit - sdot) / epsilon
+            u = min(u, u_cap) if forward else max(u, u_cap)
         # stay a hair inside the binding rows so that rounding cannot put a force outside its set
         u -= math.copysign(1e-9 * max(1.0, abs(u)), 1.0 if forward else -1.0)
         u = min(max(u, iv.lo), iv.hi)
@@ -189,6 +196,62 @@ def two_contact_rule(
         return {"tension": t}
 
     return accel, extra, choose
+
+
+# --------------------------------------------------------------------------- speed caps
+
+
+@dataclass(frozen=True)
+class SpeedCap:
+    """Largest b = s_dot^2 on a grid from which a two-contact phase can go on to its horizon."""
+
+    s: np.ndarray
+    b_max: np.ndarray
+
+    def __call__(self, s: float) -> float:
+        # the smaller of the two grid values around s: conservative between stages
+        i = int(np.clip(np.searchsorted(self.s, s) - 1, 0, len(self.s) - 2))
+        return float(min(self.b_max[i], self.b_max[i + 1]))
+
+
+def speed_cap(
+    problem: Problem, contacts: tuple[Contact, Contact], moment: Callable[[float], float],
+    anchor: float, horizon: float, points: int = 601, b_ceiling: float = 100.0, safety: float = 0.95,
+) -> SpeedCap:
+    """The controllable (or, integrating backward, reachable) speed bound of a two-contact phase.
+
+    On a grid from the horizon back to the anchor, each stage keeps the largest b_i for which
+    some (u_i, f_t,i) satisfies every force row and the tension bounds and moves to a state
+    below the next stage's bound, b_{i+1} = b_i + 2 u_i ds (SPEC section 8): a small LP in
+    (u, b, f_t) per stage. A phase integrated from ``anchor`` towards ``horizon`` that stays
+    below this bound can always go on; one that rises above it must leave its force sets
+    before the horizon (the fastest greedy choice does exactly that on a tight bend). The bound
+    is scaled by ``safety`` < 1: the stages hold u over a grid step, the integrator does not.
+    """
+    from scipy.optimize import linprog
+
+    path, mass, g = problem.path, problem.body.mass, problem.body.gravity
+    grid = np.linspace(horizon, anchor, points)  # from the horizon back to the anchor
+    p, dp, ddp = path.evaluate(grid)
+    rows = phase_rows(p, dp, ddp, contacts, mass, g, s=grid)
+    bounds_t = problem.limits.tension or (None, None)
+    b_max = np.empty(points)
+    b_max[0] = b_ceiling
+    for i in range(1, points):
+        ds = grid[i - 1] - grid[i]  # signed step from stage i towards stage i-1 (towards the horizon)
+        m = moment(grid[i])
+        # variables (u, b, f): rows  -(cu u + cb b + ct f) <= c0 + cm m
+        A = -np.column_stack([rows.cu[i], rows.cb[i], rows.ct[i]])
+        rhs = rows.c0[i] + rows.cm[i] * m
+        # next state: 0 <= b + 2 u ds <= b_max[i-1]
+        A = np.vstack([A, [2 * ds, 1.0, 0.0], [-2 * ds, -1.0, 0.0]])
+        rhs = np.concatenate([rhs, [b_max[i - 1], 0.0]])
+        res = linprog([0.0, -1.0, 0.0], A_ub=A, b_ub=rhs,
+                      bounds=[(None, None), (0.0, b_ceiling), bounds_t], method="highs")
+        b_max[i] = res.x[1] if res.status == 0 else -1.0
+    order = np.argsort(grid)
+    return SpeedCap(grid[order], safety * b_max[order])
+
 
 
 # --------------------------------------------------------------------------- corners
@@ -530,35 +593,6 @@ def singular_points(problem: Problem, contact: Contact, lo: float, hi: float, n:
     return [float(brentq(sine, grid[k], grid[k + 1], xtol=1e-13)) for k in np.nonzero(d[:-1] * d[1:] < 0)[0]]
 
 
-def crossing_state(problem: Problem, contact: Contact, s_star: float, moment: Callable[[float], float],
-                   h: float = 1e-5) -> tuple[float, float]:
-    """(b*, db/ds) of the one phase curve that crosses a singular point s* of one contact.
-
-    At s* the denominator d of u = (n0 + n1 b)/d vanishes, so a finite u needs
-    n0 + n1 b* = 0. Writing b = b* + beta (s - s*) and u = beta/2 (since u = 1/2 db/ds)
-    and expanding to first order gives beta (d' - 2 n1) = 2 (n0' + n1' b*).
-    """
-    path, mass, g = problem.path, problem.body.mass, problem.body.gravity
-
-    def terms(x: float):
-        p, dp, ddp = path.evaluate(x)
-        return np.array(acceleration_terms(p, dp, ddp, contact, mass, g, moment(x)), float)
-
-    n0, n1, _ = terms(s_star)
-    lo, hi = max(s_star - h, 0.0), min(s_star + h, path.s_max)
-    dn0, dn1, dd = (terms(hi) - terms(lo)) / (hi - lo)
-    if abs(n1) < 1e-12:
-        raise PlanningError(f"the singular point s = {s_star:.4f} of {contact.name} cannot be crossed (n1 = 0)")
-    b_star = -n0 / n1
-    if b_star <= 0:
-        raise PlanningError(
-            f"the one-contact phase on {contact.name} cannot cross s = {s_star:.4f}, where the path "
-            "tangent is along the leg: no speed gives a finite acceleration there"
-        )
-    beta = 2.0 * (dn0 + dn1 * b_star) / (dd - 2.0 * n1)
-    return float(b_star), float(beta)
-
-
 # --------------------------------------------------------------------------- leap
 
 
@@ -591,9 +625,31 @@ def _flight_search(problem: Problem, accel, seed: float, s_apex: float, apex_sdo
     return hi_v
 
 
+def _flight_curve(problem: Problem, accel, contact: Contact, seed: float, sdot_seed: float, eps: float,
+                  s_start: float, s_end: float, s_apex: float | None) -> Curve:
+    """The one-contact curve through (seed, sdot_seed), backward to s_start and forward to s_end
+    (through the apex, where one is aimed at: forward integration then restarts from it so that a
+    zero apex speed does not end the curve)."""
+    back, _ = _integrate_across_corners(problem, accel, seed, sdot_seed, -eps, s_start, s_end, contact, "flight")
+    if s_apex is None:
+        ahead, _ = _integrate_across_corners(problem, accel, seed, sdot_seed, eps, s_start, s_end, contact, "flight")
+        return _merge(_join(back, "flight"), _join(ahead, "flight"), "flight")
+    up, _ = _integrate_across_corners(problem, accel, seed, sdot_seed, eps, s_start, s_apex, contact, "flight")
+    down, _ = _integrate_across_corners(problem, accel, up[-1].s[-1], up[-1].sdot[-1], eps, s_start, s_end,
+                                        contact, "flight")
+    return _merge(_join(back, "flight"), _merge(_join(up, "flight"), _join(down, "flight"), "flight"), "flight")
+
+
 def plan_leap(problem: Problem, epsilon: float | None = None, rule: str | None = None) -> RecursionPlan:
-    """Thesis Algorithms 1 and 2: takeoff forward from rest, flight from a searched seed,
-    landing backward from rest; transitions at the crossings."""
+    """Thesis Algorithms 1 and 2: takeoff forward from rest, flight through a seed, landing backward
+    from rest; transitions at the crossings.
+
+    The flight's seed speed: with an apex in the flight phase of the file, the thesis's bisection
+    for the speed that reaches it with the apex speed asked; without one (on a smooth top the
+    vertical velocity is zero there at any speed, so "reaching the vertical apex" does not fix the
+    speed) the seed speeds of ``baseline.flight_speed_range`` are tried in turn, as the thesis
+    tried its candidates, and the first whose plan keeps every force in its set is kept.
+    """
     started = time.perf_counter()
     eps = epsilon or problem.baseline.epsilon
     rule = rule or problem.baseline.two_contact_rule
@@ -602,138 +658,130 @@ def plan_leap(problem: Problem, epsilon: float | None = None, rule: str | None =
     s_start = problem.start.s if problem.start.s is not None else 0.0
     s_end = problem.end.s if problem.end.s is not None else path.s_max
     takeoff_c, flight_c, landing_c = (problem.phase_contacts(k) for k in range(3))
+    names = [ph.name for ph in problem.phases]
     flight_phase = problem.phases[1]
-    if flight_phase.apex is not None:
-        s_apex = problem.apex_s(1)
-        apex_speed = flight_phase.apex.speed
-    else:
-        s_apex, apex_speed = path.highest_s(), 0.0
-    apex_sdot = _speed_to_sdot(problem, s_apex, apex_speed)
     seed = problem.baseline.flight_seed_s
     if seed is None:
-        seed = 0.5 * (s_start + s_apex)
-    if not s_start < seed < s_apex:
-        raise PlanningError(f"baseline.flight_seed_s = {seed:.3f} must lie between the start and the apex "
-                            f"s = {s_apex:.3f}")
+        seed = 0.5 * (s_start + s_end)
+    if not s_start < seed < s_end:
+        raise PlanningError(f"baseline.flight_seed_s = {seed:.3f} must lie inside the path ({s_start:g}, {s_end:.3f})")
     flight_accel = single_contact_rule(problem, flight_c[0], moment)
-    singular = [x for x in singular_points(problem, flight_c[0], s_start, s_end) if s_start < x < s_end]
-    before_apex = [x for x in singular if x < s_apex]
-    if before_apex:
-        # The top lies beyond a point where the board leg is along the path: the only
-        # one-contact curve that passes it goes through (s*, b*); it replaces the seed search.
-        if flight_phase.apex is not None:
-            raise PlanningError(
-                f"the flight apex at s = {s_apex:.4f} lies beyond s = {before_apex[0]:.4f}, where the path is "
-                f"along the leg of {flight_c[0].name}; only one speed crosses that point, so the apex speed "
-                "cannot be chosen"
-            )
-        s_star = before_apex[0]
-        b_star, beta = crossing_state(problem, flight_c[0], s_star, moment)
-        delta = 2e-4
-        b_lo, b_hi = b_star - beta * delta, b_star + beta * delta
-        back, _ = _integrate_across_corners(problem, flight_accel, s_star - delta, math.sqrt(max(b_lo, 0.0)), -eps,
-                                            s_start, s_end, flight_c[0], "flight")
-        ahead, _ = _integrate_across_corners(problem, flight_accel, s_star + delta, math.sqrt(max(b_hi, 0.0)), eps,
-                                             s_start, s_end, flight_c[0], "flight")
-        b_back, b_ahead = _join(back, "flight"), _join(ahead, "flight")
-        t_gap = 2 * delta / math.sqrt(b_star)
-        flight = Curve("flight", np.concatenate([b_back.t, b_ahead.t + b_back.t[-1] + t_gap]),
-                       np.concatenate([b_back.s, b_ahead.s]), np.concatenate([b_back.sdot, b_ahead.sdot]),
-                       stops=b_back.stops + b_ahead.stops)
-        seed, v_seed = s_star, math.sqrt(b_star) * float(np.linalg.norm(path.tangent(s_star)))
-        flight_mode = "singular_crossing"
-        log.info("flight crosses the angle-of-attack singularity at s = %.4f with speed %.4f m/s", seed, v_seed)
+    s_apex = problem.apex_s(1) if flight_phase.apex is not None else None
+    if s_apex is not None:
+        # a one-contact curve cannot pass a point where its leg is along the path (SPEC section 4)
+        for x in singular_points(problem, flight_c[0], s_start, s_end):
+            if min(seed, s_apex) < x < max(seed, s_apex):
+                raise PlanningError(
+                    f"the flight seed s = {seed:.4f} and the flight apex s = {s_apex:.4f} lie on either side of "
+                    f"s = {x:.4f}, where the path is along the leg of {flight_c[0].name} (angle of attack "
+                    f"zero): no one-contact curve joins them; move baseline.flight_seed_s past {x:.4f}"
+                )
+        apex_sdot = _speed_to_sdot(problem, s_apex, flight_phase.apex.speed)
+        v = _flight_search(problem, flight_accel, seed, s_apex, apex_sdot, eps)
+        seeds = [(seed, _speed_to_sdot(problem, seed, v))]
     else:
-        v_seed = _flight_search(problem, flight_accel, seed, s_apex, apex_sdot, eps)
-        sdot_seed = _speed_to_sdot(problem, seed, v_seed)
-        log.info("flight seed: s = %.3f, speed %.4f m/s", seed, v_seed)
-        back, _ = _integrate_across_corners(problem, flight_accel, seed, sdot_seed, -eps, s_start, s_end,
-                                            flight_c[0], "flight")
-        up, _ = _integrate_across_corners(problem, flight_accel, seed, sdot_seed, eps, s_start, s_apex,
-                                          flight_c[0], "flight")
-        top_state = (up[-1].s[-1], up[-1].sdot[-1])
-        down, _ = _integrate_across_corners(problem, flight_accel, top_state[0], top_state[1], eps, s_start,
-                                            s_end, flight_c[0], "flight")
-        flight = _merge(_join(back, "flight"), _merge(_join(up, "flight"), _join(down, "flight"), "flight"),
-                        "flight")
-        flight_mode = "apex_search"
-
-    names = [ph.name for ph in problem.phases]
+        seeds = None  # taken on the takeoff curve below
+    # the flight lives between the points around the seed where its leg is along the path
+    singular = singular_points(problem, flight_c[0], s_start, s_end)
+    f_lo = max([s_start] + [x + 1e-6 for x in singular if x < seed])
+    f_hi = min([s_end] + [x - 1e-6 for x in singular if x > seed])
     budget = problem.baseline.max_steps
+    # The seed is a place of the flight (thesis: "a point perceived as belonging to the flight"):
+    # the takeoff ends before it and the landing starts after it. Each two-contact curve keeps
+    # below the speed from which its contacts can still carry it to the seed (speed_cap).
+    caps = {
+        0: speed_cap(problem, takeoff_c, moment, s_start, seed),
+        2: speed_cap(problem, landing_c, moment, s_end, seed),
+    }
+    to_accel, to_extra, to_choose = two_contact_rule(problem, takeoff_c, moment, True, rule, 1.0, caps[0], eps)
+    takeoff = _join([integrate(to_accel, s_start, 0.0, eps, (s_start, seed), budget, to_extra)], names[0])
+    la_accel, la_extra, la_choose = two_contact_rule(problem, landing_c, moment, False, rule, 1.0, caps[2], -eps)
+    landing = _join([integrate(la_accel, s_end, 0.0, -eps, (seed, s_end), budget, la_extra)], names[2])
+    if seeds is None:
+        # Without an apex to aim at, the flight curves are tried through states of the takeoff
+        # curve between the flight's lower end and the seed: each candidate then meets the
+        # takeoff by construction (the thesis tried seed speeds; this family is the same one,
+        # labelled by where it leaves the takeoff curve, and cannot miss a narrow window).
+        inside = np.nonzero((takeoff.s > f_lo) & (takeoff.s < seed) & (takeoff.sdot > 0))[0]
+        if len(inside) == 0:
+            raise PlanningError(
+                f"the takeoff curve does not reach the flight's range ({f_lo:.4f}, {seed:.4f}): it stopped with "
+                f"{takeoff.stops[-1]}"
+            )
+        picks = inside[np.unique(np.linspace(0, len(inside) - 1, 60).round().astype(int))][::-1]
+        seeds = [(float(takeoff.s[k]), float(takeoff.sdot[k])) for k in picks]
 
-    def two_contact_curve(contacts, forward: bool, fraction: float, k: int):
-        accel, extra_fn, choose = two_contact_rule(problem, contacts, moment, forward, rule, fraction)
-        if forward:
-            c = integrate(accel, s_start, 0.0, eps, (s_start, s_apex), budget, extra_fn)
-        else:
-            c = integrate(accel, s_end, 0.0, -eps, (s_apex, s_end), budget, extra_fn)
-        return _join([c], names[k]), choose
+    def flight_slice_ok(flight: Curve, a: float, b: float) -> bool:
+        m = (flight.s >= a) & (flight.s <= b)
+        if not m.any():
+            return True
+        x = np.clip(flight.s[m], 0.0, path.s_max)
+        p, dp, ddp = path.evaluate(x)
+        rows = phase_rows(p, dp, ddp, flight_c, problem.body.mass, problem.body.gravity, s=x)
+        mom = np.array([moment(v) for v in x])
+        margins = rows.c0 + rows.cb * (flight.sdot[m] ** 2)[:, None] + rows.cm * mom[:, None]
+        return bool(margins.min() >= -1e-6 * problem.body.mass * problem.body.gravity)
 
-    def assemble(takeoff, to_choose, landing, la_choose, c1, c2):
-        tr1 = find_transition(takeoff.s, takeoff.sdot, flight.s, flight.sdot, names=(names[0], names[1]), prefer=c1)
-        tr2 = find_transition(flight.s, flight.sdot, landing.s, landing.sdot, names=(names[1], names[2]), prefer=c2)
-        bounds = [(s_start, 0.0), (tr1.s, tr1.sdot), (tr2.s, tr2.sdot), (s_end, 0.0)]
-        slices = [
-            _slice(c, bounds[k][0], bounds[k + 1][0], bounds[k], bounds[k + 1])
-            for k, c in enumerate((takeoff, flight, landing))
-        ]
-        samples, phases, impulses = _samples(problem, slices, [to_choose, flight_accel, la_choose], moment)
-        trs = [_transition_dict(problem, names[0], names[1], tr1), _transition_dict(problem, names[1], names[2], tr2)]
-        return samples, phases, impulses, trs, [tr1, tr2]
-
-    # The thesis picks the two-contact (u, f_t) pairs "by trial". The rule's fraction of the fastest
-    # acceleration is tried from 1 (fastest) down, landing first at full braking, and every
-    # pairing of the curves' crossings is assembled; the first plan whose forces all lie in
-    # their sets is kept. Without one, the fastest plan is reported with its first violation.
-    fractions = (1.0, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.2, 0.1)
-    fallback = None
-    tried = 0
+    first_plan = None
     chosen = None
-    for lam_land in fractions[::2]:
-        landing, la_choose = two_contact_curve(landing_c, False, lam_land, 2)
-        for lam_take in fractions:
-            takeoff, to_choose = two_contact_curve(takeoff_c, True, lam_take, 0)
-            try:
-                first, _, _ = exact_crossings(takeoff.s, takeoff.sdot, flight.s, flight.sdot)
-                second, _, _ = exact_crossings(flight.s, flight.sdot, landing.s, landing.sdot)
-            except NoTransitionError:
-                continue
-            for c1 in first:
-                for c2 in reversed(second):
-                    if not c1[0] < c2[0]:
-                        continue
-                    tried += 1
-                    parts = assemble(takeoff, to_choose, landing, la_choose, c1[0], c2[0])
-                    feasible = _first_violation(problem, parts[0], parts[1]) is None
-                    if fallback is None:
-                        fallback = (parts, takeoff, landing, lam_take, lam_land)
-                    if feasible:
-                        chosen = (parts, takeoff, landing, lam_take, lam_land)
-                        break
-                if chosen:
+    trials = 0
+    last_error: Exception | None = None
+    for seed_s, seed_sdot in seeds:
+        flight = _flight_curve(problem, flight_accel, flight_c[0], seed_s, seed_sdot, eps, f_lo, f_hi, s_apex)
+        v = (seed_s, seed_sdot)
+        try:
+            first, _, _ = exact_crossings(takeoff.s, takeoff.sdot, flight.s, flight.sdot)
+            second, _, _ = exact_crossings(flight.s, flight.sdot, landing.s, landing.sdot)
+            if not first:
+                find_transition(takeoff.s, takeoff.sdot, flight.s, flight.sdot, names=(names[0], names[1]))
+            if not second:
+                find_transition(flight.s, flight.sdot, landing.s, landing.sdot, names=(names[1], names[2]))
+        except NoTransitionError as exc:
+            last_error = exc
+            continue
+        for c1 in first:
+            for c2 in reversed(second):
+                if not (c1[0] < seed < c2[0] or (c1[0] <= seed and abs(c1[0] - v[0]) < 1e-6 and c2[0] > seed)):
+                    continue
+                trials += 1
+                if not flight_slice_ok(flight, c1[0], c2[0]) and first_plan is not None:
+                    continue
+                tr1 = find_transition(takeoff.s, takeoff.sdot, flight.s, flight.sdot, names=(names[0], names[1]),
+                                      prefer=c1[0])
+                tr2 = find_transition(flight.s, flight.sdot, landing.s, landing.sdot, names=(names[1], names[2]),
+                                      prefer=c2[0])
+                bounds = [(s_start, 0.0), (tr1.s, tr1.sdot), (tr2.s, tr2.sdot), (s_end, 0.0)]
+                slices = [_slice(c, bounds[k][0], bounds[k + 1][0], bounds[k], bounds[k + 1])
+                          for k, c in enumerate((takeoff, flight, landing))]
+                samples, phases, impulses = _samples(problem, slices, [to_choose, flight_accel, la_choose], moment)
+                plan_ = (samples, phases, impulses, [tr1, tr2], flight, v)
+                if first_plan is None:
+                    first_plan = plan_
+                if _first_violation(problem, samples, phases) is None:
+                    chosen = plan_
                     break
             if chosen:
                 break
         if chosen:
             break
-    if fallback is None:
-        # no pairing of crossings at all: report the fastest curves' gap
-        landing, _ = two_contact_curve(landing_c, False, 1.0, 2)
-        takeoff, _ = two_contact_curve(takeoff_c, True, 1.0, 0)
-        find_transition(takeoff.s, takeoff.sdot, flight.s, flight.sdot, names=(names[0], names[1]))
-        find_transition(flight.s, flight.sdot, landing.s, landing.sdot, names=(names[1], names[2]))
-        raise PlanningError("the takeoff, flight and landing curves cross, but never in that order along the path")
-    (samples, phases, impulses, trs, transitions), takeoff, landing, lam_take, lam_land = chosen or fallback
+    if first_plan is None:
+        if last_error is not None:
+            raise last_error
+        raise PlanningError(
+            f"no crossing of the takeoff curve before the flight seed s = {seed:.3f} pairs with a crossing of "
+            "the landing curve after it"
+        )
+    samples, phases, impulses, transitions, flight, (seed_s, seed_sdot) = chosen or first_plan
+    trs = [_transition_dict(problem, names[k], names[k + 1], tr) for k, tr in enumerate(transitions)]
+    seed_speed = seed_sdot * float(np.linalg.norm(path.tangent(seed_s)))
     extra = {
-        "planner": "leap", "two_contact_rule": rule, "flight_mode": flight_mode,
-        "flight_seed_s": seed, "flight_seed_speed": v_seed,
-        "apex_s": s_apex, "apex_speed": apex_speed,
-        "takeoff_fraction": lam_take, "landing_fraction": lam_land, "pairings_tried": tried,
+        "planner": "leap", "two_contact_rule": rule, "flight_seed_s": seed_s, "flight_seed_speed": seed_speed,
+        "flight_apex_s": s_apex, "flight_range": [f_lo, f_hi], "seeds_tried": len(seeds), "pairings_tried": trials,
         "curve_stops": {c.label: c.stops for c in (takeoff, flight, landing)},
     }
     sol = _solution(problem, samples, phases, trs, impulses, time.perf_counter() - started, eps, extra)
     if chosen is None:
-        sol.message += f" (no trial of {tried} pairings of the two-contact rule gave a feasible plan)"
+        sol.message += f" (none of {len(seeds)} flight seeds gave a feasible plan)"
     return RecursionPlan(sol, [takeoff, flight, landing], transitions)
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from problems.schema import Problem
+from problems import Problem
 
 
 def _fmt_pair(v) -> str:

@@ -409,10 +409,8 @@ def sample_motion(problem: Any, n_samples: int | None = None, times: Any = None)
     ts: list[np.ndarray] = []
     ph: list[np.ndarray] = []
     for i, (t0, t1) in enumerate(bounds):
-        last = i == len(bounds) - 1
-        inside = t[(t > t0) & ((t < t1) | (last & (t <= t1)))]
-        seg = np.concatenate([[t0], inside, [] if last and inside.size and inside[-1] == t1 else [t1]])
-        seg = np.unique(seg)
+        inside = t[(t > t0) & (t < t1)]
+        seg = np.unique(np.concatenate([[t0], inside, [t1]]))
         ts.append(seg)
         ph.append(np.full(seg.shape, i))
     tt = np.concatenate(ts)

@@ -1,0 +1,1133 @@
+"""The fixed-geometry convex layer: LP and QP along a fixed path (SPEC section 8).
+
+With the path, the contacts and the phase-switch points fixed, s is discretised
+on a grid (:class:`FixedGrid`). Per grid point j the unknowns are the path
+acceleration u_j, b_j = s_dot_j^2 >= 0 and, in a two-contact phase, the tension
+f_t,j; the dynamics are ``b_{j+1} = b_j + 2 u_j (s_{j+1} - s_j)`` (constant s_ddot
+between points, so the same ``b`` grid is exact for the time stamps below); every
+cone row, unilateral bound and tension limit is linear (:mod:`models.force_rows`).
+Hence
+
+* feasibility is an LP, and so is the largest final speed;
+* an effort along the path, ``sum_j w_j sum_c |f_c,j|^2`` with trapezoid weights
+  w_j [m] in s, is a sparse convex QP. It is not the NLP's effort (an integral
+  over time): compare the two layers on feasibility and on the largest final
+  speed, where they must agree (SPEC section 8).
+
+Phase switches are grid points taken twice, once per phase, with the same s and
+b (the state must be feasible in both phases at the instant of the switch);
+corners of a polyline are taken twice too, with the corner rule's jump
+``b+ = rho b-`` (SPEC section 10.3). Where the apex speed of a phase is given,
+its grid point carries that speed (or the ``[search] apex_speed`` bounds).
+
+Backends go through qpsolvers: Clarabel (interior point) for LPs, chosen by
+measurement (it holds at 10^4 grid points where OSQP runs out of iterations),
+OSQP for QPs; a found answer is trusted only once :meth:`Solution.check` has
+recomputed its residuals from the samples (an OSQP answer that fails is solved
+again with Clarabel). An infeasible LP is answered by an elastic LP (a slack
+on every row, their sum minimised): the largest slack names the constraint,
+contact and sample that cannot hold.
+
+A prescribed motion (``[motion]``) leaves only the tensions free: each sample's
+tension lies in its closed-form interval (:mod:`optimizer.tension`), and the
+best profile is a small QP (least squared force over time, plus the problem's
+penalty on the tension rate).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+
+from models.errors import ProblemError, SolverError
+from models.force_rows import ForceRows, phase_rows
+from models.paths import Polyline
+from optimizer.solution import Samples, Solution, Status
+from optimizer.tension import TENSION_LOWER, TENSION_UPPER, sample_motion, tension_interval
+
+logger = logging.getLogger(__name__)
+
+OBJECTIVES = ("feasibility", "max_speed", "effort")
+#: [m/s] The fastest CoM speed the layer considers: keeps every LP bounded.
+SPEED_CAP = 20.0
+#: [m/s] Least CoM speed at interior grid points, so that the motion moves
+#: (two consecutive points at rest would take infinite time).
+SPEED_FLOOR = 1e-3
+#: Grid points per phase when none are asked for and the problem gives none.
+DEFAULT_POINTS_PER_PHASE = 100
+MIN_POINTS_PER_PHASE = 3
+
+
+# ---------------------------------------------------------------------------
+# the grid
+
+
+@dataclass(frozen=True)
+class CornerJump:
+    """A polyline corner crossed by a corner rule (SPEC section 10.3).
+
+    Attributes
+    ----------
+    stage: index j of the grid stage (j -> j + 1, both at the corner).
+    s: [m] arc length of the corner.
+    rule: the corner rule.
+    speed_ratio: s_dot+ / s_dot- (> 0).
+    t_in, t_out: (2,) unit tangents before and after.
+    """
+
+    stage: int
+    s: float
+    rule: str
+    speed_ratio: float
+    t_in: np.ndarray
+    t_out: np.ndarray
+
+
+@dataclass(frozen=True)
+class FixedGrid:
+    """The discretisation of a fixed-geometry problem (SPEC section 8).
+
+    Attributes
+    ----------
+    problem: the problem.
+    s: [m], (N,), grid points in order; switch points and corners appear twice.
+    phase: (N,) int, phase of each point.
+    delta: [m], (N-1,), s_{j+1} - s_j (0 across a switch or a corner).
+    ratio: (N-1,), b_{j+1} = ratio_j b_j + 2 delta_j u_j (1 but at corners).
+    p, dp, ddp: [m], (N, 2), path at each point (the incoming tangent before a corner).
+    moment: [N m], (N,).
+    rows: per phase, its :class:`ForceRows` on its points.
+    slices: per phase, the slice of its points in the grid.
+    b_lo, b_hi: (N,), bounds on b = s_dot^2: speed floor and cap, start, end, apex.
+    switch_s: [m], the switch points used.
+    tension_limits: [N], (lo, hi) or None.
+    corners: the corner jumps.
+    reach_margin: [m], (N,), least reach margin of the active contacts (+inf where unset).
+    reach_contact: (N,) name of the contact of that margin ("" where unset).
+    """
+
+    problem: Any
+    s: np.ndarray
+    phase: np.ndarray
+    delta: np.ndarray
+    ratio: np.ndarray
+    p: np.ndarray
+    dp: np.ndarray
+    ddp: np.ndarray
+    moment: np.ndarray
+    rows: tuple[ForceRows, ...]
+    slices: tuple[slice, ...]
+    b_lo: np.ndarray
+    b_hi: np.ndarray
+    switch_s: tuple[float, ...]
+    tension_limits: tuple[float, float] | None
+    corners: tuple[CornerJump, ...] = field(default=())
+    reach_margin: np.ndarray | None = None
+    reach_contact: np.ndarray | None = None
+
+    @property
+    def n(self) -> int:
+        return int(self.s.shape[0])
+
+    @property
+    def speed_scale(self) -> np.ndarray:
+        """|p'(s)| (N,): CoM speed = speed_scale * s_dot."""
+        return np.linalg.norm(self.dp, axis=1)
+
+    def where(self, j: int) -> str:
+        """A grid point for a message: "sample 17 (phase takeoff, s = 0.312 m)"."""
+        name = self.problem.phases[int(self.phase[j])].name
+        return f"sample {j} (phase {name}, s = {self.s[j]:.4g} m)"
+
+
+def _switch_points(problem: Any, switch_s: Sequence[float] | None) -> list[float]:
+    n_phases = len(problem.phases)
+    if problem.search.switch_points:
+        if switch_s is None:
+            raise SolverError(
+                f"the qp solver needs fixed switch points: problem {problem.name} frees them "
+                "([search] switch_points = true); pass switch_s (one s per phase switch)"
+            )
+        points = [float(v) for v in switch_s]
+    elif switch_s is not None:
+        points = [float(v) for v in switch_s]
+    else:
+        points = [float(v) for v in problem.switch_s()]
+    if len(points) != n_phases - 1:
+        raise SolverError(f"switch_s needs {n_phases - 1} values (one per phase switch), got {len(points)}")
+    lo, hi = problem.s_start, problem.s_stop
+    prev = lo
+    for i, v in enumerate(points):
+        if not (math.isfinite(v) and prev < v < hi):
+            raise SolverError(
+                f"switch point {i} at s = {v} must lie strictly between {prev:.6g} and {hi:.6g} m"
+            )
+        prev = v
+    return points
+
+
+def _moment_on_s(problem: Any, s: np.ndarray) -> np.ndarray:
+    mo = problem.moment
+    if mo is None:
+        return np.zeros_like(s)
+    if mo.kind == "constant":
+        return np.full_like(s, float(mo.value))
+    if mo.over != "s":
+        raise SolverError(
+            "the fixed-geometry layer takes a moment given over s only (moment.over = \"t\" needs the NLP, "
+            "SPEC section 8)"
+        )
+    return np.asarray(mo.value_at(s), dtype=float)
+
+
+def _corner_ratio(rule: str, corner: Any, contacts: Sequence[Any]) -> float:
+    """s_dot+ / s_dot- across a polyline corner under ``rule`` (SPEC section 10.3)."""
+    t_in, t_out = corner.t_in, corner.t_out
+    where = f"corner at s = {corner.s:.4g} m (vertex {corner.index})"
+    if rule in ("keep_xdot", "keep_zdot"):
+        k = 0 if rule == "keep_xdot" else 1
+        if abs(t_out[k]) < 1e-9:
+            raise SolverError(f"{rule} cannot cross the {where}: the outgoing segment has no {'xz'[k]} motion")
+        ratio = t_in[k] / t_out[k]
+    elif rule == "leg_impulse":
+        if len(contacts) != 1:
+            raise SolverError(f"leg_impulse needs one active contact at the {where}, got {len(contacts)}")
+        r = corner.vertex - contacts[0].position
+        den = r[0] * t_out[1] - r[1] * t_out[0]
+        if abs(den) < 1e-9 * np.linalg.norm(r):
+            raise SolverError(f"leg_impulse cannot cross the {where}: the leg is along the outgoing segment")
+        ratio = (r[0] * t_in[1] - r[1] * t_in[0]) / den
+    else:
+        raise SolverError(f"the {where} needs a corner rule (path.corner_rule)")
+    if not ratio > 0:
+        raise SolverError(f"{rule} would reverse the motion at the {where} (speed ratio {ratio:.3g})")
+    if rule == "leg_impulse":
+        # The impulse (per unit of incoming speed) must push along the leg and lie in the cone.
+        c = contacts[0]
+        impulse = ratio * t_out - t_in
+        if np.linalg.norm(impulse) > 1e-12:
+            margins = c.margins(impulse / np.linalg.norm(impulse) * 1e3)
+            if margins.min() < -1e-6:
+                raise SolverError(
+                    f"leg_impulse at the {where}: the impulse leaves the force set of {c.name} "
+                    f"({c.row_names[int(np.argmin(margins))]})"
+                )
+    return float(ratio)
+
+
+def build_grid(
+    problem: Any,
+    grid_points: int | None = None,
+    switch_s: Sequence[float] | None = None,
+    speed_cap: float = SPEED_CAP,
+) -> FixedGrid:
+    """Discretise a fixed-geometry problem (SPEC section 8).
+
+    Parameters
+    ----------
+    problem: a problem without a ``[motion]``.
+    grid_points: total points (shared among phases by length, at least 3 each);
+        default ``solver.nodes_per_phase`` per phase.
+    switch_s: [m], the switch points, needed where the problem frees them.
+    speed_cap: [m/s], the fastest CoM speed considered.
+
+    Raises
+    ------
+    SolverError: a prescribed motion, free switch points without ``switch_s``,
+        a moment over time, a polyline corner the rule cannot cross.
+    SingularConfigurationError: angle of attack zero on a one-contact point.
+    """
+    if problem.motion is not None:
+        raise SolverError(
+            f"problem {problem.name} prescribes its motion ([motion]): the grid in s needs a free, monotone "
+            "motion; use optimizer.tension.motion_tension_interval"
+        )
+    switches = _switch_points(problem, switch_s)
+    n_phases = len(problem.phases)
+    edges = [problem.s_start, *switches, problem.s_stop]
+    total = edges[-1] - edges[0]
+    if grid_points is None:
+        grid_points = int(getattr(problem.solver, "nodes_per_phase", DEFAULT_POINTS_PER_PHASE)) * n_phases
+    if grid_points < MIN_POINTS_PER_PHASE * n_phases:
+        raise SolverError(f"grid_points must be at least {MIN_POINTS_PER_PHASE * n_phases}, got {grid_points}")
+    path = problem.path
+    corners = []
+    rule = None
+    if isinstance(path, Polyline):
+        corners = [c for c in path.corners() if edges[0] < c.s < edges[-1]]
+        rule = path.corner_rule
+        for c in corners:
+            if any(abs(c.s - e) < 1e-9 for e in edges[1:-1]):
+                raise SolverError(f"the corner at s = {c.s:.4g} m coincides with a phase switch; move the switch")
+        if corners and rule is None:
+            raise SolverError(
+                f"the polyline has corners (first at s = {corners[0].s:.4g} m) and no path.corner_rule; "
+                "give one (keep_xdot, keep_zdot, leg_impulse) or use kind = \"rounded\""
+            )
+    mass, gravity = problem.body.mass, problem.body.gravity
+
+    s_parts, phase_parts, delta_parts, ratio_parts = [], [], [], []
+    p_parts, dp_parts, ddp_parts = [], [], []
+    rows: list[ForceRows] = []
+    slices: list[slice] = []
+    b_lo_parts, b_hi_parts = [], []
+    jumps: list[CornerJump] = []
+    reach_m, reach_c = [], []
+    offset = 0
+    for i in range(n_phases):
+        a, b = edges[i], edges[i + 1]
+        n_i = max(MIN_POINTS_PER_PHASE, int(round(grid_points * (b - a) / total)))
+        s_i = np.linspace(a, b, n_i)
+        if problem.phases[i].apex is not None:
+            s_apex = problem.apex_s(i)
+            if a <= s_apex <= b:
+                k = int(np.argmin(np.abs(s_i - s_apex)))
+                if 0 < k < n_i - 1:
+                    s_i[k] = s_apex
+        phase_corners = [c for c in corners if a < c.s < b]
+        if phase_corners:
+            near = np.zeros(s_i.shape, dtype=bool)
+            for c in phase_corners:
+                near |= np.abs(s_i - c.s) < 1e-9
+            near[[0, -1]] = False
+            s_i = np.unique(np.concatenate([s_i[~near], [c.s for c in phase_corners]]))
+        corner_pos = [int(np.argmin(np.abs(s_i - c.s))) for c in phase_corners]
+        # Corners: the vertex is taken twice, with the incoming tangent first.
+        order = np.repeat(np.arange(s_i.size), [2 if k in corner_pos else 1 for k in range(s_i.size)])
+        s_i = s_i[order]
+        p, dp, ddp = (np.asarray(v, float).reshape(-1, 2) for v in path.evaluate(s_i))
+        dp = dp.copy()
+        contacts = problem.phase_contacts(i)
+        for c, k in zip(phase_corners, corner_pos, strict=True):
+            pos = int(np.searchsorted(order, k, side="left"))
+            dp[pos] = c.t_in
+            jumps.append(CornerJump(offset + pos, c.s, rule, _corner_ratio(rule, c, contacts),
+                                    c.t_in.copy(), c.t_out.copy()))
+        n_i = s_i.shape[0]
+        rows.append(phase_rows(p, dp, ddp, contacts, mass, gravity, s_i))
+        slices.append(slice(offset, offset + n_i))
+        d = np.diff(s_i)
+        r = np.ones(n_i - 1)
+        for jmp in jumps:
+            if offset <= jmp.stage < offset + n_i - 1:
+                r[jmp.stage - offset] = jmp.speed_ratio**2
+        s_parts.append(s_i)
+        phase_parts.append(np.full(n_i, i))
+        delta_parts.append(d)
+        ratio_parts.append(r)
+        if i < n_phases - 1:
+            delta_parts.append(np.zeros(1))
+            ratio_parts.append(np.ones(1))
+        p_parts.append(p)
+        dp_parts.append(dp)
+        ddp_parts.append(ddp)
+        scale = np.linalg.norm(dp, axis=1)
+        b_hi = (speed_cap / scale) ** 2
+        b_lo = np.minimum((SPEED_FLOOR / scale) ** 2, b_hi)
+        b_lo_parts.append(b_lo)
+        b_hi_parts.append(b_hi)
+        margins = np.column_stack([c.reach_margin(p) for c in contacts])
+        kmin = np.argmin(margins, axis=1)
+        reach_m.append(margins[np.arange(n_i), kmin])
+        reach_c.append(np.array([contacts[k].name if np.isfinite(margins[j, k]) else "" for j, k in
+                                 enumerate(kmin)], dtype=object))
+        offset += n_i
+    s = np.concatenate(s_parts)
+    dp = np.concatenate(dp_parts)
+    scale = np.linalg.norm(dp, axis=1)
+    b_lo = np.concatenate(b_lo_parts)
+    b_hi = np.concatenate(b_hi_parts)
+    b_lo[0] = 0.0
+    b_lo[-1] = 0.0
+    for end, speed in ((0, problem.start.speed), (-1, problem.end.speed)):
+        if speed is not None:
+            b = (float(speed) / scale[end]) ** 2
+            if b > b_hi[end]:
+                raise SolverError(f"a boundary speed of {speed} m/s is above the speed cap {speed_cap} m/s")
+            b_lo[end] = b_hi[end] = b
+    phase = np.concatenate(phase_parts)
+    for i, ph in enumerate(problem.phases):
+        if ph.apex is None:
+            continue
+        s_apex = problem.apex_s(i)
+        idx = np.flatnonzero((phase == i) & np.isclose(s, s_apex, atol=1e-9, rtol=0))
+        if idx.size == 0:
+            raise SolverError(f"the apex of phase {ph.name} (s = {s_apex:.4g} m) lies outside the phase")
+        lo, hi = (problem.search.apex_speed if problem.search.apex_speed is not None
+                  else (ph.apex.speed, ph.apex.speed))
+        for j in idx:
+            b_lo[j] = max(b_lo[j], (lo / scale[j]) ** 2) if lo > 0 else 0.0
+            b_hi[j] = min(b_hi[j], (hi / scale[j]) ** 2)
+    moment = _moment_on_s(problem, s)
+    # A moment varies along s: the rows hold c_m, so it enters at solve time.
+    return FixedGrid(
+        problem=problem, s=s, phase=phase, delta=np.concatenate(delta_parts), ratio=np.concatenate(ratio_parts),
+        p=np.concatenate(p_parts), dp=dp, ddp=np.concatenate(ddp_parts), moment=moment, rows=tuple(rows),
+        slices=tuple(slices), b_lo=b_lo, b_hi=b_hi, switch_s=tuple(switches),
+        tension_limits=problem.limits.tension, corners=tuple(jumps),
+        reach_margin=np.concatenate(reach_m), reach_contact=np.concatenate(reach_c),
+    )
+
+
+# ---------------------------------------------------------------------------
+# the linear program
+
+
+@dataclass
+class _Program:
+    """The LP/QP of a grid, scaled: forces in body weights W = M g, tension tau = f_t / W.
+
+    Variables: u (N), b (N), tau (one per two-contact point). Inequalities
+    ``G x <= h`` come in two kinds: ``soft`` rows (force rows and tension
+    limits, which an elastic LP may relax; each has a sample and a name) and
+    hard bounds on b. Equalities ``A x = beq``: the dynamics and, on one
+    contact, the closed form of u.
+    """
+
+    grid: FixedGrid
+    weight: float
+    t_index: np.ndarray
+    nx: int
+    G_soft: sp.csr_matrix
+    h_soft: np.ndarray
+    soft_sample: np.ndarray
+    soft_name: np.ndarray
+    G_hard: sp.csr_matrix
+    h_hard: np.ndarray
+    A: sp.csr_matrix
+    beq: np.ndarray
+
+    def u(self, x: np.ndarray) -> np.ndarray:
+        return x[: self.grid.n]
+
+    def b(self, x: np.ndarray) -> np.ndarray:
+        return x[self.grid.n : 2 * self.grid.n]
+
+    def tension(self, x: np.ndarray) -> np.ndarray:
+        """[N], (N,), NaN at one-contact points."""
+        out = np.full(self.grid.n, np.nan)
+        has = self.t_index >= 0
+        out[has] = x[self.t_index[has]] * self.weight
+        return out
+
+
+def _assemble(grid: FixedGrid, fixed_tension: float | None = None) -> _Program:
+    n = grid.n
+    weight = grid.problem.body.mass * grid.problem.body.gravity
+    two = np.zeros(n, dtype=bool)
+    for rows, sl in zip(grid.rows, grid.slices, strict=True):
+        if rows.two_contacts:
+            two[sl] = True
+    t_index = np.full(n, -1)
+    t_index[two] = 2 * n + np.arange(int(two.sum()))
+    nx = 2 * n + int(two.sum())
+    ri, ci, vals, h, smp, names = [], [], [], [], [], []
+    row = 0
+    limits = grid.tension_limits
+    for rows, sl in zip(grid.rows, grid.slices, strict=True):
+        idx = np.arange(sl.start, sl.stop)
+        n_i, n_r = rows.c0.shape
+        m = grid.moment[idx]
+        base = (rows.c0 + rows.cm * m[:, None]) / weight
+        rid = row + np.arange(n_i * n_r).reshape(n_i, n_r)
+        j = np.repeat(idx[:, None], n_r, axis=1)
+        for coef, col in ((rows.cu / weight, j), (rows.cb / weight, n + j)):
+            nz = coef != 0
+            ri.append(rid[nz])
+            ci.append(col[nz])
+            vals.append(-coef[nz])
+        if rows.two_contacts:
+            nz = rows.ct != 0
+            ri.append(rid[nz])
+            ci.append(t_index[j][nz])
+            vals.append(-rows.ct[nz])
+        h.append(base.reshape(-1))
+        smp.append(j.reshape(-1))
+        names.append(np.tile(np.array(rows.names, dtype=object), n_i))
+        row += n_i * n_r
+        if rows.two_contacts and limits is not None and fixed_tension is None:
+            for sign, bound, name in ((-1.0, -limits[0], TENSION_LOWER), (1.0, limits[1], TENSION_UPPER)):
+                ri.append(row + np.arange(idx.size))
+                ci.append(t_index[idx])
+                vals.append(np.full(idx.size, sign))
+                h.append(np.full(idx.size, bound / weight))
+                smp.append(idx)
+                names.append(np.full(idx.size, name, dtype=object))
+                row += idx.size
+    G_soft = sp.csr_matrix((np.concatenate(vals), (np.concatenate(ri), np.concatenate(ci))), shape=(row, nx))
+    # b bounds, hard
+    jj = np.arange(n)
+    G_hard = sp.vstack([
+        sp.csr_matrix((-np.ones(n), (jj, n + jj)), shape=(n, nx)),
+        sp.csr_matrix((np.ones(n), (jj, n + jj)), shape=(n, nx)),
+    ]).tocsr()
+    h_hard = np.concatenate([-grid.b_lo, grid.b_hi])
+    # equalities: dynamics, then one-contact closed forms, then a fixed tension
+    er, ec, ev, eb = [], [], [], []
+    k = np.arange(n - 1)
+    er += [k, k, k]
+    ec += [n + k + 1, n + k, k]
+    ev += [np.ones(n - 1), -grid.ratio, -2.0 * grid.delta]
+    eb.append(np.zeros(n - 1))
+    eq = n - 1
+    for rows, sl in zip(grid.rows, grid.slices, strict=True):
+        if rows.two_contacts:
+            continue
+        idx = np.arange(sl.start, sl.stop)
+        ua, ub, um = rows.u_single
+        e = eq + np.arange(idx.size)
+        er += [e, e]
+        ec += [idx, n + idx]
+        ev += [np.ones(idx.size), -np.asarray(ub, float)]
+        eb.append(np.asarray(ua + um * grid.moment[idx], float))
+        eq += idx.size
+    if fixed_tension is not None and two.any():
+        idx = np.flatnonzero(two)
+        e = eq + np.arange(idx.size)
+        er.append(e)
+        ec.append(t_index[idx])
+        ev.append(np.ones(idx.size))
+        eb.append(np.full(idx.size, fixed_tension / weight))
+        eq += idx.size
+    A = sp.csr_matrix((np.concatenate(ev), (np.concatenate(er), np.concatenate(ec))), shape=(eq, nx))
+    return _Program(grid, weight, t_index, nx, G_soft, np.concatenate(h), np.concatenate(smp),
+                    np.concatenate(names), G_hard, h_hard, A, np.concatenate(eb))
+
+
+def _effort_matrices(prog: _Program) -> tuple[sp.csc_matrix, np.ndarray, float]:
+    """P, q, c of sum_j w_j sum_c |f_c,j / W|^2 = 1/2 x'Px + q'x + c (w_j: trapezoid weights in s)."""
+    grid, n, weight = prog.grid, prog.grid.n, prog.weight
+    w = np.zeros(n)
+    for sl in grid.slices:
+        idx = np.arange(sl.start, sl.stop)
+        d = np.diff(grid.s[idx])
+        w[idx[:-1]] += 0.5 * d
+        w[idx[1:]] += 0.5 * d
+    pr, pc, pv = [], [], []
+    q = np.zeros(prog.nx)
+    const = 0.0
+    for rows, sl in zip(grid.rows, grid.slices, strict=True):
+        idx = np.arange(sl.start, sl.stop)
+        cols = [idx, n + idx] + ([prog.t_index[idx]] if rows.two_contacts else [])
+        m = grid.moment[idx]
+        for f in rows.force.values():
+            terms = [f["cu"] / weight, f["cb"] / weight] + ([f["ct"]] if rows.two_contacts else [])
+            d0 = (f["c0"] + f["cm"] * m[:, None]) / weight
+            for a, ca in zip(terms, cols, strict=True):
+                for bb, cb in zip(terms, cols, strict=True):
+                    pr.append(ca)
+                    pc.append(cb)
+                    pv.append(2.0 * w[idx] * np.sum(a * bb, axis=1))
+                np.add.at(q, ca, 2.0 * w[idx] * np.sum(a * d0, axis=1))
+            const += float(np.sum(w[idx] * np.sum(d0 * d0, axis=1)))
+    P = sp.csc_matrix((np.concatenate(pv), (np.concatenate(pr), np.concatenate(pc))), shape=(prog.nx, prog.nx))
+    return P, q, const
+
+
+# ---------------------------------------------------------------------------
+# backends
+
+
+_CLARABEL_OPTIONS = {"tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9, "tol_feas": 1e-9, "max_iter": 500}
+_OSQP_OPTIONS = {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iter": 200000, "polish": True}
+BACKENDS: dict[str, dict[str, Any]] = {"clarabel": _CLARABEL_OPTIONS, "osqp": _OSQP_OPTIONS}
+
+
+@dataclass(frozen=True)
+class BackendResult:
+    """What a backend returned, mapped onto our statuses.
+
+    Attributes
+    ----------
+    x: the primal solution (None where none came back).
+    z: duals of the inequalities (None where unavailable).
+    status: our :class:`Status` (OPTIMAL means "the backend says solved").
+    raw: the backend's own status text.
+    backend: its name.
+    wall_time: [s].
+    """
+
+    x: np.ndarray | None
+    z: np.ndarray | None
+    status: Status
+    raw: str
+    backend: str
+    wall_time: float
+
+
+def _map_status(backend: str, raw: str) -> Status:
+    text = raw.lower().replace("_", " ")
+    if backend == "clarabel":
+        if text in ("solved", "almostsolved", "almost solved") or text.endswith("solverstatus.solved"):
+            return Status.OPTIMAL
+        if "infeasible" in text and "dual" not in text:
+            return Status.INFEASIBLE
+        if "maxiter" in text or "max iter" in text:
+            return Status.MAX_ITERATIONS
+        if "maxtime" in text or "time" in text:
+            return Status.TIME_LIMIT
+        return Status.FAILED
+    if text in ("solved", "solved inaccurate"):
+        return Status.OPTIMAL
+    if "primal infeasible" in text:
+        return Status.INFEASIBLE
+    if "maximum iterations" in text:
+        return Status.MAX_ITERATIONS
+    if "time limit" in text:
+        return Status.TIME_LIMIT
+    return Status.FAILED
+
+
+def _run_backend(
+    backend: str,
+    P: sp.spmatrix | None,
+    q: np.ndarray,
+    G: sp.spmatrix,
+    h: np.ndarray,
+    A: sp.spmatrix | None,
+    beq: np.ndarray | None,
+    time_limit: float | None = None,
+) -> BackendResult:
+    """Solve ``min 1/2 x'Px + q'x  s.t.  Gx <= h, Ax = beq`` through qpsolvers."""
+    import qpsolvers
+
+    if backend not in BACKENDS:
+        raise SolverError(f"unknown backend {backend!r}; known: {', '.join(BACKENDS)}")
+    if backend not in qpsolvers.available_solvers:
+        raise SolverError(
+            f"backend {backend} is not installed (qpsolvers sees: {', '.join(qpsolvers.available_solvers)})"
+        )
+    n = q.shape[0]
+    if P is None:
+        P = sp.csc_matrix((n, n))
+    options = dict(BACKENDS[backend])
+    if time_limit is not None:
+        options["time_limit" if backend == "clarabel" else "time_limit"] = float(time_limit)
+    problem = qpsolvers.Problem(sp.csc_matrix(P), q, sp.csc_matrix(G), h,
+                                None if A is None else sp.csc_matrix(A), beq)
+    start = time.perf_counter()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            sol = qpsolvers.solve_problem(problem, solver=backend, **options)
+    except Exception as exc:  # a backend's own exception must not leak (STYLE.md)
+        raise SolverError(f"{backend} failed: {exc}") from exc
+    wall = time.perf_counter() - start
+    extras = sol.extras or {}
+    if backend == "clarabel":
+        raw = str(extras.get("status", "unknown")).split(".")[-1]
+    else:
+        info = extras.get("info")
+        raw = str(getattr(info, "status", "unknown")) if info is not None else "unknown"
+    status = _map_status(backend, raw)
+    x = None if sol.x is None else np.asarray(sol.x, float)
+    if x is not None and not np.all(np.isfinite(x)):
+        x, status = None, Status.FAILED if status == Status.OPTIMAL else status
+    z = None if sol.z is None else np.asarray(sol.z, float)
+    return BackendResult(x, z, status, raw, backend, wall)
+
+
+# ---------------------------------------------------------------------------
+# from a solution vector to a Solution
+
+
+def _times(grid: FixedGrid, b: np.ndarray) -> np.ndarray:
+    sdot = np.sqrt(np.maximum(b, 0.0))
+    t = np.zeros(grid.n)
+    for j in range(grid.n - 1):
+        d = grid.delta[j]
+        if d == 0.0:
+            t[j + 1] = t[j]
+            continue
+        v = sdot[j] + sdot[j + 1]
+        if not v > 0:
+            raise SolverError(f"the motion stops between {grid.where(j)} and the next point (speed 0 at both)")
+        t[j + 1] = t[j] + 2.0 * d / v
+    return t
+
+
+def _motion_samples(prog: _Program, x: np.ndarray) -> tuple[Samples, np.ndarray, np.ndarray, np.ndarray]:
+    grid = prog.grid
+    u = prog.u(x).copy()
+    b = np.clip(prog.b(x), grid.b_lo, grid.b_hi)
+    tension = prog.tension(x)
+    forces = {name: np.zeros((grid.n, 2)) for name in grid.problem.contacts}
+    for rows, sl in zip(grid.rows, grid.slices, strict=True):
+        idx = np.arange(sl.start, sl.stop)
+        if not rows.two_contacts:
+            u[idx] = rows.single_u(b[idx], grid.moment[idx])
+        f = rows.forces(u[idx], b[idx], 0.0 if not rows.two_contacts else tension[idx], grid.moment[idx])
+        for name, v in f.items():
+            forces[name][idx] = v
+    t = _times(grid, b)
+    sdot = np.sqrt(b)
+    vel = grid.dp * sdot[:, None]
+    acc = grid.dp * u[:, None] + grid.ddp * b[:, None]
+    samples = Samples(
+        t=t, s=grid.s.copy(), x=grid.p[:, 0].copy(), z=grid.p[:, 1].copy(), xd=vel[:, 0], zd=vel[:, 1],
+        xdd=acc[:, 0], zdd=acc[:, 1], phase=grid.phase.copy(), moment=grid.moment.copy(), tension=tension,
+        forces=forces,
+    )
+    return samples, u, b, t
+
+
+def _solution_shell(problem: Any, samples: Samples | None, status: Status, message: str, **kw: Any) -> Solution:
+    if samples is None:
+        empty = np.zeros(0)
+        samples = Samples(t=empty, s=empty, x=empty, z=empty, xd=empty, zd=empty, xdd=empty, zdd=empty,
+                          phase=np.zeros(0, int), moment=empty, tension=empty,
+                          forces={name: np.zeros((0, 2)) for name in problem.contacts})
+    phases = []
+    for i, ph in enumerate(problem.phases):
+        m = samples.phase == i
+        t0 = float(samples.t[m][0]) if m.any() else None
+        t1 = float(samples.t[m][-1]) if m.any() else None
+        phases.append({"name": ph.name, "contacts": list(ph.contacts), "t0": t0, "t1": t1})
+    return Solution(
+        problem=problem.name,
+        problem_file=None if problem.source is None else str(problem.source),
+        solver="qp", status=status, message=message, mass=problem.body.mass, gravity=problem.body.gravity,
+        path=problem.path.to_dict(), contacts={n: c.to_dict() for n, c in problem.contacts.items()},
+        phases=phases, samples=samples, **kw,
+    )
+
+
+def _interval_block(grid: FixedGrid, u: np.ndarray, b: np.ndarray, t: np.ndarray) -> dict[str, Any] | None:
+    """The tension interval along the solved motion (SOLUTION_SCHEMA optional field)."""
+    if not any(r.two_contacts for r in grid.rows):
+        return None
+    lo = np.full(grid.n, np.nan)
+    hi = np.full(grid.n, np.nan)
+    blo, bhi = [""] * grid.n, [""] * grid.n
+    for rows, sl in zip(grid.rows, grid.slices, strict=True):
+        if not rows.two_contacts:
+            continue
+        idx = np.arange(sl.start, sl.stop)
+        lo_i, hi_i, bl, bh = tension_interval(rows, u[idx], b[idx], grid.moment[idx], grid.tension_limits)
+        lo[idx], hi[idx] = lo_i, hi_i
+        for k, j in enumerate(idx):
+            blo[j], bhi[j] = bl[k], bh[k]
+    fin = lambda v: [float(x) if math.isfinite(x) else None for x in v]  # noqa: E731
+    return {"t": t.tolist(), "lo": fin(lo), "hi": fin(hi), "binding_lo": blo, "binding_hi": bhi}
+
+
+def _transitions(grid: FixedGrid, samples: Samples) -> list[dict[str, Any]]:
+    out = []
+    speed = np.hypot(samples.xd, samples.zd)
+    names = [ph.name for ph in grid.problem.phases]
+    for j in range(grid.n - 1):
+        if grid.phase[j + 1] != grid.phase[j]:
+            out.append({"from": names[grid.phase[j]], "to": names[grid.phase[j + 1]], "s": float(grid.s[j]),
+                        "speed": float(speed[j]), "method": "fixed"})
+    return out
+
+
+def _corner_impulses(grid: FixedGrid, samples: Samples) -> list[dict[str, Any]]:
+    out = []
+    mass = grid.problem.body.mass
+    for c in grid.corners:
+        j = c.stage
+        v0 = np.array([samples.xd[j], samples.zd[j]])
+        v1 = np.array([samples.xd[j + 1], samples.zd[j + 1]])
+        out.append({"s": c.s, "rule": c.rule, "speed_before": float(np.linalg.norm(v0)),
+                    "speed_after": float(np.linalg.norm(v1)), "impulse": (mass * (v1 - v0)).tolist()})
+    return out
+
+
+def _describe_soft(prog: _Program, k: int, short: float) -> str:
+    grid = prog.grid
+    name = str(prog.soft_name[k])
+    j = int(prog.soft_sample[k])
+    if ":" in name and not name.startswith("tension:"):
+        contact, row = name.split(":", 1)
+        what = f"{row} of {contact}"
+    else:
+        what = name
+    return f"{what} at {grid.where(j)} short by {short:.4g} N"
+
+
+def _reach_failure(grid: FixedGrid) -> str | None:
+    if grid.reach_margin is None:
+        return None
+    j = int(np.argmin(grid.reach_margin))
+    if grid.reach_margin[j] >= -1e-6:
+        return None
+    c = grid.problem.contacts[str(grid.reach_contact[j])]
+    return (f"reach of {c.name} at {grid.where(j)} exceeded by {-grid.reach_margin[j]:.4g} m "
+            f"(max_reach {c.max_reach:g} m)")
+
+
+def _elastic(prog: _Program, backend: str) -> tuple[np.ndarray | None, str]:
+    """Least total relaxation of the soft rows; the largest slack names what cannot hold."""
+    m = prog.G_soft.shape[0]
+    nx = prog.nx
+    G = sp.vstack([
+        sp.hstack([prog.G_soft, -sp.eye(m)]),
+        sp.hstack([prog.G_hard, sp.csr_matrix((prog.G_hard.shape[0], m))]),
+        sp.hstack([sp.csr_matrix((m, nx)), -sp.eye(m)]),
+    ]).tocsc()
+    h = np.concatenate([prog.h_soft, prog.h_hard, np.zeros(m)])
+    A = sp.hstack([prog.A, sp.csr_matrix((prog.A.shape[0], m))]).tocsc()
+    q = np.concatenate([np.zeros(nx), np.ones(m)])
+    res = _run_backend(backend, None, q, G, h, A, prog.beq)
+    if res.x is None or res.status != Status.OPTIMAL:
+        return None, f"the elastic LP did not solve either ({res.raw})"
+    slack = res.x[nx:]
+    k = int(np.argmax(slack))
+    return res.x[:nx], _describe_soft(prog, k, float(slack[k]) * prog.weight)
+
+
+def solve_fixed_geometry(
+    problem: Any,
+    objective: str = "feasibility",
+    grid_points: int | None = None,
+    backend: str | None = None,
+    switch_s: Sequence[float] | None = None,
+    with_band: bool = True,
+) -> Solution:
+    """Solve the fixed-geometry LP/QP of a problem (SPEC section 8); solver "qp".
+
+    Parameters
+    ----------
+    problem: a :class:`problems.schema.Problem`. With a ``[motion]`` only the
+        tensions are free (see the module docstring).
+    objective: ``"feasibility"`` (any motion: an LP), ``"max_speed"`` (the
+        largest CoM speed at the end of the path, the end speed left free: an
+        LP) or ``"effort"`` (least ``sum_j w_j |f_j|^2`` along s: a QP).
+    grid_points: total grid points (default ``solver.nodes_per_phase`` per phase).
+    backend: ``"clarabel"`` or ``"osqp"``; default Clarabel for LPs, OSQP for QPs.
+    switch_s: [m], switch points, required where ``[search] switch_points`` frees them.
+    with_band: also compute the feasible band on the same grid (``solution.band``).
+
+    Returns
+    -------
+    A :class:`Solution` (solver "qp"): status optimal (max_speed, effort) or
+    feasible (feasibility) only after :meth:`Solution.check` passed on it;
+    infeasible with the constraint, contact and sample that cannot hold (from
+    an elastic LP), and the closest motion as samples; max_iterations,
+    time_limit or failed from the backend. ``band`` and ``tension_interval``
+    are filled.
+
+    Raises
+    ------
+    SolverError: unknown objective or backend, free switch points without
+        ``switch_s``, a moment over time, max_speed with a fixed end speed.
+    """
+    if objective not in OBJECTIVES:
+        raise SolverError(f"unknown objective {objective!r}; known: {', '.join(OBJECTIVES)}")
+    if problem.motion is not None:
+        return _solve_motion(problem, objective, grid_points, backend)
+    start = time.perf_counter()
+    grid = build_grid(problem, grid_points, switch_s)
+    if objective == "max_speed" and problem.end.speed is not None:
+        raise SolverError(
+            f"max_speed leaves the end speed free, but problem {problem.name} fixes it ({problem.end.speed} m/s)"
+        )
+    prog = _assemble(grid)
+    G = sp.vstack([prog.G_soft, prog.G_hard]).tocsc()
+    h = np.concatenate([prog.h_soft, prog.h_hard])
+    P = None
+    q = np.zeros(prog.nx)
+    const = 0.0
+    if objective == "max_speed":
+        q[2 * grid.n - 1] = -1.0
+    elif objective == "effort":
+        P, q, const = _effort_matrices(prog)
+    chosen = backend or ("osqp" if objective == "effort" else "clarabel")
+    res = _run_backend(chosen, P, q, G, h, prog.A, prog.beq)
+    tried = [res]
+    sol = None
+    if res.status == Status.OPTIMAL and res.x is not None:
+        sol = _accept(prog, res, objective, const)
+        if not sol.is_feasible_status and backend is None and chosen == "osqp":
+            logger.info("osqp answer failed its residual check; solving again with clarabel")
+            res = _run_backend("clarabel", P, q, G, h, prog.A, prog.beq)
+            tried.append(res)
+            if res.status == Status.OPTIMAL and res.x is not None:
+                sol = _accept(prog, res, objective, const)
+    if sol is None:
+        sol = _not_found(prog, res)
+    sol.solve = {
+        "backend": res.backend, "iterations": None, "wall_time_s": time.perf_counter() - start,
+        "backend_time_s": sum(r.wall_time for r in tried), "converged": res.status == Status.OPTIMAL,
+        "backend_status": res.raw, "grid_points": grid.n, "objective": objective,
+        "switch_s": list(grid.switch_s),
+    }
+    if with_band:
+        from optimizer.band import band_on_grid
+
+        sol.band = band_on_grid(grid).to_dict()
+    return sol
+
+
+def _accept(prog: _Program, res: BackendResult, objective: str, const: float) -> Solution:
+    """A backend's "solved": rebuild the motion, recheck it, and only then call it feasible."""
+    grid = prog.grid
+    problem = grid.problem
+    samples, u, b, t = _motion_samples(prog, res.x)
+    status = Status.FEASIBLE if objective == "feasibility" else Status.OPTIMAL
+    duration = float(t[-1] - t[0])
+    speed = np.hypot(samples.xd, samples.zd)
+    if objective == "max_speed":
+        value, what = float(speed[-1]), f"final speed {speed[-1]:.4g} m/s"
+        if b[-1] >= grid.b_hi[-1] * (1 - 1e-9):
+            what += f" (the speed cap {SPEED_CAP:g} m/s)"
+    elif objective == "effort":
+        x = res.x
+        P, q, _ = _effort_matrices(prog)
+        value = float((0.5 * x @ (P @ x) + q @ x + const) * prog.weight**2)
+        what = f"effort {value:.5g} N^2 m"
+    else:
+        value, what = 0.0, "a feasible motion"
+    reach = _reach_failure(grid)
+    kw = dict(
+        transitions=_transitions(grid, samples), corner_impulses=_corner_impulses(grid, samples),
+        objective={"name": objective, "value": value}, tension_interval=_interval_block(grid, u, b, t),
+    )
+    if reach is not None:
+        sol = _solution_shell(problem, samples, Status.INFEASIBLE, f"infeasible: {reach}", **kw)
+    else:
+        sol = _solution_shell(problem, samples, status, f"{status.value}: {what}, duration {duration:.4g} s", **kw)
+    report = sol.check()
+    sol.metrics = {"max_cone_violation_N": report.residuals["cone"],
+                   "max_balance_residual_N": report.residuals["balance_force"], "duration_s": duration}
+    if reach is None and not report.passed:
+        sol.status = Status.FAILED
+        sol.message = (f"the {res.backend} answer fails its residual check ({report.worst.invariant}): "
+                       f"{report.worst.message}")
+    return sol
+
+
+def _not_found(prog: _Program, res: BackendResult) -> Solution:
+    problem = prog.grid.problem
+    if res.status == Status.INFEASIBLE:
+        x, what = _elastic(prog, "clarabel")
+        samples = None
+        kw: dict[str, Any] = {}
+        if x is not None:
+            try:
+                samples, u, b, t = _motion_samples(prog, x)
+                kw = dict(transitions=_transitions(prog.grid, samples),
+                          tension_interval=_interval_block(prog.grid, u, b, t))
+            except SolverError:
+                samples = None
+        reach = _reach_failure(prog.grid)
+        if reach is not None:
+            what = f"{reach}; and {what}"
+        sol = _solution_shell(problem, samples, Status.INFEASIBLE,
+                              f"infeasible: {what} (closest motion, elastic LP)", **kw)
+        return sol
+    return _solution_shell(problem, None, res.status,
+                           f"{res.status.value}: {res.backend} stopped with status {res.raw}")
+
+
+# ---------------------------------------------------------------------------
+# largest margin (for sweeps of free-motion problems)
+
+
+def max_margin(
+    problem: Any,
+    tension: float | None = None,
+    grid_points: int | None = None,
+    switch_s: Sequence[float] | None = None,
+    backend: str = "clarabel",
+) -> tuple[float, str, Status]:
+    """The largest worst margin [N] of any motion along the fixed geometry (an LP).
+
+    Maximises delta subject to every force row and tension limit having a
+    margin of at least delta (and delta <= M g), over all motions; with
+    ``tension`` given, the tension is held at that value in every two-contact
+    phase. delta >= 0 means feasible.
+
+    Returns
+    -------
+    (margin [N], the binding row "contact:row@s" (largest multiplier), status).
+    """
+    grid = build_grid(problem, grid_points, switch_s)
+    prog = _assemble(grid, fixed_tension=tension)
+    m = prog.G_soft.shape[0]
+    rows_extra = []
+    h_extra = []
+    if tension is not None and grid.tension_limits is not None and any(r.two_contacts for r in grid.rows):
+        lo, hi = grid.tension_limits
+        rows_extra = [TENSION_LOWER, TENSION_UPPER]
+        h_extra = [(tension - lo) / prog.weight, (hi - tension) / prog.weight]
+    G = sp.vstack([
+        sp.hstack([prog.G_soft, sp.csr_matrix(np.ones((m, 1)))]),
+        sp.hstack([sp.csr_matrix((len(h_extra), prog.nx)), sp.csr_matrix(np.ones((len(h_extra), 1)))]),
+        sp.hstack([prog.G_hard, sp.csr_matrix((prog.G_hard.shape[0], 1))]),
+        sp.hstack([sp.csr_matrix((1, prog.nx)), sp.csr_matrix(np.ones((1, 1)))]),
+    ]).tocsc()
+    h = np.concatenate([prog.h_soft, h_extra, prog.h_hard, [1.0]])
+    A = sp.hstack([prog.A, sp.csr_matrix((prog.A.shape[0], 1))]).tocsc()
+    q = np.zeros(prog.nx + 1)
+    q[-1] = -1.0
+    res = _run_backend(backend, None, q, G, h, A, prog.beq)
+    if res.x is None or res.status != Status.OPTIMAL:
+        return math.nan, f"backend {res.raw}", res.status
+    delta = float(res.x[-1]) * prog.weight
+    reach = _reach_failure(grid)
+    if reach is not None:
+        return delta, reach.split(" exceeded")[0], Status.INFEASIBLE
+    z = res.z[: m + len(h_extra)] if res.z is not None else np.zeros(m + len(h_extra))
+    k = int(np.argmax(z))
+    if k < m:
+        j = int(prog.soft_sample[k])
+        label = f"{prog.soft_name[k]}@s={grid.s[j]:.4g}"
+    else:
+        label = rows_extra[k - m]
+    return delta, label, Status.OPTIMAL if delta >= -1e-6 * prog.weight else Status.INFEASIBLE
+
+
+# ---------------------------------------------------------------------------
+# prescribed motions: only the tensions are free
+
+
+def _solve_motion(problem: Any, objective: str, n_samples: int | None, backend: str | None) -> Solution:
+    if objective == "max_speed":
+        raise SolverError(f"max_speed needs a free motion; problem {problem.name} prescribes it ([motion])")
+    start = time.perf_counter()
+    ms = sample_motion(problem, n_samples)
+    mass, gravity = problem.body.mass, problem.body.gravity
+    weight = mass * gravity
+    k = ms.t.shape[0]
+    lo = np.full(k, np.nan)
+    hi = np.full(k, np.nan)
+    blo, bhi = [""] * k, [""] * k
+    f0 = {name: np.zeros((k, 2)) for name in problem.contacts}
+    ft = {name: np.zeros((k, 2)) for name in problem.contacts}
+    two = np.zeros(k, dtype=bool)
+    limits = problem.limits.tension
+    for i in range(len(problem.phases)):
+        idx = np.flatnonzero(ms.phase == i)
+        contacts = problem.phase_contacts(i)
+        if len(contacts) == 2:
+            rows = phase_rows(ms.p[idx], ms.dp[idx], ms.ddp[idx], contacts, mass, gravity, ms.s[idx])
+            u, b = ms.sddot[idx], ms.sdot[idx] ** 2
+            l, h, bl, bh = tension_interval(rows, u, b, ms.moment[idx], limits, 1e-6 * weight)
+            lo[idx], hi[idx] = l, h
+            for j, kk in enumerate(idx):
+                blo[kk], bhi[kk] = bl[j], bh[j]
+            two[idx] = True
+            base = rows.forces(u, b, 0.0, ms.moment[idx])
+            unit = rows.forces(u, b, 1.0, ms.moment[idx])
+            for name in base:
+                f0[name][idx] = base[name]
+                ft[name][idx] = unit[name] - base[name]
+        else:
+            (c,) = contacts
+            acc = ms.dp[idx] * ms.sddot[idx, None] + ms.ddp[idx] * (ms.sdot[idx] ** 2)[:, None]
+            f0[c.name][idx] = mass * (acc + np.array([0.0, gravity]))
+    empty = two & ~(lo <= hi)
+    # A tension for every two-contact sample: inside the interval where one exists.
+    finite_lo, finite_hi = np.where(np.isfinite(lo), lo, np.nan), np.where(np.isfinite(hi), hi, np.nan)
+    mid = np.where(np.isfinite(finite_lo) & np.isfinite(finite_hi), 0.5 * (finite_lo + finite_hi),
+                   np.where(np.isfinite(finite_lo), np.maximum(finite_lo, 0.0),
+                            np.where(np.isfinite(finite_hi), np.minimum(finite_hi, 0.0), 0.0)))
+    tension = np.where(two, mid, np.nan)
+    value = 0.0
+    used = "closed form"
+    if objective == "effort" and two.any() and not empty.any():
+        tension, value, used = _motion_effort_qp(problem, ms, two, lo, hi, f0, ft, backend or "osqp")
+    forces = {name: f0[name] + ft[name] * np.where(two, np.nan_to_num(tension), 0.0)[:, None] for name in f0}
+    samples = Samples.from_path_motion(problem.path, ms.t, ms.s, ms.sdot, ms.sddot, ms.phase, forces,
+                                       tension=tension, moment=ms.moment)
+    fin = lambda v: [float(x) if math.isfinite(x) else None for x in v]  # noqa: E731
+    interval = {"t": ms.t.tolist(), "lo": fin(lo), "hi": fin(hi), "binding_lo": blo, "binding_hi": bhi}
+    if empty.any():
+        j = int(np.flatnonzero(empty)[0])
+        ph = problem.phases[int(ms.phase[j])].name
+        message = (f"infeasible: no tension works at t = {ms.t[j]:.4g} s (sample {j}, phase {ph}): "
+                   f"{blo[j]} needs at least {lo[j]:.4g} N, {bhi[j]} allows at most {hi[j]:.4g} N")
+        status = Status.INFEASIBLE
+    else:
+        status = Status.FEASIBLE if objective == "feasibility" else Status.OPTIMAL
+        message = f"{status.value}: tension inside its closed-form interval at every sample ({used})"
+    sol = _solution_shell(problem, samples, status, message, objective={"name": objective, "value": value},
+                          tension_interval=interval)
+    report = sol.check()
+    if status != Status.INFEASIBLE and not report.passed:
+        sol.status = Status.FAILED if report.worst.invariant not in ("cone", "reach") else Status.INFEASIBLE
+        sol.message = f"{sol.status.value}: {report.worst.message}"
+    sol.metrics = {"max_cone_violation_N": report.residuals["cone"],
+                   "max_balance_residual_N": report.residuals["balance_force"],
+                   "duration_s": float(ms.t[-1] - ms.t[0])}
+    sol.solve = {"backend": used, "iterations": None, "wall_time_s": time.perf_counter() - start,
+                 "converged": True, "grid_points": int(k), "objective": objective}
+    return sol
+
+
+def _motion_effort_qp(problem, ms, two, lo, hi, f0, ft, backend):
+    """Least sum_k w_k sum_c |f_c|^2 + rho sum (df_t/dt)^2 dt over the tensions, inside their intervals."""
+    weight = problem.body.mass * problem.body.gravity
+    idx = np.flatnonzero(two)
+    n = idx.size
+    t = ms.t
+    w = np.zeros(ms.t.shape[0])
+    dt = np.diff(t)
+    w[:-1] += 0.5 * dt
+    w[1:] += 0.5 * dt
+    a2 = np.zeros(n)
+    a1 = np.zeros(n)
+    for name in f0:
+        a2 += np.sum(ft[name][idx] ** 2, axis=1)
+        a1 += np.sum(ft[name][idx] * f0[name][idx], axis=1)
+    # in units of W: tau = f_t / W
+    diag = 2.0 * w[idx] * a2
+    q = 2.0 * w[idx] * a1 / weight
+    P = sp.diags(diag)
+    rho = float(problem.objective.tension_rate_weight) * weight**2
+    if rho > 0:
+        ri, ci, vv = [], [], []
+        for a in range(n - 1):
+            j, k = idx[a], idx[a + 1]
+            if k != j + 1 or ms.phase[j] != ms.phase[k] or t[k] - t[j] <= 0:
+                continue
+            c = 2.0 * rho / (t[k] - t[j])
+            ri += [a, a, a + 1, a + 1]
+            ci += [a, a + 1, a, a + 1]
+            vv += [c, -c, -c, c]
+        if vv:
+            P = P + sp.csc_matrix((vv, (ri, ci)), shape=(n, n))
+    scale = max(float(np.max(np.abs(P.diagonal()))), 1e-12)
+    rows, h = [], []
+    eye = sp.eye(n, format="csr")
+    fl, fh = np.isfinite(lo[idx]), np.isfinite(hi[idx])
+    if fl.any():
+        rows.append(-eye[fl])
+        h.append(-lo[idx][fl] / weight)
+    if fh.any():
+        rows.append(eye[fh])
+        h.append(hi[idx][fh] / weight)
+    if not rows:
+        rows, h = [sp.csr_matrix((0, n))], [np.zeros(0)]
+    res = _run_backend(backend, P / scale, q / scale, sp.vstack(rows), np.concatenate(h), None, None)
+    if res.x is None or res.status != Status.OPTIMAL:
+        raise SolverError(f"the tension QP did not solve ({res.backend}: {res.raw})")
+    tau = np.clip(res.x, np.where(fl, lo[idx], -np.inf) / weight, np.where(fh, hi[idx], np.inf) / weight)
+    tension = np.full(ms.t.shape[0], np.nan)
+    tension[idx] = tau * weight
+    value = float(0.5 * tau @ (P @ tau) + q @ tau) * weight**2
+    for name in f0:
+        value += float(np.sum(w[idx] * np.sum(f0[name][idx] ** 2, axis=1)))
+    return tension, value, res.backend
+
+
+__all__ = [
+    "OBJECTIVES",
+    "SPEED_CAP",
+    "BackendResult",
+    "CornerJump",
+    "FixedGrid",
+    "build_grid",
+    "max_margin",
+    "solve_fixed_geometry",
+]

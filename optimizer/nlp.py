@@ -1,0 +1,1101 @@
+"""The multi-phase direct-collocation NLP, in CasADi, solved by IPOPT (SPEC section 9).
+
+Mathematics
+-----------
+The CoM moves on the problem's path ``p(s)`` with state ``(s, sdot)`` at the
+nodes of each *stage* (a phase, or a piece of one cut at an apex or at a
+polyline corner, see :mod:`optimizer.nlp_layout`). Stage ``j`` has a free
+duration ``T_j`` and ``n_j`` nodes evenly spaced in time, ``h_j = T_j/(n_j - 1)``.
+
+- Dynamics, trapezoidal: ``s_{i+1} - s_i = h/2 (sdot_i + sdot_{i+1})``,
+  ``sdot_{i+1} - sdot_i = h/2 (u_i + u_{i+1})``; Hermite-Simpson adds midpoint
+  states by Hermite interpolation and Simpson's rule, with controls at the
+  midpoints.
+- Two-contact stages: the path acceleration ``u`` and the tension ``f_t`` are free
+  at every node; the reaction forces come from the planar Multi-Contact Matrix
+  (SPEC section 6, :func:`models.multicontact.planar_reaction_forces`).
+- One-contact stages: ``u`` is the closed form of SPEC section 4. It is imposed as
+  the moment balance ``(c - p) x M (p' u + p'' sdot^2 + g_vec) = m_y`` at every node,
+  which is the closed form multiplied by its denominator ``r x p'``; the normalised
+  denominator (the sine of the angle of attack,
+  :func:`models.single_contact.attack_denominator`) keeps the sign it has in the
+  starting trajectory and stays at least :attr:`NlpOptions.attack_margin` away from
+  zero. Nothing is ever divided by a quantity that can vanish, so no NaN or inf can
+  reach IPOPT.
+- At every node (and Hermite-Simpson midpoint): every row ``G f <= h`` of every
+  active contact's force set (friction cone, unilateral and ``f_max``, or the grasp
+  box; :meth:`models.contacts.Contact.rows`), reach ``|p - c| <= max_reach``,
+  tension bounds (the actor's strength).
+- Links between stages: ``s`` and ``sdot`` continuous, except across a polyline
+  corner, where the declared corner rule sets the jump of ``sdot`` (SPEC 10.3).
+- Boundary conditions, fixed or free switch points, apex place and speed (fixed
+  or free within ``[search] apex_speed``), contact positions free within their
+  boxes or along their segments.
+- Objective terms, in SI units: effort ``int sum_i |f_i|^2 dt`` [N^2 s], tension
+  ``int f_t^2 dt`` [N^2 s], acceleration ``int |a_com|^2 dt`` [m^2/s^3], time
+  [s], fit ``int (|v| - v_ref(s))^2 ds`` [m^3/s^2]; a ``weighted`` objective is
+  ``sum weight * term``; ``tension_rate_weight`` adds ``w int (df_t/dt)^2 dt``.
+  Integrals use the transcription's own quadrature.
+
+With a prescribed ``[motion]`` the state is fixed and only the tensions are
+free: the NLP is then a (convex) QP, solved the same way.
+
+Build once, solve many times: :func:`build_nlp` returns a :class:`BuiltNlp`
+whose variables and constraints are named blocks (``built.describe()``), and
+:func:`solve_nlp` runs it from a warm start (any solver's Solution) or from the
+NLP's own cold guess.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from models.contacts import GRASP, Contact
+from models.errors import McsynthError, SingularConfigurationError, SolverError
+from models.force_rows import phase_rows
+from models.multicontact import planar_reaction_forces
+from models.paths import Polyline
+from models.single_contact import (
+    attack_denominator,
+    com_acceleration,
+    cross_y,
+    path_acceleration,
+    reaction_force,
+)
+from optimizer.nlp_layout import (
+    Layout,
+    Stage,
+    StageStart,
+    Trajectory,
+    best_tension,
+    cold_trajectory,
+    corner_ratio,
+    make_layout,
+    moment_values,
+    motion_trajectory,
+    moved_contacts,
+    stage_starts,
+    tension_bounds,
+    trajectory_from_solution,
+)
+from optimizer.solution import Samples, Solution, Status
+
+logger = logging.getLogger(__name__)
+
+TRANSCRIPTIONS = ("trapezoidal", "hermite_simpson")
+GRAPHS = ("sx", "mx")
+OBJECTIVE_UNITS = {
+    "effort": "N^2 s",
+    "tension": "N^2 s",
+    "acceleration": "m^2/s^3",
+    "time": "s",
+    "fit": "m^3/s^2",
+}
+#: [s] bounds of every stage's duration: a stage may shrink to almost nothing where a
+#: free switch point wants it to, and no maneuver of this tool lasts minutes.
+DURATION_MIN = 1e-3
+DURATION_MAX = 120.0
+#: [m/s per unit s] upper bound of sdot: far above any human or robot CoM speed.
+SDOT_MAX = 50.0
+#: [m] least distance between a free contact's reachable positions and the path, or
+#: between the two contacts of a stage; below it the dynamics are singular.
+MIN_CLEARANCE = 1e-3
+#: Dense re-check tolerance, per unit body weight (the schema's 1e-6 M g, with room).
+DENSE_TOLERANCE_PER_WEIGHT = 0.5e-6
+#: Largest back-off [N] per unit body weight added to a row in one refinement round.
+MAX_BACKOFF_PER_WEIGHT = 0.05
+
+# IPOPT return statuses -> ours; anything unlisted is "failed".
+_STATUS = {
+    "Solve_Succeeded": Status.OPTIMAL,
+    "Solved_To_Acceptable_Level": Status.FEASIBLE,
+    "Feasible_Point_Found": Status.FEASIBLE,
+    "Infeasible_Problem_Detected": Status.INFEASIBLE,
+    "Maximum_Iterations_Exceeded": Status.MAX_ITERATIONS,
+    "Maximum_CpuTime_Exceeded": Status.TIME_LIMIT,
+    "Maximum_WallTime_Exceeded": Status.TIME_LIMIT,
+}
+
+
+# ---------------------------------------------------------------------------
+# Options
+# ---------------------------------------------------------------------------
+
+
+def _bad(name: str, rule: str, value: Any) -> SolverError:
+    return SolverError(f"solver option {name} {rule}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class NlpOptions:
+    """Settings of the NLP: the problem's ``[solver]`` table plus tool settings.
+
+    Parameters
+    ----------
+    transcription: ``"trapezoidal"`` or ``"hermite_simpson"``.
+    nodes_per_phase: collocation nodes per phase (>= 2); a phase cut into stages
+        shares them (one more per cut).
+    tolerance: IPOPT ``tol`` (> 0) on the scaled NLP.
+    max_iterations: IPOPT ``max_iter`` (>= 1), over all refinement rounds.
+    max_wall_time: [s] IPOPT ``max_wall_time`` (> 0) of each IPOPT run.
+    graph: ``"sx"`` (expression graph expanded to scalars: fast) or ``"mx"``.
+    verbose: let IPOPT print its log.
+    attack_margin: [-] least |sin(angle of attack)| in one-contact stages, in (0, 1).
+    dense_per_interval: sub-samples per collocation interval in the dense re-check.
+    dense_rounds: refinement rounds: after a solve whose dense re-check finds a cone
+        violated between nodes, the rows at those nodes are tightened by the
+        violation and the NLP is solved again from its answer (0 disables).
+    ipopt: further IPOPT options, passed as given (e.g. ``{"mu_strategy": "adaptive"}``).
+    """
+
+    transcription: str = "trapezoidal"
+    nodes_per_phase: int = 100
+    tolerance: float = 1e-8
+    max_iterations: int = 3000
+    max_wall_time: float = 60.0
+    graph: str = "sx"
+    verbose: bool = False
+    attack_margin: float = 0.02
+    dense_per_interval: int = 8
+    dense_rounds: int = 3
+    ipopt: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.transcription not in TRANSCRIPTIONS:
+            raise _bad("transcription", f"must be one of {', '.join(TRANSCRIPTIONS)}", self.transcription)
+        for name, low in (("nodes_per_phase", 2), ("max_iterations", 1), ("dense_per_interval", 1), ("dense_rounds", 0)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+                raise _bad(name, f"must be an integer >= {low}", value)
+            object.__setattr__(self, name, int(value))
+        for name in ("tolerance", "max_wall_time"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value > 0):
+                raise _bad(name, "must be a finite number > 0", value)
+            object.__setattr__(self, name, float(value))
+        a = self.attack_margin
+        if isinstance(a, bool) or not isinstance(a, (int, float)) or not 0.0 < a < 1.0:
+            raise _bad("attack_margin", "must lie strictly between 0 and 1", a)
+        if self.graph not in GRAPHS:
+            raise _bad("graph", f"must be one of {', '.join(GRAPHS)}", self.graph)
+        if not isinstance(self.verbose, bool):
+            raise _bad("verbose", "must be true or false", self.verbose)
+        if not isinstance(self.ipopt, Mapping) or not all(isinstance(k, str) for k in self.ipopt):
+            raise _bad("ipopt", "must map IPOPT option names to values", self.ipopt)
+        object.__setattr__(self, "ipopt", dict(self.ipopt))
+
+    @classmethod
+    def from_problem(cls, problem, **overrides: Any) -> NlpOptions:
+        """The problem's ``[solver]`` settings with ``overrides`` (None values ignored).
+
+        Raises :class:`SolverError` for an unknown option name or a bad value.
+        """
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(overrides) - names)
+        if unknown:
+            raise SolverError(f"unknown solver option {unknown[0]} (known: {', '.join(sorted(names))})")
+        solver = problem.solver
+        values: dict[str, Any] = {
+            "transcription": solver.transcription,
+            "nodes_per_phase": solver.nodes_per_phase,
+            "tolerance": solver.tolerance,
+            "max_iterations": solver.max_iterations,
+            "max_wall_time": solver.max_wall_time,
+        }
+        values.update({k: v for k, v in overrides.items() if v is not None})
+        return cls(**values)
+
+    def replace(self, **changes: Any) -> NlpOptions:
+        """A copy with some settings changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+
+# ---------------------------------------------------------------------------
+# Named blocks
+# ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class VariableBlock:
+    """A named block of the decision vector.
+
+    ``physical value = scaled value * scale``, in ``unit``. ``stage``/``phase``/
+    ``contact`` say what it belongs to (None where nothing).
+    """
+
+    name: str
+    kind: str
+    offset: int
+    size: int
+    unit: str
+    scale: float = 1.0
+    stage: str | None = None
+    phase: str | None = None
+    contact: str | None = None
+
+    @property
+    def slice(self) -> slice:
+        return slice(self.offset, self.offset + self.size)
+
+
+@dataclass(frozen=True)
+class ConstraintBlock:
+    """A named block of constraints ``lower <= g <= upper`` (bounds in scaled units).
+
+    ``physical miss = scaled miss * scale``, in ``unit``; ``points[i]`` is the node of
+    entry i inside its stage (``i + 0.5`` for a Hermite-Simpson midpoint; -1 where the
+    block is not per node).
+    """
+
+    name: str
+    kind: str
+    offset: int
+    size: int
+    unit: str
+    scale: float
+    lower: np.ndarray = field(repr=False)
+    upper: np.ndarray = field(repr=False)
+    points: np.ndarray = field(repr=False)
+    stage: str | None = None
+    phase: str | None = None
+    contact: str | None = None
+    row: str | None = None
+
+    @property
+    def slice(self) -> slice:
+        return slice(self.offset, self.offset + self.size)
+
+
+class _Registry:
+    """Collects variable blocks (bounds, scales) and then constraint blocks."""
+
+    def __init__(self) -> None:
+        self.vars: list[VariableBlock] = []
+        self.lbx: list[np.ndarray] = []
+        self.ubx: list[np.ndarray] = []
+        self.nx = 0
+        self.cons: list[ConstraintBlock] = []
+        self.g: list[Any] = []
+        self.ng = 0
+
+    def var(self, name: str, kind: str, size: int, lb: Any, ub: Any, unit: str, scale: float = 1.0,
+            **meta: Any) -> VariableBlock:
+        block = VariableBlock(name, kind, self.nx, size, unit, scale, **meta)
+        self.vars.append(block)
+        self.lbx.append(np.broadcast_to(np.asarray(lb, dtype=float), (size,)).copy())
+        self.ubx.append(np.broadcast_to(np.asarray(ub, dtype=float), (size,)).copy())
+        self.nx += size
+        return block
+
+    def con(self, name: str, kind: str, expr: Any, lower: Any, upper: Any, unit: str, scale: float = 1.0,
+            points: Any = None, **meta: Any) -> None:
+        size = int(expr.numel())
+        if size == 0:
+            return
+        pts = np.full(size, -1.0) if points is None else np.asarray(points, dtype=float).reshape(size)
+        block = ConstraintBlock(
+            name, kind, self.ng, size, unit, scale,
+            np.broadcast_to(np.asarray(lower, dtype=float), (size,)).copy(),
+            np.broadcast_to(np.asarray(upper, dtype=float), (size,)).copy(),
+            pts, **meta,
+        )
+        self.cons.append(block)
+        self.g.append(ca.vec(expr))
+        self.ng += size
+
+
+# ---------------------------------------------------------------------------
+# Symbolic pieces
+# ---------------------------------------------------------------------------
+
+
+def _piecewise_cubic(breaks: np.ndarray, coeffs: np.ndarray, x: Any) -> Any:
+    """A scipy CubicSpline's piecewise polynomial as a CasADi expression of ``x``.
+
+    Same numbers as the spline (pieces in ``coeffs`` (4, K), highest power first);
+    the end pieces extrapolate.
+    """
+    def piece(k: int) -> Any:
+        d = x - float(breaks[k])
+        c3, c2, c1, c0 = (float(coeffs[j, k]) for j in range(4))
+        return ((c3 * d + c2) * d + c1) * d + c0
+
+    expr = piece(coeffs.shape[1] - 1)
+    for k in range(coeffs.shape[1] - 2, -1, -1):
+        expr = ca.if_else(x < float(breaks[k + 1]), piece(k), expr)
+    return expr
+
+
+def _moment_expr(problem, s: Any, t: Any) -> Any:
+    """m_y [N m] as a CasADi expression of s or t (the problem's ``[moment]``)."""
+    m = problem.moment
+    if m is None:
+        return 0.0
+    if m.kind == "constant":
+        return float(m.value)
+    spline = m._spline
+    return _piecewise_cubic(np.asarray(spline.x), np.asarray(spline.c), s if m.over == "s" else t)
+
+
+def _stage_path(problem, stage: Stage):
+    """CasADi p, p', p'' of the stage's piece of path: one polyline segment, or the smooth path."""
+    path = problem.path
+    if stage.segment is None:
+        return path.symbolic
+    j = stage.segment
+    a = path.points[j]
+    d = path.points[j + 1] - a
+    tangent = d / np.linalg.norm(d)
+    s0 = float(path.vertices_s[j])
+
+    def segment(s: Any) -> tuple[Any, Any, Any]:
+        return (
+            ca.vertcat(float(a[0]) + float(tangent[0]) * (s - s0), float(a[1]) + float(tangent[1]) * (s - s0)),
+            ca.DM([float(tangent[0]), float(tangent[1])]),
+            ca.DM.zeros(2),
+        )
+
+    return segment
+
+
+@dataclass(frozen=True)
+class _RowInfo:
+    kind: str
+    name: str
+    unit: str
+    scale: float
+    lower: float
+    upper: float
+    contact: str | None = None
+    row: str | None = None
+
+
+def _node_function(problem, stage: Stage, uses_fit: bool, reference: Any) -> tuple[ca.Function, list[_RowInfo]]:
+    """The per-node physics of a stage as a CasADi Function of scalars (SX).
+
+    Inputs: s, sdot, u, tension/W, t, then each active contact's position (2,).
+    Outputs: ``g`` (constraint entries, see the returned row list) and ``q`` =
+    (sum |f_i|^2 [N^2], f_t^2 [N^2], |a|^2 [m^2/s^4], fit integrand [m^2/s^3]).
+    """
+    mass, gravity = problem.body.mass, problem.body.gravity
+    weight = mass * gravity
+    s, v, u, tau, t = (ca.SX.sym(n) for n in ("s", "sdot", "u", "tension", "t"))
+    contacts = [problem.contacts[name] for name in stage.contacts]
+    positions = [ca.SX.sym(f"c_{c.name}", 2) for c in contacts]
+    p, dp, ddp = _stage_path(problem, stage)(s)
+    b = v * v
+    acc = com_acceleration(dp, ddp, u, b)
+    m_y = _moment_expr(problem, s, t)
+    rows: list[_RowInfo] = []
+    g: list[Any] = []
+    if len(contacts) == 2:
+        f1, f2 = planar_reaction_forces(positions[0], positions[1], p, mass, gravity, acc, m_y, tau * weight)
+        forces = [f1, f2]
+    else:
+        forces = [reaction_force(mass, gravity, acc)]
+    for c, pos, f in zip(contacts, positions, forces, strict=True):
+        G, h = c.rows()
+        for r, row_name in enumerate(c.row_names):
+            g.append((float(G[r, 0]) * f[0] + float(G[r, 1]) * f[1] - float(h[r])) / weight)
+            rows.append(_RowInfo("cone", f"cone.{c.name}.{row_name}", "N", weight, -math.inf, 0.0, c.name, row_name))
+        if c.max_reach is not None:
+            reach2 = float(c.max_reach) ** 2
+            g.append((ca.sumsqr(p - pos) - reach2) / reach2)
+            rows.append(_RowInfo("reach", f"reach.{c.name}", "of max_reach^2", 1.0, -math.inf, 0.0, c.name))
+    if len(contacts) == 1:
+        pos, f = positions[0], forces[0]
+        torque = cross_y(pos[0] - p[0], pos[1] - p[1], f[0], f[1])
+        g.append((torque - m_y) / weight)
+        rows.append(_RowInfo("moment_balance", "moment_balance", "N m", weight, 0.0, 0.0, contacts[0].name))
+        attack = stage.attack_sign * attack_denominator(p, dp, pos)
+        g.append(attack)
+        rows.append(_RowInfo("attack", f"attack.{contacts[0].name}", "sin(angle of attack)", 1.0,
+                             0.0, math.inf, contacts[0].name))
+    speed = ca.norm_2(dp) * v
+    fit = (speed - reference(s)) ** 2 * v if uses_fit else 0.0 * s
+    tension_sq = (tau * weight) ** 2 if len(contacts) == 2 else 0.0 * s
+    q = ca.vertcat(sum(ca.sumsqr(f) for f in forces), tension_sq, ca.sumsqr(acc), fit)
+    fn = ca.Function(f"node_{stage.name}", [s, v, u, tau, t, *positions], [ca.vertcat(*g), q])
+    return fn, rows
+
+
+def _reference_function(problem) -> Any:
+    """The fit's reference speed [m/s] as a smooth function of s (B-spline through the CSV)."""
+    import csv
+
+    ref = problem.objective.reference
+    with open(ref, newline="") as fh:
+        reader = csv.DictReader(fh)
+        rows = [(float(r["s"]), float(r["speed"])) for r in reader if r.get("s", "").strip()]
+    rows.sort()
+    s = np.array([r[0] for r in rows])
+    v = np.array([r[1] for r in rows])
+    keep = np.concatenate([[True], np.diff(s) > 1e-12])
+    s, v = s[keep], v[keep]
+    if len(s) < 4:
+        # A B-spline needs four knots; a straight line through two points does.
+        s_fine = np.linspace(s[0], s[-1], 4)
+        v = np.interp(s_fine, s, v)
+        s = s_fine
+    return ca.interpolant("reference", "bspline", [s], v), (s, v)
+
+
+# ---------------------------------------------------------------------------
+# The built NLP
+# ---------------------------------------------------------------------------
+
+
+@dataclass
+class _StageSymbols:
+    s: Any
+    sdot: Any
+    u: Any
+    tension: Any
+    u_mid: Any
+    tension_mid: Any
+    duration: Any
+    t_start: Any
+    blocks: dict[str, VariableBlock]
+
+
+class BuiltNlp:
+    """A built collocation NLP, ready to solve many times (see the module docstring).
+
+    Attributes
+    ----------
+    problem, options: what it was built from.
+    layout: the stages (:class:`optimizer.nlp_layout.Layout`).
+    variables: the decision vector's named blocks, in order.
+    constraints: the constraint vector's named blocks, in order.
+    n_variables, n_constraints: sizes.
+    build_time_s: [s] wall time of :func:`build_nlp`.
+    guide: the trajectory the layout was placed on (the default starting point).
+    """
+
+    def __init__(self) -> None:  # filled by build_nlp
+        self.problem = None
+        self.options: NlpOptions | None = None
+        self.layout: Layout | None = None
+        self.cuts: list = []
+        self.variables: list[VariableBlock] = []
+        self.constraints: list[ConstraintBlock] = []
+        self.n_variables = 0
+        self.n_constraints = 0
+        self.build_time_s = 0.0
+        self.guide: Trajectory | None = None
+        self.lbx = np.zeros(0)
+        self.ubx = np.zeros(0)
+        self.lbg = np.zeros(0)
+        self.ubg = np.zeros(0)
+        self.objective_scale = 1.0
+        self.objective_kind = "effort"
+        self._solver: ca.Function | None = None
+        self._terms: ca.Function | None = None
+        self._stage_blocks: list[dict[str, VariableBlock]] = []
+        self._contact_blocks: dict[str, VariableBlock] = {}
+        self._apex_blocks: dict[int, VariableBlock] = {}
+        self._reference_data: tuple[np.ndarray, np.ndarray] | None = None
+        self._reference_fn: Any = None
+        self._fixed_windows: np.ndarray | None = None
+
+    # -- inspection --------------------------------------------------------
+
+    def variable(self, name: str) -> VariableBlock:
+        """The variable block called ``name`` (e.g. ``"takeoff.tension"``)."""
+        for block in self.variables:
+            if block.name == name:
+                return block
+        raise SolverError(f"no NLP variable {name!r}; known: {', '.join(b.name for b in self.variables)}")
+
+    def constraint(self, name: str) -> ConstraintBlock:
+        """The constraint block called ``name`` (e.g. ``"flight.cone.board.friction+"``)."""
+        for block in self.constraints:
+            if block.name == name:
+                return block
+        raise SolverError(f"no NLP constraint {name!r}; known: {', '.join(b.name for b in self.constraints)}")
+
+    def value(self, x: Any, name: str) -> np.ndarray:
+        """Physical values of variable block ``name`` in a decision vector ``x``."""
+        block = self.variable(name)
+        return np.asarray(x, dtype=float).reshape(-1)[block.slice] * block.scale
+
+    def describe(self) -> str:
+        """Variables and constraints by name with their sizes, bounds and units."""
+        p = self.problem
+        lines = [
+            f"NLP of {p.name}: {self.options.transcription}, {len(p.phases)} phases in "
+            f"{len(self.layout.stages)} stages, {self.options.nodes_per_phase} nodes per phase, "
+            f"{self.options.graph.upper()} graph, built in {self.build_time_s:.3f} s",
+            f"objective: {self.objective_kind} ({'; '.join(self._objective_terms_text())}), "
+            f"scaled by 1/{self.objective_scale:.4g}",
+            f"variables: {self.n_variables}",
+        ]
+        width = max([len(b.name) for b in self.variables + self.constraints] + [10])
+        for b in self.variables:
+            lb, ub = self.lbx[b.slice] * b.scale, self.ubx[b.slice] * b.scale
+            lines.append(f"  {b.name:<{width}} {b.size:>5}  [{_span(lb)}, {_span(ub, upper=True)}] {b.unit}")
+        lines.append(f"constraints: {self.n_constraints}")
+        for b in self.constraints:
+            if np.all(b.lower == b.upper):
+                rel = f"= {_span(b.lower * b.scale)}"
+            elif np.all(np.isinf(b.lower)):
+                rel = f"<= {_span(b.upper * b.scale, upper=True)}"
+            elif np.all(np.isinf(b.upper)):
+                rel = f">= {_span(b.lower * b.scale)}"
+            else:
+                rel = f"in [{_span(b.lower * b.scale)}, {_span(b.upper * b.scale, upper=True)}]"
+            lines.append(f"  {b.name:<{width}} {b.size:>5}  {rel} {b.unit}")
+        return "\n".join(lines)
+
+    def _objective_terms_text(self) -> list[str]:
+        obj = self.problem.objective
+        out = [f"{w:g} x {k} [{OBJECTIVE_UNITS[k]}]" for k, w in obj.weights.items() if w > 0]
+        if obj.tension_rate_weight > 0:
+            out.append(f"{obj.tension_rate_weight:g} x tension rate^2 integral")
+        return out
+
+    # -- starting points ---------------------------------------------------
+
+    def initial_point(self, traj: Trajectory) -> np.ndarray:
+        """The scaled decision vector that starts IPOPT at ``traj``, inside the bounds."""
+        problem = self.problem
+        layout = self.layout
+        hs = self.options.transcription == "hermite_simpson"
+        starts = stage_starts(problem, layout, self.cuts, traj, midpoints=hs)
+        x = np.zeros(self.n_variables)
+        positions = {name: np.asarray(pos, dtype=float) for name, pos in traj.positions.items()}
+        for name, block in self._contact_blocks.items():
+            box = problem.search.contacts[name]
+            if block.kind == "contact_position":
+                x[block.slice] = positions[name]
+            else:
+                a, b = (np.asarray(v, dtype=float) for v in box.along)
+                w = float(np.dot(positions[name] - a, b - a) / np.dot(b - a, b - a))
+                x[block.slice] = min(max(w, 0.0), 1.0)
+                positions[name] = a + x[block.slice][0] * (b - a)
+        contacts = moved_contacts(problem, positions)
+        mass, gravity = problem.body.mass, problem.body.gravity
+        for stage, start, blocks in zip(layout.stages, starts, self._stage_blocks, strict=True):
+            self._fill_stage(x, stage, start, blocks, contacts, mass, gravity)
+        for k, block in self._apex_blocks.items():
+            node = next(a for a in layout.apexes if a.phase == k)
+            stage = layout.stages[node.stage]
+            blocks = self._stage_blocks[node.stage]
+            i = 0 if node.node == 0 else stage.nodes - 1
+            s = x[blocks["s"].slice][i]
+            sdot = x[blocks["sdot"].slice][i]
+            dp = stage_geometry(problem, stage, np.array([s]))[1][0]
+            x[block.slice] = float(np.hypot(*dp)) * sdot
+        bad = ~np.isfinite(x)
+        if bad.any():
+            j = int(np.argmax(bad))
+            owner = next(b.name for b in self.variables if b.offset <= j < b.offset + b.size)
+            logger.warning("starting value of %s is not finite; using the middle of its bounds", owner)
+            mid = np.where(np.isfinite(self.lbx) & np.isfinite(self.ubx), 0.5 * (self.lbx + self.ubx), 0.0)
+            x = np.where(bad, mid, x)
+        return np.clip(x, self.lbx, self.ubx)
+
+    def _fill_stage(self, x, stage: Stage, start: StageStart, blocks, contacts, mass, gravity) -> None:
+        problem = self.problem
+        if "s" in blocks:
+            x[blocks["s"].slice] = start.s
+            x[blocks["sdot"].slice] = np.maximum(start.sdot, 0.0)
+            u = start.u.copy()
+            if len(stage.contacts) == 1:
+                u = closed_form_u(problem, stage, start.s, start.sdot, start.t, contacts, mass, gravity, u)
+            x[blocks["u"].slice] = u
+            if "u_mid" in blocks:
+                u_mid = start.u_mid.copy()
+                if len(stage.contacts) == 1:
+                    s_m, v_m = hs_midpoints(start.s, start.sdot, u, u_mid, (start.t[-1] - start.t[0]) / (stage.nodes - 1))
+                    tm = 0.5 * (start.t[:-1] + start.t[1:])
+                    u_mid = closed_form_u(problem, stage, s_m, v_m, tm, contacts, mass, gravity, u_mid)
+                x[blocks["u_mid"].slice] = u_mid
+            x[blocks["duration"].slice] = max(start.t[-1] - start.t[0], DURATION_MIN)
+        weight = mass * gravity
+        if "tension" in blocks:
+            x[blocks["tension"].slice] = start.tension / weight
+        if "tension_mid" in blocks:
+            x[blocks["tension_mid"].slice] = start.tension_mid / weight
+
+    # -- running -----------------------------------------------------------
+
+    def _run(self, x0: np.ndarray, ubg: np.ndarray, lam_x0=None, lam_g0=None) -> dict[str, Any]:
+        args = {"x0": x0, "lbx": self.lbx, "ubx": self.ubx, "lbg": self.lbg, "ubg": ubg}
+        if lam_x0 is not None:
+            args["lam_x0"], args["lam_g0"] = lam_x0, lam_g0
+        started = time.perf_counter()
+        try:
+            result = self._solver(**args)
+        except RuntimeError as exc:
+            raise SolverError(f"IPOPT could not run: {' '.join(str(exc).split())[:300]}") from exc
+        wall = time.perf_counter() - started
+        stats = self._solver.stats()
+        return {
+            "x": np.asarray(result["x"], dtype=float).reshape(-1),
+            "g": np.asarray(result["g"], dtype=float).reshape(-1),
+            "lam_x": np.asarray(result["lam_x"], dtype=float).reshape(-1),
+            "lam_g": np.asarray(result["lam_g"], dtype=float).reshape(-1),
+            "f": float(result["f"]),
+            "status": str(stats.get("return_status", "unknown")),
+            "iterations": int(stats.get("iter_count", 0)),
+            "wall": wall,
+        }
+
+    def terms(self, x: np.ndarray) -> dict[str, float]:
+        """Objective terms (SI units) at a decision vector ``x``: effort, tension,
+        acceleration, time, fit and tension_rate."""
+        values = np.asarray(self._terms(x), dtype=float).reshape(-1)
+        names = ("effort", "tension", "acceleration", "time", "fit", "tension_rate")
+        return {n: float(v) for n, v in zip(names, values, strict=True)}
+
+
+def _span(values: np.ndarray, upper: bool = False) -> str:
+    v = np.asarray(values, dtype=float)
+    if v.size == 0:
+        return "-"
+    lo, hi = float(np.min(v)), float(np.max(v))
+    if lo == hi:
+        return "inf" if math.isinf(lo) and lo > 0 else ("-inf" if math.isinf(lo) else f"{lo:.4g}")
+    return f"{lo:.4g}..{hi:.4g}"
+
+
+# ---------------------------------------------------------------------------
+# Build
+# ---------------------------------------------------------------------------
+
+
+def _objective_scale(problem) -> float:
+    """A constant that makes the objective O(1): each term's natural size, weighted."""
+    weight = problem.body.mass * problem.body.gravity
+    natural = {"effort": weight**2, "tension": weight**2, "acceleration": problem.body.gravity**2,
+               "time": 1.0, "fit": 1.0}
+    total = sum(w * natural[k] for k, w in problem.objective.weights.items() if w > 0)
+    if problem.objective.tension_rate_weight > 0:
+        total += problem.objective.tension_rate_weight * weight**2
+    return total if total > 0 else 1.0
+
+
+def _check_clearance(problem, layout: Layout) -> None:
+    """Free contacts must stay clear of the path and of each other (else singular)."""
+    free = problem.search.contacts
+    if not free:
+        return
+    path_pts = np.asarray(problem.path.evaluate(np.linspace(0.0, problem.path.s_max, 401))[0])
+
+    def region(name: str) -> tuple[np.ndarray, np.ndarray]:
+        cs = free.get(name)
+        pos = problem.contacts[name].position
+        if cs is None:
+            return pos, pos
+        if cs.position_box is not None:
+            return np.array(cs.position_box[0], float), np.array(cs.position_box[1], float)
+        a, b = np.array(cs.along[0], float), np.array(cs.along[1], float)
+        return np.minimum(a, b), np.maximum(a, b)
+
+    for stage in layout.stages:
+        for name in stage.contacts:
+            if name not in free:
+                continue
+            lo, hi = region(name)
+            gap = np.linalg.norm(path_pts - np.clip(path_pts, lo, hi), axis=1).min()
+            if gap < MIN_CLEARANCE:
+                raise SolverError(
+                    f"search.contacts.{name} lets the contact reach the CoM path (closest {gap:.3g} m): "
+                    "the dynamics would be singular there; shrink its box"
+                )
+        if len(stage.contacts) == 2 and any(n in free for n in stage.contacts):
+            (lo1, hi1), (lo2, hi2) = (region(n) for n in stage.contacts)
+            gap = float(np.linalg.norm(np.maximum(0.0, np.maximum(lo1 - hi2, lo2 - hi1))))
+            if gap < MIN_CLEARANCE:
+                raise SolverError(
+                    f"contacts {stage.contacts[0]} and {stage.contacts[1]} may coincide within their search "
+                    f"boxes (closest {gap:.3g} m): the tension would be undefined"
+                )
+
+
+def build_nlp(problem, options: NlpOptions | None = None, *, guide=None) -> BuiltNlp:
+    """Build the collocation NLP of a problem (see the module docstring).
+
+    Parameters
+    ----------
+    problem: a :class:`problems.Problem`.
+    options: :class:`NlpOptions` (default: the problem's ``[solver]`` table).
+    guide: optional :class:`~optimizer.solution.Solution` (e.g. the recursion baseline)
+        that places the stages: which polyline corners each phase crosses and the sign of
+        each one-contact angle of attack. Default: the NLP's cold guess.
+
+    Returns
+    -------
+    :class:`BuiltNlp`.
+
+    Raises
+    ------
+    SolverError: bad options, a path the NLP cannot move on, singular geometry, or a
+        CasADi failure while building.
+    """
+    started = time.perf_counter()
+    if options is None:
+        options = NlpOptions.from_problem(problem)
+    elif not isinstance(options, NlpOptions):
+        raise SolverError(f"options must be NlpOptions, got {type(options).__name__}")
+    path = problem.path
+    if isinstance(path, Polyline) and path.corners() and path.corner_rule is None:
+        raise SolverError(
+            "path.corner_rule is required: a polyline with corners needs a corner rule (SPEC section 10.3); "
+            'or use kind = "rounded" with a corner_radius'
+        )
+    if problem.motion is not None:
+        traj = motion_trajectory(problem)
+    elif guide is not None:
+        traj = trajectory_from_solution(problem, guide)
+    else:
+        traj = cold_trajectory(problem)
+    layout, cuts = make_layout(problem, traj, options.nodes_per_phase)
+    _check_clearance(problem, layout)
+    built = BuiltNlp()
+    built.problem, built.options, built.layout, built.cuts, built.guide = problem, options, layout, cuts, traj
+    try:
+        _assemble(built)
+    except SolverError:
+        raise
+    except (RuntimeError, NotImplementedError) as exc:
+        raise SolverError(f"building the NLP failed: {' '.join(str(exc).split())[:300]}") from exc
+    built.build_time_s = time.perf_counter() - started
+    logger.info("built NLP of %s: %d variables, %d constraints in %.3f s",
+                problem.name, built.n_variables, built.n_constraints, built.build_time_s)
+    return built
+
+
+def _assemble(built: BuiltNlp) -> None:
+    problem, options, layout = built.problem, built.options, built.layout
+    mass, gravity = problem.body.mass, problem.body.gravity
+    weight = mass * gravity
+    hs = options.transcription == "hermite_simpson"
+    prescribed = layout.prescribed
+    reg = _Registry()
+    uses_fit = problem.objective.weights.get("fit", 0.0) > 0
+    reference = None
+    if uses_fit:
+        reference, built._reference_data = _reference_function(problem)
+        built._reference_fn = reference
+    lo_t, hi_t = (problem.limits.tension if problem.limits.tension is not None else (-math.inf, math.inf))
+    s_lo, s_hi = problem.s_start, problem.s_stop
+
+    # -- variables -------------------------------------------------------------
+    contact_blocks: dict[str, VariableBlock] = {}
+    used = {name for st in layout.stages for name in st.contacts}
+    if not prescribed:
+        for name, cs in problem.search.contacts.items():
+            if name not in used:
+                continue
+            if cs.position_box is not None:
+                (x0, z0), (x1, z1) = cs.position_box
+                contact_blocks[name] = reg.var(f"contact.{name}.position", "contact_position", 2,
+                                               [x0, z0], [x1, z1], "m", contact=name)
+            else:
+                contact_blocks[name] = reg.var(f"contact.{name}.along", "contact_along", 1, 0.0, 1.0,
+                                               "fraction of the segment", contact=name)
+    stage_blocks: list[dict[str, VariableBlock]] = []
+    for stage in layout.stages:
+        n = stage.nodes
+        two = len(stage.contacts) == 2
+        phase = problem.phases[stage.phase].name
+        meta = {"stage": stage.name, "phase": phase}
+        blocks: dict[str, VariableBlock] = {}
+        if not prescribed:
+            lo_s = max(stage.s_bounds[0], s_lo)
+            hi_s = min(stage.s_bounds[1], s_hi)
+            blocks["s"] = reg.var(f"{stage.name}.s", "s", n, lo_s, hi_s, "m", **meta)
+            blocks["sdot"] = reg.var(f"{stage.name}.sdot", "sdot", n, 0.0, SDOT_MAX, "1/s (ds/dt)", **meta)
+            blocks["u"] = reg.var(f"{stage.name}.u", "u", n, -math.inf, math.inf, "1/s^2 (d2s/dt2)", **meta)
+            if hs:
+                blocks["u_mid"] = reg.var(f"{stage.name}.u_mid", "u", n - 1, -math.inf, math.inf,
+                                          "1/s^2 (d2s/dt2)", **meta)
+            blocks["duration"] = reg.var(f"{stage.name}.duration", "duration", 1, DURATION_MIN, DURATION_MAX,
+                                         "s", **meta)
+        if two:
+            blocks["tension"] = reg.var(f"{stage.name}.tension", "tension", n, lo_t / weight, hi_t / weight,
+                                        "N", weight, **meta)
+            if hs:
+                blocks["tension_mid"] = reg.var(f"{stage.name}.tension_mid", "tension", n - 1, lo_t / weight,
+                                                hi_t / weight, "N", weight, **meta)
+        stage_blocks.append(blocks)
+    apex_blocks: dict[int, VariableBlock] = {}
+    if not prescribed and problem.search.apex_speed is not None:
+        a_lo, a_hi = problem.search.apex_speed
+        for node in layout.apexes:
+            name = problem.phases[node.phase].name
+            apex_blocks[node.phase] = reg.var(f"{name}.apex_speed", "apex_speed", 1, a_lo, a_hi, "m/s",
+                                              phase=name)
+    lbx = np.concatenate(reg.lbx) if reg.lbx else np.zeros(0)
+    ubx = np.concatenate(reg.ubx) if reg.ubx else np.zeros(0)
+
+    def fix(block: VariableBlock, i: int, value: float) -> None:
+        j = block.offset + (i if i >= 0 else block.size + i)
+        if not lbx[j] - 1e-12 <= value <= ubx[j] + 1e-12:
+            raise SolverError(
+                f"{block.name}[{i}] must be {value:.6g}, outside its range [{lbx[j]:.6g}, {ubx[j]:.6g}]"
+            )
+        lbx[j] = ubx[j] = value
+
+    def fixed(block: VariableBlock, i: int) -> bool:
+        j = block.offset + (i if i >= 0 else block.size + i)
+        return lbx[j] == ubx[j]
+
+    # Boundary conditions and fixed places go into the bounds (IPOPT keeps them exactly).
+    if not prescribed:
+        first, last = stage_blocks[0], stage_blocks[-1]
+        fix(first["s"], 0, s_lo)
+        fix(last["s"], -1, s_hi)
+        for blocks, stage, s_at, speed, i in (
+            (first, layout.stages[0], s_lo, problem.start.speed, 0),
+            (last, layout.stages[-1], s_hi, problem.end.speed, -1),
+        ):
+            if speed is not None:
+                dp = stage_geometry(problem, stage, np.array([s_at]))[1][0]
+                fix(blocks["sdot"], i, float(speed) / float(np.hypot(*dp)))
+        if not problem.search.switch_points:
+            for j, stage in enumerate(layout.stages[:-1]):
+                nxt = layout.stages[j + 1]
+                if nxt.phase != stage.phase:
+                    s_end = problem.phases[stage.phase].s_end
+                    fix(stage_blocks[j]["s"], -1, float(s_end))
+                    fix(stage_blocks[j + 1]["s"], 0, float(s_end))
+        for j, stage in enumerate(layout.stages[:-1]):
+            cut = stage.end_cut
+            if cut is not None and cut.fixed:
+                fix(stage_blocks[j]["s"], -1, float(cut.s))
+                fix(stage_blocks[j + 1]["s"], 0, float(cut.s))
+            corner = layout.corners[j]
+            if corner is not None and (cut is None or cut.corner is None):
+                fix(stage_blocks[j]["s"], -1, float(corner.s))
+                fix(stage_blocks[j + 1]["s"], 0, float(corner.s))
+        for node in layout.apexes:
+            cut_fixed = problem.phases[node.phase].apex.where != "over_contact"
+            if node.node == 0 and cut_fixed:
+                fix(stage_blocks[node.stage]["s"], 0, float(problem.apex_s(node.phase)))
+            elif node.node == -1 and cut_fixed and layout.stages[node.stage].end_cut is None:
+                fix(stage_blocks[node.stage]["s"], -1, float(problem.apex_s(node.phase)))
+
+    sym = ca.SX.sym if options.graph == "sx" else ca.MX.sym
+    w = sym("w", reg.nx)
+
+    def get(block: VariableBlock) -> Any:
+        return w[block.offset: block.offset + block.size]
+
+    positions: dict[str, Any] = {}
+    for name, c in problem.contacts.items():
+        block = contact_blocks.get(name)
+        if block is None:
+            positions[name] = ca.DM([float(c.position[0]), float(c.position[1])])
+        elif block.kind == "contact_position":
+            positions[name] = get(block)
+        else:
+            a, b = (np.asarray(v, dtype=float) for v in problem.search.contacts[name].along)
+            positions[name] = ca.DM(a.tolist()) + get(block) * ca.DM((b - a).tolist())
+
+    # -- stages --------------------------------------------------------------------
+    weights = problem.objective.weights
+    terms = {k: 0 for k in ("effort", "tension", "acceleration", "time", "fit", "tension_rate")}
+    symbols: list[_StageSymbols] = []
+    t_start: Any = 0.0
+    for si, (stage, blocks) in enumerate(zip(layout.stages, stage_blocks, strict=True)):
+        n = stage.nodes
+        k = stage.phase
+        phase_name = problem.phases[k].name
+        two = len(stage.contacts) == 2
+        window = layout.windows[si]
+        t_guess = max(float(window[1] - window[0]), DURATION_MIN)
+        if prescribed:
+            t_nodes_num = np.linspace(window[0], window[1], n)
+            s_num, v_num, u_num = (np.asarray(a, dtype=float) for a in problem.motion.s_of_t(t_nodes_num))
+            s, v, u = ca.DM(s_num), ca.DM(v_num), ca.DM(u_num)
+            T: Any = float(window[1] - window[0])
+            t_stage0: Any = float(window[0])
+        else:
+            s, v, u = get(blocks["s"]), get(blocks["sdot"]), get(blocks["u"])
+            T = get(blocks["duration"])
+            t_stage0 = t_start
+        tau = get(blocks["tension"]) if two else ca.DM.zeros(n)
+        h = T / (n - 1)
+        grid = ca.DM(np.linspace(0.0, 1.0, n))
+        t_nodes = t_stage0 + T * grid
+        fn, rows = _node_function(problem, stage, uses_fit, reference)
+        cpos = [positions[name] for name in stage.contacts]
+        G, Q = fn.map(n)(s.T, v.T, u.T, tau.T, t_nodes.T, *cpos)
+        meta = {"stage": stage.name, "phase": phase_name}
+        for r, info in enumerate(rows):
+            reg.con(f"{stage.name}.{info.name}", info.kind, G[r, :].T, info.lower, info.upper, info.unit,
+                    info.scale, np.arange(n), contact=info.contact, row=info.row, **meta)
+        u_mid = tau_mid = None
+        if hs:
+            tau_mid = get(blocks["tension_mid"]) if two else ca.DM.zeros(n - 1)
+            if prescribed:
+                tm_num = 0.5 * (t_nodes_num[:-1] + t_nodes_num[1:])
+                s_m, v_m, u_mid = (ca.DM(np.asarray(a, dtype=float)) for a in problem.motion.s_of_t(tm_num))
+            else:
+                u_mid = get(blocks["u_mid"])
+                s_m = 0.5 * (s[:-1] + s[1:]) + h / 8.0 * (v[:-1] - v[1:])
+                v_m = 0.5 * (v[:-1] + v[1:]) + h / 8.0 * (u[:-1] - u[1:])
+            t_mid = t_stage0 + T * ca.DM(0.5 * (np.linspace(0, 1, n)[:-1] + np.linspace(0, 1, n)[1:]))
+            Gm, Qm = fn.map(n - 1)(s_m.T, v_m.T, u_mid.T, tau_mid.T, t_mid.T, *cpos)
+            for r, info in enumerate(rows):
+                reg.con(f"{stage.name}.{info.name}@mid", info.kind, Gm[r, :].T, info.lower, info.upper, info.unit,
+                        info.scale, np.arange(n - 1) + 0.5, contact=info.contact, row=info.row, **meta)
+        if not prescribed:
+            per_step = (n - 1) / t_guess  # defects divided by a typical step: O(1) rows
+            if hs:
+                ds = s[1:] - s[:-1] - h / 6.0 * (v[:-1] + 4.0 * v_m + v[1:])
+                dv = v[1:] - v[:-1] - h / 6.0 * (u[:-1] + 4.0 * u_mid + u[1:])
+            else:
+                ds = s[1:] - s[:-1] - h / 2.0 * (v[:-1] + v[1:])
+                dv = v[1:] - v[:-1] - h / 2.0 * (u[:-1] + u[1:])
+            pts = np.arange(n - 1) + 0.5
+            reg.con(f"{stage.name}.dynamics.s", "dynamics", ds * per_step, 0.0, 0.0, "m", 1.0 / per_step, pts, **meta)
+            reg.con(f"{stage.name}.dynamics.sdot", "dynamics", dv * per_step, 0.0, 0.0, "1/s", 1.0 / per_step, pts,
+                    **meta)
+        # quadrature of the integrands
+        if hs:
+            quad = [h / 6.0 * (ca.sum2(Q[r, :-1]) + 4.0 * ca.sum2(Qm[r, :]) + ca.sum2(Q[r, 1:])) for r in range(4)]
+        else:
+            quad = [h / 2.0 * (ca.sum2(Q[r, :-1]) + ca.sum2(Q[r, 1:])) for r in range(4)]
+        terms["effort"] += quad[0]
+        terms["tension"] += quad[1]
+        terms["acceleration"] += quad[2]
+        terms["fit"] += quad[3]
+        terms["time"] += T
+        if two and problem.objective.tension_rate_weight > 0:
+            ft = tau * weight
+            if hs:
+                ftm = tau_mid * weight
+                rate = (ca.sumsqr(ftm - ft[:-1]) + ca.sumsqr(ft[1:] - ftm)) / (h / 2.0)
+            else:
+                rate = ca.sumsqr(ft[1:] - ft[:-1]) / h
+            terms["tension_rate"] += rate
+        symbols.append(_StageSymbols(s, v, u, tau, u_mid, tau_mid, T, t_stage0, blocks))
+        if not prescribed:
+            t_start = t_start + T
+
+    # -- links, corners, apexes ----------------------------------------------------
+    if not prescribed:
+        _links(problem, layout, symbols, stage_blocks, positions, reg, fixed, mass)
+        _apexes(problem, layout, symbols, stage_blocks, positions, apex_blocks, reg, fixed, get)
+
+    # -- objective -----------------------------------------------------------------
+    objective = sum(wt * terms[kind] for kind, wt in weights.items() if wt > 0)
+    if problem.objective.tension_rate_weight > 0:
+        objective = objective + problem.objective.tension_rate_weight * terms["tension_rate"]
+    scale = _objective_scale(problem)
+    built.objective_scale = scale
+    built.objective_kind = problem.objective.kind
+    g_all = ca.vertcat(*reg.g) if reg.g else (ca.SX(0, 1) if options.graph == "sx" else ca.MX(0, 1))
+    f_scaled = objective / scale + 0.0 * ca.sum1(w) if reg.nx else objective
+    built.variables, built.constraints = reg.vars, reg.cons
+    built.n_variables, built.n_constraints = reg.nx, reg.ng
+    built.lbx, built.ubx = lbx, ubx
+    built.lbg = np.concatenate([b.lower for b in reg.cons]) if reg.cons else np.zeros(0)
+    built.ubg = np.concatenate([b.upper for b in reg.cons]) if reg.cons else np.zeros(0)
+    built._stage_blocks, built._contact_blocks, built._apex_blocks = stage_blocks, contact_blocks, apex_blocks
+    term_vec = ca.vertcat(*[terms[k] + 0.0 * ca.sum1(w) if reg.nx else terms[k]
+                            for k in ("effort", "tension", "acceleration", "time", "fit", "tension_rate")])
+    built._terms = ca.Function("terms", [w], [term_vec])
+    if reg.nx == 0:
+        built._solver = None
+        built._g_fn = ca.Function("g", [w], [g_all])
+        return
+    ipopt = {
+        "tol": options.tolerance,
+        "max_iter": options.max_iterations,
+        "max_wall_time": options.max_wall_time,
+        "print_level": 5 if options.verbose else 0,
+        "sb": "yes",
+        "linear_solver": "mumps",
+        "hessian_approximation": "exact",
+        "constr_viol_tol": min(1e-6, 100 * options.tolerance),
+        "acceptable_tol": max(1e-6, options.tolerance),
+        "acceptable_constr_viol_tol": 1e-6,
+    }
+    ipopt.update(options.ipopt)
+    opts = {"ipopt": ipopt, "print_time": options.verbose, "error_on_fail": False}
+    try:
+        built._solver = ca.nlpsol(f"nlp_{problem.name}", "ipopt", {"x": w, "f": f_scaled, "g": g_all}, opts)
+    except RuntimeError as exc:
+        raise SolverError(f"IPOPT refused the NLP or its options: {' '.join(str(exc).split())[:300]}") from exc
+    built._g_fn = ca.Function("g", [w], [g_all])
+
+
+def _links(problem, layout: Layout, symbols, stage_blocks, positions, reg: _Registry, fixed, mass) -> None:
+    """Continuity between consecutive stages; corner rules across polyline corners."""
+    rule = getattr(problem.path, "corner_rule", None)
+    for j, corner in enumerate(layout.corners):
+        a, b = layout.stages[j], layout.stages[j + 1]
+        sa, sb = symbols[j], symbols[j + 1]
+        name = f"link.{a.name}->{b.name}"
+        meta = {"stage": b.name, "phase": problem.phases[b.phase].name}
+        if not (fixed(stage_blocks[j]["s"], -1) and fixed(stage_blocks[j + 1]["s"], 0)):
+            reg.con(f"{name}.s", "link", sb.s[0] - sa.s[-1], 0.0, 0.0, "m", 1.0, [0], **meta)
+        if corner is None:
+            reg.con(f"{name}.sdot", "link", sb.sdot[0] - sa.sdot[-1], 0.0, 0.0, "1/s", 1.0, [0], **meta)
+            continue
+        t_in, t_out = corner.t_in, corner.t_out
+        if rule == "keep_xdot":
+            expr = sb.sdot[0] * float(t_out[0]) - sa.sdot[-1] * float(t_in[0])
+        elif rule == "keep_zdot":
+            expr = sb.sdot[0] * float(t_out[1]) - sa.sdot[-1] * float(t_in[1])
+        else:
+            c = positions[a.contacts[0]]
+            rx, rz = float(corner.vertex[0]) - c[0], float(corner.vertex[1]) - c[1]
+            cross_in = rz * float(t_in[0]) - rx * float(t_in[1])
+            cross_out = rz * float(t_out[0]) - rx * float(t_out[1])
+            expr = sb.sdot[0] * cross_out - sa.sdot[-1] * cross_in
+            # The impulse along the leg must push and lie in the contact's cone (SPEC 10.3).
+            contact: Contact = problem.contacts[a.contacts[0]]
+            if contact.kind != GRASP:
+                impulse = mass * (sb.sdot[0] * ca.DM(t_out.tolist()) - sa.sdot[-1] * ca.DM(t_in.tolist()))
+                G, _ = contact.rows()
+                for r, row_name in enumerate(contact.row_names):
+                    if row_name == "f_max":
+                        continue
+                    reg.con(f"corner{corner.index}.impulse.{contact.name}.{row_name}", "impulse",
+                            float(G[r, 0]) * impulse[0] + float(G[r, 1]) * impulse[1], -math.inf, 0.0,
+                            "N s", 1.0, [0], contact=contact.name, row=row_name, **meta)
+        corner_ratio(rule, corner, problem.contacts[a.contacts[0]].position if len(a.contacts) == 1 else None)
+        reg.con(f"{name}.sdot.{rule}", "link", expr, 0.0, 0.0, "1/s", 1.0, [0], **meta)
+
+
+def _apexes(problem, layout: Layout, symbols, stage_blocks, positions, apex_blocks, reg: _Registry, fixed,
+            get) -> None:
+    """Apex place (over a contact, where it is free) and apex speed (SPEC section 3)."""
+    for node in layout.apexes:
+        stage = layout.stages[node.stage]
+        sym = symbols[node.stage]
+        blocks = stage_blocks[node.stage]
+        phase = problem.phases[node.phase]
+        apex = phase.apex
+        i = 0 if node.node == 0 else -1
+        s_node = sym.s[i]
+        v_node = sym.sdot[i]
+        p, dp, _ = _stage_path(problem, stage)(s_node)
+        meta = {"stage": stage.name, "phase": phase.name}
+        point = [0 if i == 0 else stage.nodes - 1]
+        if apex.where == "over_contact":
+            c = positions[phase.contacts[0]]
+            if not (fixed(blocks["s"], i) and isinstance(c, ca.DM)):
+                reg.con(f"{phase.name}.apex.place", "apex", p[0] - c[0], 0.0, 0.0, "m", 1.0, point, **meta)
+        speed = ca.norm_2(dp) * v_node
+        block = apex_blocks.get(node.phase)
+        if block is not None:
+            target = get(block)
+            reg.con(f"{phase.name}.apex.speed", "apex", speed - target, 0.0, 0.0, "m/s", 1.0, point, **meta)
+        elif not (fixed(blocks["sdot"], i) and fixed(blocks["s"], i)):
+            reg.con(f"{phase.name}.apex.speed", "apex", speed, apex.speed, apex.speed, "m/s", 1.0, point, **meta)

@@ -1,0 +1,800 @@
+"""Stage layout and starting points of the collocation NLP (SPEC section 9).
+
+The NLP of :mod:`optimizer.nlp` cuts the motion into *stages*: time intervals
+with a fixed contact set and one smooth piece of path, each with its own free
+duration and its own collocation grid. A phase of the problem is one stage, or
+several where it holds a cut:
+
+- an apex (SPEC section 3): the apex node is a stage end, so its place and
+  speed are plain node constraints;
+- a corner of a polyline with a declared corner rule (SPEC section 10.3): the
+  stage before the corner lies on the incoming segment and the stage after on
+  the outgoing one, and the link between them applies the rule's velocity jump.
+
+Where a cut falls relative to the (free) phase switches is read from a guide
+trajectory, the warm start or a cold guess; the NLP keeps that order.
+
+This module is numeric only (numpy): trajectories (a motion sampled in time),
+the cold guess, the layout, and the per-stage starting values that
+:mod:`optimizer.nlp` turns into IPOPT's initial point.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from models.contacts import Contact
+from models.errors import McsynthError, SolverError
+from models.force_rows import phase_rows
+from models.paths import Corner, Polyline
+from models.single_contact import attack_denominator, path_acceleration
+
+logger = logging.getLogger(__name__)
+
+#: Cuts and switch points closer than this fraction of a phase's s-range to
+#: the phase's ends are treated as lying on the end.
+END_FRACTION = 1e-6
+#: Tension search range [N] per unit body weight where the problem sets no limits
+#: (only for guesses: a wedged or hanging adult needs far less than 20 body weights).
+UNBOUNDED_TENSION_WEIGHTS = 20.0
+
+
+# ---------------------------------------------------------------------------
+# Trajectories
+# ---------------------------------------------------------------------------
+
+
+@dataclass
+class Trajectory:
+    """A numeric motion along the path, time-ordered (a guide or a starting point).
+
+    Attributes
+    ----------
+    t: [s], (N,), non-decreasing.
+    s: [m], (N,), path parameter.
+    sdot: [m/s per unit s], (N,), ds/dt.
+    u: [m/s^2 per unit s], (N,), d2s/dt2.
+    tension: [N], (N,), NaN where the phase has one contact.
+    phase: (N,) int, phase index per sample.
+    positions: contact name -> [m], (2,), contact positions.
+    source: where it comes from ("cold", "recursion", "nlp", ...).
+    """
+
+    t: np.ndarray
+    s: np.ndarray
+    sdot: np.ndarray
+    u: np.ndarray
+    tension: np.ndarray
+    phase: np.ndarray
+    positions: dict[str, np.ndarray]
+    source: str = "cold"
+
+    def phase_samples(self, k: int) -> np.ndarray:
+        """Indices of the samples of phase ``k`` (empty where the trajectory skips it)."""
+        return np.flatnonzero(self.phase == k)
+
+    def interpolate(self, k: int, t: np.ndarray, name: str) -> np.ndarray:
+        """``name`` ("s", "sdot", "u" or "tension") at times ``t`` [s] inside phase ``k``.
+
+        Only the samples of phase ``k`` are used (tension and u jump at switches);
+        outside them the end values are held.
+        """
+        idx = self.phase_samples(k)
+        if idx.size == 0:
+            raise SolverError(f"the starting trajectory ({self.source}) has no sample in phase {k}")
+        tk = self.t[idx]
+        values = getattr(self, name)[idx]
+        if idx.size == 1:
+            return np.full(np.shape(t), float(values[0]))
+        # Samples sharing a t (a corner or a switch) would make np.interp pick one arbitrarily.
+        keep = np.concatenate([np.diff(tk) > 0, [True]])
+        return np.interp(t, tk[keep], values[keep])
+
+
+def _problem_positions(problem) -> dict[str, np.ndarray]:
+    return {name: np.array(c.position, dtype=float) for name, c in problem.contacts.items()}
+
+
+def moved_contacts(problem, positions: dict[str, np.ndarray]) -> dict[str, Contact]:
+    """The problem's contacts moved to ``positions`` [m] (those not named stay)."""
+    out = {}
+    for name, c in problem.contacts.items():
+        pos = positions.get(name)
+        out[name] = c if pos is None else c.with_position(np.asarray(pos, dtype=float))
+    return out
+
+
+def moment_values(problem, s: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """m_y [N m], (N,), of the problem at path parameters ``s`` [m] and times ``t`` [s]."""
+    m = problem.moment
+    if m is None:
+        return np.zeros(np.shape(s))
+    if m.kind == "constant":
+        return np.full(np.shape(s), float(m.value))
+    x = s if m.over == "s" else t
+    lo, hi = float(m.at[0]), float(m.at[-1])
+    # The NLP's iterates and guesses may sit a hair outside the table; value_at refuses that.
+    return np.asarray(m.value_at(np.clip(x, lo, hi)), dtype=float)
+
+
+def trajectory_from_solution(problem, solution) -> Trajectory:
+    """A :class:`Trajectory` from any solver's :class:`~optimizer.solution.Solution`.
+
+    ``sdot = p' . v / |p'|^2`` and ``u = p' . (a - p'' sdot^2) / |p'|^2`` are recovered
+    from the CoM velocity and acceleration (SPEC section 3), so the samples of any
+    solver (recursion baseline, QP, NLP) can start the NLP.
+
+    Raises
+    ------
+    SolverError: the solution's phases are not the problem's (names, in order), or it
+        has no finite samples.
+    """
+    names = [str(p["name"]) for p in solution.phases]
+    expected = [p.name for p in problem.phases]
+    if names != expected:
+        raise SolverError(
+            f"the warm start's phases {names} are not the problem's {expected}; solve the same problem"
+        )
+    smp = solution.samples
+    if len(smp) == 0:
+        raise SolverError("the warm start has no samples")
+    order = np.argsort(smp.t, kind="stable")
+    s = np.clip(smp.s[order], 0.0, problem.path.s_max)
+    p, dp, ddp = (np.atleast_2d(a) for a in problem.path.evaluate(s))
+    vel = np.column_stack([smp.xd, smp.zd])[order]
+    acc = np.column_stack([smp.xdd, smp.zdd])[order]
+    norm2 = np.sum(dp * dp, axis=1)
+    sdot = np.sum(dp * vel, axis=1) / norm2
+    u = np.sum(dp * (acc - ddp * (sdot**2)[:, None]), axis=1) / norm2
+    tension = np.asarray(smp.tension, dtype=float)[order]
+    positions = _problem_positions(problem)
+    for name, d in solution.contacts.items():
+        if name in positions:
+            positions[name] = np.asarray(d["position"], dtype=float)
+    traj = Trajectory(
+        t=np.asarray(smp.t, dtype=float)[order],
+        s=s,
+        sdot=sdot,
+        u=u,
+        tension=tension,
+        phase=np.asarray(smp.phase, dtype=int)[order],
+        positions=positions,
+        source=solution.solver,
+    )
+    for name in ("t", "s", "sdot", "u"):
+        if not np.all(np.isfinite(getattr(traj, name))):
+            raise SolverError(f"the warm start ({solution.solver}) has non-finite {name}")
+    return traj
+
+
+def _speed_to_sdot(problem, s: float, speed: float) -> float:
+    dp = np.asarray(problem.path.evaluate(float(s))[1], dtype=float)
+    return float(speed) / float(np.hypot(*dp))
+
+
+def _guess_apex_s(problem, k: int) -> float | None:
+    if problem.phases[k].apex is None:
+        return None
+    try:
+        return float(problem.apex_s(k))
+    except McsynthError as exc:
+        logger.info("no apex place for the guess of phase %s: %s", problem.phases[k].name, exc)
+        return None
+
+
+def _guess_switches(problem, apex_s: list[float | None]) -> list[float]:
+    """[m] phase-switch guesses: the given s_end, else between apexes, else evenly spread."""
+    s0, s1 = problem.s_start, problem.s_stop
+    n = len(problem.phases)
+    given = [p.s_end for p in problem.phases[:-1]]
+    out = []
+    for k in range(n - 1):
+        if given[k] is not None:
+            out.append(float(given[k]))
+        elif apex_s[k] is not None and apex_s[k + 1] is not None and apex_s[k + 1] > apex_s[k]:
+            out.append(0.5 * (apex_s[k] + apex_s[k + 1]))
+        else:
+            out.append(s0 + (s1 - s0) * (k + 1) / n)
+    # Keep them increasing and inside the motion, whatever the apexes said.
+    gap = (s1 - s0) * 1e-3
+    for k in range(n - 1):
+        lo = (out[k - 1] if k else s0) + gap
+        out[k] = min(max(out[k], lo), s1 - gap * (n - 1 - k))
+    return out
+
+
+def best_tension(
+    alpha: np.ndarray,
+    beta: np.ndarray,
+    lo: float,
+    hi: float,
+    preferred: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Tension per point from rows affine in it: ``margin_r = alpha_r + beta_r f_t`` (SPEC section 8).
+
+    Where the feasible interval of f_t (all margins >= 0, inside [lo, hi]) is not empty,
+    ``preferred`` clipped into it (or the tension of the largest least margin when
+    ``preferred`` is None); where it is empty, the tension of the largest least margin.
+
+    Parameters
+    ----------
+    alpha: [N], (N, R); beta: [-], (N, R).
+    lo, hi: [N], finite bounds of the search.
+    preferred: [N], (N,), or None.
+
+    Returns
+    -------
+    tension [N], (N,); least margin [N] at it, (N,).
+    """
+    n, r = alpha.shape
+    # Candidates of the concave piecewise-linear max-min: the bounds and pairwise crossings.
+    cands = [np.full(n, lo), np.full(n, hi)]
+    for i in range(r):
+        for j in range(i + 1, r):
+            db = beta[:, i] - beta[:, j]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                f = np.where(np.abs(db) > 1e-12, (alpha[:, j] - alpha[:, i]) / db, lo)
+            cands.append(np.clip(f, lo, hi))
+    cand = np.column_stack(cands)  # (N, C)
+    least = np.min(alpha[:, None, :] + beta[:, None, :] * cand[:, :, None], axis=2)  # (N, C)
+    best = cand[np.arange(n), np.argmax(least, axis=1)]
+    if preferred is not None:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            bound = -alpha / beta
+        lower = np.max(np.where(beta > 1e-12, bound, -np.inf), axis=1, initial=-np.inf)
+        upper = np.min(np.where(beta < -1e-12, bound, np.inf), axis=1, initial=np.inf)
+        flat_ok = np.all((np.abs(beta) > 1e-12) | (alpha >= 0.0), axis=1)
+        lower, upper = np.maximum(lower, lo), np.minimum(upper, hi)
+        ok = flat_ok & (lower <= upper)
+        best = np.where(ok, np.clip(preferred, lower, upper), best)
+    margin = np.min(alpha + beta * best[:, None], axis=1)
+    return best, margin
+
+
+def tension_bounds(problem) -> tuple[float, float]:
+    """[N] the tension limits, or a wide finite range (for guesses) where the problem has none."""
+    if problem.limits.tension is not None:
+        return float(problem.limits.tension[0]), float(problem.limits.tension[1])
+    wide = UNBOUNDED_TENSION_WEIGHTS * problem.body.mass * problem.body.gravity
+    return -wide, wide
+
+
+def fill_guess_physics(problem, traj: Trajectory) -> None:
+    """Set a trajectory's one-contact u to the closed form (SPEC section 4) and its
+    two-contact tension to the tension of the largest least cone margin (SPEC section 8).
+
+    In place. Where the closed form is singular the guessed u is kept.
+    """
+    contacts = moved_contacts(problem, traj.positions)
+    mass, gravity = problem.body.mass, problem.body.gravity
+    p, dp, ddp = (np.atleast_2d(a) for a in problem.path.evaluate(np.clip(traj.s, 0.0, problem.path.s_max)))
+    m_y = moment_values(problem, traj.s, traj.t)
+    b = traj.sdot**2
+    lo, hi = tension_bounds(problem)
+    tension = np.full(traj.t.shape, np.nan)
+    for k, phase in enumerate(problem.phases):
+        idx = traj.phase_samples(k)
+        if idx.size == 0:
+            continue
+        cs = [contacts[name] for name in phase.contacts]
+        try:
+            rows = phase_rows(p[idx], dp[idx], ddp[idx], cs, mass, gravity, traj.s[idx])
+        except McsynthError as exc:
+            logger.info("guess of phase %s: %s", phase.name, exc)
+            continue
+        if len(cs) == 1:
+            traj.u[idx] = rows.single_u(b[idx], m_y[idx])
+        else:
+            alpha = rows.c0 + rows.cu * traj.u[idx, None] + rows.cb * b[idx, None] + rows.cm * m_y[idx, None]
+            tension[idx], _ = best_tension(alpha, rows.ct, lo, hi)
+    traj.tension = tension
+
+
+def cold_trajectory(problem) -> Trajectory:
+    """A simple guess of a free motion, made without any planner.
+
+    ``b = sdot^2`` is piecewise linear in s through the known states (start, apexes,
+    end; a free speed gets a nominal one, ``sqrt(g L) / 2`` for a path of length L
+    unless apex or boundary speeds say otherwise), so each piece has a constant path
+    acceleration and a closed-form time. Phase switches are the given ``s_end``, else
+    midway between apexes, else evenly spread. Then :func:`fill_guess_physics`.
+    """
+    s0, s1 = problem.s_start, problem.s_stop
+    apex_s = [_guess_apex_s(problem, k) for k in range(len(problem.phases))]
+    switches = _guess_switches(problem, apex_s)
+    given = [problem.start.speed, problem.end.speed] + [
+        p.apex.speed for p in problem.phases if p.apex is not None
+    ]
+    positive = [v for v in given if v is not None and v > 0]
+    nominal = float(np.mean(positive)) if positive else 0.5 * math.sqrt(problem.body.gravity * max(problem.path.length, 0.1))
+    anchors: list[tuple[float, float]] = []
+
+    def add(s: float, speed: float | None) -> None:
+        anchors.append((float(s), _speed_to_sdot(problem, s, nominal if speed is None else speed) ** 2))
+
+    add(s0, problem.start.speed)
+    for k, phase in enumerate(problem.phases):
+        if apex_s[k] is not None and s0 < apex_s[k] < s1:
+            add(apex_s[k], phase.apex.speed)
+    add(s1, problem.end.speed)
+    anchors.sort()
+    # Rest at both ends of a piece would take forever: lift its middle to the nominal speed.
+    lifted = [anchors[0]]
+    for a, b in zip(anchors[:-1], anchors[1:], strict=True):
+        if a[1] <= 0 and b[1] <= 0 and b[0] > a[0]:
+            mid = 0.5 * (a[0] + b[0])
+            lifted.append((mid, _speed_to_sdot(problem, mid, nominal) ** 2))
+        lifted.append(b)
+    s_anchor = np.array([a[0] for a in lifted])
+    b_anchor = np.array([a[1] for a in lifted])
+    keep = np.concatenate([[True], np.diff(s_anchor) > 1e-12])
+    s_anchor, b_anchor = s_anchor[keep], b_anchor[keep]
+
+    per_piece = 400
+    s_all, t_all, u_all = [np.array([s_anchor[0]])], [np.array([0.0])], []
+    t_end = 0.0
+    for j in range(len(s_anchor) - 1):
+        sa, sb, ba, bb = s_anchor[j], s_anchor[j + 1], b_anchor[j], b_anchor[j + 1]
+        k_slope = (bb - ba) / (sb - sa)
+        ss = np.linspace(sa, sb, per_piece + 1)[1:]
+        bs = np.maximum(ba + k_slope * (ss - sa), 0.0)
+        if abs(k_slope) > 1e-12:
+            tt = t_end + 2.0 * (np.sqrt(bs) - math.sqrt(max(ba, 0.0))) / k_slope
+        else:
+            tt = t_end + (ss - sa) / math.sqrt(ba)
+        s_all.append(ss)
+        t_all.append(tt)
+        u_all.append(np.full(per_piece, 0.5 * k_slope))
+        t_end = float(tt[-1])
+    s_grid = np.concatenate(s_all)
+    t_grid = np.concatenate(t_all)
+    u_grid = np.concatenate([[u_all[0][0]], *u_all])
+    b_grid = np.interp(s_grid, s_anchor, b_anchor)
+    phase = np.searchsorted(np.array(switches), s_grid, side="left").astype(int)
+    traj = Trajectory(
+        t=t_grid,
+        s=s_grid,
+        sdot=np.sqrt(np.maximum(b_grid, 0.0)),
+        u=u_grid,
+        tension=np.full(t_grid.shape, np.nan),
+        phase=np.minimum(phase, len(problem.phases) - 1),
+        positions=_problem_positions(problem),
+        source="cold",
+    )
+    fill_guess_physics(problem, traj)
+    return traj
+
+
+def motion_trajectory(problem, n: int = 2001) -> Trajectory:
+    """The prescribed ``[motion]`` as a trajectory (phases by ``t_end``)."""
+    motion = problem.motion
+    t = np.linspace(motion.t_start, motion.t_stop, n)
+    s, sdot, sddot = motion.s_of_t(t)
+    ends = np.array([p.t_end for p in problem.phases[:-1]], dtype=float)
+    phase = np.searchsorted(ends, t, side="left").astype(int)
+    traj = Trajectory(
+        t=t, s=np.asarray(s, float), sdot=np.asarray(sdot, float), u=np.asarray(sddot, float),
+        tension=np.full(n, np.nan), phase=phase, positions=_problem_positions(problem), source="motion",
+    )
+    fill_guess_physics(problem, traj)
+    return traj
+
+
+# ---------------------------------------------------------------------------
+# Layout
+# ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Cut:
+    """A stage boundary inside a phase (or on a phase boundary, for corners).
+
+    Attributes
+    ----------
+    kind: "apex", "corner" or "apex+corner" (an apex on a polyline vertex).
+    s: [m], where it lies: fixed for corners and constant apex places, the guide's
+        guess for an apex ``over_contact`` whose contact is free.
+    corner: the polyline corner, or None.
+    fixed: True where s is known (the NLP fixes the node's s by bounds).
+    """
+
+    kind: str
+    s: float
+    corner: Corner | None = None
+    fixed: bool = True
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One collocation interval of the NLP.
+
+    Attributes
+    ----------
+    name: "<phase>" or "<phase>:<part>" when a phase has several stages.
+    phase: index into ``problem.phases``.
+    part: index of the stage inside its phase.
+    contacts: the phase's active contact names.
+    nodes: collocation nodes (>= 2).
+    segment: polyline segment index the stage lies on, None on a smooth path.
+    s_bounds: [m], (lo, hi) bounds of the stage's s.
+    attack_sign: +1 or -1, the sign kept for the angle-of-attack denominator of a
+        one-contact stage (SPEC section 4); 0 for two contacts.
+    end_cut: the cut at the stage's end, None where the stage ends its phase.
+    """
+
+    name: str
+    phase: int
+    part: int
+    contacts: tuple[str, ...]
+    nodes: int
+    segment: int | None
+    s_bounds: tuple[float, float]
+    attack_sign: float
+    end_cut: Cut | None
+
+
+@dataclass(frozen=True)
+class ApexNode:
+    """Where a phase's apex condition applies: node ``node`` (0 or -1) of stage ``stage``."""
+
+    phase: int
+    stage: int
+    node: int
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Stages in time order, the corner between consecutive stages (if any), the apexes.
+
+    Attributes
+    ----------
+    stages: every stage, in time order.
+    corners: (len(stages) - 1,), the corner crossed between stage i and i + 1, or None.
+    apexes: the apex node of every phase with an apex.
+    prescribed: True for a ``[motion]`` problem (stages have fixed time windows).
+    windows: [s], (len(stages), 2), time windows of the stages in the guide
+        (the fixed windows of a prescribed motion).
+    """
+
+    stages: tuple[Stage, ...]
+    corners: tuple[Corner | None, ...]
+    apexes: tuple[ApexNode, ...]
+    prescribed: bool
+    windows: np.ndarray = field(repr=False)
+
+
+def _segment_bounds(path, segment: int | None) -> tuple[float, float]:
+    if segment is None:
+        return 0.0, float(path.s_max)
+    return float(path.vertices_s[segment]), float(path.vertices_s[segment + 1])
+
+
+def apex_guess_s(problem, k: int, positions: dict[str, np.ndarray], lo: float, hi: float) -> float | None:
+    """[m] the apex place of phase ``k`` with the contacts at ``positions``, searched in [lo, hi]."""
+    apex = problem.phases[k].apex
+    if apex is None:
+        return None
+    if apex.where != "over_contact":
+        return float(problem.apex_s(k))
+    cx = float(positions[problem.phases[k].contacts[0]][0])
+    grid = np.linspace(0.0, problem.path.s_max, 2001)
+    x = np.asarray(problem.path.evaluate(grid)[0])[:, 0] - cx
+    roots = []
+    for j in np.flatnonzero(x[:-1] * x[1:] <= 0.0):
+        a, b = x[j], x[j + 1]
+        w = 0.0 if a == b else a / (a - b)
+        roots.append(grid[j] + w * (grid[j + 1] - grid[j]))
+    if not roots:
+        return float(grid[int(np.argmin(np.abs(x)))])
+    middle = 0.5 * (lo + hi)
+    return float(min(roots, key=lambda r: (not lo <= r <= hi, abs(r - middle))))
+
+
+def _phase_cuts(problem, traj: Trajectory, k: int, sa: float, sb: float) -> tuple[list[Cut], str | None]:
+    """Cuts strictly inside phase k (sorted by s), and where the apex is if on an end."""
+    path = problem.path
+    span = max(sb - sa, 1e-12)
+    tol = END_FRACTION * span
+    cuts: list[Cut] = []
+    corners = path.corners() if isinstance(path, Polyline) else []
+    for c in corners:
+        if sa + tol < c.s < sb - tol:
+            cuts.append(Cut("corner", c.s, c, True))
+    apex_end = None
+    apex = problem.phases[k].apex
+    if apex is not None:
+        s_apex = apex_guess_s(problem, k, traj.positions, sa, sb)
+        fixed = apex.where != "over_contact" or not _contact_is_free(problem, problem.phases[k].contacts[0])
+        if s_apex is None:
+            s_apex = 0.5 * (sa + sb)
+        merged = [c for c in cuts if abs(c.s - s_apex) <= max(tol, 1e-9)]
+        if merged:
+            i = cuts.index(merged[0])
+            cuts[i] = Cut("apex+corner", merged[0].s, merged[0].corner, True)
+        elif k == 0 and abs(s_apex - problem.s_start) <= max(tol, 1e-9):
+            apex_end = "start"
+        elif k == len(problem.phases) - 1 and abs(s_apex - problem.s_stop) <= max(tol, 1e-9):
+            apex_end = "end"
+        else:
+            # A guess outside the phase still needs an ordered place among the cuts.
+            placed = min(max(s_apex, sa + 0.1 * span), sb - 0.1 * span)
+            cuts.append(Cut("apex", placed if not fixed else s_apex, None, fixed))
+    cuts.sort(key=lambda c: c.s)
+    return cuts, apex_end
+
+
+def _contact_is_free(problem, name: str) -> bool:
+    return name in problem.search.contacts
+
+
+def _time_at(traj: Trajectory, k: int, s_target: float) -> float:
+    idx = traj.phase_samples(k)
+    s, t = traj.s[idx], traj.t[idx]
+    order = np.argsort(s, kind="stable")
+    return float(np.interp(s_target, s[order], t[order]))
+
+
+def stage_windows(problem, layout_cuts: list[list[Cut]], traj: Trajectory) -> list[tuple[float, float]]:
+    """[s] the time window of every stage in ``traj`` (phase ranges, then cuts by s)."""
+    windows = []
+    for k, cuts in enumerate(layout_cuts):
+        idx = traj.phase_samples(k)
+        if idx.size == 0:
+            raise SolverError(f"the starting trajectory ({traj.source}) skips phase {problem.phases[k].name}")
+        ta, tb = float(traj.t[idx[0]]), float(traj.t[idx[-1]])
+        times = [ta]
+        for cut in cuts:
+            times.append(_time_at(traj, k, cut.s))
+        times.append(tb)
+        # Keep every window open: a cut the trajectory does not reach gets a share of time.
+        n = len(times) - 1
+        span = max(tb - ta, 1e-6)
+        for j in range(1, n):
+            times[j] = min(max(times[j], times[j - 1] + 0.02 * span), tb - 0.02 * span * (n - j))
+        windows.extend((times[j], times[j + 1]) for j in range(n))
+    return windows
+
+
+def _attack_sign(problem, traj: Trajectory, k: int, t0: float, t1: float, contact: str) -> float:
+    t = np.linspace(t0, t1, 21)
+    s = traj.interpolate(k, t, "s")
+    p, dp, _ = problem.path.evaluate(np.clip(s, 0.0, problem.path.s_max))
+    try:
+        d = np.asarray(attack_denominator(p, dp, traj.positions[contact]), dtype=float)
+    except McsynthError:
+        return 1.0
+    total = float(np.sum(d))
+    if np.any(np.sign(d) != np.sign(total)):
+        logger.warning(
+            "phase %s: the angle of attack changes sign along the starting trajectory; keeping the sign %+d",
+            problem.phases[k].name, 1 if total >= 0 else -1,
+        )
+    return 1.0 if total >= 0 else -1.0
+
+
+def make_layout(problem, traj: Trajectory, nodes_per_phase: int) -> tuple[Layout, list[list[Cut]]]:
+    """Cut the phases into stages along the guide ``traj`` (see the module docstring).
+
+    Nodes are shared among a phase's stages in proportion to their guessed
+    durations, each stage keeping at least two; so a phase has about
+    ``nodes_per_phase`` nodes in all (one more per cut, since stages meet at a node).
+
+    Returns
+    -------
+    The layout, and the cuts of each phase (to place stages in other trajectories).
+
+    Raises
+    ------
+    SolverError: a corner rule that cannot be applied where the path needs it.
+    """
+    path = problem.path
+    polyline = isinstance(path, Polyline)
+    prescribed = problem.motion is not None
+    n_phases = len(problem.phases)
+    all_cuts: list[list[Cut]] = []
+    apex_ends: list[str | None] = []
+    phase_ranges = []
+    for k in range(n_phases):
+        idx = traj.phase_samples(k)
+        if idx.size == 0:
+            raise SolverError(f"the starting trajectory ({traj.source}) skips phase {problem.phases[k].name}")
+        sa, sb = float(traj.s[idx[0]]), float(traj.s[idx[-1]])
+        phase_ranges.append((sa, sb))
+        if prescribed:
+            all_cuts.append([])
+            apex_ends.append(None)
+            continue
+        cuts, apex_end = _phase_cuts(problem, traj, k, sa, sb)
+        all_cuts.append(cuts)
+        apex_ends.append(apex_end)
+    windows = stage_windows(problem, all_cuts, traj)
+
+    stages: list[Stage] = []
+    corners: list[Corner | None] = []
+    apexes: list[ApexNode] = []
+    w = 0
+    for k, phase in enumerate(problem.phases):
+        cuts = all_cuts[k]
+        parts = len(cuts) + 1
+        phase_windows = windows[w : w + parts]
+        total = max(phase_windows[-1][1] - phase_windows[0][0], 1e-9)
+        for j in range(parts):
+            t0, t1 = phase_windows[j]
+            if parts == 1:
+                nodes = nodes_per_phase
+            else:
+                nodes = max(2, int(round((nodes_per_phase - 1) * (t1 - t0) / total)) + 1)
+            segment = None
+            if polyline:
+                s_mid = float(traj.interpolate(k, np.array([0.5 * (t0 + t1)]), "s")[0])
+                segment = int(path.segment_index(min(max(s_mid, 0.0), path.s_max)))
+            sign = 0.0
+            if len(phase.contacts) == 1 and not prescribed:
+                sign = _attack_sign(problem, traj, k, t0, t1, phase.contacts[0])
+            name = phase.name if parts == 1 else f"{phase.name}:{j}"
+            end_cut = cuts[j] if j < len(cuts) else None
+            if stages:
+                corners.append(_link_corner(problem, stages[-1], end_cut_before=stages[-1].end_cut,
+                                            phase_ranges=phase_ranges, k=k, j=j))
+            stages.append(
+                Stage(name, k, j, tuple(phase.contacts), nodes, segment, _segment_bounds(path, segment), sign, end_cut)
+            )
+            if end_cut is not None and end_cut.kind.startswith("apex"):
+                apexes.append(ApexNode(k, len(stages) - 1, -1))
+        if apex_ends[k] == "start":
+            apexes.append(ApexNode(k, len(stages) - parts, 0))
+        elif apex_ends[k] == "end":
+            apexes.append(ApexNode(k, len(stages) - 1, -1))
+        w += parts
+    layout = Layout(tuple(stages), tuple(corners), tuple(apexes), prescribed, np.array(windows, dtype=float))
+    _check_corner_rules(problem, layout)
+    return layout, all_cuts
+
+
+def _link_corner(problem, before: Stage, end_cut_before: Cut | None, phase_ranges, k: int, j: int):
+    """The corner crossed between the previous stage and the one starting now, if any."""
+    if end_cut_before is not None and end_cut_before.corner is not None:
+        return end_cut_before.corner
+    path = problem.path
+    if j == 0 and isinstance(path, Polyline) and before.segment is not None:
+        # A phase switch: a corner there only if the guide switches exactly on a vertex.
+        seg_after = None
+        s_switch = phase_ranges[k][0]
+        for c in path.corners():
+            if abs(c.s - s_switch) <= 1e-9 * max(1.0, path.s_max):
+                seg_after = c
+        return seg_after
+    return None
+
+
+def corner_ratio(rule: str, corner: Corner, contact_position: np.ndarray | None) -> float:
+    """sdot_after / sdot_before across a polyline corner under a corner rule (SPEC section 10.3).
+
+    ``keep_xdot``: t_in,x / t_out,x; ``keep_zdot``: t_in,z / t_out,z; ``leg_impulse``
+    (an impulse along the leg r = p - c): (r x t_in) / (r x t_out).
+
+    Raises
+    ------
+    SolverError: the rule divides by zero or reverses sdot at this corner.
+    """
+    if rule == "keep_xdot":
+        num, den, what = corner.t_in[0], corner.t_out[0], "the outgoing segment is vertical"
+    elif rule == "keep_zdot":
+        num, den, what = corner.t_in[1], corner.t_out[1], "the outgoing segment is horizontal"
+    elif rule == "leg_impulse":
+        if contact_position is None:
+            raise SolverError(
+                f"corner rule leg_impulse at vertex {corner.index} (s = {corner.s:.6g}) needs exactly one "
+                "active contact; this corner is crossed with two"
+            )
+        r = corner.vertex - np.asarray(contact_position, dtype=float)
+        num = r[1] * corner.t_in[0] - r[0] * corner.t_in[1]
+        den = r[1] * corner.t_out[0] - r[0] * corner.t_out[1]
+        what = "the outgoing segment runs along the leg"
+    else:
+        raise SolverError(f"unknown corner rule {rule!r}")
+    if abs(den) <= 1e-9:
+        raise SolverError(f"corner rule {rule} at vertex {corner.index} (s = {corner.s:.6g}) divides by zero: {what}")
+    ratio = num / den
+    if not ratio > 0:
+        raise SolverError(
+            f"corner rule {rule} at vertex {corner.index} (s = {corner.s:.6g}) would reverse the motion "
+            f"(sdot after / before = {ratio:.3g}); use kind = \"rounded\" or another rule"
+        )
+    return float(ratio)
+
+
+def _check_corner_rules(problem, layout: Layout) -> None:
+    path = problem.path
+    if not isinstance(path, Polyline):
+        return
+    for i, corner in enumerate(layout.corners):
+        if corner is None:
+            continue
+        stage = layout.stages[i]
+        pos = None
+        if len(stage.contacts) == 1:
+            c = problem.contacts[stage.contacts[0]]
+            pos = c.position
+        corner_ratio(path.corner_rule, corner, pos)
+
+
+@dataclass
+class StageStart:
+    """Starting values of one stage (physical units), from a trajectory.
+
+    t: [s], (n,) node times; s, sdot, u, tension: (n,); for Hermite-Simpson the
+    midpoint controls u_mid, tension_mid: (n - 1,) (None otherwise).
+    """
+
+    t: np.ndarray
+    s: np.ndarray
+    sdot: np.ndarray
+    u: np.ndarray
+    tension: np.ndarray
+    u_mid: np.ndarray | None
+    tension_mid: np.ndarray | None
+
+
+def stage_starts(problem, layout: Layout, cuts: list[list[Cut]], traj: Trajectory, midpoints: bool) -> list[StageStart]:
+    """Starting values for every stage, interpolated from ``traj`` inside its window."""
+    windows = layout.windows if layout.prescribed else np.array(stage_windows(problem, cuts, traj))
+    out = []
+    for stage, (t0, t1) in zip(layout.stages, windows, strict=True):
+        t = np.linspace(t0, t1, stage.nodes)
+        k = stage.phase
+        s = traj.interpolate(k, t, "s")
+        sdot = traj.interpolate(k, t, "sdot")
+        u = traj.interpolate(k, t, "u")
+        two = len(stage.contacts) == 2
+        tension = traj.interpolate(k, t, "tension") if two else np.full(t.shape, np.nan)
+        u_mid = tension_mid = None
+        if midpoints:
+            tm = 0.5 * (t[:-1] + t[1:])
+            u_mid = traj.interpolate(k, tm, "u")
+            tension_mid = traj.interpolate(k, tm, "tension") if two else np.full(tm.shape, np.nan)
+        if two:
+            # A warm start from a one-contact plan of this phase has no tension: guess it.
+            for arr in (tension, tension_mid):
+                if arr is not None:
+                    arr[~np.isfinite(arr)] = 0.0
+        out.append(StageStart(t, s, sdot, u, tension, u_mid, tension_mid))
+    return out
+
+
+def stage_geometry(problem, stage: Stage, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Numeric p, p', p'' (N, 2) of the stage's piece of path (the incoming segment at a corner)."""
+    path = problem.path
+    s = np.asarray(s, dtype=float).reshape(-1)
+    if stage.segment is None:
+        p, dp, ddp = path.evaluate(np.clip(s, 0.0, path.s_max))
+        return np.atleast_2d(p), np.atleast_2d(dp), np.atleast_2d(ddp)
+    j = stage.segment
+    a = path.points[j]
+    d = path.points[j + 1] - a
+    tangent = d / np.linalg.norm(d)
+    p = a + np.outer(s - path.vertices_s[j], tangent)
+    return p, np.tile(tangent, (len(s), 1)), np.zeros((len(s), 2))
+
+
+def hs_midpoints(s, v, u, u_mid, h) -> tuple[np.ndarray, np.ndarray]:
+    """Hermite-Simpson midpoint states from node states and controls."""
+    s_m = 0.5 * (s[:-1] + s[1:]) + h / 8.0 * (v[:-1] - v[1:])
+    v_m = 0.5 * (v[:-1] + v[1:]) + h / 8.0 * (u[:-1] - u[1:])
+    return s_m, v_m
+
+
+def closed_form_u(problem, stage, s, sdot, t, contacts, mass, gravity, fallback) -> np.ndarray:
+    """u of a one-contact stage from the closed form (SPEC section 4), else ``fallback``."""
+    p, dp, ddp = stage_geometry(problem, stage, s)
+    c = contacts[stage.contacts[0]]
+    m_y = moment_values(problem, s, t)
+    try:
+        u = path_acceleration(p, dp, ddp, np.asarray(sdot) ** 2, c, mass, gravity, m_y, s=s)
+    except McsynthError:
+        return fallback
+    return np.broadcast_to(np.asarray(u, dtype=float), np.shape(fallback)).copy()
