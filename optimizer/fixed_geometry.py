@@ -688,8 +688,9 @@ def _solution_shell(problem: Any, samples: Samples | None, status: Status, messa
     phases = []
     for i, ph in enumerate(problem.phases):
         m = samples.phase == i
-        t0 = float(samples.t[m][0]) if m.any() else None
-        t1 = float(samples.t[m][-1]) if m.any() else None
+        # A phase without samples (no motion came back) has no time span of its own.
+        t0 = float(samples.t[m][0]) if m.any() else 0.0
+        t1 = float(samples.t[m][-1]) if m.any() else 0.0
         phases.append({"name": ph.name, "contacts": list(ph.contacts), "t0": t0, "t1": t1})
     return Solution(
         problem=problem.name,

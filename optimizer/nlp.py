@@ -60,15 +60,13 @@ import casadi as ca
 import numpy as np
 
 from models.contacts import GRASP, Contact
-from models.errors import McsynthError, SingularConfigurationError, SolverError
-from models.force_rows import phase_rows
+from models.errors import SolverError
 from models.multicontact import planar_reaction_forces
 from models.paths import Polyline
 from models.single_contact import (
     attack_denominator,
     com_acceleration,
     cross_y,
-    path_acceleration,
     reaction_force,
 )
 from optimizer.nlp_layout import (
@@ -76,16 +74,28 @@ from optimizer.nlp_layout import (
     Stage,
     StageStart,
     Trajectory,
-    best_tension,
+    closed_form_u,
     cold_trajectory,
     corner_ratio,
+    hs_midpoints,
     make_layout,
     moment_values,
     motion_trajectory,
     moved_contacts,
+    stage_geometry,
     stage_starts,
-    tension_bounds,
     trajectory_from_solution,
+)
+from optimizer.nlp_result import (
+    Points,
+    StageValues,
+    build_samples,
+    cone_violations,
+    dense_states,
+    describe_point,
+    evaluate,
+    node_points,
+    worst_constraints,
 )
 from optimizer.solution import Samples, Solution, Status
 
@@ -1099,3 +1109,389 @@ def _apexes(problem, layout: Layout, symbols, stage_blocks, positions, apex_bloc
             reg.con(f"{phase.name}.apex.speed", "apex", speed - target, 0.0, 0.0, "m/s", 1.0, point, **meta)
         elif not (fixed(blocks["sdot"], i) and fixed(blocks["s"], i)):
             reg.con(f"{phase.name}.apex.speed", "apex", speed, apex.speed, apex.speed, "m/s", 1.0, point, **meta)
+
+
+# ---------------------------------------------------------------------------
+# Reading a decision vector
+# ---------------------------------------------------------------------------
+
+
+def _positions(built: BuiltNlp, x: np.ndarray) -> dict[str, np.ndarray]:
+    problem = built.problem
+    out = {name: np.array(c.position, dtype=float) for name, c in problem.contacts.items()}
+    for name, block in built._contact_blocks.items():
+        if block.kind == "contact_position":
+            out[name] = np.array(x[block.slice], dtype=float)
+        else:
+            a, b = (np.asarray(v, dtype=float) for v in problem.search.contacts[name].along)
+            out[name] = a + float(x[block.slice][0]) * (b - a)
+    return out
+
+
+def _stage_values(built: BuiltNlp, x: np.ndarray) -> list[StageValues]:
+    problem, layout = built.problem, built.layout
+    weight = problem.body.mass * problem.body.gravity
+    hs = built.options.transcription == "hermite_simpson"
+    out = []
+    t_start = 0.0
+    for si, (stage, blocks) in enumerate(zip(layout.stages, built._stage_blocks, strict=True)):
+        n = stage.nodes
+        two = len(stage.contacts) == 2
+        if layout.prescribed:
+            t0, t1 = layout.windows[si]
+            t = np.linspace(t0, t1, n)
+            s, sdot, u = (np.asarray(a, dtype=float) for a in problem.motion.s_of_t(t))
+        else:
+            T = float(x[blocks["duration"].slice][0])
+            t = t_start + T * np.linspace(0.0, 1.0, n)
+            t_start += T
+            s, sdot, u = (np.array(x[blocks[k].slice], dtype=float) for k in ("s", "sdot", "u"))
+        tension = x[blocks["tension"].slice] * weight if two else np.full(n, np.nan)
+        vals = StageValues(stage, t, s, sdot, u, np.array(tension, dtype=float))
+        if hs:
+            tm = 0.5 * (t[:-1] + t[1:])
+            vals.t_mid = tm
+            if layout.prescribed:
+                vals.s_mid, vals.sdot_mid, vals.u_mid = (np.asarray(a, dtype=float) for a in problem.motion.s_of_t(tm))
+            else:
+                vals.u_mid = np.array(x[blocks["u_mid"].slice], dtype=float)
+                vals.s_mid, vals.sdot_mid = hs_midpoints(s, sdot, u, vals.u_mid, (t[-1] - t[0]) / (n - 1))
+            vals.tension_mid = (np.array(x[blocks["tension_mid"].slice], dtype=float) * weight if two
+                                else np.full(n - 1, np.nan))
+        out.append(vals)
+    return out
+
+
+def _dense_values(built: BuiltNlp, vals: StageValues) -> tuple[np.ndarray, ...]:
+    k = built.options.dense_per_interval
+    hs = built.options.transcription == "hermite_simpson"
+    t, s, sdot, u, tension, interval = dense_states(vals, k, hs)
+    if built.layout.prescribed:
+        s, sdot, u = (np.asarray(a, dtype=float) for a in built.problem.motion.s_of_t(t))
+    return t, s, sdot, u, tension, interval
+
+
+@dataclass
+class _Evaluation:
+    values: list[StageValues]
+    positions: dict[str, np.ndarray]
+    contacts: dict[str, Contact]
+    nodes: list[Points]
+    dense: list[Points]
+    dense_interval: list[np.ndarray]
+    dense_worst: float
+    dense_items: list[tuple[int, int, str, str, float]]  # (stage, interval, contact, row, shortfall)
+    moment_miss: float
+    moment_where: str
+
+
+def _evaluate(built: BuiltNlp, x: np.ndarray) -> _Evaluation:
+    problem, layout = built.problem, built.layout
+    values = _stage_values(built, x)
+    positions = _positions(built, x)
+    contacts = moved_contacts(problem, positions)
+    nodes, dense, dense_interval, items = [], [], [], []
+    worst = 0.0
+    moment_miss, moment_where = 0.0, ""
+    for si, vals in enumerate(values):
+        stage = vals.stage
+        pts = evaluate(problem, stage, contacts, *node_points(vals), prescribed=layout.prescribed)
+        nodes.append(pts)
+        t, s, sdot, u, tension, interval = _dense_values(built, vals)
+        dpts = evaluate(problem, stage, contacts, t, s, sdot, u, tension, prescribed=layout.prescribed,
+                        project_tension=True)
+        dense.append(dpts)
+        dense_interval.append(interval)
+        shortfall, found = cone_violations(contacts, stage, dpts)
+        worst = max(worst, float(shortfall.max(initial=0.0)))
+        items.extend((si, int(interval[i]), name, row, short) for i, name, row, short in found)
+        if layout.prescribed and len(stage.contacts) == 1:
+            given = moment_values(problem, pts.s, pts.t)
+            miss = np.abs(pts.moment - given)
+            if miss.size and float(miss.max()) > moment_miss:
+                j = int(np.argmax(miss))
+                moment_miss = float(miss[j])
+                moment_where = (
+                    f"the prescribed motion needs m_y = {pts.moment[j]:.4g} N m on {stage.contacts[0]} at "
+                    f"t = {pts.t[j]:.4g} s (phase {problem.phases[stage.phase].name}) but the problem gives "
+                    f"{given[j]:.4g} N m"
+                )
+    return _Evaluation(values, positions, contacts, nodes, dense, dense_interval, worst, items,
+                       moment_miss, moment_where)
+
+
+def _backoff(built: BuiltNlp, ubg: np.ndarray, items, weight: float) -> bool:
+    """Tighten the rows whose dense re-check failed, at the nodes around each failure."""
+    index = {b.name: b for b in built.constraints}
+    changed = False
+    for si, interval, contact, row, short in items:
+        stage = built.layout.stages[si]
+        amount = min(1.5 * short, MAX_BACKOFF_PER_WEIGHT * weight) / weight
+        for name, entries in ((f"{stage.name}.cone.{contact}.{row}", (interval, interval + 1)),
+                              (f"{stage.name}.cone.{contact}.{row}@mid", (interval,))):
+            block = index.get(name)
+            if block is None:
+                continue
+            for e in entries:
+                if 0 <= e < block.size:
+                    j = block.offset + e
+                    target = block.upper[e] - amount
+                    if ubg[j] > target:
+                        ubg[j] = target
+                        changed = True
+    return changed
+
+
+# ---------------------------------------------------------------------------
+# Solve
+# ---------------------------------------------------------------------------
+
+
+def _phase_table(built: BuiltNlp, ev: _Evaluation) -> list[dict[str, Any]]:
+    problem = built.problem
+    table = []
+    for k, phase in enumerate(problem.phases):
+        ts = [v.t for v in ev.values if v.stage.phase == k]
+        table.append({"name": phase.name, "contacts": list(phase.contacts),
+                      "t0": float(ts[0][0]), "t1": float(ts[-1][-1])})
+    return table
+
+
+def _transitions(built: BuiltNlp, ev: _Evaluation) -> list[dict[str, Any]]:
+    problem, layout = built.problem, built.layout
+    out = []
+    for j in range(len(layout.stages) - 1):
+        a, b = layout.stages[j], layout.stages[j + 1]
+        if a.phase == b.phase:
+            continue
+        pa, pb = ev.nodes[j], ev.nodes[j + 1]
+        out.append({
+            "from": problem.phases[a.phase].name,
+            "to": problem.phases[b.phase].name,
+            "s": float(pb.s[0]),
+            "t": float(pb.t[0]),
+            "speed": float(np.hypot(*pa.velocity[-1])),
+            "speed_after": float(np.hypot(*pb.velocity[0])),
+            "method": "nlp",
+        })
+    return out
+
+
+def _corner_impulses(built: BuiltNlp, ev: _Evaluation) -> list[dict[str, Any]]:
+    mass = built.problem.body.mass
+    out = []
+    for j, corner in enumerate(built.layout.corners):
+        if corner is None:
+            continue
+        v_before = ev.nodes[j].velocity[-1]
+        v_after = ev.nodes[j + 1].velocity[0]
+        out.append({
+            "s": float(corner.s),
+            "t": float(ev.nodes[j + 1].t[0]),
+            "vertex": int(corner.index),
+            "rule": built.problem.path.corner_rule,
+            "speed_before": float(np.hypot(*v_before)),
+            "speed_after": float(np.hypot(*v_after)),
+            "impulse": [float(v) for v in mass * (v_after - v_before)],
+        })
+    return out
+
+
+def _ipopt_status(name: str, g: np.ndarray, built: BuiltNlp) -> Status:
+    status = _STATUS.get(name)
+    if status is not None:
+        return status
+    if name in ("Restoration_Failed", "Search_Direction_Becomes_Too_Small", "Error_In_Step_Computation"):
+        # IPOPT stops there both on an infeasible problem and on a numerical dead end:
+        # the size of the remaining violation tells them apart.
+        miss = np.maximum(np.maximum(built.lbg - g, g - built.ubg), 0.0) if g.size else np.zeros(1)
+        return Status.INFEASIBLE if float(miss.max(initial=0.0)) > 1e-4 else Status.FAILED
+    return Status.FAILED
+
+
+def solve_nlp(built: BuiltNlp, warm_start: Solution | None = None) -> Solution:
+    """Solve a built NLP (SPEC section 9) and return its checked :class:`Solution`.
+
+    Parameters
+    ----------
+    built: from :func:`build_nlp`.
+    warm_start: any solver's Solution of the same problem (recursion baseline, QP, an
+        earlier NLP answer), or None for the NLP's own starting guess.
+
+    Returns
+    -------
+    A Solution with solver "nlp": status mapped from IPOPT; on success the samples at
+    the nodes (and Hermite-Simpson midpoints), the dense re-check in ``dense`` with its
+    worst cone violation in ``metrics["dense_max_cone_violation_N"]``; on failure a
+    message naming the worst constraints of the last iterate by kind, contact, phase and
+    node. ``solve`` holds IPOPT's status, iterations, and the build and solve wall times.
+
+    Raises
+    ------
+    SolverError: a warm start of another problem, or IPOPT could not run at all.
+    """
+    problem, options, layout = built.problem, built.options, built.layout
+    weight = problem.body.mass * problem.body.gravity
+    if warm_start is None or layout.prescribed:
+        traj = built.guide
+    else:
+        traj = trajectory_from_solution(problem, warm_start)
+    x0 = built.initial_point(traj)
+    solve_started = time.perf_counter()
+    ubg = built.ubg.copy()
+    iterations, rounds, ipopt_wall = 0, 0, 0.0
+    if built._solver is None:
+        x = x0
+        g = np.asarray(built._g_fn(x), dtype=float).reshape(-1) if built.n_constraints else np.zeros(0)
+        ipopt_name = "no free variables (evaluated)"
+        miss = np.maximum(np.maximum(built.lbg - g, g - built.ubg), 0.0) if g.size else np.zeros(0)
+        status = Status.OPTIMAL if float(miss.max(initial=0.0)) <= 1e-9 else Status.INFEASIBLE
+        ev = _evaluate(built, x)
+    else:
+        result = built._run(x0, ubg)
+        iterations += result["iterations"]
+        ipopt_wall += result["wall"]
+        status = _ipopt_status(result["status"], result["g"], built)
+        ev = _evaluate(built, result["x"])
+        tolerance = DENSE_TOLERANCE_PER_WEIGHT * weight
+        while (status in (Status.OPTIMAL, Status.FEASIBLE) and ev.dense_worst > tolerance
+               and rounds < options.dense_rounds and _backoff(built, ubg, ev.dense_items, weight)):
+            rounds += 1
+            again = built._run(result["x"], ubg)
+            iterations += again["iterations"]
+            ipopt_wall += again["wall"]
+            again_status = _ipopt_status(again["status"], again["g"], built)
+            if again_status not in (Status.OPTIMAL, Status.FEASIBLE):
+                logger.info("refinement round %d ended %s; keeping the previous answer", rounds, again["status"])
+                break
+            result, status = again, again_status
+            ev = _evaluate(built, result["x"])
+        x, g, ipopt_name = result["x"], result["g"], result["status"]
+    solve_wall = time.perf_counter() - solve_started
+
+    tol_moment = 1e-6 * weight
+    if ev.moment_miss > tol_moment and status in (Status.OPTIMAL, Status.FEASIBLE):
+        status = Status.INFEASIBLE
+    samples = build_samples(problem, list(zip(layout.stages, ev.nodes, strict=True)), "samples", True)
+    dense = build_samples(problem, list(zip(layout.stages, ev.dense, strict=True)), "dense", True)
+    terms = built.terms(x)
+    obj = problem.objective
+    value = sum(w * terms[k] for k, w in obj.weights.items() if w > 0)
+    if obj.tension_rate_weight > 0:
+        value += obj.tension_rate_weight * terms["tension_rate"]
+    duration = float(samples.t[-1] - samples.t[0]) if len(samples) else 0.0
+    nodes_cone = 0.0
+    for stage, pts in zip(layout.stages, ev.nodes, strict=True):
+        short, _ = cone_violations(ev.contacts, stage, pts)
+        nodes_cone = max(nodes_cone, float(short.max(initial=0.0)))
+    balance = _balance_residual(samples, ev.contacts, problem)
+    scaled_miss = np.maximum(np.maximum(built.lbg - g, g - built.ubg), 0.0) if g.size else np.zeros(0)
+    metrics = {
+        "max_cone_violation_N": nodes_cone,
+        "max_balance_residual_N": balance,
+        "duration_s": duration,
+        "dense_max_cone_violation_N": ev.dense_worst,
+        "max_constraint_violation_scaled": float(scaled_miss.max(initial=0.0)),
+        "refinement_rounds": rounds,
+        "objective_terms": terms,
+    }
+    if layout.prescribed:
+        metrics["moment_mismatch_Nm"] = ev.moment_miss
+    if built._reference_data is not None:
+        metrics["fit_rms_speed_error_m_s"] = _fit_rms(built, samples)
+    solve = {
+        "backend": "ipopt",
+        "return_status": ipopt_name,
+        "iterations": iterations,
+        "wall_time_s": solve_wall,
+        "ipopt_wall_time_s": ipopt_wall,
+        "build_time_s": built.build_time_s,
+        "converged": status in (Status.OPTIMAL, Status.FEASIBLE),
+        "transcription": options.transcription,
+        "nodes_per_phase": options.nodes_per_phase,
+        "graph": options.graph,
+        "warm_start": traj.source if warm_start is not None or layout.prescribed else f"{traj.source} (built-in)",
+        "n_variables": built.n_variables,
+        "n_constraints": built.n_constraints,
+    }
+    message = _message(built, status, ipopt_name, iterations, value, duration, ev, g, rounds)
+    solution = Solution(
+        problem=problem.name,
+        problem_file=None if problem.source is None else str(problem.source),
+        solver="nlp",
+        status=status,
+        message=message,
+        mass=problem.body.mass,
+        gravity=problem.body.gravity,
+        path=problem.path.to_dict(),
+        contacts={name: c.to_dict() for name, c in ev.contacts.items()},
+        phases=_phase_table(built, ev),
+        samples=samples,
+        transitions=_transitions(built, ev),
+        corner_impulses=_corner_impulses(built, ev),
+        objective={"name": obj.kind, "value": float(value), "unit": _objective_unit(problem)},
+        metrics=metrics,
+        solve=solve,
+        dense=dense,
+    )
+    if solution.is_feasible_status:
+        report = solution.check()
+        if not report.passed:
+            worst = report.worst.message if report.worst is not None else "an invariant"
+            solution.status = Status.FAILED
+            solution.message = f"IPOPT reported {ipopt_name}, but the answer fails its own check: {worst}"
+            solution.solve["converged"] = False
+    return solution
+
+
+def _objective_unit(problem) -> str:
+    weights = {k: w for k, w in problem.objective.weights.items() if w > 0}
+    if len(weights) == 1 and problem.objective.tension_rate_weight == 0:
+        return OBJECTIVE_UNITS[next(iter(weights))]
+    return "weighted sum of SI terms"
+
+
+def _balance_residual(samples: Samples, contacts: dict[str, Contact], problem) -> float:
+    p = samples.position
+    total = np.zeros((len(samples), 2))
+    for name, f in samples.forces.items():
+        total += f
+    need = problem.body.mass * (samples.acceleration + np.array([0.0, problem.body.gravity]))
+    return float(np.linalg.norm(total - need, axis=1).max(initial=0.0)) if len(p) else 0.0
+
+
+def _fit_rms(built: BuiltNlp, samples: Samples) -> float:
+    s_ref, v_ref = built._reference_data
+    speed = np.hypot(samples.xd, samples.zd)
+    ref = np.interp(samples.s, s_ref, v_ref)
+    return float(np.sqrt(np.mean((speed - ref) ** 2)))
+
+
+def _message(built: BuiltNlp, status: Status, ipopt_name: str, iterations: int, value: float, duration: float,
+             ev: _Evaluation, g: np.ndarray, rounds: int) -> str:
+    problem = built.problem
+    kind = problem.objective.kind
+    if status in (Status.OPTIMAL, Status.FEASIBLE):
+        text = (f"{status.value}: {kind} {value:.6g} {_objective_unit(problem)}, duration {duration:.4g} s, "
+                f"{iterations} IPOPT iterations ({ipopt_name})")
+        text += f"; dense re-check: worst cone violation between nodes {ev.dense_worst:.3g} N"
+        if rounds:
+            text += f" after {rounds} refinement round{'s' if rounds > 1 else ''}"
+        if ev.dense_items and ev.dense_worst > DENSE_TOLERANCE_PER_WEIGHT * problem.body.mass * problem.body.gravity:
+            si, interval, contact, row, short = max(ev.dense_items, key=lambda it: it[4])
+            stage = built.layout.stages[si]
+            text += (f" ({row} of {contact} {describe_point(stage, problem.phases[stage.phase].name, interval + 0.5)})")
+        return text
+    worst = worst_constraints(built.constraints, g)
+    lead = f"{status.value}: IPOPT ended {ipopt_name} after {iterations} iterations"
+    if ev.moment_miss > 1e-6 * problem.body.mass * problem.body.gravity:
+        return f"{lead}; {ev.moment_where}"
+    if not worst:
+        return f"{lead}; no constraint is violated at the last iterate"
+    return f"{lead}; worst at the last iterate: " + "; ".join(text for _, text, _ in worst)
+
+
+def solve_problem(problem, options: NlpOptions | None = None, warm_start: Solution | None = None) -> Solution:
+    """Build and solve the NLP of a problem in one call (the stages placed on the warm start)."""
+    built = build_nlp(problem, options, guide=warm_start if problem.motion is None else None)
+    return solve_nlp(built, warm_start)

@@ -788,14 +788,93 @@ def plan_leap(problem: Problem, epsilon: float | None = None, rule: str | None =
 # --------------------------------------------------------------------------- entry point
 
 
+def plan_prescribed(problem: Problem, epsilon: float | None = None) -> RecursionPlan:
+    """Thesis section 5.1 on a prescribed motion (the swing): forces by Eq. 4.14 for a tension.
+
+    The motion s(t) is sampled every epsilon [s]. At each sample the feasible tension is an
+    interval (each cone row is affine in f_t, SPEC section 8). The thesis tried tension values
+    until the forces fit the cones; here the constant tensions that fit at every sample are the
+    intersection of those intervals, and the plan uses its middle. Where no constant fits but
+    every sample has some tension, the middle of each sample's interval is used; where a sample
+    has none, the motion is infeasible there whatever the tension.
+    """
+    started = time.perf_counter()
+    eps = epsilon or problem.baseline.epsilon
+    motion, path, mass, g = problem.motion, problem.path, problem.body.mass, problem.body.gravity
+    m = problem.moment
+    n = max(int(round(motion.duration / eps)), 2) + 1
+    t = np.linspace(motion.t_start, motion.t_stop, n)
+    s, sdot, sddot = motion.s_of_t(t)
+    if m is None:
+        moment = np.zeros(n)
+    elif m.kind == "constant":
+        moment = np.full(n, float(m.value))
+    else:
+        moment = m.value_at(t if m.over == "t" else s)
+    phase = np.zeros(n, int)
+    ends = [ph.t_end for ph in problem.phases[:-1]]
+    for k, t_end in enumerate(ends):
+        phase[t > t_end] = k + 1
+    tension = np.full(n, np.nan)
+    lo = np.full(n, np.nan)
+    hi = np.full(n, np.nan)
+    blo = [""] * n
+    bhi = [""] * n
+    rows_by_phase = {}
+    p, dp, ddp = path.evaluate(s)
+    for k in range(len(problem.phases)):
+        contacts = problem.phase_contacts(k)
+        if len(contacts) != 2:
+            raise SolverError(
+                f"phase {problem.phases[k].name} of a prescribed motion has one contact: its moment balance "
+                "fixes the motion, so it cannot be prescribed; use two contacts or the NLP"
+            )
+        idx = np.nonzero(phase == k)[0]
+        rows = phase_rows(p[idx], dp[idx], ddp[idx], contacts, mass, g, s=s[idx])
+        rows_by_phase[k] = (idx, rows)
+        for j, i in enumerate(idx):
+            iv = tension_interval_at(rows, j, sddot[i], sdot[i] ** 2, moment[i], problem.limits.tension)
+            lo[i], hi[i], blo[i], bhi[i] = iv.lo, iv.hi, iv.binding_lo, iv.binding_hi
+    empty = lo > hi + 1e-9
+    constant = (float(np.max(lo)), float(np.min(hi)))
+    if constant[0] <= constant[1]:
+        tension[:] = 0.5 * (constant[0] + constant[1])
+        how = f"constant tension {tension[0]:.1f} N, the middle of the constant tensions that fit: " \
+              f"[{constant[0]:.1f}, {constant[1]:.1f}] N"
+    else:
+        tension[:] = np.where(empty, np.where(np.isfinite(lo), lo, hi), 0.5 * (lo + hi))
+        how = "no constant tension fits every sample; the middle of each sample's feasible interval is used"
+    forces = {name: np.zeros((n, 2)) for name in problem.contacts}
+    for k, (idx, rows) in rows_by_phase.items():
+        f = rows.forces(sddot[idx], sdot[idx] ** 2, tension[idx], moment[idx])
+        for name, val in f.items():
+            forces[name][idx] = val
+    samples = Samples.from_path_motion(path, t, s, sdot, sddot, phase, forces, tension=tension, moment=moment)
+    phases = []
+    for k, ph in enumerate(problem.phases):
+        idx = np.nonzero(phase == k)[0]
+        phases.append({"name": ph.name, "contacts": list(ph.contacts),
+                       "t0": float(t[idx[0]]), "t1": float(t[idx[-1]])})
+    sol = _solution(problem, samples, phases, [], [], time.perf_counter() - started, eps,
+                    {"planner": "prescribed", "tension_rule": how, "constant_tension_range_N": list(constant)})
+    if sol.status == Status.FEASIBLE:
+        sol.message = f"the prescribed motion is feasible with {how}"
+    elif empty.any():
+        i = int(np.argmax(empty))
+        sol.message = (
+            f"no tension keeps the forces in their sets at sample {i} (t = {t[i]:.3f} s, s = {s[i]:.4f}): "
+            f"{blo[i]} needs at least {lo[i]:.1f} N, {bhi[i]} allows at most {hi[i]:.1f} N"
+        )
+    sol.tension_interval = {"t": t.tolist(), "lo": lo.tolist(), "hi": hi.tolist(),
+                            "binding_lo": blo, "binding_hi": bhi}
+    return RecursionPlan(sol, [], [])
+
+
 def planner_kind(problem: Problem) -> str:
-    """Which baseline planner applies: "walking", "leap", or raise SolverError saying why none."""
+    """Which baseline planner applies: "walking", "leap", "prescribed", or raise SolverError."""
     counts = [len(ph.contacts) for ph in problem.phases]
     if problem.motion is not None:
-        raise SolverError(
-            "the recursion baseline plans motions from apex states or rest; this problem prescribes its "
-            "motion ([motion]): check it with --solver qp (feasible tension interval) or --solver nlp"
-        )
+        return "prescribed"
     if all(c == 1 for c in counts) and all(ph.apex is not None for ph in problem.phases):
         return "walking"
     if counts == [2, 1, 2]:
@@ -813,6 +892,8 @@ def plan(problem: Problem, epsilon: float | None = None, rule: str | None = None
     try:
         if kind == "walking":
             return plan_walking(problem, epsilon)
+        if kind == "prescribed":
+            return plan_prescribed(problem, epsilon)
         return plan_leap(problem, epsilon, rule)
     except (NoTransitionError, PlanningError, SingularConfigurationError) as exc:
         return RecursionPlan(_failed(problem, str(exc), time.perf_counter() - started), [], [])

@@ -14,8 +14,10 @@ def _fmt_pair(v) -> str:
 def _apex_text(apex) -> str:
     if apex is None:
         return ""
-    where = {"s": f"s = {apex.value:.3f} m", "x": f"x = {apex.value:.3f} m",
-             "over_contact": "over the contact", "highest": "at the top of the path"}[apex.where]
+    if apex.where in ("s", "x"):
+        where = f"{apex.where} = {apex.value:.3f} m"
+    else:
+        where = "over the contact" if apex.where == "over_contact" else "at the top of the path"
     return f"; apex {where}, speed {apex.speed:.2f} m/s"
 
 

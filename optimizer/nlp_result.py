@@ -1,0 +1,292 @@
+"""From an NLP decision vector to a Solution: samples, dense re-check, messages
+(SPEC section 9, SOLUTION_SCHEMA.md).
+
+Everything here is numeric. The physics of every sample is recomputed from the
+state with the models (closed-form u in one-contact stages, the planar
+Multi-Contact Matrix in two-contact ones), so the samples balance exactly;
+what the collocation leaves approximate shows up in the kinematics check and,
+between nodes, in the dense block.
+
+Dense re-check: each collocation interval is sampled ``K`` times with the
+transcription's own interpolation (trapezoidal: linear controls, quadratic
+states; Hermite-Simpson: quadratic controls, cubic states). The tension is an
+internal force that does not move the body, so between nodes it is not bound
+to the interpolated profile: the dense re-check uses the interpolated tension
+clipped into the interval of tensions that keep every cone at that instant
+(SPEC section 8), and reports a violation only where no tension would do.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from models.contacts import Contact
+from models.force_rows import phase_rows
+from models.multicontact import planar_reaction_forces
+from models.single_contact import com_acceleration, cross_y, reaction_force
+from optimizer.nlp_layout import (
+    Stage,
+    best_tension,
+    closed_form_u,
+    moment_values,
+    stage_geometry,
+    tension_bounds,
+)
+from optimizer.solution import Samples
+
+
+@dataclass
+class StageValues:
+    """Solved values of one stage, physical units.
+
+    t, s, sdot, u, tension: (n,) at the nodes (tension NaN with one contact);
+    the ``*_mid`` arrays (n - 1,) at Hermite-Simpson midpoints, else None.
+    """
+
+    stage: Stage
+    t: np.ndarray
+    s: np.ndarray
+    sdot: np.ndarray
+    u: np.ndarray
+    tension: np.ndarray
+    t_mid: np.ndarray | None = None
+    s_mid: np.ndarray | None = None
+    sdot_mid: np.ndarray | None = None
+    u_mid: np.ndarray | None = None
+    tension_mid: np.ndarray | None = None
+
+
+@dataclass
+class Points:
+    """Physics at evaluation points of one stage (nodes, midpoints or dense samples)."""
+
+    t: np.ndarray
+    s: np.ndarray
+    sdot: np.ndarray
+    u: np.ndarray
+    p: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+    tension: np.ndarray
+    moment: np.ndarray
+    forces: dict[str, np.ndarray]
+
+
+def evaluate(problem, stage: Stage, contacts: dict[str, Contact], t, s, sdot, u, tension, *,
+             prescribed: bool, project_tension: bool = False) -> Points:
+    """The physics of a stage at points (SPEC sections 3, 4, 6).
+
+    One contact: u is the closed form at (s, sdot) for a free motion (the given u
+    where it is singular); for a prescribed motion the given u stays and the moment
+    is the one the motion needs, ``(c - p) x f``. Two contacts: the forces of the
+    planar Multi-Contact Matrix at the given tension, or at the given tension clipped
+    into the feasible interval when ``project_tension``.
+    """
+    mass, gravity = problem.body.mass, problem.body.gravity
+    t, s, sdot, u = (np.asarray(a, dtype=float).reshape(-1) for a in (t, s, sdot, u))
+    tension = np.asarray(tension, dtype=float).reshape(-1)
+    p, dp, ddp = stage_geometry(problem, stage, s)
+    moment = moment_values(problem, s, t)
+    cs = [contacts[name] for name in stage.contacts]
+    if len(cs) == 1 and not prescribed:
+        u = closed_form_u(problem, stage, s, sdot, t, contacts, mass, gravity, u)
+    b = sdot**2
+    acc = np.asarray(com_acceleration(dp, ddp, u, b), dtype=float).reshape(-1, 2)
+    forces: dict[str, np.ndarray] = {}
+    if len(cs) == 1:
+        f = np.asarray(reaction_force(mass, gravity, acc), dtype=float).reshape(-1, 2)
+        forces[cs[0].name] = f
+        if prescribed:
+            r = cs[0].position - p
+            moment = cross_y(r[:, 0], r[:, 1], f[:, 0], f[:, 1])
+        tension = np.full(len(s), np.nan)
+    else:
+        if project_tension:
+            rows = phase_rows(p, dp, ddp, cs, mass, gravity, s)
+            alpha = rows.c0 + rows.cu * u[:, None] + rows.cb * b[:, None] + rows.cm * moment[:, None]
+            lo, hi = tension_bounds(problem)
+            tension, _ = best_tension(alpha, rows.ct, lo, hi, preferred=tension)
+        f1, f2 = planar_reaction_forces(cs[0], cs[1], p, mass, gravity, acc, moment, tension)
+        forces[cs[0].name] = np.asarray(f1, dtype=float).reshape(-1, 2)
+        forces[cs[1].name] = np.asarray(f2, dtype=float).reshape(-1, 2)
+    return Points(t, s, sdot, u, p, dp * sdot[:, None], acc, tension, np.asarray(moment, float).reshape(-1),
+                  forces)
+
+
+def _quadratic(y0, ym, y1, frac):
+    """Quadratic through (0, y0), (1/2, ym), (1, y1) at fractions ``frac`` (Lagrange)."""
+    return (2 * (frac - 0.5) * (frac - 1.0)) * y0 + (-4 * frac * (frac - 1.0)) * ym + (2 * frac * (frac - 0.5)) * y1
+
+
+def dense_states(vals: StageValues, per_interval: int, hermite_simpson: bool):
+    """Interpolated (t, s, sdot, u, tension, interval index) inside a stage's intervals.
+
+    Trapezoidal (Betts): u and tension linear, ``sdot(tau) = sdot_i + u_i tau +
+    (u_{i+1} - u_i) tau^2/(2h)`` and the same for s from sdot. Hermite-Simpson: controls
+    quadratic through node, midpoint, node; states cubic with that quadratic derivative.
+    Every node is included, the last one once.
+    """
+    n = len(vals.t)
+    k = per_interval
+    frac = np.arange(k) / k
+    out_t, out_s, out_v, out_u, out_f, out_i = [], [], [], [], [], []
+    for i in range(n - 1):
+        h = vals.t[i + 1] - vals.t[i]
+        tau = frac * h
+        if hermite_simpson:
+            v0, vm, v1 = vals.sdot[i], vals.sdot_mid[i], vals.sdot[i + 1]
+            u0, um, u1 = vals.u[i], vals.u_mid[i], vals.u[i + 1]
+
+            def integral(x0, f0, fm, f1):
+                return (x0 + f0 * tau + (-3 * f0 + 4 * fm - f1) * tau**2 / (2 * h)
+                        + (2 * f0 - 4 * fm + 2 * f1) * tau**3 / (3 * h * h))
+
+            s = integral(vals.s[i], v0, vm, v1)
+            v = integral(v0, u0, um, u1)
+            u = _quadratic(u0, um, u1, frac)
+            f = _quadratic(vals.tension[i], vals.tension_mid[i], vals.tension[i + 1], frac)
+        else:
+            v0, v1, u0, u1 = vals.sdot[i], vals.sdot[i + 1], vals.u[i], vals.u[i + 1]
+            s = vals.s[i] + v0 * tau + (v1 - v0) * tau**2 / (2 * h) if h > 0 else np.full(k, vals.s[i])
+            v = v0 + u0 * tau + (u1 - u0) * tau**2 / (2 * h) if h > 0 else np.full(k, v0)
+            u = u0 + (u1 - u0) * frac
+            f = vals.tension[i] + (vals.tension[i + 1] - vals.tension[i]) * frac
+        out_t.append(vals.t[i] + tau)
+        out_s.append(s)
+        out_v.append(v)
+        out_u.append(u)
+        out_f.append(f)
+        out_i.append(np.full(k, i))
+    out_t.append(vals.t[-1:])
+    out_s.append(vals.s[-1:])
+    out_v.append(vals.sdot[-1:])
+    out_u.append(vals.u[-1:])
+    out_f.append(vals.tension[-1:])
+    out_i.append(np.array([n - 2 if n > 1 else 0]))
+    return tuple(np.concatenate(a) for a in (out_t, out_s, out_v, out_u, out_f, out_i))
+
+
+def node_points(vals: StageValues) -> tuple[np.ndarray, ...]:
+    """(t, s, sdot, u, tension) at the nodes and, interleaved, the Hermite-Simpson midpoints."""
+    if vals.t_mid is None:
+        return vals.t, vals.s, vals.sdot, vals.u, vals.tension
+    n = len(vals.t)
+    order = np.argsort(np.concatenate([np.arange(n), np.arange(n - 1) + 0.5]), kind="stable")
+
+    def mix(a, b):
+        return np.concatenate([a, b])[order]
+
+    return (mix(vals.t, vals.t_mid), mix(vals.s, vals.s_mid), mix(vals.sdot, vals.sdot_mid),
+            mix(vals.u, vals.u_mid), mix(vals.tension, vals.tension_mid))
+
+
+def build_samples(problem, blocks: list[tuple[Stage, Points]], where: str, drop_repeats: bool) -> Samples:
+    """Samples of a whole motion from per-stage points (SOLUTION_SCHEMA.md).
+
+    ``drop_repeats``: leave out the first point of a stage that continues the same
+    phase without a corner (it repeats the previous stage's last point).
+    """
+    names = list(problem.contacts)
+    parts: dict[str, list[np.ndarray]] = {k: [] for k in ("t", "s", "x", "z", "xd", "zd", "xdd", "zdd", "phase",
+                                                          "moment", "tension")}
+    forces: dict[str, list[np.ndarray]] = {n: [] for n in names}
+    previous: tuple[Stage, Points] | None = None
+    for stage, pts in blocks:
+        sl = slice(None)
+        if drop_repeats and previous is not None and previous[0].phase == stage.phase:
+            same = np.allclose(previous[1].velocity[-1], pts.velocity[0], atol=1e-12, rtol=0.0)
+            if same:
+                sl = slice(1, None)
+        n = len(pts.t[sl])
+        parts["t"].append(pts.t[sl])
+        parts["s"].append(pts.s[sl])
+        parts["x"].append(pts.p[sl, 0])
+        parts["z"].append(pts.p[sl, 1])
+        parts["xd"].append(pts.velocity[sl, 0])
+        parts["zd"].append(pts.velocity[sl, 1])
+        parts["xdd"].append(pts.acceleration[sl, 0])
+        parts["zdd"].append(pts.acceleration[sl, 1])
+        parts["phase"].append(np.full(n, stage.phase))
+        parts["moment"].append(pts.moment[sl])
+        parts["tension"].append(pts.tension[sl])
+        for name in names:
+            forces[name].append(pts.forces[name][sl] if name in pts.forces else np.zeros((n, 2)))
+        previous = (stage, pts)
+    arrays = {k: np.concatenate(v) for k, v in parts.items()}
+    return Samples(**arrays, forces={k: np.concatenate(v) for k, v in forces.items()}, where=where)
+
+
+def cone_violations(contacts: dict[str, Contact], stage: Stage, pts: Points) -> tuple[np.ndarray, list]:
+    """Worst cone shortfall [N] (>= 0) per point, and (point, contact, row, shortfall) past zero."""
+    worst = np.zeros(len(pts.t))
+    items = []
+    for name in stage.contacts:
+        c = contacts[name]
+        short = -c.margins(pts.forces[name])
+        worst = np.maximum(worst, np.max(short, axis=1))
+        for i, r in zip(*np.nonzero(short > 0), strict=True):
+            items.append((int(i), name, c.row_names[int(r)], float(short[i, r])))
+    return np.maximum(worst, 0.0), items
+
+
+def describe_point(stage: Stage, phase_name: str, point: float) -> str:
+    """'node 17 of phase takeoff' (or 'between nodes 3 and 4 of stage step1:1 (phase step1)')."""
+    where = f"phase {phase_name}" if stage.name == phase_name else f"stage {stage.name} (phase {phase_name})"
+    if point < 0:
+        return where
+    if abs(point - round(point)) < 1e-9:
+        return f"node {int(round(point))} of {where}"
+    lo = int(math.floor(point))
+    return f"between nodes {lo} and {lo + 1} of {where}"
+
+
+def worst_constraints(constraints, g: np.ndarray, limit: int = 4) -> list[tuple[float, str, str | None]]:
+    """The worst violated constraint of each kind: (miss relative to its scale, text, contact).
+
+    ``constraints``: the NLP's ConstraintBlocks; ``g``: the constraint values (scaled).
+    Sorted from the worst; force-set kinds (cone, reach, attack) first among equals.
+    """
+    per_kind: dict[str, tuple[float, str, str | None]] = {}
+    for block in constraints:
+        vals = g[block.slice]
+        miss = np.maximum(np.maximum(block.lower - vals, vals - block.upper), 0.0)
+        if miss.size == 0 or not np.any(miss > 0):
+            continue
+        i = int(np.argmax(miss))
+        scaled = float(miss[i])
+        physical = scaled * block.scale
+        place = describe_point_block(block, i)
+        if block.kind == "cone":
+            text = f"{block.row} of {block.contact} short by {physical:.4g} N at {place}"
+        elif block.kind == "reach":
+            text = f"reach of {block.contact} exceeded ({100 * physical:.3g}% of max_reach^2) at {place}"
+        elif block.kind == "attack":
+            text = f"angle of attack of {block.contact} too close to zero (short by {physical:.3g}) at {place}"
+        elif block.kind == "moment_balance":
+            text = f"moment balance on {block.contact} off by {physical:.4g} N m at {place}"
+        else:
+            text = f"{block.name} off by {physical:.4g} {block.unit} at {place}"
+        if block.kind not in per_kind or scaled > per_kind[block.kind][0]:
+            per_kind[block.kind] = (scaled, text, block.contact)
+    priority = {"cone": 0, "reach": 1, "attack": 2, "impulse": 3}
+    ordered = sorted(per_kind.items(), key=lambda kv: (-kv[1][0], priority.get(kv[0], 9)))
+    force_kinds = [kv for kv in ordered if kv[0] in priority]
+    others = [kv for kv in ordered if kv[0] not in priority]
+    # The force sets name the contact that breaks: report them first whenever they break at all.
+    return [v for _, v in (force_kinds + others)[:limit]]
+
+
+def describe_point_block(block, i: int) -> str:
+    point = float(block.points[i]) if block.points is not None else -1.0
+    where = f"phase {block.phase}" if block.stage == block.phase else f"stage {block.stage} (phase {block.phase})"
+    if block.phase is None:
+        return block.name
+    if point < 0:
+        return where
+    if abs(point - round(point)) < 1e-9:
+        return f"node {int(round(point))} of {where}"
+    lo = int(math.floor(point))
+    return f"between nodes {lo} and {lo + 1} of {where}"

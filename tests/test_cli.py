@@ -1,0 +1,88 @@
+"""The mcsynth command line: verbs, exit statuses, one-line errors, result folders."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from optimizer.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "optimizer.cli", *args], capture_output=True, text=True,
+                          cwd=cwd or ROOT, timeout=300)
+
+
+def test_list_names_every_shipped_problem(capsys):
+    assert main(["list"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    names = [line.split()[0] for line in out]
+    assert {"leap", "stairs", "arc_line", "swing", "brachiation"} <= set(names)
+
+
+def test_show_describes_the_leap(capsys):
+    assert main(["show", "leap"]) == 0
+    out = capsys.readouterr().out
+    assert "rung2 + board" in out and "switch points" in out and "length" in out
+
+
+def test_bad_problem_is_one_line_exit_2_no_traceback(tmp_path):
+    bad = tmp_path / "bad.toml"
+    text = (ROOT / "problems" / "leap.toml").read_text().replace("mu = 0.7", "mu = 0.0", 1)
+    bad.write_text(text)
+    res = run("show", str(bad))
+    assert res.returncode == 2
+    assert res.stderr.strip() == "mcsynth: error: contacts.board.mu must be > 0, got 0"
+    assert "Traceback" not in res.stderr and res.stdout == ""
+
+
+def test_bad_problem_to_solve_writes_nothing(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text((ROOT / "problems" / "leap.toml").read_text().replace("mass = 70.0", "mass = -70.0", 1))
+    res = run("solve", str(bad), "--solver", "recursion", "--out", str(tmp_path / "out"))
+    assert res.returncode == 2
+    assert "body.mass must be > 0" in res.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_unknown_problem_and_bad_option_are_clear():
+    res = run("show", "no_such_problem")
+    assert res.returncode == 2 and res.stderr.count("\n") == 1 and "no_such_problem" in res.stderr
+    res = run("solve", "leap", "--epsilon", "-1")
+    assert res.returncode == 2 and "--epsilon" in res.stderr and "Traceback" not in res.stderr
+
+
+def test_solve_writes_a_checked_result_folder(tmp_path):
+    out = tmp_path / "stairs"
+    res = run("solve", "stairs", "--solver", "recursion", "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    assert "stairs / recursion: feasible" in res.stdout
+    files = {p.name for p in out.iterdir()}
+    assert {"solution.json", "phase_portrait.png", "path.png", "forces.png", "trajectories.png"} <= files
+    # nothing left over from the atomic write
+    assert [p.name for p in tmp_path.iterdir()] == ["stairs"]
+    assert main(["check-solution", str(out / "solution.json")]) == 0
+
+
+def test_check_solution_fails_on_a_corrupted_file(tmp_path, capsys):
+    out = tmp_path / "arc"
+    assert main(["solve", "arc_line", "--solver", "recursion", "--out", str(out)]) == 0
+    data = json.loads((out / "solution.json").read_text())
+    data["samples"]["forces"]["s1" if "s1" in data["samples"]["forces"] else next(iter(data["samples"]["forces"]))][5][0] += 50.0
+    broken = tmp_path / "broken.json"
+    broken.write_text(json.dumps(data))
+    capsys.readouterr()
+    assert main(["check-solution", str(broken)]) == 1
+    assert "balance_force" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("text, match", [("{", "solution.json"), ('{"schema": "other"}', "schema")])
+def test_check_solution_bad_file_exit_2(tmp_path, text, match, capsys):
+    f = tmp_path / "solution.json"
+    f.write_text(text)
+    assert main(["check-solution", str(f)]) == 2
+    assert "mcsynth: error:" in capsys.readouterr().err

@@ -1,0 +1,144 @@
+"""The recursion baseline (SPEC section 5): closed forms, shipped plans, infeasibility."""
+
+import math
+
+import numpy as np
+import pytest
+
+from optimizer.phase_curve import integrate
+from optimizer.recursion import plan, single_contact_rule
+from optimizer.solution import Status
+from problems import load_problem, problem_from_dict
+
+G = 9.81
+
+
+def walking_problem(path: dict, apex_speed: float, contact=(0.0, 0.0), epsilon=1e-3) -> dict:
+    return {
+        "name": "one_step",
+        "body": {"mass": 70.0},
+        "path": path,
+        "contacts": {"foot": {"position": list(contact), "normal": [0.0, 1.0], "mu": 0.8}},
+        "phases": [{"name": "step", "contacts": ["foot"], "apex": {"over_contact": True, "speed": apex_speed}}],
+        "baseline": {"epsilon": epsilon},
+    }
+
+
+def test_straight_path_phase_curve_is_first_order_in_epsilon():
+    # z = 0.1 x + 0.95 over a foot at the origin: orbital energy xd^2 - beta x^2 is constant
+    # with beta = g / D, D the line's height above the foot at x = 0 (SPEC section 4)
+    d = walking_problem({"kind": "polyline", "points": [[-0.4, 0.91], [0.4, 0.99]], "corner_rule": "keep_xdot"}, 0.6)
+    problem = problem_from_dict(d)
+    accel = single_contact_rule(problem, problem.contacts["foot"], lambda s: 0.0)
+    slope, height = 0.1, 0.95
+    beta = G / height
+    cos = 1 / math.hypot(1, slope)  # s is arc length: x = x0 + s cos
+    s_apex = problem.apex_s(0)
+    errors = []
+    for eps in (2e-3, 1e-3, 5e-4):
+        c = integrate(accel, s_apex, 0.6, eps, (0.0, problem.path.s_max))
+        x = -0.4 + c.s * cos
+        xd = c.sdot * cos
+        e0 = (0.6 * cos) ** 2
+        errors.append(np.max(np.abs(xd**2 - beta * x**2 - e0)))
+    assert errors[0] / errors[1] == pytest.approx(2.0, rel=0.1)
+    assert errors[1] / errors[2] == pytest.approx(2.0, rel=0.1)
+    assert errors[-1] < 2e-3
+
+
+def test_arc_centred_on_contact_conserves_pendulum_energy():
+    # an inverted pendulum of length 0.95 m: 1/2 v^2 + g z is constant, up to O(epsilon)
+    d = walking_problem({"kind": "arc", "center": [0.0, 0.0], "radius": 0.95, "angles_deg": [115.0, 65.0]}, 0.5)
+    problem = problem_from_dict(d)
+    accel = single_contact_rule(problem, problem.contacts["foot"], lambda s: 0.0)
+    drift = []
+    for eps in (2e-3, 1e-3):
+        c = integrate(accel, problem.apex_s(0), 0.5, eps, (0.0, problem.path.s_max))
+        z = problem.path.position(c.s)[:, 1]
+        energy = 0.5 * c.sdot**2 + G * z
+        drift.append(np.max(np.abs(energy - energy[0])))
+    assert drift[0] < 5e-3
+    assert drift[0] / drift[1] == pytest.approx(2.0, rel=0.15)
+
+
+def sinusoid_problem(apex_speed: float) -> dict:
+    # crest over the foot: z = 0.95 + 0.05 cos(2 pi x / 0.8); curvature at the crest
+    # A (2 pi / lambda)^2 = 3.08 1/m, so z'' = -3.08 xd^2 < -g once xd > 1.78 m/s (thesis Fig. 2.3)
+    return walking_problem(
+        {"kind": "sinusoid", "x_range": [-0.35, 0.35], "z0": 0.95, "amplitude": 0.05, "wavelength": 0.8,
+         "phase_deg": 90.0}, apex_speed)
+
+
+def test_sinusoid_too_fast_is_infeasible_at_the_crest():
+    sol = plan(problem_from_dict(sinusoid_problem(2.2))).solution
+    assert sol.status == Status.INFEASIBLE
+    assert "unilateral of foot" in sol.message
+    k = int(sol.message.split("sample ")[1].split(" ")[0])
+    # the first violation is near the crest, where the vertical acceleration first drops below -g
+    assert abs(sol.samples.x[k]) < 0.2
+    assert sol.samples.zdd[k] < -G
+    report = sol.check()
+    assert report.violation("cone") is not None  # the physics check agrees
+
+
+def test_sinusoid_slow_is_feasible():
+    sol = plan(problem_from_dict(sinusoid_problem(1.0))).solution
+    assert sol.status == Status.FEASIBLE
+    assert np.all(sol.samples.zdd >= -G)
+    assert sol.check().passed
+
+
+def test_arc_line_transition():
+    # adult geometry (problems/arc_line.toml): apex states (x 0, 0.6 m/s) and (x 0.4, 0.45 m/s);
+    # the steps meet at x = 0.186 m, 0.84 m/s, where the thesis reports (0.3, 0.7) for a
+    # geometry no adult has (SPEC section 11, README)
+    problem = load_problem("arc_line")
+    sol = plan(problem).solution
+    assert sol.status == Status.FEASIBLE
+    (tr,) = sol.transitions
+    x = problem.path.position(tr["s"])[0]
+    assert x == pytest.approx(0.186, abs=0.005)
+    assert tr["speed"] == pytest.approx(0.839, abs=0.01)
+    assert tr["polyfit"]["s"] == pytest.approx(tr["s"], abs=2e-3)
+    assert sol.check().passed
+
+
+def test_stairs_plan_is_feasible_with_corner_impulses():
+    sol = plan(load_problem("stairs")).solution
+    assert sol.status == Status.FEASIBLE
+    assert len(sol.transitions) == 6
+    assert len(sol.corner_impulses) == 6  # one keep_xdot impulse per crossed corner
+    for imp in sol.corner_impulses:
+        assert imp["impulse"][0] == pytest.approx(0.0, abs=1e-9)  # keep_xdot: x velocity kept
+    assert sol.check().passed
+
+
+def test_leap_plan_forces_in_cones():
+    sol = plan(load_problem("leap")).solution
+    assert sol.status == Status.FEASIBLE
+    assert [t["from"] for t in sol.transitions] == ["takeoff", "flight"]
+    report = sol.check()
+    assert report.passed
+    assert report.residuals["cone"] <= report.tolerances["cone"]
+    # starts and ends at rest, as the problem asks
+    assert math.hypot(sol.samples.xd[0], sol.samples.zd[0]) == pytest.approx(0.0, abs=1e-9)
+    assert math.hypot(sol.samples.xd[-1], sol.samples.zd[-1]) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_swing_constant_tension_band_matches_thesis_range():
+    sol = plan(load_problem("swing")).solution
+    assert sol.status == Status.FEASIBLE
+    lo, hi = sol.extra["baseline"]["constant_tension_range_N"]
+    # thesis section 5.2: tensions of 400-500 N keep the forces in the cones
+    assert 400 < lo < 450 and 500 < hi < 560
+    assert sol.check().passed
+
+
+def test_corner_rule_that_reverses_is_refused():
+    # keep_zdot onto a level segment would stop the CoM dead: refused, naming the corner
+    d = walking_problem({"kind": "polyline", "points": [[-0.4, 0.90], [0.0, 0.95], [0.4, 0.95]],
+                         "corner_rule": "keep_zdot"}, 0.6, contact=(-0.2, 0.0))
+    d["phases"][0]["apex"] = {"x": -0.2, "speed": 0.6}
+    sol = plan(problem_from_dict(d)).solution
+    assert sol.status == Status.FAILED
+    assert "keep_zdot" in sol.message and "vertex 1" in sol.message
