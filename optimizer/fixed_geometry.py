@@ -654,8 +654,54 @@ def _times(grid: FixedGrid, b: np.ndarray) -> np.ndarray:
     return t
 
 
+def _settle_free_points(prog: _Program, x: np.ndarray) -> np.ndarray:
+    """Give the last point of each two-contact phase the acceleration of the stage before it.
+
+    The dynamics never read u at a phase's last point (the next stage has zero
+    length), so a backend returns any feasible value there; the motion's own
+    value is the left limit, u of the last stage. Keep it where it is feasible
+    (else the nearest feasible u) and a tension that goes with it: the LP's
+    answer is unchanged, the samples' kinematics become consistent.
+    """
+    from optimizer.tension import tension_interval as _interval
+    from optimizer.tension import u_interval
+
+    grid = prog.grid
+    x = x.copy()
+    for rows, sl in zip(grid.rows, grid.slices, strict=True):
+        if not rows.two_contacts or sl.stop - sl.start < 2:
+            continue
+        j, k = sl.stop - 1, sl.stop - 1 - sl.start
+        b = float(np.clip(x[grid.n + j], grid.b_lo[j], grid.b_hi[j]))
+        lo, hi, _, _ = u_interval(rows, b, float(grid.moment[j]), grid.tension_limits, k)
+        if not lo <= hi:
+            continue
+        u = float(np.clip(x[j - 1], lo, hi))
+        one = _slice_rows(rows, k)
+        t_lo, t_hi, _, _ = _interval(one, u, b, float(grid.moment[j]), grid.tension_limits)
+        if not t_lo[0] <= t_hi[0]:
+            continue
+        x[j] = u
+        ti = prog.t_index[j]
+        x[ti] = float(np.clip(x[ti] * prog.weight, t_lo[0], t_hi[0])) / prog.weight
+    return x
+
+
+def _slice_rows(rows: ForceRows, k: int) -> ForceRows:
+    """The rows of one point, as a ForceRows of length 1."""
+    pick = slice(k, k + 1)
+    return ForceRows(
+        contacts=rows.contacts, names=rows.names, row_contact=rows.row_contact,
+        c0=rows.c0[pick], cu=rows.cu[pick], cb=rows.cb[pick], ct=rows.ct[pick], cm=rows.cm[pick],
+        force={n: {t: v[pick] for t, v in f.items()} for n, f in rows.force.items()},
+        u_single=None if rows.u_single is None else tuple(v[pick] for v in rows.u_single),
+        reach_margin=rows.reach_margin[pick],
+    )
+
+
 def _motion_samples(prog: _Program, x: np.ndarray) -> tuple[Samples, np.ndarray, np.ndarray, np.ndarray]:
     grid = prog.grid
+    x = _settle_free_points(prog, x)
     u = prog.u(x).copy()
     b = np.clip(prog.b(x), grid.b_lo, grid.b_hi)
     tension = prog.tension(x)

@@ -357,24 +357,8 @@ def _moment_expr(problem, s: Any, t: Any) -> Any:
 
 
 def _stage_path(problem, stage: Stage):
-    """CasADi p, p', p'' of the stage's piece of path: one polyline segment, or the smooth path."""
-    path = problem.path
-    if stage.segment is None:
-        return path.symbolic
-    j = stage.segment
-    a = path.points[j]
-    d = path.points[j + 1] - a
-    tangent = d / np.linalg.norm(d)
-    s0 = float(path.vertices_s[j])
-
-    def segment(s: Any) -> tuple[Any, Any, Any]:
-        return (
-            ca.vertcat(float(a[0]) + float(tangent[0]) * (s - s0), float(a[1]) + float(tangent[1]) * (s - s0)),
-            ca.DM([float(tangent[0]), float(tangent[1])]),
-            ca.DM.zeros(2),
-        )
-
-    return segment
+    """CasADi p, p', p'' of the stage's piece of path, as a function of a scalar s."""
+    return lambda s: stage.piece.symbolic(problem.path, s)
 
 
 @dataclass(frozen=True)

@@ -7,9 +7,13 @@ several where it holds a cut:
 
 - an apex (SPEC section 3): the apex node is a stage end, so its place and
   speed are plain node constraints;
-- a corner of a polyline with a declared corner rule (SPEC section 10.3): the
-  stage before the corner lies on the incoming segment and the stage after on
-  the outgoing one, and the link between them applies the rule's velocity jump.
+- a break of a piecewise path: every stage lies on one analytic *piece* (a
+  straight line or a circular blend of a rounded polyline, a segment of a
+  polyline, or the whole of a smooth path), because p'' jumps where a rounded
+  polyline's blend begins or ends (the path is only C1) and a constraint that
+  jumps stalls IPOPT. The stage ends at the break with its s fixed there;
+- a corner of a polyline with a declared corner rule (SPEC section 10.3): a
+  break where the link between the stages applies the rule's velocity jump.
 
 Where a cut falls relative to the (free) phase switches is read from a guide
 trajectory, the warm start or a cold guess; the NLP keeps that order.
@@ -25,12 +29,13 @@ import logging
 import math
 from dataclasses import dataclass, field
 
+import casadi as ca
 import numpy as np
 
 from models.contacts import Contact
 from models.errors import McsynthError, SolverError
 from models.force_rows import phase_rows
-from models.paths import Corner, Polyline
+from models.paths import Corner, Polyline, RoundedPolyline
 from models.single_contact import attack_denominator, path_acceleration
 
 logger = logging.getLogger(__name__)
@@ -384,6 +389,99 @@ def motion_trajectory(problem, n: int = 2001) -> Trajectory:
     return traj
 
 
+
+# ---------------------------------------------------------------------------
+# Path pieces
+# ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Piece:
+    """One analytic piece of the path, ``s in [start, end]`` (SPEC section 3).
+
+    kind "line": ``p = origin + tangent (s - start)``; "arc": ``p = center + r e(phi)``,
+    ``phi = phi0 + sense (s - start) / r``; "smooth": the path's own expressions (arc,
+    sinusoid, spline: no break inside).
+    """
+
+    index: int
+    start: float
+    end: float
+    kind: str
+    origin: np.ndarray | None = None
+    tangent: np.ndarray | None = None
+    center: np.ndarray | None = None
+    radius: float = 0.0
+    phi0: float = 0.0
+    sense: float = 1.0
+
+    def numeric(self, path, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """p, p', p'' (N, 2) on this piece (extended beyond its ends, as its formula goes)."""
+        s = np.asarray(s, dtype=float).reshape(-1)
+        if self.kind == "smooth":
+            p, dp, ddp = path.evaluate(np.clip(s, 0.0, path.s_max))
+            return np.atleast_2d(p), np.atleast_2d(dp), np.atleast_2d(ddp)
+        if self.kind == "line":
+            n = len(s)
+            return self.origin + np.outer(s - self.start, self.tangent), np.tile(self.tangent, (n, 1)), np.zeros((n, 2))
+        phi = self.phi0 + self.sense * (s - self.start) / self.radius
+        e = np.column_stack([np.cos(phi), np.sin(phi)])
+        return self.center + self.radius * e, self.sense * np.column_stack([-e[:, 1], e[:, 0]]), -e / self.radius
+
+    def symbolic(self, path, s):
+        """CasADi 2x1 p, p', p'' of a scalar s on this piece."""
+        if self.kind == "smooth":
+            return path.symbolic(s)
+        if self.kind == "line":
+            (ox, oz), (tx, tz) = (float(v) for v in self.origin), (float(v) for v in self.tangent)
+            d = s - self.start
+            return ca.vertcat(ox + tx * d, oz + tz * d), ca.DM([tx, tz]), ca.DM.zeros(2)
+        phi = self.phi0 + self.sense * (s - self.start) / self.radius
+        c, sn = ca.cos(phi), ca.sin(phi)
+        cx, cz = (float(v) for v in self.center)
+        r = self.radius
+        return ca.vertcat(cx + r * c, cz + r * sn), self.sense * ca.vertcat(-sn, c), -ca.vertcat(c, sn) / r
+
+
+def path_pieces(path) -> list[Piece]:
+    """The analytic pieces of a path, in order along s (one piece for a smooth kind)."""
+    if isinstance(path, Polyline):
+        out = []
+        for j in range(len(path.points) - 1):
+            a, b = path.points[j], path.points[j + 1]
+            t = (b - a) / np.linalg.norm(b - a)
+            out.append(Piece(j, float(path.vertices_s[j]), float(path.vertices_s[j + 1]), "line", a.copy(), t))
+        return out
+    if isinstance(path, RoundedPolyline):
+        blends = {round(b.s_start, 12): b for b in path.blends()}
+        edges = sorted({0.0, float(path.s_max)} | {b.s_start for b in path.blends()} | {b.s_end for b in path.blends()})
+        out = []
+        for a, b in zip(edges[:-1], edges[1:], strict=True):
+            if b - a <= 1e-12:
+                continue
+            blend = blends.get(round(a, 12))
+            p, dp, _ = (np.asarray(v, dtype=float) for v in path.evaluate(0.5 * (a + b)))
+            if blend is not None:
+                center = np.asarray(blend.center, dtype=float)
+                radius = float(path.corner_radius)
+                p_a = np.asarray(path.evaluate(a)[0], dtype=float)
+                sense = 1.0 if blend.turn_deg > 0 else -1.0
+                phi0 = math.atan2(p_a[1] - center[1], p_a[0] - center[0])
+                out.append(Piece(len(out), a, b, "arc", center=center, radius=radius, phi0=phi0, sense=sense))
+            else:
+                p_a, t_a = (np.asarray(v, dtype=float) for v in path.evaluate(a)[:2])
+                out.append(Piece(len(out), a, b, "line", p_a, t_a / np.linalg.norm(t_a)))
+        return out
+    return [Piece(0, 0.0, float(path.s_max), "smooth")]
+
+
+def piece_at(pieces: list[Piece], s: float) -> Piece:
+    """The piece holding s (the later one at a break)."""
+    for piece in pieces:
+        if s < piece.end:
+            return piece
+    return pieces[-1]
+
 # ---------------------------------------------------------------------------
 # Layout
 # ---------------------------------------------------------------------------
@@ -395,8 +493,9 @@ class Cut:
 
     Attributes
     ----------
-    kind: "apex", "corner" or "apex+corner" (an apex on a polyline vertex).
-    s: [m], where it lies: fixed for corners and constant apex places, the guide's
+    kind: "break" (between two pieces of path), "corner" (a polyline corner, a
+        break with a velocity jump), "apex", or "apex+break" / "apex+corner".
+    s: [m], where it lies: fixed for breaks and constant apex places, the guide's
         guess for an apex ``over_contact`` whose contact is free.
     corner: the polyline corner, or None.
     fixed: True where s is known (the NLP fixes the node's s by bounds).
@@ -419,8 +518,8 @@ class Stage:
     part: index of the stage inside its phase.
     contacts: the phase's active contact names.
     nodes: collocation nodes (>= 2).
-    segment: polyline segment index the stage lies on, None on a smooth path.
-    s_bounds: [m], (lo, hi) bounds of the stage's s.
+    piece: the piece of path the stage lies on (:func:`path_pieces`).
+    s_bounds: [m], (lo, hi) bounds of the stage's s (the piece's ends).
     attack_sign: +1 or -1, the sign kept for the angle-of-attack denominator of a
         one-contact stage (SPEC section 4); 0 for two contacts.
     end_cut: the cut at the stage's end, None where the stage ends its phase.
@@ -431,7 +530,7 @@ class Stage:
     part: int
     contacts: tuple[str, ...]
     nodes: int
-    segment: int | None
+    piece: Piece
     s_bounds: tuple[float, float]
     attack_sign: float
     end_cut: Cut | None
@@ -465,12 +564,7 @@ class Layout:
     apexes: tuple[ApexNode, ...]
     prescribed: bool
     windows: np.ndarray = field(repr=False)
-
-
-def _segment_bounds(path, segment: int | None) -> tuple[float, float]:
-    if segment is None:
-        return 0.0, float(path.s_max)
-    return float(path.vertices_s[segment]), float(path.vertices_s[segment + 1])
+    pieces: tuple[Piece, ...] = ()
 
 
 def apex_guess_s(problem, k: int, positions: dict[str, np.ndarray], lo: float, hi: float) -> float | None:
@@ -494,16 +588,22 @@ def apex_guess_s(problem, k: int, positions: dict[str, np.ndarray], lo: float, h
     return float(min(roots, key=lambda r: (not lo <= r <= hi, abs(r - middle))))
 
 
-def _phase_cuts(problem, traj: Trajectory, k: int, sa: float, sb: float) -> tuple[list[Cut], str | None]:
+def _breaks(problem, pieces: list[Piece]) -> list[Cut]:
+    """Every break between pieces, as a cut (a corner where a polyline turns)."""
+    corners = {round(c.s, 12): c for c in problem.path.corners()} if isinstance(problem.path, Polyline) else {}
+    out = []
+    for piece in pieces[1:]:
+        corner = corners.get(round(piece.start, 12))
+        out.append(Cut("corner" if corner is not None else "break", piece.start, corner, True))
+    return out
+
+
+def _phase_cuts(problem, traj: Trajectory, k: int, sa: float, sb: float,
+                breaks: list[Cut]) -> tuple[list[Cut], str | None]:
     """Cuts strictly inside phase k (sorted by s), and where the apex is if on an end."""
-    path = problem.path
     span = max(sb - sa, 1e-12)
     tol = END_FRACTION * span
-    cuts: list[Cut] = []
-    corners = path.corners() if isinstance(path, Polyline) else []
-    for c in corners:
-        if sa + tol < c.s < sb - tol:
-            cuts.append(Cut("corner", c.s, c, True))
+    cuts = [c for c in breaks if sa + tol < c.s < sb - tol]
     apex_end = None
     apex = problem.phases[k].apex
     if apex is not None:
@@ -511,18 +611,23 @@ def _phase_cuts(problem, traj: Trajectory, k: int, sa: float, sb: float) -> tupl
         fixed = apex.where != "over_contact" or not _contact_is_free(problem, problem.phases[k].contacts[0])
         if s_apex is None:
             s_apex = 0.5 * (sa + sb)
-        merged = [c for c in cuts if abs(c.s - s_apex) <= max(tol, 1e-9)]
+        merged = [c for c in cuts if abs(c.s - s_apex) <= max(tol, 1e-9)] if fixed else []
         if merged:
             i = cuts.index(merged[0])
-            cuts[i] = Cut("apex+corner", merged[0].s, merged[0].corner, True)
+            cuts[i] = Cut(f"apex+{merged[0].kind}", merged[0].s, merged[0].corner, True)
         elif k == 0 and abs(s_apex - problem.s_start) <= max(tol, 1e-9):
             apex_end = "start"
         elif k == len(problem.phases) - 1 and abs(s_apex - problem.s_stop) <= max(tol, 1e-9):
             apex_end = "end"
         else:
-            # A guess outside the phase still needs an ordered place among the cuts.
+            # A guess outside the phase still needs an ordered place among the cuts; a
+            # free apex must not sit on a break, where its stage would have no room.
             placed = min(max(s_apex, sa + 0.1 * span), sb - 0.1 * span)
-            cuts.append(Cut("apex", placed if not fixed else s_apex, None, fixed))
+            if not fixed:
+                for c in cuts:
+                    if abs(c.s - placed) <= 1e-6 * span:
+                        placed = c.s + 1e-3 * span
+            cuts.append(Cut("apex", s_apex if fixed else placed, None, fixed))
     cuts.sort(key=lambda c: c.s)
     return cuts, apex_end
 
@@ -592,23 +697,24 @@ def make_layout(problem, traj: Trajectory, nodes_per_phase: int) -> tuple[Layout
     SolverError: a corner rule that cannot be applied where the path needs it.
     """
     path = problem.path
-    polyline = isinstance(path, Polyline)
+    pieces = path_pieces(path)
+    breaks = _breaks(problem, pieces)
     prescribed = problem.motion is not None
     n_phases = len(problem.phases)
     all_cuts: list[list[Cut]] = []
     apex_ends: list[str | None] = []
-    phase_ranges = []
+    switch_s: list[float] = []
     for k in range(n_phases):
         idx = traj.phase_samples(k)
         if idx.size == 0:
             raise SolverError(f"the starting trajectory ({traj.source}) skips phase {problem.phases[k].name}")
         sa, sb = float(traj.s[idx[0]]), float(traj.s[idx[-1]])
-        phase_ranges.append((sa, sb))
+        switch_s.append(sa)
         if prescribed:
             all_cuts.append([])
             apex_ends.append(None)
             continue
-        cuts, apex_end = _phase_cuts(problem, traj, k, sa, sb)
+        cuts, apex_end = _phase_cuts(problem, traj, k, sa, sb, breaks)
         all_cuts.append(cuts)
         apex_ends.append(apex_end)
     windows = stage_windows(problem, all_cuts, traj)
@@ -622,27 +728,28 @@ def make_layout(problem, traj: Trajectory, nodes_per_phase: int) -> tuple[Layout
         parts = len(cuts) + 1
         phase_windows = windows[w : w + parts]
         total = max(phase_windows[-1][1] - phase_windows[0][0], 1e-9)
+        edges = [None] + [c.s for c in cuts] + [None]
         for j in range(parts):
             t0, t1 = phase_windows[j]
             if parts == 1:
                 nodes = nodes_per_phase
             else:
                 nodes = max(2, int(round((nodes_per_phase - 1) * (t1 - t0) / total)) + 1)
-            segment = None
-            if polyline:
-                s_mid = float(traj.interpolate(k, np.array([0.5 * (t0 + t1)]), "s")[0])
-                segment = int(path.segment_index(min(max(s_mid, 0.0), path.s_max)))
+            if prescribed:
+                piece = pieces[0] if len(pieces) == 1 else Piece(0, 0.0, float(path.s_max), "smooth")
+            else:
+                lo = edges[j] if edges[j] is not None else float(traj.interpolate(k, np.array([t0]), "s")[0])
+                hi = edges[j + 1] if edges[j + 1] is not None else float(traj.interpolate(k, np.array([t1]), "s")[0])
+                piece = piece_at(pieces, 0.5 * (lo + hi))
             sign = 0.0
             if len(phase.contacts) == 1 and not prescribed:
                 sign = _attack_sign(problem, traj, k, t0, t1, phase.contacts[0])
             name = phase.name if parts == 1 else f"{phase.name}:{j}"
             end_cut = cuts[j] if j < len(cuts) else None
             if stages:
-                corners.append(_link_corner(problem, stages[-1], end_cut_before=stages[-1].end_cut,
-                                            phase_ranges=phase_ranges, k=k, j=j))
-            stages.append(
-                Stage(name, k, j, tuple(phase.contacts), nodes, segment, _segment_bounds(path, segment), sign, end_cut)
-            )
+                corners.append(_link_corner(stages[-1], piece, breaks))
+            stages.append(Stage(name, k, j, tuple(phase.contacts), nodes, piece, (piece.start, piece.end), sign,
+                                end_cut))
             if end_cut is not None and end_cut.kind.startswith("apex"):
                 apexes.append(ApexNode(k, len(stages) - 1, -1))
         if apex_ends[k] == "start":
@@ -650,24 +757,19 @@ def make_layout(problem, traj: Trajectory, nodes_per_phase: int) -> tuple[Layout
         elif apex_ends[k] == "end":
             apexes.append(ApexNode(k, len(stages) - 1, -1))
         w += parts
-    layout = Layout(tuple(stages), tuple(corners), tuple(apexes), prescribed, np.array(windows, dtype=float))
+    layout = Layout(tuple(stages), tuple(corners), tuple(apexes), prescribed, np.array(windows, dtype=float),
+                    tuple(pieces))
     _check_corner_rules(problem, layout)
     return layout, all_cuts
 
 
-def _link_corner(problem, before: Stage, end_cut_before: Cut | None, phase_ranges, k: int, j: int):
-    """The corner crossed between the previous stage and the one starting now, if any."""
-    if end_cut_before is not None and end_cut_before.corner is not None:
-        return end_cut_before.corner
-    path = problem.path
-    if j == 0 and isinstance(path, Polyline) and before.segment is not None:
-        # A phase switch: a corner there only if the guide switches exactly on a vertex.
-        seg_after = None
-        s_switch = phase_ranges[k][0]
-        for c in path.corners():
-            if abs(c.s - s_switch) <= 1e-9 * max(1.0, path.s_max):
-                seg_after = c
-        return seg_after
+def _link_corner(before: Stage, piece: Piece, breaks: list[Cut]) -> Corner | None:
+    """The polyline corner crossed between the previous stage and one on ``piece``, if any."""
+    if before.piece.index == piece.index:
+        return None
+    for cut in breaks:
+        if cut.corner is not None and abs(cut.s - piece.start) <= 1e-12 and before.piece.index == piece.index - 1:
+            return cut.corner
     return None
 
 
@@ -767,18 +869,8 @@ def stage_starts(problem, layout: Layout, cuts: list[list[Cut]], traj: Trajector
 
 
 def stage_geometry(problem, stage: Stage, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Numeric p, p', p'' (N, 2) of the stage's piece of path (the incoming segment at a corner)."""
-    path = problem.path
-    s = np.asarray(s, dtype=float).reshape(-1)
-    if stage.segment is None:
-        p, dp, ddp = path.evaluate(np.clip(s, 0.0, path.s_max))
-        return np.atleast_2d(p), np.atleast_2d(dp), np.atleast_2d(ddp)
-    j = stage.segment
-    a = path.points[j]
-    d = path.points[j + 1] - a
-    tangent = d / np.linalg.norm(d)
-    p = a + np.outer(s - path.vertices_s[j], tangent)
-    return p, np.tile(tangent, (len(s), 1)), np.zeros((len(s), 2))
+    """Numeric p, p', p'' (N, 2) on the stage's piece of path (its own side of a break)."""
+    return stage.piece.numeric(problem.path, s)
 
 
 def hs_midpoints(s, v, u, u_mid, h) -> tuple[np.ndarray, np.ndarray]:

@@ -46,8 +46,8 @@ from models.errors import McsynthError, SingularConfigurationError, SolverError
 from models.force_rows import phase_rows, tension_interval_at, u_interval_at
 from models.multicontact import planar_reaction_forces
 from models.paths import Polyline
-from models.single_contact import attack_denominator, path_acceleration
-from optimizer.phase_curve import AccelerationUnavailable, PhaseCurve, Stop, integrate
+from models.single_contact import ATTACK_TOL, acceleration_terms, attack_denominator, path_acceleration
+from optimizer.phase_curve import AccelerationUnavailable, PhaseCurve, Stop, integrate, integrate_table
 from optimizer.solution import Samples, Solution, Status
 from optimizer.transitions import NoTransitionError, Transition, exact_crossings, find_transition
 from problems import Problem
@@ -122,7 +122,43 @@ def single_contact_rule(problem: Problem, contact: Contact, moment: Callable[[fl
         p, dp, ddp = path.evaluate(min(max(s, 0.0), path.s_max))
         return float(path_acceleration(p, dp, ddp, sdot * sdot, contact, mass, g, moment(s), s=s))
 
+    def denominator(s: float) -> float:
+        p, dp, _ = path.evaluate(min(max(s, 0.0), path.s_max))
+        return float(attack_denominator(p, dp, contact))
+
+    accel.denominator = denominator  # lets the integrator see a step across a singular point
     return accel
+
+
+@dataclass(frozen=True)
+class AccelerationTable:
+    """u = (n0 + n1 b)/d of one contact tabulated on knots (for the compiled stepper)."""
+
+    knots: np.ndarray
+    n0: np.ndarray
+    n1: np.ndarray
+    d: np.ndarray
+    d_min: np.ndarray
+
+
+def single_contact_table(problem: Problem, contact: Contact, moment: Callable[[float], float],
+                         lo: float, hi: float, points: int = 4001) -> AccelerationTable:
+    """Tabulate the closed form of SPEC section 4 over [lo, hi] for :func:`integrate_table`.
+
+    Knots sit on both sides of every break of the path (polyline vertices, blend ends), so
+    that linear interpolation never mixes two pieces; between breaks n0, n1 and d are linear
+    on polylines (exact) and smooth elsewhere (second-order error, about 1e-8 relative here).
+    """
+    path, mass, g = problem.path, problem.body.mass, problem.body.gravity
+    breaks = [b for b in path.breakpoints() if lo < b < hi]
+    gap = 1e-9
+    knots = np.unique(np.concatenate([np.linspace(lo, hi, points), [b - gap for b in breaks], breaks]))
+    p, dp, ddp = path.evaluate(knots)
+    mom = np.array([moment(x) for x in knots])
+    n0, n1, d = (np.asarray(v, float) * np.ones(len(knots)) for v in
+                 acceleration_terms(p, dp, ddp, contact, mass, g, mom))
+    scale = np.linalg.norm(contact.position - p, axis=1) * np.linalg.norm(dp, axis=1)
+    return AccelerationTable(knots, n0, n1, d, ATTACK_TOL * scale)
 
 
 def two_contact_rule(
@@ -302,7 +338,7 @@ def corner_ratio(problem: Problem, corner, contact: Contact) -> float:
 
 def _integrate_across_corners(
     problem: Problem, accel, s0: float, sdot0: float, eps: float, lo: float, hi: float,
-    contact: Contact | None, label: str, extra=None,
+    contact: Contact | None, label: str, extra=None, table: AccelerationTable | None = None,
 ) -> tuple[list[PhaseCurve], list[dict]]:
     """Integrate over [lo, hi], crossing polyline corners by the corner rule (one contact)."""
     path = problem.path
@@ -322,7 +358,12 @@ def _integrate_across_corners(
             target = ahead[-1] if ahead else None
             horizon = (target.s if target else lo, hi)
         start_s = s if pieces == [] else s + (CORNER_NUDGE if forward else -CORNER_NUDGE)
-        curve = integrate(accel, min(max(start_s, horizon[0]), horizon[1]), sd, eps, horizon, budget, extra)
+        start = min(max(start_s, horizon[0]), horizon[1])
+        if table is not None:
+            t = table
+            curve = integrate_table(t.knots, t.n0, t.n1, t.d, t.d_min, start, sd, eps, horizon, budget)
+        else:
+            curve = integrate(accel, start, sd, eps, horizon, budget, extra, getattr(accel, "denominator", None))
         budget -= len(curve)
         pieces.append(curve)
         if curve.stop != Stop.HORIZON or target is None or abs(curve.s[-1] - target.s) > 1e-9 or budget <= 0:
@@ -413,12 +454,12 @@ def _samples(
         u = np.empty_like(s)
         tension = np.full_like(s, np.nan)
         mom = np.array([moment(x) for x in s_eval])
-        for i in range(len(s)):
-            if len(contacts) == 1:
-                u[i] = choose(s_eval[i], sd[i])
-            else:
-                u[i], tension[i] = choose(s_eval[i], sd[i])
         p, dp, ddp = path.evaluate(s_eval)
+        if len(contacts) == 1:
+            u = np.asarray(path_acceleration(p, dp, ddp, sd * sd, contacts[0], mass, g, mom, s=s_eval), float)
+        else:
+            for i in range(len(s)):
+                u[i], tension[i] = choose(s_eval[i], sd[i])
         acc = dp * u[:, None] + ddp * (sd * sd)[:, None]
         for n in names:
             F[n].append(np.zeros((len(s), 2)))
@@ -446,24 +487,33 @@ def _samples(
 
 
 def _first_violation(problem: Problem, samples: Samples, phases: list[dict]) -> str | None:
-    """The first sample whose force leaves its set, as one sentence."""
+    """The first sample whose force leaves its set (or whose leg overreaches), as one sentence."""
     tol = 1e-6 * problem.body.mass * problem.body.gravity
-    for k in range(len(samples.t)):
-        ph = int(samples.phase[k])
-        for c in problem.phase_contacts(ph):
-            margin, row = c.worst_margin(samples.forces[c.name][k])
-            if margin < -tol:
-                return (
-                    f"{row} of {c.name} violated at sample {k} (phase {phases[ph]['name']}, "
-                    f"t = {samples.t[k]:.3f} s, s = {samples.s[k]:.4f}), short by {-margin:.1f} N"
-                )
-            reach = float(c.reach_margin(np.array([samples.x[k], samples.z[k]])))
-            if reach < -1e-9:
-                return (
-                    f"reach of {c.name} exceeded at sample {k} (phase {phases[ph]['name']}, "
-                    f"t = {samples.t[k]:.3f} s) by {-reach:.3f} m"
-                )
-    return None
+    first: tuple[int, str] | None = None
+    com = np.column_stack([samples.x, samples.z])
+    for k_phase in range(len(problem.phases)):
+        idx = np.nonzero(samples.phase == k_phase)[0]
+        if len(idx) == 0:
+            continue
+        for c in problem.phase_contacts(k_phase):
+            margins = c.margins(samples.forces[c.name][idx])
+            bad = np.nonzero(margins.min(axis=1) < -tol)[0]
+            if len(bad):
+                i = idx[bad[0]]
+                r = int(np.argmin(margins[bad[0]]))
+                text = (f"{c.row_names[r]} of {c.name} violated at sample {i} (phase {phases[k_phase]['name']}, "
+                        f"t = {samples.t[i]:.3f} s, s = {samples.s[i]:.4f}), short by {-margins[bad[0], r]:.1f} N")
+                if first is None or i < first[0]:
+                    first = (int(i), text)
+            reach = c.reach_margin(com[idx])
+            bad = np.nonzero(reach < -1e-9)[0]
+            if len(bad):
+                i = idx[bad[0]]
+                text = (f"reach of {c.name} exceeded at sample {i} (phase {phases[k_phase]['name']}, "
+                        f"t = {samples.t[i]:.3f} s) by {-reach[bad[0]]:.3f} m")
+                if first is None or i < first[0]:
+                    first = (int(i), text)
+    return None if first is None else first[1]
 
 
 def _solution(
@@ -533,8 +583,13 @@ def _speed_to_sdot(problem: Problem, s: float, speed: float) -> float:
     return speed / float(np.linalg.norm(problem.path.tangent(s)))
 
 
-def plan_walking(problem: Problem, epsilon: float | None = None) -> RecursionPlan:
-    """Thesis chapter 3: one curve per step from its apex, transitions between neighbours."""
+def plan_walking(problem: Problem, epsilon: float | None = None, compiled: bool = True) -> RecursionPlan:
+    """Thesis chapter 3: one curve per step from its apex, transitions between neighbours.
+
+    ``compiled`` steps the phase curves with the tabulated, compiled loop
+    (:func:`optimizer.phase_curve.integrate_table`); False uses the plain Python loop that
+    calls the closed form at every step (the benchmark compares the two).
+    """
     started = time.perf_counter()
     eps = epsilon or problem.baseline.epsilon
     moment = _moment_function(problem)
@@ -553,8 +608,11 @@ def plan_walking(problem: Problem, epsilon: float | None = None) -> RecursionPla
         lo = apex_s[k - 1] if k > 0 else lo_all
         hi = apex_s[k + 1] if k + 1 < n else hi_all
         label = problem.phases[k].name
-        fwd, ev_f = _integrate_across_corners(problem, accel, s_apex, sdot_apex, eps, lo, hi, contact, label)
-        back, ev_b = _integrate_across_corners(problem, accel, s_apex, sdot_apex, -eps, lo, hi, contact, label)
+        table = single_contact_table(problem, contact, moment, lo, hi) if compiled else None
+        fwd, ev_f = _integrate_across_corners(problem, accel, s_apex, sdot_apex, eps, lo, hi, contact, label,
+                                              table=table)
+        back, ev_b = _integrate_across_corners(problem, accel, s_apex, sdot_apex, -eps, lo, hi, contact, label,
+                                               table=table)
         curve = _merge(_join(back, label), _join(fwd, label), label)
         curve.corners = ev_b + ev_f
         curves.append(curve)

@@ -145,3 +145,31 @@ def test_no_intersection_reports_gap():
     assert info.value.at_s == pytest.approx(0.0)
     with pytest.raises(NoTransitionError, match="do not overlap"):
         find_transition(s, s, s + 2.0, s)
+
+
+def test_compiled_table_stepper_matches_python_loop():
+    from optimizer.phase_curve import integrate_table
+
+    # x'' = beta x as a table: n0 = beta s, n1 = 0, d = 1 (exactly linear, so the table is exact)
+    knots = np.linspace(-0.5, 0.5, 11)
+    table = (knots, BETA * knots, np.zeros(11), np.ones(11), np.full(11, 1e-12))
+    for s0, v0, eps, rng in [(-0.3, 1.2, 1e-3, (-0.3, 0.3)), (-0.3, 0.5, 1e-4, (-0.5, 0.5)),
+                             (0.2, 1.0, -1e-3, (-0.2, 0.2))]:
+        fast = integrate_table(*table, s0, v0, eps, rng)
+        slow = integrate(lipm, s0, v0, eps, rng)
+        assert fast.stop == slow.stop
+        assert len(fast) == len(slow)
+        np.testing.assert_allclose(fast.s, slow.s, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(fast.sdot, slow.sdot, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(fast.t, slow.t, rtol=0, atol=1e-12)
+
+
+def test_compiled_stepper_stops_at_singular_point():
+    from optimizer.phase_curve import integrate_table
+
+    knots = np.array([0.0, 1.0])
+    # d goes through zero at s = 0.5
+    curve = integrate_table(knots, np.array([1.0, 1.0]), np.zeros(2), np.array([1.0, -1.0]), np.full(2, 1e-3),
+                            0.0, 1.0, 1e-3, (0.0, 1.0))
+    assert curve.stop == Stop.SINGULAR
+    assert curve.s[-1] == pytest.approx(0.5, abs=5e-3)

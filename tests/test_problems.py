@@ -160,7 +160,7 @@ def test_leap_as_in_the_format_page(leap: Problem):
     assert leap.search.contacts["board"].position_box == ((-0.05, 0.35), (0.05, 0.55))
     assert leap.objective.kind == "effort" and leap.objective.weights == {"effort": 1.0}
     assert leap.solver.nodes_per_phase == 100 and leap.solver.transcription == "trapezoidal"
-    assert leap.baseline.flight_seed_s == 0.30 and leap.baseline.flight_speed_range == (0.0, 4.0)
+    assert leap.baseline.flight_seed_s == 0.34 and leap.baseline.flight_speed_range == (0.0, 4.0)
     assert leap.switch_s() == [None, None]
     assert leap.motion is None and leap.moment is None
     # The farthest point of the path from the board is within the leg's reach, as the file says.
