@@ -272,6 +272,11 @@ def build_grid(
                 f"the polyline has corners (first at s = {corners[0].s:.4g} m) and no path.corner_rule; "
                 "give one (keep_xdot, keep_zdot, leg_impulse) or use kind = \"rounded\""
             )
+    # Where p'' jumps (the ends of a rounded corner's blend) the acceleration jumps too.
+    curvature_breaks: list[float] = []
+    if hasattr(path, "blends"):
+        for blend in path.blends():
+            curvature_breaks += [float(blend.s_start), float(blend.s_end)]
     mass, gravity = problem.body.mass, problem.body.gravity
 
     s_parts, phase_parts, delta_parts, ratio_parts = [], [], [], []
@@ -293,24 +298,29 @@ def build_grid(
                 if 0 < k < n_i - 1:
                     s_i[k] = s_apex
         phase_corners = [c for c in corners if a < c.s < b]
-        if phase_corners:
+        phase_breaks = [v for v in curvature_breaks if a < v < b and all(abs(v - c.s) > 1e-9 for c in phase_corners)]
+        splits = sorted([(c.s, c) for c in phase_corners] + [(v, None) for v in phase_breaks], key=lambda t: t[0])
+        if splits:
             near = np.zeros(s_i.shape, dtype=bool)
-            for c in phase_corners:
-                near |= np.abs(s_i - c.s) < 1e-9
+            for v, _ in splits:
+                near |= np.abs(s_i - v) < 1e-9
             near[[0, -1]] = False
-            s_i = np.unique(np.concatenate([s_i[~near], [c.s for c in phase_corners]]))
-        corner_pos = [int(np.argmin(np.abs(s_i - c.s))) for c in phase_corners]
-        # Corners: the vertex is taken twice, with the incoming tangent first.
-        order = np.repeat(np.arange(s_i.size), [2 if k in corner_pos else 1 for k in range(s_i.size)])
+            s_i = np.unique(np.concatenate([s_i[~near], [v for v, _ in splits]]))
+        split_pos = [int(np.argmin(np.abs(s_i - v))) for v, _ in splits]
+        # A corner (tangent jump) or a curvature jump is taken twice at one s:
+        # first with the incoming segment's derivatives, then with the outgoing.
+        order = np.repeat(np.arange(s_i.size), [2 if k in split_pos else 1 for k in range(s_i.size)])
         s_i = s_i[order]
-        p, dp, ddp = (np.asarray(v, float).reshape(-1, 2) for v in path.evaluate(s_i))
-        dp = dp.copy()
+        p, dp, ddp = (np.asarray(v, float).reshape(-1, 2).copy() for v in path.evaluate(s_i))
         contacts = problem.phase_contacts(i)
-        for c, k in zip(phase_corners, corner_pos, strict=True):
+        for (v, corner), k in zip(splits, split_pos, strict=True):
             pos = int(np.searchsorted(order, k, side="left"))
-            dp[pos] = c.t_in
-            jumps.append(CornerJump(offset + pos, c.s, rule, _corner_ratio(rule, c, contacts),
-                                    c.t_in.copy(), c.t_out.copy()))
+            if corner is not None:
+                dp[pos] = corner.t_in
+                jumps.append(CornerJump(offset + pos, corner.s, rule, _corner_ratio(rule, corner, contacts),
+                                        corner.t_in.copy(), corner.t_out.copy()))
+            else:
+                ddp[pos] = np.asarray(path.evaluate(max(v - 1e-9, a))[2], float)
         n_i = s_i.shape[0]
         rows.append(phase_rows(p, dp, ddp, contacts, mass, gravity, s_i))
         slices.append(slice(offset, offset + n_i))
@@ -532,6 +542,29 @@ def _effort_matrices(prog: _Program) -> tuple[sp.csc_matrix, np.ndarray, float]:
     return P, q, const
 
 
+def _roughness_matrix(prog: _Program) -> sp.csc_matrix:
+    """P of R = sum over stages inside a phase of ((u_{j+1} - u_j) / g)^2 / delta_j [1/m], R = 1/2 x'Px.
+
+    R tends to the integral of (du/ds / g)^2 over s as the grid is refined. An
+    LP's vertex answer (or a QP with flat directions) may switch u from one
+    extreme to the other at every point; the samples' kinematics, integrated in
+    time, would then disagree with their accelerations. R picks, among equal
+    answers, the one with the smoothest path acceleration.
+    """
+    grid = prog.grid
+    g = grid.problem.body.gravity
+    j = np.flatnonzero((grid.delta > 0) & (grid.phase[:-1] == grid.phase[1:]))
+    w = 2.0 / (g * g * grid.delta[j])
+    rows = np.concatenate([j, j, j + 1, j + 1])
+    cols = np.concatenate([j, j + 1, j, j + 1])
+    vals = np.concatenate([w, -w, -w, w])
+    return sp.csc_matrix((vals, (rows, cols)), shape=(prog.nx, prog.nx))
+
+
+#: [m] weight of the roughness R against the effort (a tie-breaker, not a term of the physics).
+ROUGHNESS_WEIGHT_EFFORT = 1e-4
+
+
 # ---------------------------------------------------------------------------
 # backends
 
@@ -539,6 +572,8 @@ def _effort_matrices(prog: _Program) -> tuple[sp.csc_matrix, np.ndarray, float]:
 _CLARABEL_OPTIONS = {"tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9, "tol_feas": 1e-9, "max_iter": 500}
 _OSQP_OPTIONS = {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iter": 200000, "polish": True}
 BACKENDS: dict[str, dict[str, Any]] = {"clarabel": _CLARABEL_OPTIONS, "osqp": _OSQP_OPTIONS}
+#: Default backend per objective (see benchmarks/README.md for the measurements).
+DEFAULT_BACKEND = {"feasibility": "clarabel", "max_speed": "clarabel", "effort": "clarabel"}
 
 
 @dataclass(frozen=True)
@@ -663,28 +698,37 @@ def _settle_free_points(prog: _Program, x: np.ndarray) -> np.ndarray:
     (else the nearest feasible u) and a tension that goes with it: the LP's
     answer is unchanged, the samples' kinematics become consistent.
     """
+    grid = prog.grid
+    x = x.copy()
+    unused = np.ones(grid.n, dtype=bool)  # u_j enters no stage
+    unused[:-1] = grid.delta == 0.0
+    for rows, sl in zip(grid.rows, grid.slices, strict=True):
+        if not rows.two_contacts:
+            continue
+        for j in range(sl.start + 1, sl.stop):
+            if unused[j] and grid.delta[j - 1] > 0.0:
+                _settle(prog, rows, sl, j, x)
+    return x
+
+
+def _settle(prog: _Program, rows: ForceRows, sl: slice, j: int, x: np.ndarray) -> None:
+    """Set u_j (unused by the dynamics) to the nearest feasible value to u_{j-1}, in place."""
     from optimizer.tension import tension_interval as _interval
     from optimizer.tension import u_interval
 
     grid = prog.grid
-    x = x.copy()
-    for rows, sl in zip(grid.rows, grid.slices, strict=True):
-        if not rows.two_contacts or sl.stop - sl.start < 2:
-            continue
-        j, k = sl.stop - 1, sl.stop - 1 - sl.start
-        b = float(np.clip(x[grid.n + j], grid.b_lo[j], grid.b_hi[j]))
-        lo, hi, _, _ = u_interval(rows, b, float(grid.moment[j]), grid.tension_limits, k)
-        if not lo <= hi:
-            continue
-        u = float(np.clip(x[j - 1], lo, hi))
-        one = _slice_rows(rows, k)
-        t_lo, t_hi, _, _ = _interval(one, u, b, float(grid.moment[j]), grid.tension_limits)
-        if not t_lo[0] <= t_hi[0]:
-            continue
-        x[j] = u
-        ti = prog.t_index[j]
-        x[ti] = float(np.clip(x[ti] * prog.weight, t_lo[0], t_hi[0])) / prog.weight
-    return x
+    k = j - sl.start
+    b = float(np.clip(x[grid.n + j], grid.b_lo[j], grid.b_hi[j]))
+    lo, hi, _, _ = u_interval(rows, b, float(grid.moment[j]), grid.tension_limits, k)
+    if not lo <= hi:
+        return
+    u = float(np.clip(x[j - 1], lo, hi))
+    t_lo, t_hi, _, _ = _interval(_slice_rows(rows, k), u, b, float(grid.moment[j]), grid.tension_limits)
+    if not t_lo[0] <= t_hi[0]:
+        return
+    x[j] = u
+    ti = prog.t_index[j]
+    x[ti] = float(np.clip(x[ti] * prog.weight, t_lo[0], t_hi[0])) / prog.weight
 
 
 def _slice_rows(rows: ForceRows, k: int) -> ForceRows:
@@ -888,9 +932,29 @@ def solve_fixed_geometry(
         q[2 * grid.n - 1] = -1.0
     elif objective == "effort":
         P, q, const = _effort_matrices(prog)
-    chosen = backend or ("osqp" if objective == "effort" else "clarabel")
-    res = _run_backend(chosen, P, q, G, h, prog.A, prog.beq)
-    tried = [res]
+    rough = _roughness_matrix(prog)
+    chosen = backend or DEFAULT_BACKEND[objective]
+    tried = []
+    if objective == "max_speed":
+        # First the largest final speed (an LP), then the smoothest motion that keeps it.
+        res = _run_backend(chosen, None, q, G, h, prog.A, prog.beq)
+        tried.append(res)
+        if res.status == Status.OPTIMAL and res.x is not None:
+            b_best = float(res.x[2 * grid.n - 1])
+            keep = sp.csr_matrix(([-1.0], ([0], [2 * grid.n - 1])), shape=(1, prog.nx))
+            G2 = sp.vstack([G, keep]).tocsc()
+            h2 = np.concatenate([h, [-(b_best - 1e-7 * max(1.0, b_best))]])
+            res2 = _run_backend(chosen, rough, np.zeros(prog.nx), G2, h2, prog.A, prog.beq)
+            tried.append(res2)
+            if res2.status == Status.OPTIMAL and res2.x is not None:
+                res = res2
+    else:
+        if objective == "feasibility":
+            P = rough
+        else:
+            P = P + ROUGHNESS_WEIGHT_EFFORT * rough
+        res = _run_backend(chosen, P, q, G, h, prog.A, prog.beq)
+        tried.append(res)
     sol = None
     if res.status == Status.OPTIMAL and res.x is not None:
         sol = _accept(prog, res, objective, const)

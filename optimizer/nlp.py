@@ -418,7 +418,7 @@ def _node_function(problem, stage: Stage, uses_fit: bool, reference: Any) -> tup
     fit = (speed - reference(s)) ** 2 * v if uses_fit else 0.0 * s
     tension_sq = (tau * weight) ** 2 if len(contacts) == 2 else 0.0 * s
     q = ca.vertcat(sum(ca.sumsqr(f) for f in forces), tension_sq, ca.sumsqr(acc), fit)
-    fn = ca.Function(f"node_{stage.name}", [s, v, u, tau, t, *positions], [ca.vertcat(*g), q])
+    fn = ca.Function(f"node{stage.phase}_{stage.part}", [s, v, u, tau, t, *positions], [ca.vertcat(*g), q])
     return fn, rows
 
 
@@ -1022,7 +1022,7 @@ def _assemble(built: BuiltNlp) -> None:
     ipopt.update(options.ipopt)
     opts = {"ipopt": ipopt, "print_time": options.verbose, "error_on_fail": False}
     try:
-        built._solver = ca.nlpsol(f"nlp_{problem.name}", "ipopt", {"x": w, "f": f_scaled, "g": g_all}, opts)
+        built._solver = ca.nlpsol("nlp", "ipopt", {"x": w, "f": f_scaled, "g": g_all}, opts)
     except RuntimeError as exc:
         raise SolverError(f"IPOPT refused the NLP or its options: {' '.join(str(exc).split())[:300]}") from exc
     built._g_fn = ca.Function("g", [w], [g_all])
