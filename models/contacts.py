@@ -163,7 +163,7 @@ class Contact:
             return np.full(p.shape[:-1], np.inf)
         return self.max_reach - np.linalg.norm(p - self.position, axis=-1)
 
-    def with_position(self, position: Any) -> "Contact":
+    def with_position(self, position: Any) -> Contact:
         """A copy of this contact moved to ``position`` [m] (2,)."""
         return Contact(
             self.name, np.asarray(position, float), self.normal, self.mu, self.kind,
@@ -187,7 +187,7 @@ class Contact:
         return d
 
     @classmethod
-    def from_dict(cls, name: str, d: dict[str, Any]) -> "Contact":
+    def from_dict(cls, name: str, d: dict[str, Any]) -> Contact:
         """Inverse of :meth:`to_dict`."""
         nf = d.get("normal_force")
         tf = d.get("tangential_force")

@@ -465,7 +465,7 @@ def feasible_band(
     Parameters
     ----------
     problem: a problem without a ``[motion]``, with fixed switch points (or ``switch_s``).
-    grid_points: total grid points (default ``solver.nodes_per_phase`` per phase).
+    grid_points: total grid points (default 1000 per phase).
     switch_s: [m], the switch points where the problem frees them.
 
     Returns

@@ -61,8 +61,10 @@ SPEED_CAP = 20.0
 #: [m/s] Least CoM speed at interior grid points, so that the motion moves
 #: (two consecutive points at rest would take infinite time).
 SPEED_FLOOR = 1e-3
-#: Grid points per phase when none are asked for and the problem gives none.
-DEFAULT_POINTS_PER_PHASE = 100
+#: Grid points per phase when none are asked for. The layer is first order in
+#: the grid spacing; 1000 per phase keeps the samples' time integration within
+#: the checker's 2 % on the shipped paths, at a few tenths of a second.
+DEFAULT_POINTS_PER_PHASE = 1000
 MIN_POINTS_PER_PHASE = 3
 
 
@@ -235,7 +237,7 @@ def build_grid(
     ----------
     problem: a problem without a ``[motion]``.
     grid_points: total points (shared among phases by length, at least 3 each);
-        default ``solver.nodes_per_phase`` per phase.
+        default :data:`DEFAULT_POINTS_PER_PHASE` per phase.
     switch_s: [m], the switch points, needed where the problem frees them.
     speed_cap: [m/s], the fastest CoM speed considered.
 
@@ -255,7 +257,7 @@ def build_grid(
     edges = [problem.s_start, *switches, problem.s_stop]
     total = edges[-1] - edges[0]
     if grid_points is None:
-        grid_points = int(getattr(problem.solver, "nodes_per_phase", DEFAULT_POINTS_PER_PHASE)) * n_phases
+        grid_points = DEFAULT_POINTS_PER_PHASE * n_phases
     if grid_points < MIN_POINTS_PER_PHASE * n_phases:
         raise SolverError(f"grid_points must be at least {MIN_POINTS_PER_PHASE * n_phases}, got {grid_points}")
     path = problem.path
@@ -893,7 +895,7 @@ def solve_fixed_geometry(
     objective: ``"feasibility"`` (any motion: an LP), ``"max_speed"`` (the
         largest CoM speed at the end of the path, the end speed left free: an
         LP) or ``"effort"`` (least ``sum_j w_j |f_j|^2`` along s: a QP).
-    grid_points: total grid points (default ``solver.nodes_per_phase`` per phase).
+    grid_points: total grid points (default :data:`DEFAULT_POINTS_PER_PHASE` per phase).
     backend: ``"clarabel"`` or ``"osqp"``; default Clarabel for LPs, OSQP for QPs.
     switch_s: [m], switch points, required where ``[search] switch_points`` frees them.
     with_band: also compute the feasible band on the same grid (``solution.band``).
@@ -1012,8 +1014,10 @@ def _accept(prog: _Program, res: BackendResult, objective: str, const: float) ->
                    "max_balance_residual_N": report.residuals["balance_force"], "duration_s": duration}
     if reach is None and not report.passed:
         sol.status = Status.FAILED
+        hint = " (the grid is too coarse for the dynamics there: raise grid_points)" if (
+            report.worst.invariant == "kinematics") else ""
         sol.message = (f"the {res.backend} answer fails its residual check ({report.worst.invariant}): "
-                       f"{report.worst.message}")
+                       f"{report.worst.message}{hint}")
     return sol
 
 

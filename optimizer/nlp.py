@@ -1356,8 +1356,8 @@ def solve_nlp(built: BuiltNlp, warm_start: Solution | None = None) -> Solution:
     tol_moment = 1e-6 * weight
     if ev.moment_miss > tol_moment and status in (Status.OPTIMAL, Status.FEASIBLE):
         status = Status.INFEASIBLE
-    samples = build_samples(problem, list(zip(layout.stages, ev.nodes, strict=True)), "samples", True)
-    dense = build_samples(problem, list(zip(layout.stages, ev.dense, strict=True)), "dense", True)
+    samples = build_samples(problem, list(zip(layout.stages, ev.nodes, strict=True)), "samples")
+    dense = build_samples(problem, list(zip(layout.stages, ev.dense, strict=True)), "dense")
     terms = built.terms(x)
     obj = problem.objective
     value = sum(w * terms[k] for k, w in obj.weights.items() if w > 0)

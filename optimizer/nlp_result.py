@@ -183,38 +183,32 @@ def node_points(vals: StageValues) -> tuple[np.ndarray, ...]:
             mix(vals.u, vals.u_mid), mix(vals.tension, vals.tension_mid))
 
 
-def build_samples(problem, blocks: list[tuple[Stage, Points]], where: str, drop_repeats: bool) -> Samples:
+def build_samples(problem, blocks: list[tuple[Stage, Points]], where: str) -> Samples:
     """Samples of a whole motion from per-stage points (SOLUTION_SCHEMA.md).
 
-    ``drop_repeats``: leave out the first point of a stage that continues the same
-    phase without a corner (it repeats the previous stage's last point).
+    Consecutive stages meet at a node that both hold: the two samples share a t (the
+    acceleration may jump there, at a break of the path or a phase switch, and the
+    velocity at a polyline corner), which the schema allows.
     """
     names = list(problem.contacts)
-    parts: dict[str, list[np.ndarray]] = {k: [] for k in ("t", "s", "x", "z", "xd", "zd", "xdd", "zdd", "phase",
-                                                          "moment", "tension")}
+    keys = ("t", "s", "x", "z", "xd", "zd", "xdd", "zdd", "phase", "moment", "tension")
+    parts: dict[str, list[np.ndarray]] = {k: [] for k in keys}
     forces: dict[str, list[np.ndarray]] = {n: [] for n in names}
-    previous: tuple[Stage, Points] | None = None
     for stage, pts in blocks:
-        sl = slice(None)
-        if drop_repeats and previous is not None and previous[0].phase == stage.phase:
-            same = np.allclose(previous[1].velocity[-1], pts.velocity[0], atol=1e-12, rtol=0.0)
-            if same:
-                sl = slice(1, None)
-        n = len(pts.t[sl])
-        parts["t"].append(pts.t[sl])
-        parts["s"].append(pts.s[sl])
-        parts["x"].append(pts.p[sl, 0])
-        parts["z"].append(pts.p[sl, 1])
-        parts["xd"].append(pts.velocity[sl, 0])
-        parts["zd"].append(pts.velocity[sl, 1])
-        parts["xdd"].append(pts.acceleration[sl, 0])
-        parts["zdd"].append(pts.acceleration[sl, 1])
+        n = len(pts.t)
+        parts["t"].append(pts.t)
+        parts["s"].append(pts.s)
+        parts["x"].append(pts.p[:, 0])
+        parts["z"].append(pts.p[:, 1])
+        parts["xd"].append(pts.velocity[:, 0])
+        parts["zd"].append(pts.velocity[:, 1])
+        parts["xdd"].append(pts.acceleration[:, 0])
+        parts["zdd"].append(pts.acceleration[:, 1])
         parts["phase"].append(np.full(n, stage.phase))
-        parts["moment"].append(pts.moment[sl])
-        parts["tension"].append(pts.tension[sl])
+        parts["moment"].append(pts.moment)
+        parts["tension"].append(pts.tension)
         for name in names:
-            forces[name].append(pts.forces[name][sl] if name in pts.forces else np.zeros((n, 2)))
-        previous = (stage, pts)
+            forces[name].append(pts.forces[name] if name in pts.forces else np.zeros((n, 2)))
     arrays = {k: np.concatenate(v) for k, v in parts.items()}
     return Samples(**arrays, forces={k: np.concatenate(v) for k, v in forces.items()}, where=where)
 

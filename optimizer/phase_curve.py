@@ -29,7 +29,7 @@ import numpy as np
 from models.errors import McsynthError, SingularConfigurationError
 
 
-class Stop(str, enum.Enum):
+class Stop(enum.StrEnum):
     """Why a phase curve ended."""
 
     HORIZON = "horizon"

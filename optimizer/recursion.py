@@ -903,7 +903,7 @@ def plan_prescribed(problem: Problem, epsilon: float | None = None) -> Recursion
         tension[:] = np.where(empty, np.where(np.isfinite(lo), lo, hi), 0.5 * (lo + hi))
         how = "no constant tension fits every sample; the middle of each sample's feasible interval is used"
     forces = {name: np.zeros((n, 2)) for name in problem.contacts}
-    for k, (idx, rows) in rows_by_phase.items():
+    for idx, rows in rows_by_phase.values():
         f = rows.forces(sddot[idx], sdot[idx] ** 2, tension[idx], moment[idx])
         for name, val in f.items():
             forces[name][idx] = val

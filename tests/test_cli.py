@@ -72,7 +72,7 @@ def test_check_solution_fails_on_a_corrupted_file(tmp_path, capsys):
     out = tmp_path / "arc"
     assert main(["solve", "arc_line", "--solver", "recursion", "--out", str(out)]) == 0
     data = json.loads((out / "solution.json").read_text())
-    data["samples"]["forces"]["s1" if "s1" in data["samples"]["forces"] else next(iter(data["samples"]["forces"]))][5][0] += 50.0
+    data["samples"]["forces"]["foot1"][5][0] += 50.0  # foot1 carries the arc step
     broken = tmp_path / "broken.json"
     broken.write_text(json.dumps(data))
     capsys.readouterr()
