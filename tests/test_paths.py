@@ -8,7 +8,7 @@ import math
 import casadi as ca
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from scipy import integrate
 
@@ -502,7 +502,8 @@ def test_closest_s_of_points_on_the_path(kind: str) -> None:
 
 @pytest.mark.parametrize("kind", list(PATHS))
 @given(fraction=st.floats(0.05, 0.95), offset=st.floats(-0.01, 0.01))
-@FAST
+# near-corner fractions are assumed away, which can reject most draws on the short polyline
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
 def test_closest_s_of_a_point_moved_along_the_normal(kind: str, fraction: float, offset: float) -> None:
     path = PATHS[kind]
     s = fraction * path.s_max
