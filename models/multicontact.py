@@ -208,10 +208,11 @@ def collinearity_measure(p1: Any, p2: Any, pc: Any) -> float:
     """
     p1, p2, pc = _vec3("p1", p1), _vec3("p2", p2), _vec3("pc", pc)
     r1, r2 = p1 - pc, p2 - pc
-    scale = float(np.linalg.norm(r1) * np.linalg.norm(r2))
-    if scale == 0.0:
+    n1, n2 = float(np.linalg.norm(r1)), float(np.linalg.norm(r2))
+    # a CoM on (or within round-off of) a contact is collinear with both, whatever the angle says
+    if min(n1, n2) <= 1e-9 * max(float(np.linalg.norm(p2 - p1)), n1, n2, 1e-300):
         return 0.0
-    return abs(float(np.cross(r1, r2)[1])) / scale
+    return abs(float(np.cross(r1, r2)[1])) / (n1 * n2)
 
 
 def c6x6(p1: Any, p2: Any, pc: Any, names: tuple[str, str] = DEFAULT_NAMES, check: bool = True) -> np.ndarray:

@@ -50,8 +50,8 @@ logger = logging.getLogger(__name__)
 
 #: [N per body weight] slack on a force half-plane when clipping: round-off, not physics.
 FORCE_TOL = 1e-9
-#: relative slack on b when clipping.
-B_TOL = 1e-10
+#: relative slack on b when clipping (keeps a degenerate set, a single b, alive).
+B_TOL = 1e-12
 
 _POLYGON, _SEGMENT, _EMPTY = 0, 1, 2
 
@@ -109,8 +109,8 @@ def _polygons(mode, au, ab, a0, ua, ub, b_lo, b_hi, u_box, ftol, btol, vx, vy, n
             nv[i] = 0
             continue
         if mode[i] == 1:
-            lo = b_lo[i] - btol
-            hi = b_hi[i] + btol
+            lo = b_lo[i] - btol * (1.0 + abs(b_lo[i]))
+            hi = b_hi[i] + btol * (1.0 + abs(b_hi[i]))
             ok = True
             for k in range(q):
                 c = ab[i, k]
@@ -196,10 +196,14 @@ def _passes(vx, vy, nv, delta, ratio, btol):  # pragma: no cover - compiled
         for j in range(m):
             ax[j] = vx[i, j]
             ay[j] = vy[i, j]
-        m = _clip(ax, ay, m, 0.0, 1.0, -L[i, 0], btol, bx, by)
-        m = _clip(bx, by, m, 0.0, -1.0, L[i, 1], btol, ax, ay)
+        tol = btol * (1.0 + abs(L[i, 1]))
+        m = _clip(ax, ay, m, 0.0, 1.0, -L[i, 0], tol, bx, by)
+        m = _clip(bx, by, m, 0.0, -1.0, L[i, 1], tol, ax, ay)
         if m == 0:
             break
+        for j in range(m):
+            # the slack only keeps degenerate sets alive; it must not add up over the stages
+            ay[j] = min(max(ay[j], L[i, 0]), L[i, 1])
         lo = ratio[i] * ay[0] + 2.0 * delta[i] * ax[0]
         hi = lo
         for j in range(1, m):
@@ -208,7 +212,7 @@ def _passes(vx, vy, nv, delta, ratio, btol):  # pragma: no cover - compiled
             hi = max(hi, v)
         lo = max(lo, X[i + 1, 0])
         hi = min(hi, X[i + 1, 1])
-        if lo > hi + btol:
+        if lo > hi + btol * (1.0 + abs(hi)):
             break
         if lo > hi:
             lo = hi
@@ -225,8 +229,9 @@ def _passes(vx, vy, nv, delta, ratio, btol):  # pragma: no cover - compiled
             ax[j] = vx[i, j]
             ay[j] = vy[i, j]
         two_d = 2.0 * delta[i]
-        m = _clip(ax, ay, m, two_d, ratio[i], -K[i + 1, 0], btol, bx, by)
-        m = _clip(bx, by, m, -two_d, -ratio[i], K[i + 1, 1], btol, ax, ay)
+        tol = btol * (1.0 + abs(K[i + 1, 1]))
+        m = _clip(ax, ay, m, two_d, ratio[i], -K[i + 1, 0], tol, bx, by)
+        m = _clip(bx, by, m, -two_d, -ratio[i], K[i + 1, 1], tol, ax, ay)
         if m == 0:
             break
         lo = ay[0]
@@ -234,8 +239,8 @@ def _passes(vx, vy, nv, delta, ratio, btol):  # pragma: no cover - compiled
         for j in range(1, m):
             lo = min(lo, ay[j])
             hi = max(hi, ay[j])
-        K[i, 0] = lo
-        K[i, 1] = hi
+        K[i, 0] = max(lo, X[i, 0])
+        K[i, 1] = min(hi, X[i, 1])
     return X, L, K
 
 
@@ -343,7 +348,7 @@ def reachability(stages: Stages, delta: np.ndarray, ratio: np.ndarray | None = N
     dmin = float(positive.min()) if positive.size else 1.0
     # u beyond this would leave [0, b_max] in one stage, so the box loses nothing.
     u_box = 2.0 * (bmax + 1.0) / (2.0 * dmin) + float(np.max(np.abs(stages.ua), initial=0.0))
-    btol = B_TOL * (1.0 + bmax)
+    btol = B_TOL
     _polygons(stages.mode, np.ascontiguousarray(stages.au), np.ascontiguousarray(stages.ab),
               np.ascontiguousarray(stages.a0), stages.ua, stages.ub, stages.b_lo, stages.b_hi,
               u_box, FORCE_TOL, btol, vx, vy, nv)

@@ -115,7 +115,20 @@ COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], int], str]] = {
     "show": (_cmd_show, "validate a problem and describe it"),
     "check-solution": (_cmd_check_solution, "recompute every physics invariant of a solution.json"),
     "solve": (_cmd_solve, "solve a problem and write solution.json and figures"),
+    "moments": (lambda args: _module_verb("optimizer.moments", args),
+                "plan with and without moments about the CoM (thesis App. A-C) and compare"),
+    "sweep": (lambda args: _module_verb("optimizer.sweep", args),
+              "feasibility maps over tension and any numeric problem field"),
 }
+
+#: verbs whose parser and handler live in their own module (configure_parser, run)
+MODULE_VERBS = {"moments": "optimizer.moments", "sweep": "optimizer.sweep"}
+
+
+def _module_verb(module: str, args: argparse.Namespace) -> int:
+    import importlib
+
+    return importlib.import_module(module).run(args)
 
 
 def _positive(text: str) -> float:
@@ -126,6 +139,26 @@ def _positive(text: str) -> float:
     if not value > 0 or value != value or value == float("inf"):
         raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
     return value
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def _float_list(text: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be numbers separated by commas, got {text!r}") from None
+    if not values or any(v != v or abs(v) == float("inf") for v in values):
+        raise argparse.ArgumentTypeError(f"must be finite numbers separated by commas, got {text!r}")
+    return values
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -144,6 +177,15 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument("--out", help="result folder (default results/<problem>/<solver>)")
             p.add_argument("--epsilon", type=_positive, help="[s] recursion time step (overrides [baseline])")
             p.add_argument("--rule", choices=["fastest", "least_effort"], help="recursion two-contact rule")
+            p.add_argument("--objective", choices=["feasibility", "max_speed", "effort", "tension"],
+                           help="qp objective (default from [objective])")
+            p.add_argument("--grid-points", type=_positive_int, help="qp grid points (default per phase)")
+            p.add_argument("--switch-s", type=_float_list, metavar="S1,S2,...",
+                           help="[m] fixed switch points for the qp solver (default: the baseline's transitions)")
+        elif name in MODULE_VERBS:
+            import importlib
+
+            importlib.import_module(MODULE_VERBS[name]).configure_parser(p)
         elif name == "check-solution":
             p.add_argument("file", help="a solution.json")
             p.add_argument("--dense", action="store_true", help="also check the refined `dense` samples")

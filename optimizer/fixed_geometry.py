@@ -17,14 +17,16 @@ Hence
 Phase switches are grid points taken twice, once per phase, with the same s and
 b (the state must be feasible in both phases at the instant of the switch);
 corners of a polyline are taken twice too, with the corner rule's jump
-``b+ = rho b-`` (SPEC section 10.3). Where the apex speed of a phase is given,
+``b+ = rho b-`` (SPEC section 10.3), and so are the points where p'' jumps (the
+ends of a rounded corner's blend), so that each sample's acceleration is that of
+its own side. Where the apex speed of a phase is given,
 its grid point carries that speed (or the ``[search] apex_speed`` bounds).
 
-Backends go through qpsolvers: Clarabel (interior point) for LPs, chosen by
-measurement (it holds at 10^4 grid points where OSQP runs out of iterations),
-OSQP for QPs; a found answer is trusted only once :meth:`Solution.check` has
-recomputed its residuals from the samples (an OSQP answer that fails is solved
-again with Clarabel). An infeasible LP is answered by an elastic LP (a slack
+Backends go through qpsolvers: Clarabel (interior point) by default for the LPs
+and the QPs, chosen by measurement (it holds at 10^4 grid points where OSQP runs
+out of iterations, and reaches the checker's accuracy where OSQP stalls), OSQP
+on request; a found answer is trusted only once :meth:`Solution.check` has
+recomputed its residuals from the samples. An infeasible LP is answered by an elastic LP (a slack
 on every row, their sum minimised): the largest slack names the constraint,
 contact and sample that cannot hold.
 
@@ -36,6 +38,7 @@ penalty on the tension rate).
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time
@@ -47,7 +50,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from models.errors import ProblemError, SolverError
+from models.errors import SolverError
 from models.force_rows import ForceRows, phase_rows
 from models.paths import Polyline
 from optimizer.solution import Samples, Solution, Status
@@ -66,6 +69,8 @@ SPEED_FLOOR = 1e-3
 #: the checker's 2 % on the shipped paths, at a few tenths of a second.
 DEFAULT_POINTS_PER_PHASE = 1000
 MIN_POINTS_PER_PHASE = 3
+#: [-] of the body weight: a row short by less is held (the checker's tolerance, SOLUTION_SCHEMA.md).
+FORCE_TOLERANCE = 1e-6
 
 
 # ---------------------------------------------------------------------------
@@ -100,7 +105,8 @@ class FixedGrid:
     Attributes
     ----------
     problem: the problem.
-    s: [m], (N,), grid points in order; switch points and corners appear twice.
+    s: [m], (N,), grid points in order; switch points, corners and curvature jumps
+        (the ends of a rounded corner's blend) appear twice, once per side.
     phase: (N,) int, phase of each point.
     delta: [m], (N-1,), s_{j+1} - s_j (0 across a switch or a corner).
     ratio: (N-1,), b_{j+1} = ratio_j b_j + 2 delta_j u_j (1 but at corners).
@@ -572,9 +578,13 @@ ROUGHNESS_WEIGHT_EFFORT = 1e-4
 
 
 _CLARABEL_OPTIONS = {"tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9, "tol_feas": 1e-9, "max_iter": 500}
-_OSQP_OPTIONS = {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iter": 200000, "polish": True}
+# OSQP reaches 1e-5 on these problems in a few seconds and no further within 40000
+# iterations (benchmarks/README.md); its answers are rechecked like any other.
+_OSQP_OPTIONS = {"eps_abs": 1e-5, "eps_rel": 1e-5, "max_iter": 40000, "polish": True}
 BACKENDS: dict[str, dict[str, Any]] = {"clarabel": _CLARABEL_OPTIONS, "osqp": _OSQP_OPTIONS}
-#: Default backend per objective (see benchmarks/README.md for the measurements).
+#: Default backend per objective, by measurement (benchmarks/README.md): Clarabel solves
+#: the LPs and the QPs of the layer to 1e-9 in a tenth of a second at 10^3 points, where
+#: OSQP stalls near 1e-5 after seconds; OSQP stays available as ``backend="osqp"``.
 DEFAULT_BACKEND = {"feasibility": "clarabel", "max_speed": "clarabel", "effort": "clarabel"}
 
 
@@ -847,6 +857,17 @@ def _describe_soft(prog: _Program, k: int, short: float) -> str:
     return f"{what} at {grid.where(j)} short by {short:.4g} N"
 
 
+def _fixed_speeds(grid: FixedGrid) -> list[str]:
+    """Where the grid fixes the speed (start, end, apex), for a message."""
+    out = []
+    names = [ph.name for ph in grid.problem.phases]
+    for j in np.flatnonzero(grid.b_lo == grid.b_hi):
+        speed = math.sqrt(grid.b_lo[j]) * grid.speed_scale[j]
+        where = "the start" if j == 0 else "the end" if j == grid.n - 1 else f"the apex of {names[grid.phase[j]]}"
+        out.append(f"{where} (s = {grid.s[j]:.4g} m, {speed:.3g} m/s)")
+    return out
+
+
 def _reach_failure(grid: FixedGrid) -> str | None:
     if grid.reach_margin is None:
         return None
@@ -858,8 +879,12 @@ def _reach_failure(grid: FixedGrid) -> str | None:
             f"(max_reach {c.max_reach:g} m)")
 
 
-def _elastic(prog: _Program, backend: str) -> tuple[np.ndarray | None, str]:
-    """Least total relaxation of the soft rows; the largest slack names what cannot hold."""
+def _elastic(prog: _Program, backend: str) -> tuple[np.ndarray | None, float, str]:
+    """Least total relaxation of the soft rows; the largest slack names what cannot hold.
+
+    Returns the motion (None where the elastic LP did not solve), the largest
+    slack [N] and the sentence naming its row and sample.
+    """
     m = prog.G_soft.shape[0]
     nx = prog.nx
     G = sp.vstack([
@@ -872,10 +897,19 @@ def _elastic(prog: _Program, backend: str) -> tuple[np.ndarray | None, str]:
     q = np.concatenate([np.zeros(nx), np.ones(m)])
     res = _run_backend(backend, None, q, G, h, A, prog.beq)
     if res.x is None or res.status != Status.OPTIMAL:
-        return None, f"the elastic LP did not solve either ({res.raw})"
+        return None, math.nan, f"the elastic LP did not solve either ({res.raw})"
+    # Among the least relaxations, the smoothest motion (an LP vertex jerks at every point).
+    total = float(res.x[nx:].sum())
+    keep = sp.csr_matrix(np.concatenate([np.zeros(nx), np.ones(m)]).reshape(1, -1))
+    rough = sp.block_diag([_roughness_matrix(prog), sp.csc_matrix((m, m))]).tocsc()
+    smooth = _run_backend(backend, rough, np.zeros(nx + m), sp.vstack([G, keep]).tocsc(),
+                          np.concatenate([h, [total * (1 + 1e-6) + 1e-9]]), A, prog.beq)
+    if smooth.x is not None and smooth.status == Status.OPTIMAL:
+        res = smooth
     slack = res.x[nx:]
     k = int(np.argmax(slack))
-    return res.x[:nx], _describe_soft(prog, k, float(slack[k]) * prog.weight)
+    short = float(slack[k]) * prog.weight
+    return res.x[:nx], short, _describe_soft(prog, k, short)
 
 
 def solve_fixed_geometry(
@@ -894,7 +928,11 @@ def solve_fixed_geometry(
         tensions are free (see the module docstring).
     objective: ``"feasibility"`` (any motion: an LP), ``"max_speed"`` (the
         largest CoM speed at the end of the path, the end speed left free: an
-        LP) or ``"effort"`` (least ``sum_j w_j |f_j|^2`` along s: a QP).
+        LP) or ``"effort"`` (least ``sum_j w_j |f_j|^2`` along s: a QP). With a
+        prescribed motion: ``"feasibility"`` (the middle of each sample's
+        tension interval), ``"effort"`` (least integral of the squared forces
+        over time) or ``"tension"`` (least integral of f_t^2), both plus
+        ``objective.tension_rate_weight`` times the integral of (df_t/dt)^2.
     grid_points: total grid points (default :data:`DEFAULT_POINTS_PER_PHASE` per phase).
     backend: ``"clarabel"`` or ``"osqp"``; default Clarabel for LPs, OSQP for QPs.
     switch_s: [m], switch points, required where ``[search] switch_points`` frees them.
@@ -914,12 +952,40 @@ def solve_fixed_geometry(
     SolverError: unknown objective or backend, free switch points without
         ``switch_s``, a moment over time, max_speed with a fixed end speed.
     """
+    if problem.motion is not None:
+        if objective not in (*OBJECTIVES, "tension"):
+            raise SolverError(f"unknown objective {objective!r}; known: {', '.join(OBJECTIVES)}, tension")
+        return _solve_motion(problem, objective, grid_points, backend)
     if objective not in OBJECTIVES:
         raise SolverError(f"unknown objective {objective!r}; known: {', '.join(OBJECTIVES)}")
-    if problem.motion is not None:
-        return _solve_motion(problem, objective, grid_points, backend)
     start = time.perf_counter()
     grid = build_grid(problem, grid_points, switch_s)
+    sol = solve_on_grid(grid, objective, backend, with_band)
+    if grid_points is None:
+        # First order in the spacing: where the samples' time integration misses the
+        # checker's 2 %, a finer grid is the honest fix (up to 4x the default).
+        for factor in (2, 4):
+            if not _kinematics_failed(sol):
+                break
+            logger.info("kinematics off on %d points; solving again on %dx the grid", grid.n, factor)
+            grid = build_grid(problem, factor * DEFAULT_POINTS_PER_PHASE * len(problem.phases), switch_s)
+            sol = solve_on_grid(grid, objective, backend, with_band)
+    sol.solve["wall_time_s"] = time.perf_counter() - start
+    return sol
+
+
+def _kinematics_failed(sol: Solution) -> bool:
+    return sol.status == Status.FAILED and "(kinematics)" in sol.message
+
+
+def solve_on_grid(
+    grid: FixedGrid, objective: str = "feasibility", backend: str | None = None, with_band: bool = True
+) -> Solution:
+    """:func:`solve_fixed_geometry` on a prepared grid (bounds on b may have been narrowed)."""
+    if objective not in OBJECTIVES:
+        raise SolverError(f"unknown objective {objective!r}; known: {', '.join(OBJECTIVES)}")
+    problem = grid.problem
+    start = time.perf_counter()
     if objective == "max_speed" and problem.end.speed is not None:
         raise SolverError(
             f"max_speed leaves the end speed free, but problem {problem.name} fixes it ({problem.end.speed} m/s)"
@@ -929,11 +995,10 @@ def solve_fixed_geometry(
     h = np.concatenate([prog.h_soft, prog.h_hard])
     P = None
     q = np.zeros(prog.nx)
-    const = 0.0
     if objective == "max_speed":
         q[2 * grid.n - 1] = -1.0
     elif objective == "effort":
-        P, q, const = _effort_matrices(prog)
+        P, q, _ = _effort_matrices(prog)
     rough = _roughness_matrix(prog)
     chosen = backend or DEFAULT_BACKEND[objective]
     tried = []
@@ -959,13 +1024,13 @@ def solve_fixed_geometry(
         tried.append(res)
     sol = None
     if res.status == Status.OPTIMAL and res.x is not None:
-        sol = _accept(prog, res, objective, const)
+        sol = _accept(prog, res, objective)
         if not sol.is_feasible_status and backend is None and chosen == "osqp":
             logger.info("osqp answer failed its residual check; solving again with clarabel")
             res = _run_backend("clarabel", P, q, G, h, prog.A, prog.beq)
             tried.append(res)
             if res.status == Status.OPTIMAL and res.x is not None:
-                sol = _accept(prog, res, objective, const)
+                sol = _accept(prog, res, objective)
     if sol is None:
         sol = _not_found(prog, res)
     sol.solve = {
@@ -981,7 +1046,34 @@ def solve_fixed_geometry(
     return sol
 
 
-def _accept(prog: _Program, res: BackendResult, objective: str, const: float) -> Solution:
+def _effort_of(samples: Samples) -> float:
+    """[N^2 m] sum over phases of the trapezoid in s of sum_c |f_c|^2, from the samples returned."""
+    f2 = sum(np.sum(f**2, axis=1) for f in samples.forces.values())
+    total = 0.0
+    for k in np.unique(samples.phase):
+        m = samples.phase == k
+        total += float(np.sum(0.5 * (f2[m][1:] + f2[m][:-1]) * np.diff(samples.s[m])))
+    return total
+
+
+def lp_feasible(grid: FixedGrid, backend: str = "clarabel") -> bool:
+    """Whether the grid's LP has a solution at all (no objective, no samples, no recheck).
+
+    The cheap question behind the band's "a state just outside is infeasible".
+    """
+    prog = _assemble(grid)
+    G = sp.vstack([prog.G_soft, prog.G_hard]).tocsc()
+    h = np.concatenate([prog.h_soft, prog.h_hard])
+    res = _run_backend(backend, None, np.zeros(prog.nx), G, h, prog.A, prog.beq)
+    if res.status == Status.OPTIMAL:
+        return True
+    if res.status == Status.INFEASIBLE:
+        return False
+    _, short, _ = _elastic(prog, backend)
+    return bool(short <= FORCE_TOLERANCE * prog.weight)
+
+
+def _accept(prog: _Program, res: BackendResult, objective: str) -> Solution:
     """A backend's "solved": rebuild the motion, recheck it, and only then call it feasible."""
     grid = prog.grid
     problem = grid.problem
@@ -994,9 +1086,7 @@ def _accept(prog: _Program, res: BackendResult, objective: str, const: float) ->
         if b[-1] >= grid.b_hi[-1] * (1 - 1e-9):
             what += f" (the speed cap {SPEED_CAP:g} m/s)"
     elif objective == "effort":
-        x = res.x
-        P, q, _ = _effort_matrices(prog)
-        value = float((0.5 * x @ (P @ x) + q @ x + const) * prog.weight**2)
+        value = _effort_of(samples)
         what = f"effort {value:.5g} N^2 m"
     else:
         value, what = 0.0, "a feasible motion"
@@ -1022,24 +1112,44 @@ def _accept(prog: _Program, res: BackendResult, objective: str, const: float) ->
 
 
 def _not_found(prog: _Program, res: BackendResult) -> Solution:
+    """No answer from the backend: an elastic LP tells infeasible from a numerical failure."""
     problem = prog.grid.problem
-    if res.status == Status.INFEASIBLE:
-        x, what = _elastic(prog, "clarabel")
-        samples = None
-        kw: dict[str, Any] = {}
-        if x is not None:
+    if res.status in (Status.INFEASIBLE, Status.FAILED):
+        x, short, what = _elastic(prog, "clarabel")
+        tol = FORCE_TOLERANCE * prog.weight
+        if x is not None and short > tol:
+            samples = None
+            kw: dict[str, Any] = {}
             try:
                 samples, u, b, t = _motion_samples(prog, x)
                 kw = dict(transitions=_transitions(prog.grid, samples),
                           tension_interval=_interval_block(prog.grid, u, b, t))
             except SolverError:
                 samples = None
-        reach = _reach_failure(prog.grid)
-        if reach is not None:
-            what = f"{reach}; and {what}"
-        sol = _solution_shell(problem, samples, Status.INFEASIBLE,
-                              f"infeasible: {what} (closest motion, elastic LP)", **kw)
-        return sol
+            reach = _reach_failure(prog.grid)
+            if reach is not None:
+                what = f"{reach}; and {what}"
+            return _solution_shell(problem, samples, Status.INFEASIBLE,
+                                   f"infeasible: {what} (closest motion, elastic LP)", **kw)
+        if x is not None:
+            return _solution_shell(problem, None, Status.FAILED,
+                                   f"failed: {res.backend} stopped with status {res.raw}, yet an elastic LP "
+                                   f"holds every row within {short:.2g} N (a numerical failure)")
+        fixed = _fixed_speeds(prog.grid)
+        if fixed and res.status == Status.INFEASIBLE:
+            # With one contact the dynamics fix u by b: fixed speeds at several places
+            # (start, apex, end) may be out of reach of each other whatever the forces.
+            free = dataclasses.replace(prog.grid, b_lo=np.where(prog.grid.b_lo == prog.grid.b_hi, 0.0,
+                                                                prog.grid.b_lo),
+                                       b_hi=np.where(prog.grid.b_lo == prog.grid.b_hi, SPEED_CAP**2 /
+                                                     prog.grid.speed_scale**2, prog.grid.b_hi))
+            x, short, what = _elastic(_assemble(free), "clarabel")
+            tail = (f"even without them: {what}" if x is not None and short > FORCE_TOLERANCE * prog.weight
+                    else "without them a motion exists")
+            return _solution_shell(problem, None, Status.INFEASIBLE,
+                                   f"infeasible: the speeds fixed at {', '.join(fixed)} cannot all be met on this "
+                                   f"geometry with these switch points (a one-contact phase's speed follows from "
+                                   f"its start); {tail}")
     return _solution_shell(problem, None, res.status,
                            f"{res.status.value}: {res.backend} stopped with status {res.raw}")
 
@@ -1150,9 +1260,12 @@ def _solve_motion(problem: Any, objective: str, n_samples: int | None, backend: 
     tension = np.where(two, mid, np.nan)
     value = 0.0
     used = "closed form"
-    if objective == "effort" and two.any() and not empty.any():
-        tension, value, used = _motion_effort_qp(problem, ms, two, lo, hi, f0, ft, backend or "osqp")
+    if objective in ("effort", "tension") and two.any() and not empty.any():
+        tension, value, used = _motion_effort_qp(problem, ms, two, lo, hi, f0, ft, backend or "clarabel",
+                                                 tension_only=objective == "tension")
     forces = {name: f0[name] + ft[name] * np.where(two, np.nan_to_num(tension), 0.0)[:, None] for name in f0}
+    if objective in ("effort", "tension"):
+        value = _time_effort(problem, ms, forces, tension, tension_only=objective == "tension")
     samples = Samples.from_path_motion(problem.path, ms.t, ms.s, ms.sdot, ms.sddot, ms.phase, forces,
                                        tension=tension, moment=ms.moment)
     fin = lambda v: [float(x) if math.isfinite(x) else None for x in v]  # noqa: E731
@@ -1168,6 +1281,8 @@ def _solve_motion(problem: Any, objective: str, n_samples: int | None, backend: 
         message = f"{status.value}: tension inside its closed-form interval at every sample ({used})"
     sol = _solution_shell(problem, samples, status, message, objective={"name": objective, "value": value},
                           tension_interval=interval)
+    if objective in ("effort", "tension"):
+        sol.objective["unit"] = "N^2 s"
     report = sol.check()
     if status != Status.INFEASIBLE and not report.passed:
         sol.status = Status.FAILED if report.worst.invariant not in ("cone", "reach") else Status.INFEASIBLE
@@ -1180,8 +1295,31 @@ def _solve_motion(problem: Any, objective: str, n_samples: int | None, backend: 
     return sol
 
 
-def _motion_effort_qp(problem, ms, two, lo, hi, f0, ft, backend):
-    """Least sum_k w_k sum_c |f_c|^2 + rho sum (df_t/dt)^2 dt over the tensions, inside their intervals."""
+def _time_effort(
+    problem: Any, ms: Any, forces: dict[str, np.ndarray], tension: np.ndarray, tension_only: bool = False
+) -> float:
+    """[N^2 s] the integral over time (trapezoid) of sum_c |f_c|^2 (or of f_t^2 where
+    ``tension_only``; zero on one contact), plus the tension-rate penalty."""
+    if tension_only:
+        f2 = np.where(np.isfinite(tension), tension, 0.0) ** 2
+    else:
+        f2 = sum(np.sum(f**2, axis=1) for f in forces.values())
+    dt = np.diff(ms.t)
+    value = float(np.sum(0.5 * (f2[1:] + f2[:-1]) * dt))
+    rho = float(problem.objective.tension_rate_weight)
+    ok = (dt > 0) & np.isfinite(tension[1:]) & np.isfinite(tension[:-1]) & (ms.phase[1:] == ms.phase[:-1])
+    if rho > 0 and ok.any():
+        value += rho * float(np.sum((np.diff(tension)[ok] / dt[ok]) ** 2 * dt[ok]))
+    return value
+
+
+def _motion_effort_qp(problem, ms, two, lo, hi, f0, ft, backend, tension_only=False):
+    """Least sum_k w_k sum_c |f_c|^2 (or f_t^2) + rho sum (df_t/dt)^2 dt over the tensions, in their intervals.
+
+    w_k are trapezoid weights in time; rho is ``objective.tension_rate_weight``. The
+    forces are affine in each sample's tension (SPEC section 8), so this is a QP in
+    the tensions alone, with the closed-form intervals as bounds.
+    """
     weight = problem.body.mass * problem.body.gravity
     idx = np.flatnonzero(two)
     n = idx.size
@@ -1192,9 +1330,12 @@ def _motion_effort_qp(problem, ms, two, lo, hi, f0, ft, backend):
     w[1:] += 0.5 * dt
     a2 = np.zeros(n)
     a1 = np.zeros(n)
-    for name in f0:
-        a2 += np.sum(ft[name][idx] ** 2, axis=1)
-        a1 += np.sum(ft[name][idx] * f0[name][idx], axis=1)
+    if tension_only:
+        a2 += 1.0  # the integrand is f_t^2 itself
+    else:
+        for name in f0:
+            a2 += np.sum(ft[name][idx] ** 2, axis=1)
+            a1 += np.sum(ft[name][idx] * f0[name][idx], axis=1)
     # in units of W: tau = f_t / W
     diag = 2.0 * w[idx] * a2
     q = 2.0 * w[idx] * a1 / weight
@@ -1230,10 +1371,7 @@ def _motion_effort_qp(problem, ms, two, lo, hi, f0, ft, backend):
     tau = np.clip(res.x, np.where(fl, lo[idx], -np.inf) / weight, np.where(fh, hi[idx], np.inf) / weight)
     tension = np.full(ms.t.shape[0], np.nan)
     tension[idx] = tau * weight
-    value = float(0.5 * tau @ (P @ tau) + q @ tau) * weight**2
-    for name in f0:
-        value += float(np.sum(w[idx] * np.sum(f0[name][idx] ** 2, axis=1)))
-    return tension, value, res.backend
+    return tension, math.nan, res.backend
 
 
 __all__ = [
@@ -1243,6 +1381,8 @@ __all__ = [
     "CornerJump",
     "FixedGrid",
     "build_grid",
+    "lp_feasible",
     "max_margin",
     "solve_fixed_geometry",
+    "solve_on_grid",
 ]

@@ -34,7 +34,9 @@ duration ``T_j`` and ``n_j`` nodes evenly spaced in time, ``h_j = T_j/(n_j - 1)`
 - Objective terms, in SI units: effort ``int sum_i |f_i|^2 dt`` [N^2 s], tension
   ``int f_t^2 dt`` [N^2 s], acceleration ``int |a_com|^2 dt`` [m^2/s^3], time
   [s], fit ``int (|v| - v_ref(s))^2 ds`` [m^3/s^2]; a ``weighted`` objective is
-  ``sum weight * term``; ``tension_rate_weight`` adds ``w int (df_t/dt)^2 dt``.
+  ``sum weight * term``; ``tension_rate_weight`` w [1/(N/s)^2] adds
+  ``w (M g)^2 int (df_t/dt)^2 dt`` [N^2 s], so that w weighs seconds of rate against
+  seconds of effort per squared body weight (the fixed-geometry layer's reading).
   Integrals use the transcription's own quadrature.
 
 With a prescribed ``[motion]`` the state is fixed and only the tensions are
@@ -60,7 +62,7 @@ import casadi as ca
 import numpy as np
 
 from models.contacts import GRASP, Contact
-from models.errors import SolverError
+from models.errors import McsynthError, SolverError
 from models.multicontact import planar_reaction_forces
 from models.paths import Polyline
 from models.single_contact import (
@@ -165,6 +167,16 @@ class NlpOptions:
         violated between nodes, the rows at those nodes are tightened by the
         violation and the NLP is solved again from its answer (0 disables).
     ipopt: further IPOPT options, passed as given (e.g. ``{"mu_strategy": "adaptive"}``).
+    min_phase_duration: phase name -> [s] least duration of that phase (default none:
+        every stage may shrink to :data:`DURATION_MIN`; a minimum-effort leap then
+        shortens its one-contact flight to almost nothing, since two contacts share the
+        load).
+    multistart: :func:`solve_problem` given a warm start also solves from the built-in
+        guess and keeps the better optimum (local optima differ where a phase switch can
+        sit on either side of an infeasible stretch, as in the leap).
+    explore_breaks: :func:`solve_problem` tries moving every free phase switch that ends
+        up on a break of the path (where the stage layout pins it) to the other side of
+        the break, and keeps any improvement (see :func:`solve_problem`).
     """
 
     transcription: str = "trapezoidal"
@@ -178,18 +190,23 @@ class NlpOptions:
     dense_per_interval: int = 8
     dense_rounds: int = 3
     ipopt: Mapping[str, Any] = field(default_factory=dict)
+    min_phase_duration: Mapping[str, float] = field(default_factory=dict)
+    multistart: bool = False
+    explore_breaks: bool = True
 
     def __post_init__(self) -> None:
         if self.transcription not in TRANSCRIPTIONS:
             raise _bad("transcription", f"must be one of {', '.join(TRANSCRIPTIONS)}", self.transcription)
-        for name, low in (("nodes_per_phase", 2), ("max_iterations", 1), ("dense_per_interval", 1), ("dense_rounds", 0)):
+        integers = (("nodes_per_phase", 2), ("max_iterations", 1), ("dense_per_interval", 1), ("dense_rounds", 0))
+        for name, low in integers:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
                 raise _bad(name, f"must be an integer >= {low}", value)
             object.__setattr__(self, name, int(value))
         for name in ("tolerance", "max_wall_time"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value > 0):
+            number = not isinstance(value, bool) and isinstance(value, (int, float))
+            if not (number and math.isfinite(value) and value > 0):
                 raise _bad(name, "must be a finite number > 0", value)
             object.__setattr__(self, name, float(value))
         a = self.attack_margin
@@ -202,6 +219,16 @@ class NlpOptions:
         if not isinstance(self.ipopt, Mapping) or not all(isinstance(k, str) for k in self.ipopt):
             raise _bad("ipopt", "must map IPOPT option names to values", self.ipopt)
         object.__setattr__(self, "ipopt", dict(self.ipopt))
+        if not isinstance(self.min_phase_duration, Mapping):
+            raise _bad("min_phase_duration", "must map phase names to durations [s]", self.min_phase_duration)
+        for name, value in self.min_phase_duration.items():
+            ok = not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)
+            if not (isinstance(name, str) and ok and 0 <= value < DURATION_MAX):
+                raise _bad(f"min_phase_duration[{name!r}]", f"must be a duration in [0, {DURATION_MAX:g}) s", value)
+        object.__setattr__(self, "min_phase_duration", {k: float(v) for k, v in self.min_phase_duration.items()})
+        for name in ("multistart", "explore_breaks"):
+            if not isinstance(getattr(self, name), bool):
+                raise _bad(name, "must be true or false", getattr(self, name))
 
     @classmethod
     def from_problem(cls, problem, **overrides: Any) -> NlpOptions:
@@ -373,7 +400,9 @@ class _RowInfo:
     row: str | None = None
 
 
-def _node_function(problem, stage: Stage, uses_fit: bool, reference: Any) -> tuple[ca.Function, list[_RowInfo]]:
+def _node_function(problem, stage: Stage, uses_fit: bool, reference: Any,
+                   reference_range: tuple[float, float] = (0.0, 0.0),
+                   attack_margin: float = 0.02) -> tuple[ca.Function, list[_RowInfo]]:
     """The per-node physics of a stage as a CasADi Function of scalars (SX).
 
     Inputs: s, sdot, u, tension/W, t, then each active contact's position (2,).
@@ -413,9 +442,14 @@ def _node_function(problem, stage: Stage, uses_fit: bool, reference: Any) -> tup
         attack = stage.attack_sign * attack_denominator(p, dp, pos)
         g.append(attack)
         rows.append(_RowInfo("attack", f"attack.{contacts[0].name}", "sin(angle of attack)", 1.0,
-                             0.0, math.inf, contacts[0].name))
+                             attack_margin, math.inf, contacts[0].name))
     speed = ca.norm_2(dp) * v
-    fit = (speed - reference(s)) ** 2 * v if uses_fit else 0.0 * s
+    if uses_fit:
+        # Never extrapolate the reference: a B-spline beyond its data runs away.
+        lo, hi = reference_range
+        fit = (speed - reference(ca.fmin(ca.fmax(s, lo), hi))) ** 2 * v
+    else:
+        fit = 0.0 * s
     tension_sq = (tau * weight) ** 2 if len(contacts) == 2 else 0.0 * s
     q = ca.vertcat(sum(ca.sumsqr(f) for f in forces), tension_sq, ca.sumsqr(acc), fit)
     fn = ca.Function(f"node{stage.phase}_{stage.part}", [s, v, u, tau, t, *positions], [ca.vertcat(*g), q])
@@ -493,6 +527,14 @@ class BuiltNlp:
         self.objective_scale = 1.0
         self.objective_kind = "effort"
         self._solver: ca.Function | None = None
+        self._solver_warm: ca.Function | None = None
+        self._restarts = 0
+        self._scale = 1.0
+        self._objective_fn: ca.Function | None = None
+        # The last answer of this NLP, to restart from it with its multipliers and back-offs.
+        self._last: tuple[Solution, dict[str, Any], np.ndarray] | None = None
+        self._nlp: dict[str, Any] = {}
+        self._ipopt_options: dict[str, Any] = {}
         self._terms: ca.Function | None = None
         self._stage_blocks: list[dict[str, VariableBlock]] = []
         self._contact_blocks: dict[str, VariableBlock] = {}
@@ -610,7 +652,8 @@ class BuiltNlp:
             if "u_mid" in blocks:
                 u_mid = start.u_mid.copy()
                 if len(stage.contacts) == 1:
-                    s_m, v_m = hs_midpoints(start.s, start.sdot, u, u_mid, (start.t[-1] - start.t[0]) / (stage.nodes - 1))
+                    h = (start.t[-1] - start.t[0]) / (stage.nodes - 1)
+                    s_m, v_m = hs_midpoints(start.s, start.sdot, u, u_mid, h)
                     tm = 0.5 * (start.t[:-1] + start.t[1:])
                     u_mid = closed_form_u(problem, stage, s_m, v_m, tm, contacts, mass, gravity, u_mid)
                 x[blocks["u_mid"].slice] = u_mid
@@ -623,17 +666,46 @@ class BuiltNlp:
 
     # -- running -----------------------------------------------------------
 
+    def _warm_solver(self) -> ca.Function:
+        """A second IPOPT instance tuned to restart at a converged answer (built on first use)."""
+        if self._solver_warm is None:
+            ipopt = dict(self._ipopt_options)
+            ipopt.update({
+                "warm_start_init_point": "yes",
+                "mu_init": max(1e-9, 0.1 * self.options.tolerance),
+                "warm_start_bound_push": 1e-9,
+                "warm_start_bound_frac": 1e-9,
+                "warm_start_slack_bound_push": 1e-9,
+                "warm_start_slack_bound_frac": 1e-9,
+                "warm_start_mult_bound_push": 1e-9,
+            })
+            ipopt.update(self.options.ipopt)
+            self._solver_warm = ca.nlpsol("nlp_warm", "ipopt", self._nlp,
+                                          {"ipopt": ipopt, "print_time": self.options.verbose, "error_on_fail": False})
+        return self._solver_warm
+
     def _run(self, x0: np.ndarray, ubg: np.ndarray, lam_x0=None, lam_g0=None) -> dict[str, Any]:
-        args = {"x0": x0, "lbx": self.lbx, "ubx": self.ubx, "lbg": self.lbg, "ubg": ubg}
+        """One IPOPT run; with multipliers, a restart at a converged answer.
+
+        A restart uses the warm-start instance once this NLP has needed one before
+        (creating it costs about as much as a cold re-solve, so a one-off solve does not
+        pay for it; repeated solves do, and then restart in a few iterations).
+        """
+        args = {"x0": x0, "lbx": self.lbx, "ubx": self.ubx, "lbg": self.lbg, "ubg": ubg,
+                "p": 1.0 / self._scale}
+        solver = self._solver
         if lam_x0 is not None:
-            args["lam_x0"], args["lam_g0"] = lam_x0, lam_g0
+            if self._restarts > 0 or self._solver_warm is not None:
+                args["lam_x0"], args["lam_g0"] = lam_x0, lam_g0
+                solver = self._warm_solver()
+            self._restarts += 1
         started = time.perf_counter()
         try:
-            result = self._solver(**args)
+            result = solver(**args)
         except RuntimeError as exc:
             raise SolverError(f"IPOPT could not run: {' '.join(str(exc).split())[:300]}") from exc
         wall = time.perf_counter() - started
-        stats = self._solver.stats()
+        stats = solver.stats()
         return {
             "x": np.asarray(result["x"], dtype=float).reshape(-1),
             "g": np.asarray(result["g"], dtype=float).reshape(-1),
@@ -649,6 +721,7 @@ class BuiltNlp:
         """Objective terms (SI units) at a decision vector ``x``: effort, tension,
         acceleration, time, fit and tension_rate."""
         values = np.asarray(self._terms(x), dtype=float).reshape(-1)
+        # tension_rate: int (df_t/dt)^2 dt [N^2/s]
         names = ("effort", "tension", "acceleration", "time", "fit", "tension_rate")
         return {n: float(v) for n, v in zip(names, values, strict=True)}
 
@@ -657,6 +730,8 @@ def _span(values: np.ndarray, upper: bool = False) -> str:
     v = np.asarray(values, dtype=float)
     if v.size == 0:
         return "-"
+    if 1 < v.size <= 3 and np.ptp(v) > 0:
+        return "(" + ", ".join(f"{x:.4g}" for x in v) + ")"
     lo, hi = float(np.min(v)), float(np.max(v))
     if lo == hi:
         return "inf" if math.isinf(lo) and lo > 0 else ("-inf" if math.isinf(lo) else f"{lo:.4g}")
@@ -668,14 +743,20 @@ def _span(values: np.ndarray, upper: bool = False) -> str:
 # ---------------------------------------------------------------------------
 
 
-def _objective_scale(problem) -> float:
-    """A constant that makes the objective O(1): each term's natural size, weighted."""
+def _objective_scale(problem, duration: float) -> float:
+    """The natural size of the objective's main terms over a motion of ``duration`` [s].
+
+    Effort and tension ~ (M g)^2 T, acceleration ~ g^2 T, time ~ T, fit ~ (1 m/s)^2 L;
+    weighted as the objective weighs them. The tension-rate penalty is left out: it
+    is a smoothing term, and a rough starting profile would inflate it by orders of
+    magnitude (and with it the scale, and so IPOPT's stopping test).
+    """
     weight = problem.body.mass * problem.body.gravity
-    natural = {"effort": weight**2, "tension": weight**2, "acceleration": problem.body.gravity**2,
-               "time": 1.0, "fit": 1.0}
+    duration = max(duration, 1e-3)
+    natural = {"effort": weight**2 * duration, "tension": weight**2 * duration,
+               "acceleration": problem.body.gravity**2 * duration, "time": duration,
+               "fit": max(problem.path.length, 1e-3)}
     total = sum(w * natural[k] for k, w in problem.objective.weights.items() if w > 0)
-    if problem.objective.tension_rate_weight > 0:
-        total += problem.objective.tension_rate_weight * weight**2
     return total if total > 0 else 1.0
 
 
@@ -754,16 +835,7 @@ def build_nlp(problem, options: NlpOptions | None = None, *, guide=None) -> Buil
         traj = trajectory_from_solution(problem, guide)
     else:
         traj = cold_trajectory(problem)
-    layout, cuts = make_layout(problem, traj, options.nodes_per_phase)
-    _check_clearance(problem, layout)
-    built = BuiltNlp()
-    built.problem, built.options, built.layout, built.cuts, built.guide = problem, options, layout, cuts, traj
-    try:
-        _assemble(built)
-    except SolverError:
-        raise
-    except (RuntimeError, NotImplementedError) as exc:
-        raise SolverError(f"building the NLP failed: {' '.join(str(exc).split())[:300]}") from exc
+    built = _build_on(problem, options, traj)
     built.build_time_s = time.perf_counter() - started
     logger.info("built NLP of %s: %d variables, %d constraints in %.3f s",
                 problem.name, built.n_variables, built.n_constraints, built.build_time_s)
@@ -924,7 +996,9 @@ def _assemble(built: BuiltNlp) -> None:
         h = T / (n - 1)
         grid = ca.DM(np.linspace(0.0, 1.0, n))
         t_nodes = t_stage0 + T * grid
-        fn, rows = _node_function(problem, stage, uses_fit, reference)
+        ref_range = ((float(built._reference_data[0][0]), float(built._reference_data[0][-1]))
+                     if uses_fit else (0.0, 0.0))
+        fn, rows = _node_function(problem, stage, uses_fit, reference, ref_range, options.attack_margin)
         cpos = [positions[name] for name in stage.contacts]
         G, Q = fn.map(n)(s.T, v.T, u.T, tau.T, t_nodes.T, *cpos)
         meta = {"stage": stage.name, "phase": phase_name}
@@ -982,18 +1056,31 @@ def _assemble(built: BuiltNlp) -> None:
 
     # -- links, corners, apexes ----------------------------------------------------
     if not prescribed:
+        names = [ph.name for ph in problem.phases]
+        for phase_name, least in options.min_phase_duration.items():
+            if phase_name not in names:
+                raise SolverError(
+                    f"solver option min_phase_duration names phase {phase_name!r}; the phases are {', '.join(names)}"
+                )
+            k = names.index(phase_name)
+            total = sum(sym.duration for sym, st in zip(symbols, layout.stages, strict=True) if st.phase == k)
+            reg.con(f"{phase_name}.min_duration", "duration", total, least, math.inf, "s", 1.0, None,
+                    phase=phase_name)
         _links(problem, layout, symbols, stage_blocks, positions, reg, fixed, mass)
         _apexes(problem, layout, symbols, stage_blocks, positions, apex_blocks, reg, fixed, get)
 
     # -- objective -----------------------------------------------------------------
     objective = sum(wt * terms[kind] for kind, wt in weights.items() if wt > 0)
     if problem.objective.tension_rate_weight > 0:
-        objective = objective + problem.objective.tension_rate_weight * terms["tension_rate"]
-    scale = _objective_scale(problem)
-    built.objective_scale = scale
+        objective = objective + problem.objective.tension_rate_weight * weight**2 * terms["tension_rate"]
+    built.objective_scale = _objective_scale(problem, float(layout.windows[-1][1] - layout.windows[0][0]))
     built.objective_kind = problem.objective.kind
     g_all = ca.vertcat(*reg.g) if reg.g else (ca.SX(0, 1) if options.graph == "sx" else ca.MX(0, 1))
-    f_scaled = objective / scale + 0.0 * ca.sum1(w) if reg.nx else objective
+    # The objective is divided by its size at the starting point (a parameter, set per solve).
+    inverse_scale = sym("inverse_scale")
+    f_raw = objective + 0.0 * ca.sum1(w) if reg.nx else objective
+    built._objective_fn = ca.Function("objective", [w], [f_raw])
+    f_scaled = f_raw * inverse_scale
     built.variables, built.constraints = reg.vars, reg.cons
     built.n_variables, built.n_constraints = reg.nx, reg.ng
     built.lbx, built.ubx = lbx, ubx
@@ -1015,14 +1102,18 @@ def _assemble(built: BuiltNlp) -> None:
         "sb": "yes",
         "linear_solver": "mumps",
         "hessian_approximation": "exact",
+        # measured on the shipped problems: 2x fewer iterations from cold starts
+        "mu_strategy": "adaptive",
         "constr_viol_tol": min(1e-6, 100 * options.tolerance),
         "acceptable_tol": max(1e-6, options.tolerance),
         "acceptable_constr_viol_tol": 1e-6,
     }
     ipopt.update(options.ipopt)
     opts = {"ipopt": ipopt, "print_time": options.verbose, "error_on_fail": False}
+    built._nlp = {"x": w, "f": f_scaled, "g": g_all, "p": inverse_scale}
+    built._ipopt_options = ipopt
     try:
-        built._solver = ca.nlpsol("nlp", "ipopt", {"x": w, "f": f_scaled, "g": g_all}, opts)
+        built._solver = ca.nlpsol("nlp", "ipopt", built._nlp, opts)
     except RuntimeError as exc:
         raise SolverError(f"IPOPT refused the NLP or its options: {' '.join(str(exc).split())[:300]}") from exc
     built._g_fn = ca.Function("g", [w], [g_all])
@@ -1103,12 +1194,15 @@ def _apexes(problem, layout: Layout, symbols, stage_blocks, positions, apex_bloc
 def _positions(built: BuiltNlp, x: np.ndarray) -> dict[str, np.ndarray]:
     problem = built.problem
     out = {name: np.array(c.position, dtype=float) for name, c in problem.contacts.items()}
+    # IPOPT relaxes bounds by ~1e-8 (bound_relax_factor): clip back into the box.
     for name, block in built._contact_blocks.items():
+        lo, hi = built.lbx[block.slice], built.ubx[block.slice]
+        value = np.clip(np.array(x[block.slice], dtype=float), lo, hi)
         if block.kind == "contact_position":
-            out[name] = np.array(x[block.slice], dtype=float)
+            out[name] = value
         else:
             a, b = (np.asarray(v, dtype=float) for v in problem.search.contacts[name].along)
-            out[name] = a + float(x[block.slice][0]) * (b - a)
+            out[name] = a + float(value[0]) * (b - a)
     return out
 
 
@@ -1281,6 +1375,12 @@ def _corner_impulses(built: BuiltNlp, ev: _Evaluation) -> list[dict[str, Any]]:
     return out
 
 
+def _start_scale(built: BuiltNlp, traj: Trajectory) -> float:
+    """The objective scale for a solve started on ``traj`` (its duration sets the size)."""
+    duration = float(traj.t[-1] - traj.t[0]) if len(traj.t) > 1 else 1.0
+    return _objective_scale(built.problem, duration)
+
+
 def _ipopt_status(name: str, g: np.ndarray, built: BuiltNlp) -> Status:
     status = _STATUS.get(name)
     if status is not None:
@@ -1320,9 +1420,14 @@ def solve_nlp(built: BuiltNlp, warm_start: Solution | None = None) -> Solution:
         traj = built.guide
     else:
         traj = trajectory_from_solution(problem, warm_start)
-    x0 = built.initial_point(traj)
     solve_started = time.perf_counter()
-    ubg = built.ubg.copy()
+    previous = built._last if (built._last is not None and warm_start is built._last[0]) else None
+    if previous is None:
+        x0 = built.initial_point(traj)
+        built._scale = _start_scale(built, traj)
+        ubg = built.ubg.copy()
+    else:
+        x0, ubg = previous[1]["x"], previous[2].copy()
     iterations, rounds, ipopt_wall = 0, 0, 0.0
     if built._solver is None:
         x = x0
@@ -1332,7 +1437,11 @@ def solve_nlp(built: BuiltNlp, warm_start: Solution | None = None) -> Solution:
         status = Status.OPTIMAL if float(miss.max(initial=0.0)) <= 1e-9 else Status.INFEASIBLE
         ev = _evaluate(built, x)
     else:
-        result = built._run(x0, ubg)
+        if previous is None:
+            result = built._run(x0, ubg)
+        else:
+            built._restarts += 1  # a restart at an answer: use the warm-start instance
+            result = built._run(x0, ubg, previous[1]["lam_x"], previous[1]["lam_g"])
         iterations += result["iterations"]
         ipopt_wall += result["wall"]
         status = _ipopt_status(result["status"], result["g"], built)
@@ -1341,7 +1450,7 @@ def solve_nlp(built: BuiltNlp, warm_start: Solution | None = None) -> Solution:
         while (status in (Status.OPTIMAL, Status.FEASIBLE) and ev.dense_worst > tolerance
                and rounds < options.dense_rounds and _backoff(built, ubg, ev.dense_items, weight)):
             rounds += 1
-            again = built._run(result["x"], ubg)
+            again = built._run(result["x"], ubg, result["lam_x"], result["lam_g"])
             iterations += again["iterations"]
             ipopt_wall += again["wall"]
             again_status = _ipopt_status(again["status"], again["g"], built)
@@ -1362,13 +1471,13 @@ def solve_nlp(built: BuiltNlp, warm_start: Solution | None = None) -> Solution:
     obj = problem.objective
     value = sum(w * terms[k] for k, w in obj.weights.items() if w > 0)
     if obj.tension_rate_weight > 0:
-        value += obj.tension_rate_weight * terms["tension_rate"]
+        value += obj.tension_rate_weight * weight**2 * terms["tension_rate"]
     duration = float(samples.t[-1] - samples.t[0]) if len(samples) else 0.0
     nodes_cone = 0.0
     for stage, pts in zip(layout.stages, ev.nodes, strict=True):
         short, _ = cone_violations(ev.contacts, stage, pts)
         nodes_cone = max(nodes_cone, float(short.max(initial=0.0)))
-    balance = _balance_residual(samples, ev.contacts, problem)
+    balance = _balance_residual(samples, problem)
     scaled_miss = np.maximum(np.maximum(built.lbg - g, g - built.ubg), 0.0) if g.size else np.zeros(0)
     metrics = {
         "max_cone_violation_N": nodes_cone,
@@ -1379,6 +1488,16 @@ def solve_nlp(built: BuiltNlp, warm_start: Solution | None = None) -> Solution:
         "refinement_rounds": rounds,
         "objective_terms": terms,
     }
+    if layout.apexes:
+        metrics["apex"] = {}
+        for node in layout.apexes:
+            pts = ev.nodes[node.stage]
+            i = 0 if node.node == 0 else len(ev.values[node.stage].t) - 1
+            if built.options.transcription == "hermite_simpson" and i:
+                i = len(pts.t) - 1
+            metrics["apex"][problem.phases[node.phase].name] = {
+                "s": float(pts.s[i]), "x": float(pts.p[i, 0]), "speed": float(np.hypot(*pts.velocity[i])),
+            }
     if layout.prescribed:
         metrics["moment_mismatch_Nm"] = ev.moment_miss
     if built._reference_data is not None:
@@ -1387,7 +1506,7 @@ def solve_nlp(built: BuiltNlp, warm_start: Solution | None = None) -> Solution:
         "backend": "ipopt",
         "return_status": ipopt_name,
         "iterations": iterations,
-        "wall_time_s": solve_wall,
+        "wall_time_s": solve_wall,  # replaced by the whole solve's time once checked
         "ipopt_wall_time_s": ipopt_wall,
         "build_time_s": built.build_time_s,
         "converged": status in (Status.OPTIMAL, Status.FEASIBLE),
@@ -1418,6 +1537,8 @@ def solve_nlp(built: BuiltNlp, warm_start: Solution | None = None) -> Solution:
         solve=solve,
         dense=dense,
     )
+    if built._solver is not None:
+        built._last = (solution, result, ubg)
     if solution.is_feasible_status:
         report = solution.check()
         if not report.passed:
@@ -1425,6 +1546,7 @@ def solve_nlp(built: BuiltNlp, warm_start: Solution | None = None) -> Solution:
             solution.status = Status.FAILED
             solution.message = f"IPOPT reported {ipopt_name}, but the answer fails its own check: {worst}"
             solution.solve["converged"] = False
+    solution.solve["wall_time_s"] = time.perf_counter() - solve_started
     return solution
 
 
@@ -1435,10 +1557,11 @@ def _objective_unit(problem) -> str:
     return "weighted sum of SI terms"
 
 
-def _balance_residual(samples: Samples, contacts: dict[str, Contact], problem) -> float:
+def _balance_residual(samples: Samples, problem) -> float:
+    """[N] the worst force-balance miss over the samples (SPEC section 2)."""
     p = samples.position
     total = np.zeros((len(samples), 2))
-    for name, f in samples.forces.items():
+    for f in samples.forces.values():
         total += f
     need = problem.body.mass * (samples.acceleration + np.array([0.0, problem.body.gravity]))
     return float(np.linalg.norm(total - need, axis=1).max(initial=0.0)) if len(p) else 0.0
@@ -1475,7 +1598,132 @@ def _message(built: BuiltNlp, status: Status, ipopt_name: str, iterations: int, 
     return f"{lead}; worst at the last iterate: " + "; ".join(text for _, text, _ in worst)
 
 
+def _pinned_switches(built: BuiltNlp, solution: Solution) -> list[tuple[int, float, str]]:
+    """Free phase switches that sit on a break of the path: (phase before, break s, side).
+
+    side "before": the switch is at the end of the earlier phase's piece (the optimum may
+    lie past the break, in the later phase's piece); "after": at the start of the later
+    phase's piece.
+    """
+    problem, layout = built.problem, built.layout
+    out = []
+    if not problem.search.switch_points or layout.prescribed:
+        return out
+    tol = 1e-7 * max(1.0, problem.path.s_max)
+    for j in range(len(layout.stages) - 1):
+        a, b = layout.stages[j], layout.stages[j + 1]
+        if a.phase == b.phase:
+            continue
+        t_switch = next(tr for tr in solution.transitions if tr["from"] == problem.phases[a.phase].name)
+        s = float(t_switch["s"])
+        if a.piece.index != b.piece.index:
+            out.append((a.phase, a.piece.end, "both"))
+        elif abs(s - a.piece.end) <= tol and a.piece.end < problem.s_stop - tol:
+            out.append((a.phase, a.piece.end, "before"))
+        elif abs(s - a.piece.start) <= tol and a.piece.start > problem.s_start + tol:
+            out.append((a.phase, a.piece.start, "after"))
+    return out
+
+
+def _moved_guide(problem, solution: Solution, k: int, s_break: float, into_later: bool) -> Trajectory:
+    """The solution's trajectory with phase k's switch moved across the break at s_break."""
+    traj = trajectory_from_solution(problem, solution)
+    span = 0.02 * max(problem.path.length, 1e-3)
+    if into_later:
+        # the break goes to phase k + 1: samples of phase k just before it change phase
+        lo = max(s_break - span, traj.s[traj.phase == k].min(initial=s_break) + 0.5 * span)
+        move = (traj.phase == k) & (traj.s > lo) & (traj.s <= s_break + 1e-12)
+        traj.phase[move] = k + 1
+    else:
+        hi = min(s_break + span, traj.s[traj.phase == k + 1].max(initial=s_break) - 0.5 * span)
+        move = (traj.phase == k + 1) & (traj.s >= s_break - 1e-12) & (traj.s < hi)
+        traj.phase[move] = k
+    traj.source = f"{solution.solver} with switch {problem.phases[k].name} moved across s = {s_break:.4g}"
+    return traj
+
+
+def _explore(problem, options: NlpOptions, built: BuiltNlp, solution: Solution) -> Solution:
+    """Local search over which side of a break each pinned switch lies (see solve_problem)."""
+    best, best_built = solution, built
+    tried: set[tuple[int, float, bool]] = set()
+    for _ in range(2 * len(problem.phases)):
+        improved = False
+        for k, s_break, side in _pinned_switches(best_built, best):
+            for into_later in ((True, False) if side == "both" else (side == "before",)):
+                if side == "before":
+                    into_later = False
+                elif side == "after":
+                    into_later = True
+                key = (k, round(s_break, 9), into_later)
+                if key in tried:
+                    continue
+                tried.add(key)
+                try:
+                    guide = _moved_guide(problem, best, k, s_break, into_later)
+                    candidate_built = _build_on(problem, options, guide)
+                    candidate = solve_nlp(candidate_built, None)
+                except McsynthError as exc:
+                    logger.info("moving switch %s across s = %.4g failed: %s", problem.phases[k].name, s_break, exc)
+                    continue
+                if candidate.is_feasible_status and candidate.objective["value"] < best.objective["value"] - 1e-9 * abs(
+                        best.objective["value"]):
+                    logger.info("switch %s moved across s = %.4g: %s %.6g -> %.6g", problem.phases[k].name, s_break,
+                                problem.objective.kind, best.objective["value"], candidate.objective["value"])
+                    best, best_built, improved = candidate, candidate_built, True
+                    break
+            if improved:
+                break
+        if not improved:
+            break
+    if best is not solution:
+        best.solve["explored_from"] = solution.objective["value"]
+    return best
+
+
+def _build_on(problem, options: NlpOptions, guide: Trajectory) -> BuiltNlp:
+    """build_nlp with a ready trajectory as guide (and default starting point)."""
+    started = time.perf_counter()
+    layout, cuts = make_layout(problem, guide, options.nodes_per_phase)
+    _check_clearance(problem, layout)
+    built = BuiltNlp()
+    built.problem, built.options, built.layout, built.cuts, built.guide = problem, options, layout, cuts, guide
+    try:
+        _assemble(built)
+    except SolverError:
+        raise
+    except (RuntimeError, NotImplementedError) as exc:
+        raise SolverError(f"building the NLP failed: {' '.join(str(exc).split())[:300]}") from exc
+    built.build_time_s = time.perf_counter() - started
+    return built
+
+
 def solve_problem(problem, options: NlpOptions | None = None, warm_start: Solution | None = None) -> Solution:
-    """Build and solve the NLP of a problem in one call (the stages placed on the warm start)."""
+    """Build and solve the NLP of a problem in one call.
+
+    The stages are placed on the warm start (else on the built-in guess). With
+    ``options.multistart`` and a warm start, the NLP is also built and solved from the
+    built-in guess, and the better of the two feasible answers is kept (its
+    ``solve["starts"]`` lists both). With ``options.explore_breaks`` (default), every
+    free phase switch that the answer leaves on a break of the path, where the layout
+    pins it, is tried on the other side of the break (stages placed again on the answer,
+    with a sliver of it given to the other phase), and any improvement is kept.
+    """
+    if options is None:
+        options = NlpOptions.from_problem(problem)
     built = build_nlp(problem, options, guide=warm_start if problem.motion is None else None)
-    return solve_nlp(built, warm_start)
+    solution = solve_nlp(built, warm_start)
+    if options.multistart and warm_start is not None and problem.motion is None:
+        other_built = build_nlp(problem, options)
+        other = solve_nlp(other_built, None)
+        starts = [
+            {"start": s.solve["warm_start"], "status": s.status.value, "objective": s.objective["value"]}
+            for s in (solution, other)
+        ]
+        if other.is_feasible_status and (
+            not solution.is_feasible_status or other.objective["value"] < solution.objective["value"]
+        ):
+            solution, built = other, other_built
+        solution.solve["starts"] = starts
+    if options.explore_breaks and solution.is_feasible_status:
+        solution = _explore(problem, options, built, solution)
+    return solution

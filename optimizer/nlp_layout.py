@@ -9,18 +9,23 @@ several where it holds a cut:
   speed are plain node constraints;
 - a break of a piecewise path: every stage lies on one analytic *piece* (a
   straight line or a circular blend of a rounded polyline, a segment of a
-  polyline, or the whole of a smooth path), because p'' jumps where a rounded
-  polyline's blend begins or ends (the path is only C1) and a constraint that
-  jumps stalls IPOPT. The stage ends at the break with its s fixed there;
+  polyline, a knot interval of a spline, or the whole of an arc or sinusoid),
+  because p'' jumps where a rounded polyline's blend begins or ends (the path is
+  only C1) and a constraint that jumps stalls IPOPT; on a spline (C2) the cut only
+  keeps each stage's expressions one polynomial. The stage ends at the break with
+  its s fixed there;
 - a corner of a polyline with a declared corner rule (SPEC section 10.3): a
   break where the link between the stages applies the rule's velocity jump.
 
 Where a cut falls relative to the (free) phase switches is read from a guide
-trajectory, the warm start or a cold guess; the NLP keeps that order.
+trajectory, the warm start or a cold guess; the NLP keeps that order (and
+:func:`optimizer.nlp.solve_problem` tries the other side of any break where the
+answer leaves a switch pinned).
 
-This module is numeric only (numpy): trajectories (a motion sampled in time),
-the cold guess, the layout, and the per-stage starting values that
-:mod:`optimizer.nlp` turns into IPOPT's initial point.
+This module holds the numeric side (numpy): trajectories (a motion sampled in
+time), the cold guess, the path pieces (also as CasADi expressions), the layout,
+and the per-stage starting values that :mod:`optimizer.nlp` turns into IPOPT's
+initial point.
 """
 
 from __future__ import annotations
@@ -35,7 +40,7 @@ import numpy as np
 from models.contacts import Contact
 from models.errors import McsynthError, SolverError
 from models.force_rows import phase_rows
-from models.paths import Corner, Polyline, RoundedPolyline
+from models.paths import Corner, CubicSpline, Polyline, RoundedPolyline
 from models.single_contact import attack_denominator, path_acceleration
 
 logger = logging.getLogger(__name__)
@@ -299,23 +304,189 @@ def fill_guess_physics(problem, traj: Trajectory) -> None:
     traj.tension = tension
 
 
-def cold_trajectory(problem) -> Trajectory:
-    """A simple guess of a free motion, made without any planner.
+def _carrying_runs(
+    problem, k: int, s_grid: np.ndarray, b_grid: np.ndarray, margin: float
+) -> list[tuple[float, float, float]]:
+    """Stretches of path where phase k's one contact can carry the CoM alone.
 
-    ``b = sdot^2`` is piecewise linear in s through the known states (start, apexes,
-    end; a free speed gets a nominal one, ``sqrt(g L) / 2`` for a path of length L
-    unless apex or boundary speeds say otherwise), so each piece has a constant path
-    acceleration and a closed-form time. Phase switches are the given ``s_end``, else
-    midway between apexes, else evenly spread. Then :func:`fill_guess_physics`.
+    At each grid point: |sin(angle of attack)| > ``margin`` (SPEC section 4) and the
+    single-contact force of the closed-form motion at the guessed ``b`` inside its force
+    set. Returns maximal runs (s_lo, s_hi, sign) of constant attack sign.
+    """
+    contact = problem.contacts[problem.phases[k].contacts[0]]
+    p, dp, ddp = (np.atleast_2d(a) for a in problem.path.evaluate(s_grid))
+    try:
+        d = np.asarray(attack_denominator(p, dp, contact), dtype=float)
+    except McsynthError:
+        return []
+    ok = np.abs(d) > margin
+    if ok.any():
+        try:
+            rows = phase_rows(p[ok], dp[ok], ddp[ok], [contact], problem.body.mass, problem.body.gravity)
+            margins = rows.c0 + rows.cb * b_grid[ok, None]
+            ok_force = np.all(margins >= 0.0, axis=1)
+            ok[np.flatnonzero(ok)[~ok_force]] = False
+        except McsynthError:
+            ok[:] = False
+    runs = []
+    j = 0
+    n = len(s_grid)
+    while j < n:
+        if not ok[j]:
+            j += 1
+            continue
+        i = j
+        while j + 1 < n and ok[j + 1] and np.sign(d[j + 1]) == np.sign(d[i]):
+            j += 1
+        if j > i:
+            runs.append((float(s_grid[i]), float(s_grid[j]), float(np.sign(d[i]))))
+        j += 1
+    return runs
+
+
+def _place_one_contact_phases(problem, switches: list[float], s_anchor, b_anchor) -> list[float]:
+    """Move free switch points so that each one-contact phase without an apex lies on a
+    stretch where its contact can carry the CoM (:func:`_carrying_runs`): the longest
+    such stretch, nearest the first guess. Phases with an apex keep their place."""
+    if not problem.search.switch_points:
+        return switches
+    s0, s1 = problem.s_start, problem.s_stop
+    n = len(problem.phases)
+    span = s1 - s0
+    grid = np.linspace(s0, s1, 801)
+    b_grid = np.interp(grid, s_anchor, b_anchor)
+    out = list(switches)
+    for k, phase in enumerate(problem.phases):
+        if len(phase.contacts) != 1 or phase.apex is not None:
+            continue
+        lo = s0 + span * 0.1 * k  # leave every earlier phase a little room
+        hi = s1 - span * 0.1 * (n - 1 - k)
+        window = (grid >= lo) & (grid <= hi)
+        runs = _carrying_runs(problem, k, grid[window], b_grid[window], 0.05)
+        if not runs:
+            continue
+        a = out[k - 1] if k > 0 else s0
+        b = out[k] if k < n - 1 else s1
+        centre, length = 0.5 * (a + b), b - a
+        best = max(runs, key=lambda r: (r[1] - r[0], -abs(0.5 * (r[0] + r[1]) - centre)))
+        r_lo, r_hi = best[0] + 0.1 * (best[1] - best[0]), best[1] - 0.1 * (best[1] - best[0])
+        if r_hi - r_lo > length:
+            mid = min(max(centre, r_lo + 0.5 * length), r_hi - 0.5 * length)
+            r_lo, r_hi = mid - 0.5 * length, mid + 0.5 * length
+        if k > 0:
+            out[k - 1] = r_lo
+        if k < n - 1:
+            out[k] = r_hi
+    gap = span * 1e-3
+    for k in range(n - 1):
+        lo = (out[k - 1] if k else s0) + gap
+        out[k] = min(max(out[k], lo), s1 - gap * (n - 1 - k))
+    return out
+
+
+#: Grid points of the cold guess along the path.
+GUESS_POINTS = 2001
+
+
+def one_contact_curve(problem, k: int, grid: np.ndarray, s_from: float, b_from: float) -> np.ndarray:
+    """``b = sdot^2`` (N,) of phase k's one-contact motion through ``(s_from, b_from)``.
+
+    With one contact, ``u = ua(s) + ub(s) b + um(s) m_y`` (SPEC section 4) and
+    ``db/ds = 2 u``, a linear ODE in b, integrated both ways from ``s_from`` with the
+    trapezoidal rule (implicit in b, so stable). NaN where the curve stops: b <= 0 (the
+    CoM turns back), or the angle of attack too close to zero. A moment given over time
+    is left out of this guess.
+    """
+    contact = problem.contacts[problem.phases[k].contacts[0]]
+    p, dp, ddp = (np.atleast_2d(a) for a in problem.path.evaluate(grid))
+    out = np.full(len(grid), np.nan)
+    try:
+        d = np.asarray(attack_denominator(p, dp, contact), dtype=float)
+    except McsynthError:
+        return out
+    ok = np.abs(d) > 1e-3
+    ua = np.zeros(len(grid))
+    ub = np.zeros(len(grid))
+    m = problem.moment
+    m_y = moment_values(problem, grid, np.zeros(len(grid))) if (m is not None and m.over == "s") else 0.0 * grid
+    if ok.any():
+        rows = phase_rows(p[ok], dp[ok], ddp[ok], [contact], problem.body.mass, problem.body.gravity)
+        a, b, c = rows.u_single
+        ua[ok] = a + c * m_y[ok]
+        ub[ok] = b
+    j0 = int(np.clip(np.searchsorted(grid, s_from), 0, len(grid) - 1))
+    if not ok[j0]:
+        return out
+    # Start exactly at (s_from, b_from): step from there to the neighbouring grid points.
+    for direction in (1, -1):
+        s_prev, b_prev = s_from, b_from
+        al_prev, be_prev = np.interp(s_from, grid, ua), np.interp(s_from, grid, ub)
+        j = j0 if direction == 1 else j0 - 1
+        if direction == 1 and grid[j] < s_from:
+            j += 1
+        while 0 <= j < len(grid) and ok[j]:
+            h = grid[j] - s_prev
+            denominator = 1.0 - h * ub[j]
+            if abs(denominator) < 1e-12:
+                break
+            b_new = (b_prev * (1.0 + h * be_prev) + h * (al_prev + ua[j])) / denominator
+            if not b_new > 0.0:
+                break
+            out[j] = b_new
+            s_prev, b_prev, al_prev, be_prev = grid[j], b_new, ua[j], ub[j]
+            j += direction
+    return out
+
+
+def _crossing(grid: np.ndarray, a: np.ndarray, b: np.ndarray, lo: float, hi: float) -> float | None:
+    """s in (lo, hi) where two curves cross (the one nearest the middle), else None."""
+    inside = (grid > lo) & (grid < hi) & np.isfinite(a) & np.isfinite(b)
+    idx = np.flatnonzero(inside)
+    if idx.size < 2:
+        return None
+    diff = a[idx] - b[idx]
+    hits = []
+    for i in range(idx.size - 1):
+        if idx[i + 1] != idx[i] + 1:
+            continue
+        d0, d1 = diff[i], diff[i + 1]
+        if d0 == 0.0 or d0 * d1 < 0.0:
+            w = 0.0 if d0 == d1 else d0 / (d0 - d1)
+            hits.append(grid[idx[i]] + w * (grid[idx[i + 1]] - grid[idx[i]]))
+    if not hits:
+        return None
+    middle = 0.5 * (lo + hi)
+    return float(min(hits, key=lambda s: abs(s - middle)))
+
+
+def cold_trajectory(problem) -> Trajectory:
+    """A guess of a free motion made without any planner (SPEC sections 4, 5).
+
+    On a grid along the path, ``b = sdot^2`` is:
+
+    - in a one-contact phase with an apex, the phase's own curve through its apex state
+      (:func:`one_contact_curve`); neighbouring such phases switch where their curves
+      cross, as the thesis's walking planner does (T3.1);
+    - elsewhere, piecewise linear in s through the known states (start, apexes, end; a
+      free speed gets a nominal one, ``sqrt(g L) / 2`` for a path of length L unless
+      apex or boundary speeds say otherwise); a one-contact phase without an apex is
+      first placed where its contact can carry the CoM (:func:`_place_one_contact_phases`).
+
+    Other switch points are the given ``s_end``, else midway between apexes, else
+    evenly spread. Time follows from ``dt = ds / sdot`` (exact for b linear between grid
+    points, so a start or an end at rest takes a finite time). Then
+    :func:`fill_guess_physics`.
     """
     s0, s1 = problem.s_start, problem.s_stop
-    apex_s = [_guess_apex_s(problem, k) for k in range(len(problem.phases))]
+    n_phases = len(problem.phases)
+    apex_s = [_guess_apex_s(problem, k) for k in range(n_phases)]
     switches = _guess_switches(problem, apex_s)
     given = [problem.start.speed, problem.end.speed] + [
         p.apex.speed for p in problem.phases if p.apex is not None
     ]
     positive = [v for v in given if v is not None and v > 0]
-    nominal = float(np.mean(positive)) if positive else 0.5 * math.sqrt(problem.body.gravity * max(problem.path.length, 0.1))
+    nominal = (float(np.mean(positive)) if positive
+               else 0.5 * math.sqrt(problem.body.gravity * max(problem.path.length, 0.1)))
     anchors: list[tuple[float, float]] = []
 
     def add(s: float, speed: float | None) -> None:
@@ -338,35 +509,45 @@ def cold_trajectory(problem) -> Trajectory:
     b_anchor = np.array([a[1] for a in lifted])
     keep = np.concatenate([[True], np.diff(s_anchor) > 1e-12])
     s_anchor, b_anchor = s_anchor[keep], b_anchor[keep]
+    switches = _place_one_contact_phases(problem, switches, s_anchor, b_anchor)
 
-    per_piece = 400
-    s_all, t_all, u_all = [np.array([s_anchor[0]])], [np.array([0.0])], []
-    t_end = 0.0
-    for j in range(len(s_anchor) - 1):
-        sa, sb, ba, bb = s_anchor[j], s_anchor[j + 1], b_anchor[j], b_anchor[j + 1]
-        k_slope = (bb - ba) / (sb - sa)
-        ss = np.linspace(sa, sb, per_piece + 1)[1:]
-        bs = np.maximum(ba + k_slope * (ss - sa), 0.0)
-        if abs(k_slope) > 1e-12:
-            tt = t_end + 2.0 * (np.sqrt(bs) - math.sqrt(max(ba, 0.0))) / k_slope
-        else:
-            tt = t_end + (ss - sa) / math.sqrt(ba)
-        s_all.append(ss)
-        t_all.append(tt)
-        u_all.append(np.full(per_piece, 0.5 * k_slope))
-        t_end = float(tt[-1])
-    s_grid = np.concatenate(s_all)
-    t_grid = np.concatenate(t_all)
-    u_grid = np.concatenate([[u_all[0][0]], *u_all])
-    b_grid = np.interp(s_grid, s_anchor, b_anchor)
-    phase = np.searchsorted(np.array(switches), s_grid, side="left").astype(int)
+    grid = np.linspace(s0, s1, GUESS_POINTS)
+    b_grid = np.interp(grid, s_anchor, b_anchor)
+    curves: dict[int, np.ndarray] = {}
+    for k, phase in enumerate(problem.phases):
+        if len(phase.contacts) == 1 and apex_s[k] is not None and s0 <= apex_s[k] <= s1:
+            b_apex = _speed_to_sdot(problem, apex_s[k], phase.apex.speed) ** 2
+            if b_apex > 0:
+                curves[k] = one_contact_curve(problem, k, grid, apex_s[k], b_apex)
+    if problem.search.switch_points:
+        for k in range(n_phases - 1):
+            if k in curves and k + 1 in curves:
+                s_cross = _crossing(grid, curves[k], curves[k + 1], apex_s[k], apex_s[k + 1])
+                if s_cross is not None:
+                    switches[k] = s_cross
+        gap = (s1 - s0) * 1e-3
+        for k in range(n_phases - 1):
+            lo = (switches[k - 1] if k else s0) + gap
+            switches[k] = min(max(switches[k], lo), s1 - gap * (n_phases - 1 - k))
+    phase = np.minimum(np.searchsorted(np.array(switches), grid, side="left"), n_phases - 1).astype(int)
+    for k, curve in curves.items():
+        use = (phase == k) & np.isfinite(curve)
+        b_grid[use] = curve[use]
+    b_grid = np.maximum(b_grid, 0.0)
+    root = np.sqrt(b_grid)
+    ds = np.diff(grid)
+    both = root[:-1] + root[1:]
+    floor = 1e-3 * max(float(root.max(initial=0.0)), 1e-3)
+    dt = 2.0 * ds / np.maximum(both, floor)
+    t_grid = np.concatenate([[0.0], np.cumsum(dt)])
+    u_grid = 0.5 * np.gradient(b_grid, grid)
     traj = Trajectory(
         t=t_grid,
-        s=s_grid,
-        sdot=np.sqrt(np.maximum(b_grid, 0.0)),
+        s=grid,
+        sdot=root,
         u=u_grid,
-        tension=np.full(t_grid.shape, np.nan),
-        phase=np.minimum(phase, len(problem.phases) - 1),
+        tension=np.full(grid.shape, np.nan),
+        phase=phase,
         positions=_problem_positions(problem),
         source="cold",
     )
@@ -400,8 +581,8 @@ class Piece:
     """One analytic piece of the path, ``s in [start, end]`` (SPEC section 3).
 
     kind "line": ``p = origin + tangent (s - start)``; "arc": ``p = center + r e(phi)``,
-    ``phi = phi0 + sense (s - start) / r``; "smooth": the path's own expressions (arc,
-    sinusoid, spline: no break inside).
+    ``phi = phi0 + sense (s - start) / r``; "cubic": ``p = sum_j coeffs[j] (s - start)^j``
+    (a knot interval of a spline); "smooth": the path's own expressions (arc, sinusoid).
     """
 
     index: int
@@ -414,6 +595,7 @@ class Piece:
     radius: float = 0.0
     phi0: float = 0.0
     sense: float = 1.0
+    coeffs: np.ndarray | None = None
 
     def numeric(self, path, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """p, p', p'' (N, 2) on this piece (extended beyond its ends, as its formula goes)."""
@@ -424,6 +606,10 @@ class Piece:
         if self.kind == "line":
             n = len(s)
             return self.origin + np.outer(s - self.start, self.tangent), np.tile(self.tangent, (n, 1)), np.zeros((n, 2))
+        if self.kind == "cubic":
+            d = (s - self.start)[:, None]
+            c0, c1, c2, c3 = self.coeffs
+            return ((c3 * d + c2) * d + c1) * d + c0, (3 * c3 * d + 2 * c2) * d + c1, 6 * c3 * d + 2 * c2
         phi = self.phi0 + self.sense * (s - self.start) / self.radius
         e = np.column_stack([np.cos(phi), np.sin(phi)])
         return self.center + self.radius * e, self.sense * np.column_stack([-e[:, 1], e[:, 0]]), -e / self.radius
@@ -436,6 +622,10 @@ class Piece:
             (ox, oz), (tx, tz) = (float(v) for v in self.origin), (float(v) for v in self.tangent)
             d = s - self.start
             return ca.vertcat(ox + tx * d, oz + tz * d), ca.DM([tx, tz]), ca.DM.zeros(2)
+        if self.kind == "cubic":
+            d = s - self.start
+            c0, c1, c2, c3 = (ca.DM(c.tolist()) for c in self.coeffs)
+            return ((c3 * d + c2) * d + c1) * d + c0, (3 * c3 * d + 2 * c2) * d + c1, 6 * c3 * d + 2 * c2
         phi = self.phi0 + self.sense * (s - self.start) / self.radius
         c, sn = ca.cos(phi), ca.sin(phi)
         cx, cz = (float(v) for v in self.center)
@@ -471,6 +661,17 @@ def path_pieces(path) -> list[Piece]:
             else:
                 p_a, t_a = (np.asarray(v, dtype=float) for v in path.evaluate(a)[:2])
                 out.append(Piece(len(out), a, b, "line", p_a, t_a / np.linalg.norm(t_a)))
+        return out
+    if isinstance(path, CubicSpline):
+        # Each knot interval is one cubic: p, p' and p'' at its start, and the constant
+        # third derivative from the change of p'' across it, give its coefficients.
+        knots = np.asarray(path.knots, dtype=float)
+        p, dp, ddp = (np.atleast_2d(v) for v in path.evaluate(knots))
+        out = []
+        for j in range(len(knots) - 1):
+            h = knots[j + 1] - knots[j]
+            coeffs = np.array([p[j], dp[j], 0.5 * ddp[j], (ddp[j + 1] - ddp[j]) / (6.0 * h)])
+            out.append(Piece(j, float(knots[j]), float(knots[j + 1]), "cubic", coeffs=coeffs))
         return out
     return [Piece(0, 0.0, float(path.s_max), "smooth")]
 
@@ -674,7 +875,7 @@ def _attack_sign(problem, traj: Trajectory, k: int, t0: float, t1: float, contac
         return 1.0
     total = float(np.sum(d))
     if np.any(np.sign(d) != np.sign(total)):
-        logger.warning(
+        logger.info(
             "phase %s: the angle of attack changes sign along the starting trajectory; keeping the sign %+d",
             problem.phases[k].name, 1 if total >= 0 else -1,
         )

@@ -131,42 +131,45 @@ def dense_states(vals: StageValues, per_interval: int, hermite_simpson: bool):
     """
     n = len(vals.t)
     k = per_interval
-    frac = np.arange(k) / k
-    out_t, out_s, out_v, out_u, out_f, out_i = [], [], [], [], [], []
-    for i in range(n - 1):
-        h = vals.t[i + 1] - vals.t[i]
-        tau = frac * h
-        if hermite_simpson:
-            v0, vm, v1 = vals.sdot[i], vals.sdot_mid[i], vals.sdot[i + 1]
-            u0, um, u1 = vals.u[i], vals.u_mid[i], vals.u[i + 1]
+    frac = np.arange(k) / k  # (K,)
+    h = np.diff(vals.t)[:, None]  # (n - 1, 1)
+    tau = frac[None, :] * h
+    safe_h = np.where(h > 0, h, 1.0)
 
-            def integral(x0, f0, fm, f1):
-                return (x0 + f0 * tau + (-3 * f0 + 4 * fm - f1) * tau**2 / (2 * h)
-                        + (2 * f0 - 4 * fm + 2 * f1) * tau**3 / (3 * h * h))
+    def first(a):
+        return np.asarray(a, dtype=float)[:-1, None]
 
-            s = integral(vals.s[i], v0, vm, v1)
-            v = integral(v0, u0, um, u1)
-            u = _quadratic(u0, um, u1, frac)
-            f = _quadratic(vals.tension[i], vals.tension_mid[i], vals.tension[i + 1], frac)
-        else:
-            v0, v1, u0, u1 = vals.sdot[i], vals.sdot[i + 1], vals.u[i], vals.u[i + 1]
-            s = vals.s[i] + v0 * tau + (v1 - v0) * tau**2 / (2 * h) if h > 0 else np.full(k, vals.s[i])
-            v = v0 + u0 * tau + (u1 - u0) * tau**2 / (2 * h) if h > 0 else np.full(k, v0)
-            u = u0 + (u1 - u0) * frac
-            f = vals.tension[i] + (vals.tension[i + 1] - vals.tension[i]) * frac
-        out_t.append(vals.t[i] + tau)
-        out_s.append(s)
-        out_v.append(v)
-        out_u.append(u)
-        out_f.append(f)
-        out_i.append(np.full(k, i))
-    out_t.append(vals.t[-1:])
-    out_s.append(vals.s[-1:])
-    out_v.append(vals.sdot[-1:])
-    out_u.append(vals.u[-1:])
-    out_f.append(vals.tension[-1:])
-    out_i.append(np.array([n - 2 if n > 1 else 0]))
-    return tuple(np.concatenate(a) for a in (out_t, out_s, out_v, out_u, out_f, out_i))
+    def second(a):
+        return np.asarray(a, dtype=float)[1:, None]
+
+    if hermite_simpson:
+        def integral(x0, f0, fm, f1):
+            return (x0 + f0 * tau + (-3 * f0 + 4 * fm - f1) * tau**2 / (2 * safe_h)
+                    + (2 * f0 - 4 * fm + 2 * f1) * tau**3 / (3 * safe_h**2))
+
+        v0, vm, v1 = first(vals.sdot), vals.sdot_mid[:, None], second(vals.sdot)
+        u0, um, u1 = first(vals.u), vals.u_mid[:, None], second(vals.u)
+        s = integral(first(vals.s), v0, vm, v1)
+        v = integral(v0, u0, um, u1)
+        u = _quadratic(u0, um, u1, frac[None, :])
+        f = _quadratic(first(vals.tension), vals.tension_mid[:, None], second(vals.tension), frac[None, :])
+    else:
+        v0, v1, u0, u1 = first(vals.sdot), second(vals.sdot), first(vals.u), second(vals.u)
+        s = first(vals.s) + v0 * tau + (v1 - v0) * tau**2 / (2 * safe_h)
+        v = v0 + u0 * tau + (u1 - u0) * tau**2 / (2 * safe_h)
+        u = u0 + (u1 - u0) * frac[None, :]
+        f = first(vals.tension) + (second(vals.tension) - first(vals.tension)) * frac[None, :]
+    t = first(vals.t) + tau
+    interval = np.repeat(np.arange(n - 1), k).reshape(n - 1, k)
+    last = max(n - 2, 0)
+    return (
+        np.concatenate([t.ravel(), vals.t[-1:]]),
+        np.concatenate([s.ravel(), vals.s[-1:]]),
+        np.concatenate([v.ravel(), vals.sdot[-1:]]),
+        np.concatenate([u.ravel(), vals.u[-1:]]),
+        np.concatenate([f.ravel(), vals.tension[-1:]]),
+        np.concatenate([interval.ravel(), [last]]),
+    )
 
 
 def node_points(vals: StageValues) -> tuple[np.ndarray, ...]:
@@ -274,10 +277,14 @@ def worst_constraints(constraints, g: np.ndarray, limit: int = 4) -> list[tuple[
 
 
 def describe_point_block(block, i: int) -> str:
+    """Where entry i of a constraint block lies: 'node 3 of phase takeoff', ..."""
     point = float(block.points[i]) if block.points is not None else -1.0
-    where = f"phase {block.phase}" if block.stage == block.phase else f"stage {block.stage} (phase {block.phase})"
     if block.phase is None:
         return block.name
+    if block.stage is None or block.stage == block.phase:
+        where = f"phase {block.phase}"
+    else:
+        where = f"stage {block.stage} (phase {block.phase})"
     if point < 0:
         return where
     if abs(point - round(point)) < 1e-9:

@@ -104,11 +104,24 @@ def _moment_function(problem: Problem) -> Callable[[float], float]:
         value = float(m.value)
         return lambda s: value
     if m.over == "s":
-        return lambda s: float(m.value_at(s))
+        def table(s: float) -> float:
+            return float(m.value_at(s))
+
+        # one spline call for many knots (the tabulated stepper, the samples): see _moment_values
+        table.vectorized = lambda s: np.asarray(m.value_at(s), float)
+        return table
     raise SolverError(
         "the recursion baseline takes moments as a constant or a table over s; "
         "moment.over = \"t\" needs the NLP (--solver nlp)"
     )
+
+
+def _moment_values(moment: Callable[[float], float], s: np.ndarray) -> np.ndarray:
+    """m_y [N m] at many s at once: one call where the moment function offers it, else one per point."""
+    vectorized = getattr(moment, "vectorized", None)
+    if vectorized is not None:
+        return np.asarray(vectorized(np.asarray(s, float)), float).reshape(np.shape(s))
+    return np.array([moment(x) for x in np.asarray(s, float)], float).reshape(np.shape(s))
 
 
 # --------------------------------------------------------------------------- accelerations
@@ -154,7 +167,7 @@ def single_contact_table(problem: Problem, contact: Contact, moment: Callable[[f
     gap = 1e-9
     knots = np.unique(np.concatenate([np.linspace(lo, hi, points), [b - gap for b in breaks], breaks]))
     p, dp, ddp = path.evaluate(knots)
-    mom = np.array([moment(x) for x in knots])
+    mom = _moment_values(moment, knots)
     n0, n1, d = (np.asarray(v, float) * np.ones(len(knots)) for v in
                  acceleration_terms(p, dp, ddp, contact, mass, g, mom))
     scale = np.linalg.norm(contact.position - p, axis=1) * np.linalg.norm(dp, axis=1)
@@ -252,42 +265,31 @@ class SpeedCap:
 
 def speed_cap(
     problem: Problem, contacts: tuple[Contact, Contact], moment: Callable[[float], float],
-    anchor: float, horizon: float, points: int = 601, b_ceiling: float = 100.0, safety: float = 0.95,
+    anchor: float, horizon: float, points: int = 1201, b_ceiling: float = 100.0, safety: float = 0.95,
 ) -> SpeedCap:
     """The controllable (or, integrating backward, reachable) speed bound of a two-contact phase.
 
-    On a grid from the horizon back to the anchor, each stage keeps the largest b_i for which
-    some (u_i, f_t,i) satisfies every force row and the tension bounds and moves to a state
-    below the next stage's bound, b_{i+1} = b_i + 2 u_i ds (SPEC section 8): a small LP in
-    (u, b, f_t) per stage. A phase integrated from ``anchor`` towards ``horizon`` that stays
-    below this bound can always go on; one that rises above it must leave its force sets
-    before the horizon (the fastest greedy choice does exactly that on a tight bend). The bound
-    is scaled by ``safety`` < 1: the stages hold u over a grid step, the integrator does not.
+    On a grid between the anchor and the horizon, the largest b = s_dot^2 at each point from
+    which some sequence of feasible (u, f_t) carries the state to the horizon (any speed there),
+    moving along b_{i+1} = b_i + 2 u_i ds: the controllable sets of the fixed-geometry band
+    (:func:`optimizer.band.reachability`, SPEC section 8) for a forward phase, the reachable
+    sets from the horizon for a phase integrated backward. A phase that stays below this
+    bound can always go on; one that rises above it must leave its force sets before the
+    horizon (the fastest greedy choice does exactly that on a tight bend). The bound is scaled
+    by ``safety`` < 1: the stages hold u over a grid step, the integrator does not.
     """
-    from scipy.optimize import linprog
+    from optimizer.band import reachability, stages_from_rows
 
     path, mass, g = problem.path, problem.body.mass, problem.body.gravity
-    grid = np.linspace(horizon, anchor, points)  # from the horizon back to the anchor
+    forward = horizon > anchor
+    grid = np.linspace(min(anchor, horizon), max(anchor, horizon), points)
     p, dp, ddp = path.evaluate(grid)
     rows = phase_rows(p, dp, ddp, contacts, mass, g, s=grid)
-    bounds_t = problem.limits.tension or (None, None)
-    b_max = np.empty(points)
-    b_max[0] = b_ceiling
-    for i in range(1, points):
-        ds = grid[i - 1] - grid[i]  # signed step from stage i towards stage i-1 (towards the horizon)
-        m = moment(grid[i])
-        # variables (u, b, f): rows  -(cu u + cb b + ct f) <= c0 + cm m
-        A = -np.column_stack([rows.cu[i], rows.cb[i], rows.ct[i]])
-        rhs = rows.c0[i] + rows.cm[i] * m
-        # next state: 0 <= b + 2 u ds <= b_max[i-1]
-        A = np.vstack([A, [2 * ds, 1.0, 0.0], [-2 * ds, -1.0, 0.0]])
-        rhs = np.concatenate([rhs, [b_max[i - 1], 0.0]])
-        res = linprog([0.0, -1.0, 0.0], A_ub=A, b_ub=rhs,
-                      bounds=[(None, None), (0.0, b_ceiling), bounds_t], method="highs")
-        b_max[i] = res.x[1] if res.status == 0 else -1.0
-    order = np.argsort(grid)
-    return SpeedCap(grid[order], safety * b_max[order])
-
+    stages = stages_from_rows([rows], [_moment_values(moment, grid)], np.zeros(points),
+                              np.full(points, b_ceiling), mass * g, problem.limits.tension)
+    _, reach, control = reachability(stages, np.diff(grid))
+    bound = (control if forward else reach)[:, 1]
+    return SpeedCap(grid, safety * np.where(np.isfinite(bound), bound, -1.0))
 
 
 # --------------------------------------------------------------------------- corners
@@ -453,7 +455,7 @@ def _samples(
         s_eval = np.clip(s_eval, 0.0, path.s_max)
         u = np.empty_like(s)
         tension = np.full_like(s, np.nan)
-        mom = np.array([moment(x) for x in s_eval])
+        mom = _moment_values(moment, s_eval)
         p, dp, ddp = path.evaluate(s_eval)
         if len(contacts) == 1:
             u = np.asarray(path_acceleration(p, dp, ddp, sd * sd, contacts[0], mass, g, mom, s=s_eval), float)
@@ -583,6 +585,28 @@ def _speed_to_sdot(problem: Problem, s: float, speed: float) -> float:
     return speed / float(np.linalg.norm(problem.path.tangent(s)))
 
 
+#: a transition closer than this [m of s] to a polyline corner is moved just before it
+CORNER_SNAP = 1e-9
+#: how far before the corner it then lies [m of s]
+CORNER_SETBACK = 1e-7
+
+
+def _off_corner(problem: Problem, tr: Transition, before: Curve) -> Transition:
+    """A transition that falls on a corner's velocity jump is ambiguous (which side of the jump
+    switches contacts?): switch just before the corner, on the incoming curve, so that the next
+    phase crosses the corner by its own contact's rule and the jump stays in the samples."""
+    path = problem.path
+    if not isinstance(path, Polyline):
+        return tr
+    for c in path.corners():
+        if abs(tr.s - c.s) < CORNER_SNAP:
+            s_new = c.s - CORNER_SETBACK
+            m = before.s < c.s - 0.5 * CORNER_SETBACK
+            sdot = float(np.interp(s_new, before.s[m], before.sdot[m]))
+            return Transition(s_new, sdot, tr.polyfit_s, tr.polyfit_sdot, tr.disagreement, tr.polyfit_poor)
+    return tr
+
+
 def plan_walking(problem: Problem, epsilon: float | None = None, compiled: bool = True) -> RecursionPlan:
     """Thesis chapter 3: one curve per step from its apex, transitions between neighbours.
 
@@ -620,7 +644,7 @@ def plan_walking(problem: Problem, epsilon: float | None = None, compiled: bool 
     bounds = [(curves[0].s[0], (curves[0].s[0], curves[0].sdot[0]))]
     for k in range(n - 1):
         a, b = curves[k], curves[k + 1]
-        tr = find_transition(a.s, a.sdot, b.s, b.sdot, names=(a.label, b.label))
+        tr = _off_corner(problem, find_transition(a.s, a.sdot, b.s, b.sdot, names=(a.label, b.label)), a)
         transitions.append(tr)
         bounds.append((tr.s, (tr.s, tr.sdot)))
     bounds.append((curves[-1].s[-1], (curves[-1].s[-1], curves[-1].sdot[-1])))

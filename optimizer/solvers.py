@@ -40,9 +40,42 @@ def _recursion(problem: Problem, args: argparse.Namespace) -> SolveOutput:
     return SolveOutput(result.solution, curves=result.curve_dicts(problem))
 
 
+def _baseline_switch_points(problem: Problem) -> list[float]:
+    """Switch points for a fixed-geometry solve of a problem that leaves them free: the
+    recursion baseline's transitions."""
+    from optimizer.recursion import plan
+
+    baseline = plan(problem).solution
+    if len(baseline.transitions) != len(problem.phases) - 1:
+        raise SolverError(
+            "the qp solver needs fixed switch points; this problem frees them and the recursion baseline, "
+            f"which would supply them, found none ({baseline.message}); give --switch-s"
+        )
+    return [float(tr["s"]) for tr in baseline.transitions]
+
+
+def _qp(problem: Problem, args: argparse.Namespace) -> SolveOutput:
+    from optimizer.fixed_geometry import solve_fixed_geometry
+
+    objective = getattr(args, "objective", None)
+    if objective is None:
+        objective = {"effort": "effort", "tension": "tension"}.get(problem.objective.kind, "feasibility")
+        if objective == "tension" and problem.motion is None:
+            objective = "feasibility"
+    switch_s = getattr(args, "switch_s", None)
+    free = problem.search.switch_points and problem.motion is None
+    if free and switch_s is None:
+        switch_s = _baseline_switch_points(problem)
+        log.info("switch points from the recursion baseline: %s", switch_s)
+    solution = solve_fixed_geometry(problem, objective=objective, grid_points=getattr(args, "grid_points", None),
+                                    switch_s=switch_s if free else None)
+    return SolveOutput(solution)
+
+
 #: name -> (function, one line of help); filled at import, in order of preference
 SOLVERS: dict[str, tuple[SolverFunction, str]] = {
     "recursion": (_recursion, "the thesis's phase-curve recursion baseline (SPEC section 5)"),
+    "qp": (_qp, "the fixed-geometry LP/QP with the exact feasible band (SPEC section 8)"),
 }
 
 

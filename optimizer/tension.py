@@ -230,6 +230,8 @@ def eliminate_tension(
     pos = ct > CT_ZERO * scale
     neg = ct < -CT_ZERO * scale
     free = ~(pos | neg)
+    if np.all(pos.all(axis=0) | neg.all(axis=0) | free.all(axis=0)):
+        return _eliminate_uniform(names, c0, cu, cb, ct, pos.all(axis=0), neg.all(axis=0), n)
     lower_cols = np.flatnonzero(pos.any(axis=0))
     upper_cols = np.flatnonzero(neg.any(axis=0))
     free_cols = np.flatnonzero(free.any(axis=0))
@@ -264,6 +266,29 @@ def eliminate_tension(
         tuple(out_names), np.column_stack(au), np.column_stack(ab), np.column_stack(a0), False,
         np.zeros(n), np.zeros(n),
     )
+
+
+def _eliminate_uniform(names, c0, cu, cb, ct, lower, upper, n) -> EliminatedRows:
+    """:func:`eliminate_tension` where every row keeps the sign of its tension coefficient
+    along the phase (fixed contacts: always), all pairs at once by broadcasting."""
+    lo_c, up_c = np.flatnonzero(lower), np.flatnonzero(upper)
+    free_c = np.flatnonzero(~(lower | upper))
+    wr = ct[:, lo_c][:, :, None]
+    wq = -ct[:, up_c][:, None, :]
+    total = wr + wq
+
+    def pair(coef: np.ndarray) -> np.ndarray:
+        mixed = (wr * coef[:, up_c][:, None, :] + wq * coef[:, lo_c][:, :, None]) / total
+        return mixed.reshape(n, -1)
+
+    out_names = [names[r] for r in free_c] + [f"{names[r]} | {names[q]}" for r in lo_c for q in up_c]
+    if not out_names:
+        zeros = np.zeros((n, 0))
+        return EliminatedRows((), zeros, zeros, zeros, False, np.zeros(n), np.zeros(n))
+    au = np.hstack([cu[:, free_c], pair(cu)])
+    ab = np.hstack([cb[:, free_c], pair(cb)])
+    a0 = np.hstack([c0[:, free_c], pair(c0)])
+    return EliminatedRows(tuple(out_names), au, ab, a0, False, np.zeros(n), np.zeros(n))
 
 
 # ---------------------------------------------------------------------------
@@ -643,11 +668,15 @@ def lower_envelope(intercept: np.ndarray, slope: np.ndarray, values: Sequence[fl
         raise SolverError("lower_envelope: a line has a non-finite coefficient")
     # As x grows the minimum passes to lines of smaller slope: sort by slope,
     # descending, and by intercept within a slope so that the first is kept.
-    order = np.lexsort((c, -m))
-    ms_, cs_ = m[order], c[order]
+    # Slopes equal to 12 decimals are parallel: only the lowest of them can be the minimum
+    # (the error of that choice is below 1e-12 |x|).
+    key = np.round(m, 12)
+    order = np.lexsort((c, -key))
+    keys = key[order]
     keep = np.ones(order.size, dtype=bool)
-    keep[1:] = ms_[1:] != ms_[:-1]
-    order, ms_, cs_ = order[keep], ms_[keep], cs_[keep]
+    keep[1:] = keys[1:] != keys[:-1]
+    order = order[keep]
+    ms_, cs_ = m[order], c[order]
     hull: list[int] = []
     starts: list[float] = []  # x from which hull[j] is the minimum
     for j in range(order.size):

@@ -1,0 +1,197 @@
+"""Benchmark of the collocation NLP (issue 4): build and solve times, iterations.
+
+Measures, for the leap with free switch points and the board free in its box:
+
+1. build and solve wall times and IPOPT iterations against nodes per phase
+   (25, 50, 100, 200), SX against MX expression graphs, cold start (the NLP's own
+   guess) against a warm start from the recursion baseline; medians of ``--runs``
+   solves of one built NLP (the first solve of a built NLP is reported apart: it may
+   create the warm-restart IPOPT instance);
+2. re-solves from the NLP's own previous answer (the sweep use case);
+3. ``--brute``: a brute-force search over the two switch points with fixed-switch
+   solves, against the free-switch answer;
+4. ``--e2e``: ``mcsynth solve leap`` end to end (start-up, build, solve, check,
+   plots) in a fresh process, or the same pipeline through the library where the
+   CLI has no NLP solver yet.
+
+Targets (issue 4): the warm-started solve at 100 nodes per phase under 0.2 s median
+on this 2-core machine; end to end under 3 s; the free-switch objective no worse
+than the brute force. Timings depend on the machine's load: the load average is
+printed first.
+
+Run by hand:  python benchmarks/bench_nlp.py [--runs 5] [--brute] [--e2e]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+from optimizer.nlp import NlpOptions, build_nlp, solve_nlp, solve_problem
+from problems import load_problem
+
+TARGET_SOLVE_S = 0.2
+TARGET_E2E_S = 3.0
+
+
+def _median(values):
+    return statistics.median(values) if values else float("nan")
+
+
+def time_config(problem, nodes: int, graph: str, warm, runs: int) -> dict:
+    """Build once (timed) and solve ``runs`` + 1 times from the same start."""
+    options = NlpOptions.from_problem(problem, nodes_per_phase=nodes, graph=graph)
+    started = time.perf_counter()
+    built = build_nlp(problem, options, guide=warm)
+    build = time.perf_counter() - started
+    solves = []
+    first = None
+    for k in range(runs + 1):
+        sol = solve_nlp(built, warm)
+        entry = (sol.solve["wall_time_s"], sol.solve["iterations"], sol.solve["ipopt_wall_time_s"])
+        if k == 0:
+            first = entry
+        else:
+            solves.append(entry)
+    own = []
+    previous = sol
+    for _ in range(runs):
+        again = solve_nlp(built, previous)
+        own.append((again.solve["wall_time_s"], again.solve["iterations"]))
+        previous = again
+    return {
+        "nodes": nodes, "graph": graph, "start": "recursion" if warm is not None else "cold",
+        "build_s": build, "n_var": built.n_variables, "n_con": built.n_constraints,
+        "first_s": first[0], "first_it": first[1],
+        "solve_s": _median([s[0] for s in solves]), "ipopt_s": _median([s[2] for s in solves]),
+        "it": int(_median([s[1] for s in solves])),
+        "own_s": _median([o[0] for o in own]), "own_it": int(_median([o[1] for o in own])),
+        "objective": sol.objective["value"], "status": sol.status.value,
+        "rounds": sol.metrics["refinement_rounds"],
+    }
+
+
+def brute_force(problem, nodes: int) -> tuple[float, tuple[float, float], int, float]:
+    """Best objective over a grid of fixed switch points (s1, s2): value, place, solves, time."""
+    s_max = float(problem.path.s_max)
+    best, place, count = np.inf, (np.nan, np.nan), 0
+    started = time.perf_counter()
+    for s1 in np.linspace(0.02, s_max - 0.04, 24):
+        for gap in (0.004, 0.02, 0.06):
+            s2 = s1 + gap
+            if s2 >= s_max - 0.01:
+                continue
+            fixed = problem.with_overrides({
+                "search.switch_points": False, "phases[0].s_end": float(s1), "phases[1].s_end": float(s2),
+            })
+            count += 1
+            sol = solve_problem(fixed, NlpOptions.from_problem(fixed, nodes_per_phase=nodes))
+            if sol.is_feasible_status and sol.objective["value"] < best:
+                best, place = sol.objective["value"], (float(s1), float(s2))
+    return best, place, count, time.perf_counter() - started
+
+
+E2E_SCRIPT = """
+import sys, tempfile, pathlib
+from problems import load_problem
+from optimizer.nlp import solve_problem
+from optimizer.plots import standard_figures
+from optimizer.output import write_result
+problem = load_problem("leap")
+solution = solve_problem(problem)
+report = solution.check(dense=True)
+out = pathlib.Path(sys.argv[1])
+write_result(out, solution, standard_figures(solution, tension_limits=problem.limits.tension))
+print(solution.status.value, report.passed)
+"""
+
+
+def end_to_end(runs: int) -> tuple[str, list[float]]:
+    """Wall times of a fresh process solving the leap and writing its result folder."""
+    from optimizer.solvers import SOLVERS
+
+    times = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in range(runs):
+            out = os.path.join(tmp, f"run{k}")
+            if "nlp" in SOLVERS:
+                cmd = [sys.executable, "-m", "optimizer.cli", "solve", "leap", "--solver", "nlp", "--out", out]
+                label = "mcsynth solve leap --solver nlp"
+            else:
+                cmd = [sys.executable, "-c", E2E_SCRIPT, out]
+                label = "library pipeline (load, solve_problem, check, standard figures, write_result)"
+            started = time.perf_counter()
+            done = subprocess.run(cmd, capture_output=True, text=True)
+            times.append(time.perf_counter() - started)
+            if done.returncode != 0:
+                raise SystemExit(f"end-to-end run failed:\n{done.stdout}\n{done.stderr}")
+    return label, times
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=5, help="solves per configuration (median)")
+    parser.add_argument("--nodes", type=int, nargs="+", default=[25, 50, 100, 200])
+    parser.add_argument("--graphs", nargs="+", default=["sx", "mx"])
+    parser.add_argument("--brute", action="store_true", help="brute force over fixed switch points")
+    parser.add_argument("--e2e", action="store_true", help="end-to-end runs in a fresh process")
+    args = parser.parse_args(argv)
+
+    print(f"load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f}, {os.cpu_count()} cores")
+    problem = load_problem("leap")
+    from optimizer.recursion import plan
+
+    started = time.perf_counter()
+    warm = plan(problem).solution
+    print(f"recursion baseline (warm start): {warm.status.value} in {time.perf_counter() - started:.2f} s\n")
+
+    header = (f"{'nodes':>5} {'graph':>5} {'start':>9} {'vars':>6} {'cons':>6} {'build s':>8} {'1st s':>7} "
+              f"{'1st it':>6} {'solve s':>8} {'ipopt s':>8} {'it':>4} {'own s':>7} {'own it':>6} "
+              f"{'objective':>12} status")
+    print(header)
+    rows = []
+    for nodes in args.nodes:
+        for graph in args.graphs:
+            for start in (None, warm):
+                r = time_config(problem, nodes, graph, start, args.runs)
+                rows.append(r)
+                print(f"{r['nodes']:>5} {r['graph']:>5} {r['start']:>9} {r['n_var']:>6} {r['n_con']:>6} "
+                      f"{r['build_s']:>8.3f} {r['first_s']:>7.3f} {r['first_it']:>6} {r['solve_s']:>8.3f} "
+                      f"{r['ipopt_s']:>8.3f} {r['it']:>4} {r['own_s']:>7.3f} {r['own_it']:>6} "
+                      f"{r['objective']:>12.1f} {r['status']}", flush=True)
+    target = next((r for r in rows if r["nodes"] == 100 and r["graph"] == "sx" and r["start"] == "recursion"), None)
+    if target is not None:
+        verdict = "meets" if target["solve_s"] < TARGET_SOLVE_S else "MISSES"
+        print(f"\ntarget: leap, free switch points, 100 nodes/phase, SX, warm from the recursion: median solve "
+              f"{target['solve_s']:.3f} s ({target['it']} iterations) {verdict} the {TARGET_SOLVE_S} s target; "
+              f"from its own answer {target['own_s']:.3f} s ({target['own_it']} iterations)")
+
+    if args.brute:
+        free = solve_problem(problem)
+        multi = solve_problem(problem, NlpOptions.from_problem(problem, multistart=True), warm)
+        best, place, count, wall = brute_force(problem, 100)
+        print(f"\nbrute force, 100 nodes/phase: {count} fixed-switch solves in {wall:.1f} s, best effort "
+              f"{best:.1f} N^2 s at s1 = {place[0]:.3f}, s2 = {place[1]:.3f} m")
+        for label, sol in (("free switch points, built-in guess", free),
+                           ("free switch points, recursion warm start + multistart", multi)):
+            cmp = "no worse than" if sol.objective["value"] <= best * (1 + 1e-9) else "WORSE than"
+            print(f"  {label}: {sol.objective['value']:.1f} N^2 s ({cmp} the brute force), switches at "
+                  + ", ".join(f"{t['s']:.4f}" for t in sol.transitions))
+
+    if args.e2e:
+        label, times = end_to_end(max(3, args.runs))
+        verdict = "meets" if _median(times) < TARGET_E2E_S else "MISSES"
+        print(f"\nend to end ({label}): median {_median(times):.2f} s over {len(times)} runs "
+              f"(min {min(times):.2f}, max {max(times):.2f}) {verdict} the {TARGET_E2E_S} s target")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

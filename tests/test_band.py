@@ -1,0 +1,217 @@
+"""The feasible phase-plane band (SPEC section 8) against the LP, the baseline and closed forms."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from models.errors import SolverError
+from optimizer.band import band_on_grid, feasible_band, phase_band
+from optimizer.fixed_geometry import build_grid, lp_feasible, solve_on_grid
+from optimizer.solution import Status
+from problems.loader import load_problem
+from problems.schema import problem_from_dict
+
+SWITCH = [0.34, 0.42]
+
+
+@pytest.fixture(scope="module")
+def leap():
+    return load_problem("leap")
+
+
+@pytest.fixture(scope="module")
+def leap_grid(leap):
+    return build_grid(leap, 3000, switch_s=SWITCH)
+
+
+@pytest.fixture(scope="module")
+def leap_band(leap_grid):
+    return band_on_grid(leap_grid)
+
+
+def b_of(sol):
+    """b = s_dot^2 of a solution's samples (|p'| = 1 on the leap's rounded path)."""
+    return np.hypot(sol.samples.xd, sol.samples.zd) ** 2
+
+
+def test_band_contains_every_lp_solution(leap, leap_grid, leap_band):
+    free_end = build_grid(leap.with_overrides({"end": {}}), 3000, switch_s=SWITCH)
+    band_free = band_on_grid(free_end)
+    cases = [(leap_grid, leap_band, "feasibility"), (leap_grid, leap_band, "effort"),
+             (free_end, band_free, "max_speed")]
+    for grid, band, objective in cases:
+        sol = solve_on_grid(grid, objective, with_band=False)
+        assert sol.status in (Status.FEASIBLE, Status.OPTIMAL), sol.message
+        b = b_of(sol)
+        inside = [band.contains(j, b[j], rel_tol=1e-6) for j in range(grid.n)]
+        assert all(inside), (objective, np.flatnonzero(~np.array(inside))[:5])
+
+
+def test_band_top_at_the_end_is_the_largest_final_speed(leap):
+    free = leap.with_overrides({"end": {}})
+    for n in (1500, 3000):
+        grid = build_grid(free, n, switch_s=SWITCH)
+        band = band_on_grid(grid)
+        sol = solve_on_grid(grid, "max_speed", with_band=False)
+        assert sol.status == Status.OPTIMAL
+        assert band.speed_hi[-1] == pytest.approx(sol.objective["value"], rel=1e-6)
+        # the end speed is free: the band's bottom at the end is (nearly) rest
+        assert band.speed_lo[-1] < 0.05
+
+
+def test_states_just_outside_the_band_are_infeasible(leap):
+    """Fix b at one point just above the band: the LP has no solution; just inside: it has."""
+    grid = build_grid(leap, 1500, switch_s=SWITCH)
+    band = band_on_grid(grid)
+    rng = np.random.default_rng(3)
+    picks = []
+    for phase in range(3):
+        idx = np.flatnonzero((grid.phase == phase) & (band.b_hi < 0.9 * grid.b_hi))
+        idx = idx[(idx > 5) & (idx < grid.n - 5)]
+        picks += list(rng.choice(idx, 2, replace=False))
+    # the flight (one contact) needs a least speed to stay on its path: the band has a floor there
+    lows = np.flatnonzero(band.b_lo > 0.05)
+    assert lows.size > 100
+    picks_low = list(rng.choice(lows, 2, replace=False))
+    for j in picks + picks_low:
+        edge = band.b_hi[j] if j in picks else band.b_lo[j]
+        outward = 1.0 if j in picks else -1.0
+        for factor, ok in ((1.0 + outward * 2e-3, False), (1.0 - outward * 2e-3, True)):
+            b_lo, b_hi = grid.b_lo.copy(), grid.b_hi.copy()
+            b_lo[j] = b_hi[j] = edge * factor
+            assert lp_feasible(dataclasses.replace(grid, b_lo=b_lo, b_hi=b_hi)) == ok, (j, factor)
+
+
+def test_band_contains_the_recursion_baseline(leap):
+    """The baseline's own switch points fix the geometry; its states lie in the band up to its O(eps)."""
+    from optimizer.recursion import plan
+
+    rec = plan(leap).solution
+    assert rec.status == Status.FEASIBLE
+    switch = [tr["s"] for tr in rec.transitions]
+    grid = build_grid(leap, 3000, switch_s=switch)
+    band = band_on_grid(grid)
+    b = b_of(rec)
+    worst = 0.0
+    for phase in range(3):
+        g = grid.phase == phase
+        k = rec.samples.phase == phase
+        lo = np.interp(rec.samples.s[k], grid.s[g], band.b_lo[g])
+        hi = np.interp(rec.samples.s[k], grid.s[g], band.b_hi[g])
+        excess = np.maximum(b[k] - hi, lo - b[k]) / np.maximum(hi, 0.05)
+        worst = max(worst, float(excess.max()))
+    # first order in the baseline's epsilon (1 ms) and in the grid: 2 % of b
+    assert worst < 0.02
+
+
+def test_one_contact_band_is_the_orbital_energy_curve():
+    """Inverted pendulum on a level path (SPEC section 4): v^2 - (g/h)(x - c)^2 is constant.
+
+    With the start speed fixed, a one-contact phase has no freedom: the band is
+    one curve, the explicit Euler solution in s, first order in the spacing.
+    """
+    h, c, v0 = 1.0, 0.0, 1.2
+    d = {
+        "name": "pendulum", "description": "one foot, level CoM path", "body": {"mass": 70.0},
+        "path": {"kind": "polyline", "points": [[-0.3, h], [0.3, h]], "corner_rule": "keep_xdot"},
+        "contacts": {"foot": {"position": [c, 0.0], "normal": [0.0, 1.0], "mu": 1.0}},
+        "phases": [{"name": "stance", "contacts": ["foot"]}],
+        "start": {"s": 0.0, "speed": v0},
+    }
+    problem = problem_from_dict(d)
+    errors = []
+    for n in (200, 400, 800):
+        band = band_on_grid(build_grid(problem, n))
+        x = -0.3 + band.s
+        exact = np.sqrt(v0**2 + 9.81 / h * ((x - c) ** 2 - 0.09))
+        np.testing.assert_allclose(band.speed_lo, band.speed_hi, rtol=1e-9)
+        errors.append(float(np.max(np.abs(band.speed_hi - exact))))
+    assert errors[0] < 0.02
+    assert errors[0] / errors[1] == pytest.approx(2.0, rel=0.1)
+    assert errors[1] / errors[2] == pytest.approx(2.0, rel=0.1)
+
+
+def test_infeasible_geometry_gives_an_empty_band(leap):
+    slippery = leap.with_overrides({"contacts.board.mu": 0.05})
+    band = feasible_band(slippery, 300, SWITCH)
+    assert set(band) == {"s", "speed_lo", "speed_hi", "phase"}
+    assert all(v is None for v in band["speed_hi"])
+
+
+def test_feasible_band_dict_and_free_switch_points(leap):
+    band = feasible_band(leap, 300, SWITCH)
+    n = len(band["s"])
+    assert all(len(band[k]) == n for k in ("speed_lo", "speed_hi", "phase"))
+    # switch points are taken twice, once per phase
+    pairs = list(zip(band["s"], band["s"][1:], band["phase"], band["phase"][1:], strict=False))
+    assert sum(1 for a, b, pa, pb in pairs if a == b and pa != pb) == 2
+    assert band["phase"][0] == 0 and band["phase"][-1] == 2
+    assert band["speed_lo"][0] == band["speed_hi"][0] == 0.0  # starts at rest
+    with pytest.raises(SolverError, match="needs fixed switch points"):
+        feasible_band(leap, 300)
+
+
+def test_phase_band_is_the_grid_band_of_one_phase(leap):
+    one = leap.with_overrides({"phases": [{"name": "takeoff", "contacts": ["rung2", "board"]}],
+                               "search.switch_points": False, "end": {}})
+    grid = build_grid(one, 400)
+    ref = band_on_grid(grid)
+    weight = one.body.mass * one.body.gravity
+    got = phase_band(grid.rows[0], grid.s, grid.speed_scale, weight, 0.0, one.limits.tension, b_start=0.0,
+                     b_cap=grid.b_hi)
+    # the grid's interior speed floor (1 mm/s) is the only difference
+    np.testing.assert_allclose(got.speed_hi, ref.speed_hi, rtol=1e-9)
+    np.testing.assert_allclose(got.speed_lo[1:], np.maximum(ref.speed_lo[1:] - 1e-3, 0.0), atol=1e-3)
+
+
+WEDGE = {
+    "name": "wedge", "description": "wedged between a board and a rung, rising on an arc from rest",
+    "body": {"mass": 70.0},
+    "path": {"kind": "arc", "center": [0.45, 1.60], "radius": 0.55, "angles_deg": [-120.0, -60.0]},
+    "contacts": {
+        "board": {"position": [0.0, 0.45], "normal_angle_deg": 30.0, "mu": 0.7},
+        "rung": {"position": [0.85, 0.30], "normal": [0.0, 1.0], "mu": 0.8},
+    },
+    "phases": [{"name": "wedged", "contacts": ["board", "rung"]}],
+    "limits": {"tension": [-1500.0, 1500.0]},
+    "start": {"s": 0.0, "speed": 0.0},
+}
+
+
+def test_band_against_toppra():
+    """TOPP-RA's controllable sets on the same eliminated constraints (an independent LP code)."""
+    toppra = pytest.importorskip("toppra")
+    import toppra.algorithm as algo
+    import toppra.constraint as constraint
+
+    from optimizer.band import reachability, stages_from_rows
+
+    problem = problem_from_dict(WEDGE)
+    grid = build_grid(problem, 300)
+    weight = problem.body.mass * problem.body.gravity
+    cap = np.full(grid.n, 4.0)
+    st = stages_from_rows(grid.rows, [0.0], np.zeros(grid.n), cap, weight, problem.limits.tension)
+    _, _, K = reachability(st, grid.delta)
+
+    q = st.a0.shape[1]
+
+    class Eliminated(constraint.LinearConstraint):
+        def __init__(self):
+            super().__init__()
+            self.identical = True
+
+        def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
+            # toppra: F (a u + b x + c) <= g; ours: au u + ab x + a0 >= 0
+            return (-st.au, -st.ab, -st.a0, np.eye(q), np.zeros(q), None,
+                    np.column_stack([np.zeros(grid.n), cap]))
+
+    path = toppra.SplineInterpolator(grid.s, np.column_stack([grid.s, grid.s]))
+    inst = algo.TOPPRA([Eliminated()], path, gridpoints=grid.s, solver_wrapper="seidel")
+    K_ref = inst.compute_controllable_sets(0.0, 2.0)
+    ok = np.isfinite(K_ref[:, 1]) & np.isfinite(K[:, 1])
+    assert ok.sum() > 250
+    np.testing.assert_allclose(K[ok, 1], K_ref[ok, 1], rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(K[ok, 0], K_ref[ok, 0], rtol=1e-6, atol=1e-7)

@@ -1,0 +1,293 @@
+"""The fixed-geometry LP/QP (SPEC section 8): answers rechecked, statuses, errors, cross-checks."""
+
+from __future__ import annotations
+
+import math
+import pathlib
+
+import numpy as np
+import pytest
+
+from models.errors import SolverError
+from optimizer.band import band_on_grid
+from optimizer.fixed_geometry import build_grid, max_margin, solve_fixed_geometry
+from optimizer.solution import Status
+from optimizer.tension import sample_motion
+from problems.loader import load_problem
+from problems.schema import problem_from_dict
+
+SWITCH = [0.34, 0.42]
+
+WEDGE = {
+    "name": "wedge", "description": "wedged between a board and a rung, rising on an arc from rest",
+    "body": {"mass": 70.0},
+    "path": {"kind": "arc", "center": [0.45, 1.60], "radius": 0.55, "angles_deg": [-120.0, -60.0]},
+    "contacts": {
+        "board": {"position": [0.0, 0.45], "normal_angle_deg": 30.0, "mu": 0.7},
+        "rung": {"position": [0.85, 0.30], "normal": [0.0, 1.0], "mu": 0.8},
+    },
+    "phases": [{"name": "wedged", "contacts": ["board", "rung"]}],
+    "limits": {"tension": [-1500.0, 1500.0]},
+    "start": {"s": 0.2, "speed": 0.0},
+    "end": {"s": 0.4},
+}
+
+
+@pytest.fixture(scope="module")
+def leap():
+    return load_problem("leap")
+
+
+@pytest.fixture(scope="module")
+def wedge():
+    return problem_from_dict(WEDGE, pathlib.Path("wedge.toml"))
+
+
+@pytest.fixture(scope="module")
+def leap_feasible(leap):
+    return solve_fixed_geometry(leap, "feasibility", switch_s=SWITCH)
+
+
+def test_feasible_answer_is_rechecked_and_complete(leap, leap_feasible):
+    sol = leap_feasible
+    assert sol.status == Status.FEASIBLE, sol.message
+    assert sol.solver == "qp"
+    report = sol.check()
+    assert report.passed
+    assert report.residuals["cone"] < 1e-6 * 70 * 9.81
+    smp = sol.samples
+    assert smp.s[0] == 0.0 and smp.s[-1] == pytest.approx(leap.path.s_max)
+    assert np.hypot(smp.xd[0], smp.zd[0]) == 0.0 and np.hypot(smp.xd[-1], smp.zd[-1]) == pytest.approx(0.0)
+    assert [tr["s"] for tr in sol.transitions] == pytest.approx(SWITCH)
+    assert [p["name"] for p in sol.phases] == ["takeoff", "flight", "landing"]
+    assert sol.phases[0]["t1"] == sol.phases[1]["t0"] > 0
+    # every two-contact sample's tension lies in its closed-form interval
+    ti = sol.tension_interval
+    for k, (t, lo, hi) in enumerate(zip(smp.tension, ti["lo"], ti["hi"], strict=True)):
+        if np.isnan(t):
+            assert lo is None
+            continue
+        assert lo - 1e-6 <= t <= hi + 1e-6, k
+    assert len(sol.band["s"]) == len(smp.s)
+    assert sol.metrics["duration_s"] == pytest.approx(smp.t[-1])
+    # the JSON round trip keeps the answer (a warm start for the NLP reads it back)
+    again = type(sol).from_dict(sol.to_dict())
+    assert again.samples == sol.samples and again.status == sol.status
+
+
+def test_effort_value_is_the_sum_along_s(leap):
+    sol = solve_fixed_geometry(leap, "effort", switch_s=SWITCH)
+    assert sol.status == Status.OPTIMAL, sol.message
+    smp = sol.samples
+    total = 0.0
+    for k in range(3):
+        m = smp.phase == k
+        f2 = sum(np.sum(f[m] ** 2, axis=1) for f in smp.forces.values())
+        total += float(np.sum(0.5 * (f2[1:] + f2[:-1]) * np.diff(smp.s[m])))
+    assert sol.objective["value"] == pytest.approx(total, rel=1e-9)
+    feas = solve_fixed_geometry(leap, "feasibility", switch_s=SWITCH, with_band=False)
+    f2 = sum(np.sum(f**2, axis=1) for f in feas.samples.forces.values())
+    other = sum(float(np.sum(0.5 * (f2[m][1:] + f2[m][:-1]) * np.diff(feas.samples.s[m])))
+                for m in (feas.samples.phase == k for k in range(3)))
+    assert sol.objective["value"] <= other * (1 + 1e-9)
+
+
+def test_max_speed_converges_at_first_order(leap):
+    free = leap.with_overrides({"end": {}})
+    speeds = []
+    for n in (750, 1500, 3000):
+        sol = solve_fixed_geometry(free, "max_speed", grid_points=n, switch_s=SWITCH, with_band=False)
+        speeds.append(sol.objective["value"])
+    d1, d2 = speeds[1] - speeds[0], speeds[2] - speeds[1]
+    assert d1 > 0 and d2 > 0
+    assert d1 / d2 == pytest.approx(2.0, rel=0.15)
+    assert sol.status == Status.OPTIMAL
+    assert abs(speeds[-1] - 1.3) < 0.01
+
+
+def test_lp_and_nlp_agree_on_feasibility_and_largest_final_speed(leap):
+    """SPEC section 8: the layers' efforts differ; feasibility and the largest final speed must agree."""
+    nlp = pytest.importorskip("optimizer.nlp")
+    fixed = leap.with_overrides({"search.switch_points": False, "search.contacts": {},
+                                 "phases[0].s_end": SWITCH[0], "phases[1].s_end": SWITCH[1]})
+    lp = solve_fixed_geometry(fixed.with_overrides({"end": {}}), "max_speed")
+    assert lp.status == Status.OPTIMAL
+    v_max = lp.objective["value"]
+    below = fixed.with_overrides({"end": {"speed": round(0.97 * v_max, 4)}})
+    above = fixed.with_overrides({"end": {"speed": round(1.06 * v_max, 4)}})
+    assert solve_fixed_geometry(below, "feasibility").status == Status.FEASIBLE
+    assert solve_fixed_geometry(above, "feasibility").status == Status.INFEASIBLE
+    assert nlp.solve_problem(below).status in (Status.OPTIMAL, Status.FEASIBLE)
+    # IPOPT may prove the infeasibility or run out of its budget: either way, not an answer
+    budget = nlp.NlpOptions(max_iterations=300, max_wall_time=10.0)
+    assert nlp.solve_problem(above, budget).status not in (Status.OPTIMAL, Status.FEASIBLE)
+
+
+def test_infeasible_answer_names_constraint_contact_and_sample(leap):
+    slippery = leap.with_overrides({"contacts.rung2.mu": 0.2})
+    sol = solve_fixed_geometry(slippery, "feasibility", switch_s=SWITCH)
+    assert sol.status == Status.INFEASIBLE
+    assert "of rung2 at sample" in sol.message and "short by" in sol.message
+    assert "phase takeoff" in sol.message
+    report = sol.check()
+    assert report.passed  # cones are not counted on an infeasible answer; the rest holds
+    assert report.violation("cone") is not None and report.violation("cone").contact == "rung2"
+    assert all(v is None for v in sol.band["speed_hi"])
+
+
+def test_reach_limit_makes_it_infeasible(leap):
+    short_legs = leap.with_overrides({"contacts.board.max_reach": 0.95})
+    sol = solve_fixed_geometry(short_legs, "feasibility", grid_points=600, switch_s=SWITCH)
+    assert sol.status == Status.INFEASIBLE
+    assert "reach of board" in sol.message and "max_reach 0.95 m" in sol.message
+
+
+def test_bad_requests(leap, wedge):
+    with pytest.raises(SolverError, match="needs fixed switch points"):
+        solve_fixed_geometry(leap)
+    with pytest.raises(SolverError, match="unknown objective 'fastest'"):
+        solve_fixed_geometry(leap, "fastest", switch_s=SWITCH)
+    with pytest.raises(SolverError, match="fixes it"):
+        solve_fixed_geometry(leap, "max_speed", switch_s=SWITCH)
+    with pytest.raises(SolverError, match="needs 2 values"):
+        solve_fixed_geometry(leap, switch_s=[0.3])
+    with pytest.raises(SolverError, match="strictly between"):
+        solve_fixed_geometry(leap, switch_s=[0.4, 0.3])
+    with pytest.raises(SolverError, match="unknown backend 'cplex'"):
+        solve_fixed_geometry(wedge, backend="cplex")
+    with pytest.raises(SolverError, match="at least 3"):
+        solve_fixed_geometry(wedge, grid_points=2)
+    timed = wedge.with_overrides({"moment": {"kind": "table", "over": "t", "at": [0.0, 5.0], "value": [0.0, 1.0]}})
+    with pytest.raises(SolverError, match="moment given over s only"):
+        solve_fixed_geometry(timed)
+
+
+def test_one_phase_wedge_every_objective(wedge):
+    feas = solve_fixed_geometry(wedge, "feasibility", grid_points=1000)
+    fast = solve_fixed_geometry(wedge, "max_speed", grid_points=1000)
+    effort = solve_fixed_geometry(wedge, "effort", grid_points=1000)
+    for sol in (feas, fast, effort):
+        assert sol.is_feasible_status, sol.message
+        assert sol.check().passed
+    top = band_on_grid(build_grid(wedge, 1000)).speed_hi[-1]
+    assert fast.objective["value"] == pytest.approx(top, rel=1e-6)
+    assert np.hypot(feas.samples.xd[-1], feas.samples.zd[-1]) <= top + 1e-6
+
+
+def test_osqp_backend_is_rechecked(wedge):
+    sol = solve_fixed_geometry(wedge, "effort", grid_points=300, backend="osqp")
+    ref = solve_fixed_geometry(wedge, "effort", grid_points=300, backend="clarabel")
+    assert sol.solve["backend"] == "osqp"
+    # whatever OSQP reports, a found answer passed the check or was downgraded to failed
+    assert sol.status in (Status.OPTIMAL, Status.FAILED, Status.MAX_ITERATIONS)
+    if sol.status == Status.OPTIMAL:
+        assert sol.check().passed
+    elif sol.status == Status.FAILED:
+        assert "fails its residual check" in sol.message
+    if sol.objective is not None:
+        assert sol.objective["value"] == pytest.approx(ref.objective["value"], rel=1e-3)
+
+
+def test_corner_rule_on_a_polyline():
+    """A sharp corner crossed with keep_xdot: two samples share its instant, x_dot is kept."""
+    d = dict(WEDGE)
+    d["path"] = {"kind": "polyline", "points": [[0.36, 1.06], [0.46, 1.045], [0.56, 1.07]],
+                 "corner_rule": "keep_xdot"}
+    d["start"] = {"s": 0.0, "speed": 0.0}
+    d.pop("end")
+    problem = problem_from_dict(d)
+    sol = solve_fixed_geometry(problem, "feasibility", grid_points=1000)
+    assert sol.status == Status.FEASIBLE, sol.message
+    assert sol.check().passed
+    (imp,) = sol.corner_impulses
+    smp = sol.samples
+    j = int(np.flatnonzero(np.isclose(smp.s, imp["s"]))[0])
+    assert smp.t[j] == smp.t[j + 1]
+    assert smp.xd[j] == pytest.approx(smp.xd[j + 1], rel=1e-9)
+    assert smp.zd[j] != pytest.approx(smp.zd[j + 1], rel=1e-3)
+    pts = np.array(d["path"]["points"])
+    t_in, t_out = (np.diff(pts, axis=0).T / np.linalg.norm(np.diff(pts, axis=0), axis=1)).T
+    assert imp["speed_after"] / imp["speed_before"] == pytest.approx(t_in[0] / t_out[0], rel=1e-9)
+    assert imp["impulse"][1] == pytest.approx(70.0 * (smp.zd[j + 1] - smp.zd[j]))
+    d["path"]["corner_rule"] = "leg_impulse"
+    with pytest.raises(SolverError, match="leg_impulse needs one active contact"):
+        build_grid(problem_from_dict(d), 100)
+
+
+def test_max_margin_with_a_held_tension(leap):
+    free_margin, _, status = max_margin(leap, None, 600, SWITCH)
+    assert status == Status.OPTIMAL and free_margin > 0
+    held, binding, status = max_margin(leap, 500.0, 600, SWITCH)
+    assert status == Status.OPTIMAL and 0 <= held <= free_margin + 1e-6
+    low, binding, status = max_margin(leap, 0.0, 600, SWITCH)
+    assert status == Status.INFEASIBLE and low < 0 and ":" in binding
+    # beyond the strength limit the limit itself is the binding row
+    over, binding, status = max_margin(leap, 1600.0, 600, SWITCH)
+    assert over <= -100.0 + 1e-6 and status == Status.INFEASIBLE
+
+
+SWING = {**{k: v for k, v in WEDGE.items() if k not in ("start", "end")},
+         "name": "swing_test", "phases": [{"name": "swing", "contacts": ["board", "rung"]}],
+         "motion": {"kind": "oscillation", "center_s": 0.29, "amplitude": 0.1, "period": 1.6, "cycles": 2}}
+
+
+def test_prescribed_motion_tension_profiles():
+    problem = problem_from_dict(SWING)
+    feas = solve_fixed_geometry(problem, "feasibility", grid_points=201)
+    assert feas.status == Status.FEASIBLE, feas.message
+    assert feas.check().passed
+    ms = sample_motion(problem, 201)
+    np.testing.assert_allclose(feas.samples.t, ms.t)
+    lo = np.array(feas.tension_interval["lo"], float)
+    hi = np.array(feas.tension_interval["hi"], float)
+    assert np.all(feas.samples.tension >= lo - 1e-6) and np.all(feas.samples.tension <= hi + 1e-6)
+    rough = solve_fixed_geometry(problem, "effort", grid_points=201)
+    smooth = solve_fixed_geometry(problem.with_overrides({"objective.tension_rate_weight": 1.0}), "effort",
+                                  grid_points=201)
+    for sol in (rough, smooth):
+        assert sol.status == Status.OPTIMAL, sol.message
+        assert sol.check().passed
+        assert np.all(sol.samples.tension >= lo - 1e-6) and np.all(sol.samples.tension <= hi + 1e-6)
+    variation = lambda s: float(np.sum(np.abs(np.diff(s.samples.tension))))  # noqa: E731
+    assert variation(smooth) < 0.5 * variation(rough)
+    # the QP beats the middle of the intervals on its own objective
+    f2 = sum(np.sum(f**2, axis=1) for f in feas.samples.forces.values())
+    mid_effort = float(np.sum(0.5 * (f2[1:] + f2[:-1]) * np.diff(feas.samples.t)))
+    assert rough.objective["value"] < mid_effort
+    least = solve_fixed_geometry(problem, "tension", grid_points=201)
+    assert least.status == Status.OPTIMAL and least.check().passed
+    # least tension effort: the tension sits on the lower end of its interval wherever that is > 0
+    np.testing.assert_allclose(least.samples.tension, np.maximum(lo, np.minimum(0.0, hi)), atol=1e-3)
+    with pytest.raises(SolverError, match="max_speed needs a free motion"):
+        solve_fixed_geometry(problem, "max_speed")
+
+
+def test_prescribed_motion_without_a_tension():
+    problem = problem_from_dict({**SWING, "motion": {**SWING["motion"], "amplitude": 0.2}})
+    sol = solve_fixed_geometry(problem, "feasibility", grid_points=201)
+    assert sol.status == Status.INFEASIBLE
+    assert sol.message.startswith("infeasible: no tension works at t = ")
+    assert "needs at least" in sol.message and "allows at most" in sol.message
+    assert math.isfinite(sol.samples.tension[0])
+
+
+def test_one_contact_speeds_that_cannot_all_be_met():
+    """An inverted pendulum's speed follows from its start (SPEC section 4): fixing the end too
+    over-determines it, and the answer says which speeds are fixed."""
+    d = {
+        "name": "pendulum", "description": "one foot, level CoM path", "body": {"mass": 70.0},
+        "path": {"kind": "polyline", "points": [[-0.3, 1.0], [0.3, 1.0]], "corner_rule": "keep_xdot"},
+        "contacts": {"foot": {"position": [0.0, 0.0], "normal": [0.0, 1.0], "mu": 1.0}},
+        "phases": [{"name": "stance", "contacts": ["foot"]}],
+        "start": {"s": 0.0, "speed": 1.2},
+        "end": {"speed": 0.5},
+    }
+    sol = solve_fixed_geometry(problem_from_dict(d), grid_points=200)
+    assert sol.status == Status.INFEASIBLE
+    assert "the start (s = 0 m, 1.2 m/s), the end (s = 0.6 m, 0.5 m/s) cannot all be met" in sol.message
+    assert sol.message.endswith("without them a motion exists")
+    d["end"] = {}
+    free = solve_fixed_geometry(problem_from_dict(d))
+    assert free.status == Status.FEASIBLE
+    # orbital energy: the end speed equals the start speed on this symmetric path, to first order
+    assert np.hypot(free.samples.xd[-1], free.samples.zd[-1]) == pytest.approx(1.2, rel=0.01)

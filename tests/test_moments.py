@@ -1,0 +1,392 @@
+"""Moments about the CoM (optimizer/moments.py): closed forms, the App. A recursion, App. B-C studies."""
+
+import argparse
+import json
+import math
+
+import numpy as np
+import pytest
+
+from models.contacts import Contact
+from models.errors import SolverError
+from models.force_rows import phase_rows, tension_interval_at
+from models.multicontact import planar_reaction_forces
+from optimizer.moments import (
+    MomentConvergenceError,
+    MomentProfile,
+    MotionStates,
+    _lowest,
+    _scaled_apexes,
+    cell_averages,
+    configure_parser,
+    iterate_moments,
+    make_rule,
+    moment_trace,
+    plan_states,
+    run,
+    tension_study,
+    trace_of_plan,
+    velocity_change,
+    without_moment,
+)
+from optimizer.recursion import plan
+from optimizer.solution import Status
+from problems import load_problem, problem_from_dict
+
+G = 9.81
+M = 70.0
+
+
+def _states_equal(a, b) -> None:
+    for name in ("t", "s", "x", "z", "xd", "zd", "xdd", "zdd", "moment"):
+        assert np.array_equal(getattr(a.samples, name), getattr(b.samples, name)), name
+    for name in a.samples.forces:
+        assert np.array_equal(a.samples.forces[name], b.samples.forces[name]), name
+
+
+# --------------------------------------------------------------------------- a zero moment is a point mass
+
+
+def test_zero_moment_profile_reproduces_the_point_mass_plan_exactly():
+    problem = load_problem("brachiation")
+    point_mass = plan(problem).solution
+    zero = plan(MomentProfile.zeros(problem).apply(problem)).solution
+    assert zero.status == point_mass.status == Status.FEASIBLE
+    _states_equal(point_mass, zero)
+    assert [t["s"] for t in zero.transitions] == [t["s"] for t in point_mass.transitions]
+
+
+def test_zero_moment_table_reproduces_the_point_mass_forces_of_a_prescribed_motion():
+    problem = load_problem("brachiation_two_hand")
+    raw = dict(problem.raw)
+    raw["moment"] = {"kind": "table", "over": "t", "at": [0.0, 0.5, 1.0], "value": [0.0, 0.0, 0.0]}
+    zero = tension_study(problem_from_dict(raw, problem.source), tensions=[-250.0])
+    for name in zero.forces["with"][-250.0]:
+        assert np.array_equal(zero.forces["with"][-250.0][name], zero.forces["without"][-250.0][name])
+    assert zero.constant_range["with"] == zero.constant_range["without"]
+
+
+# --------------------------------------------------------------------------- constant moment, straight path
+
+
+def _one_step(moment: dict | None, epsilon: float) -> dict:
+    d = {
+        "name": "one_step", "body": {"mass": M},
+        "path": {"kind": "polyline", "points": [[-0.4, 0.91], [0.4, 0.99]], "corner_rule": "keep_xdot"},
+        "contacts": {"foot": {"position": [0.0, 0.0], "normal": [0.0, 1.0], "mu": 0.8}},
+        "phases": [{"name": "step", "contacts": ["foot"], "apex": {"over_contact": True, "speed": 0.6}}],
+        "baseline": {"epsilon": epsilon},
+    }
+    if moment is not None:
+        d["moment"] = moment
+    return d
+
+
+def test_constant_moment_on_a_straight_path_matches_the_closed_form():
+    # z = 0.1 x + 0.95 over a foot at the origin: x'' = beta (x - c_x) - m / (M D), D = 0.95,
+    # beta = g / D, so x'' = beta (x - x0) with x0 = c_x + m / (M g) and
+    # x'^2 - beta (x - x0)^2 is constant (SPEC section 4)
+    m = 25.0
+    beta, x0 = G / 0.95, m / (M * G)
+    errors = []
+    steps = (2e-3, 1e-3, 5e-4)
+    for eps in steps:
+        sol = plan(problem_from_dict(_one_step({"kind": "constant", "value": m}, eps))).solution
+        smp = sol.samples
+        energy = smp.xd**2 - beta * (smp.x - x0) ** 2
+        start = (0.6 / math.hypot(1, 0.1)) ** 2 - beta * x0**2  # at the apex x = 0, |v| = 0.6
+        errors.append(float(np.max(np.abs(energy - start))))
+        # the acceleration of every sample is the closed form itself
+        assert smp.xdd == pytest.approx(beta * (smp.x - x0), abs=1e-9)
+    assert errors[0] / errors[1] == pytest.approx(2.0, rel=0.1)  # first order in epsilon
+    assert errors[1] / errors[2] == pytest.approx(2.0, rel=0.1)
+    # O(epsilon) with a constant of about 4 (m/s)^2 per second of step
+    assert all(err < 5.0 * eps for err, eps in zip(errors, steps, strict=True))
+    # the same moment as a table over s gives the same plan
+    table = plan(problem_from_dict(_one_step({"kind": "table", "over": "s", "at": [0.0, 0.4, 0.8041],
+                                              "value": [m, m, m]}, 5e-4))).solution
+    assert table.samples.xd == pytest.approx(sol.samples.xd, abs=1e-12)
+
+
+# --------------------------------------------------------------------------- two contacts, by hand
+
+
+def _grasp(name, x, z, t_box):
+    return Contact(name, np.array([x, z]), np.array([0.0, -1.0]), kind="grasp",
+                   normal_force=(-900.0, 0.0), tangential_force=t_box)
+
+
+def test_moment_shifts_the_force_split_and_the_feasible_tensions_as_worked_by_hand():
+    c1, c2 = _grasp("left", 0.0, 2.2, (-600.0, 20.0)), _grasp("right", 0.6, 2.4, (-20.0, 600.0))
+    p = np.array([0.25, 1.3])
+    a = np.array([0.8, -0.5])
+    F = M * (a + [0.0, G])
+    e = (c2.position - c1.position) / np.linalg.norm(c2.position - c1.position)
+    L = float(np.linalg.norm(c2.position - c1.position))
+    r2 = c2.position - p
+
+    def by_hand(m, T):
+        # f1 + f2 = F; (c1 - p) x f1 + (c2 - p) x f2 = m; e . (f1 - f2) = T. With f2 = F - f1 and
+        # c1 - c2 = -L e: e . f1 = (T + e . F)/2 =: A and e x f1 = (r2 x F - m)/L =: B, so
+        # f1 = (e_x A + e_z B, e_z A - e_x B)
+        A = 0.5 * (T + e @ F)
+        B = ((r2[1] * F[0] - r2[0] * F[1]) - m) / L
+        f1 = np.array([e[0] * A + e[1] * B, e[1] * A - e[0] * B])
+        return f1, F - f1
+
+    for m in (0.0, 60.0, -45.0):
+        for T in (-100.0, -250.0):
+            f1, f2 = planar_reaction_forces(c1, c2, p, M, G, a, m, T)
+            h1, h2 = by_hand(m, T)
+            assert f1 == pytest.approx(h1, abs=1e-9) and f2 == pytest.approx(h2, abs=1e-9)
+            # balance: the summed forces, and so the x-forces' work, do not see the moment
+            assert f1 + f2 == pytest.approx(F, abs=1e-9)
+    # the moment moves force perpendicular to the holds' line: f1 by (m / L) (-e_z, e_x)
+    f1_m, _ = planar_reaction_forces(c1, c2, p, M, G, a, 60.0, -250.0)
+    f1_0, _ = planar_reaction_forces(c1, c2, p, M, G, a, 0.0, -250.0)
+    assert f1_m - f1_0 == pytest.approx(60.0 / L * np.array([-e[1], e[0]]), abs=1e-9)
+
+    def tensions_by_hand(m):
+        # each box bound is a bound on T: f1 = f1(T=0) + (T/2) e and f2 = f2(T=0) - (T/2) e
+        lo, hi = -math.inf, math.inf
+        base1, base2 = by_hand(m, 0.0)
+        for contact, base, sign in ((c1, base1, 1.0), (c2, base2, -1.0)):
+            for direction, (b_lo, b_hi) in ((contact.tangent, contact.tangential_force),
+                                            (contact.normal, contact.normal_force)):
+                slope = sign * 0.5 * (direction @ e)
+                value = direction @ base
+                if abs(slope) < 1e-12:
+                    continue
+                ends = sorted(((b_lo - value) / slope, (b_hi - value) / slope))
+                lo, hi = max(lo, ends[0]), min(hi, ends[1])
+        return lo, hi
+
+    # the same interval from the force rows the planners use (u = 0.8, b = 1 on a path with
+    # p' = (1, 0), p'' = (0, -0.5): the CoM acceleration a above)
+    rows = phase_rows(p[None], np.array([[1.0, 0.0]]), np.array([[0.0, -0.5]]), (c1, c2), M, G)
+    intervals = {}
+    for m in (0.0, 60.0):
+        iv = tension_interval_at(rows, 0, 0.8, 1.0, m, None)
+        lo, hi = tensions_by_hand(m)
+        assert (iv.lo, iv.hi) == pytest.approx((lo, hi), abs=1e-7)
+        intervals[m] = (lo, hi)
+    # here the holds are not level: the moment's perpendicular shift has an x-part, and a
+    # tension feasible as a point mass is not with the moment
+    assert intervals[60.0] != pytest.approx(intervals[0.0], abs=1.0)
+    lo0, hi0 = intervals[0.0]
+    lo60, hi60 = intervals[60.0]
+    only_point_mass = [T for T in np.linspace(lo0, hi0, 101) if not lo60 <= T <= hi60]
+    assert only_point_mass
+
+
+def test_two_hand_study_forces_work_balance_and_tensions():
+    problem = load_problem("brachiation_two_hand")
+    study = tension_study(problem)
+    peak = float(np.max(np.abs(study.moment)))
+    assert peak == pytest.approx(88.2, abs=0.1)  # the file's table, interpolated
+    closed = study.summary()["x_work_from_kinematics_J"]
+    for T in study.tensions:
+        fw, fo = study.forces["with"][T], study.forces["without"][T]
+        fx_sum = fw["left"][:, 0] + fw["right"][:, 0]
+        assert fx_sum == pytest.approx(M * study.acceleration[:, 0], abs=1e-9)
+        assert fx_sum == pytest.approx(fo["left"][:, 0] + fo["right"][:, 0], abs=1e-9)
+        # the thesis's check: the x-forces' external work is the same with and without moments,
+        # and it is M [x'^2 / 2] between the ends
+        assert study.external_work["with"][T] == pytest.approx(study.external_work["without"][T], abs=1e-9)
+        assert study.external_work["with"][T] == pytest.approx(closed, abs=1e-6)
+        # level holds: the moment only moves force vertically, by m / 0.6 m
+        change = max(np.max(np.abs(fw[n] - fo[n])) for n in fw)
+        assert change == pytest.approx(peak / 0.6, rel=1e-6)
+        assert fw["left"][:, 0] == pytest.approx(fo["left"][:, 0], abs=1e-9)
+    feasible = {T: study.violations["with"][T] is None for T in study.tensions}
+    assert feasible == {-100.0: False, -250.0: True, -400.0: True}
+    assert "tangential" in study.violations["with"][-100.0]
+    lo, hi = study.constant_range["with"]
+    assert (lo, hi) == pytest.approx(study.constant_range["without"])
+    assert hi == pytest.approx(-158.2, abs=0.5) and lo == pytest.approx(-600.0)
+
+
+# --------------------------------------------------------------------------- the App. A recursion
+
+
+@pytest.fixture(scope="module")
+def stairs_runs():
+    problem = load_problem("stairs")
+    point_mass = plan(problem).solution
+    full = iterate_moments(problem)
+    spin = iterate_moments(problem, form="spin")
+    return problem, point_mass, full, spin
+
+
+@pytest.fixture(scope="module")
+def brachiation_runs():
+    problem = load_problem("brachiation")
+    return problem, plan(problem).solution, iterate_moments(problem)
+
+
+def test_app_a_converges_on_stairs_with_a_moderate_velocity_change(stairs_runs):
+    problem, point_mass, full, spin = stairs_runs
+    assert full.final_change <= full.tolerance
+    assert full.iterations <= 12
+    assert full.plan.solution.status == Status.FEASIBLE
+    # the contacts' moments about the CoM balance the fed m_y, the forces stay in their cones, and
+    # the kinematics hold (here a transition falls on a corner: it switches just before it, and the
+    # corner's velocity jump stays in the samples)
+    report = full.plan.solution.check()
+    assert report.passed, report.summary()
+    assert len(full.plan.solution.corner_impulses) == 6
+    # a fixed point: the moment computed again from the final plan is the one fed to it
+    again = trace_of_plan(full.problem, full.plan.solution).profile_over_s(full.problem)
+    assert np.max(np.abs(again.value - full.profile.value)) <= full.tolerance
+    # the full form (SPEC 10.7) peaks near 50 N m; its Eq. A.1 spin part near 5 (thesis: about 3)
+    assert 35.0 < np.max(np.abs(full.trace.moment)) < 70.0
+    assert np.max(np.abs(full.trace.spin)) < 8.0
+    change = velocity_change(point_mass, full.plan.solution)
+    assert change["max_abs"] == pytest.approx(0.110, abs=0.02)
+    # with Eq. A.1 moments, as the thesis computed them: about 1 % and 0.01 m/s, its App. A numbers
+    spin_change = velocity_change(point_mass, spin.plan.solution)
+    assert spin_change["max_relative"] < 0.02
+    assert spin_change["max_abs"] < 0.02
+
+
+def test_app_a_on_brachiation_changes_the_speeds_much_more_than_in_walking(stairs_runs, brachiation_runs):
+    _, stairs_pm, stairs_full, _ = stairs_runs
+    problem, point_mass, full = brachiation_runs
+    assert full.final_change <= full.tolerance
+    assert full.plan.solution.check().passed  # the hand's moment about the CoM is the fed m_y
+    assert 70.0 < np.max(np.abs(full.trace.moment)) < 120.0
+    walking = velocity_change(stairs_pm, stairs_full.plan.solution)
+    swinging = velocity_change(point_mass, full.plan.solution)
+    assert swinging["max_abs"] == pytest.approx(0.25, abs=0.04)
+    assert swinging["max_relative"] > 1.5 * walking["max_relative"]
+    # the hand switches come slower with the moments
+    for a, b in zip(point_mass.transitions, full.plan.solution.transitions, strict=True):
+        assert b["speed"] < a["speed"] - 0.1
+
+
+def test_moment_is_the_rate_of_the_angular_momentum_along_a_motion(brachiation_runs):
+    # an exact motion s(t) in the second swing of the converged plan's layout: finite differences
+    # in time of H (from the segment angles and rates) match m_y to second order in the time step
+    problem, _, full = brachiation_runs
+    rule = make_rule(full.problem, full.trace.states.phase_spans(3))
+    misses = []
+    for dt in (1e-3, 2.5e-4):
+        t = np.arange(0.0, 0.06, dt)
+        states = MotionStates(1.07 + t, 1.43 + 0.93 * t - 1.3 * t**2, 0.93 - 2.6 * t, np.full_like(t, -2.6),
+                              np.ones(len(t), int))
+        tr = moment_trace(full.problem, states, rule)
+        rate = np.diff(tr.angular_momentum) / dt
+        misses.append(np.max(np.abs(rate - 0.5 * (tr.moment[1:] + tr.moment[:-1]))))
+        assert np.max(np.abs(tr.moment)) > 50.0  # a real moment, not a trivial zero
+    assert misses[0] < 1e-3
+    assert misses[0] / misses[1] > 8.0  # second order: 16 for a quartered step
+    # along the plan itself the first-order recursion adds O(epsilon) where m_y changes fast
+    tr = full.trace
+    t, s = tr.states.t, tr.states.s
+    k = np.nonzero(np.diff(t) > 0)[0]
+    rate = np.diff(tr.angular_momentum)[k] / np.diff(t)[k]
+    mid = 0.5 * (tr.moment[k] + tr.moment[k + 1])
+    # m_y jumps at the hand switches and where the path's curvature jumps (blend ends): skip those steps
+    breaks = problem.path.breakpoints()
+    smooth = np.array([not np.any((breaks > s[i] - 1e-3) & (breaks < s[i + 1] + 1e-3)) for i in k])
+    smooth &= tr.states.phase[k] == tr.states.phase[k + 1]
+    assert smooth.mean() > 0.9
+    assert np.max(np.abs(rate - mid)[smooth]) < 0.3
+    assert np.median(np.abs(rate - mid)[smooth]) < 0.02
+
+
+def test_least_apex_speeds_with_and_without_moments():
+    # App. B asked whether the point mass needs larger apex speeds than the body with moments.
+    # As a point mass the file's speeds can drop to 74 % (1.19 m/s at the first hold) ...
+    problem = load_problem("brachiation")
+    point_mass = without_moment(problem)
+    assert plan(_scaled_apexes(point_mass, 0.75)).solution.status != Status.FAILED
+    assert plan(_scaled_apexes(point_mass, 0.735)).solution.status == Status.FAILED
+    # ... but with this body's moments not: at 77 % the phase curves no longer meet
+    with pytest.raises(MomentConvergenceError, match="plan of iteration"):
+        iterate_moments(_scaled_apexes(problem, 0.77))
+    assert iterate_moments(_scaled_apexes(problem, 0.85)).final_change <= 0.05
+
+
+def test_lowest_scale_search():
+    good, bad = _lowest(lambda x: x >= 0.637, 0.05, 0.3, 2.0, 0.005)
+    assert good - 0.637 == pytest.approx(0.0, abs=0.005) and good >= 0.637 > bad
+    good, bad = _lowest(lambda x: x >= 1.3, 0.1, 0.3, 2.0, 0.005)  # the given speeds fail
+    assert good == pytest.approx(1.3, abs=1e-9) and 1.295 <= bad < 1.3
+    assert _lowest(lambda x: False, 0.5, 0.3, 2.0, 0.005) == (None, 2.0)
+
+
+# --------------------------------------------------------------------------- tabulating a moment
+
+
+def test_cell_averages_are_exact_for_lines_and_move_continuously_with_a_jump():
+    s = np.linspace(0.0, 1.0, 11)
+    grid = np.linspace(0.0, 1.0, 21)
+    _, mean = cell_averages(s, 3.0 * s + 1.0, grid)
+    assert mean[1:-1] == pytest.approx(3.0 * grid[1:-1] + 1.0, abs=1e-12)
+    knot = grid[10]  # cell [0.475, 0.525]
+    values = []
+    for jump in (0.48, 0.49, 0.50):
+        xs = np.array([0.0, jump, jump, 1.0])
+        _, m = cell_averages(xs, np.array([0.0, 0.0, 1.0, 1.0]), grid)
+        values.append(m[10])
+        assert m[10] == pytest.approx((knot + 0.025 - jump) / 0.05, abs=1e-12)
+    assert np.diff(values) == pytest.approx([-0.2, -0.2], abs=1e-12)
+
+
+# --------------------------------------------------------------------------- misuse
+
+
+def test_recursion_refuses_what_it_cannot_do():
+    problem = load_problem("brachiation")
+    with pytest.raises(MomentConvergenceError, match=r"did not converge in 1 iterations.*history: 8\d\.\d"):
+        iterate_moments(problem, max_iterations=1)
+    with pytest.raises(MomentConvergenceError, match="the plan of iteration 1 failed"):
+        iterate_moments(_scaled_apexes(problem, 0.5))
+    with pytest.raises(SolverError, match="prescribed problem: use tension_study"):
+        iterate_moments(load_problem("brachiation_two_hand"))
+    with pytest.raises(SolverError, match=r"relaxation must be in \(0, 1\]"):
+        iterate_moments(problem, relaxation=1.5)
+    with pytest.raises(SolverError, match="no pose rule for this problem"):
+        tension_study(load_problem("swing"), moment_source="segments")
+    with pytest.raises(SolverError, match="has no \\[motion\\]"):
+        tension_study(problem)
+    empty = plan(_scaled_apexes(problem, 0.5)).solution
+    with pytest.raises(Exception, match="has no samples"):
+        plan_states(problem, empty)
+
+
+# --------------------------------------------------------------------------- the command
+
+
+def _args(*argv):
+    parser = argparse.ArgumentParser()
+    configure_parser(parser)
+    return parser.parse_args(list(argv))
+
+
+def test_moments_command_writes_the_two_hand_study(tmp_path, capsys):
+    out = tmp_path / "two_hand"
+    assert run(_args("brachiation_two_hand", "--out", str(out))) == 0
+    names = {p.name for p in out.iterdir()}
+    assert {"summary.json", "forces_with_without.png", "forces_per_tension.png", "moment_profile.png"} <= names
+    summary = json.loads((out / "summary.json").read_text())
+    rows = {r["tension_N"]: r for r in summary["tensions"]}
+    assert rows[-250.0]["with"]["feasible"] and not rows[-100.0]["with"]["feasible"]
+    assert "feasible constant tensions with moments" in capsys.readouterr().out
+
+
+def test_moments_command_writes_the_brachiation_study(tmp_path):
+    out = tmp_path / "one_hand"
+    assert run(_args("brachiation", "--out", str(out), "--no-apex-scan")) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["recursion"]["final_change_Nm"] <= 0.05
+    assert summary["velocity_change"]["max_abs"] == pytest.approx(0.25, abs=0.04)
+    assert {"moments_overview.png", "state_space.png", "velocity_difference.png", "convergence.png",
+            "with_moments_solution.json"} <= {p.name for p in out.iterdir()}
+
+
+def test_moments_command_refuses_the_leap(tmp_path):
+    with pytest.raises(SolverError, match="leap problem"):
+        run(_args("leap", "--out", str(tmp_path / "leap")))
+    assert not (tmp_path / "leap").exists()

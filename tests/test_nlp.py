@@ -1,0 +1,403 @@
+"""The multi-phase collocation NLP (SPEC section 9): known answers, convergence,
+independent cross-checks, every shipped problem, failures and bad options."""
+
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from models.errors import SolverError
+from optimizer.nlp import NlpOptions, build_nlp, solve_nlp, solve_problem
+from optimizer.nlp_layout import cold_trajectory, trajectory_from_solution
+from optimizer.solution import Status
+from problems import list_problems, load_problem, problem_from_dict
+
+G = 9.81
+MASS = 70.0
+
+
+def lip_problem(v0: float, height: float = 1.0, slope: float = 0.0, nodes: int = 40,
+                transcription: str = "trapezoidal", x_range=(-0.3, 0.3)) -> dict:
+    """One foot at the origin under a straight CoM line z = height + slope x (SPEC section 4)."""
+    x0, x1 = x_range
+    return {
+        "name": "lip",
+        "body": {"mass": MASS},
+        "path": {"kind": "polyline", "points": [[x0, height + slope * x0], [x1, height + slope * x1]],
+                 "corner_rule": "keep_xdot"},
+        "contacts": {"foot": {"position": [0.0, 0.0], "normal": [0.0, 1.0], "mu": 0.8}},
+        "phases": [{"name": "step", "contacts": ["foot"]}],
+        "start": {"s": 0.0, "speed": v0},
+        "solver": {"nodes_per_phase": nodes, "transcription": transcription},
+    }
+
+
+def lip_duration(v0: float, height: float, x0: float, x1: float) -> float:
+    """Closed-form time of a point mass over a foot under a horizontal line (T2.14, m_y = 0).
+
+    x(t) = A cosh(w t) + B sinh(w t), w = sqrt(g / D); with the orbital energy
+    E = xd^2 - w^2 x^2 > 0 the CoM passes the foot: x = (sqrt(E)/w) sinh(w (t - t_apex)).
+    """
+    w = math.sqrt(G / height)
+    energy = v0**2 - (w * x0) ** 2
+    a = math.sqrt(energy) / w
+    return (math.asinh(x1 / a) - math.asinh(x0 / a)) / w
+
+
+def reference_generator():
+    """benchmarks/make_stairs_reference.py as a module (it holds the fit's true values)."""
+    import importlib.util
+    import pathlib
+
+    script = pathlib.Path(__file__).resolve().parents[1] / "benchmarks" / "make_stairs_reference.py"
+    spec = importlib.util.spec_from_file_location("make_stairs_reference", script)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def leap():
+    return load_problem("leap")
+
+
+@pytest.fixture(scope="module")
+def leap_solution(leap):
+    return solve_problem(leap)
+
+
+# ---------------------------------------------------------------------------
+# Known answers
+# ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("transcription, order", [("trapezoidal", 2.0), ("hermite_simpson", 4.0)])
+def test_inverted_pendulum_duration_converges_to_the_closed_form_at_the_transcription_order(transcription, order):
+    # 1 m above the foot, from x = -0.3 at 1 m/s: E = 1 - 9.81 * 0.09 > 0, the CoM passes over
+    exact = lip_duration(1.0, 1.0, -0.3, 0.3)
+    errors = []
+    for nodes in (20, 40, 80):
+        sol = solve_problem(problem_from_dict(lip_problem(1.0, nodes=nodes, transcription=transcription)))
+        assert sol.status is Status.OPTIMAL
+        errors.append(abs(sol.metrics["duration_s"] - exact))
+    ratios = np.array(errors[:-1]) / np.array(errors[1:])
+    # halving h divides the error by 2^order (within 15 %)
+    assert np.all(np.abs(np.log2(ratios) - order) < 0.25), (errors, ratios)
+    assert errors[-1] < (2e-4 if order == 2 else 1e-7)
+
+
+def test_inverted_pendulum_keeps_its_orbital_energy_on_a_sloped_line():
+    # z = 1.0 + 0.1 x: D = 1.0, beta = g / D; with s-dot^2 (1 + a^2) = |v|^2 and x = x0 + s / sqrt(1 + a^2),
+    # xd^2 - beta x^2 is constant along the motion (SPEC section 4)
+    slope, height = 0.1, 1.0
+    sol = solve_problem(problem_from_dict(lip_problem(1.1, height=height, slope=slope, nodes=80)))
+    assert sol.status is Status.OPTIMAL
+    smp = sol.samples
+    energy = smp.xd**2 - (G / height) * smp.x**2
+    assert np.ptp(energy) < 2e-3 * abs(energy.mean())
+    assert energy.mean() == pytest.approx(1.1**2 / (1 + slope**2) - (G / height) * 0.3**2, rel=1e-3)
+
+
+def test_prescribed_tensions_match_the_fixed_geometry_qp():
+    # the two-hand swing: the motion is given, only tensions are free, and both layers
+    # minimise int sum |f|^2 dt + w (M g)^2 int (df_t/dt)^2 dt, a convex QP (SPEC sections 8, 9)
+    fixed_geometry = pytest.importorskip("optimizer.fixed_geometry")
+    problem = load_problem("brachiation_two_hand")
+    qp = fixed_geometry.solve_fixed_geometry(problem, objective="effort", backend="clarabel")
+    nlp = solve_problem(problem, NlpOptions.from_problem(problem, nodes_per_phase=200))
+    assert nlp.status is Status.OPTIMAL and qp.is_feasible_status
+    assert nlp.objective["value"] == pytest.approx(qp.objective["value"], rel=2e-4)
+    qp_tension = np.interp(nlp.samples.t, qp.samples.t, qp.samples.tension)
+    assert np.max(np.abs(qp_tension - nlp.samples.tension)) < 1.0  # [N]
+
+
+def test_walking_transition_matches_the_recursion_baseline():
+    # arc_line: two one-contact steps with given apexes, so the motion is determined; the
+    # recursion baseline (first order in its epsilon = 1e-3 s) finds the same transition
+    recursion = pytest.importorskip("optimizer.recursion")
+    problem = load_problem("arc_line")
+    base = recursion.plan(problem).solution
+    sol = solve_problem(problem)
+    assert sol.status is Status.OPTIMAL and base.is_feasible_status
+    (ours,), (theirs,) = sol.transitions, base.transitions
+    assert ours["s"] == pytest.approx(theirs["s"], abs=2e-3)
+    assert ours["speed"] == pytest.approx(theirs["speed"], abs=5e-3)
+    assert sol.metrics["duration_s"] == pytest.approx(base.metrics["duration_s"], rel=5e-3)
+
+
+# ---------------------------------------------------------------------------
+# Grid refinement
+# ---------------------------------------------------------------------------
+
+
+def test_walking_effort_converges_at_second_order_as_nodes_double():
+    # arc_line's motion is fixed by its apexes, so the effort integral converges like the
+    # trapezoidal rule: each doubling divides the change by about 4
+    problem = load_problem("arc_line")
+    values = [solve_problem(problem, NlpOptions.from_problem(problem, nodes_per_phase=n)).objective["value"]
+              for n in (20, 40, 80, 160)]
+    steps = np.abs(np.diff(values))
+    orders = np.log2(steps[:-1] / steps[1:])
+    assert np.all((orders > 1.6) & (orders < 2.4)), (values, orders)
+    assert steps[-1] < 1e-4 * values[-1]
+
+
+@pytest.mark.slow
+def test_leap_objective_converges_as_nodes_double(leap):
+    # active force-set rows (rung 2 unloads before the switch) make it first order
+    values = [solve_problem(leap, NlpOptions.from_problem(leap, nodes_per_phase=n)).objective["value"]
+              for n in (50, 100, 200)]
+    steps = np.abs(np.diff(values))
+    assert steps[1] < 0.7 * steps[0], values
+    assert steps[1] < 2e-3 * values[-1]
+
+
+def test_two_transcriptions_agree_on_the_leap(leap, leap_solution):
+    hs = solve_problem(leap, NlpOptions.from_problem(leap, transcription="hermite_simpson", nodes_per_phase=50))
+    assert hs.status is Status.OPTIMAL
+    assert hs.check(dense=True).passed
+    assert hs.objective["value"] == pytest.approx(leap_solution.objective["value"], rel=3e-3)
+
+
+# ---------------------------------------------------------------------------
+# Every shipped problem
+# ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", [row[0] for row in list_problems()])
+def test_every_shipped_problem_solves_and_passes_its_check_with_the_dense_recheck(name):
+    problem = load_problem(name)
+    sol = solve_problem(problem)
+    assert sol.status is Status.OPTIMAL, sol.message
+    report = sol.check(dense=True)
+    assert report.passed, report.summary()
+    assert sol.dense is not None and len(sol.dense) > len(sol.samples)
+    assert sol.metrics["dense_max_cone_violation_N"] <= 1e-6 * MASS * G
+    assert sol.solve["iterations"] > 0 or problem.motion is not None
+    assert sol.solve["build_time_s"] > 0 and sol.solve["wall_time_s"] > 0
+
+
+def test_the_leap_answer_uses_its_freedoms(leap, leap_solution):
+    sol = leap_solution
+    names = [t["from"] for t in sol.transitions]
+    assert names == ["takeoff", "flight"]
+    board = sol.contacts["board"]["position"]
+    (x0, z0), (x1, z1) = leap.search.contacts["board"].position_box
+    assert x0 - 1e-9 <= board[0] <= x1 + 1e-9 and z0 - 1e-9 <= board[1] <= z1 + 1e-9
+    # effort: the tension minimises sum |f|^2 at every instant, so the answer is not at a limit
+    tension = sol.samples.tension[np.isfinite(sol.samples.tension)]
+    lo, hi = leap.limits.tension
+    assert lo + 1.0 < tension.min() and tension.max() < hi - 1.0
+    # the objective reported is the integral of sum |f|^2 over the samples' time
+    f2 = sum(np.sum(f**2, axis=1) for f in sol.samples.forces.values())
+    dt = np.diff(sol.samples.t)
+    assert sol.objective["value"] == pytest.approx(np.sum(0.5 * (f2[1:] + f2[:-1]) * dt), rel=1e-8)
+
+
+def test_a_minimum_flight_duration_is_honoured(leap):
+    sol = solve_problem(leap, NlpOptions.from_problem(leap, nodes_per_phase=40, min_phase_duration={"flight": 0.15}))
+    assert sol.status is Status.OPTIMAL
+    flight = next(p for p in sol.phases if p["name"] == "flight")
+    assert flight["t1"] - flight["t0"] >= 0.15 - 1e-8
+    assert sol.check(dense=True).passed
+    with pytest.raises(SolverError, match="min_phase_duration names phase 'fligth'"):
+        build_nlp(leap, NlpOptions.from_problem(leap, min_phase_duration={"fligth": 0.1}))
+
+
+def test_polyline_corners_follow_the_corner_rule():
+    problem = load_problem("stairs")
+    sol = solve_problem(problem, NlpOptions.from_problem(problem, nodes_per_phase=30))
+    assert sol.status is Status.OPTIMAL
+    assert len(sol.corner_impulses) == len(problem.path.corners())
+    for imp, corner in zip(sol.corner_impulses, problem.path.corners(), strict=True):
+        # keep_xdot: xd is the same on both sides, so |v| scales with |t| / |t_x|
+        ratio = corner.t_in[0] / corner.t_out[0]
+        assert imp["speed_after"] / imp["speed_before"] == pytest.approx(ratio * 1.0, rel=1e-9)
+        assert imp["s"] == pytest.approx(corner.s)
+
+
+def test_the_fit_recovers_known_footholds_and_apex_speeds(tmp_path):
+    # the reference is made from known footholds and speeds (benchmarks/make_stairs_reference.py);
+    # starting from the file's (perturbed) ones, the fit moves them back (thesis section 3.2.2)
+    generator = reference_generator()
+    offsets_x, offsets_v = generator.OFFSETS_X, generator.OFFSETS_SPEED
+    base = load_problem("stairs")
+    shipped = base.source.parent / "stairs_reference.csv"
+    fit = base.with_overrides({"objective.kind": "fit", "objective.reference": str(shipped)})
+    sol = solve_problem(fit, NlpOptions.from_problem(fit, nodes_per_phase=40))
+    assert sol.status is Status.OPTIMAL, sol.message
+    assert sol.metrics["fit_rms_speed_error_m_s"] < 5e-3
+    for k, (dx, dv) in enumerate(zip(offsets_x, offsets_v, strict=True)):
+        phase = base.phases[k]
+        name = phase.contacts[0]
+        assert sol.contacts[name]["position"][0] == pytest.approx(base.contacts[name].position[0] + dx, abs=1e-3)
+        assert sol.metrics["apex"][phase.name]["speed"] == pytest.approx(phase.apex.speed + dv, abs=5e-3)
+
+
+def test_the_shipped_reference_is_what_its_generator_makes():
+    module = reference_generator()
+    shipped = load_problem("stairs").source.parent / "stairs_reference.csv"
+    rows = np.loadtxt(shipped, delimiter=",", skiprows=1)
+    fresh = module.reference_rows()
+    assert rows.shape == fresh.shape
+    assert np.max(np.abs(rows - fresh)) < 1e-6
+
+
+# ---------------------------------------------------------------------------
+# Inspection, warm starts, graphs
+# ---------------------------------------------------------------------------
+
+
+def test_built_nlp_names_its_blocks_and_their_sizes_add_up(leap):
+    built = build_nlp(leap, NlpOptions.from_problem(leap, nodes_per_phase=20))
+    assert sum(b.size for b in built.variables) == built.n_variables
+    assert sum(b.size for b in built.constraints) == built.n_constraints
+    text = built.describe()
+    assert "contact.board.position" in text and "takeoff" in text and f"variables: {built.n_variables}" in text
+    tension = built.variable(next(b.name for b in built.variables if b.kind == "tension"))
+    assert tension.unit == "N" and tension.scale == pytest.approx(MASS * G)
+    cone = next(b for b in built.constraints if b.kind == "cone" and b.contact == "board")
+    assert built.constraint(cone.name).row in ("unilateral", "friction+", "friction-", "f_max")
+    with pytest.raises(SolverError, match="no NLP variable 'nope'"):
+        built.variable("nope")
+    # every one-contact node carries the angle-of-attack guard (SPEC section 4)
+    guards = [b for b in built.constraints if b.kind == "attack"]
+    one_contact_nodes = sum(st.nodes for st in built.layout.stages if len(st.contacts) == 1)
+    assert sum(b.size for b in guards) == one_contact_nodes
+    assert all(np.all(b.lower == built.options.attack_margin) for b in guards)
+
+
+@pytest.mark.parametrize("name", ["leap", "stairs", "swing", "brachiation"])
+def test_nothing_but_finite_numbers_reach_ipopt(name):
+    problem = load_problem(name)
+    built = build_nlp(problem, NlpOptions.from_problem(problem, nodes_per_phase=20))
+    x0 = built.initial_point(built.guide)
+    assert np.all(np.isfinite(x0)) and np.all(x0 >= built.lbx) and np.all(x0 <= built.ubx)
+    assert np.all(np.isfinite(np.asarray(built._g_fn(x0)))) and math.isfinite(float(built._objective_fn(x0)))
+    # even far from the guess, inside the bounds: one-contact u is implicit, nothing is divided by a variable
+    rng = np.random.default_rng(3)
+    lo = np.where(np.isfinite(built.lbx), built.lbx, x0 - 10.0)
+    hi = np.where(np.isfinite(built.ubx), built.ubx, x0 + 10.0)
+    for _ in range(5):
+        x = lo + (hi - lo) * rng.random(built.n_variables)
+        assert np.all(np.isfinite(np.asarray(built._g_fn(x))))
+
+
+def test_warm_start_from_its_own_answer_converges_at_once(leap):
+    built = build_nlp(leap, NlpOptions.from_problem(leap, nodes_per_phase=50))
+    first = solve_nlp(built)
+    again = solve_nlp(built, first)
+    assert first.status is Status.OPTIMAL and again.status is Status.OPTIMAL
+    assert again.objective["value"] == pytest.approx(first.objective["value"], rel=1e-7)
+    assert again.solve["iterations"] < 0.5 * first.solve["iterations"]
+
+
+def test_warm_start_from_the_recursion_baseline(leap):
+    recursion = pytest.importorskip("optimizer.recursion")
+    base = recursion.plan(leap).solution
+    sol = solve_problem(leap, NlpOptions.from_problem(leap, nodes_per_phase=40, multistart=True), base)
+    assert sol.status is Status.OPTIMAL
+    starts = {s["start"].split(" ")[0]: s for s in sol.solve["starts"]}
+    assert set(starts) == {"recursion", "cold"}
+    assert sol.objective["value"] == pytest.approx(min(s["objective"] for s in starts.values()), rel=1e-12)
+    traj = trajectory_from_solution(leap, base)
+    assert np.all(np.diff(traj.t) >= 0) and traj.source == "recursion"
+
+
+def test_sx_and_mx_graphs_solve_the_same_nlp(leap):
+    opts = NlpOptions.from_problem(leap, nodes_per_phase=20, dense_rounds=0)
+    sx = solve_nlp(build_nlp(leap, opts))
+    mx = solve_nlp(build_nlp(leap, opts.replace(graph="mx")))
+    assert sx.objective["value"] == pytest.approx(mx.objective["value"], rel=1e-7)
+    assert sx.solve["iterations"] == mx.solve["iterations"]
+
+
+# ---------------------------------------------------------------------------
+# Failures and bad options
+# ---------------------------------------------------------------------------
+
+
+def test_too_little_friction_is_infeasible_and_names_the_contact(leap):
+    sol = solve_problem(leap.with_overrides({"contacts.board.mu": 0.1}),
+                        NlpOptions.from_problem(leap, nodes_per_phase=40))
+    assert sol.status is Status.INFEASIBLE
+    assert "of board" in sol.message and "friction" in sol.message
+    assert "node" in sol.message and "phase " in sol.message
+    assert not sol.check().passed or sol.check().not_counted  # cones are not counted on an infeasible answer
+
+
+def test_one_iteration_is_not_converged_and_never_optimal(leap):
+    sol = solve_problem(leap, NlpOptions.from_problem(leap, max_iterations=1, nodes_per_phase=20))
+    assert sol.status is Status.MAX_ITERATIONS
+    assert sol.solve["iterations"] == 1 and not sol.solve["converged"]
+    assert "Maximum_Iterations_Exceeded" in sol.message
+
+
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        ({"tolerance": -1.0}, r"solver option tolerance must be a finite number > 0, got -1.0"),
+        ({"tolerance": float("nan")}, r"solver option tolerance must be a finite number > 0"),
+        ({"nodes_per_phase": 1}, r"solver option nodes_per_phase must be an integer >= 2, got 1"),
+        ({"nodes_per_phase": 10.5}, r"nodes_per_phase must be an integer >= 2, got 10.5"),
+        ({"max_iterations": 0}, r"max_iterations must be an integer >= 1, got 0"),
+        ({"max_wall_time": 0.0}, r"max_wall_time must be a finite number > 0, got 0.0"),
+        ({"transcription": "euler"}, r"transcription must be one of trapezoidal, hermite_simpson, got 'euler'"),
+        ({"graph": "gpu"}, r"graph must be one of sx, mx, got 'gpu'"),
+        ({"attack_margin": 1.0}, r"attack_margin must lie strictly between 0 and 1"),
+        ({"tol": 1e-3}, r"unknown solver option tol \(known: "),
+    ],
+)
+def test_bad_solver_options_give_one_clear_error(leap, override, message):
+    with pytest.raises(SolverError, match=message):
+        NlpOptions.from_problem(leap, **override)
+
+
+def test_an_unknown_ipopt_option_is_refused_at_build(leap):
+    with pytest.raises(SolverError, match="No such IPOPT option: not_an_option"):
+        build_nlp(leap, NlpOptions.from_problem(leap, nodes_per_phase=5, ipopt={"not_an_option": 1}))
+
+
+def test_a_warm_start_of_another_problem_is_refused(leap):
+    arc = solve_problem(load_problem("arc_line"))
+    with pytest.raises(SolverError, match=r"warm start's phases \['arc_step', 'line_step'\] are not the problem's"):
+        solve_nlp(build_nlp(leap, NlpOptions.from_problem(leap, nodes_per_phase=5)), arc)
+
+
+def test_a_polyline_corner_rule_that_reverses_the_motion_is_refused():
+    d = lip_problem(1.0)
+    # keep_xdot across a corner into a segment that runs back in x would reverse s-dot
+    d["path"]["points"] = [[-0.3, 1.0], [0.0, 1.0], [-0.2, 1.3]]
+    with pytest.raises(SolverError, match=r"corner rule keep_xdot at vertex 1 .* would reverse the motion"):
+        build_nlp(problem_from_dict(d))
+
+
+def test_cold_guess_places_the_flight_where_the_board_can_carry_it(leap):
+    traj = cold_trajectory(leap)
+    flight = traj.s[traj.phase == 1]
+    p, dp, _ = leap.path.evaluate(flight)
+    from models.single_contact import attack_denominator
+
+    d = attack_denominator(p, dp, leap.contacts["board"])
+    assert np.all(np.sign(d) == np.sign(d[0])) and np.min(np.abs(d)) > 0.05
+    assert np.all(np.isfinite(traj.t)) and np.all(np.diff(traj.t) > 0)
+
+
+def test_casadi_expressions_of_the_pieces_match_the_path():
+    # stages move on analytic pieces (lines, arcs, cubics): their CasADi form is the path itself
+    from optimizer.nlp_layout import path_pieces
+
+    for name in ("leap", "arc_line", "stairs", "brachiation"):
+        path = load_problem(name).path
+        for piece in path_pieces(path):
+            s = np.linspace(piece.start, piece.end, 7)[1:-1]
+            p, dp, ddp = path.evaluate(s)
+            sym = ca.SX.sym("s")
+            fn = ca.Function("f", [sym], list(piece.symbolic(path, sym)))
+            for i, si in enumerate(s):
+                got = [np.asarray(v).reshape(-1) for v in fn(si)]
+                assert np.allclose(got[0], p[i], atol=1e-12) and np.allclose(got[1], dp[i], atol=1e-12)
+                assert np.allclose(got[2], ddp[i], atol=1e-9)
