@@ -10,7 +10,8 @@ acceleration u, in b = s_dot^2, in the tension f_t and in the moment m_y
 at each grid point. With one contact u is not free: the moment balance fixes it,
 u = ua + ub b + um m_y (SPEC section 4), and the rows are written with u
 substituted (cu = 0). This table is what the fixed-geometry LP, the feasible band,
-the closed-form tension interval and the recursion's two-contact rule all read.
+the closed-form tension interval (:mod:`optimizer.tension`) and the recursion's
+two-contact rule all read.
 The coefficients are extracted from the one implementation of the physics
 (:func:`models.single_contact.path_acceleration`,
 :func:`models.multicontact.planar_reaction_forces`) by evaluating it at unit
@@ -158,96 +159,3 @@ def phase_rows(
         **{t: np.column_stack(coeffs[t]) for t in TERMS},
         force=force, u_single=u_single, reach_margin=reach,
     )
-
-
-@dataclass(frozen=True)
-class Interval:
-    """A closed interval [lo, hi] with the rows that bind each end ("" where unbounded).
-
-    Empty where lo > hi; then ``binding_lo``/``binding_hi`` name the pair of rows in conflict.
-    """
-
-    lo: float
-    hi: float
-    binding_lo: str
-    binding_hi: str
-
-    @property
-    def empty(self) -> bool:
-        return self.lo > self.hi
-
-
-def tension_interval_at(
-    rows: ForceRows, k: int, u: float, b: float, moment: float = 0.0,
-    bounds: tuple[float, float] | None = None, tol: float = 0.0,
-) -> Interval:
-    """Feasible tension [N] at grid point k for a given motion (u, b) (SPEC section 8).
-
-    Each row is affine in f_t: ct f_t >= -(c0 + cu u + cb b + cm m). Rows with ct = 0 do not
-    depend on the tension; one of them violated (beyond tol) empties the interval.
-    """
-    lo, hi = (-np.inf, np.inf) if bounds is None else (float(bounds[0]), float(bounds[1]))
-    blo, bhi = ("tension:lower" if bounds else ""), ("tension:upper" if bounds else "")
-    rest = rows.c0[k] + rows.cu[k] * u + rows.cb[k] * b + rows.cm[k] * moment
-    ct = rows.ct[k]
-    scale = np.abs(rows.ct[k]).max(initial=0.0) or 1.0
-    for r, name in enumerate(rows.names):
-        if abs(ct[r]) <= 1e-12 * scale:
-            if rest[r] < -tol:
-                return Interval(np.inf, -np.inf, name, name)
-            continue
-        bound = -rest[r] / ct[r]
-        if ct[r] > 0 and bound > lo:
-            lo, blo = bound, name
-        elif ct[r] < 0 and bound < hi:
-            hi, bhi = bound, name
-    return Interval(float(lo), float(hi), blo, bhi)
-
-
-def u_interval_at(
-    rows: ForceRows, k: int, b: float, moment: float = 0.0, bounds: tuple[float, float] | None = None,
-) -> Interval:
-    """Feasible path acceleration u at grid point k of a two-contact phase for a given b,
-    with the tension free within ``bounds`` (Fourier-Motzkin elimination of f_t).
-
-    Every row reads cu u + ct f_t >= -d with d = c0 + cb b + cm m. A lower bound on f_t from
-    a row with ct > 0 and an upper bound from one with ct < 0 must not cross, which is one
-    linear condition on u per pair; rows without f_t bound u directly.
-    """
-    d = rows.c0[k] + rows.cb[k] * b + rows.cm[k] * moment
-    a, t = rows.cu[k].astype(float), rows.ct[k].astype(float)
-    names = list(rows.names)
-    if bounds is not None:
-        # f_t >= lo  and  -f_t >= -hi
-        a = np.append(a, [0.0, 0.0])
-        t = np.append(t, [1.0, -1.0])
-        d = np.append(d, [-float(bounds[0]), float(bounds[1])])
-        names += ["tension:lower", "tension:upper"]
-    scale = np.abs(t).max(initial=0.0) or 1.0
-    zero = np.abs(t) <= 1e-12 * scale
-    lo, hi, blo, bhi = -np.inf, np.inf, "", ""
-
-    def half_line(coef: float, rhs: float, name: str) -> None:
-        # coef * u >= rhs
-        nonlocal lo, hi, blo, bhi
-        if abs(coef) <= 1e-14:
-            if rhs > 1e-9:
-                lo, hi, blo, bhi = np.inf, -np.inf, name, name
-            return
-        v = rhs / coef
-        if coef > 0 and v > lo:
-            lo, blo = v, name
-        elif coef < 0 and v < hi:
-            hi, bhi = v, name
-
-    for r in np.nonzero(zero)[0]:
-        half_line(a[r], -d[r], names[r])
-    # row r (t_r > 0): f_t >= (-d_r - a_r u)/t_r; row q (t_q < 0): f_t <= (d_q + a_q u)/|t_q|.
-    # They leave room for f_t where (a_q t_r + a_r |t_q|) u >= -(d_q t_r + d_r |t_q|).
-    pos, neg = np.nonzero(~zero & (t > 0))[0], np.nonzero(~zero & (t < 0))[0]
-    for r in pos:
-        for q in neg:
-            coef = a[q] * t[r] + a[r] * abs(t[q])
-            rhs = -(d[q] * t[r] + d[r] * abs(t[q]))
-            half_line(coef, rhs, f"{names[r]} vs {names[q]}")
-    return Interval(float(lo), float(hi), blo, bhi)

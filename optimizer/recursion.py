@@ -21,7 +21,7 @@ Two planners, chosen by the shape of the problem:
     middle of its feasible interval at that u. SPEC section 5 finds this u by
     bisection on u with the tension interval at each trial; here the feasible u
     interval is computed exactly by eliminating the tension from the cone rows
-    (:func:`models.force_rows.u_interval_at`), which gives the same u without a
+    (:func:`optimizer.tension.u_interval`), which gives the same u without a
     bisection tolerance.
   * ``least_effort``: the middle of the feasible u interval, and the tension in
     its interval at that u that minimises the summed squared reaction forces.
@@ -43,12 +43,13 @@ import numpy as np
 
 from models.contacts import Contact
 from models.errors import McsynthError, SingularConfigurationError, SolverError
-from models.force_rows import phase_rows, tension_interval_at, u_interval_at
+from models.force_rows import phase_rows
 from models.multicontact import planar_reaction_forces
 from models.paths import Polyline
 from models.single_contact import ATTACK_TOL, acceleration_terms, attack_denominator, path_acceleration
 from optimizer.phase_curve import AccelerationUnavailable, PhaseCurve, Stop, integrate, integrate_table
 from optimizer.solution import Samples, Solution, Status
+from optimizer.tension import tension_interval, u_interval
 from optimizer.transitions import NoTransitionError, Transition, exact_crossings, find_transition
 from problems import Problem
 
@@ -197,19 +198,19 @@ def two_contact_rule(
     def choose(s: float, sdot: float) -> tuple[float, float]:
         rows = rows_at(s)
         b, m = sdot * sdot, moment(s)
-        iv = u_interval_at(rows, 0, b, m, bounds)
+        u_lo, u_hi, bind_lo, bind_hi = u_interval(rows, b, m, bounds)
         names = " and ".join(c.name for c in contacts)
-        if iv.empty:
+        if u_lo > u_hi:
             raise AccelerationUnavailable(
                 f"no (acceleration, tension) pair keeps {names} inside their force sets at s = {s:.4f} "
-                f"({iv.binding_lo} conflict)"
+                f"({bind_lo} against {bind_hi})"
             )
-        u_fast = iv.hi if forward else iv.lo
+        u_fast = u_hi if forward else u_lo
         if not math.isfinite(u_fast):
             raise AccelerationUnavailable(
                 f"the fastest acceleration at s = {s:.4f} is unbounded (set [limits] tension)"
             )
-        u_slow = min(max(0.0, iv.lo), iv.hi)
+        u_slow = min(max(0.0, u_lo), u_hi)
         u = u_slow + (fraction if rule == "fastest" else 0.5 * fraction) * (u_fast - u_slow)
         if cap is not None and epsilon != 0.0:
             # (s_dot + u eps)^2 <= cap(s + s_dot eps): the speed after one step stays controllable
@@ -218,9 +219,11 @@ def two_contact_rule(
             u = min(u, u_cap) if forward else max(u, u_cap)
         # stay a hair inside the binding rows so that rounding cannot put a force outside its set
         u -= math.copysign(1e-9 * max(1.0, abs(u)), 1.0 if forward else -1.0)
-        u = min(max(u, iv.lo), iv.hi)
-        ti = tension_interval_at(rows, 0, u, b, m, bounds)
-        lo, hi = (ti.lo, ti.hi) if not ti.empty else (ti.hi, ti.hi)
+        u = min(max(u, u_lo), u_hi)
+        t_lo, t_hi, _, _ = tension_interval(rows, u, b, m, bounds)
+        lo, hi = float(t_lo[0]), float(t_hi[0])
+        if lo > hi:  # round-off at the fastest u: the interval has closed to a point
+            lo = hi = 0.5 * (lo + hi)
         if rule == "fastest" or not (math.isfinite(lo) and math.isfinite(hi)):
             tension = 0.5 * (lo + hi) if math.isfinite(lo) and math.isfinite(hi) else (
                 lo if math.isfinite(lo) else (hi if math.isfinite(hi) else 0.0))
@@ -914,9 +917,11 @@ def plan_prescribed(problem: Problem, epsilon: float | None = None) -> Recursion
         idx = np.nonzero(phase == k)[0]
         rows = phase_rows(p[idx], dp[idx], ddp[idx], contacts, mass, g, s=s[idx])
         rows_by_phase[k] = (idx, rows)
+        t_lo, t_hi, b_lo, b_hi = tension_interval(rows, sddot[idx], sdot[idx] ** 2, moment[idx],
+                                                  problem.limits.tension)
+        lo[idx], hi[idx] = t_lo, t_hi
         for j, i in enumerate(idx):
-            iv = tension_interval_at(rows, j, sddot[i], sdot[i] ** 2, moment[i], problem.limits.tension)
-            lo[i], hi[i], blo[i], bhi[i] = iv.lo, iv.hi, iv.binding_lo, iv.binding_hi
+            blo[i], bhi[i] = b_lo[j], b_hi[j]
     empty = lo > hi + 1e-9
     constant = (float(np.max(lo)), float(np.min(hi)))
     if constant[0] <= constant[1]:

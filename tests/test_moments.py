@@ -9,7 +9,7 @@ import pytest
 
 from models.contacts import Contact
 from models.errors import SolverError
-from models.force_rows import phase_rows, tension_interval_at
+from models.force_rows import phase_rows
 from models.multicontact import planar_reaction_forces
 from optimizer.moments import (
     MomentConvergenceError,
@@ -31,6 +31,7 @@ from optimizer.moments import (
 )
 from optimizer.recursion import plan
 from optimizer.solution import Status
+from optimizer.tension import tension_interval
 from problems import load_problem, problem_from_dict
 
 G = 9.81
@@ -166,9 +167,9 @@ def test_moment_shifts_the_force_split_and_the_feasible_tensions_as_worked_by_ha
     rows = phase_rows(p[None], np.array([[1.0, 0.0]]), np.array([[0.0, -0.5]]), (c1, c2), M, G)
     intervals = {}
     for m in (0.0, 60.0):
-        iv = tension_interval_at(rows, 0, 0.8, 1.0, m, None)
+        t_lo, t_hi, _, _ = tension_interval(rows, 0.8, 1.0, m, None)
         lo, hi = tensions_by_hand(m)
-        assert (iv.lo, iv.hi) == pytest.approx((lo, hi), abs=1e-7)
+        assert (t_lo[0], t_hi[0]) == pytest.approx((lo, hi), abs=1e-7)
         intervals[m] = (lo, hi)
     # here the holds are not level: the moment's perpendicular shift has an x-part, and a
     # tension feasible as a point mass is not with the moment

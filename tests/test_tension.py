@@ -13,7 +13,7 @@ from scipy.optimize import linprog
 
 from models.contacts import Contact
 from models.errors import SolverError
-from models.force_rows import phase_rows, u_interval_at
+from models.force_rows import phase_rows
 from models.multicontact import planar_reaction_forces
 from optimizer.tension import (
     TENSION_LOWER,
@@ -166,12 +166,6 @@ def test_u_interval_matches_lp_and_force_rows(seed):
     scale = 1.0 + abs(ref[0]) + abs(ref[1]) if all(map(math.isfinite, ref)) else 1.0
     assert lo == pytest.approx(ref[0], abs=1e-7 * scale)
     assert hi == pytest.approx(ref[1], abs=1e-7 * scale)
-    # and the other implementation of the same elimination (models.force_rows)
-    other = u_interval_at(rows, 0, b, m, limits)
-    if math.isfinite(lo):
-        assert other.lo == pytest.approx(lo, abs=1e-7 * scale)
-    if math.isfinite(hi):
-        assert other.hi == pytest.approx(hi, abs=1e-7 * scale)
     assert blo or not math.isfinite(lo)
 
 
