@@ -119,10 +119,12 @@ COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], int], str]] = {
                 "plan with and without moments about the CoM (thesis App. A-C) and compare"),
     "sweep": (lambda args: _module_verb("optimizer.sweep", args),
               "feasibility maps over tension and any numeric problem field"),
+    "compare": (lambda args: _module_verb("optimizer.compare", args),
+                "run several solvers on one problem and tabulate their answers side by side"),
 }
 
 #: verbs whose parser and handler live in their own module (configure_parser, run)
-MODULE_VERBS = {"moments": "optimizer.moments", "sweep": "optimizer.sweep"}
+MODULE_VERBS = {"moments": "optimizer.moments", "sweep": "optimizer.sweep", "compare": "optimizer.compare"}
 
 
 def _module_verb(module: str, args: argparse.Namespace) -> int:

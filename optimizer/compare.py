@@ -1,0 +1,133 @@
+"""``mcsynth compare``: the same problem through several solvers, side by side.
+
+Writes ``comparison.json``, ``comparison.md`` (a markdown table) and an overlaid
+phase portrait into one folder (whole or not at all), and each solver's own
+result folder beside it. What is compared: the feasibility verdicts, objectives
+(each solver's own and, recomputed from the samples, the effort integral of
+SPEC section 9 so that the numbers mean the same thing), durations, transition
+points, the worst cone margins and the solve times.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from models.contacts import Contact
+from optimizer.output import write_folder, write_result
+from optimizer.plots import phase_portrait, standard_figures
+from optimizer.solution import Solution
+from optimizer.solvers import SOLVERS, get_solver, verify
+from problems import Problem, load_problem
+
+
+def effort_integral(sol: Solution) -> float | None:
+    """Integral over time of the summed squared reaction forces [N^2 s], trapezoidal on the samples."""
+    smp = sol.samples
+    if len(smp.t) < 2:
+        return None
+    total = sum(np.sum(np.asarray(f) ** 2, axis=1) for f in smp.forces.values())
+    dt = np.diff(smp.t)
+    return float(np.sum(0.5 * (total[1:] + total[:-1]) * dt))
+
+
+def worst_cone_margin(sol: Solution) -> dict | None:
+    """The smallest force-set margin [N] over the samples, with its contact, row and sample."""
+    smp = sol.samples
+    worst = None
+    for k, ph in enumerate(sol.phases):
+        idx = np.nonzero(smp.phase == k)[0]
+        for name in ph["contacts"]:
+            c = Contact.from_dict(name, sol.contacts[name])
+            m = c.margins(np.asarray(smp.forces[name])[idx])
+            if m.size == 0:
+                continue
+            i, r = np.unravel_index(int(np.argmin(m)), m.shape)
+            if worst is None or m[i, r] < worst["margin_N"]:
+                worst = {"margin_N": float(m[i, r]), "contact": name, "row": c.row_names[r],
+                         "sample": int(idx[i]), "phase": ph["name"]}
+    return worst
+
+
+def summary_row(name: str, sol: Solution, passed: bool, wall: float) -> dict:
+    return {
+        "solver": name,
+        "status": sol.status.value,
+        "check_passed": passed,
+        "message": sol.message,
+        "objective": sol.objective,
+        "effort_N2s": effort_integral(sol),
+        "duration_s": float(sol.samples.t[-1] - sol.samples.t[0]) if len(sol.samples.t) else None,
+        "transitions": [{"from": t["from"], "to": t["to"], "s": t["s"], "speed": t["speed"]}
+                        for t in sol.transitions],
+        "worst_cone_margin": worst_cone_margin(sol) if len(sol.samples.t) else None,
+        "solve_time_s": sol.solve.get("wall_time_s"),
+        "wall_time_s": wall,
+    }
+
+
+def markdown(problem: Problem, rows: list[dict]) -> str:
+    head = ("| solver | status | check | effort [N^2 s] | duration [s] | transitions (s [m], speed [m/s]) "
+            "| worst cone margin [N] | solve [s] |")
+    lines = [f"# {problem.name}: solvers compared", "", head, "|" + "---|" * 8]
+    for r in rows:
+        tr = "; ".join(f"{t['from']}->{t['to']} {t['s']:.4f}, {t['speed']:.3f}" for t in r["transitions"]) or "-"
+        w = r["worst_cone_margin"]
+        margin = f"{w['margin_N']:.1f} ({w['contact']}:{w['row']})" if w else "-"
+        eff = f"{r['effort_N2s']:.4g}" if r["effort_N2s"] is not None else "-"
+        dur = f"{r['duration_s']:.3f}" if r["duration_s"] is not None else "-"
+        solve = f"{r['solve_time_s']:.3f}" if r["solve_time_s"] is not None else "-"
+        lines.append(f"| {r['solver']} | {r['status']} | {'passed' if r['check_passed'] else 'FAILED'} | {eff} "
+                     f"| {dur} | {tr} | {margin} | {solve} |")
+    return "\n".join(lines) + "\n"
+
+
+def compare(problem: Problem, solvers: list[str], out: Path, args: argparse.Namespace) -> list[dict]:
+    rows, solutions = [], []
+    for name in solvers:
+        started = time.perf_counter()
+        output = get_solver(name)(problem, args)
+        report = verify(output.solution)
+        wall = time.perf_counter() - started
+        write_result(out / name, output.solution, standard_figures(
+            output.solution, tension_limits=problem.limits.tension, curves=output.curves
+        ) if len(output.solution.samples.t) else {})
+        rows.append(summary_row(name, output.solution, report.passed, wall))
+        solutions.append(output.solution)
+    with_samples = [(s, n) for s, n in zip(solutions, solvers, strict=True) if len(s.samples.t)]
+    writers = {
+        "comparison.json": lambda p: p.write_text(json.dumps({"problem": problem.name, "solvers": rows}, indent=2)),
+        "comparison.md": lambda p: p.write_text(markdown(problem, rows)),
+    }
+    if with_samples:
+        band = next((s.band for s, _ in with_samples if s.band), None)
+        writers["phase_portrait.png"] = lambda p: phase_portrait(
+            p, [s for s, _ in with_samples], [n for _, n in with_samples], band=band)
+    write_folder(out / "comparison", writers)
+    return rows
+
+
+def configure_parser(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("problem", help="a shipped problem name (see `mcsynth list`) or a TOML path")
+    parser.add_argument("--solvers", default=None, metavar="A,B",
+                        help="solvers to compare (default: recursion and the NLP where it exists, else qp)")
+    parser.add_argument("--out", help="folder (default results/<problem>/compare)")
+
+
+def run(args: argparse.Namespace) -> int:
+    problem = load_problem(args.problem)
+    if args.solvers:
+        solvers = [s.strip() for s in args.solvers.split(",") if s.strip()]
+        for s in solvers:
+            get_solver(s)
+    else:
+        solvers = ["recursion", "nlp" if "nlp" in SOLVERS else "qp"]
+    out = Path(args.out or f"results/{problem.name}/compare")
+    rows = compare(problem, solvers, out, args)
+    print(markdown(problem, rows).rstrip())
+    print(f"\nwritten to {out}/")
+    return 0 if all(r["check_passed"] for r in rows) else 1
