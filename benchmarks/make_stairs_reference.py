@@ -28,7 +28,9 @@ OFFSETS_X = (0.020, -0.030, 0.025, -0.020, 0.030, -0.015, 0.020)
 OFFSETS_SPEED = (0.04, -0.03, 0.05, -0.02, 0.03, -0.04, 0.02)
 #: Collocation nodes per phase of the reference solve (finer than the fit's).
 REFERENCE_NODES = 200
-#: Keep every STRIDE-th dense sample (and the last): about 3500 rows.
+#: Dense sub-samples per collocation interval of the reference solve.
+DENSE_PER_INTERVAL = 8
+#: Keep every STRIDE-th dense sample (and the last): about 2800 rows.
 STRIDE = 4
 
 
@@ -51,7 +53,8 @@ def truth_problem(base=None):
 def reference_rows(problem=None) -> np.ndarray:
     """(N, 2) rows (s [m], speed [m/s]) of the truth's phase curve."""
     truth = truth_problem(problem)
-    solution = solve_problem(truth, NlpOptions.from_problem(truth, nodes_per_phase=REFERENCE_NODES))
+    options = NlpOptions.from_problem(truth, nodes_per_phase=REFERENCE_NODES, dense_per_interval=DENSE_PER_INTERVAL)
+    solution = solve_problem(truth, options)
     if not solution.is_feasible_status:
         raise SystemExit(f"the truth solve failed: {solution.message}")
     dense = solution.dense

@@ -179,6 +179,12 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument("--out", help="result folder (default results/<problem>/<solver>)")
             p.add_argument("--epsilon", type=_positive, help="[s] recursion time step (overrides [baseline])")
             p.add_argument("--rule", choices=["fastest", "least_effort"], help="recursion two-contact rule")
+            p.add_argument("--tolerance", type=_positive, help="NLP: IPOPT tolerance (overrides [solver])")
+            p.add_argument("--max-iterations", type=_positive_int, help="NLP: IPOPT iteration budget")
+            p.add_argument("--max-wall-time", type=_positive, help="[s] NLP: IPOPT wall-time budget")
+            p.add_argument("--nodes", type=_positive_int, help="NLP: collocation nodes per phase")
+            p.add_argument("--transcription", choices=["trapezoidal", "hermite_simpson"], help="NLP transcription")
+            p.add_argument("--ipopt-log", action="store_true", help="NLP: let IPOPT print its iteration log")
             p.add_argument("--objective", choices=["feasibility", "max_speed", "effort", "tension"],
                            help="qp objective (default from [objective])")
             p.add_argument("--grid-points", type=_positive_int, help="qp grid points (default per phase)")

@@ -187,7 +187,7 @@ class NlpOptions:
     graph: str = "sx"
     verbose: bool = False
     attack_margin: float = 0.02
-    dense_per_interval: int = 8
+    dense_per_interval: int = 4
     dense_rounds: int = 3
     ipopt: Mapping[str, Any] = field(default_factory=dict)
     min_phase_duration: Mapping[str, float] = field(default_factory=dict)
@@ -730,7 +730,7 @@ def _span(values: np.ndarray, upper: bool = False) -> str:
     v = np.asarray(values, dtype=float)
     if v.size == 0:
         return "-"
-    if 1 < v.size <= 3 and np.ptp(v) > 0:
+    if 1 < v.size <= 3 and np.any(v != v[0]):
         return "(" + ", ".join(f"{x:.4g}" for x in v) + ")"
     lo, hi = float(np.min(v)), float(np.max(v))
     if lo == hi:

@@ -241,17 +241,8 @@ def best_tension(
     tension [N], (N,); least margin [N] at it, (N,).
     """
     n, r = alpha.shape
-    # Candidates of the concave piecewise-linear max-min: the bounds and pairwise crossings.
-    cands = [np.full(n, lo), np.full(n, hi)]
-    for i in range(r):
-        for j in range(i + 1, r):
-            db = beta[:, i] - beta[:, j]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                f = np.where(np.abs(db) > 1e-12, (alpha[:, j] - alpha[:, i]) / db, lo)
-            cands.append(np.clip(f, lo, hi))
-    cand = np.column_stack(cands)  # (N, C)
-    least = np.min(alpha[:, None, :] + beta[:, None, :] * cand[:, :, None], axis=2)  # (N, C)
-    best = cand[np.arange(n), np.argmax(least, axis=1)]
+    best = np.empty(n)
+    search = np.ones(n, dtype=bool)
     if preferred is not None:
         with np.errstate(divide="ignore", invalid="ignore"):
             bound = -alpha / beta
@@ -260,7 +251,22 @@ def best_tension(
         flat_ok = np.all((np.abs(beta) > 1e-12) | (alpha >= 0.0), axis=1)
         lower, upper = np.maximum(lower, lo), np.minimum(upper, hi)
         ok = flat_ok & (lower <= upper)
-        best = np.where(ok, np.clip(preferred, lower, upper), best)
+        best[ok] = np.clip(np.asarray(preferred, dtype=float)[ok], lower[ok], upper[ok])
+        search = ~ok
+    if search.any():
+        a, b = alpha[search], beta[search]
+        m = a.shape[0]
+        # Candidates of the concave piecewise-linear max-min: the bounds and pairwise crossings.
+        cands = [np.full(m, lo), np.full(m, hi)]
+        for i in range(r):
+            for j in range(i + 1, r):
+                db = b[:, i] - b[:, j]
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    f = np.where(np.abs(db) > 1e-12, (a[:, j] - a[:, i]) / db, lo)
+                cands.append(np.clip(f, lo, hi))
+        cand = np.column_stack(cands)  # (m, C)
+        least = np.min(a[:, None, :] + b[:, None, :] * cand[:, :, None], axis=2)  # (m, C)
+        best[search] = cand[np.arange(m), np.argmax(least, axis=1)]
     margin = np.min(alpha + beta * best[:, None], axis=1)
     return best, margin
 

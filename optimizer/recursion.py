@@ -33,6 +33,7 @@ is "infeasible" naming the first violation (contact, row, sample, margin).
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time
@@ -175,9 +176,64 @@ def single_contact_table(problem: Problem, contact: Contact, moment: Callable[[f
     return AccelerationTable(knots, n0, n1, d, ATTACK_TOL * scale)
 
 
+def pick_tension(rows, u, b, moment, bounds, rule: str) -> np.ndarray:
+    """The tension [N] at each point for a chosen motion (u, b): the middle of its feasible
+    interval (``fastest``), or the value in it that minimises the summed squared forces
+    (``least_effort``; they are quadratic in f_t). Where the interval has closed (round-off at
+    the fastest u) its middle is taken all the same; the physics check judges the result."""
+    u, b, moment = (np.broadcast_to(np.asarray(v, float), (rows.c0.shape[0],)) for v in (u, b, moment))
+    lo, hi, _, _ = tension_interval(rows, u, b, moment, bounds)
+    finite = np.isfinite(lo) & np.isfinite(hi)
+    middle = np.where(finite, 0.5 * (lo + hi), np.where(np.isfinite(lo), lo, np.where(np.isfinite(hi), hi, 0.0)))
+    if rule == "fastest":
+        return middle
+    f = rows.force
+    quad = sum(np.sum(f[c.name]["ct"] ** 2, axis=1) for c in rows.contacts)
+    lin = sum(np.sum((f[c.name]["c0"] + f[c.name]["cu"] * u[:, None] + f[c.name]["cb"] * b[:, None]
+                      + f[c.name]["cm"] * moment[:, None]) * f[c.name]["ct"], axis=1) for c in rows.contacts)
+    best = np.where(quad > 0, -lin / np.where(quad > 0, quad, 1.0), middle)
+    return np.where(lo <= hi, np.clip(best, np.minimum(lo, hi), np.maximum(lo, hi)), middle)
+
+
+@dataclass(frozen=True)
+class RowTable:
+    """A two-contact phase's force rows tabulated on knots, read by linear interpolation.
+
+    Knots sit on both sides of every break of the path. The integrator's steps read it (a
+    table look-up instead of building the rows at every step); the samples of the plan get
+    their tensions from the exact rows again (:func:`pick_tension`), and the physics check
+    judges the forces from those.
+    """
+
+    knots: np.ndarray
+    rows: object  # ForceRows on the knots
+
+    @classmethod
+    def build(cls, problem: Problem, contacts, lo: float, hi: float, points: int = 16001) -> RowTable:
+        path = problem.path
+        breaks = [x for x in path.breakpoints() if lo < x < hi]
+        knots = np.unique(np.concatenate([np.linspace(lo, hi, points), [x - 1e-9 for x in breaks], breaks]))
+        p, dp, ddp = path.evaluate(knots)
+        return cls(knots, phase_rows(p, dp, ddp, contacts, problem.body.mass, problem.body.gravity, s=knots))
+
+    def at(self, s: float):
+        """ForceRows of one point (shape (1, R)) interpolated at s."""
+        k = int(np.clip(np.searchsorted(self.knots, s, side="right") - 1, 0, len(self.knots) - 2))
+        w = (s - self.knots[k]) / (self.knots[k + 1] - self.knots[k])
+        r = self.rows
+
+        def mix(a):
+            return (a[k] + w * (a[k + 1] - a[k]))[None]
+
+        force = {name: {term: mix(arr) for term, arr in terms.items()} for name, terms in r.force.items()}
+        return dataclasses.replace(r, c0=mix(r.c0), cu=mix(r.cu), cb=mix(r.cb), ct=mix(r.ct), cm=mix(r.cm),
+                                   force=force, reach_margin=r.reach_margin[k][None])
+
+
 def two_contact_rule(
     problem: Problem, contacts: tuple[Contact, Contact], moment: Callable[[float], float],
     forward: bool, rule: str, fraction: float = 1.0, cap: SpeedCap | None = None, epsilon: float = 0.0,
+    table: RowTable | None = None,
 ):
     """(u, f_t) chooser of a two-contact phase; returns (accel, extra, choose) callbacks.
 
@@ -185,13 +241,15 @@ def two_contact_rule(
     direction of travel and u_slow the feasible u nearest zero; fraction 1 is the
     ``fastest`` rule, ``least_effort`` uses 1/2 and the least-effort tension. With a ``cap``
     (:func:`speed_cap`), u is also limited so that the state after the next step of
-    ``epsilon`` [s] stays below it.
+    ``epsilon`` [s] stays below it. With a ``table`` the rows are read from it.
     """
     path, mass, g = problem.path, problem.body.mass, problem.body.gravity
     bounds = problem.limits.tension
     chosen: dict[tuple[float, float], float] = {}
 
     def rows_at(s: float):
+        if table is not None:
+            return table.at(s)
         p, dp, ddp = path.evaluate(min(max(s, 0.0), path.s_max))
         return phase_rows(p[None], dp[None], ddp[None], contacts, mass, g, s=np.array([s]))
 
@@ -217,24 +275,11 @@ def two_contact_rule(
             limit = math.sqrt(max(cap(s + sdot * epsilon), 0.0))
             u_cap = (limit - sdot) / epsilon
             u = min(u, u_cap) if forward else max(u, u_cap)
-        # stay a hair inside the binding rows so that rounding cannot put a force outside its set
-        u -= math.copysign(1e-9 * max(1.0, abs(u)), 1.0 if forward else -1.0)
+        # stay a little inside the binding rows: rounding, and the table's interpolation
+        # (the samples' forces come from the exact rows), must not put a force outside its set
+        u -= math.copysign(1e-5 * max(1.0, abs(u_hi - u_lo)), 1.0 if forward else -1.0)
         u = min(max(u, u_lo), u_hi)
-        t_lo, t_hi, _, _ = tension_interval(rows, u, b, m, bounds)
-        lo, hi = float(t_lo[0]), float(t_hi[0])
-        if lo > hi:  # round-off at the fastest u: the interval has closed to a point
-            lo = hi = 0.5 * (lo + hi)
-        if rule == "fastest" or not (math.isfinite(lo) and math.isfinite(hi)):
-            tension = 0.5 * (lo + hi) if math.isfinite(lo) and math.isfinite(hi) else (
-                lo if math.isfinite(lo) else (hi if math.isfinite(hi) else 0.0))
-        else:
-            # summed squared forces are quadratic in f_t: minimise, then clip to the interval
-            f = rows.force
-            a = sum(float(f[c.name]["ct"][0] @ f[c.name]["ct"][0]) for c in contacts)
-            rest = {c.name: f[c.name]["c0"][0] + f[c.name]["cu"][0] * u + f[c.name]["cb"][0] * b
-                    + f[c.name]["cm"][0] * m for c in contacts}
-            lin = sum(float(rest[c.name] @ f[c.name]["ct"][0]) for c in contacts)
-            tension = float(np.clip(-lin / a, lo, hi)) if a > 0 else 0.5 * (lo + hi)
+        tension = float(pick_tension(rows, u, b, m, bounds, rule)[0])
         chosen[(s, sdot)] = tension
         return u, tension
 
@@ -247,6 +292,7 @@ def two_contact_rule(
             t = choose(s, sdot)[1]
         return {"tension": t}
 
+    choose.rule = rule
     return accel, extra, choose
 
 
@@ -464,7 +510,9 @@ def _samples(
             u = np.asarray(path_acceleration(p, dp, ddp, sd * sd, contacts[0], mass, g, mom, s=s_eval), float)
         else:
             for i in range(len(s)):
-                u[i], tension[i] = choose(s_eval[i], sd[i])
+                u[i] = choose(s_eval[i], sd[i])[0]
+            exact = phase_rows(p, dp, ddp, contacts, mass, g, s=s_eval)
+            tension = pick_tension(exact, u, sd * sd, mom, problem.limits.tension, getattr(choose, "rule", "fastest"))
         acc = dp * u[:, None] + ddp * (sd * sd)[:, None]
         for n in names:
             F[n].append(np.zeros((len(s), 2)))
@@ -778,9 +826,12 @@ def plan_leap(problem: Problem, epsilon: float | None = None, rule: str | None =
         0: speed_cap(problem, takeoff_c, moment, s_start, seed),
         2: speed_cap(problem, landing_c, moment, s_end, seed),
     }
-    to_accel, to_extra, to_choose = two_contact_rule(problem, takeoff_c, moment, True, rule, 1.0, caps[0], eps)
+    tables = {0: RowTable.build(problem, takeoff_c, s_start, seed), 2: RowTable.build(problem, landing_c, seed, s_end)}
+    to_accel, to_extra, to_choose = two_contact_rule(problem, takeoff_c, moment, True, rule, 1.0, caps[0], eps,
+                                                     tables[0])
     takeoff = _join([integrate(to_accel, s_start, 0.0, eps, (s_start, seed), budget, to_extra)], names[0])
-    la_accel, la_extra, la_choose = two_contact_rule(problem, landing_c, moment, False, rule, 1.0, caps[2], -eps)
+    la_accel, la_extra, la_choose = two_contact_rule(problem, landing_c, moment, False, rule, 1.0, caps[2], -eps,
+                                                     tables[2])
     landing = _join([integrate(la_accel, s_end, 0.0, -eps, (seed, s_end), budget, la_extra)], names[2])
     if seeds is None:
         # Without an apex to aim at, the flight curves are tried through states of the takeoff

@@ -72,8 +72,34 @@ def _qp(problem: Problem, args: argparse.Namespace) -> SolveOutput:
     return SolveOutput(solution)
 
 
+def _nlp(problem: Problem, args: argparse.Namespace) -> SolveOutput:
+    from optimizer.nlp import NlpOptions, solve_problem
+    from optimizer.recursion import plan
+
+    options = NlpOptions.from_problem(
+        problem,
+        tolerance=getattr(args, "tolerance", None),
+        max_iterations=getattr(args, "max_iterations", None),
+        max_wall_time=getattr(args, "max_wall_time", None),
+        nodes_per_phase=getattr(args, "nodes", None),
+        transcription=getattr(args, "transcription", None),
+        verbose=bool(getattr(args, "ipopt_log", False)) or None,
+    )
+    baseline = None
+    try:
+        baseline = plan(problem).solution
+    except SolverError as exc:  # a problem the baseline does not plan: start from the NLP's own guess
+        log.info("no recursion warm start: %s", exc)
+    if baseline is not None and not baseline.is_feasible_status:
+        log.info("recursion baseline not feasible (%s): the NLP starts from its own guess", baseline.message)
+    warm = baseline if baseline is not None and baseline.is_feasible_status else None
+    solution = solve_problem(problem, options, warm_start=warm)
+    return SolveOutput(solution, baseline=baseline if baseline is not None and len(baseline.samples.t) else None)
+
+
 #: name -> (function, one line of help); filled at import, in order of preference
 SOLVERS: dict[str, tuple[SolverFunction, str]] = {
+    "nlp": (_nlp, "the multi-phase direct-collocation NLP in CasADi + IPOPT (SPEC section 9)"),
     "recursion": (_recursion, "the thesis's phase-curve recursion baseline (SPEC section 5)"),
     "qp": (_qp, "the fixed-geometry LP/QP with the exact feasible band (SPEC section 8)"),
 }
