@@ -61,7 +61,7 @@ def _cmd_solve(args: argparse.Namespace) -> int:
 
     from optimizer.output import write_result
     from optimizer.plots import standard_figures
-    from optimizer.solvers import default_solver, get_solver, verify
+    from optimizer.solvers import attach_band, default_solver, get_solver, verify
     from problems import load_problem
 
     started = time.perf_counter()
@@ -72,6 +72,7 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     output = solve(problem, args)
     solution = output.solution
     report = verify(solution)
+    attach_band(problem, solution)
     out = args.out or f"results/{problem.name}/{solver_name}"
     figures = standard_figures(
         solution, baseline=output.baseline, tension_limits=problem.limits.tension, curves=output.curves

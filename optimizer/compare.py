@@ -21,7 +21,7 @@ from models.contacts import Contact
 from optimizer.output import write_folder, write_result
 from optimizer.plots import phase_portrait, standard_figures
 from optimizer.solution import Solution
-from optimizer.solvers import SOLVERS, get_solver, verify
+from optimizer.solvers import SOLVERS, attach_band, get_solver, verify
 from problems import Problem, load_problem
 
 
@@ -93,6 +93,7 @@ def compare(problem: Problem, solvers: list[str], out: Path, args: argparse.Name
         output = get_solver(name)(problem, args)
         report = verify(output.solution)
         wall = time.perf_counter() - started
+        attach_band(problem, output.solution)
         write_result(out / name, output.solution, standard_figures(
             output.solution, tension_limits=problem.limits.tension, curves=output.curves
         ) if len(output.solution.samples.t) else {})

@@ -1299,9 +1299,15 @@ def _evaluate(built: BuiltNlp, x: np.ndarray) -> _Evaluation:
 
 
 def _backoff(built: BuiltNlp, ubg: np.ndarray, items, weight: float) -> bool:
-    """Tighten the rows whose dense re-check failed, at the nodes around each failure."""
+    """Tighten the rows whose dense re-check failed, at the nodes around each failure.
+
+    Each row entry next to a failing interval is lowered by 1.5 times the worst
+    shortfall found there (at most :data:`MAX_BACKOFF_PER_WEIGHT` body weights per
+    round); the back-offs accumulate over rounds, so a row still short is tightened
+    further. Returns whether anything changed.
+    """
     index = {b.name: b for b in built.constraints}
-    changed = False
+    amounts: dict[int, float] = {}
     for si, interval, contact, row, short in items:
         stage = built.layout.stages[si]
         amount = min(1.5 * short, MAX_BACKOFF_PER_WEIGHT * weight) / weight
@@ -1313,11 +1319,10 @@ def _backoff(built: BuiltNlp, ubg: np.ndarray, items, weight: float) -> bool:
             for e in entries:
                 if 0 <= e < block.size:
                     j = block.offset + e
-                    target = block.upper[e] - amount
-                    if ubg[j] > target:
-                        ubg[j] = target
-                        changed = True
-    return changed
+                    amounts[j] = max(amounts.get(j, 0.0), amount)
+    for j, amount in amounts.items():
+        ubg[j] -= amount
+    return bool(amounts)
 
 
 # ---------------------------------------------------------------------------

@@ -892,8 +892,8 @@ def make_layout(problem, traj: Trajectory, nodes_per_phase: int) -> tuple[Layout
     """Cut the phases into stages along the guide ``traj`` (see the module docstring).
 
     Nodes are shared among a phase's stages in proportion to their guessed
-    durations, each stage keeping at least two; so a phase has about
-    ``nodes_per_phase`` nodes in all (one more per cut, since stages meet at a node).
+    durations, each stage keeping at least max(3, nodes_per_phase / 10); so a phase
+    has about ``nodes_per_phase`` nodes in all (more where it has many short stages).
 
     Returns
     -------
@@ -941,7 +941,9 @@ def make_layout(problem, traj: Trajectory, nodes_per_phase: int) -> tuple[Layout
             if parts == 1:
                 nodes = nodes_per_phase
             else:
-                nodes = max(2, int(round((nodes_per_phase - 1) * (t1 - t0) / total)) + 1)
+                # A short stage on a tight blend still needs room: forces change fast there.
+                least = min(nodes_per_phase, max(3, round(0.1 * nodes_per_phase)))
+                nodes = max(least, int(round((nodes_per_phase - 1) * (t1 - t0) / total)) + 1)
             if prescribed:
                 piece = pieces[0] if len(pieces) == 1 else Piece(0, 0.0, float(path.s_max), "smooth")
             else:

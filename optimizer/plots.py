@@ -58,7 +58,7 @@ def phase_portrait(
         # null (no feasible speed) reads as NaN: an empty stretch of the band is left blank
         lo, hi = (np.asarray(band[k], dtype=float) for k in ("speed_lo", "speed_hi"))
         ax.fill_between(np.asarray(band["s"], float), lo, hi, where=np.isfinite(lo) & np.isfinite(hi),
-                        color="0.85", label="feasible band", lw=0)
+                        color="0.85", label="feasible band (its switch points)", lw=0)
     for c in curves or []:
         ax.plot(c["s"], c["speed"], lw=0.8, ls=":", color="0.4")
     labels = labels or [s.solver for s in solutions]

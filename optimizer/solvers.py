@@ -117,6 +117,33 @@ def get_solver(name: str) -> SolverFunction:
         raise SolverError(f"unknown solver {name!r} (available: {', '.join(SOLVERS)})") from None
 
 
+def attach_band(problem: Problem, solution: Solution) -> None:
+    """Give a solution without one the feasible band of its own geometry (SPEC section 8): the
+    problem with the solution's contact positions and switch points, for the phase portrait.
+
+    Prescribed motions and plans without every transition have no band; a band that cannot be
+    built is left out (logged), never an error of the solve.
+    """
+    if solution.band is not None or problem.motion is not None or not len(solution.samples.t):
+        return
+    if len(solution.transitions) != len(problem.phases) - 1:
+        return
+    from models.errors import McsynthError
+    from optimizer.band import feasible_band
+
+    overrides = {}
+    for name, contact in problem.contacts.items():
+        solved = solution.contacts.get(name, {}).get("position")
+        if solved is not None and any(abs(a - b) > 1e-12 for a, b in zip(solved, contact.position, strict=True)):
+            overrides[f"contacts.{name}.position"] = [float(v) for v in solved]
+    try:
+        geometry = problem.with_overrides(overrides) if overrides else problem
+        free = problem.search.switch_points
+        solution.band = feasible_band(geometry, switch_s=[t["s"] for t in solution.transitions] if free else None)
+    except McsynthError as exc:
+        log.info("no feasible band for the phase portrait: %s", exc)
+
+
 def verify(solution: Solution) -> CheckReport:
     """Re-check a solver's answer; a feasible/optimal one that fails becomes "failed"."""
     report = solution.check(dense=solution.dense is not None)
