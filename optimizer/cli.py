@@ -186,6 +186,8 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument("--nodes", type=_positive_int, help="NLP: collocation nodes per phase")
             p.add_argument("--transcription", choices=["trapezoidal", "hermite_simpson"], help="NLP transcription")
             p.add_argument("--ipopt-log", action="store_true", help="NLP: let IPOPT print its iteration log")
+            p.add_argument("--warm-start", choices=["recursion", "qp", "none"],
+                           help="NLP: where the initial guess comes from (default recursion)")
             p.add_argument("--objective", choices=["feasibility", "max_speed", "effort", "tension"],
                            help="qp objective (default from [objective])")
             p.add_argument("--grid-points", type=_positive_int, help="qp grid points (default per phase)")

@@ -89,11 +89,19 @@ def _nlp(problem: Problem, args: argparse.Namespace) -> SolveOutput:
     try:
         baseline = plan(problem).solution
     except SolverError as exc:  # a problem the baseline does not plan: start from the NLP's own guess
-        log.info("no recursion warm start: %s", exc)
+        log.info("no recursion baseline: %s", exc)
     if baseline is not None and not baseline.is_feasible_status:
-        log.info("recursion baseline not feasible (%s): the NLP starts from its own guess", baseline.message)
-    warm = baseline if baseline is not None and baseline.is_feasible_status else None
+        log.info("recursion baseline not feasible (%s)", baseline.message)
+    source = getattr(args, "warm_start", None) or "recursion"
+    warm = None
+    if source == "recursion" and baseline is not None and baseline.is_feasible_status:
+        warm = baseline
+    elif source == "qp":
+        warm = _qp(problem, argparse.Namespace(objective="feasibility")).solution
+        if not warm.is_feasible_status:
+            raise SolverError(f"the qp warm start is not feasible: {warm.message}")
     solution = solve_problem(problem, options, warm_start=warm)
+    solution.solve["warm_start_from"] = source if warm is not None else "none"
     return SolveOutput(solution, baseline=baseline if baseline is not None and len(baseline.samples.t) else None)
 
 
