@@ -3,9 +3,10 @@
 Mathematics
 -----------
 The CoM moves on the problem's path ``p(s)`` with state ``(s, sdot)`` at the
-nodes of each *stage* (a phase, or a piece of one cut at an apex or at a
-polyline corner, see :mod:`optimizer.nlp_layout`). Stage ``j`` has a free
-duration ``T_j`` and ``n_j`` nodes evenly spaced in time, ``h_j = T_j/(n_j - 1)``.
+nodes of each *stage* (a phase, or a piece of one cut at an apex or at a break
+of a piecewise path: every stage lies on one analytic piece of path, see
+:mod:`optimizer.nlp_layout`). Stage ``j`` has a free duration ``T_j`` and ``n_j``
+nodes evenly spaced in time, ``h_j = T_j/(n_j - 1)``.
 
 - Dynamics, trapezoidal: ``s_{i+1} - s_i = h/2 (sdot_i + sdot_{i+1})``,
   ``sdot_{i+1} - sdot_i = h/2 (u_i + u_{i+1})``; Hermite-Simpson adds midpoint
@@ -45,7 +46,11 @@ free: the NLP is then a (convex) QP, solved the same way.
 Build once, solve many times: :func:`build_nlp` returns a :class:`BuiltNlp`
 whose variables and constraints are named blocks (``built.describe()``), and
 :func:`solve_nlp` runs it from a warm start (any solver's Solution) or from the
-NLP's own cold guess.
+NLP's own cold guess. Collocation holds the force sets at the nodes only; the
+answer is re-checked densely between them (:mod:`optimizer.nlp_result`), and a row
+short there is tightened at its neighbouring nodes and the NLP solved again from
+its answer (``NlpOptions.dense_rounds``). :func:`solve_problem` does both steps
+and the searches over starts and stage layouts.
 """
 
 from __future__ import annotations
