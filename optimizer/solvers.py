@@ -13,6 +13,8 @@ import logging
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from models.errors import SolverError
 from optimizer.solution import CheckReport, Solution, Status
 from problems import Problem
@@ -127,12 +129,26 @@ def get_solver(name: str) -> SolverFunction:
 
 def attach_band(problem: Problem, solution: Solution) -> None:
     """Give a solution without one the feasible band of its own geometry (SPEC section 8): the
-    problem with the solution's contact positions and switch points, for the phase portrait.
+    problem with the solution's contact positions and switch points, for the phase portrait;
+    on a prescribed motion, the feasible tension at each sample instead.
 
     Prescribed motions and plans without every transition have no band; a band that cannot be
     built is left out (logged), never an error of the solve.
     """
-    if solution.band is not None or problem.motion is not None or not len(solution.samples.t):
+    if not len(solution.samples.t):
+        return
+    if problem.motion is not None:
+        if solution.tension_interval is None:
+            from models.errors import McsynthError
+            from optimizer.tension import motion_tension_interval
+
+            try:
+                ti = motion_tension_interval(problem, times=np.unique(solution.samples.t))
+                solution.tension_interval = {k: ti[k] for k in ("t", "lo", "hi", "binding_lo", "binding_hi")}
+            except McsynthError as exc:
+                log.info("no tension interval for the figure: %s", exc)
+        return
+    if solution.band is not None:
         return
     if len(solution.transitions) != len(problem.phases) - 1:
         return
