@@ -35,7 +35,6 @@ from typing import Any, ClassVar
 
 import casadi as ca
 import numpy as np
-from scipy import integrate, special
 from scipy.interpolate import CubicSpline as _ScipySpline
 
 from models.errors import PathError, ProblemError
@@ -398,6 +397,8 @@ class Path(abc.ABC):
 
         def speed(t: float) -> float:
             return float(np.hypot(*self._evaluate(np.array([t]))[1][0]))
+
+        from scipy import integrate  # imported here: it costs start-up time on every run
 
         total = 0.0
         for lo, hi in zip(knots[:-1], knots[1:], strict=True):
@@ -1114,6 +1115,8 @@ class Sinusoid(Path):
         m = c2 / (1.0 + c2)
         u0 = self._k * (self.x_range[0] + s0) + self._phi
         u1 = self._k * (self.x_range[0] + s1) + self._phi
+        from scipy import special
+
         return float(math.sqrt(1.0 + c2) / self._k * (special.ellipeinc(u1, m) - special.ellipeinc(u0, m)))
 
     @property

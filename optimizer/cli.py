@@ -164,7 +164,9 @@ def _float_list(text: str) -> list[float]:
     return values
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The parser; verbs that live in their own modules are configured only when ``command``
+    names them (or is None), so that starting one verb does not import the others."""
     parser = _Parser(prog="mcsynth", description="CoM motion planning for multi-contact maneuvers.")
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress and solver details")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -193,7 +195,7 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument("--grid-points", type=_positive_int, help="qp grid points (default per phase)")
             p.add_argument("--switch-s", type=_float_list, metavar="S1,S2,...",
                            help="[m] fixed switch points for the qp solver (default: the baseline's transitions)")
-        elif name in MODULE_VERBS:
+        elif name in MODULE_VERBS and command in (None, name):
             import importlib
 
             importlib.import_module(MODULE_VERBS[name]).configure_parser(p)
@@ -204,7 +206,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    command = next((a for a in argv if not a.startswith("-")), None)
+    parser = build_parser(command if command in COMMANDS else None)
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(message)s")
     handler = COMMANDS[args.command][0]

@@ -253,6 +253,9 @@ class NlpOptions:
             "max_iterations": solver.max_iterations,
             "max_wall_time": solver.max_wall_time,
         }
+        floors = {ph.name: ph.min_duration for ph in problem.phases if getattr(ph, "min_duration", None)}
+        if floors:
+            values["min_phase_duration"] = floors
         values.update({k: v for k, v in overrides.items() if v is not None})
         return cls(**values)
 

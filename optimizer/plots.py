@@ -38,8 +38,9 @@ def _phase_spans(ax, sol: Solution, axis: str = "t") -> None:
 
 
 def _save(fig, path: Path) -> None:
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    # fixed margins: an automatic layout costs more than drawing the figure (about 70 ms each)
+    fig.subplots_adjust(left=0.11, right=0.97, bottom=0.1, top=0.92, hspace=0.28, wspace=0.32)
+    fig.savefig(path, dpi=100)
     plt.close(fig)
 
 

@@ -759,17 +759,20 @@ def _flight_search(problem: Problem, accel, seed: float, s_apex: float, apex_sdo
 
 
 def _flight_curve(problem: Problem, accel, contact: Contact, seed: float, sdot_seed: float, eps: float,
-                  s_start: float, s_end: float, s_apex: float | None) -> Curve:
+                  s_start: float, s_end: float, s_apex: float | None,
+                  table: AccelerationTable | None = None) -> Curve:
     """The one-contact curve through (seed, sdot_seed), backward to s_start and forward to s_end
     (through the apex, where one is aimed at: forward integration then restarts from it so that a
     zero apex speed does not end the curve)."""
-    back, _ = _integrate_across_corners(problem, accel, seed, sdot_seed, -eps, s_start, s_end, contact, "flight")
+
+    def run(s0: float, sd0: float, e: float, hi: float):
+        return _integrate_across_corners(problem, accel, s0, sd0, e, s_start, hi, contact, "flight", table=table)[0]
+
+    back = run(seed, sdot_seed, -eps, s_end)
     if s_apex is None:
-        ahead, _ = _integrate_across_corners(problem, accel, seed, sdot_seed, eps, s_start, s_end, contact, "flight")
-        return _merge(_join(back, "flight"), _join(ahead, "flight"), "flight")
-    up, _ = _integrate_across_corners(problem, accel, seed, sdot_seed, eps, s_start, s_apex, contact, "flight")
-    down, _ = _integrate_across_corners(problem, accel, up[-1].s[-1], up[-1].sdot[-1], eps, s_start, s_end,
-                                        contact, "flight")
+        return _merge(_join(back, "flight"), _join(run(seed, sdot_seed, eps, s_end), "flight"), "flight")
+    up = run(seed, sdot_seed, eps, s_apex)
+    down = run(up[-1].s[-1], up[-1].sdot[-1], eps, s_end)
     return _merge(_join(back, "flight"), _merge(_join(up, "flight"), _join(down, "flight"), "flight"), "flight")
 
 
@@ -819,6 +822,7 @@ def plan_leap(problem: Problem, epsilon: float | None = None, rule: str | None =
     f_lo = max([s_start] + [x + 1e-6 for x in singular if x < seed])
     f_hi = min([s_end] + [x - 1e-6 for x in singular if x > seed])
     budget = problem.baseline.max_steps
+    flight_table = single_contact_table(problem, flight_c[0], moment, f_lo, f_hi)
     # The seed is a place of the flight (thesis: "a point perceived as belonging to the flight"):
     # the takeoff ends before it and the landing starts after it. Each two-contact curve keeps
     # below the speed from which its contacts can still carry it to the seed (speed_cap).
@@ -863,7 +867,8 @@ def plan_leap(problem: Problem, epsilon: float | None = None, rule: str | None =
     trials = 0
     last_error: Exception | None = None
     for seed_s, seed_sdot in seeds:
-        flight = _flight_curve(problem, flight_accel, flight_c[0], seed_s, seed_sdot, eps, f_lo, f_hi, s_apex)
+        flight = _flight_curve(problem, flight_accel, flight_c[0], seed_s, seed_sdot, eps, f_lo, f_hi, s_apex,
+                               flight_table)
         v = (seed_s, seed_sdot)
         try:
             first, _, _ = exact_crossings(takeoff.s, takeoff.sdot, flight.s, flight.sdot)

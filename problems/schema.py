@@ -506,6 +506,7 @@ _TOP = _Table(
                         "s_end": _F(_Num()),
                         "t_end": _F(_Num()),
                         "apex": _F(_apex_table()),
+                        "min_duration": _F(_Num(ge=0.0)),
                     },
                 ),
                 min_len=1,
@@ -662,6 +663,9 @@ class Phase:
         where switch points are free and no seed was given).
     t_end: [s] time where the phase ends, with a prescribed ``[motion]`` only.
     apex: the apex state of the phase, if given.
+    min_duration: [s] least duration the optimizer may give the phase (None: no floor).
+        A minimum-effort leap otherwise shrinks its one-contact flight to nothing, since
+        two contacts share the load.
     """
 
     name: str
@@ -669,6 +673,7 @@ class Phase:
     s_end: float | None
     t_end: float | None
     apex: Apex | None
+    min_duration: float | None = None
 
 
 @dataclass(frozen=True)
@@ -1429,7 +1434,7 @@ def _build_phases(
         else:
             s_end = _phase_s_end(where, ph, last, free_switch, s_range, prev)
             prev = s_end if s_end is not None else prev
-        phases.append(Phase(name, cs, s_end, t_end, None))
+        phases.append(Phase(name, cs, s_end, t_end, None, ph.get("min_duration")))
     return phases
 
 
@@ -1468,7 +1473,7 @@ def _build_apexes(
                     f"puts the apex at s = {_g(s_apex)}, outside the phase (s from {_g(lo)} to {_g(hi)})",
                 )
         p = phases[i]
-        out[i] = Phase(p.name, p.contacts, p.s_end, p.t_end, Apex(place, value, a["speed"]))
+        out[i] = Phase(p.name, p.contacts, p.s_end, p.t_end, Apex(place, value, a["speed"]), p.min_duration)
     return out
 
 
