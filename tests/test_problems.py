@@ -908,7 +908,8 @@ def _straight_segment_curves(problem: Problem, i: int, x: np.ndarray) -> np.ndar
 def test_stairs_seven_steps_in_about_six_and_a_half_seconds():
     problem = load_problem("stairs")
     assert len(problem.contacts) == 7 and len(problem.phases) == 7
-    assert problem.path.corner_rule == "keep_xdot" and problem.objective.kind == "fit" and problem.objective.reference.name == "stairs_reference.csv"
+    assert problem.path.corner_rule == "keep_xdot" and problem.objective.kind == "fit"
+    assert problem.objective.reference.name == "stairs_reference.csv"
     for name, cs in problem.search.contacts.items():
         (x0, z0), (x1, z1) = cs.position_box
         c = problem.contacts[name].position
