@@ -59,6 +59,8 @@ def _cmd_check_solution(args: argparse.Namespace) -> int:
 def _cmd_solve(args: argparse.Namespace) -> int:
     import time
 
+    import numpy as np
+
     from optimizer.output import write_result
     from optimizer.plots import standard_figures
     from optimizer.solvers import attach_band, default_solver, get_solver, verify
@@ -74,8 +76,12 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     report = verify(solution)
     attach_band(problem, solution)
     out = args.out or f"results/{problem.name}/{solver_name}"
+    curves = list(output.curves)
+    if problem.objective.reference is not None:
+        ref = np.loadtxt(problem.objective.reference, delimiter=",", skiprows=1, ndmin=2)
+        curves.append({"label": "fit reference", "s": ref[:, 0], "speed": ref[:, 1]})
     figures = standard_figures(
-        solution, baseline=output.baseline, tension_limits=problem.limits.tension, curves=output.curves
+        solution, baseline=output.baseline, tension_limits=problem.limits.tension, curves=curves
     ) if len(solution.samples.t) else {}
     _progress(args, f"writing {out} ...")
     write_result(out, solution, figures, extra_files=output.files)

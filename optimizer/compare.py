@@ -77,7 +77,7 @@ def markdown(problem: Problem, rows: list[dict]) -> str:
     for r in rows:
         tr = "; ".join(f"{t['from']}->{t['to']} {t['s']:.4f}, {t['speed']:.3f}" for t in r["transitions"]) or "-"
         w = r["worst_cone_margin"]
-        margin = f"{w['margin_N']:.1f} ({w['contact']}:{w['row']})" if w else "-"
+        margin = f"{w['margin_N']:.3g} ({w['contact']}:{w['row']})" if w else "-"
         eff = f"{r['effort_N2s']:.4g}" if r["effort_N2s"] is not None else "-"
         dur = f"{r['duration_s']:.3f}" if r["duration_s"] is not None else "-"
         solve = f"{r['solve_time_s']:.3f}" if r["solve_time_s"] is not None else "-"

@@ -54,14 +54,17 @@ def phase_portrait(
     curves: optional raw phase curves [{"s", "speed", "label"}] (e.g. the recursion's
         forward and backward curves before they are cut at the transitions).
     """
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+    fig, ax = plt.subplots(figsize=(9, 4.5))
     if band is not None:
         # null (no feasible speed) reads as NaN: an empty stretch of the band is left blank
         lo, hi = (np.asarray(band[k], dtype=float) for k in ("speed_lo", "speed_hi"))
         ax.fill_between(np.asarray(band["s"], float), lo, hi, where=np.isfinite(lo) & np.isfinite(hi),
                         color="0.85", label="feasible band (its switch points)", lw=0)
     for c in curves or []:
-        ax.plot(c["s"], c["speed"], lw=0.8, ls=":", color="0.4")
+        if c.get("label") == "fit reference":
+            ax.plot(c["s"], c["speed"], lw=2.5, color="k", alpha=0.25, label="fit reference")
+        else:
+            ax.plot(c["s"], c["speed"], lw=0.8, ls=":", color="0.4")
     labels = labels or [s.solver for s in solutions]
     for j, (sol, label) in enumerate(zip(solutions, labels, strict=True)):
         smp = sol.samples
@@ -80,8 +83,10 @@ def phase_portrait(
     ax.set_ylabel("CoM speed along the path [m/s]")
     ax.set_title(f"{solutions[0].problem}: phase portrait (o exact transition, x polyfit)")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="best")
-    _save(fig, path)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+    fig.subplots_adjust(left=0.08, right=0.76, bottom=0.11, top=0.92)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
 
 
 def path_and_contacts(path: Path, sol: Solution, cone_length: float = 0.15) -> None:
