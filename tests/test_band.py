@@ -6,6 +6,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from builders import wedge_dict
 
 from models.errors import SolverError
 from optimizer.band import band_on_grid, feasible_band, phase_band
@@ -167,18 +168,7 @@ def test_phase_band_is_the_grid_band_of_one_phase(leap):
     np.testing.assert_allclose(got.speed_lo[1:], np.maximum(ref.speed_lo[1:] - 1e-3, 0.0), atol=1e-3)
 
 
-WEDGE = {
-    "name": "wedge", "description": "wedged between a board and a rung, rising on an arc from rest",
-    "body": {"mass": 70.0},
-    "path": {"kind": "arc", "center": [0.45, 1.60], "radius": 0.55, "angles_deg": [-120.0, -60.0]},
-    "contacts": {
-        "board": {"position": [0.0, 0.45], "normal_angle_deg": 30.0, "mu": 0.7},
-        "rung": {"position": [0.85, 0.30], "normal": [0.0, 1.0], "mu": 0.8},
-    },
-    "phases": [{"name": "wedged", "contacts": ["board", "rung"]}],
-    "limits": {"tension": [-1500.0, 1500.0]},
-    "start": {"s": 0.0, "speed": 0.0},
-}
+WEDGE = wedge_dict(start={"s": 0.0, "speed": 0.0})
 
 
 def test_band_against_toppra():

@@ -7,6 +7,7 @@ import pathlib
 
 import numpy as np
 import pytest
+from builders import wedge_dict
 
 from models.errors import SolverError
 from optimizer.band import band_on_grid
@@ -18,19 +19,7 @@ from problems.schema import problem_from_dict
 
 SWITCH = [0.34, 0.42]
 
-WEDGE = {
-    "name": "wedge", "description": "wedged between a board and a rung, rising on an arc from rest",
-    "body": {"mass": 70.0},
-    "path": {"kind": "arc", "center": [0.45, 1.60], "radius": 0.55, "angles_deg": [-120.0, -60.0]},
-    "contacts": {
-        "board": {"position": [0.0, 0.45], "normal_angle_deg": 30.0, "mu": 0.7},
-        "rung": {"position": [0.85, 0.30], "normal": [0.0, 1.0], "mu": 0.8},
-    },
-    "phases": [{"name": "wedged", "contacts": ["board", "rung"]}],
-    "limits": {"tension": [-1500.0, 1500.0]},
-    "start": {"s": 0.2, "speed": 0.0},
-    "end": {"s": 0.4},
-}
+WEDGE = wedge_dict(start={"s": 0.2, "speed": 0.0}, end={"s": 0.4})
 
 
 @pytest.fixture(scope="module")

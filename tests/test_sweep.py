@@ -11,6 +11,7 @@ import sqlite3
 
 import numpy as np
 import pytest
+from builders import wedge_dict
 
 from models.errors import ProblemError
 from optimizer.sweep import (
@@ -32,19 +33,12 @@ from optimizer.tension import motion_tension_interval
 from problems.loader import load_problem
 from problems.schema import problem_from_dict
 
-SWING = {
-    "name": "swing_test",
-    "description": "wedged between a board and a rung, swinging (test geometry)",
-    "body": {"mass": 70.0},
-    "path": {"kind": "arc", "center": [0.45, 1.60], "radius": 0.55, "angles_deg": [-120.0, -60.0]},
-    "contacts": {
-        "board": {"position": [0.0, 0.45], "normal_angle_deg": 30.0, "mu": 0.7},
-        "rung": {"position": [0.85, 0.30], "normal": [0.0, 1.0], "mu": 0.8},
-    },
-    "phases": [{"name": "swing", "contacts": ["board", "rung"]}],
-    "limits": {"tension": [-1500.0, 1500.0]},
-    "motion": {"kind": "oscillation", "center_s": 0.29, "amplitude": 0.1, "period": 1.6, "cycles": 2},
-}
+SWING = wedge_dict(
+    name="swing_test",
+    description="wedged between a board and a rung, swinging (test geometry)",
+    phases=[{"name": "swing", "contacts": ["board", "rung"]}],
+    motion={"kind": "oscillation", "center_s": 0.29, "amplitude": 0.1, "period": 1.6, "cycles": 2},
+)
 KILL_MARKER = "MCSYNTH_TEST_KILL_MARKER"
 SWING_TOML = """
 name = "swing_test"

@@ -7,6 +7,7 @@ import pathlib
 
 import numpy as np
 import pytest
+from builders import wedge_dict
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import linprog
@@ -30,19 +31,12 @@ from problems.schema import problem_from_dict
 MASS, G = 70.0, 9.81
 WEIGHT = MASS * G
 
-SWING = {
-    "name": "swing_test",
-    "description": "wedged between a board and a rung, swinging (test geometry)",
-    "body": {"mass": MASS},
-    "path": {"kind": "arc", "center": [0.45, 1.60], "radius": 0.55, "angles_deg": [-120.0, -60.0]},
-    "contacts": {
-        "board": {"position": [0.0, 0.45], "normal_angle_deg": 30.0, "mu": 0.7},
-        "rung": {"position": [0.85, 0.30], "normal": [0.0, 1.0], "mu": 0.8},
-    },
-    "phases": [{"name": "swing", "contacts": ["board", "rung"]}],
-    "limits": {"tension": [-1500.0, 1500.0]},
-    "motion": {"kind": "oscillation", "center_s": 0.29, "amplitude": 0.1, "period": 1.6, "cycles": 2},
-}
+SWING = wedge_dict(
+    name="swing_test",
+    description="wedged between a board and a rung, swinging (test geometry)",
+    phases=[{"name": "swing", "contacts": ["board", "rung"]}],
+    motion={"kind": "oscillation", "center_s": 0.29, "amplitude": 0.1, "period": 1.6, "cycles": 2},
+)
 
 
 def swing(**overrides):
