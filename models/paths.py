@@ -35,7 +35,6 @@ from typing import Any, ClassVar
 
 import casadi as ca
 import numpy as np
-from scipy.interpolate import CubicSpline as _ScipySpline
 
 from models.errors import PathError, ProblemError
 
@@ -1181,6 +1180,8 @@ class CubicSpline(Path):
         self.knots = np.concatenate([[0.0], np.cumsum(chord)])
         self.knots.setflags(write=False)
         self.s_max = float(self.knots[-1])
+        from scipy.interpolate import CubicSpline as _ScipySpline  # here: a costly import at start-up
+
         spline = _ScipySpline(self.knots, self.points, axis=0, bc_type="natural")
         self._c = np.asarray(spline.c)  # (4, N - 1, 2), highest power first
         self._check_regular(field)

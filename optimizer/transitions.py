@@ -21,7 +21,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.polynomial import Polynomial
-from scipy.optimize import brentq
 
 from models.errors import McsynthError
 
@@ -83,6 +82,8 @@ def exact_crossings(s_a, v_a, s_b, v_b) -> tuple[list[tuple[float, float]], floa
 
     def diff(x):
         return np.interp(x, s_a, v_a) - np.interp(x, s_b, v_b)
+
+    from scipy.optimize import brentq  # imported where used: it costs start-up time
 
     d = diff(grid)
     k_gap = int(np.argmin(np.abs(d)))

@@ -30,8 +30,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.interpolate import CubicSpline
-from scipy.optimize import brentq, minimize_scalar
 
 from models.contacts import GRASP, SURFACE, Contact, unit_normal
 from models.errors import McsynthError, ProblemError
@@ -834,6 +832,8 @@ class Motion:
 
     def __post_init__(self) -> None:
         if self.kind == "table":
+            from scipy.interpolate import CubicSpline  # imported where used: it costs start-up time
+
             object.__setattr__(self, "_spline", CubicSpline(np.asarray(self.t), np.asarray(self.s)))
 
     @property
@@ -901,6 +901,8 @@ class Moment:
 
     def __post_init__(self) -> None:
         if self.kind == "table":
+            from scipy.interpolate import CubicSpline
+
             object.__setattr__(self, "_spline", CubicSpline(np.asarray(self.at), np.asarray(self.value)))
 
     def value_at(self, x: Any) -> np.ndarray:
@@ -1053,6 +1055,8 @@ def _px(path: Path, s: float) -> float:
 
 def _s_over(path: Path, c_x: float, lo: float, hi: float) -> float:
     """[m] s in [lo, hi] with p_x(s) = c_x (root nearest the middle), else the nearest s."""
+    from scipy.optimize import brentq, minimize_scalar
+
     if hi <= lo:
         return lo
     grid = np.linspace(lo, hi, 401)
