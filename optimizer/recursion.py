@@ -374,16 +374,15 @@ def corner_ratio(problem: Problem, corner, contact: Contact) -> float:
         raise PlanningError(f"corner_rule {rule} reverses the motion at the {where}")
     if rule == "leg_impulse":
         impulse = ratio * t_out - t_in  # per unit of M s_dot_before
-        margins = contact.margins(impulse * 1e3) - contact.rows()[1] * (1.0 - 1e-3 * 0.0)
-        G, h = contact.rows()
-        # a cone is scale-free: test the direction only (f_min, f_max do not bind an impulse)
+        G, _ = contact.rows()
+        # a cone is scale-free: test the impulse's direction only (f_min, f_max bound forces, not
+        # an impulse; a grasp's box does not bound one either)
         homogeneous = -(impulse @ G.T)
         cone_rows = [i for i, n in enumerate(contact.row_names) if n.startswith(("unilateral", "friction"))]
         if any(homogeneous[i] < -1e-12 for i in cone_rows):
             raise PlanningError(
                 f"corner_rule leg_impulse at the {where} needs an impulse outside the cone of {contact.name}"
             )
-        del margins
     return ratio
 
 

@@ -142,3 +142,22 @@ def test_corner_rule_that_reverses_is_refused():
     sol = plan(problem_from_dict(d)).solution
     assert sol.status == Status.FAILED
     assert "keep_zdot" in sol.message and "vertex 1" in sol.message
+
+
+@pytest.mark.parametrize("valley", [True, False])
+def test_leg_impulse_pushes_at_a_valley_and_is_refused_at_a_crest(valley):
+    # SPEC 10.3: an impulse along the leg keeps the angular momentum about the foot; at a valley
+    # corner it pushes (feasible), at a crest it would have to pull (refused, naming the cone)
+    z = (1.00, 0.95, 1.00) if valley else (0.95, 1.00, 0.95)
+    d = walking_problem({"kind": "polyline", "points": [[-0.4, z[0]], [0.0, z[1]], [0.4, z[2]]],
+                         "corner_rule": "leg_impulse"}, 0.7, contact=(-0.1, 0.0))
+    sol = plan(problem_from_dict(d)).solution
+    if not valley:
+        assert sol.status == Status.FAILED and "outside the cone of foot" in sol.message
+        return
+    assert sol.status == Status.FEASIBLE and sol.check().passed
+    (imp,) = sol.corner_impulses
+    leg = np.array([0.0, z[1]]) - np.array([-0.1, 0.0])
+    J = np.array(imp["impulse"])
+    assert abs(J[0] * leg[1] - J[1] * leg[0]) < 1e-9 * np.linalg.norm(J) * np.linalg.norm(leg)  # along the leg
+    assert J @ leg > 0  # pushing
