@@ -794,13 +794,7 @@ def _solution_shell(problem: Any, samples: Samples | None, status: Status, messa
         t0 = float(samples.t[m][0]) if m.any() else 0.0
         t1 = float(samples.t[m][-1]) if m.any() else 0.0
         phases.append({"name": ph.name, "contacts": list(ph.contacts), "t0": t0, "t1": t1})
-    return Solution(
-        problem=problem.name,
-        problem_file=None if problem.source is None else str(problem.source),
-        solver="qp", status=status, message=message, mass=problem.body.mass, gravity=problem.body.gravity,
-        path=problem.path.to_dict(), contacts={n: c.to_dict() for n, c in problem.contacts.items()},
-        phases=phases, samples=samples, **kw,
-    )
+    return Solution.for_problem(problem, "qp", status, message, phases, samples, **kw)
 
 
 def _interval_block(grid: FixedGrid, u: np.ndarray, b: np.ndarray, t: np.ndarray) -> dict[str, Any] | None:

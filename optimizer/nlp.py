@@ -1531,18 +1531,8 @@ def solve_nlp(built: BuiltNlp, warm_start: Solution | None = None) -> Solution:
         "n_constraints": built.n_constraints,
     }
     message = _message(built, status, ipopt_name, iterations, value, duration, ev, g, rounds)
-    solution = Solution(
-        problem=problem.name,
-        problem_file=None if problem.source is None else str(problem.source),
-        solver="nlp",
-        status=status,
-        message=message,
-        mass=problem.body.mass,
-        gravity=problem.body.gravity,
-        path=problem.path.to_dict(),
-        contacts={name: c.to_dict() for name, c in ev.contacts.items()},
-        phases=_phase_table(built, ev),
-        samples=samples,
+    solution = Solution.for_problem(
+        problem, "nlp", status, message, _phase_table(built, ev), samples, contacts=ev.contacts,
         transitions=_transitions(built, ev),
         corner_impulses=_corner_impulses(built, ev),
         objective={"name": obj.kind, "value": float(value), "unit": _objective_unit(problem)},

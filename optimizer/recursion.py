@@ -579,18 +579,8 @@ def _solution(
         "lies in its set at every sample"
     )
     duration = float(samples.t[-1] - samples.t[0])
-    return Solution(
-        problem=problem.name,
-        problem_file=str(problem.source) if problem.source else None,
-        solver="recursion",
-        status=status,
-        message=message,
-        mass=problem.body.mass,
-        gravity=problem.body.gravity,
-        path=problem.path.to_dict(),
-        contacts={n: c.to_dict() for n, c in problem.contacts.items()},
-        phases=phases,
-        samples=samples,
+    return Solution.for_problem(
+        problem, "recursion", status, message, phases, samples,
         transitions=transitions,
         corner_impulses=impulses,
         objective=None,
@@ -618,14 +608,9 @@ def _failed(problem: Problem, message: str, wall: float) -> Solution:
         phase=np.zeros(0, int), moment=empty, tension=empty,
         forces={n: np.zeros((0, 2)) for n in problem.contacts},
     )
-    return Solution(
-        problem=problem.name, problem_file=str(problem.source) if problem.source else None,
-        solver="recursion", status=Status.FAILED, message=message, mass=problem.body.mass,
-        gravity=problem.body.gravity, path=problem.path.to_dict(),
-        contacts={n: c.to_dict() for n, c in problem.contacts.items()},
-        phases=[{"name": ph.name, "contacts": list(ph.contacts), "t0": 0.0, "t1": 0.0} for ph in problem.phases],
-        samples=samples, metrics={}, solve={"backend": "recursion", "wall_time_s": wall, "converged": False},
-    )
+    phases = [{"name": ph.name, "contacts": list(ph.contacts), "t0": 0.0, "t1": 0.0} for ph in problem.phases]
+    return Solution.for_problem(problem, "recursion", Status.FAILED, message, phases, samples, metrics={},
+                                solve={"backend": "recursion", "wall_time_s": wall, "converged": False})
 
 
 # --------------------------------------------------------------------------- walking

@@ -929,6 +929,26 @@ class Solution:
 
     # -- structure -----------------------------------------------------------
 
+    @classmethod
+    def for_problem(cls, problem: Any, solver: str, status: Status, message: str, phases: list[dict],
+                    samples: Samples, contacts: Mapping[str, Any] | None = None, **fields: Any) -> Solution:
+        """A solver's Solution of a problem: its name, file, body, path and contacts filled in.
+
+        ``contacts`` (name -> :class:`models.contacts.Contact`) replaces the problem's where a
+        solver moved them; the other schema fields (transitions, objective, metrics ...) are
+        passed by name.
+        """
+        solved = problem.contacts if contacts is None else contacts
+        return cls(
+            problem=problem.name,
+            problem_file=None if problem.source is None else str(problem.source),
+            solver=solver, status=status, message=message,
+            mass=problem.body.mass, gravity=problem.body.gravity,
+            path=problem.path.to_dict(),
+            contacts={name: c.to_dict() for name, c in solved.items()},
+            phases=phases, samples=samples, **fields,
+        )
+
     def validate(self) -> None:
         """Check the structure (not the physics); raise :class:`SolutionFormatError` naming the field."""
         _as_str(self.problem, "problem")
