@@ -217,6 +217,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser(command if command in COMMANDS else None)
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(message)s")
+    if sys.stderr.isatty():
+        # the long iterative verbs report each round on a terminal (sweeps draw their own bar)
+        logging.getLogger("optimizer.moments").setLevel(logging.INFO)
     handler = COMMANDS[args.command][0]
     try:
         return handler(args)
