@@ -231,7 +231,15 @@ def cone_violations(contacts: dict[str, Contact], stage: Stage, pts: Points) -> 
 
 def describe_point(stage: Stage, phase_name: str, point: float) -> str:
     """'node 17 of phase takeoff' (or 'between nodes 3 and 4 of stage step1:1 (phase step1)')."""
-    where = f"phase {phase_name}" if stage.name == phase_name else f"stage {stage.name} (phase {phase_name})"
+    return _point_text(stage.name, phase_name, point)
+
+
+def _point_text(stage_name: str | None, phase_name: str, point: float) -> str:
+    """A (possibly fractional) node index of a stage, in words; point < 0: the stage itself."""
+    if stage_name is None or stage_name == phase_name:
+        where = f"phase {phase_name}"
+    else:
+        where = f"stage {stage_name} (phase {phase_name})"
     if point < 0:
         return where
     if abs(point - round(point)) < 1e-9:
@@ -281,13 +289,4 @@ def describe_point_block(block, i: int) -> str:
     point = float(block.points[i]) if block.points is not None else -1.0
     if block.phase is None:
         return block.name
-    if block.stage is None or block.stage == block.phase:
-        where = f"phase {block.phase}"
-    else:
-        where = f"stage {block.stage} (phase {block.phase})"
-    if point < 0:
-        return where
-    if abs(point - round(point)) < 1e-9:
-        return f"node {int(round(point))} of {where}"
-    lo = int(math.floor(point))
-    return f"between nodes {lo} and {lo + 1} of {where}"
+    return _point_text(block.stage, block.phase, point)

@@ -22,7 +22,7 @@ from __future__ import annotations
 import enum
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -56,7 +56,6 @@ class PhaseCurve:
     u: (K,), path acceleration used at each sample (the last one evaluated at the end state
         where possible, else repeated).
     stop: why integration ended; message: one sentence on it.
-    extra: per-sample arrays a rule attaches (e.g. "tension" [N]).
     """
 
     t: np.ndarray
@@ -66,7 +65,6 @@ class PhaseCurve:
     stop: Stop
     message: str
     epsilon: float
-    extra: dict[str, np.ndarray] = field(default_factory=dict)
 
     def __len__(self) -> int:
         return len(self.s)
@@ -76,10 +74,7 @@ class PhaseCurve:
         if self.epsilon > 0:
             return self
         rev = slice(None, None, -1)
-        return PhaseCurve(
-            self.t[rev], self.s[rev], self.sdot[rev], self.u[rev], self.stop, self.message,
-            self.epsilon, {k: v[rev] for k, v in self.extra.items()},
-        )
+        return PhaseCurve(self.t[rev], self.s[rev], self.sdot[rev], self.u[rev], self.stop, self.message, self.epsilon)
 
 
 def _check_start(s0: float, sdot0: float, epsilon: float, s_range: tuple[float, float]) -> None:
@@ -112,7 +107,6 @@ def integrate(
     epsilon: float,
     s_range: tuple[float, float],
     max_steps: int = 200_000,
-    extra: Callable[[float, float, float], dict[str, float]] | None = None,
     denominator: Callable[[float], float] | None = None,
 ) -> PhaseCurve:
     """Integrate a phase curve with the T2.23 update.
@@ -125,7 +119,6 @@ def integrate(
     epsilon: [s] time step; negative integrates backward in time.
     s_range: (lo, hi), the horizon: the curve ends where s leaves this interval.
     max_steps: step budget.
-    extra: optional callback (s, s_dot, u) -> {name: value} recorded per sample.
     denominator: optional d(s) whose sign change between two steps means the curve stepped
         across a singular point (a step can be longer than the band where |d| is tiny).
 
@@ -136,14 +129,8 @@ def integrate(
     _check_start(s0, sdot0, epsilon, s_range)
     lo, hi = s_range
     s_list, sd_list, u_list, t_list = [s0], [sdot0], [], [0.0]
-    extras: dict[str, list[float]] = {}
     s, sd, t = s0, sdot0, 0.0
     stop, message = Stop.STEP_BUDGET, f"step budget of {max_steps} steps spent"
-
-    def record_extra(s_: float, sd_: float, u_: float) -> None:
-        if extra is not None:
-            for k, v in extra(s_, sd_, u_).items():
-                extras.setdefault(k, []).append(v)
 
     d_prev = denominator(s0) if denominator is not None else 0.0
     for _ in range(max_steps):
@@ -162,7 +149,6 @@ def integrate(
             stop, message = Stop.INFEASIBLE, str(exc)
             break
         u_list.append(u)
-        record_extra(s, sd, u)
         sd_next = sd + u * epsilon
         s_next = s + sd * epsilon + 0.5 * u * epsilon * epsilon
         tau = 1.0
@@ -190,18 +176,13 @@ def integrate(
     # acceleration at the last sample, where it can be evaluated
     if len(u_list) < len(s_list):
         try:
-            u_last = float(acceleration(s_list[-1], sd_list[-1]))
-            u_list.append(u_last)
-            record_extra(s_list[-1], sd_list[-1], u_last)
+            u_list.append(float(acceleration(s_list[-1], sd_list[-1])))
         except (SingularConfigurationError, AccelerationUnavailable):
             # the end state has no admissible u: keep the last one used (it brought the curve here)
             u_list.append(u_list[-1] if u_list else 0.0)
-            for v in extras.values():
-                v.append(v[-1] if v else math.nan)
     n = len(s_list)
     return PhaseCurve(
-        np.asarray(t_list), np.asarray(s_list), np.asarray(sd_list), np.asarray(u_list[:n]),
-        stop, message, epsilon, {k: np.asarray(v[:n]) for k, v in extras.items()},
+        np.asarray(t_list), np.asarray(s_list), np.asarray(sd_list), np.asarray(u_list[:n]), stop, message, epsilon
     )
 
 

@@ -23,8 +23,9 @@ Two planners, chosen by the shape of the problem:
     interval is computed exactly by eliminating the tension from the cone rows
     (:func:`optimizer.tension.u_interval`), which gives the same u without a
     bisection tolerance.
-  * ``least_effort``: the middle of the feasible u interval, and the tension in
-    its interval at that u that minimises the summed squared reaction forces.
+  * ``least_effort``: halfway from the feasible u nearest zero to the fastest one,
+    and the tension in its interval at that u that minimises the summed squared
+    reaction forces.
 
 Every sample's reaction forces are recomputed from the chosen motion, and the
 plan is "feasible" only if every force lies in its set at every sample; else it
@@ -75,7 +76,6 @@ class Curve:
     s: np.ndarray
     sdot: np.ndarray
     stops: list[str] = field(default_factory=list)
-    corners: list[dict] = field(default_factory=list)
 
     def speed(self, problem: Problem) -> np.ndarray:
         return np.linalg.norm(problem.path.tangent(np.clip(self.s, 0, problem.path.s_max)), axis=-1) * self.sdot
@@ -232,20 +232,20 @@ class RowTable:
 
 def two_contact_rule(
     problem: Problem, contacts: tuple[Contact, Contact], moment: Callable[[float], float],
-    forward: bool, rule: str, fraction: float = 1.0, cap: SpeedCap | None = None, epsilon: float = 0.0,
+    forward: bool, rule: str, cap: SpeedCap | None = None, epsilon: float = 0.0,
     table: RowTable | None = None,
 ):
-    """(u, f_t) chooser of a two-contact phase; returns (accel, extra, choose) callbacks.
+    """The path acceleration u(s, s_dot) a two-contact phase takes by its rule.
 
-    u = u_slow + fraction (u_fast - u_slow), with u_fast the feasible u farthest in the
-    direction of travel and u_slow the feasible u nearest zero; fraction 1 is the
-    ``fastest`` rule, ``least_effort`` uses 1/2 and the least-effort tension. With a ``cap``
+    ``fastest``: u_fast, the feasible u farthest in the direction of travel; ``least_effort``:
+    halfway from u_slow, the feasible u nearest zero, to u_fast. With a ``cap``
     (:func:`speed_cap`), u is also limited so that the state after the next step of
-    ``epsilon`` [s] stays below it. With a ``table`` the rows are read from it.
+    ``epsilon`` [s] stays below it. With a ``table`` the rows are read from it. The tension
+    that goes with u is chosen on the samples of the plan, from the exact rows
+    (:func:`pick_tension`); the returned function carries the rule as ``.rule``.
     """
     path, mass, g = problem.path, problem.body.mass, problem.body.gravity
     bounds = problem.limits.tension
-    chosen: dict[tuple[float, float], float] = {}
 
     def rows_at(s: float):
         if table is not None:
@@ -253,7 +253,7 @@ def two_contact_rule(
         p, dp, ddp = path.evaluate(min(max(s, 0.0), path.s_max))
         return phase_rows(p[None], dp[None], ddp[None], contacts, mass, g, s=np.array([s]))
 
-    def choose(s: float, sdot: float) -> tuple[float, float]:
+    def accel(s: float, sdot: float) -> float:
         rows = rows_at(s)
         b, m = sdot * sdot, moment(s)
         u_lo, u_hi, bind_lo, bind_hi = u_interval(rows, b, m, bounds)
@@ -269,7 +269,7 @@ def two_contact_rule(
                 f"the fastest acceleration at s = {s:.4f} is unbounded (set [limits] tension)"
             )
         u_slow = min(max(0.0, u_lo), u_hi)
-        u = u_slow + (fraction if rule == "fastest" else 0.5 * fraction) * (u_fast - u_slow)
+        u = u_fast if rule == "fastest" else 0.5 * (u_slow + u_fast)
         if cap is not None and epsilon != 0.0:
             # (s_dot + u eps)^2 <= cap(s + s_dot eps): the speed after one step stays controllable
             limit = math.sqrt(max(cap(s + sdot * epsilon), 0.0))
@@ -278,22 +278,10 @@ def two_contact_rule(
         # stay a little inside the binding rows: rounding, and the table's interpolation
         # (the samples' forces come from the exact rows), must not put a force outside its set
         u -= math.copysign(1e-5 * max(1.0, abs(u_hi - u_lo)), 1.0 if forward else -1.0)
-        u = min(max(u, u_lo), u_hi)
-        tension = float(pick_tension(rows, u, b, m, bounds, rule)[0])
-        chosen[(s, sdot)] = tension
-        return u, tension
+        return min(max(u, u_lo), u_hi)
 
-    def accel(s: float, sdot: float) -> float:
-        return choose(s, sdot)[0]
-
-    def extra(s: float, sdot: float, u: float) -> dict[str, float]:
-        t = chosen.pop((s, sdot), None)
-        if t is None:
-            t = choose(s, sdot)[1]
-        return {"tension": t}
-
-    choose.rule = rule
-    return accel, extra, choose
+    accel.rule = rule
+    return accel
 
 
 # --------------------------------------------------------------------------- speed caps
@@ -388,14 +376,13 @@ def corner_ratio(problem: Problem, corner, contact: Contact) -> float:
 
 def _integrate_across_corners(
     problem: Problem, accel, s0: float, sdot0: float, eps: float, lo: float, hi: float,
-    contact: Contact | None, label: str, extra=None, table: AccelerationTable | None = None,
-) -> tuple[list[PhaseCurve], list[dict]]:
+    contact: Contact | None, label: str, table: AccelerationTable | None = None,
+) -> list[PhaseCurve]:
     """Integrate over [lo, hi], crossing polyline corners by the corner rule (one contact)."""
     path = problem.path
     corners = path.corners() if isinstance(path, Polyline) else []
     forward = eps > 0
     pieces: list[PhaseCurve] = []
-    events: list[dict] = []
     s, sd = s0, sdot0
     budget = problem.baseline.max_steps
     while True:
@@ -413,7 +400,7 @@ def _integrate_across_corners(
             t = table
             curve = integrate_table(t.knots, t.n0, t.n1, t.d, t.d_min, start, sd, eps, horizon, budget)
         else:
-            curve = integrate(accel, start, sd, eps, horizon, budget, extra, getattr(accel, "denominator", None))
+            curve = integrate(accel, start, sd, eps, horizon, budget, getattr(accel, "denominator", None))
         budget -= len(curve)
         pieces.append(curve)
         if curve.stop != Stop.HORIZON or target is None or abs(curve.s[-1] - target.s) > 1e-9 or budget <= 0:
@@ -423,21 +410,18 @@ def _integrate_across_corners(
         ratio = corner_ratio(problem, target, contact)
         before = curve.sdot[-1]
         after = before * ratio if forward else before / ratio
-        events.append({"corner": target, "sdot_in": before, "sdot_out": after})
         s, sd = target.s, after
-    return pieces, events
+    return pieces
 
 
 def _join(pieces: list[PhaseCurve], label: str) -> Curve:
     """Concatenate integration pieces (in integration order) into one time-ordered curve."""
-    t, s, sd, extra = [], [], [], {}
+    t, s, sd = [], [], []
     offset = 0.0
     for piece in pieces:
         t.append(piece.t + offset)
         s.append(piece.s)
         sd.append(piece.sdot)
-        for k, v in piece.extra.items():
-            extra.setdefault(k, []).append(v)
         offset += piece.t[-1]
     t, s, sd = np.concatenate(t), np.concatenate(s), np.concatenate(sd)
     if pieces[0].epsilon < 0:
@@ -450,7 +434,7 @@ def _merge(backward: Curve, forward: Curve, label: str) -> Curve:
     t = np.concatenate([backward.t, forward.t[1:]])
     return Curve(
         label, t, np.concatenate([backward.s, forward.s[1:]]), np.concatenate([backward.sdot, forward.sdot[1:]]),
-        stops=backward.stops + forward.stops, corners=backward.corners + forward.corners,
+        stops=backward.stops + forward.stops,
     )
 
 
@@ -509,7 +493,7 @@ def _samples(
             u = np.asarray(path_acceleration(p, dp, ddp, sd * sd, contacts[0], mass, g, mom, s=s_eval), float)
         else:
             for i in range(len(s)):
-                u[i] = choose(s_eval[i], sd[i])[0]
+                u[i] = choose(s_eval[i], sd[i])
             exact = phase_rows(p, dp, ddp, contacts, mass, g, s=s_eval)
             tension = pick_tension(exact, u, sd * sd, mom, problem.limits.tension, getattr(choose, "rule", "fastest"))
         acc = dp * u[:, None] + ddp * (sd * sd)[:, None]
@@ -668,12 +652,9 @@ def plan_walking(problem: Problem, epsilon: float | None = None, compiled: bool 
         hi = apex_s[k + 1] if k + 1 < n else hi_all
         label = problem.phases[k].name
         table = single_contact_table(problem, contact, moment, lo, hi) if compiled else None
-        fwd, ev_f = _integrate_across_corners(problem, accel, s_apex, sdot_apex, eps, lo, hi, contact, label,
-                                              table=table)
-        back, ev_b = _integrate_across_corners(problem, accel, s_apex, sdot_apex, -eps, lo, hi, contact, label,
-                                               table=table)
+        fwd = _integrate_across_corners(problem, accel, s_apex, sdot_apex, eps, lo, hi, contact, label, table)
+        back = _integrate_across_corners(problem, accel, s_apex, sdot_apex, -eps, lo, hi, contact, label, table)
         curve = _merge(_join(back, label), _join(fwd, label), label)
-        curve.corners = ev_b + ev_f
         curves.append(curve)
     transitions: list[Transition] = []
     bounds = [(curves[0].s[0], (curves[0].s[0], curves[0].sdot[0]))]
@@ -750,7 +731,7 @@ def _flight_curve(problem: Problem, accel, contact: Contact, seed: float, sdot_s
     zero apex speed does not end the curve)."""
 
     def run(s0: float, sd0: float, e: float, hi: float):
-        return _integrate_across_corners(problem, accel, s0, sd0, e, s_start, hi, contact, "flight", table=table)[0]
+        return _integrate_across_corners(problem, accel, s0, sd0, e, s_start, hi, contact, "flight", table)
 
     back = run(seed, sdot_seed, -eps, s_end)
     if s_apex is None:
@@ -815,12 +796,10 @@ def plan_leap(problem: Problem, epsilon: float | None = None, rule: str | None =
         2: speed_cap(problem, landing_c, moment, s_end, seed),
     }
     tables = {0: RowTable.build(problem, takeoff_c, s_start, seed), 2: RowTable.build(problem, landing_c, seed, s_end)}
-    to_accel, to_extra, to_choose = two_contact_rule(problem, takeoff_c, moment, True, rule, 1.0, caps[0], eps,
-                                                     tables[0])
-    takeoff = _join([integrate(to_accel, s_start, 0.0, eps, (s_start, seed), budget, to_extra)], names[0])
-    la_accel, la_extra, la_choose = two_contact_rule(problem, landing_c, moment, False, rule, 1.0, caps[2], -eps,
-                                                     tables[2])
-    landing = _join([integrate(la_accel, s_end, 0.0, -eps, (seed, s_end), budget, la_extra)], names[2])
+    to_accel = two_contact_rule(problem, takeoff_c, moment, True, rule, caps[0], eps, tables[0])
+    takeoff = _join([integrate(to_accel, s_start, 0.0, eps, (s_start, seed), budget)], names[0])
+    la_accel = two_contact_rule(problem, landing_c, moment, False, rule, caps[2], -eps, tables[2])
+    landing = _join([integrate(la_accel, s_end, 0.0, -eps, (seed, s_end), budget)], names[2])
     if seeds is None:
         # Without an apex to aim at, the flight curves are tried through states of the takeoff
         # curve between the flight's lower end and the seed: each candidate then meets the
@@ -878,7 +857,7 @@ def plan_leap(problem: Problem, epsilon: float | None = None, rule: str | None =
                 bounds = [(s_start, 0.0), (tr1.s, tr1.sdot), (tr2.s, tr2.sdot), (s_end, 0.0)]
                 slices = [_slice(c, bounds[k][0], bounds[k + 1][0], bounds[k], bounds[k + 1])
                           for k, c in enumerate((takeoff, flight, landing))]
-                samples, phases, impulses = _samples(problem, slices, [to_choose, flight_accel, la_choose], moment)
+                samples, phases, impulses = _samples(problem, slices, [to_accel, flight_accel, la_accel], moment)
                 plan_ = (samples, phases, impulses, [tr1, tr2], flight, v)
                 if first_plan is None:
                     first_plan = plan_
