@@ -8,9 +8,12 @@ rising on an arc from rest). Both codes get the same per-point constraints in
 optimizer.tension.eliminate_tension), the speed cap as bounds on b, and the
 same collocation discretisation (b_{i+1} = b_i + 2 delta u_i). TOPP-RA
 (`toppra`, seidel solver wrapper, its fastest) computes the controllable and
-the reachable sets; ours computes the same two sets (stage polygons and two
-compiled passes). Timings are medians over --repeat runs, after one warm-up
-run (numba compiles on first use; that time is printed apart). The band's
+the reachable sets; ours computes the same two sets (stage polygons, vectorised,
+and two passes, compiled: the band's passes run as Python in a process that has
+not yet passed optimizer.band.COMPILE_AFTER_POINTS points through them, and the
+"python passes" column times that tier). Timings are medians over --repeat runs,
+after one warm-up run (numba loads the compiled passes on first use; that time is
+printed apart). The band's
 numbers include the elimination of the tension from the ForceRows; TOPP-RA's
 exclude it (its constraint object returns the precomputed arrays).
 
@@ -27,7 +30,7 @@ import time
 
 import numpy as np
 
-from optimizer.band import reachability, stages_from_rows
+from optimizer.band import _KERNELS, reachability, stages_from_rows
 from optimizer.fixed_geometry import build_grid
 from problems.schema import problem_from_dict
 
@@ -96,16 +99,23 @@ def main() -> None:
     weight = problem.body.mass * problem.body.gravity
     limits = problem.limits.tension
     t = time.perf_counter()
-    ours(build_grid(problem, 50), weight, limits)
+    with _KERNELS.forced(True):
+        ours(build_grid(problem, 50), weight, limits)
     print(f"numba compile / cache load on first call: {time.perf_counter() - t:.2f} s")
     print(f"{'points':>7} {'band [ms]':>10} {'toppra [ms]':>12} {'speed-up':>9} {'max |dK| [b]':>13} "
-          f"{'max |dL| [b]':>13} {'rows+band [ms]':>15}")
+          f"{'max |dL| [b]':>13} {'rows+band [ms]':>15} {'python passes [ms]':>19}")
     for n in (100, 1000, 10000):
         grid = build_grid(problem, n)
-        t_band, (st, L, K) = median_time(lambda grid=grid: ours(grid, weight, limits), args.repeat)
+        with _KERNELS.forced(True):
+            t_band, (st, L, K) = median_time(lambda grid=grid: ours(grid, weight, limits), args.repeat)
+        with _KERNELS.forced(False):
+            t_py, (_, L_py, K_py) = median_time(lambda grid=grid: ours(grid, weight, limits),
+                                                max(1, args.repeat if n < 10000 else 1))
+        assert np.array_equal(L_py, L, equal_nan=True) and np.array_equal(K_py, K, equal_nan=True)
         reps = max(1, args.repeat if n < 10000 else 3)
         t_top, (L_ref, K_ref) = median_time(lambda st=st, grid=grid: toppra_sets(st, grid), reps)
-        t_full, _ = median_time(lambda n=n: ours(build_grid(problem, n), weight, limits), reps)
+        with _KERNELS.forced(True):
+            t_full, _ = median_time(lambda n=n: ours(build_grid(problem, n), weight, limits), reps)
         # point 0 is the start, fixed at rest on our side: compare the controllable sets after it
         ok_k = np.isfinite(K).all(axis=1) & np.isfinite(K_ref).all(axis=1)
         ok_k[0] = False
@@ -113,7 +123,7 @@ def main() -> None:
         dk = float(np.max(np.abs(K[ok_k] - K_ref[ok_k]))) if ok_k.any() else float("nan")
         dl = float(np.max(np.abs(L[ok_l] - L_ref[ok_l]))) if ok_l.any() else float("nan")
         print(f"{grid.n:>7} {1e3 * t_band:>10.2f} {1e3 * t_top:>12.1f} {t_top / t_band:>8.0f}x {dk:>13.2e} "
-              f"{dl:>13.2e} {1e3 * t_full:>15.1f}")
+              f"{dl:>13.2e} {1e3 * t_full:>15.1f} {1e3 * t_py:>19.1f}")
     if args.backends:
         backends()
 

@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 
-from optimizer.phase_curve import integrate, integrate_table
+from optimizer.phase_curve import _KERNELS, integrate, integrate_table
 from optimizer.recursion import plan, plan_walking, single_contact_rule, single_contact_table
 from problems import load_problem
 
@@ -38,7 +38,8 @@ def main() -> None:
           f"Python {platform.python_version()}")
 
     stairs, leap = load_problem("stairs"), load_problem("leap")
-    plan_walking(stairs)  # compile the stepper once
+    with _KERNELS.forced(True):
+        plan_walking(stairs)  # load the compiled stepper once
     print("\nplan wall time [s], median of", args.repeats)
     print(f"{'epsilon [s]':>12} {'stairs':>10} {'stairs (python loop)':>22} {'leap':>10}")
     for eps in (4e-3, 2e-3, 1e-3, 5e-4):
@@ -55,15 +56,20 @@ def main() -> None:
     s0, v0 = stairs.apex_s(2), 0.40
     eps = 1e-5  # many steps, so the loop dominates
     t_python = median_time(lambda: integrate(accel, s0, v0, eps, (lo, hi)), 3)
-    t_compiled = median_time(
-        lambda: integrate_table(table.knots, table.n0, table.n1, table.d, table.d_min, s0, v0, eps, (lo, hi)),
-        args.repeats)
+    def tabled():
+        return integrate_table(table.knots, table.n0, table.n1, table.d, table.d_min, s0, v0, eps, (lo, hi))
+
+    with _KERNELS.forced(True):
+        t_compiled = median_time(tabled, args.repeats)
+        b = tabled()
+    with _KERNELS.forced(False):
+        t_table_py = median_time(tabled, 3)
     a = integrate(accel, s0, v0, eps, (lo, hi))
-    b = integrate_table(table.knots, table.n0, table.n1, table.d, table.d_min, s0, v0, eps, (lo, hi))
     n = len(a)
     gap = float(np.max(np.abs(np.interp(a.s, b.s, b.sdot) - a.sdot)))
     print(f"\ninner loop, {n} steps of {eps:g} s (one stairs step):")
     print(f"  python loop (closed form per step): {t_python:.3f} s ({1e6 * t_python / n:.2f} us/step)")
+    print(f"  table loop as python (first tier):  {t_table_py:.3f} s ({1e6 * t_table_py / n:.2f} us/step)")
     print(f"  compiled table loop:                {t_compiled:.4f} s ({1e6 * t_compiled / n:.3f} us/step)")
     print(f"  speed-up {t_python / t_compiled:.0f}x; largest s_dot difference {gap:.2e}")
 

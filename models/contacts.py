@@ -137,6 +137,20 @@ class Contact:
         """Names of the rows of :meth:`rows`, e.g. ``("unilateral", "friction+", ...)``."""
         return self._rows[0]
 
+    @property
+    def essential_rows(self) -> tuple[int, ...]:
+        """Indices of the rows that the others do not imply.
+
+        On a surface with ``f_min = 0`` the two friction rows add up to ``-2 mu f.n <= 0``:
+        together they hold the force on the normal's side, and the unilateral row is
+        redundant. An optimizer given only these rows sees the same force set with fewer,
+        less degenerate constraints (at ``f.n = 0`` two rows are active instead of three).
+        """
+        names = self.row_names
+        if self.kind == SURFACE and self.f_min == 0.0:
+            return tuple(k for k, name in enumerate(names) if name != "unilateral")
+        return tuple(range(len(names)))
+
     def rows(self) -> tuple[np.ndarray, np.ndarray]:
         """The force set as ``G f <= h``: ``G`` (R, 2) [-], ``h`` (R,) [N]."""
         return self._rows[1], self._rows[2]

@@ -22,8 +22,11 @@ solved in closed form:
 3. the band is ``L_j & K_j``; for a 1-D state and convex stages it holds exactly
    the states of feasible motions.
 
-The stage loop is compiled with numba (a per-stage Python loop costs about
-10 us; the compiled one well under 1 us).
+Step 1 runs vectorised over all points (numpy). The passes of step 2 are a loop
+over the points, plain Python (about 30 us a point) until the process has passed
+``COMPILE_AFTER_POINTS`` points through it, compiled with numba (well under 1 us)
+from then on (:mod:`optimizer.tiered`): one band of a shipped problem costs less as
+Python than loading the compiled loop would.
 
 Start, end and apex speeds enter as bounds on b at their points; the speed cap
 of the layer (``SPEED_CAP``) bounds b everywhere, so a band that touches the cap
@@ -38,13 +41,17 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import numba
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from models.errors import SolverError
 from models.force_rows import ForceRows
-from optimizer.fixed_geometry import SPEED_CAP, FixedGrid, build_grid
 from optimizer.tension import EliminatedRows, eliminate_tension
+from optimizer.tiered import TieredKernels
+
+if TYPE_CHECKING:
+    from optimizer.fixed_geometry import FixedGrid
 
 logger = logging.getLogger(__name__)
 
@@ -56,12 +63,14 @@ B_TOL = 1e-12
 _POLYGON, _SEGMENT, _EMPTY = 0, 1, 2
 
 
+#: Points of band passes after which a process compiles them (see the module's notes).
+COMPILE_AFTER_POINTS = 20_000
+
 # ---------------------------------------------------------------------------
-# compiled kernels
+# the per-point polygons (vectorised) and the passes (a kernel, Python or compiled)
 
 
-@numba.njit(cache=True)
-def _clip(xs, ys, n, cu, cb, c0, tol, ox, oy):  # pragma: no cover - compiled
+def _clip(xs, ys, n, cu, cb, c0, tol, ox, oy):
     """Keep the part of polygon (xs, ys)[:n] where cu x + cb y + c0 >= -tol; return its size."""
     if n == 0:
         return 0
@@ -95,78 +104,98 @@ def _clip(xs, ys, n, cu, cb, c0, tol, ox, oy):  # pragma: no cover - compiled
     return m
 
 
-@numba.njit(cache=True)
-def _polygons(mode, au, ab, a0, ua, ub, b_lo, b_hi, u_box, ftol, btol, vx, vy, nv):  # pragma: no cover
-    """Per point, the feasible (u, b) polygon (vertices into vx, vy; count into nv)."""
+def _clip_all(x, y, m, cu, cb, c0, tol, cap):
+    """:func:`_clip` of every polygon at once: row i of (x, y)[:, :m[i]] by the half-plane
+    ``cu[i] x + cb[i] y + c0[i] >= -tol``; rows with ``cu = cb = 0`` or m = 0 are left alone.
+
+    Same arithmetic, vertex order and capacity ``cap`` as :func:`_clip` (Sutherland-Hodgman),
+    so the two agree to the last bit. The arrays are only as wide as the largest polygon.
+    """
+    n, width = x.shape
+    rows = np.arange(n)
+    last = np.maximum(m - 1, 0)
+    valid = np.arange(width)[None, :] < m[:, None]
+    # vertex j's predecessor: j - 1, and for j = 0 the last vertex
+    px = np.concatenate([x[rows, last][:, None], x[:, :-1]], axis=1)
+    py = np.concatenate([y[rows, last][:, None], y[:, :-1]], axis=1)
+    qv = cu[:, None] * x + cb[:, None] * y + c0[:, None] + tol
+    pv = np.concatenate([qv[rows, last][:, None], qv[:, :-1]], axis=1)
+    q_in = qv >= 0.0
+    cross = valid & (q_in != (pv >= 0.0))
+    keep = valid & q_in
+    with np.errstate(divide="ignore", invalid="ignore"):
+        w = np.where(cross, pv / (pv - qv), 0.0)
+    count = cross.astype(np.int64) + keep
+    first = np.cumsum(count, axis=1) - count  # where vertex j's output starts
+    total = count.sum(axis=1)
+    cap = max(width, min(cap, int(total.max(initial=0))))
+    out_x = np.zeros((n, cap))
+    out_y = np.zeros((n, cap))
+    r = np.broadcast_to(rows[:, None], x.shape)
+    at = cross & (first < cap)
+    out_x[r[at], first[at]] = (px + w * (x - px))[at]
+    out_y[r[at], first[at]] = (py + w * (y - py))[at]
+    second = first + cross
+    at = keep & (second < cap)
+    out_x[r[at], second[at]] = x[at]
+    out_y[r[at], second[at]] = y[at]
+    m_out = np.minimum(total, cap)
+    active = (m > 0) & ~((cu == 0.0) & (cb == 0.0))
+    if cap > width:
+        x = np.pad(x, ((0, 0), (0, cap - width)))
+        y = np.pad(y, ((0, 0), (0, cap - width)))
+    return (np.where(active[:, None], out_x, x[:, :cap]), np.where(active[:, None], out_y, y[:, :cap]),
+            np.where(active, m_out, m))
+
+
+def _polygons(mode, au, ab, a0, ua, ub, b_lo, b_hi, u_box, ftol, btol, cap):
+    """Per point, the feasible (u, b) polygon: vertices (vx, vy) (N, cap), counts nv (N,).
+
+    Two contacts: the box ``|u| <= u_box``, ``b_lo <= b <= b_hi`` clipped by every
+    half-plane in turn. One contact: the segment ``u = ua + ub b`` over the b range the
+    half-planes leave. Empty (count 0) where nothing is feasible.
+    """
     n, q = a0.shape
-    cap = vx.shape[1]
-    bx = np.empty(cap)
-    by = np.empty(cap)
-    cx = np.empty(cap)
-    cy = np.empty(cap)
-    for i in range(n):
-        if mode[i] == 2 or b_lo[i] > b_hi[i]:
-            nv[i] = 0
-            continue
-        if mode[i] == 1:
-            lo = b_lo[i] - btol * (1.0 + abs(b_lo[i]))
-            hi = b_hi[i] + btol * (1.0 + abs(b_hi[i]))
-            ok = True
-            for k in range(q):
-                c = ab[i, k]
-                d = a0[i, k] + ftol
-                if c > 0.0:
-                    v = -d / c
-                    if v > lo:
-                        lo = v
-                elif c < 0.0:
-                    v = d / -c
-                    if v < hi:
-                        hi = v
-                elif d < 0.0:
-                    ok = False
-            if not ok or lo > hi:
-                nv[i] = 0
-                continue
-            vx[i, 0] = ua[i] + ub[i] * lo
-            vy[i, 0] = lo
-            vx[i, 1] = ua[i] + ub[i] * hi
-            vy[i, 1] = hi
-            nv[i] = 2
-            continue
-        bx[0] = -u_box
-        by[0] = b_lo[i]
-        bx[1] = u_box
-        by[1] = b_lo[i]
-        bx[2] = u_box
-        by[2] = b_hi[i]
-        bx[3] = -u_box
-        by[3] = b_hi[i]
-        m = 4
+    vx = np.zeros((n, cap))
+    vy = np.zeros((n, cap))
+    nv = np.zeros(n, dtype=np.int64)
+    live = (mode != _EMPTY) & ~(b_lo > b_hi)
+
+    # one contact: u is fixed by b, the half-planes bound b
+    seg = live & (mode == _SEGMENT)
+    lo = b_lo - btol * (1.0 + np.abs(b_lo))
+    hi = b_hi + btol * (1.0 + np.abs(b_hi))
+    d = a0 + ftol
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lo = np.maximum(lo, np.max(np.where(ab > 0.0, -d / ab, -np.inf), axis=1, initial=-np.inf))
+        hi = np.minimum(hi, np.min(np.where(ab < 0.0, d / -ab, np.inf), axis=1, initial=np.inf))
+    never = np.any((ab == 0.0) & (d < 0.0), axis=1)
+    seg &= ~never & ~(lo > hi)
+    vx[seg, 0] = (ua + ub * lo)[seg]
+    vy[seg, 0] = lo[seg]
+    vx[seg, 1] = (ua + ub * hi)[seg]
+    vy[seg, 1] = hi[seg]
+    nv[seg] = 2
+
+    # two contacts: clip the box
+    poly = np.nonzero(live & (mode == _POLYGON))[0]
+    if poly.size:
+        x = np.zeros((poly.size, 4))
+        y = np.zeros((poly.size, 4))
+        x[:, [0, 3]], x[:, [1, 2]] = -u_box, u_box
+        y[:, [0, 1]] = b_lo[poly, None]
+        y[:, [2, 3]] = b_hi[poly, None]
+        m = np.full(poly.size, 4, dtype=np.int64)
         for k in range(q):
-            c1 = au[i, k]
-            c2 = ab[i, k]
-            c3 = a0[i, k]
-            if c1 == 0.0 and c2 == 0.0:
-                if c3 < -ftol:
-                    m = 0
-                    break
-                continue
-            m = _clip(bx, by, m, c1, c2, c3, ftol, cx, cy)
-            for j in range(m):
-                bx[j] = cx[j]
-                by[j] = cy[j]
-            if m == 0:
-                break
-        m = min(m, cap)
-        for j in range(m):
-            vx[i, j] = bx[j]
-            vy[i, j] = by[j]
-        nv[i] = m
+            c1, c2, c3 = au[poly, k], ab[poly, k], a0[poly, k]
+            m = np.where((c1 == 0.0) & (c2 == 0.0) & (c3 < -ftol), 0, m)  # 0 >= -c3 fails everywhere
+            x, y, m = _clip_all(x, y, m, c1, c2, c3, ftol, cap)
+        width = min(x.shape[1], cap)
+        vx[poly, :width], vy[poly, :width], nv[poly] = x[:, :width], y[:, :width], np.minimum(m, cap)
+    return vx, vy, nv
 
 
-@numba.njit(cache=True)
-def _passes(vx, vy, nv, delta, ratio, btol):  # pragma: no cover - compiled
+def _passes(vx, vy, nv, delta, ratio, btol):
     """Forward reachable and backward controllable b intervals (NaN where empty)."""
     n = nv.shape[0]
     cap = vx.shape[1] + 4
@@ -242,6 +271,9 @@ def _passes(vx, vy, nv, delta, ratio, btol):  # pragma: no cover - compiled
         K[i, 0] = max(lo, X[i, 0])
         K[i, 1] = min(hi, X[i, 1])
     return X, L, K
+
+
+_KERNELS = TieredKernels(globals(), ("_clip", "_passes"), COMPILE_AFTER_POINTS)
 
 
 # ---------------------------------------------------------------------------
@@ -340,19 +372,15 @@ def reachability(stages: Stages, delta: np.ndarray, ratio: np.ndarray | None = N
         raise SolverError(f"delta and ratio need shape ({n - 1},), got {delta.shape} and {ratio.shape}")
     q = stages.a0.shape[1]
     cap = 2 * (q + 4) + 4
-    vx = np.zeros((n, cap))
-    vy = np.zeros((n, cap))
-    nv = np.zeros(n, dtype=np.int64)
     bmax = float(np.max(stages.b_hi)) if n else 1.0
     positive = delta[delta > 0]
     dmin = float(positive.min()) if positive.size else 1.0
     # u beyond this would leave [0, b_max] in one stage, so the box loses nothing.
     u_box = 2.0 * (bmax + 1.0) / (2.0 * dmin) + float(np.max(np.abs(stages.ua), initial=0.0))
-    btol = B_TOL
-    _polygons(stages.mode, np.ascontiguousarray(stages.au), np.ascontiguousarray(stages.ab),
-              np.ascontiguousarray(stages.a0), stages.ua, stages.ub, stages.b_lo, stages.b_hi,
-              u_box, FORCE_TOL, btol, vx, vy, nv)
-    return _passes(vx, vy, nv, delta, ratio, btol)
+    vx, vy, nv = _polygons(stages.mode, stages.au, stages.ab, stages.a0, stages.ua, stages.ub,
+                           stages.b_lo, stages.b_hi, u_box, FORCE_TOL, B_TOL, cap)
+    passes = _KERNELS.select(n)["_passes"]
+    return passes(vx, vy, nv, delta, ratio, B_TOL)
 
 
 # ---------------------------------------------------------------------------
@@ -446,6 +474,8 @@ def phase_band(
     b_start, b_end: b (or (lo, hi)) at the first / last point; None: free.
     b_cap: upper bound on b (default: the layer's speed cap).
     """
+    from optimizer.fixed_geometry import SPEED_CAP
+
     s = np.asarray(s, float)
     scale = np.asarray(speed_scale, float)
     n = s.shape[0]
@@ -478,4 +508,6 @@ def feasible_band(
     ``{"s", "speed_lo", "speed_hi", "phase"}``: speeds [m/s], null where no
     feasible motion passes (the whole band is null when the problem is infeasible).
     """
+    from optimizer.fixed_geometry import build_grid
+
     return band_on_grid(build_grid(problem, grid_points, switch_s)).to_dict()

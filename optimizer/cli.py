@@ -59,32 +59,35 @@ def _cmd_check_solution(args: argparse.Namespace) -> int:
 def _cmd_solve(args: argparse.Namespace) -> int:
     import time
 
-    import numpy as np
-
-    from optimizer.output import write_result
-    from optimizer.plots import standard_figures
-    from optimizer.solvers import attach_band, default_solver, get_solver, verify
-    from problems import load_problem
+    from optimizer.drawing import FigurePool
 
     started = time.perf_counter()
-    problem = load_problem(args.problem)
-    solver_name = args.solver or default_solver()
-    solve = get_solver(solver_name)
-    _progress(args, f"solving {problem.name} with {solver_name} ...")
-    output = solve(problem, args)
-    solution = output.solution
-    report = verify(solution)
-    attach_band(problem, solution)
-    out = args.out or f"results/{problem.name}/{solver_name}"
-    curves = list(output.curves)
-    if problem.objective.reference is not None:
-        ref = np.loadtxt(problem.objective.reference, delimiter=",", skiprows=1, ndmin=2)
-        curves.append({"label": "fit reference", "s": ref[:, 0], "speed": ref[:, 1]})
-    figures = standard_figures(
-        solution, baseline=output.baseline, tension_limits=problem.limits.tension, curves=curves
-    ) if len(solution.samples.t) else {}
-    _progress(args, f"writing {out} ...")
-    write_result(out, solution, figures, extra_files=output.files)
+    # first of all: the figure workers import matplotlib while this process loads and solves
+    with FigurePool() as pool:
+        import numpy as np
+
+        from optimizer.output import write_result
+        from optimizer.solvers import attach_band, default_solver, get_solver, verify
+        from problems import load_problem
+
+        problem = load_problem(args.problem)
+        solver_name = args.solver or default_solver()
+        solve = get_solver(solver_name)
+        _progress(args, f"solving {problem.name} with {solver_name} ...")
+        output = solve(problem, args)
+        solution = output.solution
+        report = verify(solution)
+        attach_band(problem, solution)
+        out = args.out or f"results/{problem.name}/{solver_name}"
+        curves = list(output.curves)
+        if problem.objective.reference is not None:
+            ref = np.loadtxt(problem.objective.reference, delimiter=",", skiprows=1, ndmin=2)
+            curves.append({"label": "fit reference", "s": ref[:, 0], "speed": ref[:, 1]})
+        figures = pool.figures(
+            solution, baseline=output.baseline, tension_limits=problem.limits.tension, curves=curves
+        ) if len(solution.samples.t) else {}
+        _progress(args, f"writing {out} ...")
+        write_result(out, solution, figures, extra_files=output.files)
     print(_summary(solution, report, out, time.perf_counter() - started))
     return EXIT_OK if solution.is_feasible_status else EXIT_CHECK_FAILED
 

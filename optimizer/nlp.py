@@ -435,7 +435,8 @@ def _node_function(problem, stage: Stage, uses_fit: bool, reference: Any,
         forces = [reaction_force(mass, gravity, acc)]
     for c, pos, f in zip(contacts, positions, forces, strict=True):
         G, h = c.rows()
-        for r, row_name in enumerate(c.row_names):
+        for r in c.essential_rows:  # a redundant unilateral row is left to the checks
+            row_name = c.row_names[r]
             g.append((float(G[r, 0]) * f[0] + float(G[r, 1]) * f[1] - float(h[r])) / weight)
             rows.append(_RowInfo("cone", f"cone.{c.name}.{row_name}", "N", weight, -math.inf, 0.0, c.name, row_name))
         if c.max_reach is not None:
@@ -675,7 +676,12 @@ class BuiltNlp:
     # -- running -----------------------------------------------------------
 
     def _warm_solver(self) -> ca.Function:
-        """A second IPOPT instance tuned to restart at a converged answer (built on first use)."""
+        """A second IPOPT instance tuned to restart at a converged answer (built on first use).
+
+        It shares the first instance's gradient, constraint Jacobian and Lagrangian Hessian
+        functions, so creating it costs a fraction of the first (no second symbolic
+        differentiation of the graph).
+        """
         if self._solver_warm is None:
             ipopt = dict(self._ipopt_options)
             ipopt.update({
@@ -688,24 +694,23 @@ class BuiltNlp:
                 "warm_start_mult_bound_push": 1e-9,
             })
             ipopt.update(self.options.ipopt)
+            shared = {option: self._solver.get_function(name) for option, name in
+                      (("grad_f", "nlp_grad_f"), ("jac_g", "nlp_jac_g"), ("hess_lag", "nlp_hess_l"))
+                      if self._solver.has_function(name)}
             self._solver_warm = ca.nlpsol("nlp_warm", "ipopt", self._nlp,
-                                          {"ipopt": ipopt, "print_time": self.options.verbose, "error_on_fail": False})
+                                          {"ipopt": ipopt, "print_time": self.options.verbose, "error_on_fail": False,
+                                           **shared})
         return self._solver_warm
 
     def _run(self, x0: np.ndarray, ubg: np.ndarray, lam_x0=None, lam_g0=None) -> dict[str, Any]:
-        """One IPOPT run; with multipliers, a restart at a converged answer.
-
-        A restart uses the warm-start instance once this NLP has needed one before
-        (creating it costs about as much as a cold re-solve, so a one-off solve does not
-        pay for it; repeated solves do, and then restart in a few iterations).
-        """
+        """One IPOPT run; with multipliers, a restart at a converged answer on the
+        warm-start instance (:meth:`_warm_solver`)."""
         args = {"x0": x0, "lbx": self.lbx, "ubx": self.ubx, "lbg": self.lbg, "ubg": ubg,
                 "p": 1.0 / self._scale}
         solver = self._solver
         if lam_x0 is not None:
-            if self._restarts > 0 or self._solver_warm is not None:
-                args["lam_x0"], args["lam_g0"] = lam_x0, lam_g0
-                solver = self._warm_solver()
+            args["lam_x0"], args["lam_g0"] = lam_x0, lam_g0
+            solver = self._warm_solver()
             self._restarts += 1
         started = time.perf_counter()
         try:
@@ -1453,7 +1458,6 @@ def solve_nlp(built: BuiltNlp, warm_start: Solution | None = None) -> Solution:
         if previous is None:
             result = built._run(x0, ubg)
         else:
-            built._restarts += 1  # a restart at an answer: use the warm-start instance
             result = built._run(x0, ubg, previous[1]["lam_x"], previous[1]["lam_g"])
         iterations += result["iterations"]
         ipopt_wall += result["wall"]

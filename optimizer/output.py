@@ -34,7 +34,10 @@ def write_result(
     ----------
     directory: the folder to create or replace, e.g. ``results/leap/nlp``.
     solution: written as ``solution.json``.
-    figures: file name -> callable writing that figure to the path it is given.
+    figures: file name -> callable writing that figure to the path it is given; a callable
+        may return a pending figure (anything with ``result()``, as
+        :class:`optimizer.drawing.FigurePool` writers do), which is waited for before the
+        folder moves into place.
     extra_files: file name -> text content (tables, reports).
 
     Returns
@@ -44,14 +47,25 @@ def write_result(
     target = Path(directory)
     target.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.tmp-", dir=target.parent))
+    pending: list = []
     try:
-        solution.write(staging / "solution.json")
+        # figures first: drawn by workers, they go on while the rest is written here
         for name, write in (figures or {}).items():
-            write(staging / name)
+            pending.append(write(staging / name))
+        solution.write(staging / "solution.json")
         for name, text in (extra_files or {}).items():
             (staging / name).write_text(text)
+        for item in pending:
+            if hasattr(item, "result"):
+                item.result()
         _swap_into_place(staging, target)
     except BaseException:
+        for item in pending:  # let no worker write into the folder while it is removed
+            try:
+                if hasattr(item, "result"):
+                    item.result()
+            except BaseException:  # noqa: BLE001 - the first failure is the one raised
+                pass
         shutil.rmtree(staging, ignore_errors=True)
         raise
     return target

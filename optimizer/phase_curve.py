@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from models.errors import McsynthError, SingularConfigurationError
+from optimizer.tiered import TieredKernels
 
 
 class Stop(enum.StrEnum):
@@ -186,88 +187,86 @@ def integrate(
     )
 
 
-# --------------------------------------------------------------------------- compiled stepping
+# --------------------------------------------------------------------------- tabulated stepping
 
 _STOPS = (Stop.STEP_BUDGET, Stop.HORIZON, Stop.ZERO_SPEED, Stop.SINGULAR)
 
 
-def _kernel():
-    """The T2.23 loop over a tabulated single-contact acceleration, compiled once by numba.
+def _run_table(knots, n0, n1, d, dmin, s0, sd0, eps, lo, hi, max_steps, t_out, s_out, sd_out, u_out):
+    """The T2.23 loop over a tabulated single-contact acceleration (a kernel of ``_KERNELS``).
 
     u(s, b) = (n0(s) + n1(s) b) / d(s), each table linear between its knots (exact on
     polylines, where all three are linear in s between vertices; second order elsewhere).
+    Fills the output arrays; returns (samples written, stop code).
     """
-    import numba
-
-    @numba.njit(cache=True)
-    def run(knots, n0, n1, d, dmin, s0, sd0, eps, lo, hi, max_steps, t_out, s_out, sd_out, u_out):
-        s, sd, t = s0, sd0, 0.0
-        k = 0
-        d_prev = 0.0
-        last = len(knots) - 2
-        s_out[0], sd_out[0], t_out[0] = s, sd, 0.0
-        count, stop = 1, 0
-        for _ in range(max_steps):
-            while k < last and s > knots[k + 1]:
-                k += 1
-            while k > 0 and s < knots[k]:
-                k -= 1
-            w = (s - knots[k]) / (knots[k + 1] - knots[k])
-            dd = d[k] + w * (d[k + 1] - d[k])
-            if abs(dd) <= dmin[k] + w * (dmin[k + 1] - dmin[k]) or dd * d_prev < 0.0:
-                stop = 3  # on, or stepped across, a point where the leg is along the path
-                break
-            d_prev = dd
-            u = (n0[k] + w * (n0[k + 1] - n0[k]) + (n1[k] + w * (n1[k + 1] - n1[k])) * sd * sd) / dd
-            u_out[count - 1] = u
-            s_next = s + sd * eps + 0.5 * u * eps * eps
-            tau = 1.0
-            if s_next > hi or s_next < lo:
-                target = hi if s_next > hi else lo
-                a, b, c = 0.5 * u * eps * eps, sd * eps, s - target
-                if abs(a) < 1e-300:
-                    tau = min(1.0, max(0.0, -c / b)) if b != 0 else 1.0
-                else:
-                    disc = b * b - 4 * a * c
-                    tau = 1.0
-                    if disc >= 0:
-                        r = disc**0.5
-                        r1, r2 = (-b - r) / (2 * a), (-b + r) / (2 * a)
-                        best = 2.0
-                        if 0.0 <= r1 <= 1.0 + 1e-12:
-                            best = r1
-                        if 0.0 <= r2 <= 1.0 + 1e-12 and r2 < best:
-                            best = r2
-                        if best <= 1.0 + 1e-12:
-                            tau = min(best, 1.0)
-                stop = 1
-            if sd != 0.0 and sd * (sd + u * eps * tau) < 0.0:
-                tz = -sd / (u * eps)
-                if tz <= tau:
-                    tau = tz
-                    stop = 2
-            if stop != 0:
-                h = tau * eps
-                s = s + sd * h + 0.5 * u * h * h
-                sd = 0.0 if stop == 2 else sd + u * h
-                t += h
-                s_out[count] = min(max(s, lo), hi)
-                sd_out[count] = sd
-                t_out[count] = t
-                u_out[count] = u
-                count += 1
-                break
-            s, sd, t = s_next, sd + u * eps, t + eps
-            s_out[count], sd_out[count], t_out[count] = s, sd, t
+    s, sd, t = s0, sd0, 0.0
+    k = 0
+    d_prev = 0.0
+    last = len(knots) - 2
+    s_out[0], sd_out[0], t_out[0] = s, sd, 0.0
+    count, stop = 1, 0
+    for _ in range(max_steps):
+        while k < last and s > knots[k + 1]:
+            k += 1
+        while k > 0 and s < knots[k]:
+            k -= 1
+        w = (s - knots[k]) / (knots[k + 1] - knots[k])
+        dd = d[k] + w * (d[k + 1] - d[k])
+        if abs(dd) <= dmin[k] + w * (dmin[k + 1] - dmin[k]) or dd * d_prev < 0.0:
+            stop = 3  # on, or stepped across, a point where the leg is along the path
+            break
+        d_prev = dd
+        u = (n0[k] + w * (n0[k + 1] - n0[k]) + (n1[k] + w * (n1[k + 1] - n1[k])) * sd * sd) / dd
+        u_out[count - 1] = u
+        s_next = s + sd * eps + 0.5 * u * eps * eps
+        tau = 1.0
+        if s_next > hi or s_next < lo:
+            target = hi if s_next > hi else lo
+            a, b, c = 0.5 * u * eps * eps, sd * eps, s - target
+            if abs(a) < 1e-300:
+                tau = min(1.0, max(0.0, -c / b)) if b != 0 else 1.0
+            else:
+                disc = b * b - 4 * a * c
+                tau = 1.0
+                if disc >= 0:
+                    r = disc**0.5
+                    r1, r2 = (-b - r) / (2 * a), (-b + r) / (2 * a)
+                    best = 2.0
+                    if 0.0 <= r1 <= 1.0 + 1e-12:
+                        best = r1
+                    if 0.0 <= r2 <= 1.0 + 1e-12 and r2 < best:
+                        best = r2
+                    if best <= 1.0 + 1e-12:
+                        tau = min(best, 1.0)
+            stop = 1
+        if sd != 0.0 and sd * (sd + u * eps * tau) < 0.0:
+            tz = -sd / (u * eps)
+            if tz <= tau:
+                tau = tz
+                stop = 2
+        if stop != 0:
+            h = tau * eps
+            s = s + sd * h + 0.5 * u * h * h
+            sd = 0.0 if stop == 2 else sd + u * h
+            t += h
+            s_out[count] = min(max(s, lo), hi)
+            sd_out[count] = sd
+            t_out[count] = t
+            u_out[count] = u
             count += 1
-        if stop == 0 or stop == 3:
-            u_out[count - 1] = u_out[count - 2] if count > 1 else 0.0
-        return count, stop
+            break
+        s, sd, t = s_next, sd + u * eps, t + eps
+        s_out[count], sd_out[count], t_out[count] = s, sd, t
+        count += 1
+    if stop == 0 or stop == 3:
+        u_out[count - 1] = u_out[count - 2] if count > 1 else 0.0
+    return count, stop
 
-    return run
 
-
-_compiled = None
+#: Steps after which a process compiles the stepper (:mod:`optimizer.tiered`): about 7 us a
+#: step as Python, so compiling (0.5-0.75 s all told) pays after some 10^5 steps.
+COMPILE_AFTER_STEPS = 100_000
+_KERNELS = TieredKernels(globals(), ("_run_table",), COMPILE_AFTER_STEPS)
 
 
 def integrate_table(
@@ -277,7 +276,8 @@ def integrate_table(
     """:func:`integrate` for a one-contact phase whose u = (n0 + n1 b)/d is tabulated on knots.
 
     Same update, stops and shortened last step as :func:`integrate`; the loop is compiled
-    (numba), so a step costs tens of nanoseconds instead of tens of microseconds.
+    (numba) once the process has stepped ``COMPILE_AFTER_STEPS`` steps: a few microseconds a
+    step before, tens of nanoseconds after.
 
     Parameters
     ----------
@@ -285,16 +285,15 @@ def integrate_table(
         :func:`models.single_contact.acceleration_terms` at the knots; d_min: (K,) the |d| below
         which the point counts as singular (the tolerance times |r||p'|).
     """
-    global _compiled
     _check_start(s0, sdot0, epsilon, s_range)
-    if _compiled is None:
-        _compiled = _kernel()
+    run = _KERNELS.select()["_run_table"]
     n_out = max_steps + 2
     t, s, sd, u = (np.empty(n_out) for _ in range(4))
-    count, code = _compiled(
+    count, code = run(
         knots, n0, n1, d, d_min, float(s0), float(sdot0), float(epsilon), float(s_range[0]), float(s_range[1]),
         int(max_steps), t, s, sd, u,
     )
+    _KERNELS.record(count)
     stop = _STOPS[code]
     message = {
         Stop.STEP_BUDGET: f"step budget of {max_steps} steps spent",

@@ -19,6 +19,7 @@ import numpy as np  # noqa: E402
 
 from models.contacts import Contact  # noqa: E402
 from models.paths import path_from_dict  # noqa: E402
+from optimizer.drawing import figure_names  # noqa: E402
 from optimizer.solution import Solution  # noqa: E402
 
 _COLOURS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
@@ -204,12 +205,11 @@ def standard_figures(sol: Solution, baseline: Solution | None = None,
     """The figure writers every solve produces, for :func:`optimizer.output.write_result`."""
     sols = [sol] + ([baseline] if baseline is not None else [])
     labels = [sol.solver] + ([f"{baseline.solver} (baseline)"] if baseline is not None else [])
-    figs = {
+    writers = {
         "phase_portrait.png": lambda p: phase_portrait(p, sols, labels, band=sol.band, curves=curves),
         "path.png": lambda p: path_and_contacts(p, sol),
         "forces.png": lambda p: forces(p, sol),
         "trajectories.png": lambda p: trajectories(p, sols, labels),
+        "tension.png": lambda p: tension(p, sol, tension_limits),
     }
-    if np.isfinite(np.asarray(sol.samples.tension, float)).any():
-        figs["tension.png"] = lambda p: tension(p, sol, tension_limits)
-    return figs
+    return {name: writers[name] for name in figure_names(sol)}

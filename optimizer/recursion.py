@@ -45,7 +45,7 @@ import numpy as np
 
 from models.contacts import Contact
 from models.errors import McsynthError, SingularConfigurationError, SolverError
-from models.force_rows import phase_rows
+from models.force_rows import TERMS, phase_rows
 from models.multicontact import planar_reaction_forces
 from models.paths import Polyline
 from models.single_contact import ATTACK_TOL, acceleration_terms, attack_denominator, path_acceleration
@@ -202,11 +202,14 @@ class RowTable:
     Knots sit on both sides of every break of the path. The integrator's steps read it (a
     table look-up instead of building the rows at every step); the samples of the plan get
     their tensions from the exact rows again (:func:`pick_tension`), and the physics check
-    judges the forces from those.
+    judges the forces from those. Every array of the rows is packed into one (K, W) table, so
+    a look-up is one interpolation of one row of it.
     """
 
     knots: np.ndarray
     rows: object  # ForceRows on the knots
+    packed: np.ndarray  # (K, W): the rows' arrays side by side, in the order of ``fields``
+    fields: tuple  # ((owner, key, start, stop, shape), ...): where each array sits in a packed row
 
     @classmethod
     def build(cls, problem: Problem, contacts, lo: float, hi: float, points: int = 16001) -> RowTable:
@@ -214,20 +217,30 @@ class RowTable:
         breaks = [x for x in path.breakpoints() if lo < x < hi]
         knots = np.unique(np.concatenate([np.linspace(lo, hi, points), [x - 1e-9 for x in breaks], breaks]))
         p, dp, ddp = path.evaluate(knots)
-        return cls(knots, phase_rows(p, dp, ddp, contacts, problem.body.mass, problem.body.gravity, s=knots))
+        rows = phase_rows(p, dp, ddp, contacts, problem.body.mass, problem.body.gravity, s=knots)
+        arrays = [(None, term, getattr(rows, term)) for term in TERMS]
+        arrays += [(name, term, arr) for name, terms in rows.force.items() for term, arr in terms.items()]
+        fields, start = [], 0
+        for owner, key, arr in arrays:
+            width = int(np.prod(arr.shape[1:]))
+            fields.append((owner, key, start, start + width, (1, *arr.shape[1:])))
+            start += width
+        packed = np.concatenate([arr.reshape(len(knots), -1) for _, _, arr in arrays], axis=1)
+        return cls(knots, rows, packed, tuple(fields))
 
     def at(self, s: float):
-        """ForceRows of one point (shape (1, R)) interpolated at s."""
+        """ForceRows of one point (shape (1, R)) interpolated at s (the reach margin is the
+        knot's below s)."""
         k = int(np.clip(np.searchsorted(self.knots, s, side="right") - 1, 0, len(self.knots) - 2))
         w = (s - self.knots[k]) / (self.knots[k + 1] - self.knots[k])
-        r = self.rows
-
-        def mix(a):
-            return (a[k] + w * (a[k + 1] - a[k]))[None]
-
-        force = {name: {term: mix(arr) for term, arr in terms.items()} for name, terms in r.force.items()}
-        return dataclasses.replace(r, c0=mix(r.c0), cu=mix(r.cu), cb=mix(r.cb), ct=mix(r.ct), cm=mix(r.cm),
-                                   force=force, reach_margin=r.reach_margin[k][None])
+        lo, hi = self.packed[k], self.packed[k + 1]
+        row = lo + w * (hi - lo)
+        terms: dict = {}
+        force: dict = {}
+        for owner, key, start, stop, shape in self.fields:
+            value = row[start:stop].reshape(shape)
+            (terms if owner is None else force.setdefault(owner, {}))[key] = value
+        return dataclasses.replace(self.rows, **terms, force=force, reach_margin=self.rows.reach_margin[k][None])
 
 
 def two_contact_rule(
@@ -676,19 +689,34 @@ def plan_walking(problem: Problem, epsilon: float | None = None, compiled: bool 
 # --------------------------------------------------------------------------- singular points
 
 
-def singular_points(problem: Problem, contact: Contact, lo: float, hi: float, n: int = 4001) -> list[float]:
-    """Where the path tangent is along the leg of ``contact`` (angle of attack zero) in [lo, hi]."""
-    from scipy.optimize import brentq
+def singular_points(problem: Problem, contact: Contact, lo: float, hi: float, n: int = 4001,
+                    xtol: float = 1e-13) -> list[float]:
+    """Where the path tangent is along the leg of ``contact`` (angle of attack zero) in [lo, hi].
 
+    Sign changes of the attack denominator on an n-point grid, each narrowed to ``xtol`` by
+    bisection of all brackets at once (the denominator is smooth and has one root in a bracket
+    of a fine grid; a vectorised bisection costs a few path evaluations, where a scalar root
+    finder would cost its import).
+    """
     path = problem.path
-    grid = np.linspace(lo, hi, n)
 
-    def sine(x):
+    def sine(x: np.ndarray) -> np.ndarray:
         p, dp, _ = path.evaluate(x)
-        return attack_denominator(p, dp, contact)
+        return np.asarray(attack_denominator(p, dp, contact), dtype=float).reshape(-1)
 
-    d = np.asarray(sine(grid))
-    return [float(brentq(sine, grid[k], grid[k + 1], xtol=1e-13)) for k in np.nonzero(d[:-1] * d[1:] < 0)[0]]
+    grid = np.linspace(lo, hi, n)
+    d = sine(grid)
+    roots = list(grid[d == 0.0])
+    k = np.nonzero(d[:-1] * d[1:] < 0)[0]
+    a, b, d_a = grid[k], grid[k + 1], d[k]
+    while a.size and float(np.max(b - a)) > xtol:
+        mid = 0.5 * (a + b)
+        d_mid = sine(mid)
+        left = d_a * d_mid <= 0.0  # the root lies in [a, mid]
+        b = np.where(left, mid, b)
+        a, d_a = np.where(left, a, mid), np.where(left, d_a, d_mid)
+    roots.extend(0.5 * (a + b))
+    return sorted(float(r) for r in roots)
 
 
 # --------------------------------------------------------------------------- leap

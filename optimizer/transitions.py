@@ -80,18 +80,16 @@ def exact_crossings(s_a, v_a, s_b, v_b) -> tuple[list[tuple[float, float]], floa
     grid = np.union1d(s_a[(s_a >= lo) & (s_a <= hi)], s_b[(s_b >= lo) & (s_b <= hi)])
     grid = np.union1d(grid, [lo, hi])
 
-    def diff(x):
-        return np.interp(x, s_a, v_a) - np.interp(x, s_b, v_b)
-
-    from scipy.optimize import brentq  # imported where used: it costs start-up time
-
-    d = diff(grid)
+    # On every interval of the merged grid both curves are linear (np.interp between their
+    # own samples), so their difference is linear there too and a sign change gives the
+    # crossing exactly by one linear interpolation.
+    d = np.interp(grid, s_a, v_a) - np.interp(grid, s_b, v_b)
     k_gap = int(np.argmin(np.abs(d)))
     crossings: list[tuple[float, float]] = []
     for k in np.nonzero(d == 0.0)[0]:
         crossings.append((float(grid[k]), float(np.interp(grid[k], s_a, v_a))))
     for k in np.nonzero(d[:-1] * d[1:] < 0)[0]:
-        x = brentq(diff, grid[k], grid[k + 1], xtol=1e-14, rtol=1e-14)
+        x = grid[k] + (grid[k + 1] - grid[k]) * d[k] / (d[k] - d[k + 1])
         crossings.append((float(x), float(np.interp(x, s_a, v_a))))
     crossings.sort()
     return crossings, float(abs(d[k_gap])), float(grid[k_gap])

@@ -205,3 +205,44 @@ def test_band_against_toppra():
     assert ok.sum() > 250
     np.testing.assert_allclose(K[ok, 1], K_ref[ok, 1], rtol=1e-6, atol=1e-7)
     np.testing.assert_allclose(K[ok, 0], K_ref[ok, 0], rtol=1e-6, atol=1e-7)
+
+
+def test_both_tiers_of_the_band_passes_agree_to_the_bit(leap_grid):
+    from optimizer.band import _KERNELS
+
+    with _KERNELS.forced(False):
+        slow = band_on_grid(leap_grid)
+    with _KERNELS.forced(True):
+        fast = band_on_grid(leap_grid)
+    for name in ("feasible", "reachable", "controllable", "b_lo", "b_hi"):
+        np.testing.assert_array_equal(getattr(slow, name), getattr(fast, name))
+    assert np.isfinite(slow.b_hi).sum() > 0.9 * len(slow.s)
+
+
+def test_vectorised_polygons_are_the_feasible_sets_of_their_half_planes():
+    """Every polygon vertex satisfies every half-plane; the polygon's b range is what an LP
+    over the same half-planes and box finds (random stages, both signs of every coefficient)."""
+    from scipy.optimize import linprog
+
+    from optimizer.band import FORCE_TOL, _polygons
+
+    rng = np.random.default_rng(3)
+    n, q, u_box = 60, 6, 50.0
+    au, ab = rng.normal(size=(n, q)), rng.normal(size=(n, q))
+    a0 = rng.normal(size=(n, q)) + 1.5
+    b_lo, b_hi = np.zeros(n), np.full(n, 4.0)
+    mode = np.zeros(n, dtype=np.int8)
+    vx, vy, nv = _polygons(mode, au, ab, a0, np.zeros(n), np.zeros(n), b_lo, b_hi, u_box, FORCE_TOL, 1e-12,
+                           2 * (q + 4) + 4)
+    for i in range(n):
+        A = np.vstack([-np.column_stack([au[i], ab[i]]), [[1, 0], [-1, 0], [0, 1], [0, -1]]])
+        h = np.concatenate([a0[i], [u_box, u_box, b_hi[i], -b_lo[i]]])
+        lp = [linprog(c, A_ub=A, b_ub=h + 1e-9, bounds=[(None, None)] * 2, method="highs") for c in ([0, 1], [0, -1])]
+        if not lp[0].success:
+            assert nv[i] == 0
+            continue
+        assert nv[i] >= 3
+        x, y = vx[i, : nv[i]], vy[i, : nv[i]]
+        assert np.all(A @ np.vstack([x, y]) <= h[:, None] + 1e-6)
+        assert y.min() == pytest.approx(lp[0].fun, abs=1e-6)
+        assert y.max() == pytest.approx(-lp[1].fun, abs=1e-6)

@@ -373,3 +373,26 @@ def test_static_stance_offset_supports_the_weight():
     # two feet level with each other, CoM midway above: each carries half the weight
     fmap = planar_affine_map(np.array([-0.2, 0.0]), np.array([0.2, 0.0]), np.array([0.0, 1.0]), MASS, G)
     np.testing.assert_allclose(fmap.offset, [0.0, MASS * G / 2, 0.0, MASS * G / 2], atol=1e-9)
+
+
+@settings(max_examples=300, deadline=None)
+@given(mu=st.floats(0.05, 2.0), angle=st.floats(0.0, 360.0), fx=st.floats(-1e3, 1e3), fz=st.floats(-1e3, 1e3))
+def test_friction_rows_imply_the_unilateral_row(mu, angle, fx, fz):
+    """The NLP keeps only a contact's essential rows; on a surface with f_min = 0 the two
+    friction rows alone must hold every force on the normal's side."""
+    from models.contacts import unit_normal
+
+    contact = Contact("c", np.zeros(2), unit_normal(angle), mu=mu)
+    assert "unilateral" not in [contact.row_names[k] for k in contact.essential_rows]
+    G, h = contact.rows()
+    margins = h - G @ np.array([fx, fz])
+    if np.all(margins[list(contact.essential_rows)] >= 0.0):
+        assert np.all(margins >= -1e-9 * (1.0 + abs(fx) + abs(fz)))
+
+
+def test_a_positive_f_min_and_a_grasp_keep_every_row():
+    pressed = Contact("c", np.zeros(2), np.array([0.0, 1.0]), mu=0.5, f_min=20.0)
+    assert pressed.essential_rows == tuple(range(len(pressed.row_names)))
+    grasp = Contact("g", np.zeros(2), np.array([0.0, 1.0]), kind="grasp",
+                    normal_force=(-500.0, 500.0), tangential_force=(-300.0, 300.0))
+    assert grasp.essential_rows == tuple(range(4))

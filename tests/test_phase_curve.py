@@ -147,15 +147,17 @@ def test_no_intersection_reports_gap():
         find_transition(s, s, s + 2.0, s)
 
 
-def test_compiled_table_stepper_matches_python_loop():
-    from optimizer.phase_curve import integrate_table
+@pytest.mark.parametrize("compiled", [False, True], ids=["python tier", "compiled tier"])
+def test_table_stepper_matches_python_loop(compiled):
+    from optimizer.phase_curve import _KERNELS, integrate_table
 
     # x'' = beta x as a table: n0 = beta s, n1 = 0, d = 1 (exactly linear, so the table is exact)
     knots = np.linspace(-0.5, 0.5, 11)
     table = (knots, BETA * knots, np.zeros(11), np.ones(11), np.full(11, 1e-12))
     for s0, v0, eps, rng in [(-0.3, 1.2, 1e-3, (-0.3, 0.3)), (-0.3, 0.5, 1e-4, (-0.5, 0.5)),
                              (0.2, 1.0, -1e-3, (-0.2, 0.2))]:
-        fast = integrate_table(*table, s0, v0, eps, rng)
+        with _KERNELS.forced(compiled):
+            fast = integrate_table(*table, s0, v0, eps, rng)
         slow = integrate(lipm, s0, v0, eps, rng)
         assert fast.stop == slow.stop
         assert len(fast) == len(slow)
@@ -164,12 +166,79 @@ def test_compiled_table_stepper_matches_python_loop():
         np.testing.assert_allclose(fast.t, slow.t, rtol=0, atol=1e-12)
 
 
-def test_compiled_stepper_stops_at_singular_point():
-    from optimizer.phase_curve import integrate_table
+@pytest.mark.parametrize("compiled", [False, True], ids=["python tier", "compiled tier"])
+def test_table_stepper_stops_at_singular_point(compiled):
+    from optimizer.phase_curve import _KERNELS, integrate_table
 
     knots = np.array([0.0, 1.0])
     # d goes through zero at s = 0.5
-    curve = integrate_table(knots, np.array([1.0, 1.0]), np.zeros(2), np.array([1.0, -1.0]), np.full(2, 1e-3),
-                            0.0, 1.0, 1e-3, (0.0, 1.0))
+    with _KERNELS.forced(compiled):
+        curve = integrate_table(knots, np.array([1.0, 1.0]), np.zeros(2), np.array([1.0, -1.0]),
+                                np.full(2, 1e-3), 0.0, 1.0, 1e-3, (0.0, 1.0))
     assert curve.stop == Stop.SINGULAR
     assert curve.s[-1] == pytest.approx(0.5, abs=5e-3)
+
+
+def test_both_tiers_of_the_table_stepper_give_the_same_curve_to_the_bit():
+    from optimizer.phase_curve import _KERNELS, integrate_table
+
+    rng = np.random.default_rng(7)
+    knots = np.linspace(0.0, 1.0, 41)
+    n0, n1 = rng.normal(size=41), 0.3 * rng.normal(size=41)
+    d = 1.0 + 0.2 * rng.random(41)
+    with _KERNELS.forced(False):
+        slow = integrate_table(knots, n0, n1, d, np.full(41, 1e-6), 0.1, 0.8, 1e-3, (0.0, 1.0))
+    with _KERNELS.forced(True):
+        fast = integrate_table(knots, n0, n1, d, np.full(41, 1e-6), 0.1, 0.8, 1e-3, (0.0, 1.0))
+    assert slow.stop == fast.stop and len(slow) > 100
+    for name in ("t", "s", "sdot", "u"):
+        np.testing.assert_array_equal(getattr(slow, name), getattr(fast, name))
+
+
+def _double(x):
+    return 2.0 * x
+
+
+def test_tiered_kernels_compile_once_the_budget_is_spent():
+    from optimizer.tiered import TieredKernels
+
+    double = _double
+    kernels = TieredKernels(globals(), ("_double",), budget=10)
+    assert kernels.select(4)["_double"] is double and not kernels.compiled
+    kernels.record(5)
+    assert kernels.select(0)["_double"] is double  # 9 units: still under the budget
+    compiled = kernels.select(2)["_double"]  # 11 units: past it
+    assert kernels.compiled and compiled is not double
+    assert compiled(1.5) == 3.0
+    assert kernels.select(0)["_double"] is compiled
+    with kernels.forced(False):
+        assert kernels.select(0)["_double"] is double
+
+
+def test_exact_crossing_of_two_sampled_lines_is_exact():
+    s_a = np.linspace(0.0, 1.0, 7)
+    s_b = np.linspace(0.05, 0.95, 5)
+    crossings, gap, _ = exact_crossings(s_a, 0.2 + s_a, s_b, 1.0 - 0.6 * s_b)
+    assert len(crossings) == 1 and gap >= 0.0
+    assert crossings[0][0] == pytest.approx(0.5, abs=1e-15)
+    assert crossings[0][1] == pytest.approx(0.7, abs=1e-15)
+
+
+def test_singular_points_of_the_leap_lie_where_the_leg_is_along_the_path():
+    from scipy.optimize import brentq
+
+    from models.single_contact import attack_denominator
+    from optimizer.recursion import singular_points
+    from problems import load_problem
+
+    problem = load_problem("leap")
+    board = problem.contacts["board"]
+    roots = singular_points(problem, board, 0.0, problem.path.s_max)
+
+    def sine(x):
+        p, dp, _ = problem.path.evaluate(x)
+        return float(attack_denominator(p, dp, board))
+
+    assert len(roots) == 1
+    assert roots[0] == pytest.approx(brentq(sine, 0.28, 0.34, xtol=1e-14), abs=1e-12)
+    assert abs(sine(roots[0])) < 1e-12

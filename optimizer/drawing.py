@@ -1,0 +1,164 @@
+"""The standard figures of a solve, drawn in worker processes beside the solver.
+
+Matplotlib costs about half a second to import and a tenth of a second or more per
+figure to draw; on a solve that itself takes two seconds, that is a third of the wall
+time. A :class:`FigurePool` started before the solve imports matplotlib and
+:mod:`optimizer.plots` in its workers while the main process plans and solves, then
+draws the figures in parallel once the Solution exists. The figures are the same as
+:func:`optimizer.plots.standard_figures` draws in the calling process.
+
+The workers are spawned (a fresh interpreter each, never a fork of a process that may
+hold solver threads). A pool that cannot start, or a worker that dies, leaves the figures
+to the calling process: drawing in parallel is a saving, never a condition of the result.
+"""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing
+import os
+from collections.abc import Sequence
+from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # the pool starts before the solver's modules are imported
+    from optimizer.solution import Solution
+
+log = logging.getLogger(__name__)
+
+#: Workers of a pool by default: the standard figures are five, of similar cost, and the
+#: machines this runs on have two cores or more.
+DEFAULT_WORKERS = 1
+
+
+def _warm() -> int:
+    """Import the plotting stack (run once in each worker, while the solver works)."""
+    import optimizer.plots  # noqa: F401
+
+    return os.getpid()
+
+
+def _draw(name: str, path: str, solution: Solution, baseline: Solution | None,
+          tension_limits: tuple[float, float] | None, curves: Sequence[dict] | None) -> str:
+    from optimizer.plots import standard_figures
+
+    standard_figures(solution, baseline=baseline, tension_limits=tension_limits, curves=curves)[name](Path(path))
+    return name
+
+
+class FigurePool:
+    """Worker processes that draw a solve's standard figures.
+
+    Use as a context manager around the solve::
+
+        with FigurePool() as pool:
+            solution = solve(...)
+            write_result(out, solution, pool.figures(solution, baseline=...))
+
+    :meth:`figures` returns writers for :func:`optimizer.output.write_result`; each one
+    queues its figure and returns a Future, which ``write_result`` waits for before it
+    moves the folder into place.
+    """
+
+    def __init__(self, workers: int = DEFAULT_WORKERS) -> None:
+        self._executor: ProcessPoolExecutor | None = None
+        self._jobs: list[Future] = []
+        try:
+            self._executor = ProcessPoolExecutor(max_workers=workers,
+                                                 mp_context=multiprocessing.get_context("spawn"))
+            for _ in range(workers):
+                self._executor.submit(_warm)
+        except (OSError, RuntimeError) as exc:  # no processes on this machine: draw in-process
+            log.info("figures drawn in this process: no worker pool (%s)", exc)
+            self._executor = None
+
+    def __enter__(self) -> FigurePool:
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Wait for the figures asked for, then stop the workers at once.
+
+        Nothing else runs in a worker, so one that is idle (or still importing, after a
+        solve that ended early) loses nothing; stopping it instead of letting it unwind its
+        interpreter saves a tenth of a second, and a bad input is reported without waiting
+        for matplotlib to finish importing.
+        """
+        executor, self._executor = self._executor, None
+        if executor is None:
+            return
+        for job in self._jobs:
+            try:
+                job.result()
+            except BaseException:  # noqa: BLE001 - reported by whoever waited for the figure
+                pass
+        terminate = getattr(executor, "terminate_workers", None)  # Python >= 3.14
+        if terminate is not None:
+            terminate()
+            return
+        for process in list(getattr(executor, "_processes", {}).values()):
+            process.terminate()
+        executor.shutdown(wait=True, cancel_futures=True)
+
+    def figures(self, solution: Solution, baseline: Solution | None = None,
+                tension_limits: tuple[float, float] | None = None,
+                curves: Sequence[dict] | None = None) -> dict:
+        """Writers of the standard figures of ``solution`` (the names and content of
+        :func:`optimizer.plots.standard_figures`), drawn by the pool's workers."""
+        job = (solution, baseline, tension_limits, [dict(c) for c in curves] if curves else None)
+
+        def writer(name: str):
+            def write(path: Path) -> PendingFigure:
+                future = None
+                if self._executor is not None:
+                    try:
+                        future = self._executor.submit(_draw, name, str(path), *job)
+                        self._jobs.append(future)
+                    except (BrokenProcessPool, RuntimeError) as exc:
+                        log.info("figure %s drawn in this process: the pool failed (%s)", name, exc)
+                        self._executor = None
+                pending = PendingFigure(name, path, job, future)
+                if future is None:
+                    pending.result()
+                return pending
+
+            return write
+
+        return {name: writer(name) for name in figure_names(solution)}
+
+
+class PendingFigure:
+    """A figure being drawn by a worker; :meth:`result` waits for it (and draws it in this
+    process if the worker died)."""
+
+    def __init__(self, name: str, path: Path, job: tuple, future: Future | None) -> None:
+        self.name, self.path, self._job, self._future = name, path, job, future
+        self._done = False
+
+    def result(self) -> str:
+        if not self._done:
+            if self._future is not None:
+                try:
+                    self._future.result()
+                except BrokenProcessPool as exc:
+                    log.info("figure %s drawn in this process: its worker died (%s)", self.name, exc)
+                    _draw(self.name, str(self.path), *self._job)
+            else:
+                _draw(self.name, str(self.path), *self._job)
+            self._done = True
+        return self.name
+
+
+def figure_names(solution: Solution) -> list[str]:
+    """The files of a solve's standard figures: the tension figure only where the solution
+    has a tension."""
+    import numpy as np
+
+    names = ["phase_portrait.png", "path.png", "forces.png", "trajectories.png"]
+    if np.isfinite(np.asarray(solution.samples.tension, float)).any():
+        names.append("tension.png")
+    return names

@@ -1,0 +1,112 @@
+"""Result folders (written whole or not at all) and the figure workers that draw into them."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+from matplotlib.image import imread
+
+from optimizer.drawing import FigurePool, figure_names
+from optimizer.output import write_result
+from optimizer.plots import standard_figures
+from optimizer.recursion import plan
+from problems import load_problem
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def arc_line():
+    problem = load_problem("arc_line")
+    return problem, plan(problem).solution
+
+
+def _leftovers(parent) -> list[str]:
+    return sorted(p.name for p in parent.iterdir() if p.name.startswith("."))
+
+
+def test_in_process_result_folder_is_complete(tmp_path, arc_line):
+    problem, solution = arc_line
+    out = write_result(tmp_path / "r", solution, standard_figures(solution, tension_limits=problem.limits.tension),
+                       extra_files={"note.md": "hello"})
+    names = sorted(p.name for p in out.iterdir())
+    assert names == sorted(["solution.json", "note.md", *figure_names(solution)])
+    assert _leftovers(tmp_path) == []
+
+
+def test_a_failing_figure_leaves_the_old_result_untouched(tmp_path, arc_line):
+    _, solution = arc_line
+    target = tmp_path / "r"
+    write_result(target, solution, {})
+    before = (target / "solution.json").read_text()
+
+    def broken(path):
+        raise RuntimeError("figure failed")
+
+    with pytest.raises(RuntimeError, match="figure failed"):
+        write_result(target, solution, {"a.png": broken})
+    assert sorted(p.name for p in target.iterdir()) == ["solution.json"]
+    assert (target / "solution.json").read_text() == before
+    assert _leftovers(tmp_path) == []
+
+
+def test_pool_draws_the_same_figures_as_this_process(tmp_path, arc_line):
+    problem, solution = arc_line
+    here = write_result(tmp_path / "here", solution, standard_figures(solution, tension_limits=problem.limits.tension))
+    with FigurePool(workers=2) as pool:
+        there = write_result(tmp_path / "pool", solution,
+                             pool.figures(solution, tension_limits=problem.limits.tension))
+    names = figure_names(solution)
+    assert sorted(p.name for p in there.iterdir()) == sorted(["solution.json", *names])
+    for name in names:
+        data = (there / name).read_bytes()
+        assert data[:8] == PNG_MAGIC
+        a, b = imread(here / name), imread(there / name)
+        assert a.shape == b.shape  # same figure size and dpi
+        assert np.abs(a - b).mean() < 0.01  # same drawing (text rendering may differ by a pixel)
+    assert (here / "solution.json").read_text() == (there / "solution.json").read_text()
+
+
+def test_a_pending_figure_that_fails_writes_nothing(tmp_path, arc_line):
+    """A writer may hand back a pending figure (as the pool's do); its failure, seen only when
+    write_result waits for it, still leaves no folder behind."""
+    _, solution = arc_line
+
+    class Failing:
+        def __init__(self, path):
+            self.path = path
+
+        def result(self):
+            raise ValueError(f"drawing {self.path.name} failed in a worker")
+
+    waited = []
+
+    class Fine:
+        def result(self):
+            waited.append(True)
+
+    with pytest.raises(ValueError, match="drawing a.png failed"):
+        write_result(tmp_path / "r", solution, {"a.png": Failing, "b.png": lambda path: Fine()})
+    assert waited  # every pending figure is waited for before the staging folder goes
+    assert not (tmp_path / "r").exists()
+    assert _leftovers(tmp_path) == []
+
+
+def test_figures_are_drawn_here_when_the_workers_are_gone(tmp_path, arc_line):
+    problem, solution = arc_line
+    with FigurePool(workers=1) as pool:
+        pool.close()  # stops the workers: writers fall back to this process
+        out = write_result(tmp_path / "r", solution, pool.figures(solution, tension_limits=problem.limits.tension))
+    assert sorted(p.name for p in out.iterdir()) == sorted(["solution.json", *figure_names(solution)])
+
+
+def test_figures_are_drawn_here_when_a_worker_dies(tmp_path, arc_line):
+    problem, solution = arc_line
+    with FigurePool(workers=1) as pool:
+        for process in list(pool._executor._processes.values()):
+            process.kill()
+        out = write_result(tmp_path / "r", solution, pool.figures(solution, tension_limits=problem.limits.tension))
+    assert sorted(p.name for p in out.iterdir()) == sorted(["solution.json", *figure_names(solution)])
+    assert all(os.path.getsize(out / n) > 1000 for n in figure_names(solution))
