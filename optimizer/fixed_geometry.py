@@ -48,7 +48,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import scipy.sparse as sp
 
 from models.errors import SolverError
 from models.force_rows import ForceRows, phase_rows
@@ -57,6 +56,19 @@ from optimizer.solution import Samples, Solution, Status
 from optimizer.tension import TENSION_LOWER, TENSION_UPPER, sample_motion, tension_interval
 
 logger = logging.getLogger(__name__)
+
+
+class _LazySparse:
+    """``scipy.sparse``, imported on first use: a grid and its band need no matrices, and the
+    import costs about 0.1 s of every ``mcsynth solve`` that only draws a band."""
+
+    def __getattr__(self, name: str) -> Any:
+        import scipy.sparse
+
+        return getattr(scipy.sparse, name)
+
+
+sp = _LazySparse()
 
 OBJECTIVES = ("feasibility", "max_speed", "effort")
 #: [m/s] The fastest CoM speed the layer considers: keeps every LP bounded.

@@ -58,8 +58,10 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+import threading
 import time
 from collections.abc import Mapping
+from concurrent.futures import Future
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -126,6 +128,9 @@ SDOT_MAX = 50.0
 #: [m] least distance between a free contact's reachable positions and the path, or
 #: between the two contacts of a stage; below it the dynamics are singular.
 MIN_CLEARANCE = 1e-3
+#: [m] room below ``max_reach`` that a stage's farthest reach must leave for its reach rows
+#: to be left out of the NLP as never binding (:func:`_reach_never_binds`).
+REACH_SCREEN_MARGIN = 1e-3
 #: Dense re-check tolerance, per unit body weight (the schema's 1e-6 M g, with room).
 DENSE_TOLERANCE_PER_WEIGHT = 0.5e-6
 #: Largest back-off [N] per unit body weight added to a row in one refinement round.
@@ -408,10 +413,47 @@ class _RowInfo:
     row: str | None = None
 
 
+def _contact_corners(problem, name: str) -> np.ndarray:
+    """(K, 2) [m]: the points a contact may take: its position, or the corners of its search
+    box, or the ends of its segment (a distance from a point of the path is largest at one)."""
+    cs = problem.search.contacts.get(name)
+    if cs is None:
+        return np.asarray(problem.contacts[name].position, dtype=float).reshape(1, 2)
+    if cs.position_box is not None:
+        (x0, z0), (x1, z1) = cs.position_box
+        return np.array([[x0, z0], [x1, z0], [x1, z1], [x0, z1]], dtype=float)
+    return np.asarray(cs.along, dtype=float)
+
+
+def _reach_never_binds(problem, stage: Stage, name: str, samples: int = 257) -> bool:
+    """True where the contact's reach limit cannot bind anywhere on the stage.
+
+    The largest distance from the stage's stretch of path (its s bounds, widened by 2 % of
+    the stretch for Hermite-Simpson midpoints) to the contact's possible positions, plus
+    the most it can grow between samples (|p'| times half a sample step), stays below
+    ``max_reach`` by a millimetre. Such a row is never active: leaving it out of the NLP
+    changes nothing but IPOPT's work (measured on the leap: 23 iterations instead of 28),
+    and the reach is still checked on every sample (``Solution.check``).
+    """
+    max_reach = problem.contacts[name].max_reach
+    lo, hi = stage.s_bounds
+    widen = 0.02 * max(hi - lo, 1e-6)
+    s = np.linspace(lo - widen, hi + widen, samples)
+    p, dp, _ = stage_geometry(problem, stage, s)
+    corners = _contact_corners(problem, name)
+    far = float(np.max(np.linalg.norm(p[:, None, :] - corners[None, :, :], axis=2)))
+    slack = float(np.max(np.hypot(dp[:, 0], dp[:, 1]))) * 0.5 * (s[1] - s[0])
+    return far + slack < float(max_reach) - REACH_SCREEN_MARGIN
+
+
 def _node_function(problem, stage: Stage, uses_fit: bool, reference: Any,
                    reference_range: tuple[float, float] = (0.0, 0.0),
-                   attack_margin: float = 0.02) -> tuple[ca.Function, list[_RowInfo]]:
+                   attack_margin: float = 0.02, reach: tuple[str, ...] | None = None,
+                   ) -> tuple[ca.Function, list[_RowInfo]]:
     """The per-node physics of a stage as a CasADi Function of scalars (SX).
+
+    ``reach``: the contacts whose reach rows the stage keeps (default: every contact with a
+    ``max_reach``; see :func:`_reach_never_binds`).
 
     Inputs: s, sdot, u, tension/W, t, then each active contact's position (2,).
     Outputs: ``g`` (constraint entries, see the returned row list) and ``q`` =
@@ -439,7 +481,7 @@ def _node_function(problem, stage: Stage, uses_fit: bool, reference: Any,
             row_name = c.row_names[r]
             g.append((float(G[r, 0]) * f[0] + float(G[r, 1]) * f[1] - float(h[r])) / weight)
             rows.append(_RowInfo("cone", f"cone.{c.name}.{row_name}", "N", weight, -math.inf, 0.0, c.name, row_name))
-        if c.max_reach is not None:
+        if c.max_reach is not None and (reach is None or c.name in reach):
             reach2 = float(c.max_reach) ** 2
             g.append((ca.sumsqr(p - pos) - reach2) / reach2)
             rows.append(_RowInfo("reach", f"reach.{c.name}", "of max_reach^2", 1.0, -math.inf, 0.0, c.name))
@@ -537,6 +579,7 @@ class BuiltNlp:
         self.objective_kind = "effort"
         self._solver: ca.Function | None = None
         self._solver_warm: ca.Function | None = None
+        self._warm_pending: Future | None = None
         self._restarts = 0
         self._scale = 1.0
         self._objective_fn: ca.Function | None = None
@@ -676,31 +719,58 @@ class BuiltNlp:
     # -- running -----------------------------------------------------------
 
     def _warm_solver(self) -> ca.Function:
-        """A second IPOPT instance tuned to restart at a converged answer (built on first use).
-
-        It shares the first instance's gradient, constraint Jacobian and Lagrangian Hessian
-        functions, so creating it costs a fraction of the first (no second symbolic
-        differentiation of the graph).
-        """
+        """A second IPOPT instance tuned to restart at a converged answer (see
+        :meth:`_prepare_warm_solver`; made here if no one has started it)."""
+        if self._solver_warm is None and self._warm_pending is not None:
+            try:
+                self._solver_warm = self._warm_pending.result()
+            except (RuntimeError, SolverError) as exc:  # made again below, where its error is raised
+                logger.info("the warm-restart IPOPT instance made beside the solve failed: %s", exc)
+            self._warm_pending = None
         if self._solver_warm is None:
-            ipopt = dict(self._ipopt_options)
-            ipopt.update({
-                "warm_start_init_point": "yes",
-                "mu_init": max(1e-9, 0.1 * self.options.tolerance),
-                "warm_start_bound_push": 1e-9,
-                "warm_start_bound_frac": 1e-9,
-                "warm_start_slack_bound_push": 1e-9,
-                "warm_start_slack_bound_frac": 1e-9,
-                "warm_start_mult_bound_push": 1e-9,
-            })
-            ipopt.update(self.options.ipopt)
-            shared = {option: self._solver.get_function(name) for option, name in
-                      (("grad_f", "nlp_grad_f"), ("jac_g", "nlp_jac_g"), ("hess_lag", "nlp_hess_l"))
-                      if self._solver.has_function(name)}
-            self._solver_warm = ca.nlpsol("nlp_warm", "ipopt", self._nlp,
-                                          {"ipopt": ipopt, "print_time": self.options.verbose, "error_on_fail": False,
-                                           **shared})
+            self._solver_warm = self._make_warm_solver()
         return self._solver_warm
+
+    def _prepare_warm_solver(self) -> None:
+        """Start making the warm-restart instance on a thread while IPOPT runs its first solve.
+
+        CasADi lets go of Python's lock inside IPOPT and inside ``nlpsol``, so on two cores
+        the instance (about 0.1 s to make) is ready when the refinement round wants it, at
+        no cost to the wall time of the solve.
+        """
+        if self._solver is None or self._solver_warm is not None or self._warm_pending is not None:
+            return
+        future: Future = Future()
+
+        def make() -> None:
+            try:
+                future.set_result(self._make_warm_solver())
+            except BaseException as exc:  # noqa: BLE001 - handed to whoever waits for it
+                future.set_exception(exc)
+
+        threading.Thread(target=make, name="mcsynth-warm-ipopt", daemon=True).start()
+        self._warm_pending = future
+
+    def _make_warm_solver(self) -> ca.Function:
+        """The warm-restart instance: warm-start options, and the first instance's gradient,
+        constraint Jacobian and Lagrangian Hessian functions (no second symbolic
+        differentiation of the graph, so it costs a fraction of the first)."""
+        ipopt = dict(self._ipopt_options)
+        ipopt.update({
+            "warm_start_init_point": "yes",
+            "mu_init": max(1e-9, 0.1 * self.options.tolerance),
+            "warm_start_bound_push": 1e-9,
+            "warm_start_bound_frac": 1e-9,
+            "warm_start_slack_bound_push": 1e-9,
+            "warm_start_slack_bound_frac": 1e-9,
+            "warm_start_mult_bound_push": 1e-9,
+        })
+        ipopt.update(self.options.ipopt)
+        shared = {option: self._solver.get_function(name) for option, name in
+                  (("grad_f", "nlp_grad_f"), ("jac_g", "nlp_jac_g"), ("hess_lag", "nlp_hess_l"))
+                  if self._solver.has_function(name)}
+        return ca.nlpsol("nlp_warm", "ipopt", self._nlp,
+                         {"ipopt": ipopt, "print_time": self.options.verbose, "error_on_fail": False, **shared})
 
     def _run(self, x0: np.ndarray, ubg: np.ndarray, lam_x0=None, lam_g0=None) -> dict[str, Any]:
         """One IPOPT run; with multipliers, a restart at a converged answer on the
@@ -1011,7 +1081,9 @@ def _assemble(built: BuiltNlp) -> None:
         t_nodes = t_stage0 + T * grid
         ref_range = ((float(built._reference_data[0][0]), float(built._reference_data[0][-1]))
                      if uses_fit else (0.0, 0.0))
-        fn, rows = _node_function(problem, stage, uses_fit, reference, ref_range, options.attack_margin)
+        reach = tuple(name for name in stage.contacts if problem.contacts[name].max_reach is not None
+                      and not _reach_never_binds(problem, stage, name))
+        fn, rows = _node_function(problem, stage, uses_fit, reference, ref_range, options.attack_margin, reach)
         cpos = [positions[name] for name in stage.contacts]
         G, Q = fn.map(n)(s.T, v.T, u.T, tau.T, t_nodes.T, *cpos)
         meta = {"stage": stage.name, "phase": phase_name}
@@ -1117,6 +1189,14 @@ def _assemble(built: BuiltNlp) -> None:
         "hessian_approximation": "exact",
         # measured on the shipped problems: 2x fewer iterations from cold starts
         "mu_strategy": "adaptive",
+        # the adaptive strategy's default oracle (quality function) spends half of IPOPT's
+        # time on extra back-solves; probing: the same or fewer iterations on every shipped
+        # problem, warm or cold, 10-20 % less time (benchmarks/README.md)
+        "mu_oracle": "probing",
+        # the rows and variables are scaled already (body weights, typical steps): MUMPS's
+        # own scaling of the KKT system costs 5-10 % and changes no iteration count here
+        "mumps_scaling": 0,
+        "mumps_permuting_scaling": 0,
         "constr_viol_tol": min(1e-6, 100 * options.tolerance),
         "acceptable_tol": max(1e-6, options.tolerance),
         "acceptable_constr_viol_tol": 1e-6,
@@ -1456,6 +1536,7 @@ def solve_nlp(built: BuiltNlp, warm_start: Solution | None = None) -> Solution:
         ev = _evaluate(built, x)
     else:
         if previous is None:
+            built._prepare_warm_solver()
             result = built._run(x0, ubg)
         else:
             result = built._run(x0, ubg, previous[1]["lam_x"], previous[1]["lam_g"])

@@ -21,6 +21,10 @@ from problems import Problem
 
 log = logging.getLogger(__name__)
 
+#: Grid points per phase of the band :func:`attach_band` gives a solution for its phase
+#: portrait: three to the NLP's one node (its default 100), a few hundredths of a second.
+BAND_POINTS_PER_PHASE = 300
+
 
 @dataclass
 class SolveOutput:
@@ -163,7 +167,8 @@ def attach_band(problem: Problem, solution: Solution) -> None:
     try:
         geometry = problem.with_overrides(overrides) if overrides else problem
         free = problem.search.switch_points
-        solution.band = feasible_band(geometry, switch_s=[t["s"] for t in solution.transitions] if free else None)
+        solution.band = feasible_band(geometry, grid_points=BAND_POINTS_PER_PHASE * len(problem.phases),
+                                      switch_s=[t["s"] for t in solution.transitions] if free else None)
     except McsynthError as exc:
         log.info("no feasible band for the phase portrait: %s", exc)
 
