@@ -83,8 +83,10 @@ def brute_force(problem, nodes: int) -> tuple[float, tuple[float, float], int, f
     s_max = float(problem.path.s_max)
     best, place, count = np.inf, (np.nan, np.nan), 0
     started = time.perf_counter()
+    # The shipped leap asks its flight to last 0.15 s or more (leap.toml): at the baseline's
+    # speeds, 0.5-0.9 m/s, that is 0.07-0.14 m of path, so the gaps cover 0.04-0.16 m.
     for s1 in np.linspace(0.02, s_max - 0.04, 24):
-        for gap in (0.004, 0.02, 0.06):
+        for gap in (0.04, 0.07, 0.10, 0.13, 0.16):
             s2 = s1 + gap
             if s2 >= s_max - 0.01:
                 continue
@@ -92,7 +94,7 @@ def brute_force(problem, nodes: int) -> tuple[float, tuple[float, float], int, f
                 "search.switch_points": False, "phases[0].s_end": float(s1), "phases[1].s_end": float(s2),
             })
             count += 1
-            sol = solve_problem(fixed, NlpOptions.from_problem(fixed, nodes_per_phase=nodes))
+            sol = solve_problem(fixed, NlpOptions.from_problem(fixed, nodes_per_phase=nodes, max_wall_time=30.0))
             if sol.is_feasible_status and sol.objective["value"] < best:
                 best, place = sol.objective["value"], (float(s1), float(s2))
     return best, place, count, time.perf_counter() - started
@@ -174,12 +176,14 @@ def main(argv=None) -> int:
               f"from its own answer {target['own_s']:.3f} s ({target['own_it']} iterations)")
 
     if args.brute:
+        default = solve_problem(problem, warm_start=warm)
         free = solve_problem(problem)
         multi = solve_problem(problem, NlpOptions.from_problem(problem, multistart=True), warm)
         best, place, count, wall = brute_force(problem, 100)
         print(f"\nbrute force, 100 nodes/phase: {count} fixed-switch solves in {wall:.1f} s, best effort "
               f"{best:.1f} N^2 s at s1 = {place[0]:.3f}, s2 = {place[1]:.3f} m")
-        for label, sol in (("free switch points, built-in guess", free),
+        for label, sol in (("free switch points, recursion warm start (mcsynth solve leap)", default),
+                           ("free switch points, built-in guess", free),
                            ("free switch points, recursion warm start + multistart", multi)):
             cmp = "no worse than" if sol.objective["value"] <= best * (1 + 1e-9) else "WORSE than"
             print(f"  {label}: {sol.objective['value']:.1f} N^2 s ({cmp} the brute force), switches at "

@@ -1187,16 +1187,11 @@ def _assemble(built: BuiltNlp) -> None:
         "sb": "yes",
         "linear_solver": "mumps",
         "hessian_approximation": "exact",
-        # measured on the shipped problems: 2x fewer iterations from cold starts
+        # measured on the shipped problems: 2x fewer iterations from cold starts. (The
+        # probing oracle and MUMPS without its own scaling are 10-20 % faster on the shipped
+        # problems, but on hard ones, fixed-switch leaps that are infeasible, they ran into
+        # the wall-time limit where these defaults answer "infeasible" in 2-4 s.)
         "mu_strategy": "adaptive",
-        # the adaptive strategy's default oracle (quality function) spends half of IPOPT's
-        # time on extra back-solves; probing: the same or fewer iterations on every shipped
-        # problem, warm or cold, 10-20 % less time (benchmarks/README.md)
-        "mu_oracle": "probing",
-        # the rows and variables are scaled already (body weights, typical steps): MUMPS's
-        # own scaling of the KKT system costs 5-10 % and changes no iteration count here
-        "mumps_scaling": 0,
-        "mumps_permuting_scaling": 0,
         "constr_viol_tol": min(1e-6, 100 * options.tolerance),
         "acceptable_tol": max(1e-6, options.tolerance),
         "acceptable_constr_viol_tol": 1e-6,

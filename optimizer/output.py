@@ -15,6 +15,7 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
+from optimizer.files import make_plain
 from optimizer.solution import Solution
 
 log = logging.getLogger(__name__)
@@ -47,6 +48,7 @@ def write_result(
     target = Path(directory)
     target.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.tmp-", dir=target.parent))
+    make_plain(staging, folder=True)
     pending: list = []
     try:
         # figures first: drawn by workers, they go on while the rest is written here
@@ -76,6 +78,7 @@ def write_folder(directory: str | os.PathLike, writers: dict[str, Callable[[Path
     target = Path(directory)
     target.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.tmp-", dir=target.parent))
+    make_plain(staging, folder=True)
     try:
         for name, write in writers.items():
             write(staging / name)

@@ -33,6 +33,7 @@ from models.contacts import Contact
 from models.errors import PathError, ProblemError, SolutionFormatError
 from models.paths import Path as ComPath
 from models.paths import path_from_dict
+from optimizer.files import make_plain
 
 logger = logging.getLogger(__name__)
 
@@ -1188,6 +1189,7 @@ class Solution:
         text = _dumps(self.to_dict()) + "\n"
         fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
         try:
+            make_plain(tmp_name)
             with os.fdopen(fd, "w", encoding="utf-8") as fh:
                 fh.write(text)
                 fh.flush()

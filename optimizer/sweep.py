@@ -58,6 +58,7 @@ from typing import Any
 import numpy as np
 
 from models.errors import McsynthError, ProblemError, SolverError
+from optimizer.files import make_plain
 
 logger = logging.getLogger(__name__)
 
@@ -640,6 +641,7 @@ def _run_dask(tasks: list[Task], evaluate, store: CellStore, bar, scheduler: Any
 def _atomic_write(path: pathlib.Path, text: str) -> None:
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        make_plain(tmp)
         with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
             fh.write(text)
         os.replace(tmp, path)
@@ -764,6 +766,7 @@ def _save(fig, path: pathlib.Path) -> None:
     fig.tight_layout()
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".png", dir=path.parent)
     os.close(fd)
+    make_plain(tmp)
     try:
         fig.savefig(tmp, dpi=110)
         os.replace(tmp, path)

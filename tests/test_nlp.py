@@ -329,6 +329,15 @@ def test_too_little_friction_is_infeasible_and_names_the_contact(leap):
     assert not sol.check().passed or sol.check().not_counted  # cones are not counted on an infeasible answer
 
 
+def test_a_flight_that_cannot_fit_between_fixed_switches_is_answered_infeasible(leap):
+    """The flight must last 0.15 s (leap.toml) but gets 4 mm of path at the top of the ladder:
+    IPOPT must find that out within its budget, not spend the wall-time limit on it (as it
+    did with the probing mu oracle and MUMPS's scaling off)."""
+    fixed = leap.with_overrides({"search.switch_points": False, "phases[0].s_end": 0.42, "phases[1].s_end": 0.424})
+    sol = solve_problem(fixed, NlpOptions.from_problem(fixed, nodes_per_phase=100, max_wall_time=30.0))
+    assert sol.status is Status.INFEASIBLE, sol.message
+
+
 def test_one_iteration_is_not_converged_and_never_optimal(leap):
     sol = solve_problem(leap, NlpOptions.from_problem(leap, max_iterations=1, nodes_per_phase=20))
     assert sol.status is Status.MAX_ITERATIONS

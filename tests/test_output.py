@@ -110,3 +110,16 @@ def test_figures_are_drawn_here_when_a_worker_dies(tmp_path, arc_line):
         out = write_result(tmp_path / "r", solution, pool.figures(solution, tension_limits=problem.limits.tension))
     assert sorted(p.name for p in out.iterdir()) == sorted(["solution.json", *figure_names(solution)])
     assert all(os.path.getsize(out / n) > 1000 for n in figure_names(solution))
+
+
+def test_a_result_reads_like_any_file_the_user_writes(tmp_path, arc_line):
+    """Staged under mkstemp/mkdtemp names (0600/0700), the result gets the umask's modes."""
+    _, solution = arc_line
+    old = os.umask(0o022)
+    try:
+        out = write_result(tmp_path / "r", solution, {}, extra_files={"note.md": "x"})
+    finally:
+        os.umask(old)
+    assert out.stat().st_mode & 0o777 == 0o755
+    assert (out / "solution.json").stat().st_mode & 0o777 == 0o644
+    assert (out / "note.md").stat().st_mode & 0o777 == 0o644
