@@ -78,15 +78,21 @@ def time_config(problem, nodes: int, graph: str, warm, runs: int) -> dict:
     }
 
 
-def brute_force(problem, nodes: int) -> tuple[float, tuple[float, float], int, float]:
-    """Best objective over a grid of fixed switch points (s1, s2): value, place, solves, time."""
+def brute_force(problem, nodes: int, warm=None) -> tuple[float, tuple[float, float], int, float]:
+    """Best objective over a grid of fixed switch points (s1, s2): value, place, solves, time.
+
+    Each fixed-switch solve starts where ``mcsynth solve`` starts (the recursion plan,
+    ``warm``), else from the NLP's own guess.
+    """
     s_max = float(problem.path.s_max)
     best, place, count = np.inf, (np.nan, np.nan), 0
     started = time.perf_counter()
     # The shipped leap asks its flight to last 0.15 s or more (leap.toml): at the baseline's
-    # speeds, 0.5-0.9 m/s, that is 0.07-0.14 m of path, so the gaps cover 0.04-0.16 m.
-    for s1 in np.linspace(0.02, s_max - 0.04, 24):
-        for gap in (0.04, 0.07, 0.10, 0.13, 0.16):
+    # speeds, 0.5-0.9 m/s, that is 0.07-0.14 m of path, so the gaps cover 0.05-0.14 m; s1
+    # every centimetre (the flight can only start in the 2 cm after the board's singular
+    # point at s = 0.310, see leap.toml).
+    for s1 in np.arange(0.02, s_max - 0.04, 0.01):
+        for gap in (0.05, 0.08, 0.11, 0.14):
             s2 = s1 + gap
             if s2 >= s_max - 0.01:
                 continue
@@ -94,7 +100,8 @@ def brute_force(problem, nodes: int) -> tuple[float, tuple[float, float], int, f
                 "search.switch_points": False, "phases[0].s_end": float(s1), "phases[1].s_end": float(s2),
             })
             count += 1
-            sol = solve_problem(fixed, NlpOptions.from_problem(fixed, nodes_per_phase=nodes, max_wall_time=30.0))
+            sol = solve_problem(fixed, NlpOptions.from_problem(fixed, nodes_per_phase=nodes, max_wall_time=30.0),
+                                warm_start=warm)
             if sol.is_feasible_status and sol.objective["value"] < best:
                 best, place = sol.objective["value"], (float(s1), float(s2))
     return best, place, count, time.perf_counter() - started
@@ -179,7 +186,7 @@ def main(argv=None) -> int:
         default = solve_problem(problem, warm_start=warm)
         free = solve_problem(problem)
         multi = solve_problem(problem, NlpOptions.from_problem(problem, multistart=True), warm)
-        best, place, count, wall = brute_force(problem, 100)
+        best, place, count, wall = brute_force(problem, 100, warm)
         print(f"\nbrute force, 100 nodes/phase: {count} fixed-switch solves in {wall:.1f} s, best effort "
               f"{best:.1f} N^2 s at s1 = {place[0]:.3f}, s2 = {place[1]:.3f} m")
         for label, sol in (("free switch points, recursion warm start (mcsynth solve leap)", default),

@@ -151,6 +151,19 @@ class Contact:
             return tuple(k for k, name in enumerate(names) if name != "unilateral")
         return tuple(range(len(names)))
 
+    def implied_by(self, row: str) -> tuple[tuple[str, float], ...]:
+        """For a row that :attr:`essential_rows` leaves out, the rows that imply it and how
+        much to tighten each per newton the left-out row should gain.
+
+        Tightening both friction rows by ``mu * d`` (margins of at least ``mu d``) holds
+        ``f.n >= d``: the unilateral row gains ``d``. Empty for an essential row.
+        """
+        names = self.row_names
+        if row not in names or names.index(row) in self.essential_rows:
+            return ()
+        mu = float(self.mu)
+        return (("friction+", mu), ("friction-", mu))
+
     def rows(self) -> tuple[np.ndarray, np.ndarray]:
         """The force set as ``G f <= h``: ``G`` (R, 2) [-], ``h`` (R,) [N]."""
         return self._rows[1], self._rows[2]

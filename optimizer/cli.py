@@ -59,11 +59,11 @@ def _cmd_check_solution(args: argparse.Namespace) -> int:
 def _cmd_solve(args: argparse.Namespace) -> int:
     import time
 
-    from optimizer.drawing import FigurePool
+    from optimizer.drawing import DEFAULT_WORKERS, FigurePool, spawn_is_safe
 
     started = time.perf_counter()
     # first of all: the figure workers import matplotlib while this process loads and solves
-    with FigurePool() as pool:
+    with FigurePool(DEFAULT_WORKERS if spawn_is_safe() else 0) as pool:
         import numpy as np
 
         from optimizer.output import write_result

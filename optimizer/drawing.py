@@ -30,7 +30,7 @@ log = logging.getLogger(__name__)
 
 #: Workers of a pool by default: the standard figures are five, of similar cost, and the
 #: machines this runs on have two cores or more.
-DEFAULT_WORKERS = 1
+DEFAULT_WORKERS = 2
 
 
 def _warm() -> int:
@@ -48,6 +48,24 @@ def _draw(name: str, path: str, solution: Solution, baseline: Solution | None,
     return name
 
 
+def spawn_is_safe() -> bool:
+    """True where this process's ``__main__`` is the ``mcsynth`` command itself.
+
+    A spawned worker imports the parent's main module before it runs anything; a script
+    that calls :func:`optimizer.cli.main` without an ``if __name__ == "__main__"`` guard
+    would run again in it. The command (the ``mcsynth`` script, ``python -m optimizer.cli``)
+    is guarded, so only there are figures drawn by workers by default.
+    """
+    import sys
+
+    main = sys.modules.get("__main__")
+    if main is None:
+        return False
+    if getattr(getattr(main, "__spec__", None), "name", None) == "optimizer.cli":
+        return True
+    return Path(getattr(main, "__file__", "") or "").stem in ("mcsynth", "mcsynth-script")
+
+
 class FigurePool:
     """Worker processes that draw a solve's standard figures.
 
@@ -63,13 +81,17 @@ class FigurePool:
     """
 
     def __init__(self, workers: int = DEFAULT_WORKERS) -> None:
+        """``workers = 0``: no workers, every figure is drawn in the calling process."""
         self._executor: ProcessPoolExecutor | None = None
         self._jobs: list[Future] = []
+        if workers < 1:
+            return
         try:
             self._executor = ProcessPoolExecutor(max_workers=workers,
                                                  mp_context=multiprocessing.get_context("spawn"))
             for _ in range(workers):
                 self._executor.submit(_warm)
+            log.info("figures drawn by %d worker process%s", workers, "" if workers == 1 else "es")
         except (OSError, RuntimeError) as exc:  # no processes on this machine: draw in-process
             log.info("figures drawn in this process: no worker pool (%s)", exc)
             self._executor = None

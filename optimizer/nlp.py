@@ -1399,15 +1399,18 @@ def _backoff(built: BuiltNlp, ubg: np.ndarray, items, weight: float) -> bool:
     for si, interval, contact, row, short in items:
         stage = built.layout.stages[si]
         amount = min(1.5 * short, MAX_BACKOFF_PER_WEIGHT * weight) / weight
-        for name, entries in ((f"{stage.name}.cone.{contact}.{row}", (interval, interval + 1)),
-                              (f"{stage.name}.cone.{contact}.{row}@mid", (interval,))):
-            block = index.get(name)
-            if block is None:
-                continue
-            for e in entries:
-                if 0 <= e < block.size:
-                    j = block.offset + e
-                    amounts[j] = max(amounts.get(j, 0.0), amount)
+        # a row the NLP leaves out (implied by others) is tightened through the rows that imply it
+        targets = built.problem.contacts[contact].implied_by(row) or ((row, 1.0),)
+        for target, factor in targets:
+            for name, entries in ((f"{stage.name}.cone.{contact}.{target}", (interval, interval + 1)),
+                                  (f"{stage.name}.cone.{contact}.{target}@mid", (interval,))):
+                block = index.get(name)
+                if block is None:
+                    continue
+                for e in entries:
+                    if 0 <= e < block.size:
+                        j = block.offset + e
+                        amounts[j] = max(amounts.get(j, 0.0), factor * amount)
     for j, amount in amounts.items():
         ubg[j] -= amount
     return bool(amounts)

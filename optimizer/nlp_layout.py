@@ -178,7 +178,44 @@ def trajectory_from_solution(problem, solution) -> Trajectory:
     for name in ("t", "s", "sdot", "u"):
         if not np.all(np.isfinite(getattr(traj, name))):
             raise SolverError(f"the warm start ({solution.solver}) has non-finite {name}")
-    return traj
+    return _on_fixed_switches(problem, traj)
+
+
+def _on_fixed_switches(problem, traj: Trajectory) -> Trajectory:
+    """The trajectory with its phases moved to the problem's fixed switch points.
+
+    A warm start may come from a variant of the problem that switches elsewhere (the free
+    leap's answer for a fixed-switch leap, a brute force over switch points): its motion
+    still starts the NLP well, but the stages must lie where this problem switches. Each
+    sample takes the phase its s lies in, and every switch gets a sample (interpolated) in
+    both phases it separates. Unchanged where the switches are free, prescribed, already
+    where the trajectory switches, or where s does not increase along it.
+    """
+    if problem.motion is not None or problem.search.switch_points:
+        return traj
+    switches = problem.switch_s()
+    if any(v is None for v in switches) or np.any(np.diff(traj.s) < 0.0):
+        return traj
+    switches = np.asarray(switches, dtype=float)
+    phase = np.searchsorted(switches, traj.s, side="right")
+    if np.array_equal(phase, traj.phase):
+        return traj
+    # one sample at each switch for each side: times where s crosses it, states interpolated
+    keep = np.concatenate([np.diff(traj.s) > 0, [True]])
+    s_k, t_k = traj.s[keep], traj.t[keep]
+    t_sw = np.interp(switches, s_k, t_k)
+    columns = {name: np.asarray(getattr(traj, name), dtype=float) for name in ("t", "s", "sdot", "u", "tension")}
+    at_switch = {name: np.interp(t_sw, traj.t[keep], col[keep]) for name, col in columns.items() if name != "t"}
+    at_switch["t"], at_switch["s"] = t_sw, switches
+    order_t = np.concatenate([traj.t, t_sw, t_sw])
+    merged = {name: np.concatenate([col, at_switch[name], at_switch[name]]) for name, col in columns.items()}
+    merged_phase = np.concatenate([phase, np.arange(len(switches)), np.arange(1, len(switches) + 1)])
+    order = np.lexsort((merged_phase, order_t))
+    return Trajectory(
+        t=merged["t"][order], s=merged["s"][order], sdot=merged["sdot"][order], u=merged["u"][order],
+        tension=merged["tension"][order], phase=merged_phase[order], positions=dict(traj.positions),
+        source=f"{traj.source} on the problem's switch points",
+    )
 
 
 def _speed_to_sdot(problem, s: float, speed: float) -> float:

@@ -396,3 +396,19 @@ def test_a_positive_f_min_and_a_grasp_keep_every_row():
     grasp = Contact("g", np.zeros(2), np.array([0.0, 1.0]), kind="grasp",
                     normal_force=(-500.0, 500.0), tangential_force=(-300.0, 300.0))
     assert grasp.essential_rows == tuple(range(4))
+
+
+def test_tightening_the_implying_rows_gives_the_left_out_row_its_margin():
+    contact = Contact("c", np.zeros(2), np.array([0.6, 0.8]), mu=0.7)
+    G, h = contact.rows()
+    names = contact.row_names
+    gain = 3.0
+    rows = dict(contact.implied_by("unilateral"))
+    assert set(rows) == {"friction+", "friction-"} and contact.implied_by("friction+") == ()
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        f = rng.normal(scale=400.0, size=2)
+        margins = h - G @ f
+        held = all(margins[names.index(r)] >= k * gain for r, k in rows.items())
+        if held:
+            assert margins[names.index("unilateral")] >= gain - 1e-9

@@ -329,6 +329,22 @@ def test_too_little_friction_is_infeasible_and_names_the_contact(leap):
     assert not sol.check().passed or sol.check().not_counted  # cones are not counted on an infeasible answer
 
 
+def test_a_warm_start_that_switches_elsewhere_starts_a_fixed_switch_problem(leap):
+    """The recursion plan switches at 0.34 and 0.42 m; a leap with its switches fixed at 0.05
+    and 0.15 m takes the plan's motion with its phases moved to them."""
+    from optimizer.recursion import plan
+
+    warm = plan(leap).solution
+    fixed = leap.with_overrides({"search.switch_points": False, "phases[0].s_end": 0.05, "phases[1].s_end": 0.15})
+    options = NlpOptions.from_problem(fixed, nodes_per_phase=40)
+    from_plan = solve_problem(fixed, options, warm_start=warm)
+    own = solve_problem(fixed, options)
+    assert from_plan.status is Status.OPTIMAL and own.status is Status.OPTIMAL, from_plan.message
+    assert [round(t["s"], 9) for t in from_plan.transitions] == [0.05, 0.15]
+    assert from_plan.objective["value"] == pytest.approx(own.objective["value"], rel=2e-3)
+    assert from_plan.check(dense=True).passed
+
+
 def test_a_flight_that_cannot_fit_between_fixed_switches_is_answered_infeasible(leap):
     """The flight must last 0.15 s (leap.toml) but gets 4 mm of path at the top of the ladder:
     IPOPT must find that out within its budget, not spend the wall-time limit on it (as it

@@ -123,3 +123,22 @@ def test_a_result_reads_like_any_file_the_user_writes(tmp_path, arc_line):
     assert out.stat().st_mode & 0o777 == 0o755
     assert (out / "solution.json").stat().st_mode & 0o777 == 0o644
     assert (out / "note.md").stat().st_mode & 0o777 == 0o644
+
+
+def test_the_command_draws_in_workers_and_an_unguarded_script_runs_once(tmp_path):
+    """Spawned workers import the parent's __main__: the mcsynth command is guarded and uses
+    them; a script calling main() without a guard must not run again in a worker."""
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-m", "optimizer.cli", "-v", "solve", "arc_line", "--solver", "recursion",
+                           "--out", str(tmp_path / "cli")], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert "figures drawn by 2 worker processes" in done.stderr
+    script = tmp_path / "unguarded.py"
+    script.write_text("from optimizer.cli import main\nprint('script ran')\n"
+                      f"main(['solve', 'arc_line', '--solver', 'recursion', '--out', {str(tmp_path / 'lib')!r}])\n")
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.count("script ran") == 1
+    assert (tmp_path / "lib" / "phase_portrait.png").exists()
