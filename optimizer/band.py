@@ -22,11 +22,11 @@ solved in closed form:
 3. the band is ``L_j & K_j``; for a 1-D state and convex stages it holds exactly
    the states of feasible motions.
 
-Step 1 runs vectorised over all points (numpy). The passes of step 2 are a loop
-over the points, plain Python (about 30 us a point) until the process has passed
-``COMPILE_AFTER_POINTS`` points through it, compiled with numba (well under 1 us)
-from then on (:mod:`optimizer.tiered`): one band of a shipped problem costs less as
-Python than loading the compiled loop would.
+The stages run in two tiers (:mod:`optimizer.tiered`): until the process has put
+``COMPILE_AFTER_POINTS`` points through them, step 1 vectorised over all points
+(numpy) and the passes of step 2 as a plain Python loop (about 30 us a point); from
+then on both as loops compiled with numba (well under 1 us a point). One band of a
+shipped problem costs less as Python than loading the compiled loops would.
 
 Start, end and apex speeds enter as bounds on b at their points; the speed cap
 of the layer (``SPEED_CAP``) bounds b everywhere, so a band that touches the cap
@@ -193,6 +193,77 @@ def _polygons(mode, au, ab, a0, ua, ub, b_lo, b_hi, u_box, ftol, btol, cap):
     return vx, vy, nv
 
 
+def _polygons_loop(mode, au, ab, a0, ua, ub, b_lo, b_hi, u_box, ftol, btol, vx, vy, nv):
+    """:func:`_polygons` as a loop over the points (vertices into vx, vy; counts into nv), for
+    the compiled tier: compiled, it is ten times faster than the vectorised version; as
+    Python, a hundred times slower. The two agree to the bit (``tests/test_band.py``)."""
+    n, q = a0.shape
+    cap = vx.shape[1]
+    bx = np.empty(cap)
+    by = np.empty(cap)
+    cx = np.empty(cap)
+    cy = np.empty(cap)
+    for i in range(n):
+        if mode[i] == 2 or b_lo[i] > b_hi[i]:
+            nv[i] = 0
+            continue
+        if mode[i] == 1:
+            lo = b_lo[i] - btol * (1.0 + abs(b_lo[i]))
+            hi = b_hi[i] + btol * (1.0 + abs(b_hi[i]))
+            ok = True
+            for k in range(q):
+                c = ab[i, k]
+                d = a0[i, k] + ftol
+                if c > 0.0:
+                    v = -d / c
+                    if v > lo:
+                        lo = v
+                elif c < 0.0:
+                    v = d / -c
+                    if v < hi:
+                        hi = v
+                elif d < 0.0:
+                    ok = False
+            if not ok or lo > hi:
+                nv[i] = 0
+                continue
+            vx[i, 0] = ua[i] + ub[i] * lo
+            vy[i, 0] = lo
+            vx[i, 1] = ua[i] + ub[i] * hi
+            vy[i, 1] = hi
+            nv[i] = 2
+            continue
+        bx[0] = -u_box
+        by[0] = b_lo[i]
+        bx[1] = u_box
+        by[1] = b_lo[i]
+        bx[2] = u_box
+        by[2] = b_hi[i]
+        bx[3] = -u_box
+        by[3] = b_hi[i]
+        m = 4
+        for k in range(q):
+            c1 = au[i, k]
+            c2 = ab[i, k]
+            c3 = a0[i, k]
+            if c1 == 0.0 and c2 == 0.0:
+                if c3 < -ftol:
+                    m = 0
+                    break
+                continue
+            m = _clip(bx, by, m, c1, c2, c3, ftol, cx, cy)
+            for j in range(m):
+                bx[j] = cx[j]
+                by[j] = cy[j]
+            if m == 0:
+                break
+        m = min(m, cap)
+        for j in range(m):
+            vx[i, j] = bx[j]
+            vy[i, j] = by[j]
+        nv[i] = m
+
+
 def _passes(vx, vy, nv, delta, ratio, btol):
     """Forward reachable and backward controllable b intervals (NaN where empty)."""
     n = nv.shape[0]
@@ -271,7 +342,7 @@ def _passes(vx, vy, nv, delta, ratio, btol):
     return X, L, K
 
 
-_KERNELS = TieredKernels(globals(), ("_clip", "_passes"), COMPILE_AFTER_POINTS)
+_KERNELS = TieredKernels(globals(), ("_clip", "_polygons_loop", "_passes"), COMPILE_AFTER_POINTS)
 
 
 # ---------------------------------------------------------------------------
@@ -375,10 +446,17 @@ def reachability(stages: Stages, delta: np.ndarray, ratio: np.ndarray | None = N
     dmin = float(positive.min()) if positive.size else 1.0
     # u beyond this would leave [0, b_max] in one stage, so the box loses nothing.
     u_box = 2.0 * (bmax + 1.0) / (2.0 * dmin) + float(np.max(np.abs(stages.ua), initial=0.0))
-    vx, vy, nv = _polygons(stages.mode, stages.au, stages.ab, stages.a0, stages.ua, stages.ub,
-                           stages.b_lo, stages.b_hi, u_box, FORCE_TOL, B_TOL, cap)
-    passes = _KERNELS.select(n)["_passes"]
-    return passes(vx, vy, nv, delta, ratio, B_TOL)
+    kernels = _KERNELS.select(n)
+    if kernels.compiled:
+        vx, vy = np.zeros((n, cap)), np.zeros((n, cap))
+        nv = np.zeros(n, dtype=np.int64)
+        kernels["_polygons_loop"](stages.mode, np.ascontiguousarray(stages.au), np.ascontiguousarray(stages.ab),
+                                  np.ascontiguousarray(stages.a0), stages.ua, stages.ub, stages.b_lo, stages.b_hi,
+                                  u_box, FORCE_TOL, B_TOL, vx, vy, nv)
+    else:
+        vx, vy, nv = _polygons(stages.mode, stages.au, stages.ab, stages.a0, stages.ua, stages.ub,
+                               stages.b_lo, stages.b_hi, u_box, FORCE_TOL, B_TOL, cap)
+    return kernels["_passes"](vx, vy, nv, delta, ratio, B_TOL)
 
 
 # ---------------------------------------------------------------------------

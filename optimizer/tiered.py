@@ -24,6 +24,14 @@ from collections.abc import Iterator, Sequence
 from typing import Any
 
 
+class KernelSet(dict):
+    """Kernel name -> function, with ``compiled`` telling the tier they come from."""
+
+    def __init__(self, kernels: dict[str, Any], compiled: bool) -> None:
+        super().__init__(kernels)
+        self.compiled = compiled
+
+
 class TieredKernels:
     """Module-level kernels, run as Python first and compiled with numba later.
 
@@ -48,7 +56,7 @@ class TieredKernels:
         """True once the kernels have been compiled in this process."""
         return self._compiled is not None
 
-    def select(self, work: int = 0) -> dict[str, Any]:
+    def select(self, work: int = 0) -> KernelSet:
         """The kernels for a call of ``work`` units (known in advance): name -> function.
 
         Compiled once this call brings the process's work past the budget (or once
@@ -58,8 +66,8 @@ class TieredKernels:
         use_compiled = self._forced if self._forced is not None else (
             self._compiled is not None or self.work > self.budget)
         if use_compiled:
-            return self._compile()
-        return {name: self._namespace[name] for name in self._names}
+            return KernelSet(self._compile(), compiled=True)
+        return KernelSet({name: self._namespace[name] for name in self._names}, compiled=False)
 
     def record(self, work: int) -> None:
         """Count ``work`` units done by a call whose size was known only afterwards."""
