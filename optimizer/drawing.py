@@ -14,9 +14,11 @@ to the calling process: drawing in parallel is a saving, never a condition of th
 
 from __future__ import annotations
 
+import collections
 import logging
 import multiprocessing
 import os
+import threading
 from collections.abc import Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -82,19 +84,41 @@ class FigurePool:
 
     def __init__(self, workers: int = DEFAULT_WORKERS) -> None:
         """``workers = 0``: no workers, every figure is drawn in the calling process."""
-        self._executor: ProcessPoolExecutor | None = None
+        self._workers: list[ProcessPoolExecutor] = []  # one process each, in start order
+        self._lock = threading.Lock()
+        self._closed = False
         self._jobs: list[Future] = []
+        self._queue: collections.deque = collections.deque()  # (draw arguments, Future) not yet given out
+        self._busy: set = set()  # workers holding a figure
         if workers < 1:
             return
-        try:
-            self._executor = ProcessPoolExecutor(max_workers=workers,
-                                                 mp_context=multiprocessing.get_context("spawn"))
-            for _ in range(workers):
-                self._executor.submit(_warm)
+        if self._start_worker(workers):
             log.info("figures drawn by %d worker process%s", workers, "" if workers == 1 else "es")
-        except (OSError, RuntimeError) as exc:  # no processes on this machine: draw in-process
-            log.info("figures drawn in this process: no worker pool (%s)", exc)
-            self._executor = None
+
+    def _start_worker(self, left: int) -> bool:
+        """Start a worker importing the plotting stack; when it is done, the next one.
+
+        The workers come up one after the other, so that on two cores the solver keeps one
+        core to itself (two workers importing at once slowed a leap's solve by a third).
+        Returns whether this one started.
+        """
+        with self._lock:
+            if self._closed or left < 1:
+                return False
+            try:
+                worker = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
+                warm = worker.submit(_warm)
+            except (OSError, RuntimeError) as exc:  # no processes here: the others (or this process) draw
+                log.info("no further figure worker: %s", exc)
+                return False
+            self._workers.append(worker)
+        def warmed(done: Future) -> None:
+            if done.exception() is None:
+                self._dispatch(worker)  # figures may be waiting already
+                self._start_worker(left - 1)
+
+        warm.add_done_callback(warmed)
+        return True
 
     def __enter__(self) -> FigurePool:
         return self
@@ -110,21 +134,77 @@ class FigurePool:
         interpreter saves a tenth of a second, and a bad input is reported without waiting
         for matplotlib to finish importing.
         """
-        executor, self._executor = self._executor, None
-        if executor is None:
-            return
+        with self._lock:
+            self._closed = True
+            workers, self._workers = self._workers, []
         for job in self._jobs:
             try:
                 job.result()
             except BaseException:  # noqa: BLE001 - reported by whoever waited for the figure
                 pass
-        terminate = getattr(executor, "terminate_workers", None)  # Python >= 3.14
-        if terminate is not None:
-            terminate()
+        for worker in workers:
+            terminate = getattr(worker, "terminate_workers", None)  # Python >= 3.14
+            if terminate is not None:
+                terminate()
+                continue
+            for process in list(getattr(worker, "_processes", {}).values()):
+                process.terminate()
+            worker.shutdown(wait=True, cancel_futures=True)
+
+    def _submit(self, *args) -> Future | None:
+        """Queue a figure for the first worker free; None where there is no worker.
+
+        Each worker holds one figure at a time and takes the next from the queue when it
+        is done, so the figures spread over the workers by how long they take to draw.
+        """
+        with self._lock:
+            if not self._workers:
+                return None
+            future: Future = Future()
+            self._queue.append((args, future))
+            self._jobs.append(future)
+            idle = [w for w in self._workers if w not in self._busy]
+        for worker in idle:
+            self._dispatch(worker)
+        return future
+
+    def _dispatch(self, worker: ProcessPoolExecutor) -> None:
+        """Give ``worker`` the next queued figure, if it is free and one is waiting."""
+        with self._lock:
+            if worker in self._busy or not self._queue or worker not in self._workers:
+                return
+            args, future = self._queue.popleft()
+            self._busy.add(worker)
+        try:
+            inner = worker.submit(_draw, *args)
+        except (BrokenProcessPool, RuntimeError) as exc:
+            # this worker is gone: its figure, and any left when no worker remains, are
+            # drawn by whoever waits for them (PendingFigure.result)
+            with self._lock:
+                self._busy.discard(worker)
+                if worker in self._workers:
+                    self._workers.remove(worker)
+                stranded = [future] + ([f for _, f in self._queue] if not self._workers else [])
+                if not self._workers:
+                    self._queue.clear()
+                idle = [w for w in self._workers if w not in self._busy]
+            for f in stranded:
+                f.set_exception(BrokenProcessPool(f"a figure worker failed: {exc}"))
+            for other in idle:
+                self._dispatch(other)
             return
-        for process in list(getattr(executor, "_processes", {}).values()):
-            process.terminate()
-        executor.shutdown(wait=True, cancel_futures=True)
+
+        def done(finished: Future) -> None:
+            with self._lock:
+                self._busy.discard(worker)
+            error = finished.exception()
+            if error is None:
+                future.set_result(finished.result())
+            else:
+                future.set_exception(error)
+            self._dispatch(worker)
+
+        inner.add_done_callback(done)
 
     def figures(self, solution: Solution, baseline: Solution | None = None,
                 tension_limits: tuple[float, float] | None = None,
@@ -135,16 +215,10 @@ class FigurePool:
 
         def writer(name: str):
             def write(path: Path) -> PendingFigure:
-                future = None
-                if self._executor is not None:
-                    try:
-                        future = self._executor.submit(_draw, name, str(path), *job)
-                        self._jobs.append(future)
-                    except (BrokenProcessPool, RuntimeError) as exc:
-                        log.info("figure %s drawn in this process: the pool failed (%s)", name, exc)
-                        self._executor = None
+                future = self._submit(name, str(path), *job)
                 pending = PendingFigure(name, path, job, future)
                 if future is None:
+                    log.info("figure %s drawn in this process: no worker", name)
                     pending.result()
                 return pending
 

@@ -105,7 +105,7 @@ def test_figures_are_drawn_here_when_the_workers_are_gone(tmp_path, arc_line):
 def test_figures_are_drawn_here_when_a_worker_dies(tmp_path, arc_line):
     problem, solution = arc_line
     with FigurePool(workers=1) as pool:
-        for process in list(pool._executor._processes.values()):
+        for process in list(pool._workers[0]._processes.values()):
             process.kill()
         out = write_result(tmp_path / "r", solution, pool.figures(solution, tension_limits=problem.limits.tension))
     assert sorted(p.name for p in out.iterdir()) == sorted(["solution.json", *figure_names(solution)])
@@ -142,3 +142,14 @@ def test_the_command_draws_in_workers_and_an_unguarded_script_runs_once(tmp_path
     assert done.returncode == 0, done.stderr
     assert done.stdout.count("script ran") == 1
     assert (tmp_path / "lib" / "phase_portrait.png").exists()
+
+
+def test_every_figure_is_drawn_when_all_workers_die_with_figures_queued(tmp_path, arc_line):
+    problem, solution = arc_line
+    with FigurePool(workers=2) as pool:
+        pool._workers[0].submit(os.getpid).result()  # the first worker is up
+        for worker in list(pool._workers):
+            for process in list(worker._processes.values()):
+                process.kill()
+        out = write_result(tmp_path / "r", solution, pool.figures(solution, tension_limits=problem.limits.tension))
+    assert sorted(p.name for p in out.iterdir()) == sorted(["solution.json", *figure_names(solution)])
