@@ -115,6 +115,11 @@ def _summary(solution, report, out: str, wall: float) -> str:
     lines.append("  solve      " + ", ".join(
         x for x in (f"{it} iterations" if it is not None else "", f"{solve_time:.3f} s" if solve_time else "") if x
     ))
+    attempts = solution.solve.get("attempts") or []
+    if len(attempts) > 1:
+        lines.append("  attempts   " + "; ".join(
+            f"{a['settings']} IPOPT settings: {a['return_status']} after {a['iterations']} iterations"
+            for a in attempts))
     lines.append(f"  check      {'passed' if report.passed else 'FAILED: ' + ', '.join(report.failed)}")
     lines.append(f"  wall time  {wall:.2f} s; written to {out}/")
     return "\n".join(lines)

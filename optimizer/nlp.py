@@ -136,6 +136,19 @@ DENSE_TOLERANCE_PER_WEIGHT = 0.5e-6
 #: Largest back-off [N] per unit body weight added to a row in one refinement round.
 MAX_BACKOFF_PER_WEIGHT = 0.05
 
+#: IPOPT settings of the first attempt of a solve (``NlpOptions.fast_first``): the probing
+#: barrier oracle (the default quality-function oracle solves the KKT system several
+#: times an iteration) and MUMPS without its own scaling of the (already scaled) KKT
+#: system. On the shipped problems: the same or fewer iterations, 20-30 % less time. On
+#: hard problems (an infeasible fixed-switch leap) they can stall, hence the wall cap
+#: below and the fallback to IPOPT's defaults.
+FAST_IPOPT = {"mu_oracle": "probing", "mumps_scaling": 0, "mumps_permuting_scaling": 0}
+#: [s] wall-time cap of the first attempt: this much, or 1 ms per variable if more.
+FAST_WALL_MIN = 1.0
+FAST_WALL_PER_VARIABLE = 1e-3
+#: IPOPT ends that are an answer; any other end of a first attempt is solved again.
+_SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
 # IPOPT return statuses -> ours; anything unlisted is "failed".
 _STATUS = {
     "Solve_Succeeded": Status.OPTIMAL,
@@ -187,6 +200,10 @@ class NlpOptions:
     explore_breaks: :func:`solve_problem` tries moving every free phase switch that ends
         up on a break of the path (where the stage layout pins it) to the other side of
         the break, and keeps any improvement (see :func:`solve_problem`).
+    fast_first: solve first with :data:`FAST_IPOPT` under a short wall-time cap, and
+        again from the same start with IPOPT's default barrier settings if that attempt
+        does not end in an answer (``solve["attempts"]`` lists both). Off where ``ipopt``
+        sets any of those options itself.
     """
 
     transcription: str = "trapezoidal"
@@ -203,6 +220,7 @@ class NlpOptions:
     min_phase_duration: Mapping[str, float] = field(default_factory=dict)
     multistart: bool = False
     explore_breaks: bool = True
+    fast_first: bool = True
 
     def __post_init__(self) -> None:
         if self.transcription not in TRANSCRIPTIONS:
@@ -236,7 +254,7 @@ class NlpOptions:
             if not (isinstance(name, str) and ok and 0 <= value < DURATION_MAX):
                 raise _bad(f"min_phase_duration[{name!r}]", f"must be a duration in [0, {DURATION_MAX:g}) s", value)
         object.__setattr__(self, "min_phase_duration", {k: float(v) for k, v in self.min_phase_duration.items()})
-        for name in ("multistart", "explore_breaks"):
+        for name in ("multistart", "explore_breaks", "fast_first"):
             if not isinstance(getattr(self, name), bool):
                 raise _bad(name, "must be true or false", getattr(self, name))
 
@@ -580,6 +598,8 @@ class BuiltNlp:
         self._solver: ca.Function | None = None
         self._solver_warm: ca.Function | None = None
         self._warm_pending: Future | None = None
+        self._solver_default: ca.Function | None = None  # IPOPT's defaults, for a failed fast attempt
+        self._fast_cap = 0.0  # [s] wall cap of the fast first attempt; 0: no fast attempt
         self._restarts = 0
         self._scale = 1.0
         self._objective_fn: ca.Function | None = None
@@ -751,6 +771,19 @@ class BuiltNlp:
         threading.Thread(target=make, name="mcsynth-warm-ipopt", daemon=True).start()
         self._warm_pending = future
 
+    def _default_solver(self) -> ca.Function:
+        """An instance with the barrier settings of IPOPT's defaults (no :data:`FAST_IPOPT`)
+        and the full wall-time budget, sharing the first instance's derivative functions."""
+        if self._solver_default is None:
+            shared = {option: self._solver.get_function(name) for option, name in
+                      (("grad_f", "nlp_grad_f"), ("jac_g", "nlp_jac_g"), ("hess_lag", "nlp_hess_l"))
+                      if self._solver.has_function(name)}
+            self._solver_default = ca.nlpsol(
+                "nlp_default", "ipopt", self._nlp,
+                {"ipopt": dict(self._ipopt_options), "print_time": self.options.verbose, "error_on_fail": False,
+                 **shared})
+        return self._solver_default
+
     def _make_warm_solver(self) -> ca.Function:
         """The warm-restart instance: warm-start options, and the first instance's gradient,
         constraint Jacobian and Lagrangian Hessian functions (no second symbolic
@@ -772,12 +805,14 @@ class BuiltNlp:
         return ca.nlpsol("nlp_warm", "ipopt", self._nlp,
                          {"ipopt": ipopt, "print_time": self.options.verbose, "error_on_fail": False, **shared})
 
-    def _run(self, x0: np.ndarray, ubg: np.ndarray, lam_x0=None, lam_g0=None) -> dict[str, Any]:
+    def _run(self, x0: np.ndarray, ubg: np.ndarray, lam_x0=None, lam_g0=None, default: bool = False,
+             ) -> dict[str, Any]:
         """One IPOPT run; with multipliers, a restart at a converged answer on the
-        warm-start instance (:meth:`_warm_solver`)."""
+        warm-start instance (:meth:`_warm_solver`); with ``default``, on the instance with
+        IPOPT's default barrier settings (:meth:`_default_solver`)."""
         args = {"x0": x0, "lbx": self.lbx, "ubx": self.ubx, "lbg": self.lbg, "ubg": ubg,
                 "p": 1.0 / self._scale}
-        solver = self._solver
+        solver = self._default_solver() if default else self._solver
         if lam_x0 is not None:
             args["lam_x0"], args["lam_g0"] = lam_x0, lam_g0
             solver = self._warm_solver()
@@ -1187,19 +1222,23 @@ def _assemble(built: BuiltNlp) -> None:
         "sb": "yes",
         "linear_solver": "mumps",
         "hessian_approximation": "exact",
-        # measured on the shipped problems: 2x fewer iterations from cold starts. (The
-        # probing oracle and MUMPS without its own scaling are 10-20 % faster on the shipped
-        # problems, but on hard ones, fixed-switch leaps that are infeasible, they ran into
-        # the wall-time limit where these defaults answer "infeasible" in 2-4 s.)
+        # measured on the shipped problems: 2x fewer iterations from cold starts (a first
+        # attempt adds FAST_IPOPT under a wall cap, see NlpOptions.fast_first)
         "mu_strategy": "adaptive",
         "constr_viol_tol": min(1e-6, 100 * options.tolerance),
         "acceptable_tol": max(1e-6, options.tolerance),
         "acceptable_constr_viol_tol": 1e-6,
     }
     ipopt.update(options.ipopt)
-    opts = {"ipopt": ipopt, "print_time": options.verbose, "error_on_fail": False}
     built._nlp = {"x": w, "f": f_scaled, "g": g_all, "p": inverse_scale}
     built._ipopt_options = ipopt
+    first = dict(ipopt)
+    built._fast_cap = 0.0
+    if options.fast_first and not set(FAST_IPOPT) & set(options.ipopt):
+        built._fast_cap = max(FAST_WALL_MIN, FAST_WALL_PER_VARIABLE * reg.nx)
+        first.update(FAST_IPOPT)
+        first["max_wall_time"] = min(options.max_wall_time, built._fast_cap)
+    opts = {"ipopt": first, "print_time": options.verbose, "error_on_fail": False}
     try:
         built._solver = ca.nlpsol("nlp", "ipopt", built._nlp, opts)
     except RuntimeError as exc:
@@ -1477,6 +1516,23 @@ def _start_scale(built: BuiltNlp, traj: Trajectory) -> float:
     return _objective_scale(built.problem, duration)
 
 
+def _attempt(settings: str, result: dict[str, Any]) -> dict[str, Any]:
+    return {"settings": settings, "return_status": result["status"], "iterations": result["iterations"],
+            "wall_time_s": result["wall"]}
+
+
+def _retry_with_defaults(built: BuiltNlp, result: dict[str, Any]) -> bool:
+    """Whether a fast first attempt's end calls for a run with IPOPT's defaults: anything
+    but an answer, except the user's own iteration budget, or the user's own wall time
+    where it is no longer than the fast attempt's cap."""
+    status = result["status"]
+    if status in _SUCCESS or status == "Maximum_Iterations_Exceeded":
+        return False
+    if status == "Maximum_WallTime_Exceeded" and built.options.max_wall_time <= built._fast_cap:
+        return False
+    return True
+
+
 def _ipopt_status(name: str, g: np.ndarray, built: BuiltNlp) -> Status:
     status = _STATUS.get(name)
     if status is not None:
@@ -1525,6 +1581,7 @@ def solve_nlp(built: BuiltNlp, warm_start: Solution | None = None) -> Solution:
     else:
         x0, ubg = previous[1]["x"], previous[2].copy()
     iterations, rounds, ipopt_wall = 0, 0, 0.0
+    attempts: list[dict[str, Any]] = []
     if built._solver is None:
         x = x0
         g = np.asarray(built._g_fn(x), dtype=float).reshape(-1) if built.n_constraints else np.zeros(0)
@@ -1536,6 +1593,15 @@ def solve_nlp(built: BuiltNlp, warm_start: Solution | None = None) -> Solution:
         if previous is None:
             built._prepare_warm_solver()
             result = built._run(x0, ubg)
+            if built._fast_cap > 0.0:
+                attempts.append(_attempt("fast", result))
+                if _retry_with_defaults(built, result):
+                    logger.info("fast IPOPT attempt ended %s after %d iterations; solving again with IPOPT's "
+                                "default barrier settings", result["status"], result["iterations"])
+                    iterations += result["iterations"]
+                    ipopt_wall += result["wall"]
+                    result = built._run(x0, ubg, default=True)
+                    attempts.append(_attempt("default", result))
         else:
             result = built._run(x0, ubg, previous[1]["lam_x"], previous[1]["lam_g"])
         iterations += result["iterations"]
@@ -1613,6 +1679,8 @@ def solve_nlp(built: BuiltNlp, warm_start: Solution | None = None) -> Solution:
         "n_variables": built.n_variables,
         "n_constraints": built.n_constraints,
     }
+    if attempts:
+        solve["attempts"] = attempts
     message = _message(built, status, ipopt_name, iterations, value, duration, ev, g, rounds)
     solution = Solution.for_problem(
         problem, "nlp", status, message, _phase_table(built, ev), samples, contacts=ev.contacts,

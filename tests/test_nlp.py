@@ -347,11 +347,28 @@ def test_a_warm_start_that_switches_elsewhere_starts_a_fixed_switch_problem(leap
 
 def test_a_flight_that_cannot_fit_between_fixed_switches_is_answered_infeasible(leap):
     """The flight must last 0.15 s (leap.toml) but gets 4 mm of path at the top of the ladder:
-    IPOPT must find that out within its budget, not spend the wall-time limit on it (as it
-    did with the probing mu oracle and MUMPS's scaling off)."""
+    IPOPT must find that out within its budget, not spend the wall-time limit on it (as the
+    probing mu oracle with MUMPS's scaling off did when they were the only settings)."""
     fixed = leap.with_overrides({"search.switch_points": False, "phases[0].s_end": 0.42, "phases[1].s_end": 0.424})
     sol = solve_problem(fixed, NlpOptions.from_problem(fixed, nodes_per_phase=100, max_wall_time=30.0))
     assert sol.status is Status.INFEASIBLE, sol.message
+    # the fast first attempt stalls here (its wall cap ends it); IPOPT's defaults then answer
+    settings = [a["settings"] for a in sol.solve["attempts"]]
+    assert settings == ["fast", "default"]
+    assert sol.solve["attempts"][0]["return_status"] == "Maximum_WallTime_Exceeded"
+    assert sol.solve["iterations"] == sum(a["iterations"] for a in sol.solve["attempts"])
+
+
+def test_a_solved_fast_attempt_is_the_only_one_and_the_defaults_remain_selectable(leap):
+    options = NlpOptions.from_problem(leap, nodes_per_phase=40)
+    fast = solve_problem(leap, options)
+    assert fast.status is Status.OPTIMAL
+    assert [a["settings"] for a in fast.solve["attempts"]] == ["fast"]
+    plain = solve_problem(leap, options.replace(fast_first=False))
+    assert plain.status is Status.OPTIMAL and "attempts" not in plain.solve
+    assert plain.objective["value"] == pytest.approx(fast.objective["value"], rel=1e-6)
+    chosen = solve_problem(leap, options.replace(ipopt={"mu_oracle": "quality-function"}))
+    assert "attempts" not in chosen.solve  # the user's own barrier settings are kept as given
 
 
 def test_one_iteration_is_not_converged_and_never_optimal(leap):
