@@ -44,7 +44,7 @@ def main() -> None:
     print(f"{'epsilon [s]':>12} {'stairs':>10} {'stairs (python loop)':>22} {'leap':>10}")
     for eps in (4e-3, 2e-3, 1e-3, 5e-4):
         t_s = median_time(lambda eps=eps: plan_walking(stairs, eps), args.repeats)
-        t_p = median_time(lambda eps=eps: plan_walking(stairs, eps, compiled=False), max(1, args.repeats // 2))
+        t_p = median_time(lambda eps=eps: plan_walking(stairs, eps, tabulated=False), max(1, args.repeats // 2))
         t_l = median_time(lambda eps=eps: plan(leap, epsilon=eps), max(1, args.repeats // 2))
         print(f"{eps:>12g} {t_s:>10.3f} {t_p:>22.3f} {t_l:>10.3f}")
 

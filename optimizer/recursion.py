@@ -147,7 +147,7 @@ def single_contact_rule(problem: Problem, contact: Contact, moment: Callable[[fl
 
 @dataclass(frozen=True)
 class AccelerationTable:
-    """u = (n0 + n1 b)/d of one contact tabulated on knots (for the compiled stepper)."""
+    """u = (n0 + n1 b)/d of one contact tabulated on knots (for the tabulated stepper)."""
 
     knots: np.ndarray
     n0: np.ndarray
@@ -639,12 +639,13 @@ def _off_corner(problem: Problem, tr: Transition, before: Curve) -> Transition:
     return tr
 
 
-def plan_walking(problem: Problem, epsilon: float | None = None, compiled: bool = True) -> RecursionPlan:
+def plan_walking(problem: Problem, epsilon: float | None = None, tabulated: bool = True) -> RecursionPlan:
     """Thesis chapter 3: one curve per step from its apex, transitions between neighbours.
 
-    ``compiled`` steps the phase curves with the tabulated, compiled loop
-    (:func:`optimizer.phase_curve.integrate_table`); False uses the plain Python loop that
-    calls the closed form at every step (the benchmark compares the two).
+    ``tabulated`` steps the phase curves with the loop over a tabulated closed form
+    (:func:`optimizer.phase_curve.integrate_table`, compiled once a process has stepped
+    enough); False uses the plain Python loop that calls the closed form at every step
+    (the benchmark compares the two).
     """
     started = time.perf_counter()
     eps = epsilon or problem.baseline.epsilon
@@ -664,7 +665,7 @@ def plan_walking(problem: Problem, epsilon: float | None = None, compiled: bool 
         lo = apex_s[k - 1] if k > 0 else lo_all
         hi = apex_s[k + 1] if k + 1 < n else hi_all
         label = problem.phases[k].name
-        table = single_contact_table(problem, contact, moment, lo, hi) if compiled else None
+        table = single_contact_table(problem, contact, moment, lo, hi) if tabulated else None
         fwd = _integrate_across_corners(problem, accel, s_apex, sdot_apex, eps, lo, hi, contact, label, table)
         back = _integrate_across_corners(problem, accel, s_apex, sdot_apex, -eps, lo, hi, contact, label, table)
         curve = _merge(_join(back, label), _join(fwd, label), label)
