@@ -578,7 +578,14 @@ def _run_pool(tasks: list[Task], evaluate, store: CellStore, bar, workers: int) 
             while (pending or inflight) and not broken:
                 while pending and len(inflight) < 2 * workers:
                     task = pending.popleft()
-                    inflight[pool.submit(evaluate, task)] = task
+                    try:
+                        inflight[pool.submit(evaluate, task)] = task
+                    except cf.process.BrokenProcessPool:  # a worker died since the last wait
+                        pending.appendleft(task)
+                        broken = True
+                        break
+                if broken:
+                    break
                 done, _ = cf.wait(inflight, return_when=cf.FIRST_COMPLETED)
                 for fut in done:
                     task = inflight.pop(fut)

@@ -271,3 +271,40 @@ def test_shipped_swing_and_two_hand_brachiation():
     margin, line = lower_envelope(lines.intercept, lines.slope, [-100.0, -250.0, -400.0])
     assert margin[0] < 0 < margin[1] and margin[2] > 0
     assert lines.names[line[0]].endswith("tangential_lo")
+
+
+def test_a_pool_that_breaks_while_tasks_are_handed_out_loses_no_cell(swing, tmp_path, monkeypatch):
+    """A worker can die between two hand-outs: the next submit raises at once. The tasks go
+    to a new pool like those of a worker that died holding them."""
+    import concurrent.futures as cf
+
+    import optimizer.sweep as sweep_module
+
+    real_pool = sweep_module._pool
+    calls = []
+
+    class BreaksOnSecondSubmit:
+        def __init__(self, pool):
+            self.pool, self.submits = pool, 0
+
+        def submit(self, *args):
+            self.submits += 1
+            if self.submits == 2:
+                raise cf.process.BrokenProcessPool("a worker died between two hand-outs")
+            return self.pool.submit(*args)
+
+        def shutdown(self, *args, **kwargs):
+            self.pool.shutdown(*args, **kwargs)
+
+    def pool(workers):
+        calls.append(workers)
+        made = real_pool(workers)
+        return BreaksOnSecondSubmit(made) if len(calls) == 1 else made
+
+    monkeypatch.setattr(sweep_module, "_pool", pool)
+    spec = SweepSpec(Axis("tension", 0.0, 790.0, 10.0), (Axis("contacts.board.mu", 0.5, 1.0, 0.1),), samples=101)
+    serial = run_sweep(swing, spec, tmp_path / "serial", progress=False, plots=False)
+    pooled = run_sweep(swing, spec, tmp_path / "pool", workers=2, progress=False, chunk=20, plots=False)
+    assert len(calls) == 2  # one restart
+    assert pooled.total == pooled.computed == 480
+    assert strip(pooled.cells) == strip(serial.cells)
