@@ -11,8 +11,7 @@ Measures, for the leap with free switch points and the board free in its box:
 3. ``--brute``: a brute-force search over the two switch points with fixed-switch
    solves, against the free-switch answer;
 4. ``--e2e``: ``mcsynth solve leap`` end to end (start-up, build, solve, check,
-   plots) in a fresh process, or the same pipeline through the library where the
-   CLI has no NLP solver yet.
+   plots) in a fresh process.
 
 Targets (issue 4): the warm-started solve at 100 nodes per phase under 0.2 s median
 on this 2-core machine; end to end under 3 s; the free-switch objective no worse
@@ -107,35 +106,14 @@ def brute_force(problem, nodes: int, warm=None) -> tuple[float, tuple[float, flo
     return best, place, count, time.perf_counter() - started
 
 
-E2E_SCRIPT = """
-import sys, tempfile, pathlib
-from problems import load_problem
-from optimizer.nlp import solve_problem
-from optimizer.plots import standard_figures
-from optimizer.output import write_result
-problem = load_problem("leap")
-solution = solve_problem(problem)
-report = solution.check(dense=True)
-out = pathlib.Path(sys.argv[1])
-write_result(out, solution, standard_figures(solution, tension_limits=problem.limits.tension))
-print(solution.status.value, report.passed)
-"""
-
-
 def end_to_end(runs: int) -> tuple[str, list[float]]:
-    """Wall times of a fresh process solving the leap and writing its result folder."""
-    from optimizer.solvers import SOLVERS
-
+    """Wall times of a fresh process running ``mcsynth solve leap`` (result folder included)."""
     times = []
+    label = "mcsynth solve leap --solver nlp"
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(runs):
             out = os.path.join(tmp, f"run{k}")
-            if "nlp" in SOLVERS:
-                cmd = [sys.executable, "-m", "optimizer.cli", "solve", "leap", "--solver", "nlp", "--out", out]
-                label = "mcsynth solve leap --solver nlp"
-            else:
-                cmd = [sys.executable, "-c", E2E_SCRIPT, out]
-                label = "library pipeline (load, solve_problem, check, standard figures, write_result)"
+            cmd = [sys.executable, "-m", "optimizer.cli", "solve", "leap", "--solver", "nlp", "--out", out]
             started = time.perf_counter()
             done = subprocess.run(cmd, capture_output=True, text=True)
             times.append(time.perf_counter() - started)

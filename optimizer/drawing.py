@@ -78,8 +78,8 @@ class FigurePool:
             write_result(out, solution, pool.figures(solution, baseline=...))
 
     :meth:`figures` returns writers for :func:`optimizer.output.write_result`; each one
-    queues its figure and returns a Future, which ``write_result`` waits for before it
-    moves the folder into place.
+    queues its figure and returns a :class:`PendingFigure`, which ``write_result`` waits
+    for before it moves the folder into place.
     """
 
     def __init__(self, workers: int = DEFAULT_WORKERS) -> None:

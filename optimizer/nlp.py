@@ -600,7 +600,6 @@ class BuiltNlp:
         self._warm_pending: Future | None = None
         self._solver_default: ca.Function | None = None  # IPOPT's defaults, for a failed fast attempt
         self._fast_cap = 0.0  # [s] wall cap of the fast first attempt; 0: no fast attempt
-        self._restarts = 0
         self._scale = 1.0
         self._objective_fn: ca.Function | None = None
         # The last answer of this NLP, to restart from it with its multipliers and back-offs.
@@ -771,23 +770,25 @@ class BuiltNlp:
         threading.Thread(target=make, name="mcsynth-warm-ipopt", daemon=True).start()
         self._warm_pending = future
 
+    def _sibling_solver(self, name: str, ipopt: dict[str, Any]) -> ca.Function:
+        """Another IPOPT instance of this NLP with the options ``ipopt``, sharing the first
+        instance's gradient, constraint Jacobian and Lagrangian Hessian functions (no second
+        symbolic differentiation of the graph, so it costs a fraction of the first)."""
+        shared = {option: self._solver.get_function(fn) for option, fn in
+                  (("grad_f", "nlp_grad_f"), ("jac_g", "nlp_jac_g"), ("hess_lag", "nlp_hess_l"))
+                  if self._solver.has_function(fn)}
+        return ca.nlpsol(name, "ipopt", self._nlp,
+                         {"ipopt": ipopt, "print_time": self.options.verbose, "error_on_fail": False, **shared})
+
     def _default_solver(self) -> ca.Function:
         """An instance with the barrier settings of IPOPT's defaults (no :data:`FAST_IPOPT`)
-        and the full wall-time budget, sharing the first instance's derivative functions."""
+        and the full wall-time budget."""
         if self._solver_default is None:
-            shared = {option: self._solver.get_function(name) for option, name in
-                      (("grad_f", "nlp_grad_f"), ("jac_g", "nlp_jac_g"), ("hess_lag", "nlp_hess_l"))
-                      if self._solver.has_function(name)}
-            self._solver_default = ca.nlpsol(
-                "nlp_default", "ipopt", self._nlp,
-                {"ipopt": dict(self._ipopt_options), "print_time": self.options.verbose, "error_on_fail": False,
-                 **shared})
+            self._solver_default = self._sibling_solver("nlp_default", dict(self._ipopt_options))
         return self._solver_default
 
     def _make_warm_solver(self) -> ca.Function:
-        """The warm-restart instance: warm-start options, and the first instance's gradient,
-        constraint Jacobian and Lagrangian Hessian functions (no second symbolic
-        differentiation of the graph, so it costs a fraction of the first)."""
+        """The warm-restart instance: the NLP's options plus warm-start ones."""
         ipopt = dict(self._ipopt_options)
         ipopt.update({
             "warm_start_init_point": "yes",
@@ -799,11 +800,7 @@ class BuiltNlp:
             "warm_start_mult_bound_push": 1e-9,
         })
         ipopt.update(self.options.ipopt)
-        shared = {option: self._solver.get_function(name) for option, name in
-                  (("grad_f", "nlp_grad_f"), ("jac_g", "nlp_jac_g"), ("hess_lag", "nlp_hess_l"))
-                  if self._solver.has_function(name)}
-        return ca.nlpsol("nlp_warm", "ipopt", self._nlp,
-                         {"ipopt": ipopt, "print_time": self.options.verbose, "error_on_fail": False, **shared})
+        return self._sibling_solver("nlp_warm", ipopt)
 
     def _run(self, x0: np.ndarray, ubg: np.ndarray, lam_x0=None, lam_g0=None, default: bool = False,
              ) -> dict[str, Any]:
@@ -816,7 +813,6 @@ class BuiltNlp:
         if lam_x0 is not None:
             args["lam_x0"], args["lam_g0"] = lam_x0, lam_g0
             solver = self._warm_solver()
-            self._restarts += 1
         started = time.perf_counter()
         try:
             result = solver(**args)
@@ -886,14 +882,8 @@ def _check_clearance(problem, layout: Layout) -> None:
     path_pts = np.asarray(problem.path.evaluate(np.linspace(0.0, problem.path.s_max, 401))[0])
 
     def region(name: str) -> tuple[np.ndarray, np.ndarray]:
-        cs = free.get(name)
-        pos = problem.contacts[name].position
-        if cs is None:
-            return pos, pos
-        if cs.position_box is not None:
-            return np.array(cs.position_box[0], float), np.array(cs.position_box[1], float)
-        a, b = np.array(cs.along[0], float), np.array(cs.along[1], float)
-        return np.minimum(a, b), np.maximum(a, b)
+        corners = _contact_corners(problem, name)  # the box around where the contact may be
+        return corners.min(axis=0), corners.max(axis=0)
 
     for stage in layout.stages:
         for name in stage.contacts:
