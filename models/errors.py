@@ -48,3 +48,8 @@ class SolverError(McsynthError):
 
 class SolutionFormatError(McsynthError):
     """A solution.json does not follow SOLUTION_SCHEMA.md."""
+
+
+class OutputError(McsynthError):
+    """A result cannot be written where asked: the place holds something mcsynth did not
+    write (a user's folder, a file), or it cannot be written at all."""

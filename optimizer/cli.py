@@ -66,19 +66,20 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     with FigurePool(DEFAULT_WORKERS if spawn_is_safe() else 0) as pool:
         import numpy as np
 
-        from optimizer.output import write_result
+        from optimizer.output import check_out, write_result
         from optimizer.solvers import attach_band, default_solver, get_solver, verify
         from problems import load_problem
 
         problem = load_problem(args.problem)
         solver_name = args.solver or default_solver()
         solve = get_solver(solver_name)
+        out = args.out or f"results/{problem.name}/{solver_name}"
+        check_out(out)  # before any solving: a folder that is not ours is never replaced
         _progress(args, f"solving {problem.name} with {solver_name} ...")
         output = solve(problem, args)
         solution = output.solution
         report = verify(solution)
         attach_band(problem, solution)
-        out = args.out or f"results/{problem.name}/{solver_name}"
         curves = list(output.curves)
         if problem.objective.reference is not None:
             ref = np.loadtxt(problem.objective.reference, delimiter=",", skiprows=1, ndmin=2)

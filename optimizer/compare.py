@@ -18,7 +18,8 @@ from pathlib import Path
 import numpy as np
 
 from models.contacts import Contact
-from optimizer.output import write_folder, write_result
+from models.errors import ProblemError
+from optimizer.output import check_out, fill_result, mark, staged
 from optimizer.plots import phase_portrait, standard_figures
 from optimizer.solution import Solution
 from optimizer.solvers import SOLVERS, attach_band, get_solver, verify
@@ -87,28 +88,36 @@ def markdown(problem: Problem, rows: list[dict]) -> str:
 
 
 def compare(problem: Problem, solvers: list[str], out: Path, args: argparse.Namespace) -> list[dict]:
-    rows, solutions = [], []
+    """Solve with each solver, then write ``out`` whole: a result folder per solver and
+    ``comparison/`` (nothing is written if any solver or figure fails)."""
+    rows, outputs = [], []
     for name in solvers:
         started = time.perf_counter()
         output = get_solver(name)(problem, args)
         report = verify(output.solution)
         wall = time.perf_counter() - started
         attach_band(problem, output.solution)
-        write_result(out / name, output.solution, standard_figures(
-            output.solution, tension_limits=problem.limits.tension, curves=output.curves
-        ) if len(output.solution.samples.t) else {})
         rows.append(summary_row(name, output.solution, report.passed, wall))
-        solutions.append(output.solution)
+        outputs.append(output)
+    solutions = [o.solution for o in outputs]
     with_samples = [(s, n) for s, n in zip(solutions, solvers, strict=True) if len(s.samples.t)]
-    writers = {
-        "comparison.json": lambda p: p.write_text(json.dumps({"problem": problem.name, "solvers": rows}, indent=2)),
-        "comparison.md": lambda p: p.write_text(markdown(problem, rows)),
-    }
-    if with_samples:
-        band = next((s.band for s, _ in with_samples if s.band), None)
-        writers["phase_portrait.png"] = lambda p: phase_portrait(
-            p, [s for s, _ in with_samples], [n for _, n in with_samples], band=band)
-    write_folder(out / "comparison", writers)
+    with staged(out, "compare") as staging:
+        for name, output in zip(solvers, outputs, strict=True):
+            folder = staging / name
+            folder.mkdir()
+            mark(folder, "solve")
+            fill_result(folder, output.solution, standard_figures(
+                output.solution, tension_limits=problem.limits.tension, curves=output.curves
+            ) if len(output.solution.samples.t) else {})
+        table = staging / "comparison"
+        table.mkdir()
+        mark(table, "compare")
+        (table / "comparison.json").write_text(json.dumps({"problem": problem.name, "solvers": rows}, indent=2))
+        (table / "comparison.md").write_text(markdown(problem, rows))
+        if with_samples:
+            band = next((s.band for s, _ in with_samples if s.band), None)
+            phase_portrait(table / "phase_portrait.png", [s for s, _ in with_samples],
+                           [n for _, n in with_samples], band=band)
     return rows
 
 
@@ -121,13 +130,19 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     problem = load_problem(args.problem)
-    if args.solvers:
+    if args.solvers is not None:
         solvers = [s.strip() for s in args.solvers.split(",") if s.strip()]
+        if not solvers:
+            raise ProblemError("--solvers", f"must name at least one solver (available: {', '.join(SOLVERS)}), "
+                                            f"got {args.solvers!r}")
         for s in solvers:
             get_solver(s)
+        if len(set(solvers)) != len(solvers):
+            raise ProblemError("--solvers", f"names a solver twice, got {args.solvers!r}")
     else:
         solvers = ["recursion", "nlp" if "nlp" in SOLVERS else "qp"]
     out = Path(args.out or f"results/{problem.name}/compare")
+    check_out(out)  # before any solving
     rows = compare(problem, solvers, out, args)
     print(markdown(problem, rows).rstrip())
     print(f"\nwritten to {out}/")

@@ -1263,7 +1263,7 @@ def run(args: argparse.Namespace) -> int:
     constant-tension study. Returns 0, or 1 where the recursion does not converge (the
     reason goes to stderr); bad input raises :class:`McsynthError` for the CLI to report.
     """
-    from optimizer.output import write_folder
+    from optimizer.output import check_out, write_folder
     from problems import load_problem
 
     for label, value in (("--epsilon", args.epsilon), ("--height", args.height), ("--tolerance", args.tolerance)):
@@ -1271,6 +1271,7 @@ def run(args: argparse.Namespace) -> int:
             raise SolverError(f"mcsynth moments: {label} must be a finite number > 0, got {value}")
     problem = load_problem(args.problem)
     out = args.out or f"results/{problem.name}/moments"
+    check_out(out)  # before any planning
     kind = planner_kind(problem)
     writers: dict[str, Callable[[Path], None]] = {}
     lines = []
@@ -1322,7 +1323,7 @@ def run(args: argparse.Namespace) -> int:
                           f"{kind} problem")
     text = json.dumps(_jsonable(summary), indent=2) + "\n"
     writers["summary.json"] = lambda path: path.write_text(text)
-    write_folder(out, writers)
+    write_folder(out, writers, verb="moments")
     lines.append(f"  written to {out}/")
     print("\n".join(lines))
     return 0

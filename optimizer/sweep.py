@@ -59,6 +59,7 @@ import numpy as np
 
 from models.errors import McsynthError, ProblemError, SolverError
 from optimizer.files import make_plain
+from optimizer.output import check_out, mark
 
 logger = logging.getLogger(__name__)
 
@@ -361,6 +362,7 @@ class CellStore:
     def __init__(self, path: str | os.PathLike) -> None:
         self.path = pathlib.Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
+        mark(self.path.parent, "sweep")
         self.conn = sqlite3.connect(self.path)
         with self.conn:
             # WAL with synchronous=NORMAL: a commit is atomic and survives a killed process
@@ -836,6 +838,7 @@ def run(args: argparse.Namespace) -> int:
     if workers < 1:
         raise ProblemError("--workers", f"must be >= 1, got {workers}")
     out = pathlib.Path(args.out) if args.out else pathlib.Path("results") / problem.name / "sweep"
+    check_out(out)  # before any cell: a folder that is not ours is never written into
     res = run_sweep(problem, spec, out, workers=workers, scheduler=args.scheduler, progress=not args.no_progress)
     n_ok = sum(c["feasible"] for c in res.cells)
     print(f"{problem.name}: {res.total} cells ({res.computed} computed, {res.reused} from the store) "

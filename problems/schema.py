@@ -244,6 +244,23 @@ class _Str(_Spec):
         return value
 
 
+class _Name(_Str):
+    """A problem's name: it becomes a folder, ``results/<name>/...``, so it must be one plain
+    path component (no separators, not ``.`` or ``..``, nothing hidden)."""
+
+    PATTERN = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,99}")
+
+    def __init__(self) -> None:
+        super().__init__(nonempty=True)
+
+    def check(self, value: Any, where: str) -> str:
+        value = super().check(value, where)
+        if not self.PATTERN.fullmatch(value):
+            raise ProblemError(where, "must be a plain folder name (letters, digits, '_', '-' and '.', not "
+                                      f"starting with '.' or '-', at most 100 characters), got {_show(value)}")
+        return value
+
+
 class _List(_Spec):
     """A list whose entries follow ``item``; optional length bounds."""
 
@@ -483,7 +500,7 @@ _CONTACT = _Table(
 _TOP = _Table(
     "the top level",
     {
-        "name": _F(_Str(nonempty=True)),
+        "name": _F(_Name()),
         "description": _F(_Str(), default=""),
         "body": _F(
             _Table(
@@ -1568,7 +1585,7 @@ def problem_from_dict(d: Mapping[str, Any], source: pathlib.Path | None = None) 
     if "name" in v:
         name = v["name"]
     elif source is not None:
-        name = pathlib.Path(source).stem
+        name = _Name().check(pathlib.Path(source).stem, "name (the file's stem, there being no name key)")
     else:
         raise ProblemError("name", "is required")
 

@@ -2,18 +2,24 @@
 
 from __future__ import annotations
 
+import json
 import os
+import socket
+from pathlib import Path
 
 import numpy as np
 import pytest
 from matplotlib.image import imread
 
+from models.errors import OutputError
 from optimizer.drawing import FigurePool, figure_names
-from optimizer.output import write_result
+from optimizer.output import MARKER, check_out, write_result
 from optimizer.plots import standard_figures
 from optimizer.recursion import plan
+from optimizer.solution import Solution
 from problems import load_problem
 
+ROOT = Path(__file__).resolve().parents[1]
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
@@ -32,7 +38,7 @@ def test_in_process_result_folder_is_complete(tmp_path, arc_line):
     out = write_result(tmp_path / "r", solution, standard_figures(solution, tension_limits=problem.limits.tension),
                        extra_files={"note.md": "hello"})
     names = sorted(p.name for p in out.iterdir())
-    assert names == sorted(["solution.json", "note.md", *figure_names(solution)])
+    assert names == sorted([MARKER, "solution.json", "note.md", *figure_names(solution)])
     assert _leftovers(tmp_path) == []
 
 
@@ -47,7 +53,7 @@ def test_a_failing_figure_leaves_the_old_result_untouched(tmp_path, arc_line):
 
     with pytest.raises(RuntimeError, match="figure failed"):
         write_result(target, solution, {"a.png": broken})
-    assert sorted(p.name for p in target.iterdir()) == ["solution.json"]
+    assert sorted(p.name for p in target.iterdir()) == [MARKER, "solution.json"]
     assert (target / "solution.json").read_text() == before
     assert _leftovers(tmp_path) == []
 
@@ -59,7 +65,7 @@ def test_pool_draws_the_same_figures_as_this_process(tmp_path, arc_line):
         there = write_result(tmp_path / "pool", solution,
                              pool.figures(solution, tension_limits=problem.limits.tension))
     names = figure_names(solution)
-    assert sorted(p.name for p in there.iterdir()) == sorted(["solution.json", *names])
+    assert sorted(p.name for p in there.iterdir()) == sorted([MARKER, "solution.json", *names])
     for name in names:
         data = (there / name).read_bytes()
         assert data[:8] == PNG_MAGIC
@@ -99,7 +105,7 @@ def test_figures_are_drawn_here_when_the_workers_are_gone(tmp_path, arc_line):
     with FigurePool(workers=1) as pool:
         pool.close()  # stops the workers: writers fall back to this process
         out = write_result(tmp_path / "r", solution, pool.figures(solution, tension_limits=problem.limits.tension))
-    assert sorted(p.name for p in out.iterdir()) == sorted(["solution.json", *figure_names(solution)])
+    assert sorted(p.name for p in out.iterdir()) == sorted([MARKER, "solution.json", *figure_names(solution)])
 
 
 def test_figures_are_drawn_here_when_a_worker_dies(tmp_path, arc_line):
@@ -108,7 +114,7 @@ def test_figures_are_drawn_here_when_a_worker_dies(tmp_path, arc_line):
         for process in list(pool._workers[0]._processes.values()):
             process.kill()
         out = write_result(tmp_path / "r", solution, pool.figures(solution, tension_limits=problem.limits.tension))
-    assert sorted(p.name for p in out.iterdir()) == sorted(["solution.json", *figure_names(solution)])
+    assert sorted(p.name for p in out.iterdir()) == sorted([MARKER, "solution.json", *figure_names(solution)])
     assert all(os.path.getsize(out / n) > 1000 for n in figure_names(solution))
 
 
@@ -152,4 +158,101 @@ def test_every_figure_is_drawn_when_all_workers_die_with_figures_queued(tmp_path
             for process in list(worker._processes.values()):
                 process.kill()
         out = write_result(tmp_path / "r", solution, pool.figures(solution, tension_limits=problem.limits.tension))
-    assert sorted(p.name for p in out.iterdir()) == sorted(["solution.json", *figure_names(solution)])
+    assert sorted(p.name for p in out.iterdir()) == sorted([MARKER, "solution.json", *figure_names(solution)])
+
+
+# --------------------------------------------------------------------------- whose folder, concurrency, leftovers
+
+_WRITER = """
+import sys, time
+from optimizer.output import write_folder
+target, writes, who, start = sys.argv[1], int(sys.argv[2]), sys.argv[3], float(sys.argv[4])
+time.sleep(max(0.0, start - time.time()))  # all four start writing together
+for i in range(writes):
+    write_folder(target, {"writer.txt": lambda p, i=i: p.write_text(f"{who} {i}\\n")})
+"""
+
+
+def test_concurrent_writers_end_with_one_whole_result(tmp_path):
+    """Four processes writing one folder at once (issue 10: the swap raced and raised
+    FileNotFoundError; here 200 writes each make the race certain): every write succeeds
+    and one whole result is left, one writer's last."""
+    import subprocess
+    import sys
+    import time
+
+    target = tmp_path / "out" / "r"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    start = str(time.time() + 3.0)
+    writers = [subprocess.Popen([sys.executable, "-c", _WRITER, str(target), "200", str(k), start],
+                                stderr=subprocess.PIPE, text=True, env=env) for k in range(4)]
+    errors = [w.communicate(timeout=300)[1] for w in writers]
+    assert [w.returncode for w in writers] == [0] * 4, errors
+    assert sorted(p.name for p in target.iterdir()) == [MARKER, "writer.txt"]
+    who, last = (target / "writer.txt").read_text().split()
+    assert who in "0123" and last == "199"
+    assert sorted(p.name for p in target.parent.iterdir()) == ["r"]
+
+
+def test_a_hard_killed_write_leaves_a_staging_folder_the_next_write_removes(tmp_path, arc_line):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    _, solution = arc_line
+    source = solution.write(tmp_path / "source.json")
+    target = tmp_path / "out" / "r"
+    script = ("import sys, time\nfrom optimizer.output import write_result\nfrom optimizer.solution import Solution\n"
+              "def slow(path):\n    print('staging', flush=True)\n    time.sleep(60)\n"
+              "write_result(sys.argv[2], Solution.read(sys.argv[1]), {'slow.png': slow})\n")
+    proc = subprocess.Popen([sys.executable, "-c", script, str(source), str(target)], stdout=subprocess.PIPE,
+                            text=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert proc.stdout.readline().strip() == "staging"
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=60)
+    left = _leftovers(target.parent)
+    assert len(left) == 1 and left[0].startswith(f".r.tmp-{proc.pid}-")
+    # not ours: a folder of the same pattern without our marker, and one of a live process
+    (target.parent / ".r.tmp-1-users").mkdir()
+    (target.parent / ".r.tmp-1-users" / "keep.txt").write_text("mine")
+    live = target.parent / f".r.tmp-{os.getpid()}-live"
+    live.mkdir()
+    (live / MARKER).write_text(json.dumps({"written_by": "mcsynth", "pid": os.getpid(),
+                                           "host": socket.gethostname()}))
+    time.sleep(0.01)
+    write_result(target, solution, {})
+    assert _leftovers(target.parent) == sorted([".r.tmp-1-users", live.name])
+    assert Solution.read(target).to_dict() == solution.to_dict()
+
+
+def test_check_out_refuses_what_is_not_ours_and_accepts_what_is(tmp_path, arc_line, monkeypatch):
+    _, solution = arc_line
+    monkeypatch.chdir(tmp_path)
+    write_result("ours", solution, {})
+    (tmp_path / "empty").mkdir()
+    legacy = tmp_path / "legacy"  # written before the marker existed: our solution.json
+    legacy.mkdir()
+    solution.write(legacy / "solution.json")
+    for fine in ("ours", "empty", "legacy", "new/deeper/r"):
+        assert check_out(fine) == tmp_path / fine
+    (tmp_path / "theirs").mkdir()
+    (tmp_path / "theirs" / "solution.json").write_text('{"schema": "someone else"}')
+    for bad, match in (("theirs", "did not write"), ("ours/solution.json", "is a file"),
+                       ("ours/solution.json/x", "is a file, not a folder"), (".", "current folder"),
+                       ("", "must name a folder")):
+        with pytest.raises(OutputError, match=match):
+            check_out(bad)
+    assert not (tmp_path / "new").exists()  # checking writes nothing
+
+
+def test_a_folder_that_became_foreign_while_solving_is_not_replaced(tmp_path, arc_line):
+    _, solution = arc_line
+    target = tmp_path / "r"
+    check_out(target)
+    target.mkdir()  # the user made it while the solver ran
+    (target / "mine.txt").write_text("mine")
+    with pytest.raises(OutputError, match="no longer a folder mcsynth wrote"):
+        write_result(target, solution, {})
+    assert sorted(p.name for p in target.iterdir()) == ["mine.txt"]
+    assert _leftovers(tmp_path) == []
