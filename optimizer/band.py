@@ -264,8 +264,9 @@ def _polygons_loop(mode, au, ab, a0, ua, ub, b_lo, b_hi, u_box, ftol, btol, vx, 
         nv[i] = m
 
 
-def _passes(vx, vy, nv, delta, ratio, btol):
-    """Forward reachable and backward controllable b intervals (NaN where empty)."""
+def _passes(vx, vy, nv, delta, ratio, offset, btol):
+    """Forward reachable and backward controllable b intervals (NaN where empty); stage i maps
+    (u, b) to ``ratio_i b + 2 delta_i u + offset_i``."""
     n = nv.shape[0]
     cap = vx.shape[1] + 4
     X = np.full((n, 2), np.nan)
@@ -302,10 +303,10 @@ def _passes(vx, vy, nv, delta, ratio, btol):
         for j in range(m):
             # the slack only keeps degenerate sets alive; it must not add up over the stages
             ay[j] = min(max(ay[j], L[i, 0]), L[i, 1])
-        lo = ratio[i] * ay[0] + 2.0 * delta[i] * ax[0]
+        lo = ratio[i] * ay[0] + 2.0 * delta[i] * ax[0] + offset[i]
         hi = lo
         for j in range(1, m):
-            v = ratio[i] * ay[j] + 2.0 * delta[i] * ax[j]
+            v = ratio[i] * ay[j] + 2.0 * delta[i] * ax[j] + offset[i]
             lo = min(lo, v)
             hi = max(hi, v)
         lo = max(lo, X[i + 1, 0])
@@ -328,8 +329,8 @@ def _passes(vx, vy, nv, delta, ratio, btol):
             ay[j] = vy[i, j]
         two_d = 2.0 * delta[i]
         tol = btol * (1.0 + abs(K[i + 1, 1]))
-        m = _clip(ax, ay, m, two_d, ratio[i], -K[i + 1, 0], tol, bx, by)
-        m = _clip(bx, by, m, -two_d, -ratio[i], K[i + 1, 1], tol, ax, ay)
+        m = _clip(ax, ay, m, two_d, ratio[i], offset[i] - K[i + 1, 0], tol, bx, by)
+        m = _clip(bx, by, m, -two_d, -ratio[i], K[i + 1, 1] - offset[i], tol, ax, ay)
         if m == 0:
             break
         lo = ay[0]
@@ -420,7 +421,8 @@ def stages_from_rows(
     return Stages(mode, au, ab, a0, ua, ub, np.asarray(b_lo, float), np.asarray(b_hi, float))
 
 
-def reachability(stages: Stages, delta: np.ndarray, ratio: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+def reachability(stages: Stages, delta: np.ndarray, ratio: np.ndarray | None = None,
+                 offset: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
     """Feasible, reachable and controllable sets of b at every point (SPEC section 8).
 
     Parameters
@@ -428,6 +430,8 @@ def reachability(stages: Stages, delta: np.ndarray, ratio: np.ndarray | None = N
     stages: from :func:`stages_from_rows`.
     delta: [m], (N-1,), s_{j+1} - s_j (0 across a switch).
     ratio: (N-1,), the b jump at corners (default ones).
+    offset: (N-1,), added to b over each stage (default zeros): with it a stage is any
+        affine step ``b_{j+1} = ratio_j b_j + 2 delta_j u_j + offset_j``.
 
     Returns
     -------
@@ -437,7 +441,8 @@ def reachability(stages: Stages, delta: np.ndarray, ratio: np.ndarray | None = N
     n = stages.mode.shape[0]
     delta = np.ascontiguousarray(delta, dtype=float)
     ratio = np.ones(n - 1) if ratio is None else np.ascontiguousarray(ratio, dtype=float)
-    if delta.shape != (n - 1,) or ratio.shape != (n - 1,):
+    offset = np.zeros(n - 1) if offset is None else np.ascontiguousarray(offset, dtype=float)
+    if delta.shape != (n - 1,) or ratio.shape != (n - 1,) or offset.shape != (n - 1,):
         raise SolverError(f"delta and ratio need shape ({n - 1},), got {delta.shape} and {ratio.shape}")
     q = stages.a0.shape[1]
     cap = 2 * (q + 4) + 4
@@ -456,7 +461,7 @@ def reachability(stages: Stages, delta: np.ndarray, ratio: np.ndarray | None = N
     else:
         vx, vy, nv = _polygons(stages.mode, stages.au, stages.ab, stages.a0, stages.ua, stages.ub,
                                stages.b_lo, stages.b_hi, u_box, FORCE_TOL, B_TOL, cap)
-    return kernels["_passes"](vx, vy, nv, delta, ratio, B_TOL)
+    return kernels["_passes"](vx, vy, nv, delta, ratio, offset, B_TOL)
 
 
 # ---------------------------------------------------------------------------
@@ -522,7 +527,16 @@ def band_on_grid(grid: FixedGrid) -> Band:
     moments = [grid.moment[sl] for sl in grid.slices]
     blocked = None if grid.reach_margin is None else grid.reach_margin < -1e-6
     stages = stages_from_rows(grid.rows, moments, grid.b_lo, grid.b_hi, weight, grid.tension_limits, blocked)
-    X, L, K = reachability(stages, grid.delta, grid.ratio)
+    ratio, offset = grid.ratio, None
+    if grid.stage_map is not None:
+        # The LP's exact one-contact steps b_{j+1} = phi b_j + gamma, written on the segment
+        # u = ua + ub b as ratio b + 2 delta u + offset.
+        phi, gamma = grid.stage_map[:, 0], grid.stage_map[:, 1]
+        exact = np.isfinite(phi)
+        ua, ub = stages.ua[:-1], stages.ub[:-1]
+        ratio = np.where(exact, phi - 2.0 * grid.delta * ub, grid.ratio)
+        offset = np.where(exact, gamma - 2.0 * grid.delta * ua, 0.0)
+    X, L, K = reachability(stages, grid.delta, ratio, offset)
     return band_from_sets(grid.s, grid.phase, grid.speed_scale, X, L, K)
 
 

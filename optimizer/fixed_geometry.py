@@ -83,6 +83,25 @@ DEFAULT_POINTS_PER_PHASE = 1000
 MIN_POINTS_PER_PHASE = 3
 #: [-] of the body weight: a row short by less is held (the checker's tolerance, SOLUTION_SCHEMA.md).
 FORCE_TOLERANCE = 1e-6
+#: [-] relative: how closely a grid node holds an apex speed the problem fixes (1e-3 mm/s
+#: at a walking speed). The one-contact stages step the exact phase curve to fourth order
+#: on smooth paths, second on a cubic spline (:func:`_stage_maps`: about 1e-8 relative at
+#: the default grid on ``arc_line``), so a consistent set of apex speeds and switch points
+#: is met; a switch settled onto the grid's own curves (:func:`_settle_switches`) is met
+#: on any grid.
+APEX_SPEED_RTOL = 1e-6
+#: [m] how far the qp may move a switch point the recursion baseline estimated (the
+#: ``switch_window`` of :func:`build_grid`). The baseline's crossings come from phase
+#: curves stepped at epsilon = 1 ms, first order: their speeds are off by about 1e-3
+#: relative, which moves a crossing by 0.005-0.02 mm on ``arc_line`` and ``stairs`` and
+#: 0.15 mm on ``brachiation`` with their apex speeds fixed (curves meeting at a shallower
+#: angle); the window is thirty times that.
+BASELINE_SWITCH_WINDOW = 0.005
+#: Newton steps toward a crossing of two phase curves (quadratic: three are usually enough).
+SWITCH_STEPS = 8
+#: [m] a settled switch this close to a polyline corner is moved just before it, as the
+#: recursion does (optimizer.recursion.CORNER_SNAP, CORNER_SETBACK).
+_CORNER_SNAP, _CORNER_SETBACK = 1e-9, 1e-7
 
 
 # ---------------------------------------------------------------------------
@@ -132,6 +151,11 @@ class FixedGrid:
     corners: the corner jumps.
     reach_margin: [m], (N,), least reach margin of the active contacts (+inf where unset).
     reach_contact: (N,) name of the contact of that margin ("" where unset).
+    stage_map: (N-1, 2), on one contact the exact step of the phase curve over stage j,
+        ``b_{j+1} = stage_map[j, 0] b_j + stage_map[j, 1]`` (:func:`_stage_maps`); NaN
+        on the stages the dynamics above govern (two contacts, corners, switches).
+    apex_pins: (grid index, speed [m/s]) of each apex whose speed the problem fixes; the
+        node holds it to :data:`APEX_SPEED_RTOL`.
     """
 
     problem: Any
@@ -152,6 +176,8 @@ class FixedGrid:
     corners: tuple[CornerJump, ...] = field(default=())
     reach_margin: np.ndarray | None = None
     reach_contact: np.ndarray | None = None
+    stage_map: np.ndarray | None = None
+    apex_pins: tuple[tuple[int, float], ...] = ()
 
     @property
     def n(self) -> int:
@@ -194,6 +220,83 @@ def _switch_points(problem: Any, switch_s: Sequence[float] | None) -> list[float
     return points
 
 
+def _step_curve(grid: FixedGrid, j: int, b: float, forward: bool) -> float:
+    """b after (forward) or before stage j of the grid's one-contact dynamics."""
+    phi, gamma = grid.stage_map[j]
+    if math.isfinite(phi):
+        return phi * b + gamma if forward else (b - gamma) / phi
+    return grid.ratio[j] * b if forward else b / grid.ratio[j]
+
+
+def _switch_step(grid: FixedGrid, k: int) -> float | None:
+    """Newton's step [m] for switch k toward the crossing of its two phases' curves.
+
+    Only where both phases have one contact and an apex of fixed speed (so both curves
+    are fixed); None elsewhere, or where the curves are parallel at the switch.
+    """
+    pins = dict(grid.apex_pins)
+    ends = []
+    for i, forward in ((k, True), (k + 1, False)):
+        sl = grid.slices[i]
+        rows = grid.rows[i]
+        apex = [j for j in pins if sl.start <= j < sl.stop]
+        if rows.two_contacts or not apex:
+            return None
+        j0 = apex[-1] if forward else apex[0]
+        b = (pins[j0] / grid.speed_scale[j0]) ** 2
+        stages = range(j0, sl.stop - 1) if forward else range(j0 - 1, sl.start - 1, -1)
+        for j in stages:
+            b = _step_curve(grid, j, b, forward)
+        end = sl.stop - 1 if forward else sl.start
+        ua, ub, um = (v[end - sl.start] for v in rows.u_single)
+        ends.append((b, 2.0 * (ua + ub * b + um * grid.moment[end])))
+    (b_in, slope_in), (b_out, slope_out) = ends
+    gap = b_in - b_out
+    if abs(gap) <= 1e-14 * max(b_in, b_out):
+        return 0.0
+    if abs(slope_in - slope_out) < 1e-12 * max(abs(slope_in), abs(slope_out), 1.0):
+        return None
+    return -gap / (slope_in - slope_out)
+
+
+def _settle_switches(grid: FixedGrid, given: list[float], grid_points: int | None, speed_cap: float,
+                     window: float) -> FixedGrid:
+    """Move estimated switch points to the crossings of the grid's own phase curves.
+
+    A switch between two one-contact phases whose apex speeds are fixed is over-determined:
+    both curves are fixed, and the motion exists only where they cross. The recursion
+    baseline gives that crossing to its own accuracy; Newton's method on the gap between
+    the two curves at the switch (their slopes are 2 u there) finds it on this grid, and a
+    switch that would move farther than ``window`` from the given value stays where it is
+    (the LP then says whether that point works).
+    """
+    problem = grid.problem
+    corners = [c.s for c in problem.path.corners()] if isinstance(problem.path, Polyline) else []
+    switches = list(given)
+    for _ in range(SWITCH_STEPS):
+        moved = False
+        for k in range(len(switches)):
+            step = _switch_step(grid, k)
+            if step is None or step == 0.0:
+                continue
+            new = switches[k] + step
+            for c in corners:
+                if abs(new - c) < _CORNER_SNAP:
+                    new = c - _CORNER_SETBACK
+            lo = switches[k - 1] if k > 0 else problem.s_start
+            hi = switches[k + 1] if k + 1 < len(switches) else problem.s_stop
+            if abs(new - given[k]) > window or not lo < new < hi:
+                logger.info("switch %d: the phase curves cross %.3g m from %.6g m, outside the %.3g m window",
+                            k, new - given[k], given[k], window)
+                continue
+            moved |= abs(new - switches[k]) > 1e-13
+            switches[k] = float(new)
+        if not moved:
+            break
+        grid = _grid(problem, switches, grid_points, speed_cap)
+    return grid
+
+
 def _moment_on_s(problem: Any, s: np.ndarray) -> np.ndarray:
     mo = problem.moment
     if mo is None:
@@ -206,6 +309,42 @@ def _moment_on_s(problem: Any, s: np.ndarray) -> np.ndarray:
             "SPEC section 8)"
         )
     return np.asarray(mo.value_at(s), dtype=float)
+
+
+def _stage_maps(problem: Any, contacts: Sequence[Any], s: np.ndarray, rows: ForceRows,
+                moment: np.ndarray) -> np.ndarray:
+    """The exact step of a one-contact phase curve over each stage, (n-1, 2) (NaN where s repeats).
+
+    On one contact b = s_dot^2 obeys the linear ODE ``db/ds = 2 u = 2 (ua + ub b + um m)``
+    (SPEC section 4). One classical Runge-Kutta step over [s_j, s_{j+1}], with the
+    closed form at both ends (each point's own side of a corner or blend end) and at the
+    midpoint, is affine in b_j: ``b_{j+1} = phi_j b_j + gamma_j``, fourth order in the
+    spacing. Forward Euler (the two-contact dynamics) is first order, and a first-order
+    curve from a fixed apex cannot meet a neighbour's at the switch point of the exact
+    curves: the discretisation would make every walk with fixed apex speeds infeasible.
+    """
+    d = np.diff(s)
+    out = np.full((d.size, 2), np.nan)
+    j = np.flatnonzero(d > 0)
+    if j.size == 0:
+        return out
+    ua, ub, um = rows.u_single
+    a = 2.0 * (ua + um * moment)
+    c = 2.0 * ub
+    mid = 0.5 * (s[j] + s[j + 1])
+    p, dp, ddp = (np.asarray(v, float).reshape(-1, 2) for v in problem.path.evaluate(mid))
+    ma, mb, mm = phase_rows(p, dp, ddp, contacts, problem.body.mass, problem.body.gravity, mid).u_single
+    am = 2.0 * (ma + mm * _moment_on_s(problem, mid))
+    cm = 2.0 * mb
+    h = d[j]
+    # Each Runge-Kutta stage k = kb b_j + k0, carried as (kb, k0).
+    k1 = (c[j], a[j])
+    k2 = (cm * (1.0 + 0.5 * h * k1[0]), am + 0.5 * h * cm * k1[1])
+    k3 = (cm * (1.0 + 0.5 * h * k2[0]), am + 0.5 * h * cm * k2[1])
+    k4 = (c[j + 1] * (1.0 + h * k3[0]), a[j + 1] + h * c[j + 1] * k3[1])
+    out[j, 0] = 1.0 + h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
+    out[j, 1] = h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
+    return out
 
 
 def _corner_ratio(rule: str, corner: Any, contacts: Sequence[Any]) -> float:
@@ -248,6 +387,7 @@ def build_grid(
     grid_points: int | None = None,
     switch_s: Sequence[float] | None = None,
     speed_cap: float = SPEED_CAP,
+    switch_window: float = 0.0,
 ) -> FixedGrid:
     """Discretise a fixed-geometry problem (SPEC section 8).
 
@@ -258,6 +398,11 @@ def build_grid(
         default :data:`DEFAULT_POINTS_PER_PHASE` per phase.
     switch_s: [m], the switch points, needed where the problem frees them.
     speed_cap: [m/s], the fastest CoM speed considered.
+    switch_window: [m], how far a switch point given as an estimate (the recursion
+        baseline's crossing, where the problem frees the switch points) may move: a
+        switch between two one-contact phases whose apex speeds are both fixed goes
+        to the crossing of their phase curves on this grid, if that lies within the
+        window (:func:`_settle_switches`); 0 keeps every switch where it is given.
 
     Raises
     ------
@@ -271,6 +416,14 @@ def build_grid(
             "motion; use optimizer.tension.motion_tension_interval"
         )
     switches = _switch_points(problem, switch_s)
+    grid = _grid(problem, switches, grid_points, speed_cap)
+    if switch_window > 0.0:
+        grid = _settle_switches(grid, switches, grid_points, speed_cap, switch_window)
+    return grid
+
+
+def _grid(problem: Any, switches: list[float], grid_points: int | None, speed_cap: float) -> FixedGrid:
+    """The grid of :func:`build_grid` on checked switch points."""
     n_phases = len(problem.phases)
     edges = [problem.s_start, *switches, problem.s_stop]
     total = edges[-1] - edges[0]
@@ -306,6 +459,7 @@ def build_grid(
     b_lo_parts, b_hi_parts = [], []
     jumps: list[CornerJump] = []
     reach_m, reach_c = [], []
+    map_parts: list[np.ndarray] = []
     offset = 0
     for i in range(n_phases):
         a, b = edges[i], edges[i + 1]
@@ -343,6 +497,12 @@ def build_grid(
                 ddp[pos] = np.asarray(path.evaluate(max(v - 1e-9, a))[2], float)
         n_i = s_i.shape[0]
         rows.append(phase_rows(p, dp, ddp, contacts, mass, gravity, s_i))
+        if not rows[-1].two_contacts:
+            map_parts.append(_stage_maps(problem, contacts, s_i, rows[-1], _moment_on_s(problem, s_i)))
+        else:
+            map_parts.append(np.full((n_i - 1, 2), np.nan))
+        if i < n_phases - 1:
+            map_parts.append(np.full((1, 2), np.nan))
         slices.append(slice(offset, offset + n_i))
         d = np.diff(s_i)
         r = np.ones(n_i - 1)
@@ -384,6 +544,7 @@ def build_grid(
                 raise SolverError(f"a boundary speed of {speed} m/s is above the speed cap {speed_cap} m/s")
             b_lo[end] = b_hi[end] = b
     phase = np.concatenate(phase_parts)
+    pins = []
     for i, ph in enumerate(problem.phases):
         if ph.apex is None:
             continue
@@ -391,8 +552,14 @@ def build_grid(
         idx = np.flatnonzero((phase == i) & np.isclose(s, s_apex, atol=1e-9, rtol=0))
         if idx.size == 0:
             raise SolverError(f"the apex of phase {ph.name} (s = {s_apex:.4g} m) lies outside the phase")
-        lo, hi = (problem.search.apex_speed if problem.search.apex_speed is not None
-                  else (ph.apex.speed, ph.apex.speed))
+        if problem.search.apex_speed is not None:
+            lo, hi = problem.search.apex_speed
+        else:
+            # A fixed apex speed is met to the accuracy of the discrete phase curves, not
+            # to round-off: exactly, it and a switch point over-determine a one-contact phase.
+            speed = float(ph.apex.speed)
+            lo, hi = speed * (1.0 - APEX_SPEED_RTOL), speed * (1.0 + APEX_SPEED_RTOL)
+            pins += [(int(j), speed) for j in idx]
         for j in idx:
             b_lo[j] = max(b_lo[j], (lo / scale[j]) ** 2) if lo > 0 else 0.0
             b_hi[j] = min(b_hi[j], (hi / scale[j]) ** 2)
@@ -404,6 +571,7 @@ def build_grid(
         slices=tuple(slices), b_lo=b_lo, b_hi=b_hi, switch_s=tuple(switches),
         tension_limits=problem.limits.tension, corners=tuple(jumps),
         reach_margin=np.concatenate(reach_m), reach_contact=np.concatenate(reach_c),
+        stage_map=np.concatenate(map_parts), apex_pins=tuple(pins),
     )
 
 
@@ -502,11 +670,14 @@ def _assemble(grid: FixedGrid, fixed_tension: float | None = None) -> _Program:
     h_hard = np.concatenate([-grid.b_lo, grid.b_hi])
     # equalities: dynamics, then one-contact closed forms, then a fixed tension
     er, ec, ev, eb = [], [], [], []
+    # b_{j+1} = ratio_j b_j + 2 delta_j u_j, or the exact one-contact step where there is one.
     k = np.arange(n - 1)
+    phi = np.full(n - 1, np.nan) if grid.stage_map is None else grid.stage_map[:, 0]
+    exact = np.isfinite(phi)
     er += [k, k, k]
     ec += [n + k + 1, n + k, k]
-    ev += [np.ones(n - 1), -grid.ratio, -2.0 * grid.delta]
-    eb.append(np.zeros(n - 1))
+    ev += [np.ones(n - 1), -np.where(exact, phi, grid.ratio), np.where(exact, 0.0, -2.0 * grid.delta)]
+    eb.append(np.where(exact, grid.stage_map[:, 1], 0.0) if grid.stage_map is not None else np.zeros(n - 1))
     eq = n - 1
     for rows, sl in zip(grid.rows, grid.slices, strict=True):
         if rows.two_contacts:
@@ -867,8 +1038,9 @@ def _fixed_speeds(grid: FixedGrid) -> list[str]:
     """Where the grid fixes the speed (start, end, apex), for a message."""
     out = []
     names = [ph.name for ph in grid.problem.phases]
-    for j in np.flatnonzero(grid.b_lo == grid.b_hi):
-        speed = math.sqrt(grid.b_lo[j]) * grid.speed_scale[j]
+    pins = dict(grid.apex_pins)
+    for j in sorted(set(np.flatnonzero(grid.b_lo == grid.b_hi).tolist()) | set(pins)):
+        speed = pins.get(j, math.sqrt(grid.b_lo[j]) * grid.speed_scale[j])
         where = "the start" if j == 0 else "the end" if j == grid.n - 1 else f"the apex of {names[grid.phase[j]]}"
         out.append(f"{where} (s = {grid.s[j]:.4g} m, {speed:.3g} m/s)")
     return out
@@ -925,6 +1097,7 @@ def solve_fixed_geometry(
     backend: str | None = None,
     switch_s: Sequence[float] | None = None,
     with_band: bool = True,
+    switch_window: float = 0.0,
 ) -> Solution:
     """Solve the fixed-geometry LP/QP of a problem (SPEC section 8); solver "qp".
 
@@ -943,6 +1116,9 @@ def solve_fixed_geometry(
     backend: ``"clarabel"`` or ``"osqp"``; default Clarabel for LPs, OSQP for QPs.
     switch_s: [m], switch points, required where ``[search] switch_points`` frees them.
     with_band: also compute the feasible band on the same grid (``solution.band``).
+    switch_window: [m], how far ``switch_s``, an estimate, may move to where two fixed
+        phase curves cross (:func:`build_grid`); :data:`BASELINE_SWITCH_WINDOW` for the
+        recursion baseline's crossings.
 
     Returns
     -------
@@ -965,7 +1141,7 @@ def solve_fixed_geometry(
     if objective not in OBJECTIVES:
         raise SolverError(f"unknown objective {objective!r}; known: {', '.join(OBJECTIVES)}")
     start = time.perf_counter()
-    grid = build_grid(problem, grid_points, switch_s)
+    grid = build_grid(problem, grid_points, switch_s, switch_window=switch_window)
     sol = solve_on_grid(grid, objective, backend, with_band)
     if grid_points is None:
         # First order in the spacing: where the samples' time integration misses the
@@ -974,9 +1150,12 @@ def solve_fixed_geometry(
             if not _kinematics_failed(sol):
                 break
             logger.info("kinematics off on %d points; solving again on %dx the grid", grid.n, factor)
-            grid = build_grid(problem, factor * DEFAULT_POINTS_PER_PHASE * len(problem.phases), switch_s)
+            grid = build_grid(problem, factor * DEFAULT_POINTS_PER_PHASE * len(problem.phases), switch_s,
+                              switch_window=switch_window)
             sol = solve_on_grid(grid, objective, backend, with_band)
     sol.solve["wall_time_s"] = time.perf_counter() - start
+    if switch_s is not None and switch_window > 0.0:
+        sol.solve["switch_s_given"] = [float(v) for v in switch_s]
     return sol
 
 
@@ -1145,10 +1324,11 @@ def _not_found(prog: _Program, res: BackendResult) -> Solution:
         if fixed and res.status == Status.INFEASIBLE:
             # With one contact the dynamics fix u by b: fixed speeds at several places
             # (start, apex, end) may be out of reach of each other whatever the forces.
-            free = dataclasses.replace(prog.grid, b_lo=np.where(prog.grid.b_lo == prog.grid.b_hi, 0.0,
-                                                                prog.grid.b_lo),
-                                       b_hi=np.where(prog.grid.b_lo == prog.grid.b_hi, SPEED_CAP**2 /
-                                                     prog.grid.speed_scale**2, prog.grid.b_hi))
+            grid = prog.grid
+            fixed_at = grid.b_lo == grid.b_hi
+            fixed_at[[j for j, _ in grid.apex_pins]] = True
+            free = dataclasses.replace(grid, b_lo=np.where(fixed_at, 0.0, grid.b_lo),
+                                       b_hi=np.where(fixed_at, SPEED_CAP**2 / grid.speed_scale**2, grid.b_hi))
             x, short, what = _elastic(_assemble(free), "clarabel")
             tail = (f"even without them: {what}" if x is not None and short > FORCE_TOLERANCE * prog.weight
                     else "without them a motion exists")
@@ -1170,6 +1350,7 @@ def max_margin(
     grid_points: int | None = None,
     switch_s: Sequence[float] | None = None,
     backend: str = "clarabel",
+    switch_window: float = 0.0,
 ) -> tuple[float, str, Status]:
     """The largest worst margin [N] of any motion along the fixed geometry (an LP).
 
@@ -1182,7 +1363,7 @@ def max_margin(
     -------
     (margin [N], the binding row "contact:row@s" (largest multiplier), status).
     """
-    grid = build_grid(problem, grid_points, switch_s)
+    grid = build_grid(problem, grid_points, switch_s, switch_window=switch_window)
     prog = _assemble(grid, fixed_tension=tension)
     m = prog.G_soft.shape[0]
     rows_extra = []
@@ -1203,6 +1384,11 @@ def max_margin(
     q[-1] = -1.0
     res = _run_backend(backend, None, q, G, h, A, prog.beq)
     if res.x is None or res.status != Status.OPTIMAL:
+        fixed = _fixed_speeds(grid)
+        if res.status == Status.INFEASIBLE and fixed:
+            # Every force row may go short by any margin: only the fixed speeds can clash.
+            return (math.nan, f"the speeds fixed at {', '.join(fixed)} cannot all be met with switch points "
+                    f"{', '.join(f'{v:.6g}' for v in grid.switch_s)} m", Status.INFEASIBLE)
         return math.nan, f"backend {res.raw}", res.status
     delta = float(res.x[-1]) * prog.weight
     reach = _reach_failure(grid)

@@ -68,13 +68,18 @@ def _qp(problem: Problem, args: argparse.Namespace) -> SolveOutput:
         objective = {"effort": "effort", "tension": "tension"}.get(problem.objective.kind, "feasibility")
         if objective == "tension" and problem.motion is None:
             objective = "feasibility"
+    from optimizer.fixed_geometry import BASELINE_SWITCH_WINDOW
+
     switch_s = getattr(args, "switch_s", None)
     free = problem.search.switch_points and problem.motion is None
+    window = 0.0
     if free and switch_s is None:
+        # The baseline's crossings are estimates: the qp may settle them onto its own curves.
         switch_s = _baseline_switch_points(problem)
+        window = BASELINE_SWITCH_WINDOW
         log.info("switch points from the recursion baseline: %s", switch_s)
     solution = solve_fixed_geometry(problem, objective=objective, grid_points=getattr(args, "grid_points", None),
-                                    switch_s=switch_s if free else None)
+                                    switch_s=switch_s if free else None, switch_window=window)
     return SolveOutput(solution)
 
 

@@ -332,8 +332,11 @@ def evaluate_task(task: Task) -> list[dict[str, Any]]:
         else:
             from optimizer.fixed_geometry import max_margin
 
+            # Where the problem frees the switch points, the given ones are estimates: a switch
+            # between two fixed phase curves (fixed apex speeds) goes to where they cross.
+            window = math.inf if problem.search.switch_points else 0.0
             for key, t in zip(task.keys, task.tensions, strict=True):
-                mg, binding, status = max_margin(problem, t, task.grid_points, task.switch_s)
+                mg, binding, status = max_margin(problem, t, task.grid_points, task.switch_s, switch_window=window)
                 feasible = bool(math.isfinite(mg) and mg >= -tol and status.value == "optimal")
                 out.append(_cell(key, t, feasible, mg, binding, "feasible" if feasible else status.value, math.inf))
     except McsynthError as exc:

@@ -111,8 +111,9 @@ def test_band_contains_the_recursion_baseline(leap):
 def test_one_contact_band_is_the_orbital_energy_curve():
     """Inverted pendulum on a level path (SPEC section 4): v^2 - (g/h)(x - c)^2 is constant.
 
-    With the start speed fixed, a one-contact phase has no freedom: the band is
-    one curve, the explicit Euler solution in s, first order in the spacing.
+    With the start speed fixed, a one-contact phase has no freedom: the band is one curve.
+    Its steps are the grid's Runge-Kutta steps (those of the LP), exact here, where
+    db/ds = 2 (g/h)(x - c) is linear in s; forward Euler was first order in the spacing.
     """
     h, c, v0 = 1.0, 0.0, 1.2
     d = {
@@ -123,16 +124,12 @@ def test_one_contact_band_is_the_orbital_energy_curve():
         "start": {"s": 0.0, "speed": v0},
     }
     problem = problem_from_dict(d)
-    errors = []
-    for n in (200, 400, 800):
+    for n in (20, 200):
         band = band_on_grid(build_grid(problem, n))
         x = -0.3 + band.s
         exact = np.sqrt(v0**2 + 9.81 / h * ((x - c) ** 2 - 0.09))
         np.testing.assert_allclose(band.speed_lo, band.speed_hi, rtol=1e-9)
-        errors.append(float(np.max(np.abs(band.speed_hi - exact))))
-    assert errors[0] < 0.02
-    assert errors[0] / errors[1] == pytest.approx(2.0, rel=0.1)
-    assert errors[1] / errors[2] == pytest.approx(2.0, rel=0.1)
+        np.testing.assert_allclose(band.speed_hi, exact, rtol=1e-10)
 
 
 def test_infeasible_geometry_gives_an_empty_band(leap):

@@ -280,3 +280,94 @@ def test_one_contact_speeds_that_cannot_all_be_met():
     assert free.status == Status.FEASIBLE
     # orbital energy: the end speed equals the start speed on this symmetric path, to first order
     assert np.hypot(free.samples.xd[-1], free.samples.zd[-1]) == pytest.approx(1.2, rel=0.01)
+
+
+# --------------------------------------------------------------------------- fixed apex speeds
+
+
+def _fixed_apex(name: str):
+    """A shipped walk with its apex speeds fixed (the ``[search] apex_speed`` bounds removed)."""
+    problem = load_problem(name)
+    raw = {k: v for k, v in problem.raw.items()}
+    raw["search"] = {k: v for k, v in raw.get("search", {}).items() if k != "apex_speed"}
+    return problem_from_dict(raw, problem.source)
+
+
+@pytest.mark.parametrize("name", ["arc_line", "brachiation"])
+def test_fixed_apex_walk_agrees_with_the_converged_recursion(name):
+    """Two one-contact phases with fixed apex speeds fix both phase curves: the switch lies where
+    they cross. The qp settles the baseline's estimate onto its own (fourth-order) curves, and its
+    transition agrees with the recursion's, whose first-order error shrinks tenfold with epsilon."""
+    from optimizer.fixed_geometry import BASELINE_SWITCH_WINDOW
+    from optimizer.recursion import plan
+
+    problem = _fixed_apex(name) if name == "brachiation" else load_problem(name)
+    coarse = plan(problem).solution
+    switch = [tr["s"] for tr in coarse.transitions]
+    sol = solve_fixed_geometry(problem, "feasibility", switch_s=switch, switch_window=BASELINE_SWITCH_WINDOW,
+                               with_band=False)
+    assert sol.status == Status.FEASIBLE, sol.message
+    assert sol.check().passed
+    # the apex nodes hold their speeds
+    speed = np.hypot(sol.samples.xd, sol.samples.zd)
+    for i, ph in enumerate(problem.phases):
+        j = int(np.argmin(np.abs(sol.samples.s - problem.apex_s(i)) + 10.0 * (sol.samples.phase != i)))
+        assert speed[j] == pytest.approx(ph.apex.speed, rel=2e-6)
+    fine = plan(problem, epsilon=1e-4).solution
+    for tq, tc, tf in zip(sol.transitions, coarse.transitions, fine.transitions, strict=True):
+        err_coarse, err_fine = abs(tc["speed"] - tq["speed"]), abs(tf["speed"] - tq["speed"])
+        assert err_fine < 3e-4 * tq["speed"]
+        assert 5.0 < err_coarse / err_fine < 20.0  # first order in epsilon, toward the qp's value
+        assert tq["s"] == pytest.approx(tf["s"], abs=5e-5)
+    assert sol.metrics["duration_s"] == pytest.approx(fine.metrics["duration_s"], rel=1e-3)
+
+
+def test_fixed_apex_speeds_with_a_wrong_switch_are_infeasible_and_say_so():
+    """Held exactly where given (no window), a switch 4 cm from the crossing cannot be met."""
+    problem = load_problem("arc_line")
+    sol = solve_fixed_geometry(problem, "feasibility", switch_s=[0.45], with_band=False)
+    assert sol.status == Status.INFEASIBLE
+    assert "the apex of arc_step (s = 0.3048 m, 0.6 m/s), the apex of line_step" in sol.message
+    margin, binding, status = max_margin(problem, None, None, [0.45])
+    assert status == Status.INFEASIBLE and math.isnan(margin)
+    assert binding.startswith("the speeds fixed at the apex of arc_step") and "0.45 m" in binding
+
+
+def test_one_contact_stage_maps_are_fourth_order():
+    """The one-contact stages step the phase curve by Runge-Kutta: on a smooth path (an arc, a
+    leg swinging about a foot off its centre) halving the spacing cuts the speed reached from a
+    fixed apex about sixteenfold (forward Euler: twofold)."""
+    from optimizer.fixed_geometry import _step_curve
+
+    d = {
+        "name": "swing_leg", "description": "one foot below an arc", "body": {"mass": 70.0},
+        "path": {"kind": "arc", "center": [0.0, 0.0], "radius": 1.0, "angles_deg": [115.0, 65.0]},
+        "contacts": {"foot": {"position": [0.1, 0.0], "normal": [0.0, 1.0], "mu": 1.0}},
+        "phases": [{"name": "stance", "contacts": ["foot"], "apex": {"x": -0.2, "speed": 0.5}}],
+    }
+    problem = problem_from_dict(d)
+
+    def end_speed(points):
+        grid = build_grid(problem, points)
+        ((j0, speed),) = grid.apex_pins
+        b = (speed / grid.speed_scale[j0]) ** 2
+        for j in range(j0, grid.n - 1):
+            b = _step_curve(grid, j, b, True)
+        return math.sqrt(b) * grid.speed_scale[-1]
+
+    ref = end_speed(3200)
+    e1, e2 = abs(end_speed(20) - ref), abs(end_speed(40) - ref)
+    assert e1 > 1e-12 and 12.0 < e1 / e2 < 20.0
+
+
+def test_sweep_over_an_apex_speed_is_feasible_where_the_curves_cross():
+    """A sweep cell of a problem that frees its switch points settles the given estimate onto the
+    crossing: every apex speed of the line step gives a finite margin (the qp used to say
+    'backend PrimalInfeasible' on every cell, the file's own value included)."""
+    from optimizer.sweep import apply_params
+
+    problem = load_problem("arc_line")
+    for v in (0.1, 0.45, 1.0):
+        cell = apply_params(problem, {"phases[1].apex.speed": v})
+        margin, binding, status = max_margin(cell, None, 600, [0.4906], switch_window=math.inf)
+        assert status == Status.OPTIMAL and margin > 0.0, (v, binding)
