@@ -647,7 +647,7 @@ class _Rule:
 
 
 class StanceRule(_Rule):
-    """Walking pose rule (App. A, for :func:`human_walker`), one foot contact per phase.
+    """Walking pose rule (App. A, for :func:`human_walker`), one foot contact per phase, or two.
 
     - The trunk is upright and the arms hang still (the thesis's walking subject moved
       them little, App. A).
@@ -657,6 +657,8 @@ class StanceRule(_Rule):
       ``smoothstep((s - s_start)/(s_end - s_start))``, lifted by ``lift`` [m] times
       ``sin(pi w)``. Knees bend forward (towards the direction of travel). So each foot is
       at rest at both ends of its swing and the angles are C2 across a step change.
+    - A phase with two supports (a wedge between a ladder and a board) plants leg ``a`` on
+      the first and leg ``b`` on the second.
     - The hip is placed so that the chain's CoM is the planned CoM (:class:`Pose`); a leg
       that cannot reach (the point-foot plan's long legs at step changes) points at its
       foothold and falls short by ``Pose.shortfall``.
@@ -676,8 +678,11 @@ class StanceRule(_Rule):
                  lift: float = 0.05) -> None:
         super().__init__(chain, path, layouts)
         for k, lay in enumerate(self.layouts):
+            if len(lay.supports) == 2:
+                continue
             if len(lay.supports) != 1 or lay.previous is None or lay.next is None:
-                raise ProblemError(f"layouts[{k}]", "a walking phase needs one support and previous/next footholds")
+                raise ProblemError(f"layouts[{k}]", "a stance phase needs one support and previous/next footholds, "
+                                                    "or two supports")
         self.forward = 1.0 if forward >= 0 else -1.0
         self.lift = float(lift)
         c = chain.segments
@@ -699,8 +704,11 @@ class StanceRule(_Rule):
         com = _path_points(self.path, s_arr)
         n = len(s_arr)
         stance = np.broadcast_to(lay.supports[0], (n, 2))
-        swing = self.swing_target(s_arr, k)
-        feet = {"a": stance, "b": swing} if lay.limb == 0 else {"a": swing, "b": stance}
+        if len(lay.supports) == 2:
+            feet = {"a": stance, "b": np.broadcast_to(lay.supports[1], (n, 2))}
+        else:
+            swing = self.swing_target(s_arr, k)
+            feet = {"a": stance, "b": swing} if lay.limb == 0 else {"a": swing, "b": stance}
         ix = self.idx
         bend = -self.forward  # knee forward for a leg pointing down
 

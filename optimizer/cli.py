@@ -63,7 +63,7 @@ def _cmd_solve(args: argparse.Namespace) -> int:
 
     started = time.perf_counter()
     # first of all: the figure workers import matplotlib while this process loads and solves
-    with FigurePool(DEFAULT_WORKERS if spawn_is_safe() else 0) as pool:
+    with FigurePool(DEFAULT_WORKERS if spawn_is_safe() and args.figures else 0) as pool:
         import numpy as np
 
         from optimizer.output import check_out, write_result
@@ -85,8 +85,9 @@ def _cmd_solve(args: argparse.Namespace) -> int:
             ref = np.loadtxt(problem.objective.reference, delimiter=",", skiprows=1, ndmin=2)
             curves.append({"label": "fit reference", "s": ref[:, 0], "speed": ref[:, 1]})
         figures = pool.figures(
-            solution, baseline=output.baseline, tension_limits=problem.limits.tension, curves=curves
-        ) if len(solution.samples.t) else {}
+            solution, baseline=output.baseline, tension_limits=problem.limits.tension, curves=curves,
+            animation_speed=args.speed,
+        ) if len(solution.samples.t) and args.figures else {}
         _progress(args, f"writing {out} ...")
         write_result(out, solution, figures, extra_files=output.files)
     print(_summary(solution, report, out, time.perf_counter() - started))
@@ -179,6 +180,14 @@ def _float_list(text: str) -> list[float]:
     return values
 
 
+def add_figure_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--no-figures`` and ``--speed`` (the animation's playback speed)."""
+    parser.add_argument("--no-figures", dest="figures", action="store_false",
+                        help="write solution.json only: no figures, animation or report page")
+    parser.add_argument("--speed", type=_positive, default=1.0, metavar="FACTOR",
+                        help="playback speed of the animation as a multiple of real time (default 1)")
+
+
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     """The parser; verbs that live in their own modules are configured only when ``command``
     names them (or is None), so that starting one verb does not import the others."""
@@ -195,6 +204,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
             p.add_argument("problem", help="a shipped problem name (see `mcsynth list`) or a TOML path")
             p.add_argument("--solver", choices=list(SOLVERS), help="which solver (default: the best available)")
             p.add_argument("--out", help="result folder (default results/<problem>/<solver>)")
+            add_figure_arguments(p)
             p.add_argument("--epsilon", type=_positive, help="[s] recursion time step (overrides [baseline])")
             p.add_argument("--rule", choices=["fastest", "least_effort"], help="recursion two-contact rule")
             p.add_argument("--tolerance", type=_positive, help="NLP: IPOPT tolerance (overrides [solver])")

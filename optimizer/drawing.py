@@ -37,16 +37,20 @@ DEFAULT_WORKERS = 2
 
 def _warm() -> int:
     """Import the plotting stack (run once in each worker, while the solver works)."""
+    import optimizer.animation  # noqa: F401
+    import optimizer.moments  # noqa: F401  (the stick figure's pose rules)
     import optimizer.plots  # noqa: F401
 
     return os.getpid()
 
 
 def _draw(name: str, path: str, solution: Solution, baseline: Solution | None,
-          tension_limits: tuple[float, float] | None, curves: Sequence[dict] | None) -> str:
+          tension_limits: tuple[float, float] | None, curves: Sequence[dict] | None,
+          animation_speed: float = 1.0) -> str:
     from optimizer.plots import standard_figures
 
-    standard_figures(solution, baseline=baseline, tension_limits=tension_limits, curves=curves)[name](Path(path))
+    standard_figures(solution, baseline=baseline, tension_limits=tension_limits, curves=curves,
+                     animation_speed=animation_speed)[name](Path(path))
     return name
 
 
@@ -208,10 +212,10 @@ class FigurePool:
 
     def figures(self, solution: Solution, baseline: Solution | None = None,
                 tension_limits: tuple[float, float] | None = None,
-                curves: Sequence[dict] | None = None) -> dict:
+                curves: Sequence[dict] | None = None, animation_speed: float = 1.0) -> dict:
         """Writers of the standard figures of ``solution`` (the names and content of
         :func:`optimizer.plots.standard_figures`), drawn by the pool's workers."""
-        job = (solution, baseline, tension_limits, [dict(c) for c in curves] if curves else None)
+        job = (solution, baseline, tension_limits, [dict(c) for c in curves] if curves else None, animation_speed)
 
         def writer(name: str):
             def write(path: Path) -> PendingFigure:
@@ -250,11 +254,13 @@ class PendingFigure:
 
 
 def figure_names(solution: Solution) -> list[str]:
-    """The files of a solve's standard figures: the tension figure only where the solution
-    has a tension."""
+    """The files of a solve's standard figures: the animation first (the longest to draw, so
+    it starts first), the tension figure only where the solution has a tension."""
     import numpy as np
 
-    names = ["phase_portrait.png", "path.png", "forces.png", "trajectories.png"]
+    from optimizer.animation import animation_name
+
+    names = [animation_name(), "phase_portrait.png", "path.png", "forces.png", "trajectories.png"]
     if np.isfinite(np.asarray(solution.samples.tension, float)).any():
         names.append("tension.png")
     return names

@@ -1,5 +1,6 @@
 """Figures of a Solution (SPEC section 12): phase portrait, path with contacts and
-cones, reaction forces against their cone limits, tension, time trajectories.
+cones, reaction forces against their cone limits, tension, time trajectories, and the
+animation of the motion (:mod:`optimizer.animation`).
 
 Every function takes Solutions (and optional overlays) and writes one PNG; axes
 carry units. Matplotlib runs on the Agg backend: no screen is needed.
@@ -19,17 +20,11 @@ import numpy as np  # noqa: E402
 
 from models.contacts import Contact  # noqa: E402
 from models.paths import path_from_dict  # noqa: E402
+from optimizer.animation import signed_speed, write_animation  # noqa: E402
 from optimizer.drawing import figure_names  # noqa: E402
 from optimizer.solution import Solution  # noqa: E402
 
 _COLOURS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-
-
-def _speed(sol: Solution) -> np.ndarray:
-    smp = sol.samples
-    sign = np.sign(np.gradient(smp.s)) if len(smp.s) > 1 else np.ones(1)
-    sign[sign == 0] = 1.0
-    return np.hypot(smp.xd, smp.zd) * sign
 
 
 def _phase_spans(ax, sol: Solution, axis: str = "t") -> None:
@@ -69,7 +64,7 @@ def phase_portrait(
     labels = labels or [s.solver for s in solutions]
     for j, (sol, label) in enumerate(zip(solutions, labels, strict=True)):
         smp = sol.samples
-        speed = _speed(sol)
+        speed = signed_speed(sol)
         style = "-" if j == 0 else "--"
         for k, ph in enumerate(sol.phases):
             m = smp.phase == k
@@ -201,11 +196,16 @@ def trajectories(path: Path, solutions: Sequence[Solution], labels: Sequence[str
 
 def standard_figures(sol: Solution, baseline: Solution | None = None,
                      tension_limits: tuple[float, float] | None = None,
-                     curves: Sequence[dict] | None = None) -> dict:
-    """The figure writers every solve produces, for :func:`optimizer.output.write_result`."""
+                     curves: Sequence[dict] | None = None, animation_speed: float = 1.0) -> dict:
+    """The figure writers every solve produces, for :func:`optimizer.output.write_result`.
+
+    ``animation_speed``: playback speed of the animation, a multiple of real time.
+    """
     sols = [sol] + ([baseline] if baseline is not None else [])
     labels = [sol.solver] + ([f"{baseline.solver} (baseline)"] if baseline is not None else [])
     writers = {
+        "animation.gif": lambda p: write_animation(p, sol, speed=animation_speed),
+        "animation.mp4": lambda p: write_animation(p, sol, speed=animation_speed),
         "phase_portrait.png": lambda p: phase_portrait(p, sols, labels, band=sol.band, curves=curves),
         "path.png": lambda p: path_and_contacts(p, sol),
         "forces.png": lambda p: forces(p, sol),

@@ -68,6 +68,25 @@ def test_solve_writes_a_checked_result_folder(tmp_path):
     assert main(["check-solution", str(out / "solution.json")]) == 0
 
 
+def test_no_figures_writes_the_solution_alone_and_speed_sets_the_animation(tmp_path):
+    from PIL import Image
+
+    assert main(["solve", "arc_line", "--solver", "recursion", "--out", str(tmp_path / "bare"), "--no-figures"]) == 0
+    assert [p.name for p in (tmp_path / "bare").iterdir()] == ["solution.json"]
+    frames = {}
+    for speed in ("1", "2"):
+        out = tmp_path / f"x{speed}"
+        assert main(["solve", "arc_line", "--solver", "recursion", "--out", str(out), "--speed", speed]) == 0
+        with Image.open(out / "animation.gif") as gif:
+            frames[speed] = gif.n_frames
+    duration = json.loads((tmp_path / "bare" / "solution.json").read_text())["metrics"]["duration_s"]
+    # 20 frames a second of animation, and one more for the end
+    assert frames["1"] - 2 <= 20 * duration <= frames["1"]
+    assert frames["2"] - 2 <= 10 * duration <= frames["2"]
+    res = run("solve", "arc_line", "--speed", "0")
+    assert res.returncode == 2 and "--speed" in res.stderr
+
+
 def test_check_solution_fails_on_a_corrupted_file(tmp_path, capsys):
     out = tmp_path / "arc"
     assert main(["solve", "arc_line", "--solver", "recursion", "--out", str(out)]) == 0

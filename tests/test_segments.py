@@ -233,6 +233,21 @@ def test_stance_rule_places_the_chain_on_the_planned_com_and_the_foot_on_its_hol
     assert rule.swing_target([0.0, 0.6], 0) == pytest.approx(np.array([[-0.45, 0.0], [0.75, 0.0]]))
 
 
+def test_stance_rule_plants_both_feet_of_a_wedged_stance():
+    """A two-support phase (the leap's rung and board): leg a on the first support, leg b on
+    the second, the chain's CoM on the planned CoM."""
+    path = Polyline([[0.40, 0.95], [0.50, 1.05]])
+    chain = human_walker(M, H)
+    supports = np.array([[0.85, 0.30], [0.0, 0.45]])
+    rule = StanceRule(chain, path, [PhaseLayout(0.0, 0.14, supports)])
+    pose = rule.pose(np.linspace(0.0, 0.14, 5), 0)
+    assert pose.com_error.max() < 1e-8
+    ends = chain.joint_points(pose.theta, pose.root)[1]
+    for side, support in zip("ab", supports, strict=True):
+        assert pose.shortfall[f"leg_{side}"] == pytest.approx(np.zeros(5), abs=1e-12)
+        assert ends[:, chain.index(f"shank_{side}")] == pytest.approx(np.tile(support, (5, 1)), abs=1e-9)
+
+
 def test_hanging_rule_hangs_on_the_hold_line():
     path = Polyline([[-0.3, 1.2], [0.3, 1.2]])
     chain = human_hanger(M, H)
