@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from optimizer.cli import main
+from optimizer.output import MARKER
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -72,7 +73,7 @@ def test_no_figures_writes_the_solution_alone_and_speed_sets_the_animation(tmp_p
     from PIL import Image
 
     assert main(["solve", "arc_line", "--solver", "recursion", "--out", str(tmp_path / "bare"), "--no-figures"]) == 0
-    assert [p.name for p in (tmp_path / "bare").iterdir()] == ["solution.json"]
+    assert sorted(p.name for p in (tmp_path / "bare").iterdir()) == sorted([MARKER, "solution.json"])
     frames = {}
     for speed in ("1", "2"):
         out = tmp_path / f"x{speed}"
