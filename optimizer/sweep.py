@@ -1,4 +1,4 @@
-"""Feasibility maps over tension and problem parameters (SPEC section 8; issue 5).
+"""Feasibility maps over tension and problem parameters (SPEC section 8; issues 5, 15).
 
 ``mcsynth sweep PROBLEM --tension LO:HI:STEP [--param NAME=LO:HI:STEP ...]``
 evaluates a grid of cells, one per combination of a tension value and of the
@@ -6,7 +6,7 @@ swept problem fields (``contacts.board.mu``, ``body.mass``,
 ``contacts.board.position[0]``, ``phases[1].apex.speed`` ...). A cell records
 whether the maneuver is feasible, its margin (the smallest cone or bound
 margin over the motion, negative where infeasible) and the constraint that
-sets it, "contact:row@t".
+sets it, "contact:row@t" (columns: :mod:`optimizer.sweep_store`).
 
 How a cell is evaluated:
 
@@ -14,62 +14,84 @@ How a cell is evaluated:
   the motion is affine in the tension (constant, or a profile scaled by the
   swept value), so one lower envelope of lines answers every tension value of
   a parameter combination at once (:func:`optimizer.tension.motion_lines`,
-  :func:`optimizer.tension.lower_envelope`): about 10^4 cells in well under
-  0.1 s;
+  :func:`optimizer.tension.lower_envelope`): about a microsecond a cell;
 * a free motion with fixed switch points: the fixed-geometry LP with the
   tension held at the cell's value, maximising the worst margin
-  (:func:`optimizer.fixed_geometry.max_margin`).
+  (:func:`optimizer.fixed_geometry.max_margin`): milliseconds a cell.
 
-Storage and scale: every cell is keyed by a hash of the problem, its
-parameters and the code version, and is written once into one SQLite file
-(``cells.sqlite`` in the output folder), each batch of results in one
-transaction: a killed worker or driver loses nothing, and a rerun with the same
-arguments computes only the missing cells. ``cells.csv`` and ``cells.json``
-are exported from the store, with heat maps. Cells run on a local process pool
-(``--workers``), or on an existing Dask cluster with ``--scheduler ADDRESS``
-(Dask is imported only then: it is the optional "dist" extra).
+Scale: the cells of one parameter combination (a *group*, keyed by a hash of
+the problem, its parameters, the evaluation settings and the code version)
+travel as numpy columns, never as one object a cell. Tasks are made lazily
+from the store's answer to "which tension values of this group are there?",
+run in this process, on a local process pool (``--workers``) or on a Dask
+cluster (``--scheduler ADDRESS``; :mod:`optimizer.executor`), and each result
+is committed to ``cells.sqlite`` in one transaction as it arrives: a killed
+worker or driver loses nothing committed, and a rerun computes only what is
+missing. The exports stream from the store in sweep order: ``cells.parquet``
+for large sweeps, ``cells.csv`` for small ones, ``cells.json`` for the
+smallest or on request (``--format``), the heat maps from a reduced grid
+(:mod:`optimizer.sweep_figures`), and ``sweep.json``, the manifest naming
+every file of the folder. A rerun writes the folder whole: files of an
+earlier sweep there that this one does not write are removed.
+
+Reading a sweep back: :func:`optimizer.sweep_store.read_cells` /
+:func:`optimizer.sweep_store.iter_cells` (numpy arrays by column, a batch at a
+time), or the Parquet/CSV file with any table library.
 """
 
 from __future__ import annotations
 
 import argparse
-import concurrent.futures as cf
-import contextlib
 import csv
 import hashlib
-import io
 import itertools
 import json
 import logging
 import math
-import multiprocessing
 import os
 import pathlib
 import re
-import sqlite3
 import sys
-import tempfile
 import time
-from collections import deque
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from models.errors import McsynthError, ProblemError, SolverError
-from optimizer.files import make_plain
+from optimizer.executor import connect, run_tasks
 from optimizer.output import check_out, mark
+from optimizer.sweep_store import (
+    CELL_COLUMNS,
+    DB_FILE,
+    FORMAT_FILES,
+    MANIFEST,
+    CellBatch,
+    CellStore,
+    commit_sinks,
+    discard_sinks,
+    open_sinks,
+    read_cells,
+    record_batch,
+)
 
 logger = logging.getLogger(__name__)
 
-DB_FILE = "cells.sqlite"
-#: Cells of one parameter combination evaluated by one task (one envelope, one commit).
-CHUNK = 4096
+__all__ = ["DB_FILE", "CELL_COLUMNS", "Axis", "SweepSpec", "SweepResult", "run_sweep", "read_cells", "evaluate_task"]
+
+#: Cells a task of a prescribed motion evaluates (one envelope per parameter combination).
+CHUNK = 65536
 #: Cells per task for problems solved by an LP per cell.
 LP_CHUNK = 8
-#: Times a broken process pool is rebuilt before the sweep gives up.
-MAX_POOL_RESTARTS = 5
+#: Parameter combinations one task may carry.
+MAX_PARTS = 64
+#: Cells the export reads from the store at a time.
+EXPORT_ROWS = 1 << 17
+#: ``--format auto``: Parquet above this many cells, else CSV ...
+PARQUET_ABOVE = 100_000
+#: ... and JSON too up to this many.
+JSON_UP_TO = 10_000
 #: Source files whose text defines the "code version" of a cell.
 _CODE_FILES = (
     "models/contacts.py", "models/force_rows.py", "models/multicontact.py", "models/paths.py",
@@ -79,6 +101,9 @@ _CODE_FILES = (
 _UNITS = {"mu": "-", "mass": "kg", "gravity": "m/s^2", "normal_angle_deg": "deg", "speed": "m/s",
           "position": "m", "f_min": "N", "f_max": "N", "max_reach": "m", "tension": "N", "s": "m",
           "value": "N m", "amplitude": "m", "period": "s", "center_s": "m", "corner_radius": "m"}
+#: Files a sweep writes besides the store (a rerun removes the ones it does not write again).
+_OUTPUT_NAMES = re.compile(r"^(cells\.(csv|json|parquet)|heatmap(_.*)?\.png|tension_band\.png|tension_interval\.json"
+                           r"|sweep\.json)$")
 
 
 # ---------------------------------------------------------------------------
@@ -101,9 +126,34 @@ class Axis:
     step: float
 
     @property
+    def size(self) -> int:
+        return int(math.floor((self.hi - self.lo) / self.step * (1 + 1e-12) + 1e-9)) + 1
+
+    @property
     def values(self) -> np.ndarray:
-        n = int(math.floor((self.hi - self.lo) / self.step * (1 + 1e-12) + 1e-9)) + 1
-        return np.array([float(f"{self.lo + i * self.step:.12g}") for i in range(n)])
+        """Every value (see :meth:`window`)."""
+        return self.window(0, self.size)
+
+    def window(self, start: int, stop: int) -> np.ndarray:
+        """Values ``start`` to ``stop - 1``: lo + i step, each the double nearest its decimal
+        value where lo and step have at most 12 significant digits (0.1:0.3:0.1 gives 0.1,
+        0.2 and 0.3 as typed), so that two sweeps name a value by the same double."""
+        i = np.arange(start, min(stop, self.size), dtype=np.int64)
+        for d in range(13):
+            scale = 10.0**d
+            a, b = round(self.lo * scale), round(self.step * scale)
+            exact = abs(a - self.lo * scale) <= 1e-13 * max(1.0, abs(a)) and abs(b - self.step * scale) <= 1e-13 * b
+            if b > 0 and exact and abs(a) + b * self.size < 2**53:
+                # integers and one correctly rounded division: float("0.3") for 3 / 10
+                return (a + i * b) / scale
+        raw = self.lo + i * self.step
+        mag = max(abs(self.lo), abs(self.hi), 1e-300)
+        return np.round(raw, max(0, 11 - int(math.floor(math.log10(mag)))))
+
+    def windows(self, rows: int) -> Iterator[tuple[int, np.ndarray]]:
+        """(first index, values) of consecutive windows of at most ``rows`` values."""
+        for start in range(0, self.size, rows):
+            yield start, self.window(start, start + rows)
 
 
 def parse_range(text: str, where: str) -> tuple[float, float, float]:
@@ -265,21 +315,14 @@ def problem_hash(problem: Any) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def cell_key(base: dict[str, Any], params: dict[str, float], tension: float) -> str:
-    """The key of one cell: problem, parameters, tension, evaluation settings, code."""
-    return cell_keys(base, params, [tension])[0]
+def group_key(base: dict[str, Any], params: dict[str, float]) -> str:
+    """The key of a parameter combination: problem, parameters, evaluation settings, code.
 
-
-def cell_keys(base: dict[str, Any], params: dict[str, float], tensions: Sequence[float]) -> list[str]:
-    """Keys of the cells of one parameter combination (the shared part is serialised once)."""
-    prefix = json.dumps({**base, "params": {k: repr(float(v)) for k, v in sorted(params.items())}},
-                        sort_keys=True, default=str).encode()
-    out = []
-    for t in tensions:
-        h = hashlib.sha256(prefix)
-        h.update(b"|tension=" + repr(float(t)).encode())
-        out.append(h.hexdigest()[:24])
-    return out
+    A cell is (group key, tension value): the store keeps cells by both.
+    """
+    text = json.dumps({**base, "params": {k: repr(float(v)) for k, v in sorted(params.items())}},
+                      sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:24]
 
 
 # ---------------------------------------------------------------------------
@@ -287,174 +330,177 @@ def cell_keys(base: dict[str, Any], params: dict[str, float], tensions: Sequence
 
 
 @dataclass(frozen=True)
+class Part:
+    """Cells of one parameter combination: its key, its field values, tension values (ascending)."""
+
+    key: str
+    params: dict[str, float]
+    tensions: np.ndarray
+
+
+@dataclass(frozen=True)
 class Task:
-    """A batch of cells sharing their problem fields, sent to a worker (picklable)."""
+    """Cells sent to a worker together (picklable): one or more :class:`Part`."""
 
     raw: dict
     source: str | None
-    params: dict[str, float]
-    tensions: tuple[float, ...]
-    keys: tuple[str, ...]
+    parts: tuple[Part, ...]
     profile: tuple[tuple[float, ...], tuple[float, ...]] | None
     samples: int
     grid_points: int | None
     switch_s: tuple[float, ...] | None
 
+    @property
+    def size(self) -> int:
+        return sum(p.tensions.size for p in self.parts)
 
-def _problem_of(task: Task) -> Any:
+    def token(self) -> str:
+        """A deterministic name of the task (its cells), e.g. for Dask."""
+        h = hashlib.sha256()
+        for p in self.parts:
+            h.update(p.key.encode())
+            h.update(np.ascontiguousarray(p.tensions, "<f8").tobytes())
+        return "mcsynth-sweep-" + h.hexdigest()[:20]
+
+
+_BASES: dict[str, Any] = {}
+_LINES: dict[str, Any] = {}
+
+
+def _base_problem(task: Task) -> Any:
+    """The task's problem before its parameters (parsed once per worker process)."""
     from problems.schema import problem_from_dict
 
-    base = problem_from_dict(task.raw, None if task.source is None else pathlib.Path(task.source))
-    return apply_params(base, task.params)
+    ident = hashlib.sha256(json.dumps([task.raw, task.source], sort_keys=True, default=str).encode()).hexdigest()
+    if ident not in _BASES:
+        _BASES.clear()
+        _BASES[ident] = problem_from_dict(task.raw, None if task.source is None else pathlib.Path(task.source))
+    return _BASES[ident]
 
 
-def evaluate_task(task: Task) -> list[dict[str, Any]]:
-    """Evaluate every cell of a task; an error in the problem makes its cells "error", not a crash."""
+def _motion_lines(problem: Any, part: Part, task: Task) -> Any:
+    """The margin lines of a parameter combination (kept for the next task of the same one)."""
+    from optimizer.tension import motion_lines
+
+    lines = _LINES.get(part.key)
+    if lines is None:
+        profile = None
+        if task.profile is not None:
+            pt, pv = (np.asarray(v, float) for v in task.profile)
+            profile = lambda t: np.interp(t, pt, pv)  # noqa: E731
+        lines = motion_lines(problem, task.samples, profile)
+        if len(_LINES) >= 8:
+            _LINES.pop(next(iter(_LINES)))
+        _LINES[part.key] = lines
+    return lines
+
+
+def _closed_form(problem: Any, part: Part, task: Task, tol: float) -> CellBatch:
+    from optimizer.tension import lower_envelope
+
+    lines = _motion_lines(problem, part, task)
+    margin, line = lower_envelope(lines.intercept, lines.slope, part.tensions)
+    reach_ok = lines.reach_margin >= -1e-6
+    feasible = (margin >= -tol) & reach_ok
+    used, inverse = np.unique(line, return_inverse=True)
+    labels, codes = np.unique(np.array([lines.label(int(u)) for u in used], dtype=object), return_inverse=True)
+    binding = codes[inverse].astype(np.int32)
+    binding_labels = [str(v) for v in labels]
+    if not reach_ok:  # the reach fails whatever the tension: it binds wherever the margin does not
+        binding[margin >= -tol] = len(binding_labels)
+        binding_labels.append(lines.reach_where)
+    return CellBatch(part.tensions, feasible, margin, binding, binding_labels,
+                     np.where(feasible, 0, 1).astype(np.int32), ["feasible", "infeasible"],
+                     np.full(part.tensions.size, lines.reach_margin))
+
+
+def _lp_cells(problem: Any, part: Part, task: Task, tol: float) -> CellBatch:
+    from optimizer.fixed_geometry import max_margin
+
+    # Where the problem frees the switch points, the given ones are estimates: a switch
+    # between two fixed phase curves (fixed apex speeds) goes to where they cross.
+    window = math.inf if problem.search.switch_points else 0.0
+    margin, binding, status, feasible = [], [], [], []
+    for t in part.tensions.tolist():
+        mg, where, st = max_margin(problem, t, task.grid_points, task.switch_s, switch_window=window)
+        ok = bool(math.isfinite(mg) and mg >= -tol and st.value == "optimal")
+        margin.append(mg)
+        binding.append(where)
+        status.append("feasible" if ok else st.value)
+        feasible.append(ok)
+    return CellBatch.from_labels(part.tensions, feasible, margin, binding, status, math.inf)
+
+
+def evaluate_task(task: Task) -> list[CellBatch]:
+    """The cells of every part of a task; an error in a part's problem makes its cells "error", not a crash."""
     out = []
-    try:
-        problem = _problem_of(task)
-        tol = 1e-6 * problem.body.mass * problem.body.gravity
-        if problem.motion is not None:
-            from optimizer.tension import lower_envelope, motion_lines
-
-            profile = None
-            if task.profile is not None:
-                pt, pv = (np.asarray(v, float) for v in task.profile)
-                profile = lambda t: np.interp(t, pt, pv)  # noqa: E731
-            lines = motion_lines(problem, task.samples, profile)
-            margin, line = lower_envelope(lines.intercept, lines.slope, np.asarray(task.tensions))
-            reach_ok = lines.reach_margin >= -1e-6
-            for key, t, mg, ln in zip(task.keys, task.tensions, margin, line, strict=True):
-                feasible = bool(mg >= -tol and reach_ok)
-                binding = lines.label(int(ln)) if reach_ok or mg < -tol else lines.reach_where
-                out.append(_cell(key, t, feasible, float(mg), binding, "feasible" if feasible else "infeasible",
-                                 lines.reach_margin))
-        else:
-            from optimizer.fixed_geometry import max_margin
-
-            # Where the problem frees the switch points, the given ones are estimates: a switch
-            # between two fixed phase curves (fixed apex speeds) goes to where they cross.
-            window = math.inf if problem.search.switch_points else 0.0
-            for key, t in zip(task.keys, task.tensions, strict=True):
-                mg, binding, status = max_margin(problem, t, task.grid_points, task.switch_s, switch_window=window)
-                feasible = bool(math.isfinite(mg) and mg >= -tol and status.value == "optimal")
-                out.append(_cell(key, t, feasible, mg, binding, "feasible" if feasible else status.value, math.inf))
-    except McsynthError as exc:
-        message = str(exc).splitlines()[0]
-        return [_cell(k, t, False, math.nan, message, "error", math.nan) for k, t in
-                zip(task.keys, task.tensions, strict=True)]
+    for part in task.parts:
+        try:
+            problem = apply_params(_base_problem(task), part.params)
+            tol = 1e-6 * problem.body.mass * problem.body.gravity
+            out.append(_closed_form(problem, part, task, tol) if problem.motion is not None
+                       else _lp_cells(problem, part, task, tol))
+        except McsynthError as exc:
+            n = part.tensions.size
+            out.append(CellBatch(part.tensions, np.zeros(n, bool), np.full(n, math.nan), np.zeros(n, np.int32),
+                                 [str(exc).splitlines()[0]], np.zeros(n, np.int32), ["error"], np.full(n, math.nan)))
     return out
 
 
-def _cell(key, tension, feasible, margin, binding, status, reach) -> dict[str, Any]:
-    return {"key": key, "tension": float(tension), "feasible": bool(feasible), "margin_N": float(margin),
-            "binding": str(binding), "status": status, "reach_margin_m": float(reach)}
-
-
 # ---------------------------------------------------------------------------
-# the store
+# planning
 
 
-class CellStore:
-    """One SQLite file holding every cell ever computed in a sweep folder.
-
-    Each batch is committed in one transaction, so a cell is there whole or not
-    at all; a key is written once (a rerun never recomputes it).
-    """
-
-    def __init__(self, path: str | os.PathLike) -> None:
-        self.path = pathlib.Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        mark(self.path.parent, "sweep")
-        self.conn = sqlite3.connect(self.path)
-        with self.conn:
-            # WAL with synchronous=NORMAL: a commit is atomic and survives a killed process
-            # (only a power cut may lose the last commits); one fsync per commit would
-            # otherwise dominate a sweep of closed-form cells.
-            self.conn.execute("PRAGMA journal_mode=WAL")
-            self.conn.execute("PRAGMA synchronous=NORMAL")
-            self.conn.execute(
-                "CREATE TABLE IF NOT EXISTS cells (key TEXT PRIMARY KEY, params TEXT, tension REAL, "
-                "feasible INTEGER, margin_N REAL, binding TEXT, status TEXT, reach_margin_m REAL, "
-                "computed_at REAL)"
-            )
-
-    def close(self) -> None:
-        self.conn.close()
-
-    def _keys_table(self, keys: Sequence[str]) -> None:
-        self.conn.execute("CREATE TEMP TABLE IF NOT EXISTS wanted (key TEXT PRIMARY KEY)")
-        self.conn.execute("DELETE FROM wanted")
-        self.conn.executemany("INSERT OR IGNORE INTO wanted VALUES (?)", ((k,) for k in keys))
-
-    def existing(self, keys: Iterable[str]) -> set[str]:
-        self._keys_table(list(keys))
-        return {r[0] for r in self.conn.execute("SELECT cells.key FROM cells JOIN wanted USING (key)")}
-
-    def put(self, params: dict[str, float], cells: Sequence[dict[str, Any]]) -> None:
-        now = time.time()
-        p = json.dumps(params, sort_keys=True)
-        with self.conn:
-            self.conn.executemany(
-                "INSERT OR IGNORE INTO cells VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
-                [(c["key"], p, c["tension"], int(c["feasible"]), _nan_to_none(c["margin_N"]), c["binding"],
-                  c["status"], _nan_to_none(c["reach_margin_m"]), now) for c in cells],
-            )
-
-    def get(self, keys: Sequence[str]) -> dict[str, dict[str, Any]]:
-        self._keys_table(keys)
-        out: dict[str, dict[str, Any]] = {}
-        q = ("SELECT key, tension, feasible, margin_N, binding, status, reach_margin_m "
-             "FROM cells JOIN wanted USING (key)")
-        for r in self.conn.execute(q):
-            out[r[0]] = {"key": r[0], "tension": r[1], "feasible": bool(r[2]),
-                         "margin_N": math.nan if r[3] is None else r[3], "binding": r[4], "status": r[5],
-                         "reach_margin_m": math.inf if r[6] is None else r[6]}
-        return out
-
-
-def _nan_to_none(v: float) -> float | None:
-    return None if not math.isfinite(v) else float(v)
-
-
-# ---------------------------------------------------------------------------
-# running
-
-
-@dataclass
-class SweepResult:
-    """What a sweep did.
-
-    Attributes
-    ----------
-    out: the sweep folder.
-    total, computed, reused: cells in the sweep, computed now, found in the store.
-    cells: every cell in sweep order (dicts as in cells.json).
-    wall_time: [s].
-    files: files written.
-    """
-
-    out: pathlib.Path
-    total: int
-    computed: int
-    reused: int
-    cells: list[dict[str, Any]]
-    wall_time: float
-    files: list[pathlib.Path] = field(default_factory=list)
-
-
-def _plan(problem: Any, spec: SweepSpec) -> tuple[list[tuple[dict[str, float], list[float], list[str]]], dict]:
-    base = {"problem": problem_hash(problem), "code": code_version(), "profile": spec.profile,
+def _base(problem: Any, spec: SweepSpec) -> dict[str, Any]:
+    return {"problem": problem_hash(problem), "code": code_version(), "profile": spec.profile,
             "samples": spec.samples if problem.motion is not None else None,
             "grid_points": spec.grid_points if problem.motion is None else None,
             "switch_s": spec.switch_s if problem.motion is None else None}
-    tensions = spec.tension.values.tolist()
-    combos = []
-    for values in itertools.product(*(a.values.tolist() for a in spec.params)):
+
+
+def _groups(spec: SweepSpec, base: dict[str, Any]) -> Iterator[tuple[int, dict[str, float], str]]:
+    """(index, field values, key) of every parameter combination, in sweep order (the last field fastest)."""
+    for i, values in enumerate(itertools.product(*(a.values.tolist() for a in spec.params))):
         params = {a.name: v for a, v in zip(spec.params, values, strict=True)}
-        keys = cell_keys(base, params, tensions)
-        combos.append((params, tensions, keys))
-    return combos, base
+        yield i, params, group_key(base, params)
+
+
+def _todo(
+    store: CellStore, spec: SweepSpec, base: dict[str, Any]
+) -> Iterator[tuple[str, dict[str, float], np.ndarray]]:
+    """(key, field values, tension values not in the store) by window of :data:`EXPORT_ROWS` values."""
+    for _, params, key in _groups(spec, base):
+        fresh = not store.has_group(key)
+        for _, want in spec.tension.windows(EXPORT_ROWS):
+            if fresh:
+                yield key, params, want
+                continue
+            have = store.stored_tensions(key, float(want[0]), float(want[-1]))
+            todo = want[~np.isin(want, have)] if have.size else want
+            if todo.size:
+                yield key, params, todo
+
+
+def _tasks(problem: Any, spec: SweepSpec, todo: Iterator[tuple[str, dict[str, float], np.ndarray]],
+           chunk: int) -> Iterator[Task]:
+    """Tasks of at most ``chunk`` cells (a group's cells split, small groups packed together)."""
+    source = None if problem.source is None else str(problem.source)
+    parts: list[Part] = []
+    n = 0
+
+    def task() -> Task:
+        return Task(problem.raw, source, tuple(parts), spec.profile, spec.samples, spec.grid_points, spec.switch_s)
+
+    for key, params, tensions in todo:
+        for i in range(0, tensions.size, chunk):
+            piece = tensions[i : i + chunk]
+            if parts and (n + piece.size > chunk or len(parts) >= MAX_PARTS):
+                yield task()
+                parts, n = [], 0
+            parts.append(Part(key, params, piece))
+            n += piece.size
+    if parts:
+        yield task()
 
 
 def _validate(problem: Any, spec: SweepSpec) -> None:
@@ -471,6 +517,84 @@ def _validate(problem: Any, spec: SweepSpec) -> None:
             raise ProblemError("--switch-s", str(exc)) from None
 
 
+def formats_for(total: int, requested: Sequence[str] | str = "auto") -> list[str]:
+    """The tables to export: ``auto`` is Parquet above :data:`PARQUET_ABOVE` cells, else CSV,
+    with JSON too up to :data:`JSON_UP_TO` cells."""
+    wanted = [requested] if isinstance(requested, str) else list(requested)
+    out: list[str] = []
+    for fmt in wanted:
+        if fmt == "auto":
+            auto = ["parquet"] if total > PARQUET_ABOVE else ["csv"]
+            out += auto + (["json"] if total <= JSON_UP_TO else [])
+        elif fmt in FORMAT_FILES:
+            out.append(fmt)
+        else:
+            raise ProblemError("--format", f"must be auto or any of {', '.join(FORMAT_FILES)}, got {fmt!r}")
+    return list(dict.fromkeys(out))
+
+
+# ---------------------------------------------------------------------------
+# running
+
+
+@dataclass
+class SweepResult:
+    """What a sweep did (its cells are in the exported table: :meth:`cells`).
+
+    Attributes
+    ----------
+    out: the sweep folder.
+    total, computed, reused: cells in the sweep, computed now, found in the store.
+    feasible: feasible cells.
+    wall_time: [s].
+    files: files written.
+    feasible_range: (least, largest) feasible tension, None if none is (over every combination).
+    best: the cell of largest margin: its fields, tension, margin_N, binding (None if no margin is finite).
+    contiguous: whether a sweep over tension alone is feasible on one unbroken run of values.
+    """
+
+    out: pathlib.Path
+    total: int
+    computed: int
+    reused: int
+    feasible: int
+    wall_time: float
+    files: list[pathlib.Path] = field(default_factory=list)
+    feasible_range: tuple[float, float] | None = None
+    best: dict[str, Any] | None = None
+    contiguous: bool = True
+
+    def cells(self, columns: Sequence[str] | None = None) -> dict[str, np.ndarray]:
+        """Every cell of the sweep, a numpy array per column (read from the exported table)."""
+        return read_cells(self.out, columns)
+
+
+class _Summary:
+    def __init__(self) -> None:
+        self.feasible = 0
+        self.lo = math.inf
+        self.hi = -math.inf
+        self.runs = 0
+        self.last = False
+        self.best: dict[str, Any] | None = None
+
+    def add(self, params: dict[str, float], cells: CellBatch, continues: bool) -> None:
+        f = cells.feasible
+        self.feasible += int(np.count_nonzero(f))
+        if f.any():
+            self.lo = min(self.lo, float(cells.tension[f].min()))
+            self.hi = max(self.hi, float(cells.tension[f].max()))
+        starts = np.count_nonzero(f[1:] & ~f[:-1]) + int(bool(f.size and f[0] and not (continues and self.last)))
+        self.runs += int(starts)
+        self.last = bool(f[-1]) if f.size else self.last
+        finite = np.isfinite(cells.margin)
+        if finite.any():
+            j = int(np.flatnonzero(finite)[np.argmax(cells.margin[finite])])
+            if self.best is None or cells.margin[j] > self.best["margin_N"]:
+                self.best = {**params, "tension": float(cells.tension[j]), "margin_N": float(cells.margin[j]),
+                             "binding": cells.binding_labels[int(cells.binding[j])]}
+
+
 def run_sweep(
     problem: Any,
     spec: SweepSpec,
@@ -478,9 +602,11 @@ def run_sweep(
     workers: int = 1,
     scheduler: Any = None,
     progress: bool = True,
-    evaluate: Callable[[Task], list[dict[str, Any]]] | None = None,
+    evaluate: Callable[[Task], list[CellBatch]] | None = None,
     chunk: int | None = None,
     plots: bool = True,
+    formats: Sequence[str] | str = "auto",
+    timeout: float = 60.0,
 ) -> SweepResult:
     """Run (or resume) a sweep and export its cells.
 
@@ -492,60 +618,56 @@ def run_sweep(
     workers: processes of the local pool; 1 runs in this process.
     scheduler: a Dask scheduler address (or a ``distributed.Client``); then
         Dask runs the cells and ``workers`` is ignored.
-    progress: show a progress bar (rate and ETA) on stderr.
+    progress: show a progress bar (cells, rate and ETA) on stderr.
     evaluate: the task function (default :func:`evaluate_task`); must be
         picklable for a pool or a cluster.
-    chunk: cells per task (default 4096 for a motion, 8 for LP cells).
+    chunk: cells per task (default :data:`CHUNK` for a motion, :data:`LP_CHUNK` for LP cells).
     plots: write the heat maps.
+    formats: tables to export ("auto", or some of "parquet", "csv", "json"; :func:`formats_for`).
+    timeout: [s] connecting to a Dask scheduler, and how long its cluster may have no worker.
     """
     start = time.perf_counter()
     _validate(problem, spec)
+    total = spec.tension.size * math.prod(a.size for a in spec.params)
+    formats = formats_for(total, formats)
     evaluate = evaluate_task if evaluate is None else evaluate
     out = pathlib.Path(out)
-    store = CellStore(out / DB_FILE)
+    client, own_client = connect(scheduler, timeout) if scheduler is not None else (None, False)
     try:
-        combos, _ = _plan(problem, spec)
-        size = chunk or (CHUNK if problem.motion is not None else LP_CHUNK)
-        tasks: list[Task] = []
-        total = 0
-        reused = 0
-        for params, tensions, keys in combos:
-            total += len(keys)
-            have = store.existing(keys)
-            reused += len(have)
-            todo = [(t, k) for t, k in zip(tensions, keys, strict=True) if k not in have]
-            for i in range(0, len(todo), size):
-                part = todo[i : i + size]
-                tasks.append(Task(problem.raw, None if problem.source is None else str(problem.source), params,
-                                  tuple(t for t, _ in part), tuple(k for _, k in part), spec.profile,
-                                  spec.samples, spec.grid_points, spec.switch_s))
-        todo_cells = sum(len(t.keys) for t in tasks)
-        logger.info("sweep of %s: %d cells, %d in the store, %d to compute in %d tasks",
-                    problem.name, total, reused, todo_cells, len(tasks))
-        bar = _progress(todo_cells, progress)
+        store = CellStore(out / DB_FILE)
+        mark(out, "sweep")
         try:
-            if scheduler is not None:
-                _run_dask(tasks, evaluate, store, bar, scheduler)
-            elif workers > 1 and len(tasks) > 1:
-                _run_pool(tasks, evaluate, store, bar, workers)
-            else:
-                for task in tasks:
-                    store.put(task.params, evaluate(task))
-                    bar.update(len(task.keys))
+            base = _base(problem, spec)
+            size = chunk or (CHUNK if problem.motion is not None else LP_CHUNK)
+            todo_cells = n_tasks = 0
+            for task in _tasks(problem, spec, _todo(store, spec, base), size):
+                todo_cells += task.size
+                n_tasks += 1
+            logger.info("sweep of %s: %d cells, %d in the store, %d to compute in %d tasks",
+                        problem.name, total, total - todo_cells, todo_cells, n_tasks)
+            bar = _progress(todo_cells, progress)
+
+            def commit(task: Task, batches: list[CellBatch]) -> None:
+                store.put((p.key, p.params, b) for p, b in zip(task.parts, batches, strict=True))
+                bar.update(sum(len(b) for b in batches))
+
+            try:
+                run_tasks(_tasks(problem, spec, _todo(store, spec, base), size), evaluate, commit,
+                          workers=workers if n_tasks > 1 else 1, client=client, timeout=timeout,
+                          key=Task.token)
+            finally:
+                bar.close()
+            summary, files = _export(out, problem, spec, store, base, formats, plots)
         finally:
-            bar.close()
-        cells = []
-        got = store.get([k for _, _, keys in combos for k in keys])
-        for params, _, keys in combos:
-            missing = [k for k in keys if k not in got]
-            if missing:
-                raise SolverError(f"{len(missing)} cells are missing from the store after the sweep; rerun to resume")
-            for k in keys:
-                cells.append({**params, **got[k]})
-        files = _export(out, problem, spec, cells, plots)
+            store.close()
     finally:
-        store.close()
-    return SweepResult(out, total, todo_cells, reused, cells, time.perf_counter() - start, files)
+        if own_client:
+            client.close()
+    wall = time.perf_counter() - start
+    result = SweepResult(out, total, todo_cells, total - todo_cells, summary.feasible, wall, files,
+                         (summary.lo, summary.hi) if summary.feasible else None, summary.best, summary.runs <= 1)
+    _write_manifest(out, problem, spec, result, formats)
+    return result
 
 
 class _NoBar:
@@ -561,106 +683,11 @@ def _progress(total: int, show: bool):
         return _NoBar()
     from tqdm import tqdm
 
-    return tqdm(total=total, unit="cell", unit_scale=True, dynamic_ncols=True, file=sys.stderr,
-                desc="sweep", smoothing=0.1)
-
-
-def _pool(workers: int) -> cf.ProcessPoolExecutor:
-    methods = multiprocessing.get_all_start_methods()
-    # fork starts a worker in milliseconds with every module already imported.
-    ctx = multiprocessing.get_context("fork" if "fork" in methods else None)
-    return cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
-
-
-def _run_pool(tasks: list[Task], evaluate, store: CellStore, bar, workers: int) -> None:
-    pending = deque(tasks)
-    restarts = 0
-    while pending:
-        pool = _pool(workers)
-        inflight: dict[cf.Future, Task] = {}
-        broken = False
-        try:
-            while (pending or inflight) and not broken:
-                while pending and len(inflight) < 2 * workers:
-                    task = pending.popleft()
-                    try:
-                        inflight[pool.submit(evaluate, task)] = task
-                    except cf.process.BrokenProcessPool:  # a worker died since the last wait
-                        pending.appendleft(task)
-                        broken = True
-                        break
-                if broken:
-                    break
-                done, _ = cf.wait(inflight, return_when=cf.FIRST_COMPLETED)
-                for fut in done:
-                    task = inflight.pop(fut)
-                    try:
-                        cells = fut.result()
-                    except cf.process.BrokenProcessPool:
-                        pending.appendleft(task)
-                        broken = True
-                        continue
-                    store.put(task.params, cells)
-                    bar.update(len(task.keys))
-        finally:
-            if broken:
-                pending.extendleft(inflight.values())
-                inflight.clear()
-            pool.shutdown(wait=not broken, cancel_futures=True)
-        if broken:
-            restarts += 1
-            logger.warning("a sweep worker died; %d tasks go to a new pool (restart %d)", len(pending), restarts)
-            if restarts > MAX_POOL_RESTARTS:
-                raise SolverError(
-                    f"sweep workers died {restarts} times; {sum(len(t.keys) for t in pending)} cells remain "
-                    "(every finished cell is stored: rerun to resume)"
-                )
-
-
-def _run_dask(tasks: list[Task], evaluate, store: CellStore, bar, scheduler: Any) -> None:
-    try:
-        from distributed import Client, as_completed
-    except ImportError:  # the optional "dist" extra
-        raise SolverError("--scheduler needs Dask: pip install 'mcsynth[dist]'") from None
-    own = not isinstance(scheduler, Client)
-    try:
-        client = Client(scheduler, timeout=30) if own else scheduler
-    except (OSError, TimeoutError) as exc:
-        raise SolverError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
-    try:
-        by_key = {}
-        futures = []
-        for task in tasks:
-            key = "mcsynth-sweep-" + hashlib.sha256("".join(task.keys).encode()).hexdigest()[:20]
-            fut = client.submit(evaluate, task, key=key, retries=3)
-            by_key[fut.key] = task
-            futures.append(fut)
-        for fut in as_completed(futures):
-            task = by_key[fut.key]
-            cells = fut.result()
-            store.put(task.params, cells)
-            bar.update(len(task.keys))
-            fut.release()
-    finally:
-        if own:
-            client.close()
+    return tqdm(total=total, unit="cell", dynamic_ncols=True, file=sys.stderr, desc="sweep", smoothing=0.1)
 
 
 # ---------------------------------------------------------------------------
 # export
-
-
-def _atomic_write(path: pathlib.Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        make_plain(tmp)
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
 
 
 def unit_of(name: str) -> str:
@@ -669,123 +696,108 @@ def unit_of(name: str) -> str:
     return _UNITS.get(last, "?")
 
 
-def _export(out: pathlib.Path, problem: Any, spec: SweepSpec, cells: list[dict[str, Any]], plots: bool):
+def _head(problem: Any, spec: SweepSpec) -> dict[str, Any]:
     names = [a.name for a in spec.params]
-    columns = [*names, "tension", "feasible", "margin_N", "binding", "status", "key", "reach_margin_m"]
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(columns)
-    for c in cells:
-        w.writerow([c[k] if not isinstance(c[k], bool) else str(c[k]).lower() for k in columns])
-    files = [out / "cells.csv", out / "cells.json"]
-    _atomic_write(files[0], buf.getvalue())
-    head = {"problem": problem.name, "spec": spec.describe(), "tension_unit": "-" if spec.profile else "N",
-            "columns": columns}
-    # One cell per line: readable, and each line goes through json's C encoder.
-    lines = [json.dumps({k: (None if isinstance(c[k], float) and not math.isfinite(c[k]) else c[k])
-                         for k in columns}, allow_nan=False) for c in cells]
-    text = json.dumps(head, allow_nan=False)[:-1] + ', "cells": [\n' + ",\n".join(lines) + "\n]}\n"
-    _atomic_write(files[1], text)
-    if plots:
-        files += _heatmaps(out, problem, spec, cells)
-        if problem.motion is not None and not spec.params:
-            files += _tension_band(out, problem, spec)
-    return files
+    return {"problem": problem.name, "spec": spec.describe(), "tension_unit": "-" if spec.profile else "N",
+            "columns": [*names, *CELL_COLUMNS]}
 
 
-def _heatmaps(out: pathlib.Path, problem: Any, spec: SweepSpec, cells: list[dict[str, Any]]) -> list[pathlib.Path]:
-    import matplotlib
+def _map_value(cells: CellBatch, tol: float) -> np.ndarray:
+    """The margin, NaN where a cell is infeasible for another reason (reach, status, error)."""
+    v = cells.margin.copy()
+    v[~cells.feasible & ~(v < -tol)] = np.nan
+    return v
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
+def _export(out: pathlib.Path, problem: Any, spec: SweepSpec, store: CellStore, base: dict[str, Any],
+            formats: Sequence[str], plots: bool) -> tuple[_Summary, list[pathlib.Path]]:
+    """Stream every cell of the sweep from the store into the tables and the figures."""
+    from optimizer import sweep_figures as figs
+
+    names = [a.name for a in spec.params]
+    ta = spec.tension
+    tol = 1e-6 * problem.body.mass * problem.body.gravity
+    summary = _Summary()
     t_label = "tension scale [-]" if spec.profile else "tension f_t [N]"
-    tv = spec.tension.values
-    margin = np.array([c["margin_N"] for c in cells], float)
-    files = []
-    if not spec.params:
-        fig, ax = plt.subplots(figsize=(7, 3.8))
-        ok = np.array([c["feasible"] for c in cells])
-        ax.plot(tv, margin, color="k", lw=1.2, label="worst margin")
-        ax.fill_between(tv, np.nanmin(margin), np.nanmax(margin), where=ok, color="tab:green", alpha=0.15,
-                        label="feasible", step="mid")
-        ax.axhline(0.0, color="tab:red", lw=0.7, ls="--")
-        ax.set_xlabel(t_label)
-        ax.set_ylabel("worst margin over the motion [N]")
-        ax.set_title(f"{problem.name}: feasibility against tension")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
-        path = out / "heatmap.png"
-        _save(fig, path)
-        return [path]
-    shape = [a.values.size for a in spec.params] + [tv.size]
-    grid = margin.reshape(shape)
-    for i, axis in enumerate(spec.params):
-        others = tuple(k for k in range(len(spec.params)) if k != i)
-        with np.errstate(all="ignore"):
-            best = np.nanmax(grid, axis=others) if others else grid
-        fig, ax = plt.subplots(figsize=(7, 4.5))
-        pv = axis.values
-        lim = np.nanmax(np.abs(best)) if np.isfinite(best).any() else 1.0
-        im = ax.pcolormesh(tv, pv, best, shading="nearest", cmap="RdYlGn", vmin=-lim, vmax=lim)
-        if best.shape[0] > 1 and best.shape[1] > 1 and np.nanmin(best) < 0 < np.nanmax(best):
-            ax.contour(tv, pv, best, levels=[0.0], colors="k", linewidths=1.0)
-        fig.colorbar(im, ax=ax, label="worst margin [N] (> 0 feasible)")
-        ax.set_xlabel(t_label)
-        ax.set_ylabel(f"{axis.name} [{unit_of(axis.name)}]")
-        extra = " (best over the other parameters)" if others else ""
-        ax.set_title(f"{problem.name}: feasibility map{extra}", fontsize=10)
-        path = out / ("heatmap.png" if i == 0 else f"heatmap_{re.sub(r'[^A-Za-z0-9_.-]', '_', axis.name)}.png")
-        _save(fig, path)
-        files.append(path)
-    return files
-
-
-def _tension_band(out: pathlib.Path, problem: Any, spec: SweepSpec) -> list[pathlib.Path]:
-    """The feasible tension over time of the (unswept) motion: tension_interval.json and its plot."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from optimizer.tension import motion_tension_interval
-
-    ti = motion_tension_interval(problem, spec.samples)
-    path_json = out / "tension_interval.json"
-    _atomic_write(path_json, json.dumps(ti, indent=1, allow_nan=False) + "\n")
-    t = np.array(ti["t"], float)
-    lo = np.array([np.nan if v is None else v for v in ti["lo"]], float)
-    hi = np.array([np.nan if v is None else v for v in ti["hi"]], float)
-    fig, ax = plt.subplots(figsize=(7, 3.8))
-    ok = lo <= hi
-    ax.fill_between(t, np.where(ok, lo, np.nan), np.where(ok, hi, np.nan), color="tab:green", alpha=0.3,
-                    label="feasible tension", lw=0)
-    ax.plot(t, lo, color="tab:blue", lw=0.8, label="lower bound")
-    ax.plot(t, hi, color="tab:red", lw=0.8, label="upper bound")
-    ax.set_xlabel("time t [s]")
-    ax.set_ylabel("tension f_t [N]")
-    ax.set_title(f"{problem.name}: feasible tension over the motion (closed form)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    path_png = out / "tension_band.png"
-    _save(fig, path_png)
-    return [path_json, path_png]
-
-
-def _save(fig, path: pathlib.Path) -> None:
-    import matplotlib.pyplot as plt
-
-    fig.tight_layout()
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".png", dir=path.parent)
-    os.close(fd)
-    make_plain(tmp)
+    line = figs.MarginLine(ta.window(0, 1)[0], ta.window(ta.size - 1, ta.size)[0], ta.size, ta.step, tol) \
+        if plots and not names else None
+    shape = tuple(a.size for a in spec.params)
+    # a map holds rows of the tension axis: with a swept field, at most half the cells
+    maps = [figs.MarginMap(a.values, ta.values, (a.step, ta.step), tol) for a in spec.params] if plots else []
+    acc = [None] + [np.full((a.size, ta.size), np.nan) for a in spec.params[1:]] if maps else []
+    row = np.empty(ta.size) if maps else None
+    current: list[Any] = [None, None]  # (index along the first field, its best row so far)
+    sinks = open_sinks(out, formats, names, _head(problem, spec))
     try:
-        fig.savefig(tmp, dpi=110)
-        os.replace(tmp, path)
-    finally:
-        plt.close(fig)
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
+        for gi, params, key in _groups(spec, base):
+            values = list(params.values())
+            for i, want in ta.windows(EXPORT_ROWS):
+                cells = store.cells(key, want)
+                batch = record_batch(names, values, key, cells)
+                for s in sinks:
+                    s.add(batch)
+                summary.add(params, cells, continues=i > 0)
+                if line is not None or maps:
+                    v = _map_value(cells, tol)
+                    if line is not None:
+                        line.add(want, v)
+                    if maps:
+                        row[i : i + want.size] = v
+            if maps:
+                idx = np.unravel_index(gi, shape)
+                if len(maps) == 1:
+                    maps[0].add_row(int(idx[0]), row)
+                else:
+                    if current[0] != idx[0]:
+                        if current[0] is not None:
+                            maps[0].add_row(current[0], current[1])
+                        current[:] = [int(idx[0]), row.copy()]
+                    else:
+                        np.fmax(current[1], row, out=current[1])
+                    for k in range(1, len(maps)):
+                        np.fmax(acc[k][idx[k]], row, out=acc[k][idx[k]])
+        files = commit_sinks(sinks)
+    except BaseException:
+        discard_sinks(sinks)
+        raise
+    if maps and len(maps) > 1:
+        maps[0].add_row(current[0], current[1])
+        for k in range(1, len(maps)):
+            for r in range(spec.params[k].size):
+                maps[k].add_row(r, acc[k][r])
+    if line is not None:
+        path = out / "heatmap.png"
+        line.draw(path, f"{problem.name}: feasibility against tension", t_label)
+        files.append(path)
+    for k, (axis, fmap) in enumerate(zip(spec.params, maps, strict=False)):
+        extra = " (best over the other parameters)" if len(maps) > 1 else ""
+        path = out / ("heatmap.png" if k == 0 else f"heatmap_{re.sub(r'[^A-Za-z0-9_.-]', '_', axis.name)}.png")
+        fmap.draw(path, f"{problem.name}: feasibility map{extra}", t_label, f"{axis.name} [{unit_of(axis.name)}]")
+        files.append(path)
+    if plots and problem.motion is not None and not names:
+        files += figs.tension_band(out, problem, spec.samples)
+    return summary, files
+
+
+def _write_manifest(out: pathlib.Path, problem: Any, spec: SweepSpec, result: SweepResult,
+                    formats: Sequence[str]) -> None:
+    """``sweep.json``, then remove what an earlier sweep wrote here and this one did not."""
+    from optimizer.sweep_figures import write_text
+
+    names = [a.name for a in spec.params]
+    units = {**{n: unit_of(n) for n in names}, "tension": "-" if spec.profile else "N", "margin_N": "N",
+             "reach_margin_m": "m"}
+    doc = {**_head(problem, spec), "units": units, "store": DB_FILE,
+           "tables": [FORMAT_FILES[f] for f in formats], "files": sorted(p.name for p in result.files),
+           "cells": result.total, "feasible": result.feasible, "computed": result.computed,
+           "reused": result.reused, "best": result.best,
+           "feasible_range": list(result.feasible_range) if result.feasible_range else None}
+    write_text(out / MANIFEST, json.dumps(doc, indent=1, allow_nan=False, default=float) + "\n")
+    keep = {p.name for p in result.files} | {MANIFEST}
+    for p in out.iterdir():
+        if p.is_file() and _OUTPUT_NAMES.match(p.name) and p.name not in keep:
+            p.unlink()
+    result.files.append(out / MANIFEST)
 
 
 # ---------------------------------------------------------------------------
@@ -809,6 +821,13 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--samples", type=int, default=401, help="samples over a prescribed motion")
     parser.add_argument("--grid-points", type=int, default=None, help="LP grid points (free-motion problems)")
     parser.add_argument("--switch-s", metavar="S1,S2,...", help="switch points [m] where the problem frees them")
+    parser.add_argument("--format", default="auto", metavar="FMT[,FMT]",
+                        help="tables to write: parquet, csv, json (comma-separated), or auto (the default): "
+                             f"cells.parquet above {PARQUET_ABOVE:,} cells, else cells.csv, and cells.json too up "
+                             f"to {JSON_UP_TO:,} cells")
+    parser.add_argument("--dask-timeout", type=float, default=60.0, metavar="SECONDS",
+                        help="with --scheduler: how long to wait for the scheduler to answer and for a worker "
+                             "to run cells before giving up (default 60)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -840,21 +859,27 @@ def run(args: argparse.Namespace) -> int:
     workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
     if workers < 1:
         raise ProblemError("--workers", f"must be >= 1, got {workers}")
+    if not (args.dask_timeout > 0 and math.isfinite(args.dask_timeout)):
+        raise ProblemError("--dask-timeout", f"must be a finite number > 0, got {args.dask_timeout}")
+    formats = [f.strip() for f in args.format.split(",") if f.strip()]
+    if not formats:
+        raise ProblemError("--format", f"names no format, got {args.format!r}")
     out = pathlib.Path(args.out) if args.out else pathlib.Path("results") / problem.name / "sweep"
     check_out(out)  # before any cell: a folder that is not ours is never written into
-    res = run_sweep(problem, spec, out, workers=workers, scheduler=args.scheduler, progress=not args.no_progress)
-    n_ok = sum(c["feasible"] for c in res.cells)
+    res = run_sweep(problem, spec, out, workers=workers, scheduler=args.scheduler, progress=not args.no_progress,
+                    formats=formats, timeout=args.dask_timeout)
     print(f"{problem.name}: {res.total} cells ({res.computed} computed, {res.reused} from the store) "
-          f"in {res.wall_time:.2f} s; {n_ok} feasible")
+          f"in {res.wall_time:.2f} s; {res.feasible} feasible")
     if not spec.params:
-        ok = [c["tension"] for c in res.cells if c["feasible"]]
         unit = "" if spec.profile else " N"
-        if ok:
-            print(f"  feasible {'scale' if spec.profile else 'tension'}: {min(ok):g} to {max(ok):g}{unit}"
-                  + (" (not contiguous)" if len(ok) != round((max(ok) - min(ok)) / spec.tension.step) + 1 else ""))
+        if res.feasible_range is not None:
+            lo, hi = res.feasible_range
+            print(f"  feasible {'scale' if spec.profile else 'tension'}: {lo:g} to {hi:g}{unit}"
+                  + ("" if res.contiguous else " (not contiguous)"))
+        elif res.best is not None:
+            print(f"  no feasible value; best margin {res.best['margin_N']:.4g} N at {res.best['tension']:g}{unit}, "
+                  f"binding {res.best['binding']}")
         else:
-            worst = max(res.cells, key=lambda c: c["margin_N"] if math.isfinite(c["margin_N"]) else -math.inf)
-            print(f"  no feasible value; best margin {worst['margin_N']:.4g} N at {worst['tension']:g}, "
-                  f"binding {worst['binding']}")
+            print("  no feasible value; no cell could be evaluated")
     print(f"  wrote {', '.join(str(f) for f in res.files)}")
     return 0

@@ -17,11 +17,13 @@ from models.errors import ProblemError
 from optimizer.sweep import (
     DB_FILE,
     Axis,
+    Part,
     SweepSpec,
-    cell_key,
+    Task,
     code_version,
     configure_parser,
     evaluate_task,
+    group_key,
     parse_param,
     parse_range,
     problem_hash,
@@ -104,11 +106,18 @@ class InterruptAfter:
 
 def stored(out: pathlib.Path) -> int:
     with sqlite3.connect(out / DB_FILE) as conn:
-        return conn.execute("SELECT COUNT(*) FROM cells").fetchone()[0]
+        return conn.execute("SELECT COALESCE(SUM(n), 0) FROM batches").fetchone()[0]
 
 
-def strip(cells):
-    return [{k: v for k, v in c.items()} for c in cells]
+def assert_same_cells(a, b):
+    """Two sweeps' tables are equal, column by column (NaN equal to NaN)."""
+    ta, tb = a.cells(), b.cells()
+    assert list(ta) == list(tb)
+    for name in ta:
+        if ta[name].dtype.kind == "f":
+            np.testing.assert_array_equal(ta[name], tb[name], err_msg=name)
+        else:
+            assert ta[name].tolist() == tb[name].tolist(), name
 
 
 def test_bad_specs_give_one_clear_line(swing, tmp_path):
@@ -145,14 +154,16 @@ def test_cells_match_the_closed_form_intervals(swing, tmp_path):
     assert res.total == res.computed == 161 and res.reused == 0
     ti = motion_tension_interval(swing, 201)
     lo, hi = max(ti["lo"]), min(ti["hi"])
-    for c in res.cells:
-        expected = lo - 1e-6 <= c["tension"] <= hi + 1e-6
-        assert c["feasible"] == expected, c
-        assert (c["margin_N"] >= -1e-3) == c["feasible"]
-        contact_row, at = c["binding"].split("@")
+    cells = res.cells()
+    np.testing.assert_array_equal(cells["tension"], np.arange(161) * 5.0)
+    np.testing.assert_array_equal(cells["feasible"], (lo - 1e-6 <= cells["tension"]) & (cells["tension"] <= hi + 1e-6))
+    np.testing.assert_array_equal(cells["margin_N"] >= -1e-3, cells["feasible"])
+    for binding in cells["binding"]:
+        contact_row, at = binding.split("@")
         assert contact_row.split(":")[0] in ("board", "rung", "tension") and float(at) >= 0
-    feasible = [c["tension"] for c in res.cells if c["feasible"]]
-    assert 280 < min(feasible) < max(feasible) < 450
+    feasible = cells["tension"][cells["feasible"]]
+    assert 280 < feasible.min() < feasible.max() < 450
+    assert res.feasible_range == (feasible.min(), feasible.max()) and res.contiguous
     with (tmp_path / "cells.csv").open() as fh:
         rows = list(csv.DictReader(fh))
     assert list(rows[0]) == ["tension", "feasible", "margin_N", "binding", "status", "key", "reach_margin_m"]
@@ -174,7 +185,7 @@ def test_rerun_after_an_interrupted_driver_computes_only_missing_cells(swing, tm
     third = run_sweep(swing, spec, tmp_path, progress=False)
     assert third.computed == 0 and third.reused == 400
     fresh = run_sweep(swing, spec, tmp_path / "fresh", progress=False)
-    assert strip(fresh.cells) == strip(again.cells)
+    assert_same_cells(fresh, again)
     assert (tmp_path / "heatmap.png").is_file()
 
 
@@ -186,7 +197,7 @@ def test_a_killed_pool_worker_loses_no_cell(swing, tmp_path, monkeypatch):
                        plots=False)
     assert (tmp_path / "killed").exists()
     assert pooled.total == pooled.computed == 480
-    assert strip(pooled.cells) == strip(serial.cells)
+    assert_same_cells(pooled, serial)
 
 
 def test_dask_cluster_gives_the_local_cells_and_survives_a_killed_worker(swing, tmp_path, monkeypatch):
@@ -200,17 +211,18 @@ def test_dask_cluster_gives_the_local_cells_and_survives_a_killed_worker(swing, 
         killed = run_sweep(swing, spec, tmp_path / "dask_killed", scheduler=cluster.scheduler_address,
                            progress=False, plots=False, chunk=20, evaluate=die_once)
     assert (tmp_path / "killed").exists()
-    assert strip(plain.cells) == strip(local.cells)
-    assert strip(killed.cells) == strip(local.cells) and killed.computed == 480
+    assert_same_cells(plain, local)
+    assert_same_cells(killed, local)
+    assert killed.computed == 480
 
 
 def test_keys_follow_problem_parameters_and_code(swing):
     base = {"problem": problem_hash(swing), "code": code_version()}
-    k = cell_key(base, {"contacts.board.mu": 0.5}, 400.0)
-    assert k == cell_key(dict(base), {"contacts.board.mu": 0.5}, 400.0)
-    assert k != cell_key(base, {"contacts.board.mu": 0.6}, 400.0)
-    assert k != cell_key(base, {"contacts.board.mu": 0.5}, 410.0)
-    assert k != cell_key({**base, "code": "other"}, {"contacts.board.mu": 0.5}, 400.0)
+    k = group_key(base, {"contacts.board.mu": 0.5})
+    assert k == group_key(dict(base), {"contacts.board.mu": 0.5})
+    assert k != group_key(base, {"contacts.board.mu": 0.6})
+    assert k != group_key({**base, "samples": 101}, {"contacts.board.mu": 0.5})
+    assert k != group_key({**base, "code": "other"}, {"contacts.board.mu": 0.5})
     other = swing.with_overrides({"body.mass": 71.0})
     assert problem_hash(other) != problem_hash(swing)
     assert problem_hash(problem_from_dict(SWING)) == problem_hash(swing)  # content, not location
@@ -221,12 +233,13 @@ def test_a_contact_coordinate_and_units_on_the_map(swing, tmp_path):
                                                            Axis("body.mass", 60.0, 80.0, 10.0)), samples=101)
     res = run_sweep(swing, spec, tmp_path, progress=False)
     assert res.total == 16 * 3 * 3
-    assert {round(c["contacts.rung.position[0]"], 6) for c in res.cells} == {0.8, 0.85, 0.9}
+    cells = res.cells()
+    assert set(cells["contacts.rung.position[0]"].tolist()) == {0.8, 0.85, 0.9}
     moved = swing.with_overrides({"contacts.rung.position": [0.9, 0.30]})
     ref = run_sweep(moved.with_overrides({"body.mass": 70.0}), SweepSpec(Axis("tension", 200.0, 500.0, 20.0),
                     samples=101), tmp_path / "ref", progress=False, plots=False)
-    mine = [c for c in res.cells if c["contacts.rung.position[0]"] == 0.9 and c["body.mass"] == 70.0]
-    assert [c["margin_N"] for c in mine] == pytest.approx([c["margin_N"] for c in ref.cells])
+    mine = (cells["contacts.rung.position[0]"] == 0.9) & (cells["body.mass"] == 70.0)
+    assert cells["margin_N"][mine] == pytest.approx(ref.cells()["margin_N"])
     assert (tmp_path / "heatmap.png").is_file() and (tmp_path / "heatmap_body.mass.png").is_file()
     assert unit_of("contacts.board.mu") == "-" and unit_of("contacts.rung.position[0]") == "m"
     assert unit_of("body.mass") == "kg" and unit_of("phases[1].apex.speed") == "m/s"
@@ -238,21 +251,17 @@ def test_a_scaled_profile_is_the_constant_sweep_rescaled(swing, tmp_path):
     profile = ((0.0, 3.2), (200.0, 200.0))  # a constant 200 N profile, scaled by 1.5 ... 2.0
     scaled = run_sweep(swing, SweepSpec(Axis("tension", 1.5, 2.0, 0.125), profile=profile, samples=101),
                        tmp_path / "b", progress=False, plots=False)
-    assert [c["margin_N"] for c in scaled.cells] == pytest.approx([c["margin_N"] for c in flat.cells])
+    assert scaled.cells()["margin_N"] == pytest.approx(flat.cells()["margin_N"])
 
 
 def test_free_motion_cells_use_the_lp():
     leap = load_problem("leap")
     spec = SweepSpec(Axis("tension", 0.0, 1000.0, 500.0), grid_points=600, switch_s=(0.34, 0.42))
-    from optimizer.sweep import Task, _plan
-
-    combos, _ = _plan(leap, spec)
-    params, tensions, keys = combos[0]
-    cells = evaluate_task(Task(leap.raw, str(leap.source), params, tuple(tensions), tuple(keys), None, 101, 600,
-                               (0.34, 0.42)))
-    assert [c["feasible"] for c in cells] == [False, True, False]
-    assert cells[1]["margin_N"] > 0 > cells[0]["margin_N"]
-    assert "@s=" in cells[0]["binding"]
+    (cells,) = evaluate_task(Task(leap.raw, str(leap.source), (Part("k", {}, spec.tension.values),), None, 101, 600,
+                                  (0.34, 0.42)))
+    assert cells.feasible.tolist() == [False, True, False]
+    assert cells.margin[1] > 0 > cells.margin[0]
+    assert "@s=" in cells.binding_text()[0]
     with pytest.raises(ProblemError, match="needs fixed switch points"):
         run_sweep(leap, SweepSpec(Axis("tension", 0.0, 10.0, 10.0)), "unused", progress=False)
 
@@ -278,7 +287,7 @@ def test_a_pool_that_breaks_while_tasks_are_handed_out_loses_no_cell(swing, tmp_
     to a new pool like those of a worker that died holding them."""
     import concurrent.futures as cf
 
-    import optimizer.sweep as sweep_module
+    import optimizer.executor as sweep_module
 
     real_pool = sweep_module._pool
     calls = []
@@ -307,4 +316,143 @@ def test_a_pool_that_breaks_while_tasks_are_handed_out_loses_no_cell(swing, tmp_
     pooled = run_sweep(swing, spec, tmp_path / "pool", workers=2, progress=False, chunk=20, plots=False)
     assert len(calls) == 2  # one restart
     assert pooled.total == pooled.computed == 480
-    assert strip(pooled.cells) == strip(serial.cells)
+    assert_same_cells(pooled, serial)
+
+
+# ---------------------------------------------------------------------------
+# scale: streaming store, tables, figures (issue 15) and the figure details of issue 12
+
+
+def test_axis_values_are_the_typed_decimals_in_windows():
+    axis = Axis("tension", 0.0, 1.0, 0.1)
+    assert axis.values.tolist() == [float(f"{0.1 * i:.1f}") for i in range(11)]
+    big = Axis("tension", -1500.0, 1500.0, 0.003)
+    assert big.size == 1_000_001
+    pieces = np.concatenate([w for _, w in big.windows(65536)])
+    np.testing.assert_array_equal(pieces, big.values)
+    assert big.window(500_000, 500_001)[0] == 0.0 and big.values[-1] == 1500.0
+    odd = Axis("tension", 0.0, 1.0, 1 / 3)  # not a short decimal: 12 digits of the largest value
+    assert odd.values.tolist() == [0.0, 0.33333333333, 0.66666666667, 1.0]
+
+
+def test_tables_in_every_format_read_back_the_same(swing, tmp_path):
+    from optimizer.sweep import formats_for
+    from optimizer.sweep_store import read_cells, read_manifest
+
+    assert formats_for(100) == ["csv", "json"] and formats_for(50_000) == ["csv"]
+    assert formats_for(10**6) == ["parquet"] and formats_for(10**6, ["json", "csv"]) == ["json", "csv"]
+    with pytest.raises(ProblemError, match=r"^--format must be auto or any of parquet, csv, json, got 'xls'$"):
+        formats_for(10, ["xls"])
+    spec = SweepSpec(Axis("tension", 0.0, 790.0, 10.0), (Axis("contacts.board.mu", 0.5, 1.0, 0.1),), samples=101)
+    res = run_sweep(swing, spec, tmp_path, progress=False, plots=False, formats=["parquet", "csv", "json"])
+    tables = {}
+    for name in ("cells.parquet", "cells.csv", "cells.json"):
+        folder = tmp_path / name.split(".")[1]
+        folder.mkdir()
+        os.link(tmp_path / name, folder / name)
+        tables[name] = read_cells(folder)
+    ref = tables["cells.parquet"]
+    assert list(ref) == ["contacts.board.mu", "tension", "feasible", "margin_N", "binding", "status", "key",
+                         "reach_margin_m"]
+    assert ref["tension"].size == 480 and ref["feasible"].dtype == bool
+    for other in ("cells.csv", "cells.json"):
+        for name, col in ref.items():
+            if col.dtype.kind == "f":
+                if other == "cells.json":  # JSON has no inf: null, read back as NaN
+                    col = np.where(np.isfinite(col), col, np.nan)
+                np.testing.assert_array_equal(col, tables[other][name], err_msg=f"{other} {name}")
+            else:
+                assert col.tolist() == tables[other][name].tolist(), (other, name)
+    # (key, tension) is a cell: one key per parameter value
+    assert len(set(ref["key"].tolist())) == 6
+    manifest = read_manifest(tmp_path)
+    assert manifest["cells"] == 480 == res.total and manifest["feasible"] == int(ref["feasible"].sum())
+    assert manifest["tables"] == ["cells.parquet", "cells.csv", "cells.json"]
+    assert manifest["units"]["contacts.board.mu"] == "-" and manifest["units"]["margin_N"] == "N"
+
+
+def test_boundary_points_lie_on_the_exact_boundary():
+    """Margins linear in (t, p): the interpolated crossings are exact, along both axes."""
+    from optimizer.sweep_figures import MarginLine, MarginMap
+
+    tv = np.linspace(0.0, 10.0, 101)
+    pv = np.linspace(0.0, 1.0, 11)
+    fmap = MarginMap(pv, tv, (0.1, 0.1), 1e-9)
+    for r, p in enumerate(pv):
+        fmap.add_row(r, 3.7 + 4.0 * p - tv)  # feasible where t <= 3.7 + 4 p
+    xs, ys = fmap.points.arrays()
+    assert xs.size >= 11
+    np.testing.assert_allclose(xs, 3.7 + 4.0 * ys, atol=1e-12)
+    line = MarginLine(0.0, 10.0, 100_001, 1e-4, 1e-9)
+    t_all = np.linspace(0.0, 10.0, 100_001)
+    for i in range(0, t_all.size, 30_000):  # windows: a crossing may fall between two of them
+        t = t_all[i : i + 30_000]
+        line.add(t, np.minimum(t - 2.00005, 7.123456 - t))
+    xs, _ = line.crossings.arrays()
+    np.testing.assert_allclose(xs, [2.00005, 7.123456], atol=1e-9)
+    assert line.first is False and not line.full
+
+
+def _data_pixels(path: pathlib.Path) -> int:
+    """Pixels of a saturated colour (the map's cells, the curve's markers), not white or grey."""
+    import matplotlib.image as mpimg
+
+    rgb = mpimg.imread(path)[..., :3]
+    return int(np.count_nonzero(rgb.max(axis=2) - rgb.min(axis=2) > 0.25))
+
+
+def test_a_single_tension_value_draws_a_map_and_a_point(swing, tmp_path):
+    one = run_sweep(swing, SweepSpec(Axis("tension", 350.0, 350.0, 1.0), (Axis("contacts.board.mu", 0.2, 1.0, 0.2),),
+                                     samples=101), tmp_path / "map", progress=False)
+    assert one.total == 5 and 0 < one.feasible < 5, one.cells()["margin_N"]
+    assert _data_pixels(tmp_path / "map" / "heatmap.png") > 20_000  # the map's one column, coloured
+    point = run_sweep(swing, SweepSpec(Axis("tension", 450.0, 450.0, 1.0), samples=101), tmp_path / "point",
+                      progress=False)
+    assert point.total == 1
+
+
+def test_a_rerun_writes_the_folder_whole(swing, tmp_path):
+    one_d = run_sweep(swing, SweepSpec(Axis("tension", 300.0, 500.0, 50.0), samples=101), tmp_path, progress=False)
+    assert {p.name for p in one_d.files} >= {"tension_band.png", "tension_interval.json", "cells.csv", "cells.json"}
+    (tmp_path / "notes.txt").write_text("mine")
+    spec = SweepSpec(Axis("tension", 300.0, 500.0, 50.0), (Axis("contacts.board.mu", 0.6, 0.7, 0.1),), samples=101)
+    two_d = run_sweep(swing, spec, tmp_path, progress=False, formats=["parquet"])
+    names = {p.name for p in tmp_path.iterdir()}
+    assert names == {"cells.sqlite", "cells.parquet", "heatmap.png", "sweep.json", "notes.txt", ".mcsynth-result"} | (
+        {n for n in names if n.startswith("cells.sqlite-")})
+    assert {p.name for p in two_d.files} == {"cells.parquet", "heatmap.png", "sweep.json"}
+
+
+def test_the_progress_bar_counts_whole_cells(swing, tmp_path, capsys):
+    run_sweep(swing, SweepSpec(Axis("tension", 0.0, 300.0, 10.0), samples=101), tmp_path, plots=False)
+    err = capsys.readouterr().err
+    assert "31/31" in err and "31.0" not in err
+
+
+@pytest.mark.slow
+def test_a_million_cells_resume_after_an_interrupted_driver(swing, tmp_path):
+    """10^6 cells: stop after 3 tasks, resume, and get what a fresh sweep gets (issue 15)."""
+    spec = SweepSpec(Axis("tension", 0.0, 999.999, 0.001), samples=101)
+    assert spec.tension.size == 1_000_000
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(swing, spec, tmp_path / "a", progress=False, evaluate=InterruptAfter(3), chunk=65536,
+                  plots=False, formats=["parquet"])
+    assert stored(tmp_path / "a") == 3 * 65536
+    again = run_sweep(swing, spec, tmp_path / "a", progress=False, plots=False, formats=["parquet"])
+    assert again.reused == 3 * 65536 and again.computed == 10**6 - 3 * 65536
+    fresh = run_sweep(swing, spec, tmp_path / "b", workers=2, progress=False, plots=False, formats=["parquet"])
+    assert_same_cells(again, fresh)
+    assert again.feasible == fresh.feasible > 0
+
+
+@pytest.mark.slow
+def test_a_million_cells_survive_a_killed_pool_worker(swing, tmp_path, monkeypatch):
+    spec = SweepSpec(Axis("tension", 0.0, 999.75, 0.25), (Axis("contacts.board.mu", 0.5, 0.749, 0.001),), samples=101)
+    assert spec.tension.size * spec.params[0].size == 4000 * 250
+    monkeypatch.setenv(KILL_MARKER, str(tmp_path / "killed"))
+    pooled = run_sweep(swing, spec, tmp_path / "pool", workers=2, progress=False, evaluate=die_once, plots=False,
+                       formats=["parquet"])
+    assert (tmp_path / "killed").exists()
+    assert pooled.total == pooled.computed == 1_000_000 == stored(tmp_path / "pool")
+    serial = run_sweep(swing, spec, tmp_path / "serial", progress=False, plots=False, formats=["parquet"])
+    assert_same_cells(pooled, serial)

@@ -1,0 +1,216 @@
+"""Running many independent tasks: in this process, on a local process pool, or on Dask.
+
+:func:`run_tasks` takes the tasks as an iterable (read lazily: a sweep of 10^7
+cells never lists its tasks), sends them to the workers with a bounded number
+in flight, and hands each result to ``on_result(task, result)`` in the driver
+process as it arrives (a sweep commits it to its store there). The guarantees
+a caller can build on:
+
+* every task's result reaches ``on_result`` exactly once, or the call raises;
+* a local worker that dies (killed, out of memory) loses no task: the pool is
+  rebuilt and the tasks it held are run again, up to :data:`MAX_POOL_RESTARTS`
+  times;
+* on Dask, a task whose worker dies is retried (``retries``); a cluster with no
+  worker for ``timeout`` seconds ends the call with a one-line
+  :class:`~models.errors.SolverError`, as does a scheduler that cannot be
+  reached (:func:`connect`);
+* Ctrl-C (KeyboardInterrupt) stops the call promptly, with the pool shut down.
+
+Dask is imported only when a scheduler is given (the optional "dist" extra).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import logging
+import multiprocessing
+import time
+from collections import deque
+from collections.abc import Callable, Hashable, Iterable
+from typing import Any
+
+from models.errors import McsynthError, ProblemError, SolverError
+
+logger = logging.getLogger(__name__)
+
+#: Times a broken process pool is rebuilt before the call gives up.
+MAX_POOL_RESTARTS = 5
+#: Tasks in flight per local worker (enough to keep a worker busy while the driver stores).
+IN_FLIGHT_PER_WORKER = 4
+_END = object()
+
+
+def connect(scheduler: Any, timeout: float = 30.0) -> tuple[Any, bool]:
+    """A ``distributed.Client`` for a scheduler address (or the client given).
+
+    Returns
+    -------
+    (client, whether this call made it: close it when done).
+
+    Raises
+    ------
+    ProblemError: the address is malformed (``--scheduler``).
+    SolverError: Dask is not installed, or no scheduler answers within ``timeout`` [s].
+    """
+    try:
+        from distributed import Client
+    except ImportError:  # the optional "dist" extra
+        raise SolverError("--scheduler needs Dask: pip install 'mcsynth[dist]'") from None
+    if isinstance(scheduler, Client):
+        return scheduler, False
+    try:
+        return Client(scheduler, timeout=timeout), True
+    except ValueError as exc:
+        raise ProblemError("--scheduler", f"is not a scheduler address ({str(exc).splitlines()[0]})") from None
+    except (OSError, TimeoutError) as exc:
+        raise SolverError(f"cannot reach the Dask scheduler at {scheduler}: {str(exc).splitlines()[0]}") from None
+
+
+def run_tasks(
+    tasks: Iterable[Any],
+    evaluate: Callable[[Any], Any],
+    on_result: Callable[[Any, Any], None],
+    *,
+    workers: int = 1,
+    client: Any = None,
+    timeout: float = 60.0,
+    key: Callable[[Any], Hashable] | None = None,
+    retries: int = 3,
+) -> None:
+    """Evaluate every task and hand each result to ``on_result`` (see the module docstring).
+
+    Parameters
+    ----------
+    tasks: picklable tasks (for a pool or a cluster), read lazily.
+    evaluate: a picklable function of one task.
+    on_result: called in this process with (task, result).
+    workers: local processes; 1 runs every task in this process.
+    client: a ``distributed.Client`` (from :func:`connect`): run on its cluster instead.
+    timeout: [s] on Dask, how long the cluster may have no worker before the call fails.
+    key: on Dask, a unique, deterministic name of a task (default: Dask's own).
+    retries: on Dask, runs of a task whose worker died.
+    """
+    if client is not None:
+        _run_dask(tasks, evaluate, on_result, client, timeout, key, retries)
+    elif workers > 1:
+        _run_pool(tasks, evaluate, on_result, workers)
+    else:
+        for task in tasks:
+            on_result(task, evaluate(task))
+
+
+def _pool(workers: int) -> cf.ProcessPoolExecutor:
+    methods = multiprocessing.get_all_start_methods()
+    # fork starts a worker in milliseconds with every module already imported.
+    ctx = multiprocessing.get_context("fork" if "fork" in methods else None)
+    return cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+
+
+def _run_pool(tasks: Iterable[Any], evaluate, on_result, workers: int) -> None:
+    source = iter(tasks)
+    pending: deque = deque()  # tasks taken back from a broken pool, run first
+    restarts = 0
+    while True:
+        pool = _pool(workers)
+        inflight: dict[cf.Future, Any] = {}
+        broken = False
+        try:
+            while True:
+                while len(inflight) < IN_FLIGHT_PER_WORKER * workers:
+                    task = pending.popleft() if pending else next(source, _END)
+                    if task is _END:
+                        break
+                    try:
+                        inflight[pool.submit(evaluate, task)] = task
+                    except cf.process.BrokenProcessPool:  # a worker died since the last wait
+                        pending.appendleft(task)
+                        broken = True
+                        break
+                if broken or not inflight:
+                    break
+                done, _ = cf.wait(inflight, return_when=cf.FIRST_COMPLETED)
+                for fut in done:
+                    task = inflight.pop(fut)
+                    try:
+                        result = fut.result()
+                    except cf.process.BrokenProcessPool:
+                        pending.appendleft(task)
+                        broken = True
+                        continue
+                    on_result(task, result)
+                if broken:
+                    break
+        finally:
+            if broken:
+                pending.extendleft(inflight.values())
+                inflight.clear()
+            pool.shutdown(wait=not broken, cancel_futures=True)
+        if not broken:
+            return
+        restarts += 1
+        logger.warning("a worker died; %d tasks go to a new pool (restart %d)", len(pending), restarts)
+        if restarts > MAX_POOL_RESTARTS:
+            raise SolverError(f"workers died {restarts} times; the tasks not finished were not run "
+                              "(every finished result was kept: rerun to resume)")
+
+
+def _workers_of(client: Any) -> dict:
+    try:
+        return client.scheduler_info().get("workers", {})
+    except Exception:  # the scheduler went away: as good as no worker
+        return {}
+
+
+def _run_dask(tasks: Iterable[Any], evaluate, on_result, client: Any, timeout: float, key, retries: int) -> None:
+    from distributed import wait
+
+    def no_worker_for(since: float) -> SolverError:
+        return SolverError(f"the Dask cluster at {client.scheduler.address} has had no worker for {since:.0f} s; "
+                           "every finished result is kept: start workers and rerun to resume")
+
+    start = time.monotonic()
+    while not _workers_of(client):
+        if time.monotonic() - start >= timeout:
+            raise no_worker_for(timeout)
+        time.sleep(min(0.2, timeout))
+    threads = sum(int(w.get("nthreads", 1)) for w in _workers_of(client).values()) or 1
+    limit = max(8, IN_FLIGHT_PER_WORKER * threads)
+    source = iter(tasks)
+    inflight: dict[Any, tuple[Any, Any]] = {}
+    idle_since: float | None = None
+    poll = min(1.0, max(0.05, timeout / 10))
+    while True:
+        while len(inflight) < limit:
+            task = next(source, _END)
+            if task is _END:
+                break
+            kw = {} if key is None else {"key": key(task)}
+            fut = client.submit(evaluate, task, retries=retries, pure=False, **kw)
+            inflight[fut.key] = (fut, task)
+        if not inflight:
+            return
+        try:
+            done, _ = wait([f for f, _ in inflight.values()], timeout=poll, return_when="FIRST_COMPLETED")
+        except TimeoutError:
+            done = set()
+        if not done:
+            if _workers_of(client):
+                idle_since = None
+            else:
+                idle_since = idle_since or time.monotonic()
+                if time.monotonic() - idle_since >= timeout:
+                    raise no_worker_for(time.monotonic() - idle_since)
+            continue
+        idle_since = None
+        for fut in done:
+            _, task = inflight.pop(fut.key)
+            try:
+                result = fut.result()
+            except McsynthError:
+                raise
+            except Exception as exc:  # a task that failed on every retry, or was cancelled
+                first = str(exc).splitlines()[0] if str(exc) else ""
+                raise SolverError(f"a Dask task failed: {type(exc).__name__}: {first} (every finished result is "
+                                  "kept: rerun to resume)") from None
+            on_result(task, result)
+            fut.release()
