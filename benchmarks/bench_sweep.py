@@ -29,7 +29,7 @@ import numpy as np
 import qpsolvers
 import scipy.sparse as sp
 
-from optimizer.sweep import Axis, SweepSpec, Task, _plan, evaluate_task, run_sweep
+from optimizer.sweep import Axis, Part, SweepSpec, Task, evaluate_task, run_sweep
 from optimizer.tension import motion_lines
 from problems.loader import load_problem
 
@@ -64,15 +64,15 @@ def main() -> None:
     lo, hi = problem.limits.tension or (-1500.0, 1500.0)
     step = (hi - lo) / 9999
     spec = SweepSpec(Axis("tension", lo, hi, step), samples=401)
-    combos, _ = _plan(problem, spec)
-    params, tensions, keys = combos[0]
-    task = Task(problem.raw, str(problem.source), params, tuple(tensions), tuple(keys), None, 401, None, None)
-    evaluate_task(task)  # warm-up (imports)
+    tensions = spec.tension.values
     times = []
-    for _ in range(5):
+    for rep in range(6):  # the first is a warm-up (imports)
+        # a new key each time: the worker's cache of margin lines must not answer
+        task = Task(problem.raw, str(problem.source), (Part(f"bench{rep}", {}, tensions),), None, 401, None, None)
         t = time.perf_counter()
-        cells = evaluate_task(task)
+        (cells,) = evaluate_task(task)
         times.append(time.perf_counter() - t)
+    times = times[1:]
     t_closed = float(np.median(times))
     print(f"{problem.name}: {len(cells)} tension cells by closed-form intervals: {1e3 * t_closed:.1f} ms "
           f"(median of 5; {len(cells) / t_closed:,.0f} cells/s)")
@@ -82,7 +82,7 @@ def main() -> None:
     t = time.perf_counter()
     lp = [lp_margin(lines, tensions[i]) for i in pick]
     t_lp = time.perf_counter() - t
-    diff = max(abs(lp[j] - cells[i]["margin_N"]) for j, i in enumerate(pick))
+    diff = max(abs(lp[j] - cells.margin[i]) for j, i in enumerate(pick))
     per_cell = t_lp / len(pick)
     print(f"  one LP per cell (clarabel, {lines.intercept.size} rows, {np.unique(lines.sample).size} tension "
           f"variables): {1e3 * per_cell:.2f} ms/cell on {len(pick)} cells -> {per_cell * len(cells):.1f} s for "
