@@ -271,7 +271,6 @@ def _settle_switches(grid: FixedGrid, given: list[float], grid_points: int | Non
     (the LP then says whether that point works).
     """
     problem = grid.problem
-    corners = [c.s for c in problem.path.corners()] if isinstance(problem.path, Polyline) else []
     switches = list(given)
     for _ in range(SWITCH_STEPS):
         moved = False
@@ -279,10 +278,7 @@ def _settle_switches(grid: FixedGrid, given: list[float], grid_points: int | Non
             step = _switch_step(grid, k)
             if step is None or step == 0.0:
                 continue
-            new = switches[k] + step
-            for c in corners:
-                if abs(new - c) < _CORNER_SNAP:
-                    new = c - _CORNER_SETBACK
+            new = _off_corner(problem, switches[k] + step)
             lo = switches[k - 1] if k > 0 else problem.s_start
             hi = switches[k + 1] if k + 1 < len(switches) else problem.s_stop
             if abs(new - given[k]) > window or not lo < new < hi:
@@ -295,6 +291,16 @@ def _settle_switches(grid: FixedGrid, given: list[float], grid_points: int | Non
             break
         grid = _grid(problem, switches, grid_points, speed_cap)
     return grid
+
+
+def _off_corner(problem: Any, s: float) -> float:
+    """A switch on a polyline corner (the NLP's may end there: its phase curves cross on the
+    corner) moved just before it, onto the incoming segment, as the recursion does."""
+    if isinstance(problem.path, Polyline):
+        for c in problem.path.corners():
+            if abs(s - c.s) < _CORNER_SNAP:
+                return float(c.s - _CORNER_SETBACK)
+    return float(s)
 
 
 def _moment_on_s(problem: Any, s: np.ndarray) -> np.ndarray:
@@ -415,7 +421,7 @@ def build_grid(
             f"problem {problem.name} prescribes its motion ([motion]): the grid in s needs a free, monotone "
             "motion; use optimizer.tension.motion_tension_interval"
         )
-    switches = _switch_points(problem, switch_s)
+    switches = [_off_corner(problem, v) for v in _switch_points(problem, switch_s)]
     grid = _grid(problem, switches, grid_points, speed_cap)
     if switch_window > 0.0:
         grid = _settle_switches(grid, switches, grid_points, speed_cap, switch_window)

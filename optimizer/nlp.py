@@ -78,6 +78,7 @@ from models.single_contact import (
     cross_y,
     reaction_force,
 )
+from optimizer.native_output import captured
 from optimizer.nlp_layout import (
     Layout,
     Stage,
@@ -123,6 +124,10 @@ OBJECTIVE_UNITS = {
 #: free switch point wants it to, and no maneuver of this tool lasts minutes.
 DURATION_MIN = 1e-3
 DURATION_MAX = 120.0
+#: [s] least duration of a sliver stage (between a free switch and a corner on it,
+#: :class:`optimizer.nlp_layout.Stage`): at walking speeds a switch within a nanometre of
+#: the corner, where the phase curves cross on the corner itself.
+SLIVER_DURATION_MIN = 1e-9
 #: [m/s per unit s] upper bound of sdot: far above any human or robot CoM speed.
 SDOT_MAX = 50.0
 #: [m] least distance between a free contact's reachable positions and the path, or
@@ -728,7 +733,8 @@ class BuiltNlp:
                     tm = 0.5 * (start.t[:-1] + start.t[1:])
                     u_mid = closed_form_u(problem, stage, s_m, v_m, tm, contacts, mass, gravity, u_mid)
                 x[blocks["u_mid"].slice] = u_mid
-            x[blocks["duration"].slice] = max(start.t[-1] - start.t[0], DURATION_MIN)
+            x[blocks["duration"].slice] = max(start.t[-1] - start.t[0],
+                                              SLIVER_DURATION_MIN if stage.sliver else DURATION_MIN)
         weight = mass * gravity
         if "tension" in blocks:
             x[blocks["tension"].slice] = start.tension / weight
@@ -777,6 +783,9 @@ class BuiltNlp:
         shared = {option: self._solver.get_function(fn) for option, fn in
                   (("grad_f", "nlp_grad_f"), ("jac_g", "nlp_jac_g"), ("hess_lag", "nlp_hess_l"))
                   if self._solver.has_function(fn)}
+        # Made on a thread beside a solve: nothing is captured here (a window of this thread
+        # could outlast the solve and swallow what the command prints next); making an
+        # instance prints nothing, its solves are captured in _run.
         return ca.nlpsol(name, "ipopt", self._nlp,
                          {"ipopt": ipopt, "print_time": self.options.verbose, "error_on_fail": False, **shared})
 
@@ -815,7 +824,8 @@ class BuiltNlp:
             solver = self._warm_solver()
         started = time.perf_counter()
         try:
-            result = solver(**args)
+            with captured(enabled=not self.options.verbose):
+                result = solver(**args)
         except RuntimeError as exc:
             raise SolverError(f"IPOPT could not run: {' '.join(str(exc).split())[:300]}") from exc
         wall = time.perf_counter() - started
@@ -995,7 +1005,8 @@ def _assemble(built: BuiltNlp) -> None:
             if hs:
                 blocks["u_mid"] = reg.var(f"{stage.name}.u_mid", "u", n - 1, -math.inf, math.inf,
                                           "1/s^2 (d2s/dt2)", **meta)
-            blocks["duration"] = reg.var(f"{stage.name}.duration", "duration", 1, DURATION_MIN, DURATION_MAX,
+            least = SLIVER_DURATION_MIN if stage.sliver else DURATION_MIN
+            blocks["duration"] = reg.var(f"{stage.name}.duration", "duration", 1, least, DURATION_MAX,
                                          "s", **meta)
         if two:
             blocks["tension"] = reg.var(f"{stage.name}.tension", "tension", n, lo_t / weight, hi_t / weight,
@@ -1230,7 +1241,8 @@ def _assemble(built: BuiltNlp) -> None:
         first["max_wall_time"] = min(options.max_wall_time, built._fast_cap)
     opts = {"ipopt": first, "print_time": options.verbose, "error_on_fail": False}
     try:
-        built._solver = ca.nlpsol("nlp", "ipopt", built._nlp, opts)
+        with captured(enabled=not options.verbose):
+            built._solver = ca.nlpsol("nlp", "ipopt", built._nlp, opts)
     except RuntimeError as exc:
         raise SolverError(f"IPOPT refused the NLP or its options: {' '.join(str(exc).split())[:300]}") from exc
     built._g_fn = ca.Function("g", [w], [g_all])
@@ -1786,6 +1798,44 @@ def _moved_guide(problem, solution: Solution, k: int, s_break: float, into_later
     return traj
 
 
+def _flipped_guide(problem, built: BuiltNlp) -> Trajectory | None:
+    """The guide with every switch that has a sliver stage moved to the corner's other side.
+
+    Where two fixed phase curves cross on (or within a sliver of) a corner, the discrete
+    curves cross on one side of it, which the guide cannot tell: a sliver before the corner
+    is infeasible when they cross just after it. The samples between the switch and the
+    corner, and the first one past the corner, change phase; None where there is no sliver.
+    """
+    layout = built.layout
+    traj = built.guide
+    phase = traj.phase.copy()
+    moved = False
+    for j, stage in enumerate(layout.stages):
+        if not stage.sliver:
+            continue
+        if stage.part == 0:  # the later phase starts on the incoming piece: give it to the earlier
+            s_corner, k = float(stage.end_cut.s), stage.phase
+            idx = np.flatnonzero(traj.phase == k)
+            upto = idx[traj.s[idx] <= s_corner + 1e-12]
+            past = idx[traj.s[idx] > s_corner + 1e-12]
+            if not past.size:
+                continue
+            phase[np.concatenate([upto, past[:1]])] = k - 1
+        else:  # the earlier phase ends on the outgoing piece: give it to the later
+            s_corner, k = float(layout.stages[j - 1].end_cut.s), stage.phase
+            idx = np.flatnonzero(traj.phase == k)
+            after = idx[traj.s[idx] >= s_corner - 1e-12]
+            before = idx[traj.s[idx] < s_corner - 1e-12]
+            if not before.size:
+                continue
+            phase[np.concatenate([before[-1:], after])] = k + 1
+        moved = True
+    if not moved:
+        return None
+    flipped = dataclasses.replace(traj, phase=phase, source=f"{traj.source} with its switches across the corners")
+    return flipped
+
+
 def _explore(problem, options: NlpOptions, built: BuiltNlp, solution: Solution) -> Solution:
     """Local search over which side of a break each pinned switch lies (see solve_problem)."""
     best, best_built = solution, built
@@ -1856,6 +1906,19 @@ def solve_problem(problem, options: NlpOptions | None = None, warm_start: Soluti
         options = NlpOptions.from_problem(problem)
     built = build_nlp(problem, options, guide=warm_start if problem.motion is None else None)
     solution = solve_nlp(built, warm_start)
+    if not solution.is_feasible_status and problem.motion is None:
+        flipped = _flipped_guide(problem, built)
+        if flipped is not None:
+            logger.info("no answer with the switches before the corners they lie on (%s); trying the other side",
+                        solution.message)
+            try:
+                other_built = _build_on(problem, options, flipped)
+                other = solve_nlp(other_built, None)
+            except McsynthError as exc:
+                logger.info("the switches on the other side of the corners failed: %s", exc)
+            else:
+                if other.is_feasible_status:
+                    solution, built = other, other_built
     if options.multistart and warm_start is not None and problem.motion is None:
         other_built = build_nlp(problem, options)
         other = solve_nlp(other_built, None)

@@ -767,6 +767,9 @@ class Stage:
     attack_sign: +1 or -1, the sign kept for the angle-of-attack denominator of a
         one-contact stage (SPEC section 4); 0 for two contacts.
     end_cut: the cut at the stage's end, None where the stage ends its phase.
+    sliver: the stage lies between a free phase switch and a polyline corner; its
+        duration may shrink much further than other stages' (the switch may fall on the
+        corner itself).
     """
 
     name: str
@@ -778,6 +781,7 @@ class Stage:
     s_bounds: tuple[float, float]
     attack_sign: float
     end_cut: Cut | None
+    sliver: bool = False
 
 
 @dataclass(frozen=True)
@@ -848,6 +852,15 @@ def _phase_cuts(problem, traj: Trajectory, k: int, sa: float, sb: float,
     span = max(sb - sa, 1e-12)
     tol = END_FRACTION * span
     cuts = [c for c in breaks if sa + tol < c.s < sb - tol]
+    if problem.search.switch_points:
+        # A corner at a free switch stays a cut of one of the two phases (the later one where
+        # the guide switches on the corner itself): the stage between switch and corner, a
+        # sliver that may shrink to almost nothing, keeps the switch free on its side. Pinned
+        # on the corner, a switch between two fixed phase curves (fixed apex speeds) would
+        # over-determine them.
+        n_phases = len(problem.phases)
+        cuts += [c for c in breaks if c.corner is not None and (
+            (k > 0 and sa <= c.s <= sa + tol) or (k < n_phases - 1 and sb - tol <= c.s < sb))]
     apex_end = None
     apex = problem.phases[k].apex
     if apex is not None:
@@ -983,6 +996,10 @@ def make_layout(problem, traj: Trajectory, nodes_per_phase: int) -> tuple[Layout
                 nodes = max(least, int(round((nodes_per_phase - 1) * (t1 - t0) / total)) + 1)
             if prescribed:
                 piece = pieces[0] if len(pieces) == 1 else Piece(0, 0.0, float(path.s_max), "smooth")
+            elif edges[j + 1] is not None and _on_break(cuts[j]):
+                piece = next(p for p in pieces if abs(p.end - edges[j + 1]) <= 1e-12)  # ends at its break
+            elif edges[j] is not None and _on_break(cuts[j - 1]):
+                piece = piece_at(pieces, edges[j])  # starts at its break
             else:
                 lo = edges[j] if edges[j] is not None else float(traj.interpolate(k, np.array([t0]), "s")[0])
                 hi = edges[j + 1] if edges[j + 1] is not None else float(traj.interpolate(k, np.array([t1]), "s")[0])
@@ -995,7 +1012,7 @@ def make_layout(problem, traj: Trajectory, nodes_per_phase: int) -> tuple[Layout
             if stages:
                 corners.append(_link_corner(stages[-1], piece, breaks))
             stages.append(Stage(name, k, j, tuple(phase.contacts), nodes, piece, (piece.start, piece.end), sign,
-                                end_cut))
+                                end_cut, sliver=_is_sliver(problem, k, j, cuts)))
             if end_cut is not None and end_cut.kind.startswith("apex"):
                 apexes.append(ApexNode(k, len(stages) - 1, -1))
         if apex_ends[k] == "start":
@@ -1007,6 +1024,20 @@ def make_layout(problem, traj: Trajectory, nodes_per_phase: int) -> tuple[Layout
                     tuple(pieces))
     _check_corner_rules(problem, layout)
     return layout, all_cuts
+
+
+def _on_break(cut: Cut) -> bool:
+    """Whether a cut lies on a break of the path (its s fixed there)."""
+    return cut.kind in ("corner", "break") or cut.kind.startswith("apex+")
+
+
+def _is_sliver(problem, k: int, j: int, cuts: list[Cut]) -> bool:
+    """Whether stage j of phase k lies between a free phase switch and a corner (see _phase_cuts)."""
+    if not cuts or not problem.search.switch_points:
+        return False
+    if j == 0 and k > 0:
+        return cuts[0].corner is not None
+    return j == len(cuts) and k < len(problem.phases) - 1 and cuts[-1].corner is not None
 
 
 def _link_corner(before: Stage, piece: Piece, breaks: list[Cut]) -> Corner | None:

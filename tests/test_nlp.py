@@ -443,3 +443,78 @@ def test_casadi_expressions_of_the_pieces_match_the_path():
                 got = [np.asarray(v).reshape(-1) for v in fn(si)]
                 assert np.allclose(got[0], p[i], atol=1e-12) and np.allclose(got[1], dp[i], atol=1e-12)
                 assert np.allclose(got[2], ddp[i], atol=1e-9)
+
+
+# --------------------------------------------------------------------------- a switch on a corner
+
+
+def zigzag_problem() -> dict:
+    """Three footholds under the midpoints of a V-shaped polyline, equal apex speeds: each path
+    segment mirrors its neighbour about the vertex between them, so the phase curves of two
+    neighbouring feet cross exactly on that corner (keep_xdot)."""
+    feet = {f"f{i + 1}": {"position": [0.6 * i, 0.0], "normal": [0.0, 1.0], "mu": 0.7} for i in range(3)}
+    return {
+        "name": "zigzag", "body": {"mass": MASS},
+        "path": {"kind": "polyline", "points": [[-0.3, 1.0], [0.3, 0.95], [0.9, 1.0], [1.5, 0.95]],
+                 "corner_rule": "keep_xdot"},
+        "contacts": feet,
+        "phases": [{"name": f"st{i + 1}", "contacts": [f"f{i + 1}"], "apex": {"over_contact": True, "speed": 0.5}}
+                   for i in range(3)],
+        "search": {"switch_points": True},
+        "objective": {"kind": "effort"},
+        "solver": {"nodes_per_phase": 60},
+    }
+
+
+def test_a_switch_on_a_corner_is_well_posed(capfd):
+    """Two fixed phase curves crossing on a polyline corner: the layout keeps each switch free
+    beside its corner (a sliver stage), so the NLP is not overconstrained, solves from the
+    baseline at the first build, agrees with the recursion, and nothing of CasADi's or IPOPT's
+    reaches the process's stdout or stderr."""
+    from optimizer.nlp import _build_on, _flipped_guide
+    from optimizer.recursion import plan
+
+    problem = problem_from_dict(zigzag_problem())
+    corners = [c.s for c in problem.path.corners()]
+    baseline = plan(problem, epsilon=1e-4).solution
+    assert [tr["s"] for tr in baseline.transitions] == pytest.approx(corners, abs=1e-6)
+    options = NlpOptions.from_problem(problem)
+    built = build_nlp(problem, options, guide=baseline)
+    free = int(np.sum(built.lbx < built.ubx))
+    equalities = int(np.sum(built.lbg == built.ubg))
+    assert equalities <= free
+    assert [st.phase for st in built.layout.stages if st.sliver] == [1, 2]  # the later phases start before
+    sol = solve_nlp(built, baseline)
+    assert sol.status == Status.OPTIMAL, sol.message
+    assert sol.check(dense=True).passed
+    for tr, tb, c in zip(sol.transitions, baseline.transitions, corners, strict=True):
+        assert tr["s"] == pytest.approx(c, abs=1e-5)
+        assert tr["speed"] == pytest.approx(tb["speed"], rel=2e-3)
+    # the other side of each corner is as good a place for the switch
+    other_built = _build_on(problem, options, _flipped_guide(problem, built))
+    assert [st.phase for st in other_built.layout.stages if st.sliver] == [0, 1]  # the earlier ones end after
+    other = solve_nlp(other_built, None)
+    assert other.status == Status.OPTIMAL, other.message
+    assert other.objective["value"] == pytest.approx(sol.objective["value"], rel=1e-6)
+    out, err = capfd.readouterr()
+    assert "CasADi" not in out + err and "Ipopt" not in out + err and "overconstrained" not in out + err
+
+
+def test_native_output_is_logged_not_printed(capfd, caplog):
+    """A write to file descriptor 1 or 2 below Python (as CasADi's and IPOPT's are) inside the
+    capture reaches the log, not the terminal; outside it, the terminal."""
+    import logging
+    import os
+
+    from optimizer.native_output import captured
+
+    with caplog.at_level(logging.INFO, logger="optimizer.native"):
+        with captured("casadi"):
+            os.write(1, b"WARNING(NLP is overconstrained)\n")
+            with captured("casadi"):  # nested
+                os.write(2, b"from a second window\n")
+        os.write(1, b"after\n")
+    out, err = capfd.readouterr()
+    assert out == "after\n" and err == ""
+    assert [r.getMessage() for r in caplog.records] == ["casadi: WARNING(NLP is overconstrained)",
+                                                        "casadi: from a second window"]
