@@ -59,7 +59,7 @@ from typing import Any
 
 import numpy as np
 
-from models.errors import McsynthError, ProblemError, SolverError
+from models.errors import McsynthError, ProblemError
 from optimizer.executor import connect, run_tasks
 from optimizer.output import check_out, mark
 from optimizer.sweep_store import (
@@ -414,21 +414,55 @@ def _closed_form(problem: Any, part: Part, task: Task, tol: float) -> CellBatch:
                      np.full(part.tensions.size, lines.reach_margin))
 
 
+_GEOMETRY: dict[str, tuple[tuple[float, ...] | None, float, float]] = {}
+
+
+def lp_geometry(problem: Any, grid_points: int | None, switch_s: Sequence[float] | None
+                ) -> tuple[tuple[float, ...] | None, float, float]:
+    """What every LP cell of one parameter combination shares: (switch points, how far
+    the LP may settle them [m], the smallest reach margin over the grid [m]).
+
+    Where the problem frees its switch points and none are given, they come from the
+    recursion baseline and may settle within
+    :data:`~optimizer.fixed_geometry.BASELINE_SWITCH_WINDOW`, as ``solve --solver qp``
+    does; given ones are estimates that a switch between two fixed phase curves leaves
+    for their crossing. The reach margin does not depend on the tension: the grid's.
+    """
+    from optimizer.fixed_geometry import BASELINE_SWITCH_WINDOW, build_grid
+
+    window = 0.0
+    points = None if switch_s is None else tuple(float(v) for v in switch_s)
+    if problem.search.switch_points:
+        if points is None:
+            from optimizer.solvers import _baseline_switch_points
+
+            points, window = tuple(_baseline_switch_points(problem)), BASELINE_SWITCH_WINDOW
+        else:
+            window = math.inf
+    grid = build_grid(problem, grid_points, points, switch_window=window)
+    reach = math.inf if grid.reach_margin is None else float(np.min(grid.reach_margin))
+    return points, window, reach
+
+
 def _lp_cells(problem: Any, part: Part, task: Task, tol: float) -> CellBatch:
     from optimizer.fixed_geometry import max_margin
 
-    # Where the problem frees the switch points, the given ones are estimates: a switch
-    # between two fixed phase curves (fixed apex speeds) goes to where they cross.
-    window = math.inf if problem.search.switch_points else 0.0
+    geometry = _GEOMETRY.get(part.key)
+    if geometry is None:
+        geometry = lp_geometry(problem, task.grid_points, task.switch_s)
+        if len(_GEOMETRY) >= 64:
+            _GEOMETRY.pop(next(iter(_GEOMETRY)))
+        _GEOMETRY[part.key] = geometry
+    switch_s, window, reach = geometry
     margin, binding, status, feasible = [], [], [], []
     for t in part.tensions.tolist():
-        mg, where, st = max_margin(problem, t, task.grid_points, task.switch_s, switch_window=window)
+        mg, where, st = max_margin(problem, t, task.grid_points, switch_s, switch_window=window)
         ok = bool(math.isfinite(mg) and mg >= -tol and st.value == "optimal")
         margin.append(mg)
         binding.append(where)
         status.append("feasible" if ok else st.value)
         feasible.append(ok)
-    return CellBatch.from_labels(part.tensions, feasible, margin, binding, status, math.inf)
+    return CellBatch.from_labels(part.tensions, feasible, margin, binding, status, reach)
 
 
 def evaluate_task(task: Task) -> list[CellBatch]:
@@ -503,18 +537,45 @@ def _tasks(problem: Any, spec: SweepSpec, todo: Iterator[tuple[str, dict[str, fl
         yield task()
 
 
+_APEX_SPEED = re.compile(r"^phases\[\d+\]\.apex\.speed$")
+
+
+def has_tension(problem: Any) -> bool:
+    """Whether a phase has two contacts, the tension between them being what a sweep varies."""
+    return any(len(ph.contacts) == 2 for ph in problem.phases)
+
+
 def _validate(problem: Any, spec: SweepSpec) -> None:
-    """Fail fast, in one line, on a bad field name or a value the schema refuses."""
+    """Fail fast, in one line, on a bad field name, a value the schema refuses, or an option
+    that would change nothing."""
     for axis in spec.params:
+        if _APEX_SPEED.match(axis.name) and problem.search.apex_speed is not None and problem.motion is None:
+            raise ProblemError(f"--param {axis.name}", "has no effect: [search] apex_speed frees every apex speed "
+                                                       "(each LP cell chooses them); remove it from the problem's "
+                                                       "[search] to sweep a fixed apex speed")
         for v in (axis.lo, axis.hi):
             apply_params(problem, {axis.name: v})
-    if problem.motion is None:
-        from optimizer.fixed_geometry import _switch_points
-
-        try:
-            _switch_points(problem, spec.switch_s)
-        except SolverError as exc:
-            raise ProblemError("--switch-s", str(exc)) from None
+    if problem.motion is not None:
+        for option, value in (("--grid-points", spec.grid_points), ("--switch-s", spec.switch_s)):
+            if value is not None:
+                raise ProblemError(option, f"has no effect: problem {problem.name} prescribes its motion ([motion]); "
+                                           "its cells are evaluated at --samples samples")
+        return
+    if spec.switch_s is not None and not problem.search.switch_points:
+        raise ProblemError("--switch-s", f"has no effect: problem {problem.name} fixes its switch points (the "
+                                         "phases' s_end); sweep them with --param phases[i].s_end=LO:HI:STEP")
+    if spec.grid_points is not None and spec.grid_points < 1:
+        raise ProblemError("--grid-points", f"must be >= 1, got {spec.grid_points}")
+    first = apply_params(problem, {a.name: a.lo for a in spec.params})
+    try:
+        lp_geometry(first, spec.grid_points, spec.switch_s)
+    except McsynthError as exc:
+        text = str(exc).splitlines()[0].replace("pass switch_s", "give --switch-s").replace("switch_s needs", "needs")
+        if text.startswith("grid_points "):
+            raise ProblemError("--grid-points", text[len("grid_points "):]) from None
+        if "switch" in text:
+            raise ProblemError("--switch-s", text) from None
+        raise
 
 
 def formats_for(total: int, requested: Sequence[str] | str = "auto") -> list[str]:
@@ -807,9 +868,10 @@ def _write_manifest(out: pathlib.Path, problem: Any, spec: SweepSpec, result: Sw
 def configure_parser(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``mcsynth sweep``."""
     parser.add_argument("problem", help="a shipped problem name or a TOML path")
-    parser.add_argument("--tension", required=True, metavar="LO:HI:STEP",
+    parser.add_argument("--tension", metavar="LO:HI:STEP",
                         help="tension values [N] (with --profile: scale factors of the profile); a range "
-                             "starting below zero needs '=': --tension=-400:-100:150")
+                             "starting below zero needs '=': --tension=-400:-100:150; required where a phase "
+                             "has two contacts, refused where none has")
     parser.add_argument("--param", action="append", default=[], metavar="NAME=LO:HI:STEP",
                         help="a numeric problem field to sweep, e.g. contacts.board.mu=0.4:0.8:0.1, "
                              "contacts.board.position[0]=-0.05:0.05:0.01 (repeatable)")
@@ -818,9 +880,12 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--workers", type=int, default=None,
                         help="local worker processes (default: the number of CPUs)")
     parser.add_argument("--scheduler", metavar="ADDRESS", help="run on an existing Dask cluster")
-    parser.add_argument("--samples", type=int, default=401, help="samples over a prescribed motion")
+    parser.add_argument("--samples", type=int, default=None,
+                        help="samples over a prescribed motion (default 401)")
     parser.add_argument("--grid-points", type=int, default=None, help="LP grid points (free-motion problems)")
-    parser.add_argument("--switch-s", metavar="S1,S2,...", help="switch points [m] where the problem frees them")
+    parser.add_argument("--switch-s", metavar="S1,S2,...",
+                        help="switch points [m] where the problem frees them (default: the recursion "
+                             "baseline's, as solve --solver qp)")
     parser.add_argument("--format", default="auto", metavar="FMT[,FMT]",
                         help="tables to write: parquet, csv, json (comma-separated), or auto (the default): "
                              f"cells.parquet above {PARQUET_ABOVE:,} cells, else cells.csv, and cells.json too up "
@@ -831,15 +896,32 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def spec_from_args(args: argparse.Namespace) -> SweepSpec:
-    """A :class:`SweepSpec` from parsed arguments; one-line errors on bad specs."""
-    tension = Axis("tension", *parse_range(args.tension, "--tension"))
+def spec_from_args(args: argparse.Namespace, problem: Any = None) -> SweepSpec:
+    """A :class:`SweepSpec` from parsed arguments; one-line errors on bad specs.
+
+    With ``problem``: ``--tension`` is required where a phase has two contacts and
+    refused where none has (the cells then have the one tension value 0), and
+    ``--samples`` is refused on a problem without a prescribed motion.
+    """
+    if args.tension is None:
+        if problem is None or has_tension(problem):
+            where = "" if problem is None else f": a phase of {problem.name} has two contacts"
+            raise ProblemError("--tension", f"is required{where} (LO:HI:STEP)")
+        tension = Axis("tension", 0.0, 0.0, 1.0)
+    else:
+        if problem is not None and not has_tension(problem):
+            raise ProblemError("--tension", f"has no effect: no phase of {problem.name} has two contacts; leave it out")
+        tension = Axis("tension", *parse_range(args.tension, "--tension"))
     params = tuple(parse_param(p) for p in args.param)
     names = [p.name for p in params]
     if len(set(names)) != len(names):
         raise ProblemError("--param", f"names a field twice: {', '.join(names)}")
-    if args.samples < 2:
-        raise ProblemError("--samples", f"must be >= 2, got {args.samples}")
+    samples = 401 if args.samples is None else args.samples
+    if samples < 2:
+        raise ProblemError("--samples", f"must be >= 2, got {samples}")
+    if args.samples is not None and problem is not None and problem.motion is None:
+        raise ProblemError("--samples", f"has no effect: problem {problem.name} has no prescribed motion; "
+                                        "its LP cells use --grid-points")
     switch = None
     if args.switch_s:
         try:
@@ -847,7 +929,7 @@ def spec_from_args(args: argparse.Namespace) -> SweepSpec:
         except ValueError:
             raise ProblemError("--switch-s", f"must be numbers separated by commas, got {args.switch_s!r}") from None
     profile = read_profile(args.profile) if args.profile else None
-    return SweepSpec(tension, params, profile, args.samples, args.grid_points, switch)
+    return SweepSpec(tension, params, profile, samples, args.grid_points, switch)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -855,7 +937,7 @@ def run(args: argparse.Namespace) -> int:
     from problems.loader import load_problem
 
     problem = load_problem(args.problem)
-    spec = spec_from_args(args)
+    spec = spec_from_args(args, problem)
     workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
     if workers < 1:
         raise ProblemError("--workers", f"must be >= 1, got {workers}")
@@ -870,7 +952,14 @@ def run(args: argparse.Namespace) -> int:
                     formats=formats, timeout=args.dask_timeout)
     print(f"{problem.name}: {res.total} cells ({res.computed} computed, {res.reused} from the store) "
           f"in {res.wall_time:.2f} s; {res.feasible} feasible")
-    if not spec.params:
+    if not spec.params and not has_tension(problem):
+        if res.feasible:
+            print(f"  feasible; margin {res.best['margin_N']:.4g} N, binding {res.best['binding']}")
+        elif res.best is not None:
+            print(f"  infeasible; margin {res.best['margin_N']:.4g} N, binding {res.best['binding']}")
+        else:
+            print("  the cell could not be evaluated (see binding in the table)")
+    elif not spec.params:
         unit = "" if spec.profile else " N"
         if res.feasible_range is not None:
             lo, hi = res.feasible_range

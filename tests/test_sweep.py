@@ -262,8 +262,9 @@ def test_free_motion_cells_use_the_lp():
     assert cells.feasible.tolist() == [False, True, False]
     assert cells.margin[1] > 0 > cells.margin[0]
     assert "@s=" in cells.binding_text()[0]
-    with pytest.raises(ProblemError, match="needs fixed switch points"):
-        run_sweep(leap, SweepSpec(Axis("tension", 0.0, 10.0, 10.0)), "unused", progress=False)
+    with pytest.raises(ProblemError, match=r"^--switch-s needs 2 values \(one per phase switch\), got 1$"):
+        run_sweep(leap, SweepSpec(Axis("tension", 0.0, 10.0, 10.0), switch_s=(0.3,)), "unused", progress=False)
+    assert not pathlib.Path("unused").exists()
 
 
 def test_shipped_swing_and_two_hand_brachiation():
