@@ -30,7 +30,7 @@ def describe_problem(problem: Problem) -> str:
     lines.append(f"  body      mass {problem.body.mass:g} kg, gravity {problem.body.gravity:g} m/s^2")
     extra = []
     if path.kind == "polyline":
-        extra.append(f"corner rule {getattr(path, 'corner_rule', None)}")
+        extra.append(f"corner rule {path.corner_rule}" if path.corner_rule is not None else "no corners")
     extra.append("x monotone" if path.x_is_monotone else "x not monotone (places by s)")
     lines.append(
         f"  path      {path.kind}, length {path.length:.3f} m, s in [0, {path.s_max:.3f}], " + ", ".join(extra)

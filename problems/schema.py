@@ -33,7 +33,7 @@ import numpy as np
 
 from models.contacts import GRASP, SURFACE, Contact, unit_normal
 from models.errors import McsynthError, ProblemError
-from models.paths import Path, path_from_dict
+from models.paths import Path, Polyline, path_from_dict
 
 __all__ = [
     "Apex",
@@ -453,15 +453,30 @@ class _PathTable(_Spec):
                     f"not {json.dumps(kind)}",
                 )
         if kind == "polyline":
-            if "corner_rule" not in value:
-                raise ProblemError(
-                    f"{where}.corner_rule",
-                    'is required for kind = "polyline": every solver refuses sharp corners without a rule; '
-                    f"give one of {', '.join(CORNER_RULES)} (SPEC section 10.3), "
-                    'or use kind = "rounded" with a corner_radius',
-                )
-            _Str(CORNER_RULES).check(value["corner_rule"], f"{where}.corner_rule")
+            if "corner_rule" in value:
+                _Str(CORNER_RULES).check(value["corner_rule"], f"{where}.corner_rule")
+            else:
+                corners = _polyline_corners(value, where)
+                if corners:
+                    raise ProblemError(
+                        f"{where}.corner_rule",
+                        f'is required for a polyline with corners (the first at vertex {corners[0].index}, '
+                        f"s = {corners[0].s:.4g} m): every solver refuses a sharp corner without a rule; give one "
+                        f"of {', '.join(CORNER_RULES)} (SPEC section 10.3), "
+                        'or use kind = "rounded" with a corner_radius',
+                    )
         return dict(value)
+
+
+def _polyline_corners(value: Mapping[str, Any], where: str) -> list:
+    """The corners of a polyline table's points (none where the points are bad: building the
+    path reports those, naming the field)."""
+    if "points" not in value:
+        return []
+    try:
+        return Polyline(value["points"], None, field=where).corners()
+    except McsynthError:
+        return []
 
 
 def _apex_table() -> _Table:

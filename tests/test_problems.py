@@ -9,6 +9,7 @@ breaks a claim fails here.
 
 from __future__ import annotations
 
+import argparse
 import copy
 import math
 import pathlib
@@ -593,9 +594,35 @@ def test_bad_leap(leap_dict: dict, case: str, edit, match: str):
 
 def test_polyline_without_corner_rule(leap_dict: dict):
     leap_dict["path"] = {"kind": "polyline", "points": leap_dict["path"]["points"]}
-    err = expect_error(leap_dict, r'^path\.corner_rule is required for kind = "polyline": ')
+    err = expect_error(leap_dict, r'^path\.corner_rule is required for a polyline with corners \(the first at '
+                                  r'vertex 1, s = ')
     assert err.field == "path.corner_rule"
     assert 'kind = "rounded"' in str(err)
+
+
+@pytest.mark.parametrize("points", [[[-0.3, 1.0], [0.3, 1.0]], [[-0.3, 1.0], [0.0, 1.0], [0.3, 1.0]]],
+                         ids=["one segment", "straight vertex"])
+def test_polyline_without_corners_needs_no_rule(points):
+    """A rule is asked for only where there is a corner (PROBLEM_FORMAT.md): a single segment, or
+    vertices on one line, load without one, and every solver plans them: the inverted pendulum's
+    orbital energy v^2 - (g/h) x^2 is the same at both ends of the symmetric path."""
+    from optimizer.solvers import get_solver
+
+    d = {
+        "name": "line", "body": {"mass": 70.0}, "path": {"kind": "polyline", "points": points},
+        "contacts": {"foot": {"position": [0.0, 0.0], "normal": [0.0, 1.0], "mu": 0.8}},
+        "phases": [{"name": "step", "contacts": ["foot"], "apex": {"x": 0.0, "speed": 0.5}}],
+    }
+    problem = problem_from_dict(d)
+    assert problem.path.corner_rule is None and problem.path.corners() == []
+    args = argparse.Namespace()
+    for solver in ("recursion", "qp", "nlp"):
+        sol = get_solver(solver)(problem, args).solution
+        assert sol.is_feasible_status, (solver, sol.message)
+        assert sol.check().passed
+        speed = np.hypot(sol.samples.xd, sol.samples.zd)
+        exact = math.sqrt(0.5**2 + 9.81 / 1.0 * 0.3**2)
+        assert speed[0] == pytest.approx(exact, rel=2e-3) and speed[-1] == pytest.approx(exact, rel=2e-3), solver
 
 
 def test_unknown_key_records_its_field(leap_dict: dict):
