@@ -536,14 +536,27 @@ def _samples(
 
 
 def _first_violation(problem: Problem, samples: Samples, phases: list[dict]) -> str | None:
-    """The first sample whose force leaves its set (or whose leg overreaches), as one sentence."""
+    """The first sample whose force leaves its set, whose tension leaves its limits, or whose
+    leg overreaches, as one sentence."""
     tol = 1e-6 * problem.body.mass * problem.body.gravity
     first: tuple[int, str] | None = None
     com = np.column_stack([samples.x, samples.z])
+    limits = problem.limits.tension
     for k_phase in range(len(problem.phases)):
         idx = np.nonzero(samples.phase == k_phase)[0]
         if len(idx) == 0:
             continue
+        if limits is not None and len(problem.phases[k_phase].contacts) == 2:
+            f = samples.tension[idx]
+            over = np.nonzero(np.isfinite(f) & ((f > limits[1] + tol) | (f < limits[0] - tol)))[0]
+            if len(over):
+                i = idx[over[0]]
+                which, bound = ("upper", limits[1]) if f[over[0]] > limits[1] else ("lower", limits[0])
+                text = (f"tension {f[over[0]]:.1f} N beyond its {which} limit {bound:.1f} N (limits.tension) at "
+                        f"sample {i} (phase {phases[k_phase]['name']}, t = {samples.t[i]:.3f} s, "
+                        f"s = {samples.s[i]:.4f})")
+                if first is None or i < first[0]:
+                    first = (int(i), text)
         for c in problem.phase_contacts(k_phase):
             margins = c.margins(samples.forces[c.name][idx])
             bad = np.nonzero(margins.min(axis=1) < -tol)[0]
@@ -929,7 +942,9 @@ def plan_prescribed(problem: Problem, epsilon: float | None = None) -> Recursion
     until the forces fit the cones; here the constant tensions that fit at every sample are the
     intersection of those intervals, and the plan uses its middle. Where no constant fits but
     every sample has some tension, the middle of each sample's interval is used; where a sample
-    has none, the motion is infeasible there whatever the tension.
+    has none (the cone rows and the tension limits leave no value), the motion is infeasible
+    there whatever the tension: the answer is "infeasible", naming the rows that clash at the
+    first such sample, and its samples carry the nearest end of the rows' interval.
     """
     started = time.perf_counter()
     eps = epsilon or problem.baseline.epsilon
@@ -992,14 +1007,19 @@ def plan_prescribed(problem: Problem, epsilon: float | None = None) -> Recursion
                        "t0": float(t[idx[0]]), "t1": float(t[idx[-1]])})
     sol = _solution(problem, samples, phases, [], [], time.perf_counter() - started, eps,
                     {"planner": "prescribed", "tension_rule": how, "constant_tension_range_N": list(constant)})
-    if sol.status == Status.FEASIBLE:
-        sol.message = f"the prescribed motion is feasible with {how}"
-    elif empty.any():
+    if empty.any():
+        # An empty interval is infeasible whatever the samples' forces look like: its fallback
+        # tension may keep every cone and break a tension limit.
         i = int(np.argmax(empty))
+        ph = problem.phases[int(phase[i])].name
+        sol.status = Status.INFEASIBLE
+        sol.solve["converged"] = False
         sol.message = (
-            f"no tension keeps the forces in their sets at sample {i} (t = {t[i]:.3f} s, s = {s[i]:.4f}): "
-            f"{blo[i]} needs at least {lo[i]:.1f} N, {bhi[i]} allows at most {hi[i]:.1f} N"
+            f"no tension keeps the forces in their sets at sample {i} (phase {ph}, t = {t[i]:.3f} s, "
+            f"s = {s[i]:.4f}): {blo[i]} needs at least {lo[i]:.1f} N, {bhi[i]} allows at most {hi[i]:.1f} N"
         )
+    elif sol.status == Status.FEASIBLE:
+        sol.message = f"the prescribed motion is feasible with {how}"
     sol.tension_interval = {"t": t.tolist(), "lo": lo.tolist(), "hi": hi.tolist(),
                             "binding_lo": blo, "binding_hi": bhi}
     return RecursionPlan(sol, [], [])

@@ -60,13 +60,14 @@ INVARIANTS = (
     "cone",
     "reach",
     "tension",
+    "tension_limits",
     "kinematics",
     "phases",
     "path",
 )
 DENSE_INVARIANTS = ("dense.balance_force", "dense.balance_moment", "dense.cone")
 # Invariants an infeasible (or failed) answer is expected to break.
-_FEASIBILITY_INVARIANTS = ("cone", "reach", "dense.cone")
+_FEASIBILITY_INVARIANTS = ("cone", "reach", "tension_limits", "dense.cone")
 
 
 def _format_error(field_name: str, rule: str) -> SolutionFormatError:
@@ -685,6 +686,33 @@ class _Checker:
 
             tension.offer(miss, self.force_tol, "N", describe)
 
+    def tension_limits(self, limit: _Worst) -> None:
+        """f_t [N] inside the solution's ``limits.tension`` where two contacts are active."""
+        bounds = self.solution.tension_limits()
+        if bounds is None:
+            return
+        lo, hi = bounds
+        smp = self.samples
+        two = np.zeros(len(smp), dtype=bool)
+        for j, names in enumerate(self.phase_contacts):
+            if len(names) == 2:
+                two |= self.valid & (smp.phase == j)
+        idx = np.flatnonzero(two & np.isfinite(smp.tension))
+        if idx.size == 0:
+            return
+        f = smp.tension[idx]
+        excess = np.maximum(f - hi, lo - f)
+
+        def describe(i: int, v: float) -> tuple[int, str | None, str]:
+            k = int(idx[i])
+            names = self.phase_contacts[int(smp.phase[k])]
+            side = f"above its upper limit {_fmt(hi)}" if f[i] > hi else f"below its lower limit {_fmt(lo)}"
+            return k, f"{names[0]},{names[1]}", (
+                f"tension at {self.where(k)} is {_fmt(float(f[i]))} N, {side} N (limits.tension) by {_fmt(v)} N"
+            )
+
+        limit.offer(np.maximum(excess, 0.0), self.force_tol, "N", describe)
+
     # -- kinematics ----------------------------------------------------------
 
     def kinematics(self, kin: _Worst) -> None:
@@ -857,6 +885,7 @@ _TOP_KEYS = (
     "corner_impulses",
     "contacts",
     "phases",
+    "limits",
     "samples",
     "objective",
     "metrics",
@@ -892,6 +921,10 @@ class Solution:
     objective, metrics, solve: as in the schema.
     dense: optional samples refined between the nodes.
     band, tension_interval: optional blocks (SPEC section 8).
+    limits: the problem's ``[limits]`` as solved, ``{"tension": [lo, hi]}`` [N] (the
+        tension's bounds, null where unbounded), or None where the problem has none;
+        the check holds every two-contact sample's tension inside them. Files written
+        before the field existed load with None.
     extra: any further top-level fields, preserved on a round trip.
 
     Construction validates the structure (and raises
@@ -918,6 +951,7 @@ class Solution:
     dense: Samples | None = None
     band: dict[str, Any] | None = None
     tension_interval: dict[str, Any] | None = None
+    limits: dict[str, Any] | None = None
     extra: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -940,6 +974,8 @@ class Solution:
         passed by name.
         """
         solved = problem.contacts if contacts is None else contacts
+        tension = problem.limits.tension
+        fields.setdefault("limits", None if tension is None else {"tension": [float(v) for v in tension]})
         return cls(
             problem=problem.name,
             problem_file=None if problem.source is None else str(problem.source),
@@ -982,9 +1018,26 @@ class Solution:
             value = getattr(self, name)
             if value is not None and not isinstance(value, Mapping):
                 raise _format_error(name, "must be an object or null")
+        self.tension_limits()
         clash = sorted(set(self.extra) & set(_TOP_KEYS))
         if clash:
             raise _format_error("extra", f"must not redefine the schema's fields {clash}")
+
+    def tension_limits(self) -> tuple[float, float] | None:
+        """[N] (lo, hi) of ``limits.tension``, or None where unbounded; raise
+        :class:`SolutionFormatError` naming the field where it is malformed."""
+        if self.limits is None:
+            return None
+        limits = _as_mapping(self.limits, "limits")
+        value = limits.get("tension")
+        if value is None:
+            return None
+        if not isinstance(value, (list, tuple)) or len(value) != 2:
+            raise _format_error("limits.tension", f"must be [lo, hi] or null, got {value!r}")
+        lo, hi = (_as_number(v, f"limits.tension[{i}]") for i, v in enumerate(value))
+        if math.isnan(lo) or math.isnan(hi) or lo > hi:
+            raise _format_error("limits.tension", f"must have lo <= hi, got [{lo}, {hi}]")
+        return float(lo), float(hi)
 
     def _validate_phases(self, contacts: dict[str, Contact]) -> None:
         if not isinstance(self.phases, list):
@@ -1103,6 +1156,7 @@ class Solution:
             "corner_impulses": self.corner_impulses,
             "contacts": self.contacts,
             "phases": self.phases,
+            "limits": self.limits,
             "samples": None,  # keeps the schema's order; filled below
             "objective": self.objective,
             "metrics": self.metrics,
@@ -1171,6 +1225,7 @@ class Solution:
             dense=None if dense is None else Samples.from_dict(dense, "dense"),
             band=copy.deepcopy(d.get("band")),
             tension_interval=copy.deepcopy(d.get("tension_interval")),
+            limits=copy.deepcopy(d.get("limits")),
             extra=extra,
         )
 
@@ -1249,6 +1304,8 @@ class Solution:
         - ``reach``: |p - c| - max_reach <= 1e-6 m where active and set;
         - ``tension``: |f_t - e12 . (f1 - f2)| <= 1e-6 W [N] where two
           contacts are active (contact 1 is the phase's first);
+        - ``tension_limits``: f_t inside ``limits.tension`` within 1e-6 W [N]
+          where two contacts are active and the limits are given;
         - ``kinematics``: for consecutive samples with dt > 0, the trapezoid
           |q_{k+1} - q_k - (qd_k + qd_{k+1}) dt / 2| for (x, xd), (z, zd),
           (xd, xdd), (zd, zdd) is at most 2% of q's range over the motion
@@ -1286,6 +1343,7 @@ class Solution:
             "cone": _Worst("cone", force_tol, "N"),
             "reach": _Worst("reach", REACH_TOLERANCE, "m"),
             "tension": _Worst("tension", force_tol, "N"),
+            "tension_limits": _Worst("tension_limits", force_tol, "N"),
             "kinematics": _Worst("kinematics", KINEMATICS_FRACTION, "of range"),
             "phases": _Worst("phases", TIME_TOLERANCE, "s"),
             "path": _Worst("path", PATH_TOLERANCE, "m"),
@@ -1295,6 +1353,7 @@ class Solution:
         checker.cones(trackers["cone"])
         checker.reach(trackers["reach"])
         checker.tension(trackers["tension"])
+        checker.tension_limits(trackers["tension_limits"])
         checker.kinematics(trackers["kinematics"])
         checker.phase_membership(trackers["phases"])
         checker.path(trackers["path"])

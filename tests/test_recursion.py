@@ -161,3 +161,30 @@ def test_leg_impulse_pushes_at_a_valley_and_is_refused_at_a_crest(valley):
     J = np.array(imp["impulse"])
     assert abs(J[0] * leg[1] - J[1] * leg[0]) < 1e-9 * np.linalg.norm(J) * np.linalg.norm(leg)  # along the leg
     assert J @ leg > 0  # pushing
+
+
+def test_prescribed_swing_over_its_tension_limit_is_infeasible(tmp_path):
+    """The shipped swing needs 319-428 N of tension at every instant; with [limits] tension =
+    [0, 200] no tension fits any sample. The answer says infeasible, naming the rows that clash
+    and the sample, and its solution.json carries the limits, so check-solution refuses the file
+    if its status is edited to feasible."""
+    import json
+
+    from optimizer.cli import main
+    from optimizer.solution import Solution
+
+    problem = load_problem("swing").with_overrides({"limits.tension": [0.0, 200.0]})
+    sol = plan(problem).solution
+    assert sol.status == Status.INFEASIBLE
+    assert sol.message.startswith("no tension keeps the forces in their sets at sample 0 (phase wedged, ")
+    assert "tension:upper allows at most 200.0 N" in sol.message
+    assert sol.limits == {"tension": [0.0, 200.0]}
+    report = sol.check()
+    assert "tension_limits" in report.not_counted and report.residuals["tension_limits"] > 100.0
+    path = sol.write(tmp_path / "solution.json")
+    assert json.loads(path.read_text())["limits"] == {"tension": [0.0, 200.0]}
+    forged = json.loads(path.read_text())
+    forged["status"] = "feasible"
+    path.write_text(json.dumps(forged))
+    assert not Solution.read(path).check().passed
+    assert main(["check-solution", str(path)]) == 1

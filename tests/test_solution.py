@@ -339,6 +339,44 @@ def test_wrong_tension_is_named():
     assert v.value == pytest.approx(50.0, rel=1e-9)
 
 
+def test_tension_outside_the_embedded_limits_is_named():
+    """limits.tension is an invariant of the check (SOLUTION_SCHEMA.md): a feasible answer whose
+    tension leaves it fails, naming sample and contacts; an infeasible one reports it uncounted."""
+    sol = stance_solution(tension=np.linspace(450.0, 550.0, 11))
+    sol.limits = {"tension": [0.0, 520.0]}
+    report = sol.check()
+    assert report.failed == ["tension_limits"]
+    v = report.violation("tension_limits")
+    assert (v.sample, v.contact) == (10, "foot,board") and v.value == pytest.approx(30.0, rel=1e-9)
+    assert "is 550.0 N, above its upper limit 520.0 N (limits.tension) by 30 N" in v.message
+    sol.limits = {"tension": [460.0, 600.0]}
+    assert sol.check().violation("tension_limits").sample == 0  # 450 N, below 460 N
+    sol.limits = {"tension": None}
+    assert sol.check().passed
+    infeasible = stance_solution(tension=600.0, status="infeasible")
+    infeasible.limits = {"tension": [0.0, 520.0]}
+    report = infeasible.check()
+    assert report.passed and "tension_limits" in report.not_counted
+    assert report.residuals["tension_limits"] == pytest.approx(80.0)
+
+
+def test_limits_round_trip_and_old_files_without_them_load():
+    sol = stance_solution()
+    sol.limits = {"tension": [-100.0, 900.0]}
+    d = sol.to_dict()
+    assert d["limits"] == {"tension": [-100.0, 900.0]}
+    assert list(d).index("limits") == list(d).index("phases") + 1
+    assert Solution.from_dict(d) == sol
+    old = {k: v for k, v in d.items() if k != "limits"}
+    loaded = Solution.from_dict(old)
+    assert loaded.limits is None and loaded.check().passed
+    for bad, match in (([1.0], r"^limits\.tension must be \[lo, hi\] or null"),
+                       ([5.0, 1.0], r"^limits\.tension must have lo <= hi"),
+                       (["a", 1.0], r"^limits\.tension\[0\] ")):
+        with pytest.raises(SolutionFormatError, match=match):
+            Solution.from_dict({**d, "limits": {"tension": bad}})
+
+
 def test_scaled_velocity_breaks_kinematics():
     sol = lip_solution()
     sol.samples.xd *= 1.1
