@@ -22,6 +22,7 @@ Dask is imported only when a scheduler is given (the optional "dist" extra).
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import logging
 import multiprocessing
 import time
@@ -162,8 +163,6 @@ def _workers_of(client: Any) -> dict:
 
 
 def _run_dask(tasks: Iterable[Any], evaluate, on_result, client: Any, timeout: float, key, retries: int) -> None:
-    from distributed import wait
-
     def no_worker_for(since: float) -> SolverError:
         return SolverError(f"the Dask cluster at {client.scheduler.address} has had no worker for {since:.0f} s; "
                            "every finished result is kept: start workers and rerun to resume")
@@ -175,8 +174,18 @@ def _run_dask(tasks: Iterable[Any], evaluate, on_result, client: Any, timeout: f
         time.sleep(min(0.2, timeout))
     threads = sum(int(w.get("nthreads", 1)) for w in _workers_of(client).values()) or 1
     limit = max(8, IN_FLIGHT_PER_WORKER * threads)
-    source = iter(tasks)
     inflight: dict[Any, tuple[Any, Any]] = {}
+    try:
+        _dask_loop(iter(tasks), evaluate, on_result, client, timeout, key, retries, limit, inflight, no_worker_for)
+    finally:  # stopped (Ctrl-C, an error): what is still queued on the cluster is not wanted
+        if inflight:
+            with contextlib.suppress(Exception):  # a scheduler gone away has nothing left to cancel
+                client.cancel([f for f, _ in inflight.values()])
+
+
+def _dask_loop(source, evaluate, on_result, client, timeout, key, retries, limit, inflight, no_worker_for) -> None:
+    from distributed import wait
+
     idle_since: float | None = None
     poll = min(1.0, max(0.05, timeout / 10))
     while True:

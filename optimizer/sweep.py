@@ -42,6 +42,7 @@ time), or the Parquet/CSV file with any table library.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import hashlib
 import itertools
@@ -52,6 +53,7 @@ import os
 import pathlib
 import re
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
@@ -707,8 +709,14 @@ def run_sweep(
             logger.info("sweep of %s: %d cells, %d in the store, %d to compute in %d tasks",
                         problem.name, total, total - todo_cells, todo_cells, n_tasks)
             bar = _progress(todo_cells, progress)
+            preload = [plots]
 
             def commit(task: Task, batches: list[CellBatch]) -> None:
+                if preload[0]:
+                    # the figures' import (half a second) overlaps the cells instead of following them;
+                    # started once a first result is in, so after a local pool has forked its workers
+                    preload[0] = False
+                    threading.Thread(target=_import_pyplot, daemon=True).start()
                 store.put((p.key, p.params, b) for p, b in zip(task.parts, batches, strict=True))
                 bar.update(sum(len(b) for b in batches))
 
@@ -729,6 +737,13 @@ def run_sweep(
                          (summary.lo, summary.hi) if summary.feasible else None, summary.best, summary.runs <= 1)
     _write_manifest(out, problem, spec, result, formats)
     return result
+
+
+def _import_pyplot() -> None:
+    with contextlib.suppress(Exception):
+        from optimizer.sweep_figures import _pyplot
+
+        _pyplot()
 
 
 class _NoBar:
