@@ -905,7 +905,7 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
                         help="tables to write: parquet, csv, json (comma-separated), or auto (the default): "
                              f"cells.parquet above {PARQUET_ABOVE:,} cells, else cells.csv, and cells.json too up "
                              f"to {JSON_UP_TO:,} cells")
-    parser.add_argument("--dask-timeout", type=float, default=60.0, metavar="SECONDS",
+    parser.add_argument("--dask-timeout", type=float, default=None, metavar="SECONDS",
                         help="with --scheduler: how long to wait for the scheduler to answer and for a worker "
                              "to run cells before giving up (default 60)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -953,18 +953,23 @@ def run(args: argparse.Namespace) -> int:
 
     problem = load_problem(args.problem)
     spec = spec_from_args(args, problem)
+    if args.workers is not None and args.scheduler is not None:
+        raise ProblemError("--workers", "has no effect with --scheduler: the cluster's workers run the cells")
     workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
     if workers < 1:
         raise ProblemError("--workers", f"must be >= 1, got {workers}")
-    if not (args.dask_timeout > 0 and math.isfinite(args.dask_timeout)):
-        raise ProblemError("--dask-timeout", f"must be a finite number > 0, got {args.dask_timeout}")
+    if args.dask_timeout is not None and args.scheduler is None:
+        raise ProblemError("--dask-timeout", "has no effect without --scheduler")
+    timeout = 60.0 if args.dask_timeout is None else args.dask_timeout
+    if not (timeout > 0 and math.isfinite(timeout)):
+        raise ProblemError("--dask-timeout", f"must be a finite number > 0, got {timeout}")
     formats = [f.strip() for f in args.format.split(",") if f.strip()]
     if not formats:
         raise ProblemError("--format", f"names no format, got {args.format!r}")
     out = pathlib.Path(args.out) if args.out else pathlib.Path("results") / problem.name / "sweep"
     check_out(out)  # before any cell: a folder that is not ours is never written into
     res = run_sweep(problem, spec, out, workers=workers, scheduler=args.scheduler, progress=not args.no_progress,
-                    formats=formats, timeout=args.dask_timeout)
+                    formats=formats, timeout=timeout)
     print(f"{problem.name}: {res.total} cells ({res.computed} computed, {res.reused} from the store) "
           f"in {res.wall_time:.2f} s; {res.feasible} feasible")
     if not spec.params and not has_tension(problem):

@@ -114,6 +114,10 @@ def test_a_malformed_or_unreachable_scheduler_writes_nothing(capsys, tmp_path):
             r"--scheduler is not a scheduler address")
     refused(capsys, ["swing", "--tension", "400:500:50", "--scheduler", "tcp://127.0.0.1:9", "--dask-timeout", "1"],
             tmp_path / "b", r"cannot reach the Dask scheduler at tcp://127.0.0.1:9")
+    refused(capsys, ["swing", "--tension", "400:500:50", "--scheduler", "tcp://127.0.0.1:9", "--workers", "4"],
+            tmp_path / "c", r"--workers has no effect with --scheduler")
+    refused(capsys, ["swing", "--tension", "400:500:50", "--dask-timeout", "5"], tmp_path / "d",
+            r"--dask-timeout has no effect without --scheduler")
 
 
 def test_a_dask_cluster_without_workers_times_out_and_keeps_the_store(capsys, tmp_path):
