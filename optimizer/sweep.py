@@ -422,7 +422,8 @@ _GEOMETRY: dict[str, tuple[tuple[float, ...] | None, float, float]] = {}
 def lp_geometry(problem: Any, grid_points: int | None, switch_s: Sequence[float] | None
                 ) -> tuple[tuple[float, ...] | None, float, float]:
     """What every LP cell of one parameter combination shares: (switch points, how far
-    the LP may settle them [m], the smallest reach margin over the grid [m]).
+    the LP may still move them [m] (0: settled here), the smallest reach margin over the
+    grid [m]).
 
     Where the problem frees its switch points and none are given, they come from the
     recursion baseline and may settle within
@@ -442,6 +443,8 @@ def lp_geometry(problem: Any, grid_points: int | None, switch_s: Sequence[float]
         else:
             window = math.inf
     grid = build_grid(problem, grid_points, points, switch_window=window)
+    if window > 0.0:  # settled once: every cell's LP then stands on this grid
+        points, window = tuple(float(v) for v in grid.switch_s), 0.0
     reach = math.inf if grid.reach_margin is None else float(np.min(grid.reach_margin))
     return points, window, reach
 
