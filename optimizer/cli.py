@@ -56,6 +56,28 @@ def _cmd_check_solution(args: argparse.Namespace) -> int:
     return EXIT_OK if report.passed else EXIT_CHECK_FAILED
 
 
+def _cmd_view(args: argparse.Namespace) -> int:
+    """Open a result folder's report page in the default browser, or print its path where
+    there is none (no display and no $BROWSER)."""
+    import os
+    import webbrowser
+    from pathlib import Path
+
+    target = Path(args.folder)
+    page = target / "report.html" if target.is_dir() else target
+    if not page.is_file():
+        raise McsynthError(f"view: {page} does not exist (a solve writes report.html into its folder unless "
+                          f"--no-figures; `mcsynth compare` into its comparison/ folder)")
+    url = page.resolve().as_uri()
+    graphical = sys.platform in ("darwin", "win32") or any(
+        os.environ.get(k) for k in ("BROWSER", "DISPLAY", "WAYLAND_DISPLAY"))
+    if graphical and webbrowser.open(url):
+        print(f"opened {page}")
+    else:
+        print(page.resolve())
+    return EXIT_OK
+
+
 def _cmd_solve(args: argparse.Namespace) -> int:
     import time
 
@@ -67,6 +89,7 @@ def _cmd_solve(args: argparse.Namespace) -> int:
         import numpy as np
 
         from optimizer.output import check_out, write_result
+        from optimizer.page import check_table
         from optimizer.solvers import attach_band, default_solver, get_solver, verify
         from problems import load_problem
 
@@ -86,7 +109,7 @@ def _cmd_solve(args: argparse.Namespace) -> int:
             curves.append({"label": "fit reference", "s": ref[:, 0], "speed": ref[:, 1]})
         figures = pool.figures(
             solution, baseline=output.baseline, tension_limits=problem.limits.tension, curves=curves,
-            animation_speed=args.speed,
+            animation_speed=args.speed, check=check_table(report),
         ) if len(solution.samples.t) and args.figures else {}
         _progress(args, f"writing {out} ...")
         write_result(out, solution, figures, extra_files=output.files)
@@ -131,6 +154,7 @@ COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], int], str]] = {
     "list": (_cmd_list, "list the shipped problems, one line each"),
     "show": (_cmd_show, "validate a problem and describe it"),
     "check-solution": (_cmd_check_solution, "recompute every physics invariant of a solution.json"),
+    "view": (_cmd_view, "open a result folder's report.html in the default browser (or print its path)"),
     "solve": (_cmd_solve, "solve a problem and write solution.json and figures"),
     "moments": (lambda args: _module_verb("optimizer.moments", args),
                 "plan with and without moments about the CoM (thesis App. A-C) and compare"),
@@ -224,6 +248,8 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
             import importlib
 
             importlib.import_module(MODULE_VERBS[name]).configure_parser(p)
+        elif name == "view":
+            p.add_argument("folder", help="a result folder (or its report.html)")
         elif name == "check-solution":
             p.add_argument("file", help="a solution.json")
             p.add_argument("--dense", action="store_true", help="also check the refined `dense` samples")

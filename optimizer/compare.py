@@ -1,7 +1,8 @@
 """``mcsynth compare``: the same problem through several solvers, side by side.
 
-Writes ``comparison.json``, ``comparison.md`` (a markdown table) and an overlaid
-phase portrait into one folder (whole or not at all), and each solver's own
+Writes ``comparison.json``, ``comparison.md`` (a markdown table), an overlaid
+phase portrait and ``report.html`` (the report page with every solver overlaid,
+:mod:`optimizer.page`) into one folder (whole or not at all), and each solver's own
 result folder beside it. What is compared: the feasibility verdicts, objectives
 (each solver's own and, recomputed from the samples, the effort integral of
 SPEC section 9 so that the numbers mean the same thing), durations, transition
@@ -20,6 +21,7 @@ import numpy as np
 from models.contacts import Contact
 from models.errors import ProblemError
 from optimizer.output import check_out, fill_result, mark, staged
+from optimizer.page import check_table, write_comparison_page
 from optimizer.plots import phase_portrait, standard_figures
 from optimizer.solution import Solution
 from optimizer.solvers import SOLVERS, attach_band, get_solver, verify
@@ -90,7 +92,7 @@ def markdown(problem: Problem, rows: list[dict]) -> str:
 def compare(problem: Problem, solvers: list[str], out: Path, args: argparse.Namespace) -> list[dict]:
     """Solve with each solver, then write ``out`` whole: a result folder per solver and
     ``comparison/`` (nothing is written if any solver or figure fails)."""
-    rows, outputs = [], []
+    rows, outputs, checks = [], [], []
     for name in solvers:
         started = time.perf_counter()
         output = get_solver(name)(problem, args)
@@ -99,25 +101,32 @@ def compare(problem: Problem, solvers: list[str], out: Path, args: argparse.Name
         attach_band(problem, output.solution)
         rows.append(summary_row(name, output.solution, report.passed, wall))
         outputs.append(output)
+        checks.append(check_table(report))
+    figures = getattr(args, "figures", True)
+    speed = getattr(args, "speed", 1.0)
     solutions = [o.solution for o in outputs]
     with_samples = [(s, n) for s, n in zip(solutions, solvers, strict=True) if len(s.samples.t)]
     with staged(out, "compare") as staging:
-        for name, output in zip(solvers, outputs, strict=True):
+        for name, output, check in zip(solvers, outputs, checks, strict=True):
             folder = staging / name
             folder.mkdir()
             mark(folder, "solve")
             fill_result(folder, output.solution, standard_figures(
-                output.solution, tension_limits=problem.limits.tension, curves=output.curves
-            ) if len(output.solution.samples.t) else {})
+                output.solution, tension_limits=problem.limits.tension, curves=output.curves,
+                animation_speed=speed, check=check,
+            ) if len(output.solution.samples.t) and figures else {})
         table = staging / "comparison"
         table.mkdir()
         mark(table, "compare")
         (table / "comparison.json").write_text(json.dumps({"problem": problem.name, "solvers": rows}, indent=2))
         (table / "comparison.md").write_text(markdown(problem, rows))
-        if with_samples:
+        if with_samples and figures:
             band = next((s.band for s, _ in with_samples if s.band), None)
             phase_portrait(table / "phase_portrait.png", [s for s, _ in with_samples],
                            [n for _, n in with_samples], band=band)
+            write_comparison_page(table / "report.html", problem.name, [s for s, _ in with_samples],
+                                  [n for _, n in with_samples], markdown(problem, rows),
+                                  tension_limits=problem.limits.tension, speed=speed)
     return rows
 
 
@@ -126,6 +135,9 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--solvers", default=None, metavar="A,B",
                         help="solvers to compare (default: recursion and the NLP where it exists, else qp)")
     parser.add_argument("--out", help="folder (default results/<problem>/compare)")
+    from optimizer.cli import add_figure_arguments
+
+    add_figure_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -39,6 +39,7 @@ def _warm() -> int:
     """Import the plotting stack (run once in each worker, while the solver works)."""
     import optimizer.animation  # noqa: F401
     import optimizer.moments  # noqa: F401  (the stick figure's pose rules)
+    import optimizer.page  # noqa: F401
     import optimizer.plots  # noqa: F401
 
     return os.getpid()
@@ -46,11 +47,11 @@ def _warm() -> int:
 
 def _draw(name: str, path: str, solution: Solution, baseline: Solution | None,
           tension_limits: tuple[float, float] | None, curves: Sequence[dict] | None,
-          animation_speed: float = 1.0) -> str:
+          animation_speed: float = 1.0, check: dict | None = None) -> str:
     from optimizer.plots import standard_figures
 
     standard_figures(solution, baseline=baseline, tension_limits=tension_limits, curves=curves,
-                     animation_speed=animation_speed)[name](Path(path))
+                     animation_speed=animation_speed, check=check)[name](Path(path))
     return name
 
 
@@ -212,10 +213,12 @@ class FigurePool:
 
     def figures(self, solution: Solution, baseline: Solution | None = None,
                 tension_limits: tuple[float, float] | None = None,
-                curves: Sequence[dict] | None = None, animation_speed: float = 1.0) -> dict:
+                curves: Sequence[dict] | None = None, animation_speed: float = 1.0,
+                check: dict | None = None) -> dict:
         """Writers of the standard figures of ``solution`` (the names and content of
         :func:`optimizer.plots.standard_figures`), drawn by the pool's workers."""
-        job = (solution, baseline, tension_limits, [dict(c) for c in curves] if curves else None, animation_speed)
+        job = (solution, baseline, tension_limits, [dict(c) for c in curves] if curves else None, animation_speed,
+               check)
 
         def writer(name: str):
             def write(path: Path) -> PendingFigure:
@@ -255,7 +258,8 @@ class PendingFigure:
 
 def figure_names(solution: Solution) -> list[str]:
     """The files of a solve's standard figures: the animation first (the longest to draw, so
-    it starts first), the tension figure only where the solution has a tension."""
+    it starts first), the tension figure only where the solution has a tension, and the
+    report page (:mod:`optimizer.page`)."""
     import numpy as np
 
     from optimizer.animation import animation_name
@@ -263,4 +267,4 @@ def figure_names(solution: Solution) -> list[str]:
     names = [animation_name(), "phase_portrait.png", "path.png", "forces.png", "trajectories.png"]
     if np.isfinite(np.asarray(solution.samples.tension, float)).any():
         names.append("tension.png")
-    return names
+    return names + ["report.html"]

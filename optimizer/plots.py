@@ -22,6 +22,7 @@ from models.contacts import Contact  # noqa: E402
 from models.paths import path_from_dict  # noqa: E402
 from optimizer.animation import signed_speed, write_animation  # noqa: E402
 from optimizer.drawing import figure_names  # noqa: E402
+from optimizer.page import write_page  # noqa: E402
 from optimizer.solution import Solution  # noqa: E402
 
 _COLOURS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
@@ -196,11 +197,15 @@ def trajectories(path: Path, solutions: Sequence[Solution], labels: Sequence[str
 
 def standard_figures(sol: Solution, baseline: Solution | None = None,
                      tension_limits: tuple[float, float] | None = None,
-                     curves: Sequence[dict] | None = None, animation_speed: float = 1.0) -> dict:
+                     curves: Sequence[dict] | None = None, animation_speed: float = 1.0,
+                     check: dict | None = None) -> dict:
     """The figure writers every solve produces, for :func:`optimizer.output.write_result`.
 
-    ``animation_speed``: playback speed of the animation, a multiple of real time.
+    ``animation_speed``: playback speed of the animation and the report page's motion, a
+    multiple of real time. ``check``: :func:`optimizer.page.check_table` of the solution's
+    check, for the report page (recomputed there where not given).
     """
+    names = figure_names(sol)
     sols = [sol] + ([baseline] if baseline is not None else [])
     labels = [sol.solver] + ([f"{baseline.solver} (baseline)"] if baseline is not None else [])
     writers = {
@@ -211,5 +216,7 @@ def standard_figures(sol: Solution, baseline: Solution | None = None,
         "forces.png": lambda p: forces(p, sol),
         "trajectories.png": lambda p: trajectories(p, sols, labels),
         "tension.png": lambda p: tension(p, sol, tension_limits),
+        "report.html": lambda p: write_page(p, sol, check, tension_limits, animation_speed,
+                                            files=[n for n in names if n != "report.html"] + ["solution.json"]),
     }
-    return {name: writers[name] for name in figure_names(sol)}
+    return {name: writers[name] for name in names}

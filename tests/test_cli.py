@@ -88,6 +88,31 @@ def test_no_figures_writes_the_solution_alone_and_speed_sets_the_animation(tmp_p
     assert res.returncode == 2 and "--speed" in res.stderr
 
 
+def test_view_opens_the_page_or_prints_its_path(tmp_path):
+    import os
+
+    out = tmp_path / "arc"
+    assert main(["solve", "arc_line", "--solver", "recursion", "--out", str(out), "--speed", "0.5"]) == 0
+    page = out / "report.html"
+    assert "animation.gif" in page.read_text() and '"speed":0.5' in page.read_text()
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "BROWSER")}
+    done = subprocess.run([sys.executable, "-m", "optimizer.cli", "view", str(out)], capture_output=True, text=True,
+                          cwd=ROOT, env=env, timeout=120)
+    assert done.returncode == 0 and done.stdout.strip() == str(page.resolve())
+    # a default browser ($BROWSER, as webbrowser reads it) is given the page's file:// address
+    opened = tmp_path / "opened.txt"
+    browser = tmp_path / "browser.sh"
+    browser.write_text(f"#!/bin/sh\necho \"$1\" > {opened}\n")
+    browser.chmod(0o755)
+    done = subprocess.run([sys.executable, "-m", "optimizer.cli", "view", str(out)], capture_output=True, text=True,
+                          cwd=ROOT, env={**env, "BROWSER": f"{browser} %s"}, timeout=120)
+    assert done.returncode == 0 and done.stdout.startswith("opened")
+    assert opened.read_text().strip() == page.resolve().as_uri()
+    done = subprocess.run([sys.executable, "-m", "optimizer.cli", "view", str(tmp_path / "nothing")],
+                          capture_output=True, text=True, cwd=ROOT, env=env, timeout=120)
+    assert done.returncode == 2 and done.stderr.count("\n") == 1 and "report.html" in done.stderr
+
+
 def test_check_solution_fails_on_a_corrupted_file(tmp_path, capsys):
     out = tmp_path / "arc"
     assert main(["solve", "arc_line", "--solver", "recursion", "--out", str(out)]) == 0

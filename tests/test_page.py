@@ -1,0 +1,72 @@
+"""The report page (optimizer/page.py): self-contained, its data the solution's, its size kept."""
+
+from __future__ import annotations
+
+import json
+import re
+
+import numpy as np
+import pytest
+
+from models.contacts import Contact
+from optimizer.page import MAX_SAMPLES, check_table, run_data, write_page
+from optimizer.recursion import plan
+from problems import load_problem
+
+
+@pytest.fixture(scope="module")
+def stairs():
+    return plan(load_problem("stairs")).solution  # thousands of samples at 1 ms
+
+
+def _payload(text: str) -> dict:
+    found = re.search(r'<script type="application/json" id="report-data">(.*?)</script>', text, re.S)
+    return json.loads(found.group(1).replace("<\\/", "</"))
+
+
+def test_the_page_needs_nothing_from_outside(tmp_path, stairs):
+    text = write_page(tmp_path / "report.html", stairs, files=["animation.gif"]).read_text()
+    assert not re.search(r"<(script|link|img|iframe)[^>]+(src|href)=", text)  # everything inline
+    assert not re.search(r"url\((?!#)", text)  # no stylesheet fetch
+    assert '<a href="animation.gif">' in text  # files of the folder linked relatively
+    assert len(text.encode()) < 5e6
+
+
+def test_a_long_plan_is_thinned_but_keeps_each_phase_whole(stairs):
+    data = run_data(stairs, "recursion")
+    n = len(stairs.samples.t)
+    assert n > MAX_SAMPLES
+    assert MAX_SAMPLES <= len(data["t"]) <= MAX_SAMPLES + 2 * len(stairs.phases)
+    # each phase's first and last sample is on the page
+    t, phase = np.asarray(stairs.samples.t), stairs.samples.phase
+    shown = set(data["t"])
+    for k in range(len(stairs.phases)):
+        idx = np.nonzero(phase == k)[0]
+        assert float(f"{t[idx[0]]:.6g}") in shown and float(f"{t[idx[-1]]:.6g}") in shown
+
+
+def test_the_page_shows_the_solutions_own_numbers(tmp_path):
+    problem = load_problem("leap")
+    solution = plan(problem).solution
+    report = solution.check()
+    data = _payload(write_page(tmp_path / "report.html", solution, check_table(report),
+                               tension_limits=problem.limits.tension).read_text())
+    run = data["runs"][0]
+    smp = solution.samples
+    assert len(run["t"]) == len(smp.t)
+    assert np.allclose(run["x"], smp.x, rtol=1e-5, atol=1e-9)
+    for name, c in run["contacts"].items():
+        contact = Contact.from_dict(name, solution.contacts[name])
+        f = np.asarray(smp.forces[name])
+        active = np.linalg.norm(f, axis=1) > 0
+        margins = contact.margins(f).min(axis=1)
+        shown = np.array([np.nan if v is None else v for v in c["margin"]], float)
+        assert np.array_equal(np.isfinite(shown), active)
+        assert shown[active] == pytest.approx(margins[active], rel=1e-5, abs=1e-6)
+        fn = np.array([np.nan if v is None else v for v in c["fn"]], float)
+        assert fn[active] == pytest.approx(f[active] @ contact.normal, rel=1e-5, abs=1e-6)
+    assert run["tension_limits"] == list(problem.limits.tension)
+    text = (tmp_path / "report.html").read_text()
+    assert "physics check: <span class=\"ok\">passed</span>" in text
+    for name in report.residuals:
+        assert f"<td>{name}</td>" in text
