@@ -359,12 +359,14 @@ def _write_gif(path: Path, frames: list[np.ndarray], fps: float) -> None:
 
     # one palette for every frame, from a strip of frames spread over the motion
     picks = sorted({0, len(frames) // 3, 2 * len(frames) // 3, len(frames) - 1})
-    strip = Image.fromarray(np.concatenate([frames[k][::2, ::2] for k in picks], axis=0))
-    palette = strip.quantize(colors=64, method=Image.Quantize.MEDIANCUT)
+    strip = Image.fromarray(np.concatenate([frames[k] for k in picks], axis=0))
+    # the octree keeps the thin coloured lines that a median cut merges into their neighbours
+    palette = strip.quantize(colors=128, method=Image.Quantize.FASTOCTREE)
     images = [Image.fromarray(f).quantize(palette=palette, dither=Image.Dither.NONE) for f in frames]
     step = max(int(round(1000.0 / fps / 10.0)) * 10, 20)  # [ms]: GIF delays are in hundredths of a second
     durations = [step] * (len(images) - 1) + [int(END_HOLD * 1000)]
-    images[0].save(path, save_all=True, append_images=images[1:], duration=durations, loop=0, optimize=False)
+    # optimize: each frame stored with the palette entries it uses, less than half the size
+    images[0].save(path, save_all=True, append_images=images[1:], duration=durations, loop=0, optimize=True)
 
 
 def _write_mp4(path: Path, frames: list[np.ndarray], fps: float) -> None:
