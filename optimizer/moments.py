@@ -1340,6 +1340,10 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
+def _scale(value: float | None) -> str:
+    return "none found" if value is None else f"{value:.3f}"
+
+
 def configure_parser(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``mcsynth moments PROBLEM [--out DIR]``."""
     parser.add_argument("problem", help="a shipped problem name (see `mcsynth list`) or a TOML path")
@@ -1405,9 +1409,9 @@ def run(args: argparse.Namespace) -> int:
             lines.append(f"  with Eq. A.1 moments only: max {sc['max_abs']:.4f} m/s ({100 * sc['max_relative']:.1f} %)")
         if study.apex is not None:
             a = study.apex
-            lines.append(f"  least apex-speed scale: point mass {a['point_mass']['scale_min']}, with moments "
-                         f"{a['with_moments']['scale_min']} "
-                         f"(needs larger without: {a['needs_larger_without_moments']})")
+            larger = "a larger" if a["needs_larger_without_moments"] else "no larger"
+            lines.append(f"  least apex-speed scale: point mass {_scale(a['point_mass']['scale_min'])}, with moments "
+                         f"{_scale(a['with_moments']['scale_min'])} (the point mass needs {larger} scale)")
     elif kind == "prescribed":
         study_t = tension_study(problem, args.tensions, args.moment_source, args.height, args.epsilon)
         summary = study_t.summary()

@@ -155,7 +155,8 @@ def integrate(
         tau = 1.0
         if s_next > hi or s_next < lo:
             tau = _fraction_to(hi if s_next > hi else lo, s, sd, u, epsilon)
-            stop, message = Stop.HORIZON, f"reached the horizon s = {hi if s_next > hi else lo:.6g}"
+            end = hi if s_next > hi else lo
+            stop, message = Stop.HORIZON, f"ran to the end of its range of the path, s = {end:.4g} m"
         if sd != 0.0 and sd * (sd + u * epsilon * tau) < 0.0:
             tau_zero = -sd / (u * epsilon)
             if tau_zero <= tau:
@@ -297,7 +298,7 @@ def integrate_table(
     stop = _STOPS[code]
     message = {
         Stop.STEP_BUDGET: f"step budget of {max_steps} steps spent",
-        Stop.HORIZON: f"reached the horizon s = {s[count - 1]:.6g}",
+        Stop.HORIZON: f"ran to the end of its range of the path, s = {s[count - 1]:.4g} m",
         Stop.ZERO_SPEED: "the speed reached zero",
         Stop.SINGULAR: f"angle of attack zero at s = {s[count - 1]:.6g}",
     }[stop]

@@ -34,9 +34,10 @@ def _phase_spans(ax, sol: Solution, axis: str = "t") -> None:
             ax.axvspan(ph["t0"], ph["t1"], color=_COLOURS[k % len(_COLOURS)], alpha=0.06, lw=0)
 
 
-def _save(fig, path: Path) -> None:
+def _save(fig, path: Path, **margins: float) -> None:
     # fixed margins: an automatic layout costs more than drawing the figure (about 70 ms each)
-    fig.subplots_adjust(left=0.11, right=0.97, bottom=0.1, top=0.92, hspace=0.28, wspace=0.32)
+    layout = {"left": 0.11, "right": 0.97, "bottom": 0.1, "top": 0.92, "hspace": 0.28, "wspace": 0.32}
+    fig.subplots_adjust(**{**layout, **margins})
     fig.savefig(path, dpi=100)
     plt.close(fig)
 
@@ -55,11 +56,16 @@ def phase_portrait(
     if band is not None:
         # null (no feasible speed) reads as NaN: an empty stretch of the band is left blank
         lo, hi = (np.asarray(band[k], dtype=float) for k in ("speed_lo", "speed_hi"))
-        ax.fill_between(np.asarray(band["s"], float), lo, hi, where=np.isfinite(lo) & np.isfinite(hi),
-                        color="0.85", label="feasible band (its switch points)", lw=0)
+        width = np.where(np.isfinite(lo) & np.isfinite(hi), hi - lo, 0.0)
+        # a walk whose apex speeds are fixed has a band of no width (one feasible speed at each
+        # s): nothing to shade, nothing to list
+        if width.size and width.max() > 1e-3 * max(float(np.nanmax(np.abs(hi), initial=0.0)), 1e-9):
+            ax.fill_between(np.asarray(band["s"], float), lo, hi, where=np.isfinite(lo) & np.isfinite(hi),
+                            color="0.85", label="feasible band (its switch points)", lw=0)
     for c in curves or []:
         if c.get("label") == "fit reference":
-            ax.plot(c["s"], c["speed"], lw=2.5, color="k", alpha=0.25, label="fit reference")
+            # on top of the fit, which it should match: black dashes show through the solved curve
+            ax.plot(c["s"], c["speed"], lw=1.3, color="k", ls=(0, (3, 2)), zorder=5, label="fit reference")
         else:
             ax.plot(c["s"], c["speed"], lw=0.8, ls=":", color="0.4")
     labels = labels or [s.solver for s in solutions]
@@ -121,7 +127,7 @@ def path_and_contacts(path: Path, sol: Solution, cone_length: float = 0.15) -> N
 def forces(path: Path, sol: Solution) -> None:
     """Per contact: normal and tangential force against the cone (or box) limits."""
     names = list(sol.contacts)
-    fig, axes = plt.subplots(len(names), 1, figsize=(7, 2.4 * len(names) + 0.5), sharex=True, squeeze=False)
+    fig, axes = plt.subplots(len(names), 1, figsize=(8.5, 2.4 * len(names) + 0.5), sharex=True, squeeze=False)
     smp = sol.samples
     for ax, name in zip(axes[:, 0], names, strict=True):
         c = Contact.from_dict(name, sol.contacts[name])
@@ -144,10 +150,11 @@ def forces(path: Path, sol: Solution) -> None:
         _phase_spans(ax, sol)
         ax.set_ylabel(f"{name} [N]")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, loc="upper right")
+        # beside the axes, where it covers no curve
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     axes[-1, 0].set_xlabel("time t [s]")
     axes[0, 0].set_title(f"{sol.problem}: reaction forces against their limits")
-    _save(fig, path)
+    _save(fig, path, left=0.1, right=0.8, bottom=0.5 / fig.get_figheight(), top=1 - 0.35 / fig.get_figheight())
 
 
 def tension(path: Path, sol: Solution, limits: tuple[float, float] | None = None) -> None:
@@ -170,7 +177,7 @@ def tension(path: Path, sol: Solution, limits: tuple[float, float] | None = None
     ax.set_title(f"{sol.problem}: internal tension (f_t > 0 pushes the contacts apart)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
-    _save(fig, path)
+    _save(fig, path, left=0.13, bottom=0.14, top=0.9)
 
 
 def trajectories(path: Path, solutions: Sequence[Solution], labels: Sequence[str] | None = None) -> None:

@@ -584,10 +584,9 @@ def _solution(
 ) -> Solution:
     violation = _first_violation(problem, samples, phases)
     status = Status.INFEASIBLE if violation else Status.FEASIBLE
-    message = violation or (
-        f"planned {len(phases)} phases with {len(transitions)} transitions; every reaction force "
-        "lies in its set at every sample"
-    )
+    count = f"{len(phases)} phase" + ("s" if len(phases) != 1 else "")
+    crossed = {0: "no transition", 1: "one transition"}.get(len(transitions), f"{len(transitions)} transitions")
+    message = violation or f"planned {count} with {crossed}; every reaction force lies in its set at every sample"
     duration = float(samples.t[-1] - samples.t[0])
     return Solution.for_problem(
         problem, "recursion", status, message, phases, samples,

@@ -387,6 +387,13 @@ def test_moments_command_writes_the_brachiation_study(tmp_path):
             "with_moments_solution.json"} <= {p.name for p in out.iterdir()}
 
 
+def test_the_least_apex_speed_scale_prints_to_three_digits():
+    from optimizer.moments import _scale
+
+    assert _scale(0.7437499999999998) == "0.744" and _scale(0.8031249999999999) == "0.803"
+    assert _scale(None) == "none found"
+
+
 def test_moments_command_refuses_the_leap(tmp_path):
     with pytest.raises(SolverError, match="leap problem"):
         run(_args("leap", "--out", str(tmp_path / "leap")))

@@ -30,6 +30,7 @@ def test_orbital_energy_error_is_first_order():
         curve = integrate(lipm, -0.3, 1.2, eps, (-0.3, 0.3))
         assert curve.stop == Stop.HORIZON
         assert curve.s[-1] == pytest.approx(0.3, abs=1e-12)
+        assert curve.message == "ran to the end of its range of the path, s = 0.3 m"
         errors.append(orbital_energy_error(curve))
     ratios = [errors[k] / errors[k + 1] for k in range(len(errors) - 1)]
     # first order: the error halves as epsilon halves

@@ -101,6 +101,7 @@ def test_arc_line_transition():
     assert tr["speed"] == pytest.approx(0.839, abs=0.01)
     assert tr["polyfit"]["s"] == pytest.approx(tr["s"], abs=2e-3)
     assert sol.check().passed
+    assert sol.message.startswith("planned 2 phases with one transition; ")
 
 
 def test_stairs_plan_is_feasible_with_corner_impulses():
