@@ -205,6 +205,7 @@ def render(title: str, summary: str, runs: list[dict], scene: dict, speed: float
 <footer>{links}</footer>
 <div id="tooltip" role="tooltip"></div>
 <script type="application/json" id="report-data">{payload}</script>
+<script>{_asset("charts.js")}</script>
 <script>{_asset("report.js")}</script>
 </body>
 </html>
@@ -253,3 +254,90 @@ def _markdown_table_html(text: str) -> str:
     head, body = cells[0], [r for r in cells[1:] if not all(set(c) <= set("-: ") for c in r)]
     return ('<table class="check"><tr>' + "".join(f"<th>{c}</th>" for c in head) + "</tr>"
             + "".join("<tr>" + "".join(f"<td>{c}</td>" for c in r) + "</tr>" for r in body) + "</table>")
+
+
+#: Most cells a sweep page draws (a larger sweep is shown on every k-th value of each axis).
+MAX_SWEEP_CELLS = 40_000
+
+
+def sweep_data(cells: dict[str, np.ndarray], params: Sequence[str], units: dict[str, str]) -> dict[str, Any]:
+    """A sweep's cells as the page draws them: margin, binding and status over (tension) or
+    (first swept field, tension), the best cell over any further fields.
+
+    cells: the exported table, a numpy array per column (:func:`optimizer.sweep_store.read_cells`).
+    params: the swept fields, in order. units: column name -> unit.
+    """
+    tension = np.unique(cells["tension"])
+    field = params[0] if params else None
+    values = np.unique(cells[field]) if field else np.zeros(1)
+    # thin each axis alike until the grid fits
+    stride = 1
+    while (len(values[::stride]) * len(tension[::stride])) > MAX_SWEEP_CELLS:
+        stride += 1
+    tension, values = tension[::stride], values[::stride]
+    ti = np.searchsorted(tension, cells["tension"])
+    pi = np.searchsorted(values, cells[field]) if field else np.zeros(len(ti), int)
+    keep = (ti < len(tension)) & (pi < len(values))
+    keep &= tension[np.minimum(ti, len(tension) - 1)] == cells["tension"]
+    if field:
+        keep &= values[np.minimum(pi, len(values) - 1)] == cells[field]
+    margin = np.asarray(cells["margin_N"], float)
+    order = np.flatnonzero(keep)
+    order = order[np.argsort(np.where(np.isfinite(margin[order]), margin[order], -np.inf), kind="stable")]
+    grid = np.full((len(values), len(tension)), np.nan)
+    feasible = np.zeros(grid.shape, bool)
+    labels: dict[str, int] = {}
+    binding = np.full(grid.shape, -1, int)
+    status = np.full(grid.shape, -1, int)
+    for k in order:  # ascending margin: the best cell of a place is written last
+        r, c = pi[k], ti[k]
+        grid[r, c] = margin[k]
+        feasible[r, c] = bool(cells["feasible"][k])
+        binding[r, c] = labels.setdefault(str(cells["binding"][k]), len(labels))
+        status[r, c] = labels.setdefault(str(cells["status"][k]), len(labels))
+    return {
+        "tension": _round(tension), "field": field, "values": _round(values) if field else None,
+        "units": {"tension": units.get("tension", "N"), **({field: units.get(field, "")} if field else {})},
+        "margin": _round(grid), "feasible": feasible.astype(int).tolist(), "binding": binding.tolist(),
+        "status": status.tolist(), "labels": list(labels), "stride": stride, "cells": int(len(margin)),
+        "others": list(params[1:]),
+    }
+
+
+def sweep_page(problem: str, params: Sequence[str], units: dict[str, str], cells: dict[str, np.ndarray],
+               files: Sequence[str] = ()) -> str:
+    """The ``report.html`` of a sweep folder: the feasibility map (margin over tension, and the
+    first swept field), each cell's margin, binding constraint and status on hover.
+
+    cells: the exported table (:func:`sweep_data`); files: the folder's files, linked."""
+    data = sweep_data(cells, params, units)
+    payload = json.dumps(data, separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
+    feasible = sum(map(sum, data["feasible"]))
+    shown = len(data["tension"]) * (len(data["values"]) if data["values"] else 1)
+    notes = [f"{data['cells']} cells, {int(np.sum(cells['feasible']))} feasible"]
+    if data["stride"] > 1:
+        notes.append(f"drawn on every {data['stride']}th value of each axis ({shown} cells, {feasible} feasible)")
+    if data["others"]:
+        notes.append("each place shows the best cell over " + ", ".join(data["others"]))
+    links = " ".join(f'<a href="{html.escape(f)}">{html.escape(f)}</a>' for f in files)
+    title = f"{problem}: sweep"
+    return f"""<!DOCTYPE html>
+<html lang="en">
+<head>
+<meta charset="utf-8">
+<title>{html.escape(title)}</title>
+<style>{_asset("report.css")}</style>
+</head>
+<body>
+<header><h1>{html.escape(title)}</h1></header>
+<section id="summary"><p>{html.escape("; ".join(notes))}</p></section>
+<section id="map-section"><div class="map"><svg id="map" class="chart"></svg><canvas id="map-cells"></canvas></div>
+</section>
+<footer>{links}</footer>
+<div id="tooltip" role="tooltip"></div>
+<script type="application/json" id="sweep-data">{payload}</script>
+<script>{_asset("charts.js")}</script>
+<script>{_asset("sweep.js")}</script>
+</body>
+</html>
+"""

@@ -105,7 +105,7 @@ _UNITS = {"mu": "-", "mass": "kg", "gravity": "m/s^2", "normal_angle_deg": "deg"
           "value": "N m", "amplitude": "m", "period": "s", "center_s": "m", "corner_radius": "m"}
 #: Files a sweep writes besides the store (a rerun removes the ones it does not write again).
 _OUTPUT_NAMES = re.compile(r"^(cells\.(csv|json|parquet)|heatmap(_.*)?\.png|tension_band\.png|tension_interval\.json"
-                           r"|sweep\.json)$")
+                           r"|sweep\.json|report\.html)$")
 
 
 # ---------------------------------------------------------------------------
@@ -730,6 +730,8 @@ def run_sweep(
             finally:
                 bar.close()
             summary, files = _export(out, problem, spec, store, base, formats, plots)
+            if plots:
+                files.append(_page(out, problem, spec, files))
         finally:
             store.close()
     finally:
@@ -856,6 +858,20 @@ def _export(out: pathlib.Path, problem: Any, spec: SweepSpec, store: CellStore, 
     if plots and problem.motion is not None and not names:
         files += figs.tension_band(out, problem, spec.samples)
     return summary, files
+
+
+def _page(out: pathlib.Path, problem: Any, spec: SweepSpec, files: Sequence[pathlib.Path]) -> pathlib.Path:
+    """``report.html``: the feasibility map from the exported table, each cell's margin and
+    binding constraint on hover (:func:`optimizer.page.write_sweep_page`)."""
+    from optimizer.page import sweep_page
+    from optimizer.sweep_figures import write_text
+
+    names = [a.name for a in spec.params]
+    units = {**{n: unit_of(n) for n in names}, "tension": "-" if spec.profile else "N"}
+    cells = read_cells(out, columns=[*names, "tension", "feasible", "margin_N", "binding", "status"])
+    path = out / "report.html"
+    write_text(path, sweep_page(problem.name, names, units, cells, [p.name for p in files] + [MANIFEST]))
+    return path
 
 
 def _write_manifest(out: pathlib.Path, problem: Any, spec: SweepSpec, result: SweepResult,

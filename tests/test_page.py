@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from models.contacts import Contact
-from optimizer.page import MAX_SAMPLES, check_table, run_data, write_page
+from optimizer.page import MAX_SAMPLES, MAX_SWEEP_CELLS, check_table, run_data, sweep_data, write_page
 from optimizer.recursion import plan
 from problems import load_problem
 
@@ -70,3 +70,34 @@ def test_the_page_shows_the_solutions_own_numbers(tmp_path):
     assert "physics check: <span class=\"ok\">passed</span>" in text
     for name in report.residuals:
         assert f"<td>{name}</td>" in text
+
+
+def test_the_sweep_page_maps_the_exported_cells_best_over_further_fields():
+    rng = np.random.default_rng(3)
+    tension = np.repeat(np.arange(5) * 10.0, 6)  # 5 tensions x 3 mu x 2 masses
+    mu = np.tile(np.repeat([0.4, 0.6, 0.8], 2), 5)
+    mass = np.tile([60.0, 80.0], 15)
+    margin = rng.normal(0, 20, 30)
+    cells = {"tension": tension, "contacts.board.mu": mu, "body.mass": mass, "margin_N": margin,
+             "feasible": margin > 0, "binding": np.array([f"board:friction+@{k}" for k in range(30)], object),
+             "status": np.array(["optimal"] * 30, object)}
+    data = sweep_data(cells, ["contacts.board.mu", "body.mass"], {"tension": "N", "contacts.board.mu": "-"})
+    assert data["tension"] == [0, 10, 20, 30, 40] and data["values"] == [0.4, 0.6, 0.8]
+    assert data["others"] == ["body.mass"]
+    for r, m in enumerate([0.4, 0.6, 0.8]):
+        for c, t in enumerate(data["tension"]):
+            here = (mu == m) & (tension == t)
+            best = int(np.flatnonzero(here)[np.argmax(margin[here])])
+            assert data["margin"][r][c] == pytest.approx(margin[best], rel=1e-5)
+            assert data["labels"][data["binding"][r][c]] == f"board:friction+@{best}"
+            assert data["feasible"][r][c] == int(margin[best] > 0)
+
+
+def test_a_large_sweep_is_drawn_on_a_thinned_grid():
+    tension, mu = np.meshgrid(np.arange(400.0), np.arange(300.0) / 100, indexing="ij")
+    n = tension.size
+    cells = {"tension": tension.ravel(), "contacts.board.mu": mu.ravel(), "margin_N": np.ones(n),
+             "feasible": np.ones(n, bool), "binding": np.full(n, "b", object), "status": np.full(n, "ok", object)}
+    data = sweep_data(cells, ["contacts.board.mu"], {})
+    assert data["stride"] == 2 and len(data["tension"]) * len(data["values"]) <= MAX_SWEEP_CELLS
+    assert data["tension"][:3] == [0, 2, 4] and data["cells"] == n

@@ -81,6 +81,17 @@ def _open(browser, path: Path):
     return page, problems
 
 
+def _open_plain(browser, path: Path):
+    """A page without the report's clock (the sweep's map)."""
+    page = browser.new_page()
+    problems: list[str] = []
+    page.on("console", lambda m: problems.append(f"{m.type}: {m.text}") if m.type in ("error", "warning") else None)
+    page.on("pageerror", lambda e: problems.append(f"page error: {e}"))
+    page.goto(path.as_uri())
+    page.wait_for_selector("#map image")
+    return page, problems
+
+
 class Mapping:
     """Data to pixels of one of the page's charts, read from the chart's own attributes."""
 
@@ -245,5 +256,28 @@ def test_the_comparison_page_overlays_its_solvers(browser, tmp_path):
     page, problems = _open(browser, path)
     assert page.locator("#com-1").count() == 1 and page.locator("#cursor-1").count() == 1
     assert "coarse" in page.text_content("#summary")
+    page.close()
+    assert problems == []
+
+
+def test_the_sweep_map_shows_each_cells_margin_and_binding_on_hover(browser, tmp_path):
+    from optimizer.sweep import Axis, SweepSpec, run_sweep
+    from optimizer.sweep_store import read_cells
+
+    swing = load_problem("swing")
+    spec = SweepSpec(Axis("tension", 300.0, 600.0, 25.0), (Axis("contacts.board.mu", 0.4, 1.0, 0.1),), samples=101)
+    run_sweep(swing, spec, tmp_path / "sweep", progress=False)
+    cells = read_cells(tmp_path / "sweep")
+    page, problems = _open_plain(browser, tmp_path / "sweep" / "report.html")
+    chart = Mapping(page, "#map")
+    for k in (0, 17, len(cells["tension"]) - 1):
+        t, mu = float(cells["tension"][k]), float(cells["contacts.board.mu"][k])
+        page.mouse.move(*chart.on_page(t, mu))
+        text = page.locator("#tooltip").inner_text()
+        assert f"tension = {t:g} N" in text and f"contacts.board.mu = {mu:g}" in text
+        (margin,) = _numbers(text, r"margin (-?[\d.]+) N")
+        assert margin == pytest.approx(cells["margin_N"][k], abs=0.006)
+        assert f"binding {cells['binding'][k]}" in text
+        assert ("infeasible" not in text) == bool(cells["feasible"][k])
     page.close()
     assert problems == []

@@ -419,9 +419,9 @@ def test_a_rerun_writes_the_folder_whole(swing, tmp_path):
     spec = SweepSpec(Axis("tension", 300.0, 500.0, 50.0), (Axis("contacts.board.mu", 0.6, 0.7, 0.1),), samples=101)
     two_d = run_sweep(swing, spec, tmp_path, progress=False, formats=["parquet"])
     names = {p.name for p in tmp_path.iterdir()}
-    assert names == {"cells.sqlite", "cells.parquet", "heatmap.png", "sweep.json", "notes.txt", ".mcsynth-result"} | (
-        {n for n in names if n.startswith("cells.sqlite-")})
-    assert {p.name for p in two_d.files} == {"cells.parquet", "heatmap.png", "sweep.json"}
+    assert names == {"cells.sqlite", "cells.parquet", "heatmap.png", "report.html", "sweep.json", "notes.txt",
+                     ".mcsynth-result"} | {n for n in names if n.startswith("cells.sqlite-")}
+    assert {p.name for p in two_d.files} == {"cells.parquet", "heatmap.png", "report.html", "sweep.json"}
 
 
 def test_the_progress_bar_counts_whole_cells(swing, tmp_path, capsys):
