@@ -294,6 +294,7 @@ def write_animation(path: str | Path, solution: Solution, speed: float = 1.0, fp
     label_at = ax.transAxes.transform((0.03, 0.975))
     label_at = (float(label_at[0]), float(fig.bbox.height - label_at[1]))  # pixels from the top left
     writer = _Labels(round(9 * dpi / 72.0))
+    size = (int(fig.bbox.width), int(fig.bbox.height))
     i, j, w = motion.at(times)
     near = np.where(w > 0.5, j, i)
     frames = []
@@ -326,9 +327,8 @@ def write_animation(path: str | Path, solution: Solution, speed: float = 1.0, fp
         fig.canvas.restore_region(background)
         for artist in moving:
             artist.axes.draw_artist(artist)
-        frame = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
         text = f"t = {times[f]:.2f} s   {motion.phase_names[motion.phase[k]]}\n" + ", ".join(held)
-        frames.append(writer.write(frame, label_at, text))
+        frames.append(writer.write(fig.canvas.buffer_rgba(), size, label_at, text))
     plt.close(fig)
     if path.suffix == ".mp4":
         _write_mp4(path, frames, fps)
@@ -338,7 +338,7 @@ def write_animation(path: str | Path, solution: Solution, speed: float = 1.0, fp
 
 
 class _Labels:
-    """Text written on a frame (an (H, W, 3) uint8 array) in matplotlib's own sans-serif font."""
+    """Text written on a frame in matplotlib's own sans-serif font."""
 
     def __init__(self, size_px: int) -> None:
         from matplotlib import font_manager
@@ -346,31 +346,35 @@ class _Labels:
 
         self.font = ImageFont.truetype(font_manager.findfont("DejaVu Sans"), max(size_px, 6))
 
-    def write(self, frame: np.ndarray, at: tuple[float, float], text: str) -> np.ndarray:
+    def write(self, rgba: memoryview, size: tuple[int, int], at: tuple[float, float], text: str):
+        """An RGB image of the canvas's RGBA buffer (copied) with the text on it."""
         from PIL import Image, ImageDraw
 
-        image = Image.fromarray(frame)
+        image = Image.frombytes("RGB", size, rgba, "raw", "RGBX")  # the alpha dropped as it is copied
         ImageDraw.Draw(image).multiline_text(at, text, font=self.font, fill=(20, 20, 20), spacing=2)
-        return np.asarray(image)
+        return image
 
 
-def _write_gif(path: Path, frames: list[np.ndarray], fps: float) -> None:
+def _write_gif(path: Path, frames: list, fps: float) -> None:
     from PIL import Image
 
     # one palette for every frame, from a strip of frames spread over the motion
     picks = sorted({0, len(frames) // 3, 2 * len(frames) // 3, len(frames) - 1})
-    strip = Image.fromarray(np.concatenate([frames[k] for k in picks], axis=0))
+    width, height = frames[0].size
+    strip = Image.new("RGB", (width, height * len(picks)))
+    for j, k in enumerate(picks):
+        strip.paste(frames[k], (0, j * height))
     # the octree keeps the thin coloured lines that a median cut merges into their neighbours
     palette = strip.quantize(colors=128, method=Image.Quantize.FASTOCTREE)
-    images = [Image.fromarray(f).quantize(palette=palette, dither=Image.Dither.NONE) for f in frames]
+    images = [f.quantize(palette=palette, dither=Image.Dither.NONE) for f in frames]
     step = max(int(round(1000.0 / fps / 10.0)) * 10, 20)  # [ms]: GIF delays are in hundredths of a second
     durations = [step] * (len(images) - 1) + [int(END_HOLD * 1000)]
     # optimize: each frame stored with the palette entries it uses, less than half the size
     images[0].save(path, save_all=True, append_images=images[1:], duration=durations, loop=0, optimize=True)
 
 
-def _write_mp4(path: Path, frames: list[np.ndarray], fps: float) -> None:
-    height, width = frames[0].shape[:2]
+def _write_mp4(path: Path, frames: list, fps: float) -> None:
+    width, height = frames[0].size
     hold = int(round(END_HOLD * fps))
     command = [shutil.which("ffmpeg") or "ffmpeg", "-y", "-loglevel", "error", "-f", "rawvideo",
                "-pix_fmt", "rgb24", "-s", f"{width}x{height}", "-r", f"{fps:.6g}", "-i", "-",
