@@ -126,7 +126,8 @@ DURATION_MIN = 1e-3
 DURATION_MAX = 120.0
 #: [s] least duration of a sliver stage (between a free switch and a corner on it,
 #: :class:`optimizer.nlp_layout.Stage`): at walking speeds a switch within a nanometre of
-#: the corner, where the phase curves cross on the corner itself.
+#: the corner, where the phase curves cross on the corner itself (IPOPT's bound relaxation
+#: may take it a little below zero; the samples read it as zero, see _stage_values).
 SLIVER_DURATION_MIN = 1e-9
 #: [m/s per unit s] upper bound of sdot: far above any human or robot CoM speed.
 SDOT_MAX = 50.0
@@ -1349,7 +1350,9 @@ def _stage_values(built: BuiltNlp, x: np.ndarray) -> list[StageValues]:
             t = np.linspace(t0, t1, n)
             s, sdot, u = (np.asarray(a, dtype=float) for a in problem.motion.s_of_t(t))
         else:
-            T = float(x[blocks["duration"].slice][0])
+            # IPOPT relaxes bounds by about 1e-8 (bound_relax_factor): a sliver's duration, bounded
+            # by SLIVER_DURATION_MIN, may come back a few 1e-9 s below zero; time never runs back.
+            T = max(float(x[blocks["duration"].slice][0]), 0.0)
             t = t_start + T * np.linspace(0.0, 1.0, n)
             t_start += T
             s, sdot, u = (np.array(x[blocks[k].slice], dtype=float) for k in ("s", "sdot", "u"))

@@ -500,6 +500,23 @@ def test_a_switch_on_a_corner_is_well_posed(capfd):
     assert "CasADi" not in out + err and "Ipopt" not in out + err and "overconstrained" not in out + err
 
 
+def test_a_sliver_duration_relaxed_below_zero_reads_as_zero():
+    """IPOPT relaxes bounds by about 1e-8: a sliver stage's duration (bounded by 1e-9 s) may come
+    back a few nanoseconds negative, which would run time backwards between its samples."""
+    from optimizer.nlp import _stage_values
+    from optimizer.recursion import plan
+
+    problem = problem_from_dict(zigzag_problem())
+    built = build_nlp(problem, NlpOptions.from_problem(problem), guide=plan(problem).solution)
+    x = built.initial_point(built.guide)
+    j = next(i for i, st in enumerate(built.layout.stages) if st.sliver)
+    x[built._stage_blocks[j]["duration"].slice] = -5e-9
+    values = _stage_values(built, x)
+    t = np.concatenate([v.t for v in values])
+    assert np.all(np.diff(t) >= 0.0)
+    assert np.ptp(values[j].t) == 0.0
+
+
 def test_native_output_is_logged_not_printed(capfd, caplog):
     """A write to file descriptor 1 or 2 below Python (as CasADi's and IPOPT's are) inside the
     capture reaches the log, not the terminal; outside it, the terminal."""
