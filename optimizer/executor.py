@@ -14,7 +14,8 @@ a caller can build on:
   worker for ``timeout`` seconds ends the call with a one-line
   :class:`~models.errors.SolverError`, as does a scheduler that cannot be
   reached (:func:`connect`);
-* Ctrl-C (KeyboardInterrupt) stops the call promptly, with the pool shut down.
+* Ctrl-C (KeyboardInterrupt) or an error stops the call promptly: a local pool finishes only
+  the tasks its workers have begun (keep tasks short), tasks queued on Dask are cancelled.
 
 Dask is imported only when a scheduler is given (the optional "dist" extra).
 """
@@ -25,6 +26,7 @@ import concurrent.futures as cf
 import contextlib
 import logging
 import multiprocessing
+import signal
 import time
 from collections import deque
 from collections.abc import Callable, Hashable, Iterable
@@ -104,7 +106,13 @@ def _pool(workers: int) -> cf.ProcessPoolExecutor:
     methods = multiprocessing.get_all_start_methods()
     # fork starts a worker in milliseconds with every module already imported.
     ctx = multiprocessing.get_context("fork" if "fork" in methods else None)
-    return cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+    return cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_ignores_ctrl_c)
+
+
+def _worker_ignores_ctrl_c() -> None:
+    """Ctrl-C reaches every process of the terminal's group: the driver stops the pool, so a
+    worker neither stops half-way on its own nor prints a traceback."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _run_pool(tasks: Iterable[Any], evaluate, on_result, workers: int) -> None:
@@ -114,7 +122,7 @@ def _run_pool(tasks: Iterable[Any], evaluate, on_result, workers: int) -> None:
     while True:
         pool = _pool(workers)
         inflight: dict[cf.Future, Any] = {}
-        broken = False
+        broken = stopping = False
         try:
             while True:
                 while len(inflight) < IN_FLIGHT_PER_WORKER * workers:
@@ -141,11 +149,16 @@ def _run_pool(tasks: Iterable[Any], evaluate, on_result, workers: int) -> None:
                     on_result(task, result)
                 if broken:
                     break
+        except BaseException:
+            stopping = True  # Ctrl-C or an error: the tasks still running are not wanted
+            raise
         finally:
             if broken:
                 pending.extendleft(inflight.values())
                 inflight.clear()
-            pool.shutdown(wait=not broken, cancel_futures=True)
+            # Stopping, the tasks a worker has begun (at most two a worker) are let finish:
+            # ending a worker half-way through sending its result would hang the pool's reader.
+            pool.shutdown(wait=stopping or not broken, cancel_futures=True)
         if not broken:
             return
         restarts += 1

@@ -84,8 +84,9 @@ __all__ = ["DB_FILE", "CELL_COLUMNS", "Axis", "SweepSpec", "SweepResult", "run_s
 
 #: Cells a task of a prescribed motion evaluates (one envelope per parameter combination).
 CHUNK = 65536
-#: Cells per task for problems solved by an LP per cell.
-LP_CHUNK = 8
+#: Cells per task for problems solved by an LP per cell (tens of ms each: Ctrl-C waits for
+#: the tasks the workers have begun).
+LP_CHUNK = 2
 #: Parameter combinations one task may carry.
 MAX_PARTS = 64
 #: Cells the export reads from the store at a time.

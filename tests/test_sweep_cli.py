@@ -4,6 +4,7 @@ one line on stderr, no traceback, nothing written."""
 
 from __future__ import annotations
 
+import contextlib
 import math
 import pathlib
 import re
@@ -132,3 +133,43 @@ def test_a_dask_cluster_without_workers_times_out_and_keeps_the_store(capsys, tm
     assert "rerun to resume" in err[0]
     assert (out / "cells.sqlite").is_file()  # the store stays, for the rerun
     assert not (out / "cells.csv").exists()
+
+
+def test_ctrl_c_stops_the_pool_in_one_line_and_the_rerun_resumes(tmp_path):
+    """SIGINT to the whole process group (a terminal's Ctrl-C): the driver ends its workers
+    instead of waiting for them, none prints a traceback, what was committed stays."""
+    import os
+    import signal
+    import sqlite3
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "out"
+    root = pathlib.Path(__file__).resolve().parent.parent
+    argv = [sys.executable, "-m", "optimizer.cli", "sweep", "swing", "--tension", "0:1000:0.0001", "--workers", "2",
+            "--out", str(out), "--no-progress"]
+    # a shell's background job ignores SIGINT, and so would the sweep, inheriting it: restore it
+    proc = subprocess.Popen(argv, cwd=root, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    deadline = time.monotonic() + 60
+    stored = 0
+    while time.monotonic() < deadline and not stored and proc.poll() is None:
+        time.sleep(0.2)
+        if (out / "cells.sqlite").is_file():
+            with contextlib.suppress(sqlite3.Error), sqlite3.connect(out / "cells.sqlite") as conn:
+                stored = conn.execute("SELECT COALESCE(SUM(n), 0) FROM batches").fetchone()[0]
+    assert stored > 0 and proc.poll() is None, "the sweep ended before it could be interrupted"
+    sent = time.monotonic()
+    os.killpg(proc.pid, signal.SIGINT)
+    try:
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    waited = time.monotonic() - sent
+    assert proc.returncode == 130 and err.strip().splitlines() == ["mcsynth: interrupted"], err[-3000:]
+    assert waited < 10.0, waited  # a hang check, not a timing: it stops in well under a second here
+    assert not (out / "cells.parquet").exists()
+    with sqlite3.connect(out / "cells.sqlite") as conn:
+        assert conn.execute("SELECT COALESCE(SUM(n), 0) FROM batches").fetchone()[0] >= stored
