@@ -27,8 +27,8 @@ def main() -> None:
     import matplotlib
 
     matplotlib.use("Agg")
-    import optimizer.moments  # noqa: F401  (warm, as the worker is)
     import optimizer.plots as plots
+    import optimizer.poses  # noqa: F401  (warm, as the worker is)
     from optimizer.animation import write_animation
     from optimizer.cli import build_parser
     from optimizer.page import check_table, write_page

@@ -2,7 +2,7 @@
 
 A :class:`Motion` holds what a viewer of a plan wants to see at each sample: the CoM
 (x, z) and its signed speed along the path, the phase, each contact's reaction force,
-and the body as the segment model's stick figure (:func:`optimizer.moments.solution_poses`:
+and the body as the segment model's stick figure (:func:`optimizer.poses.solution_poses`:
 the walking, wedged-stance or hanging pose rule on the contacts where the solver put
 them). :func:`write_animation` plays it at ``speed`` times real time: frame k shows the
 plan at ``t0 + k speed / fps``, the CoM and the body interpolated between the two samples
@@ -98,7 +98,7 @@ class Motion:
 
     @classmethod
     def of_solution(cls, solution: Solution, height: float | None = None) -> Motion:
-        from optimizer.moments import DEFAULT_HEIGHT, solution_poses
+        from optimizer.poses import DEFAULT_HEIGHT, solution_poses
 
         smp = solution.samples
         if len(smp.t) == 0:

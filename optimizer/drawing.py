@@ -38,9 +38,9 @@ DEFAULT_WORKERS = 2
 def _warm() -> int:
     """Import the plotting stack (run once in each worker, while the solver works)."""
     import optimizer.animation  # noqa: F401
-    import optimizer.moments  # noqa: F401  (the stick figure's pose rules)
     import optimizer.page  # noqa: F401
     import optimizer.plots  # noqa: F401
+    import optimizer.poses  # noqa: F401  (the stick figure's pose rules)
 
     return os.getpid()
 

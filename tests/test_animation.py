@@ -15,7 +15,7 @@ from PIL import Image
 from models.contacts import Contact
 from models.segments import limb_span
 from optimizer.animation import END_HOLD, MAX_FRAMES, Motion, write_animation
-from optimizer.moments import solution_poses
+from optimizer.poses import solution_poses
 from optimizer.recursion import plan
 from problems import load_problem
 
