@@ -63,6 +63,17 @@ def signed_speed(solution: Solution) -> np.ndarray:
     return np.hypot(smp.xd, smp.zd) * sign
 
 
+def band_has_width(band: dict | None) -> bool:
+    """Whether a feasible band {"s", "speed_lo", "speed_hi"} is more than a line: a walk whose
+    apex speeds are fixed has one feasible speed at each s, nothing to shade."""
+    if not band:
+        return False
+    lo, hi = (np.asarray(band[k], dtype=float) for k in ("speed_lo", "speed_hi"))
+    width = np.where(np.isfinite(lo) & np.isfinite(hi), hi - lo, 0.0)
+    scale = float(np.nanmax(np.abs(np.where(np.isfinite(hi), hi, np.nan)), initial=0.0)) if hi.size else 0.0
+    return bool(width.size) and float(width.max()) > 1e-3 * max(scale, 1e-9)
+
+
 @dataclass
 class Motion:
     """A solved motion at its samples, ready to draw.
@@ -270,7 +281,7 @@ def write_animation(path: str | Path, solution: Solution, speed: float = 1.0, fp
 
     # ---- the phase portrait's static part
     band = solution.band if band is None else band
-    if band:
+    if band_has_width(band):
         blo, bhi = (np.asarray(band[k], dtype=float) for k in ("speed_lo", "speed_hi"))
         ap.fill_between(np.asarray(band["s"], float), blo, bhi, where=np.isfinite(blo) & np.isfinite(bhi),
                         color="0.88", lw=0, label="feasible band")

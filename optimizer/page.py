@@ -11,8 +11,8 @@ force with its margin [N] to the nearest limit (and the row that sets it), and t
 tension.
 
 Why plain SVG and a little JavaScript rather than plotly or bokeh: the page carries only
-its own data and about 20 kB of script (plotly's library alone is 3.5 MB, inlined into
-every result folder, bokeh's about 1 MB); it opens from ``file://`` with no network and
+its own data and about 30 kB of script and style (plotly's library alone is 3.5 MB,
+inlined into every result folder, bokeh's about 1 MB); it opens from ``file://`` with no network and
 no JavaScript dependency to keep in step; writing it costs a JSON dump, not a plotting
 library's import (it is written in the figure workers beside the PNGs); and the figures
 share one clock, which the page's own script drives directly. What it gives up, zooming
@@ -21,7 +21,8 @@ and panning, matters little for figures of one motion.
 The data are the solution's samples (at most :data:`MAX_SAMPLES` of them: a longer
 recursion is thinned to evenly spaced samples, each phase's first and last kept), to
 six significant digits. A comparison page (:func:`write_comparison_page`) overlays
-several solutions of one problem.
+several solutions of one problem; a sweep's page (:func:`sweep_page`) maps the margin of
+its cells over tension (and the first swept field), from the exported table.
 """
 
 from __future__ import annotations

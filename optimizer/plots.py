@@ -20,7 +20,7 @@ import numpy as np  # noqa: E402
 
 from models.contacts import Contact  # noqa: E402
 from models.paths import path_from_dict  # noqa: E402
-from optimizer.animation import signed_speed, write_animation  # noqa: E402
+from optimizer.animation import band_has_width, signed_speed, write_animation  # noqa: E402
 from optimizer.drawing import figure_names  # noqa: E402
 from optimizer.page import write_page  # noqa: E402
 from optimizer.solution import Solution  # noqa: E402
@@ -56,10 +56,7 @@ def phase_portrait(
     if band is not None:
         # null (no feasible speed) reads as NaN: an empty stretch of the band is left blank
         lo, hi = (np.asarray(band[k], dtype=float) for k in ("speed_lo", "speed_hi"))
-        width = np.where(np.isfinite(lo) & np.isfinite(hi), hi - lo, 0.0)
-        # a walk whose apex speeds are fixed has a band of no width (one feasible speed at each
-        # s): nothing to shade, nothing to list
-        if width.size and width.max() > 1e-3 * max(float(np.nanmax(np.abs(hi), initial=0.0)), 1e-9):
+        if band_has_width(band):  # a band of no width is neither shaded nor listed
             ax.fill_between(np.asarray(band["s"], float), lo, hi, where=np.isfinite(lo) & np.isfinite(hi),
                             color="0.85", label="feasible band (its switch points)", lw=0)
     for c in curves or []:

@@ -144,3 +144,14 @@ def test_the_gif_plays_the_motion_at_real_speed(tmp_path, leap):
 def test_an_mp4_where_ffmpeg_is_present(tmp_path, leap):
     out = write_animation(tmp_path / "animation.mp4", leap)
     assert out.read_bytes()[4:8] == b"ftyp"
+
+
+def test_a_band_of_no_width_is_neither_shaded_nor_listed():
+    from optimizer.animation import band_has_width
+
+    s = np.linspace(0, 1, 11)
+    line = 1.0 + 0.5 * s
+    assert not band_has_width({"s": s, "speed_lo": line, "speed_hi": line + 1e-9})  # a walk with fixed apexes
+    assert band_has_width({"s": s, "speed_lo": line, "speed_hi": line + np.where(s > 0.5, 0.2, 0.0)})
+    assert not band_has_width({"s": s, "speed_lo": [None] * 11, "speed_hi": [None] * 11})
+    assert not band_has_width(None)

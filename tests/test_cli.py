@@ -74,6 +74,10 @@ def test_no_figures_writes_the_solution_alone_and_speed_sets_the_animation(tmp_p
 
     assert main(["solve", "arc_line", "--solver", "recursion", "--out", str(tmp_path / "bare"), "--no-figures"]) == 0
     assert sorted(p.name for p in (tmp_path / "bare").iterdir()) == sorted([MARKER, "solution.json"])
+    from optimizer.animation import animation_name
+
+    if animation_name() != "animation.gif":
+        pytest.skip("ffmpeg on the PATH: the animation is an MP4, its frames not counted here")
     frames = {}
     for speed in ("1", "2"):
         out = tmp_path / f"x{speed}"
@@ -94,7 +98,7 @@ def test_view_opens_the_page_or_prints_its_path(tmp_path):
     out = tmp_path / "arc"
     assert main(["solve", "arc_line", "--solver", "recursion", "--out", str(out), "--speed", "0.5"]) == 0
     page = out / "report.html"
-    assert "animation.gif" in page.read_text() and '"speed":0.5' in page.read_text()
+    assert "animation." in page.read_text() and '"speed":0.5' in page.read_text()
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "BROWSER")}
     done = subprocess.run([sys.executable, "-m", "optimizer.cli", "view", str(out)], capture_output=True, text=True,
                           cwd=ROOT, env=env, timeout=120)

@@ -67,9 +67,12 @@ def test_pool_draws_the_same_figures_as_this_process(tmp_path, arc_line):
                              pool.figures(solution, tension_limits=problem.limits.tension))
     names = figure_names(solution)
     assert sorted(p.name for p in there.iterdir()) == sorted([MARKER, "solution.json", *names])
-    with Image.open(here / "animation.gif") as a, Image.open(there / "animation.gif") as b:
-        assert a.n_frames == b.n_frames > 1
-        assert np.abs(np.asarray(a.convert("RGB"), float) - np.asarray(b.convert("RGB"), float)).mean() < 2.0
+    if "animation.gif" in names:
+        with Image.open(here / "animation.gif") as a, Image.open(there / "animation.gif") as b:
+            assert a.n_frames == b.n_frames > 1
+            assert np.abs(np.asarray(a.convert("RGB"), float) - np.asarray(b.convert("RGB"), float)).mean() < 2.0
+    else:  # ffmpeg on the PATH: an MP4
+        assert (there / "animation.mp4").read_bytes()[4:8] == b"ftyp"
     for name in (n for n in names if n.endswith(".png")):
         data = (there / name).read_bytes()
         assert data[:8] == PNG_MAGIC
