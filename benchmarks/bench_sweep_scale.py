@@ -168,29 +168,45 @@ def dask_workers(args: argparse.Namespace) -> None:
                 print(f"| {label} | {workers} | {res.total:,} | {wall:.2f} | {res.total / wall:,.1f} |", flush=True)
     import numpy as np
 
-    from optimizer.sweep import LP_CHUNK
+    from optimizer.sweep import LP_CHUNK, Part, Task, _Committer, evaluate_task
     from optimizer.sweep_store import CellBatch, CellStore
 
+    class NoBar:
+        def update(self, n: int) -> None:
+            pass
+
     folder = pathlib.Path(tempfile.mkdtemp(prefix="bench_store_"))
-    try:  # what the driver commits per second when LP results arrive, LP_CHUNK cells a transaction
+    try:  # what the driver commits per second when LP results arrive, LP_CHUNK cells a result
         with CellStore(folder / "cells.sqlite") as store:
+            committer = _Committer(store, NoBar(), False)
             t = time.perf_counter()
-            for i in range(2000):
-                cells = CellBatch.from_labels(np.arange(LP_CHUNK) + LP_CHUNK * i, np.ones(LP_CHUNK, bool),
-                                              np.ones(LP_CHUNK), ["board:friction+@s=0.1"] * LP_CHUNK,
-                                              ["feasible"] * LP_CHUNK, np.inf)
-                store.put([("bench", {}, cells)])
-            commit_rate = 2000 * LP_CHUNK / (time.perf_counter() - t)
+            for i in range(20000):
+                tensions = np.arange(LP_CHUNK) + LP_CHUNK * i
+                cells = CellBatch.from_labels(tensions, np.ones(LP_CHUNK, bool), np.ones(LP_CHUNK),
+                                              ["board:friction+@s=0.1"] * LP_CHUNK, ["feasible"] * LP_CHUNK, np.inf)
+                committer.add(Task({}, None, (Part("bench", {}, tensions),), None, 401, None, None), [cells])
+            committer.flush()
+            commit_rate = 20000 * LP_CHUNK / (time.perf_counter() - t)
     finally:
         shutil.rmtree(folder, ignore_errors=True)
+    # the CPU time of an LP cell in this process: what a worker with a core of its own takes
+    task = Task(leap.raw, str(leap.source), (Part("cpu", {}, np.arange(0.0, 1600.0, 100.0)),), None, 401, 600,
+                (0.34, 0.42))
+    evaluate_task(task)
+    c = time.process_time()
+    (cells,) = evaluate_task(Task(task.raw, task.source, (Part("cpu2", {}, task.parts[0].tensions),), None, 401,
+                                  600, (0.34, 0.42)))
+    cpu = (time.process_time() - c) / len(cells)
     per_cell = 1.0 / rates[("leap, LP per cell", 1)]
-    print(f"\nleap LP cells: {1e3 * per_cell:.1f} ms a cell on one worker (store included); 2 workers: "
+    print(f"\nleap LP cells: {1e3 * per_cell:.1f} ms a cell of wall time on one Dask worker (store included), "
+          f"{1e3 * cpu:.1f} ms of CPU in one process; 2 workers: "
           f"{rates[('leap, LP per cell', 2)] / rates[('leap, LP per cell', 1)]:.2f}x one")
     print(f"the driver exports (a rerun reading every cell back, closed-form map): {store_rate:,.0f} cells/s")
-    print(f"the store commits LP results ({LP_CHUNK} cells a transaction) at {commit_rate:,.0f} cells/s")
+    print(f"the driver commits LP results ({LP_CHUNK} cells each, batched per 0.5 s) at {commit_rate:,.0f} cells/s")
     limit = min(commit_rate, store_rate)
-    print(f"64 workers, LP cells: about {min(64 / per_cell, limit):,.0f} cells/s = min(64 x {1 / per_cell:.1f}, "
-          f"{limit:,.0f}): {'the workers' if 64 / per_cell < limit else 'the store'} set the rate")
+    for label, cost in (("as measured here", per_cell), ("a core each", cpu)):
+        print(f"64 workers, LP cells, {label}: about {min(64 / cost, limit):,.0f} cells/s = min(64 x "
+              f"{1 / cost:.1f}, {limit:,.0f}): {'the workers' if 64 / cost < limit else 'the store'} set the rate")
     print(f"load after: {load()}")
 
 

@@ -87,6 +87,8 @@ CHUNK = 65536
 #: Cells per task for problems solved by an LP per cell (tens of ms each: Ctrl-C waits for
 #: the tasks the workers have begun).
 LP_CHUNK = 2
+#: [s] results arriving within this time are committed in one transaction.
+COMMIT_EVERY = 0.5
 #: Parameter combinations one task may carry.
 MAX_PARTS = 64
 #: Cells the export reads from the store at a time.
@@ -713,21 +715,17 @@ def run_sweep(
             logger.info("sweep of %s: %d cells, %d in the store, %d to compute in %d tasks",
                         problem.name, total, total - todo_cells, todo_cells, n_tasks)
             bar = _progress(todo_cells, progress)
-            preload = [plots]
-
-            def commit(task: Task, batches: list[CellBatch]) -> None:
-                if preload[0]:
-                    # the figures' import (half a second) overlaps the cells instead of following them;
-                    # started once a first result is in, so after a local pool has forked its workers
-                    preload[0] = False
-                    threading.Thread(target=_import_pyplot, daemon=True).start()
-                store.put((p.key, p.params, b) for p, b in zip(task.parts, batches, strict=True))
-                bar.update(sum(len(b) for b in batches))
-
+            committer = _Committer(store, bar, plots)
             try:
-                run_tasks(_tasks(problem, spec, _todo(store, spec, base), size), evaluate, commit,
+                run_tasks(_tasks(problem, spec, _todo(store, spec, base), size), evaluate, committer.add,
                           workers=workers if n_tasks > 1 else 1, client=client, timeout=timeout,
                           key=Task.token)
+            except BaseException:
+                with contextlib.suppress(Exception):  # what has arrived is kept, whatever stopped the rest
+                    committer.flush()
+                raise
+            else:
+                committer.flush()
             finally:
                 bar.close()
             summary, files = _export(out, problem, spec, store, base, formats, plots)
@@ -743,6 +741,37 @@ def run_sweep(
                          (summary.lo, summary.hi) if summary.feasible else None, summary.best, summary.runs <= 1)
     _write_manifest(out, problem, spec, result, formats)
     return result
+
+
+class _Committer:
+    """Results into the store, one transaction for what arrives within :data:`COMMIT_EVERY`
+    seconds (or :data:`CHUNK` cells): LP tasks of a few cells do not cost a commit each, and
+    a crash loses at most that much work, never anything committed."""
+
+    def __init__(self, store: CellStore, bar: Any, preload: bool) -> None:
+        self.store, self.bar, self.preload = store, bar, preload
+        self.items: list[tuple[str, dict[str, float], CellBatch]] = []
+        self.cells = 0
+        self.since = 0.0
+
+    def add(self, task: Task, batches: list[CellBatch]) -> None:
+        if self.preload:
+            # the figures' import (half a second) overlaps the cells instead of following them;
+            # started once a first result is in, so after a local pool has forked its workers
+            self.preload = False
+            threading.Thread(target=_import_pyplot, daemon=True).start()
+        if not self.items:
+            self.since = time.monotonic()
+        self.items += [(p.key, p.params, b) for p, b in zip(task.parts, batches, strict=True)]
+        self.cells += sum(len(b) for b in batches)
+        if self.cells >= CHUNK or time.monotonic() - self.since >= COMMIT_EVERY:
+            self.flush()
+
+    def flush(self) -> None:
+        if self.items:
+            self.store.put(self.items)
+            self.bar.update(self.cells)
+        self.items, self.cells = [], 0
 
 
 def _import_pyplot() -> None:
