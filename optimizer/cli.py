@@ -239,8 +239,10 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
             p.add_argument("--ipopt-log", action="store_true", help="NLP: let IPOPT print its iteration log")
             p.add_argument("--warm-start", choices=["recursion", "qp", "none"],
                            help="NLP: where the initial guess comes from (default recursion)")
-            p.add_argument("--objective", choices=["feasibility", "max_speed", "effort", "tension"],
-                           help="qp objective (default from [objective])")
+            p.add_argument("--objective", choices=["feasibility", "max_speed", "effort", "time", "tension",
+                                                   "path_effort"],
+                           help="qp objective (default from [objective]): effort [N^2 s] and time [s] are "
+                                "cone programs; path_effort is the integral of |f|^2 over s [N^2 m]")
             p.add_argument("--grid-points", type=_positive_int, help="qp grid points (default per phase)")
             p.add_argument("--switch-s", type=_float_list, metavar="S1,S2,...",
                            help="[m] fixed switch points for the qp solver (default: the baseline's transitions)")

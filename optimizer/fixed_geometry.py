@@ -9,10 +9,13 @@ cone row, unilateral bound and tension limit is linear (:mod:`models.force_rows`
 Hence
 
 * feasibility is an LP, and so is the largest final speed;
-* an effort along the path, ``sum_j w_j sum_c |f_c,j|^2`` with trapezoid weights
-  w_j [m] in s, is a sparse convex QP. It is not the NLP's effort (an integral
-  over time): compare the two layers on feasibility and on the largest final
-  speed, where they must agree (SPEC section 8).
+* the effort, the integral over time of sum_c |f_c|^2 [N^2 s], and the duration [s]
+  are second-order cone programs (:mod:`optimizer.convex`: quadratic over linear in
+  the speed), the same quantities as the NLP's;
+* ``path_effort``, ``sum_j w_j sum_c |f_c,j|^2`` with trapezoid weights w_j [m] in s
+  [N^2 m], is a sparse convex QP. It is not an effort over time: it favours slow
+  motions without bound (a leap minimising it lasts over a minute), and is kept only
+  under this name.
 
 Phase switches are grid points taken twice, once per phase, with the same s and
 b (the state must be feasible in both phases at the instant of the switch);
@@ -70,7 +73,9 @@ class _LazySparse:
 
 sp = _LazySparse()
 
-OBJECTIVES = ("feasibility", "max_speed", "effort")
+OBJECTIVES = ("feasibility", "max_speed", "effort", "time", "path_effort")
+#: Objectives solved as second-order cone programs (:mod:`optimizer.convex`).
+CONE_OBJECTIVES = ("effort", "time")
 #: [m/s] The fastest CoM speed the layer considers: keeps every LP bounded.
 SPEED_CAP = 20.0
 #: [m/s] Least CoM speed at interior grid points, so that the motion moves
@@ -80,6 +85,9 @@ SPEED_FLOOR = 1e-3
 #: the grid spacing; 1000 per phase keeps the samples' time integration within
 #: the checker's 2 % on the shipped paths, at a few tenths of a second.
 DEFAULT_POINTS_PER_PHASE = 1000
+#: Grid points per phase of the cone programs (effort, time): their trapezoidal dynamics
+#: are second order, and 100 a phase already meet the checker on the shipped leap.
+CONE_POINTS_PER_PHASE = 200
 MIN_POINTS_PER_PHASE = 3
 #: [-] of the body weight: a row short by less is held (the checker's tolerance, SOLUTION_SCHEMA.md).
 FORCE_TOLERANCE = 1e-6
@@ -394,6 +402,7 @@ def build_grid(
     switch_s: Sequence[float] | None = None,
     speed_cap: float = SPEED_CAP,
     switch_window: float = 0.0,
+    phase_points: Sequence[int] | None = None,
 ) -> FixedGrid:
     """Discretise a fixed-geometry problem (SPEC section 8).
 
@@ -409,6 +418,9 @@ def build_grid(
         switch between two one-contact phases whose apex speeds are both fixed goes
         to the crossing of their phase curves on this grid, if that lies within the
         window (:func:`_settle_switches`); 0 keeps every switch where it is given.
+    phase_points: points of each phase (at least 3 each; corners and curvature jumps
+        add theirs), instead of sharing ``grid_points`` by length: grids of several
+        switch points with the same structure (:func:`optimizer.convex.structure_of`).
 
     Raises
     ------
@@ -469,7 +481,10 @@ def _grid(problem: Any, switches: list[float], grid_points: int | None, speed_ca
     offset = 0
     for i in range(n_phases):
         a, b = edges[i], edges[i + 1]
-        n_i = max(MIN_POINTS_PER_PHASE, int(round(grid_points * (b - a) / total)))
+        if phase_points is not None:
+            n_i = max(MIN_POINTS_PER_PHASE, int(phase_points[i]))
+        else:
+            n_i = max(MIN_POINTS_PER_PHASE, int(round(grid_points * (b - a) / total)))
         s_i = np.linspace(a, b, n_i)
         if problem.phases[i].apex is not None:
             s_apex = problem.apex_s(i)
@@ -774,7 +789,7 @@ BACKENDS: dict[str, dict[str, Any]] = {"clarabel": _CLARABEL_OPTIONS, "osqp": _O
 #: Default backend per objective, by measurement (benchmarks/README.md): Clarabel solves
 #: the LPs and the QPs of the layer to 1e-9 in a tenth of a second at 10^3 points, where
 #: OSQP stalls near 1e-5 after seconds; OSQP stays available as ``backend="osqp"``.
-DEFAULT_BACKEND = {"feasibility": "clarabel", "max_speed": "clarabel", "effort": "clarabel"}
+DEFAULT_BACKEND = {"feasibility": "clarabel", "max_speed": "clarabel", "path_effort": "clarabel"}
 
 
 @dataclass(frozen=True)
@@ -944,9 +959,14 @@ def _slice_rows(rows: ForceRows, k: int) -> ForceRows:
     )
 
 
-def _motion_samples(prog: _Program, x: np.ndarray) -> tuple[Samples, np.ndarray, np.ndarray, np.ndarray]:
+def _motion_samples(prog: _Program, x: np.ndarray, settle: bool = True
+                    ) -> tuple[Samples, np.ndarray, np.ndarray, np.ndarray]:
+    """The samples of a solution vector; ``settle``: first give the points whose u no stage
+    reads the u of the stage before (the LP's dynamics, constant u a stage; the cone
+    programs' trapezoidal dynamics read every u)."""
     grid = prog.grid
-    x = _settle_free_points(prog, x)
+    if settle:
+        x = _settle_free_points(prog, x)
     u = prog.u(x).copy()
     b = np.clip(prog.b(x), grid.b_lo, grid.b_hi)
     tension = prog.tension(x)
@@ -1113,7 +1133,10 @@ def solve_fixed_geometry(
         tensions are free (see the module docstring).
     objective: ``"feasibility"`` (any motion: an LP), ``"max_speed"`` (the
         largest CoM speed at the end of the path, the end speed left free: an
-        LP) or ``"effort"`` (least ``sum_j w_j |f_j|^2`` along s: a QP). With a
+        LP), ``"effort"`` (least integral over time of sum_c |f_c|^2 [N^2 s]) or
+        ``"time"`` (least duration [s]), both second-order cone programs
+        (:mod:`optimizer.convex`, a phase's ``min_duration`` by its speed cap), or
+        ``"path_effort"`` (least ``sum_j w_j |f_j|^2`` along s [N^2 m]: a QP). With a
         prescribed motion: ``"feasibility"`` (the middle of each sample's
         tension interval), ``"effort"`` (least integral of the squared forces
         over time) or ``"tension"`` (least integral of f_t^2), both plus
@@ -1141,22 +1164,29 @@ def solve_fixed_geometry(
         ``switch_s``, a moment over time, max_speed with a fixed end speed.
     """
     if problem.motion is not None:
-        if objective not in (*OBJECTIVES, "tension"):
-            raise SolverError(f"unknown objective {objective!r}; known: {', '.join(OBJECTIVES)}, tension")
+        if objective not in ("feasibility", "effort", "tension", "max_speed"):
+            raise SolverError(f"objective {objective!r} needs a free motion; a prescribed one ([motion]) takes "
+                              "feasibility, effort or tension")
         return _solve_motion(problem, objective, grid_points, backend)
     if objective not in OBJECTIVES:
         raise SolverError(f"unknown objective {objective!r}; known: {', '.join(OBJECTIVES)}")
     start = time.perf_counter()
+    per_phase = CONE_POINTS_PER_PHASE if objective in CONE_OBJECTIVES else DEFAULT_POINTS_PER_PHASE
+    if grid_points is None and objective in CONE_OBJECTIVES:
+        grid_points = per_phase * len(problem.phases)
+        refine = True
+    else:
+        refine = grid_points is None
     grid = build_grid(problem, grid_points, switch_s, switch_window=switch_window)
     sol = solve_on_grid(grid, objective, backend, with_band)
-    if grid_points is None:
+    if refine:
         # First order in the spacing: where the samples' time integration misses the
         # checker's 2 %, a finer grid is the honest fix (up to 4x the default).
         for factor in (2, 4):
             if not _kinematics_failed(sol):
                 break
             logger.info("kinematics off on %d points; solving again on %dx the grid", grid.n, factor)
-            grid = build_grid(problem, factor * DEFAULT_POINTS_PER_PHASE * len(problem.phases), switch_s,
+            grid = build_grid(problem, factor * per_phase * len(problem.phases), switch_s,
                               switch_window=switch_window)
             sol = solve_on_grid(grid, objective, backend, with_band)
     sol.solve["wall_time_s"] = time.perf_counter() - start
@@ -1182,13 +1212,15 @@ def solve_on_grid(
             f"max_speed leaves the end speed free, but problem {problem.name} fixes it ({problem.end.speed} m/s)"
         )
     prog = _assemble(grid)
+    if objective in CONE_OBJECTIVES:
+        return _solve_cone(prog, objective, with_band, start)
     G = sp.vstack([prog.G_soft, prog.G_hard]).tocsc()
     h = np.concatenate([prog.h_soft, prog.h_hard])
     P = None
     q = np.zeros(prog.nx)
     if objective == "max_speed":
         q[2 * grid.n - 1] = -1.0
-    elif objective == "effort":
+    elif objective == "path_effort":
         P, q, _ = _effort_matrices(prog)
     rough = _roughness_matrix(prog)
     chosen = backend or DEFAULT_BACKEND[objective]
@@ -1237,6 +1269,51 @@ def solve_on_grid(
     return sol
 
 
+def _solve_cone(prog: _Program, objective: str, with_band: bool, start: float) -> Solution:
+    """Least effort or least time on a grid as a cone program (:mod:`optimizer.convex`).
+
+    A phase's ``min_duration`` enters through a convex restriction that guarantees it
+    (:func:`optimizer.convex.solve_with_floors`). Where only the restrictions have no
+    answer, the message says so: the floor may still be met by a motion they exclude
+    (the NLP takes the exact floor).
+    """
+    from optimizer.convex import problem_floors, solve_with_floors
+
+    grid = prog.grid
+    floors = problem_floors(grid.problem)
+    res, how = solve_with_floors(grid, objective, floors)
+    backend = BackendResult(res.x, None, res.status, res.raw, "clarabel-socp", res.solve_time)
+    if res.status == Status.OPTIMAL:
+        sol = _accept(prog, backend, objective)
+        sol.objective["unit"] = "N^2 s" if objective == "effort" else "s"
+        if sol.is_feasible_status:
+            value = sol.objective["value"]
+            what = f"effort {value:.6g} N^2 s" if objective == "effort" else f"duration {value:.6g} s"
+            sol.message = (f"{sol.status.value}: {what} (second-order cone program), "
+                           f"duration {sol.metrics['duration_s']:.4g} s")
+    elif how == "restricted":
+        names = ", ".join(f"{k} >= {v:g} s" for k, v in floors.items())
+        sol = _solution_shell(grid.problem, None, Status.FAILED,
+                              f"failed: no motion on these switch points meets the convex restrictions that "
+                              f"guarantee the phase floors ({names}), though one exists without them; the floors "
+                              "may still be met by a motion they exclude (the NLP takes the exact floor)")
+    else:
+        sol = _not_found(prog, backend)
+    sol.solve = {
+        "backend": "clarabel-socp", "iterations": res.iterations, "wall_time_s": time.perf_counter() - start,
+        "converged": res.status == Status.OPTIMAL, "backend_status": res.raw, "grid_points": grid.n,
+        "objective": objective, "switch_s": list(grid.switch_s),
+        "program_value": res.value if res.status == Status.OPTIMAL else None,
+    }
+    if floors:
+        sol.solve["min_duration"] = {"floors": floors, "restriction": how}
+    if with_band:
+        from optimizer.band import band_on_grid
+
+        sol.band = band_on_grid(grid).to_dict()
+    return sol
+
+
 def _effort_of(samples: Samples) -> float:
     """[N^2 m] sum over phases of the trapezoid in s of sum_c |f_c|^2, from the samples returned."""
     f2 = sum(np.sum(f**2, axis=1) for f in samples.forces.values())
@@ -1268,7 +1345,7 @@ def _accept(prog: _Program, res: BackendResult, objective: str) -> Solution:
     """A backend's "solved": rebuild the motion, recheck it, and only then call it feasible."""
     grid = prog.grid
     problem = grid.problem
-    samples, u, b, t = _motion_samples(prog, res.x)
+    samples, u, b, t = _motion_samples(prog, res.x, settle=objective not in CONE_OBJECTIVES)
     status = Status.FEASIBLE if objective == "feasibility" else Status.OPTIMAL
     duration = float(t[-1] - t[0])
     speed = np.hypot(samples.xd, samples.zd)
@@ -1276,9 +1353,15 @@ def _accept(prog: _Program, res: BackendResult, objective: str) -> Solution:
         value, what = float(speed[-1]), f"final speed {speed[-1]:.4g} m/s"
         if b[-1] >= grid.b_hi[-1] * (1 - 1e-9):
             what += f" (the speed cap {SPEED_CAP:g} m/s)"
-    elif objective == "effort":
+    elif objective == "path_effort":
         value = _effort_of(samples)
-        what = f"effort {value:.5g} N^2 m"
+        what = f"path effort {value:.5g} N^2 m"
+    elif objective == "effort":
+        f2 = sum(np.sum(f**2, axis=1) for f in samples.forces.values())
+        value = float(np.sum(0.5 * (f2[1:] + f2[:-1]) * np.diff(samples.t)))
+        what = f"effort {value:.6g} N^2 s"
+    elif objective == "time":
+        value, what = duration, f"duration {duration:.6g} s"
     else:
         value, what = 0.0, "a feasible motion"
     reach = _reach_failure(grid)

@@ -65,7 +65,10 @@ def _qp(problem: Problem, args: argparse.Namespace) -> SolveOutput:
 
     objective = getattr(args, "objective", None)
     if objective is None:
-        objective = {"effort": "effort", "tension": "tension"}.get(problem.objective.kind, "feasibility")
+        objective = {"effort": "effort", "tension": "tension", "time": "time"}.get(problem.objective.kind,
+                                                                                    "feasibility")
+        if objective == "time" and problem.motion is not None:
+            objective = "feasibility"
         if objective == "tension" and problem.motion is None:
             objective = "feasibility"
     from optimizer.fixed_geometry import BASELINE_SWITCH_WINDOW
@@ -120,7 +123,8 @@ def _nlp(problem: Problem, args: argparse.Namespace) -> SolveOutput:
 SOLVERS: dict[str, tuple[SolverFunction, str]] = {
     "nlp": (_nlp, "the multi-phase direct-collocation NLP in CasADi + IPOPT (SPEC section 9)"),
     "recursion": (_recursion, "the thesis's phase-curve recursion baseline (SPEC section 5)"),
-    "qp": (_qp, "the fixed-geometry LP/QP with the exact feasible band (SPEC section 8)"),
+    "qp": (_qp, "the fixed-geometry LP / cone program (exact effort and time) with the feasible band "
+                "(SPEC section 8)"),
 }
 
 

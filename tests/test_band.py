@@ -41,7 +41,7 @@ def b_of(sol):
 def test_band_contains_every_lp_solution(leap, leap_grid, leap_band):
     free_end = build_grid(leap.with_overrides({"end": {}}), 3000, switch_s=SWITCH)
     band_free = band_on_grid(free_end)
-    cases = [(leap_grid, leap_band, "feasibility"), (leap_grid, leap_band, "effort"),
+    cases = [(leap_grid, leap_band, "feasibility"), (leap_grid, leap_band, "path_effort"),
              (free_end, band_free, "max_speed")]
     for grid, band, objective in cases:
         sol = solve_on_grid(grid, objective, with_band=False)

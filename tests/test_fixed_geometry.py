@@ -64,8 +64,8 @@ def test_feasible_answer_is_rechecked_and_complete(leap, leap_feasible):
     assert again.samples == sol.samples and again.status == sol.status
 
 
-def test_effort_value_is_the_sum_along_s(leap):
-    sol = solve_fixed_geometry(leap, "effort", switch_s=SWITCH)
+def test_path_effort_value_is_the_sum_along_s(leap):
+    sol = solve_fixed_geometry(leap, "path_effort", switch_s=SWITCH)
     assert sol.status == Status.OPTIMAL, sol.message
     smp = sol.samples
     total = 0.0
@@ -164,8 +164,8 @@ def test_one_phase_wedge_every_objective(wedge):
 
 
 def test_osqp_backend_is_rechecked(wedge):
-    sol = solve_fixed_geometry(wedge, "effort", grid_points=300, backend="osqp")
-    ref = solve_fixed_geometry(wedge, "effort", grid_points=300, backend="clarabel")
+    sol = solve_fixed_geometry(wedge, "path_effort", grid_points=300, backend="osqp")
+    ref = solve_fixed_geometry(wedge, "path_effort", grid_points=300, backend="clarabel")
     assert sol.solve["backend"] == "osqp"
     # whatever OSQP reports, a found answer passed the check or was downgraded to failed
     assert sol.status in (Status.OPTIMAL, Status.FAILED, Status.MAX_ITERATIONS)

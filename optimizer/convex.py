@@ -1,0 +1,476 @@
+"""Exact effort and time on a fixed geometry, as second-order cone programs (SPEC section 8).
+
+With the path, the contacts and the switch points fixed, every reaction force at a grid
+point j is affine in (u_j, b_j, f_t,j) (:mod:`models.force_rows`), b = s_dot^2. The time a
+stage j -> j + 1 of length delta_j takes at constant path acceleration is
+``dt_j = 2 delta_j / (s_dot_j + s_dot_{j+1})``, so the trapezoid in time of the squared
+forces is
+
+    E = sum_j delta_j (|F_j|^2 + |F_{j+1}|^2) / (y_j + y_{j+1}),    y_j <= sqrt(b_j)   [N^2 s]
+
+(F_j: every active contact's force at j stacked). A squared norm of an affine map over
+a positive affine function is convex (quadratic over linear), and y <= sqrt(b) is a
+convex set, so least effort is convex in (u, b, f_t, y): the optimum has y = sqrt(b)
+wherever the effort depends on it. Minimum time, ``T = sum_j 2 delta_j / (y_j + y_{j+1})``
+[s], is convex the same way (Verscheure, Demeulenaere, Swevers, De Schutter, Diehl, IEEE
+TAC 54(10), 2009, time-optimal path tracking; Lipp & Boyd, 2014, minimum-time speed
+optimisation). Both are written as second-order cone programs for Clarabel's own API:
+
+* ``e_j >= |v|^2 / w`` with ``v = sqrt(delta_j) (F_j, F_{j+1})`` and ``w = y_j + y_{j+1}``
+  is the cone ``||(2 v, e_j - w)|| <= e_j + w``;
+* ``y_j^2 <= b_j`` is ``||(2 y_j, b_j - 1)|| <= b_j + 1``;
+* the time of a stage, ``e_j >= 2 delta_j / w``, is ``||(2 sqrt(2 delta_j), e_j - w)|| <= e_j + w``;
+
+next to the layer's linear rows: the dynamics ``b_{j+1} = rho_j b_j + delta_j (u_j + u_{j+1})``
+(db/ds = 2u by the trapezoidal rule, second order like the NLP's trapezoidal
+transcription; rho_j is a corner's jump, 1 elsewhere), the
+closed form of u on one contact, every cone row and tension limit, and bounds on b.
+Forces are in body weights W = M g and tensions in tau = f_t / W, so an effort of 1 is
+W^2 s.
+
+A phase's least duration (``[[phases]] min_duration``) is not convex in the motion (the
+duration is a convex function of b; a floor on it is a superlevel set). Two convex
+restrictions guarantee it, so that every answer is achievable: the speed cap
+s_dot <= L / T_min on the phase's points (L its length: every stage takes at least
+delta_j / (L / T_min)), and the tangent plane of the duration at a reference motion (a
+convex function lies above its tangents), tight where the cap is loose since the speed
+of a one-contact flight varies along it. :func:`solve_with_floors` tries them in turn;
+the NLP, started from the answer, then uses the exact floor.
+
+The cone matrices are built once per structure (points per phase, where the zero-length
+stages lie, which points carry a tension) with a fixed sparsity pattern, so a new
+geometry of the same structure (other switch points or contact positions, the same
+points per phase) is a data update of the same Clarabel solver: :class:`ConvexProgram`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from models.errors import SolverError
+from optimizer.fixed_geometry import FixedGrid
+from optimizer.solution import Status
+
+#: What a convex program can minimise, and the unit of its value.
+CONVEX_OBJECTIVES = {"effort": "N^2 s", "time": "s"}
+#: [1/m] weight of the path-acceleration roughness (a tie-breaker among equal answers,
+#: as in the LP/QP layer; the reported value leaves it out). The effort is strictly convex
+#: in (u, f_t) at a two-contact point and u is fixed on one contact: no tie to break.
+ROUGHNESS_WEIGHT = {"effort": 0.0, "time": 1e-6}
+_SETTINGS = {"tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9, "tol_feas": 1e-9, "max_iter": 200,
+             "presolve_enable": False, "verbose": False}
+
+
+@dataclass(frozen=True)
+class ConvexResult:
+    """One solve of a :class:`ConvexProgram`.
+
+    Attributes
+    ----------
+    status: OPTIMAL (Clarabel solved), INFEASIBLE (primal infeasible certificate), or
+        MAX_ITERATIONS / FAILED.
+    value: the objective [N^2 s] or [s] (NaN unless OPTIMAL), roughness left out.
+    x: the layer's vector (u, b, tau) (see :class:`optimizer.fixed_geometry._Program`), or None.
+    duration: [s] the motion's duration from its speeds (NaN unless OPTIMAL).
+    raw: Clarabel's status text.
+    iterations: Clarabel's iterations.
+    solve_time: [s] wall time of the solve (setup or data update included).
+    """
+
+    status: Status
+    value: float
+    x: np.ndarray | None
+    duration: float
+    raw: str
+    iterations: int
+    solve_time: float
+
+
+def structure_of(grid: FixedGrid) -> tuple:
+    """What fixes the sparsity pattern of a grid's cone program."""
+    two = tuple(r.two_contacts for r in grid.rows)
+    nrows = tuple(len(r.names) for r in grid.rows)
+    sizes = tuple(sl.stop - sl.start for sl in grid.slices)
+    zero = tuple(np.flatnonzero(grid.delta == 0.0).tolist())
+    return sizes, two, nrows, zero, grid.tension_limits is not None, tuple(np.isfinite(grid.b_hi))
+
+
+def speed_caps(grid: FixedGrid, floors: Mapping[str, float]) -> np.ndarray:
+    """[1/s^2 m^2] upper bound on b per point from the phases' least durations: (L / T_min)^2.
+
+    ``floors``: phase name -> T_min [s]. Points of phases without a floor get +inf.
+    """
+    cap = np.full(grid.n, np.inf)
+    names = [ph.name for ph in grid.problem.phases]
+    for name, least in floors.items():
+        if not least or least <= 0:
+            continue
+        if name not in names:
+            raise SolverError(f"min_duration names phase {name!r}; the phases are {', '.join(names)}")
+        sl = grid.slices[names.index(name)]
+        length = float(grid.s[sl.stop - 1] - grid.s[sl.start])
+        cap[sl] = (length / least) ** 2
+    return cap
+
+
+def phase_durations(grid: FixedGrid, b: np.ndarray) -> np.ndarray:
+    """[s] the duration of each phase of a motion with b = s_dot^2 on the grid's points."""
+    r = np.sqrt(np.maximum(b, 0.0))
+    out = np.zeros(len(grid.slices))
+    for i, sl in enumerate(grid.slices):
+        d = grid.delta[sl.start:sl.stop - 1]
+        w = r[sl.start:sl.stop - 1] + r[sl.start + 1:sl.stop]
+        moving = d > 0
+        out[i] = float(np.sum(2.0 * d[moving] / np.maximum(w[moving], 1e-300)))
+    return out
+
+
+def _tangent_rows(grid: FixedGrid, floors: Mapping[str, float], b0: np.ndarray):
+    """Per floored phase, the tangent restriction of its floor at b0, as ``row . b[cols] <= h``.
+
+    The phase's duration h(b) = sum_j 2 delta_j / (sqrt b_j + sqrt b_{j+1}) is convex in b
+    (one over a positive concave function), so it lies above its tangent plane at any b0:
+    ``h(b0) + grad h(b0) . (b - b0) >= T_min`` is linear in b and guarantees h(b) >= T_min.
+    """
+    names = [ph.name for ph in grid.problem.phases]
+    floor_b = np.maximum(b0, 1e-12)
+    r = np.sqrt(floor_b)
+    for name, least in floors.items():
+        sl = grid.slices[names.index(name)]
+        cols = np.arange(sl.start, sl.stop)
+        d = grid.delta[sl.start:sl.stop - 1]
+        w = r[sl.start:sl.stop - 1] + r[sl.start + 1:sl.stop]
+        term = np.where(d > 0, 2.0 * d / np.maximum(w, 1e-300), 0.0)
+        dterm = np.where(d > 0, -2.0 * d / np.maximum(w, 1e-300) ** 2, 0.0)  # d term / d w
+        grad = np.zeros(cols.size)
+        grad[:-1] += dterm / (2.0 * r[sl.start:sl.stop - 1])
+        grad[1:] += dterm / (2.0 * r[sl.start + 1:sl.stop])
+        value = float(term.sum())
+        # value + grad . (b - b0) >= T  <=>  -grad . b <= value - grad . b0 - T
+        yield -grad, cols, value - float(grad @ floor_b[cols]) - least
+
+
+def solve_with_floors(grid: FixedGrid, objective: str = "effort", floors: Mapping[str, float] | None = None,
+                      rounds: int = 2) -> tuple[ConvexResult, str]:
+    """The best answer this module can certify under the phases' least durations.
+
+    First without the floors: where every floor holds already, that is the exact optimum.
+    Else the tangent restriction at that motion (:func:`_tangent_rows`), repeated at each
+    new answer (each one meets the floors, and each is no worse than the last), and the
+    speed cap of :func:`speed_caps` where the first tangent has no answer.
+
+    Returns the result and how the floors were met: "none" (no floor), "free" (not
+    binding), "tangent", "cap"; or the infeasible / failed result and "free" (no motion
+    even without the floors) or "restricted" (only the restrictions have none).
+    """
+    floors = {k: float(v) for k, v in (problem_floors(grid.problem) if floors is None else floors).items()
+              if v and v > 0}
+    free = ConvexProgram(grid, objective, {}).solve()
+    if not floors:
+        return free, "none"
+    if free.status != Status.OPTIMAL:
+        return free, "free"
+    names = [ph.name for ph in grid.problem.phases]
+    b_of = lambda res: res.x[grid.n:2 * grid.n]  # noqa: E731
+    if all(phase_durations(grid, b_of(free))[names.index(k)] >= v for k, v in floors.items()):
+        return free, "free"
+    best, how = None, "restricted"
+    ref = b_of(free)
+    for _ in range(max(1, rounds)):
+        res = ConvexProgram(grid, objective, floors, reference_b=ref).solve()
+        if res.status != Status.OPTIMAL:
+            break
+        if best is None or res.value <= best.value:
+            best, how = res, "tangent"
+        ref = b_of(res)
+    if best is None:
+        cap = ConvexProgram(grid, objective, floors).solve()
+        if cap.status == Status.OPTIMAL:
+            best, how = cap, "cap"
+            res = ConvexProgram(grid, objective, floors, reference_b=b_of(cap)).solve()
+            if res.status == Status.OPTIMAL and res.value <= cap.value:
+                best, how = res, "tangent"
+        else:
+            return cap, "restricted"
+    return best, how
+
+
+def problem_floors(problem: Any) -> dict[str, float]:
+    """Phase name -> its ``min_duration`` [s], for the phases that set one."""
+    return {ph.name: float(ph.min_duration) for ph in problem.phases if getattr(ph, "min_duration", None)}
+
+
+class _Builder:
+    """Triplets of the constraint matrix A (s = b - A x) and the cone list, row by row."""
+
+    def __init__(self) -> None:
+        self.ri: list[np.ndarray] = []
+        self.ci: list[np.ndarray] = []
+        self.vv: list[np.ndarray] = []
+        self.b: list[np.ndarray] = []
+        self.rows = 0
+
+    def block(self, rows: np.ndarray, cols: np.ndarray, vals: np.ndarray) -> None:
+        self.ri.append(np.asarray(rows, int).ravel())
+        self.ci.append(np.asarray(cols, int).ravel())
+        self.vv.append(np.asarray(vals, float).ravel())
+
+    def rhs(self, values: np.ndarray) -> np.ndarray:
+        """Reserve len(values) rows with right-hand side ``values``; their row indices."""
+        values = np.asarray(values, float).ravel()
+        idx = self.rows + np.arange(values.size)
+        self.b.append(values)
+        self.rows += values.size
+        return idx
+
+
+class ConvexProgram:
+    """The cone program of a grid: least effort or least time, re-solvable with new data.
+
+    Parameters
+    ----------
+    grid: a :class:`FixedGrid` (``build_grid``), its switch points on grid points.
+    objective: ``"effort"`` [N^2 s] or ``"time"`` [s].
+    floors: phase name -> least duration [s] (default the problem's ``min_duration``s),
+        imposed by the speed cap of the module docstring.
+
+    :meth:`solve` solves it; :meth:`update` takes another grid of the same
+    :func:`structure_of` and re-solves with the new data only.
+    """
+
+    def __init__(self, grid: FixedGrid, objective: str = "effort", floors: Mapping[str, float] | None = None,
+                 reference_b: np.ndarray | None = None):
+        if objective not in CONVEX_OBJECTIVES:
+            raise SolverError(f"unknown convex objective {objective!r}; known: {', '.join(CONVEX_OBJECTIVES)}")
+        self.objective = objective
+        self.floors = {k: float(v) for k, v in (problem_floors(grid.problem) if floors is None else floors).items()
+                       if v and v > 0}
+        self.reference_b = reference_b
+        self._solver: Any = None
+        self._load(grid)
+
+    # -- layout -----------------------------------------------------------------
+
+    def _load(self, grid: FixedGrid) -> None:
+        import scipy.sparse as sp
+
+        n = grid.n
+        weight = grid.problem.body.mass * grid.problem.body.gravity
+        two = np.zeros(n, dtype=bool)
+        for rows, sl in zip(grid.rows, grid.slices, strict=True):
+            if rows.two_contacts:
+                two[sl] = True
+        t_index = np.full(n, -1)
+        t_index[two] = 2 * n + np.arange(int(two.sum()))
+        y0 = 2 * n + int(two.sum())
+        stages = np.flatnonzero(grid.delta > 0.0)
+        e0 = y0 + n
+        nx = e0 + stages.size
+        bld = _Builder()
+        cones: list[Any] = []
+        # -- equalities: dynamics, closed-form u on one contact
+        k = np.arange(n - 1)
+        r = bld.rhs(np.zeros(n - 1))
+        bld.block(np.concatenate([r, r, r, r]), np.concatenate([n + k + 1, n + k, k, k + 1]),
+                  np.concatenate([np.ones(n - 1), -grid.ratio, -grid.delta, -grid.delta]))
+        n_eq = n - 1
+        for rows, sl in zip(grid.rows, grid.slices, strict=True):
+            if rows.two_contacts:
+                continue
+            idx = np.arange(sl.start, sl.stop)
+            ua, ub, um = rows.u_single
+            r = bld.rhs(ua + um * grid.moment[idx])
+            bld.block(np.concatenate([r, r]), np.concatenate([idx, n + idx]),
+                      np.concatenate([np.ones(idx.size), -np.asarray(ub, float)]))
+            n_eq += idx.size
+        # -- inequalities (s = b - A x >= 0)
+        n_ineq = 0
+        for rows, sl in zip(grid.rows, grid.slices, strict=True):
+            idx = np.arange(sl.start, sl.stop)
+            n_i, n_r = rows.c0.shape
+            base = (rows.c0 + rows.cm * grid.moment[idx][:, None]) / weight
+            r = bld.rhs(base).reshape(n_i, n_r)
+            j = np.repeat(idx[:, None], n_r, axis=1)
+            bld.block(r, j, -rows.cu / weight)
+            bld.block(r, n + j, -rows.cb / weight)
+            if rows.two_contacts:
+                bld.block(r, t_index[j], -rows.ct)
+            n_ineq += n_i * n_r
+            if rows.two_contacts and grid.tension_limits is not None:
+                lo, hi = grid.tension_limits
+                for sign, bound in ((-1.0, -lo), (1.0, hi)):
+                    r = bld.rhs(np.full(idx.size, bound / weight))
+                    bld.block(r, t_index[idx], np.full(idx.size, sign))
+                    n_ineq += idx.size
+        if self.reference_b is None:
+            caps = np.minimum(grid.b_hi, speed_caps(grid, self.floors))
+        else:
+            caps = grid.b_hi.copy()
+            for row, cols, h in _tangent_rows(grid, self.floors, self.reference_b):
+                r = bld.rhs(np.array([h]))
+                bld.block(np.full(cols.size, r[0]), n + cols, row)
+                n_ineq += 1
+        b_lo = grid.b_lo.copy()
+        if np.any(b_lo > caps * (1 + 1e-12)):
+            j = int(np.argmax(b_lo - caps))
+            self._infeasible_bounds = (f"the speed cap of a min_duration floor at {grid.where(j)} is below the "
+                                       "speed the problem fixes there")
+        else:
+            self._infeasible_bounds = None
+        caps = np.maximum(caps, b_lo)
+        jj = np.arange(n)
+        r = bld.rhs(-b_lo)
+        bld.block(r, n + jj, -np.ones(n))
+        finite = np.isfinite(caps)
+        r = bld.rhs(caps[finite])
+        bld.block(r, n + jj[finite], np.ones(int(finite.sum())))
+        r = bld.rhs(np.zeros(n))  # y >= 0
+        bld.block(r, y0 + jj, -np.ones(n))
+        n_ineq += 2 * n + int(finite.sum())
+        cones_lin = (n_eq, n_ineq)
+        # -- y_j^2 <= b_j: (b + 1, 2 y, b - 1) in the second-order cone
+        soc: list[int] = []
+        for j in range(n):
+            r = bld.rhs(np.array([1.0, 0.0, -1.0]))
+            bld.block(r, [n + j, y0 + j, n + j], [-1.0, -2.0, -1.0])
+            soc.append(3)
+        # -- the stages: e_j >= |v|^2 / (y_j + y_{j+1})
+        q_rows = []
+        for a, j in enumerate(stages):
+            ph = int(grid.phase[j])
+            rows = grid.rows[ph]
+            sl = grid.slices[ph]
+            e = e0 + a
+            w_cols = [y0 + j, y0 + j + 1]
+            if self.objective == "effort":
+                terms = []
+                for node in (j, j + 1):
+                    kk = node - sl.start
+                    for f in rows.force.values():
+                        for comp in range(2):
+                            const = (f["c0"][kk, comp] + f["cm"][kk, comp] * grid.moment[node]) / weight
+                            cols = [node, n + node] + ([t_index[node]] if rows.two_contacts else [])
+                            vals = [f["cu"][kk, comp] / weight, f["cb"][kk, comp] / weight] + (
+                                [f["ct"][kk, comp]] if rows.two_contacts else [])
+                            terms.append((const, cols, vals))
+                dim = 2 + len(terms)
+                rhs = np.zeros(dim)
+                scale = 2.0 * math.sqrt(grid.delta[j])
+                for m, (const, _, _) in enumerate(terms):
+                    rhs[1 + m] = scale * const
+                r = bld.rhs(rhs)
+                bld.block([r[0]] * 3, [e, *w_cols], [-1.0, -1.0, -1.0])
+                for m, (_, cols, vals) in enumerate(terms):
+                    bld.block([r[1 + m]] * len(cols), cols, -scale * np.asarray(vals))
+                bld.block([r[-1]] * 3, [e, *w_cols], [-1.0, 1.0, 1.0])
+            else:
+                dim = 3
+                r = bld.rhs(np.array([0.0, 2.0 * math.sqrt(2.0 * grid.delta[j]), 0.0]))
+                bld.block([r[0]] * 3, [e, *w_cols], [-1.0, -1.0, -1.0])
+                bld.block([r[2]] * 3, [e, *w_cols], [-1.0, 1.0, 1.0])
+            soc.append(dim)
+            q_rows.append(e)
+        A = sp.csc_matrix((np.concatenate(bld.vv), (np.concatenate(bld.ri), np.concatenate(bld.ci))),
+                          shape=(bld.rows, nx))
+        # A zero kept in a triplet stays in the pattern of csc_matrix only if summed; make
+        # the pattern explicit so that a data update of the same structure fits it.
+        A.sum_duplicates()
+        bvec = np.concatenate(bld.b)
+        q = np.zeros(nx)
+        q[e0:] = 1.0
+        P = self._roughness(grid, nx)
+        self.grid, self.weight, self.t_index, self.nx = grid, weight, t_index, nx
+        self.y0, self.e0, self.stages = y0, e0, stages
+        self._A, self._b, self._q, self._P = A, bvec, q, P
+        self._cones = (cones_lin, soc)
+        del cones
+
+    def _roughness(self, grid: FixedGrid, nx: int) -> Any:
+        """Upper triangle of P: weight * sum ((u_{j+1} - u_j) / g)^2 / delta_j (inside a phase)."""
+        import scipy.sparse as sp
+
+        g = grid.problem.body.gravity
+        j = np.flatnonzero((grid.delta > 0) & (grid.phase[:-1] == grid.phase[1:]))
+        j = j[j + 1 < grid.n]
+        w = ROUGHNESS_WEIGHT[self.objective] * 2.0 / (g * g * grid.delta[j])
+        diag = np.zeros(grid.n)
+        np.add.at(diag, j, w)
+        np.add.at(diag, j + 1, w)
+        rows = np.concatenate([np.arange(grid.n), j])
+        cols = np.concatenate([np.arange(grid.n), j + 1])
+        vals = np.concatenate([diag, -w])
+        return sp.csc_matrix((vals, (rows, cols)), shape=(nx, nx))
+
+    # -- solving ----------------------------------------------------------------
+
+    def _make_solver(self) -> Any:
+        import clarabel
+
+        (n_eq, n_ineq), soc = self._cones
+        cones = [clarabel.ZeroConeT(n_eq), clarabel.NonnegativeConeT(n_ineq)]
+        cones += [clarabel.SecondOrderConeT(d) for d in soc]
+        settings = clarabel.DefaultSettings()
+        for k, v in _SETTINGS.items():
+            setattr(settings, k, v)
+        return clarabel.DefaultSolver(self._P, self._q, self._A, self._b, cones, settings)
+
+    def update(self, grid: FixedGrid) -> ConvexResult:
+        """Load a grid of the same structure and solve again (data update, no new setup).
+
+        A grid of another structure is set up afresh.
+        """
+        old = (self._A.indptr, self._A.indices, self._P.indptr, self._P.indices, self._cones)
+        self._load(grid)
+        same = (self._solver is not None and np.array_equal(old[0], self._A.indptr)
+                and np.array_equal(old[1], self._A.indices) and np.array_equal(old[2], self._P.indptr)
+                and np.array_equal(old[3], self._P.indices) and old[4] == self._cones)
+        if same:
+            started = time.perf_counter()
+            self._solver.update(P=self._P.data, q=self._q, A=self._A.data, b=self._b)
+            return self._finish(started)
+        self._solver = None
+        return self.solve()
+
+    def solve(self) -> ConvexResult:
+        """Solve (setting the solver up on first use)."""
+        started = time.perf_counter()
+        if self._infeasible_bounds is not None:
+            return ConvexResult(Status.INFEASIBLE, math.nan, None, math.nan, "bounds", 0, 0.0)
+        if self._solver is None:
+            self._solver = self._make_solver()
+        return self._finish(started)
+
+    def _finish(self, started: float) -> ConvexResult:
+        if self._infeasible_bounds is not None:
+            return ConvexResult(Status.INFEASIBLE, math.nan, None, math.nan, "bounds", 0, 0.0)
+        sol = self._solver.solve()
+        raw = str(sol.status).split(".")[-1]
+        wall = time.perf_counter() - started
+        text = raw.lower()
+        if text in ("solved", "almostsolved"):
+            x = np.asarray(sol.x, float)
+            e = x[self.e0:]
+            scale = self.weight**2 if self.objective == "effort" else 1.0
+            value = float(e.sum()) * scale
+            y = np.sqrt(np.maximum(x[self.grid.n:2 * self.grid.n], 0.0))
+            d = self.grid.delta
+            moving = d > 0
+            duration = float(np.sum(2.0 * d[moving] / np.maximum(y[:-1] + y[1:], 1e-300)[moving]))
+            return ConvexResult(Status.OPTIMAL, value, x[: self.y0], duration, raw, int(sol.iterations), wall)
+        if "infeasible" in text and "dual" not in text:
+            status = Status.INFEASIBLE
+        elif "maxiter" in text:
+            status = Status.MAX_ITERATIONS
+        else:
+            status = Status.FAILED
+        return ConvexResult(status, math.nan, None, math.nan, raw, int(sol.iterations), wall)
+
+
+__all__ = ["CONVEX_OBJECTIVES", "ConvexProgram", "ConvexResult", "phase_durations", "problem_floors", "solve_with_floors",
+           "speed_caps", "structure_of"]

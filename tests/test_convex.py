@@ -1,0 +1,101 @@
+"""The cone programs of a fixed geometry: exact effort [N^2 s] and time [s] (optimizer/convex.py)."""
+
+import numpy as np
+import pytest
+
+from optimizer.convex import ConvexProgram, phase_durations, solve_with_floors, speed_caps, structure_of
+from optimizer.fixed_geometry import build_grid, solve_fixed_geometry, solve_on_grid
+from optimizer.solution import Status
+from problems import load_problem
+
+PINNED = {"search.switch_points": False, "phases[0].s_end": 0.33, "phases[1].s_end": 0.42,
+          "search.contacts": {}, "phases[1].min_duration": 0.0}
+
+
+@pytest.fixture(scope="module")
+def pinned():
+    """The leap with its switch points pinned at 0.33 and 0.42 m, the board fixed, no floor."""
+    return load_problem("leap").with_overrides(PINNED)
+
+
+def time_effort(sol):
+    f2 = sum(np.sum(f**2, axis=1) for f in sol.samples.forces.values())
+    return float(np.sum(0.5 * (f2[1:] + f2[:-1]) * np.diff(sol.samples.t)))
+
+
+def test_effort_is_the_integral_over_time_and_second_order(pinned):
+    values = []
+    for n in (40, 80, 160):
+        sol = solve_on_grid(build_grid(pinned, 3 * n), "effort", with_band=False)
+        assert sol.status == Status.OPTIMAL, sol.message
+        assert sol.check().passed
+        assert sol.objective["unit"] == "N^2 s"
+        # the value is the trapezoid in time of the returned samples, and the program's own value
+        assert sol.objective["value"] == pytest.approx(time_effort(sol), rel=1e-9)
+        assert sol.objective["value"] == pytest.approx(sol.solve["program_value"], rel=1e-4)
+        values.append(sol.objective["value"])
+    # halving the spacing shrinks the error about four times (trapezoidal dynamics)
+    ratio = (values[1] - values[0]) / (values[2] - values[1])
+    assert 2.5 < ratio < 6.0, values
+
+
+def test_convex_effort_agrees_with_the_nlp_on_pinned_switches(pinned):
+    from optimizer.nlp import NlpOptions, solve_problem
+
+    nlp = solve_problem(pinned, NlpOptions.from_problem(pinned, nodes_per_phase=60))
+    cone = solve_on_grid(build_grid(pinned, 3 * 60), "effort", with_band=False)
+    assert nlp.status == Status.OPTIMAL and cone.status == Status.OPTIMAL, (nlp.message, cone.message)
+    assert cone.objective["value"] == pytest.approx(nlp.objective["value"], rel=5e-3)
+    assert cone.metrics["duration_s"] == pytest.approx(nlp.metrics["duration_s"], rel=5e-3)
+
+
+def test_least_time_is_no_longer_than_least_effort_and_data_updates_match(pinned):
+    grid = build_grid(pinned, 150)
+    fastest = ConvexProgram(grid, "time").solve()
+    effort = ConvexProgram(grid, "effort").solve()
+    assert fastest.status == effort.status == Status.OPTIMAL
+    assert fastest.value == pytest.approx(fastest.duration, rel=1e-4)
+    assert fastest.value < effort.duration
+    # a data update of the same structure gives what a fresh setup gives
+    other = build_grid(pinned, switch_s=None, phase_points=[50, 50, 50])
+    moved = build_grid(pinned.with_overrides({"phases[0].s_end": 0.3302}), phase_points=[50, 50, 50])
+    assert structure_of(other) == structure_of(moved)
+    prog = ConvexProgram(other)
+    prog.solve()
+    again = prog.update(moved)
+    fresh = ConvexProgram(moved).solve()
+    assert again.status == fresh.status == Status.OPTIMAL
+    assert again.value == pytest.approx(fresh.value, rel=1e-6)  # both solved to a gap of 1e-9 W^2 s
+
+
+def test_floor_restrictions_meet_their_floor(pinned):
+    # without a floor the flight lasts 0.145 s; a 0.15 s floor binds
+    free = solve_on_grid(build_grid(pinned, 240), "effort", with_band=False)
+    tf = free.samples.t[free.samples.phase == 1]
+    assert tf[-1] - tf[0] < 0.15
+    floor = 0.15
+    grid = build_grid(pinned.with_overrides({"phases[1].min_duration": floor}), 240)
+    sol = solve_on_grid(grid, "effort", with_band=False)
+    assert sol.status == Status.OPTIMAL, sol.message
+    assert sol.solve["min_duration"]["restriction"] == "tangent"
+    t = sol.samples.t[sol.samples.phase == 1]
+    assert floor <= t[-1] - t[0] < floor * 1.01  # met, and tight
+    assert free.objective["value"] < sol.objective["value"] < 1.02 * free.objective["value"]
+    # the speed cap alone: the flight's path speed at most its length over the floor
+    cap = speed_caps(grid, {"flight": floor})
+    assert np.all(np.isinf(cap[grid.slices[0]])) and np.all(np.isfinite(cap[grid.slices[1]]))
+    slow = grid.problem.with_overrides({"phases[1].min_duration": 0.05})
+    res, how = solve_with_floors(build_grid(slow, 240), "effort", {"flight": 0.05})
+    assert how == "free"
+    g = build_grid(slow, 240)
+    capped = ConvexProgram(g, "effort", {"flight": 0.1}).solve()
+    assert capped.status == Status.OPTIMAL
+    assert phase_durations(g, capped.x[g.n:2 * g.n])[1] >= 0.1 * (1 - 1e-6)
+
+
+def test_qp_effort_of_a_fixed_leap_is_a_physical_duration(pinned):
+    sol = solve_fixed_geometry(pinned, "effort", grid_points=300, with_band=False)
+    assert sol.status == Status.OPTIMAL, sol.message
+    assert 0.5 < sol.metrics["duration_s"] < 2.0
+    path = solve_fixed_geometry(pinned, "path_effort", grid_points=1500, with_band=False)
+    assert path.metrics["duration_s"] > 10 * sol.metrics["duration_s"]  # the integral over s creeps
