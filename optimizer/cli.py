@@ -145,6 +145,17 @@ def _summary(solution, report, out: str, wall: float) -> str:
         lines.append("  attempts   " + "; ".join(
             f"{a['settings']} IPOPT settings: {a['return_status']} after {a['iterations']} iterations"
             for a in attempts))
+    found = solution.solve.get("search")
+    if found:
+        best = found.get("best_value")
+        text = (f"  search     {found['cells_tried']} cells ({found['cells_screened']} screened out), "
+                f"{found['cells_feasible']} feasible")
+        if best is not None:
+            text += f", best {best:.6g} at s = " + ", ".join(f"{v:.4f}" for v in found["best_cell"]["switch_s"])
+        if found.get("nlp_improvement") is not None:
+            text += f"; NLP {100 * found['nlp_improvement']:+.2f} % from it"
+        text += f" ({found['wall_time_s']:.2f} s)"
+        lines.append(text)
     lines.append(f"  check      {'passed' if report.passed else 'FAILED: ' + ', '.join(report.failed)}")
     lines.append(f"  wall time  {wall:.2f} s; written to {out}/")
     return "\n".join(lines)
@@ -244,6 +255,10 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
                            help="qp objective (default from [objective]): effort [N^2 s] and time [s] are "
                                 "cone programs; path_effort is the integral of |f|^2 over s [N^2 m]")
             p.add_argument("--grid-points", type=_positive_int, help="qp grid points (default per phase)")
+            p.add_argument("--scheduler", metavar="ADDRESS",
+                           help="Dask scheduler for the search's cells (default: a local process pool)")
+            p.add_argument("--no-search", action="store_true",
+                           help="skip the search over switch places and placements (the NLP from the baseline)")
             p.add_argument("--switch-s", type=_float_list, metavar="S1,S2,...",
                            help="[m] fixed switch points for the qp solver (default: the baseline's transitions)")
         elif name in MODULE_VERBS and command in (None, name):

@@ -35,7 +35,10 @@ s_dot <= L / T_min on the phase's points (L its length: every stage takes at lea
 delta_j / (L / T_min)), and the tangent plane of the duration at a reference motion (a
 convex function lies above its tangents), tight where the cap is loose since the speed
 of a one-contact flight varies along it. :func:`solve_with_floors` tries them in turn;
-the NLP, started from the answer, then uses the exact floor.
+the NLP, started from the answer, then uses the exact floor. On one contact the floor
+is exact and linear: the phase's b are increasing affine functions of its entry b, so
+its duration falls as the entry speed rises and the floor is a bound on the entry b
+(:func:`one_contact_entry_bound`).
 
 The cone matrices are built once per structure (points per phase, where the zero-length
 stages lie, which points carry a tension) with a fixed sparsity pattern, so a new
@@ -131,6 +134,61 @@ def phase_durations(grid: FixedGrid, b: np.ndarray) -> np.ndarray:
     return out
 
 
+def _one_contact(grid: FixedGrid, name: str) -> bool:
+    names = [ph.name for ph in grid.problem.phases]
+    return not grid.rows[names.index(name)].two_contacts
+
+
+def one_contact_entry_bound(grid: FixedGrid, name: str, least: float) -> tuple[int, float]:
+    """(entry point j, the largest entry b that lets one-contact phase ``name`` last ``least`` s).
+
+    On one contact u = ua + ub b, so the trapezoidal dynamics b_{j+1} = rho_j b_j +
+    delta_j (u_j + u_{j+1}) make every b of the phase an increasing affine function of the
+    entry b (while 1 - delta ub > 0 and the steps keep their sign), and its duration a
+    decreasing function: ``least`` holds exactly when the entry b is at most the root of
+    duration(b) = least, found by bisection. An exact floor, and a linear bound.
+    """
+    names = [ph.name for ph in grid.problem.phases]
+    i = names.index(name)
+    sl = grid.slices[i]
+    ua, ub, um = grid.rows[i].u_single
+    m = grid.moment[sl]
+    ua = ua + um * m
+    d = grid.delta[sl.start:sl.stop - 1]
+    rho = grid.ratio[sl.start:sl.stop - 1]
+    den = 1.0 - d * ub[1:]
+    a = (rho + d * ub[:-1]) / den
+    c = d * (ua[:-1] + ua[1:]) / den
+    hi_b = float(grid.b_hi[sl.start])
+
+    A = np.concatenate([[1.0], np.cumprod(a)])
+    C = np.zeros(A.size)
+    for k in range(a.size):
+        C[k + 1] = a[k] * C[k] + c[k]
+
+    def duration(b0: float) -> float:
+        b = A * b0 + C
+        if np.any(b < 0):
+            return math.inf
+        r = np.sqrt(b)
+        w = r[:-1] + r[1:]
+        moving = d > 0
+        if np.any(w[moving] <= 0):
+            return math.inf
+        return float(np.sum(2.0 * d[moving] / w[moving]))
+
+    if np.any(den <= 0) or np.any(a <= 0) or duration(hi_b) >= least:
+        return sl.start, hi_b
+    lo, hi = 0.0, hi_b
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if duration(mid) >= least:
+            lo = mid
+        else:
+            hi = mid
+    return sl.start, lo
+
+
 def _tangent_rows(grid: FixedGrid, floors: Mapping[str, float], b0: np.ndarray):
     """Per floored phase, the tangent restriction of its floor at b0, as ``row . b[cols] <= h``.
 
@@ -165,15 +223,22 @@ def solve_with_floors(grid: FixedGrid, objective: str = "effort", floors: Mappin
     new answer (each one meets the floors, and each is no worse than the last), and the
     speed cap of :func:`speed_caps` where the first tangent has no answer.
 
-    Returns the result and how the floors were met: "none" (no floor), "free" (not
+    A floor on a one-contact phase is exact instead (:func:`one_contact_entry_bound`): where
+    every floor is of that kind, one program answers.
+
+    Returns the result and how the floors were met: "none" (no floor), "exact", "free" (not
     binding), "tangent", "cap"; or the infeasible / failed result and "free" (no motion
-    even without the floors) or "restricted" (only the restrictions have none).
+    with the floors, exact, or even without them) or "restricted" (only the restrictions
+    have none).
     """
     floors = {k: float(v) for k, v in (problem_floors(grid.problem) if floors is None else floors).items()
               if v and v > 0}
-    free = ConvexProgram(grid, objective, {}).solve()
     if not floors:
-        return free, "none"
+        return ConvexProgram(grid, objective, {}).solve(), "none"
+    if all(_one_contact(grid, k) for k in floors):
+        res = ConvexProgram(grid, objective, floors).solve()
+        return res, "exact" if res.status == Status.OPTIMAL else "free"
+    free = ConvexProgram(grid, objective, {}).solve()
     if free.status != Status.OPTIMAL:
         return free, "free"
     names = [ph.name for ph in grid.problem.phases]
@@ -273,13 +338,38 @@ class ConvexProgram:
         e0 = y0 + n
         nx = e0 + stages.size
         bld = _Builder()
-        cones: list[Any] = []
         # -- equalities: dynamics, closed-form u on one contact
         k = np.arange(n - 1)
         r = bld.rhs(np.zeros(n - 1))
         bld.block(np.concatenate([r, r, r, r]), np.concatenate([n + k + 1, n + k, k, k + 1]),
                   np.concatenate([np.ones(n - 1), -grid.ratio, -grid.delta, -grid.delta]))
         n_eq = n - 1
+        # -- bounds on b: the grid's, the floors' (module docstring); where b is fixed
+        # (start, end, apex), b and y = sqrt(b) are equalities: a pair of opposite
+        # inequalities has no interior, which slows an interior-point method down
+        exact = {k: v for k, v in self.floors.items() if _one_contact(grid, k)}
+        rest = {k: v for k, v in self.floors.items() if k not in exact}
+        caps = grid.b_hi.copy()
+        for name, least in exact.items():
+            j, bound = one_contact_entry_bound(grid, name, least)
+            caps[j] = min(caps[j], bound)
+        if self.reference_b is None:
+            caps = np.minimum(caps, speed_caps(grid, rest))
+        b_lo = grid.b_lo.copy()
+        if np.any(b_lo > caps * (1 + 1e-12)):
+            j = int(np.argmax(b_lo - caps))
+            self._infeasible_bounds = (f"the bound a min_duration floor sets at {grid.where(j)} is below the "
+                                       "speed the problem fixes there")
+        else:
+            self._infeasible_bounds = None
+        caps = np.maximum(caps, b_lo)
+        fixed = caps <= b_lo * (1 + 1e-12) + 1e-15
+        jf = np.flatnonzero(fixed)
+        r = bld.rhs(b_lo[jf])
+        bld.block(r, n + jf, np.ones(jf.size))
+        r = bld.rhs(np.sqrt(b_lo[jf]))
+        bld.block(r, y0 + jf, np.ones(jf.size))
+        n_eq += 2 * jf.size
         for rows, sl in zip(grid.rows, grid.slices, strict=True):
             if rows.two_contacts:
                 continue
@@ -308,74 +398,66 @@ class ConvexProgram:
                     r = bld.rhs(np.full(idx.size, bound / weight))
                     bld.block(r, t_index[idx], np.full(idx.size, sign))
                     n_ineq += idx.size
-        if self.reference_b is None:
-            caps = np.minimum(grid.b_hi, speed_caps(grid, self.floors))
-        else:
-            caps = grid.b_hi.copy()
-            for row, cols, h in _tangent_rows(grid, self.floors, self.reference_b):
+        if self.reference_b is not None:
+            for row, cols, h in _tangent_rows(grid, rest, self.reference_b):
                 r = bld.rhs(np.array([h]))
                 bld.block(np.full(cols.size, r[0]), n + cols, row)
                 n_ineq += 1
-        b_lo = grid.b_lo.copy()
-        if np.any(b_lo > caps * (1 + 1e-12)):
-            j = int(np.argmax(b_lo - caps))
-            self._infeasible_bounds = (f"the speed cap of a min_duration floor at {grid.where(j)} is below the "
-                                       "speed the problem fixes there")
-        else:
-            self._infeasible_bounds = None
-        caps = np.maximum(caps, b_lo)
-        jj = np.arange(n)
-        r = bld.rhs(-b_lo)
-        bld.block(r, n + jj, -np.ones(n))
-        finite = np.isfinite(caps)
+        jj = np.flatnonzero(~fixed)
+        r = bld.rhs(-b_lo[jj])
+        bld.block(r, n + jj, -np.ones(jj.size))
+        finite = jj[np.isfinite(caps[jj])]
         r = bld.rhs(caps[finite])
-        bld.block(r, n + jj[finite], np.ones(int(finite.sum())))
-        r = bld.rhs(np.zeros(n))  # y >= 0
-        bld.block(r, y0 + jj, -np.ones(n))
-        n_ineq += 2 * n + int(finite.sum())
+        bld.block(r, n + finite, np.ones(finite.size))
+        r = bld.rhs(np.zeros(jj.size))  # y >= 0
+        bld.block(r, y0 + jj, -np.ones(jj.size))
+        n_ineq += 2 * jj.size + finite.size
         cones_lin = (n_eq, n_ineq)
-        # -- y_j^2 <= b_j: (b + 1, 2 y, b - 1) in the second-order cone
-        soc: list[int] = []
-        for j in range(n):
-            r = bld.rhs(np.array([1.0, 0.0, -1.0]))
-            bld.block(r, [n + j, y0 + j, n + j], [-1.0, -2.0, -1.0])
-            soc.append(3)
-        # -- the stages: e_j >= |v|^2 / (y_j + y_{j+1})
-        q_rows = []
-        for a, j in enumerate(stages):
-            ph = int(grid.phase[j])
-            rows = grid.rows[ph]
-            sl = grid.slices[ph]
-            e = e0 + a
-            w_cols = [y0 + j, y0 + j + 1]
+        # -- y_j^2 <= b_j: (b + 1, 2 y, b - 1) in the second-order cone (b not fixed)
+        r = bld.rhs(np.tile([1.0, 0.0, -1.0], jj.size)).reshape(jj.size, 3)
+        bld.block(r, np.column_stack([n + jj, y0 + jj, n + jj]), np.tile([-1.0, -2.0, -1.0], (jj.size, 1)))
+        soc: list[int] = [3] * jj.size
+        # -- the stages: e_j >= |v|^2 / (y_j + y_{j+1}), phase by phase (stages in grid order)
+        for ph, (rows, sl) in enumerate(zip(grid.rows, grid.slices, strict=True)):
+            js = stages[grid.phase[stages] == ph]
+            if js.size == 0:
+                continue
+            K = js.size
+            e = e0 + np.searchsorted(stages, js)
+            w = np.column_stack([e, y0 + js, y0 + js + 1])
             if self.objective == "effort":
-                terms = []
-                for node in (j, j + 1):
+                forces = list(rows.force.values())
+                m = 2 * len(forces)
+                dim = 2 + 2 * m
+                scale = 2.0 * np.sqrt(grid.delta[js])
+                rhs = np.zeros((K, dim))
+                r = None
+                consts, coefs, cols = [], [], []
+                for node in (js, js + 1):
                     kk = node - sl.start
-                    for f in rows.force.values():
+                    for f in forces:
                         for comp in range(2):
-                            const = (f["c0"][kk, comp] + f["cm"][kk, comp] * grid.moment[node]) / weight
-                            cols = [node, n + node] + ([t_index[node]] if rows.two_contacts else [])
-                            vals = [f["cu"][kk, comp] / weight, f["cb"][kk, comp] / weight] + (
-                                [f["ct"][kk, comp]] if rows.two_contacts else [])
-                            terms.append((const, cols, vals))
-                dim = 2 + len(terms)
-                rhs = np.zeros(dim)
-                scale = 2.0 * math.sqrt(grid.delta[j])
-                for m, (const, _, _) in enumerate(terms):
-                    rhs[1 + m] = scale * const
-                r = bld.rhs(rhs)
-                bld.block([r[0]] * 3, [e, *w_cols], [-1.0, -1.0, -1.0])
-                for m, (_, cols, vals) in enumerate(terms):
-                    bld.block([r[1 + m]] * len(cols), cols, -scale * np.asarray(vals))
-                bld.block([r[-1]] * 3, [e, *w_cols], [-1.0, 1.0, 1.0])
+                            consts.append((f["c0"][kk, comp] + f["cm"][kk, comp] * grid.moment[node]) / weight)
+                            c = [f["cu"][kk, comp] / weight, f["cb"][kk, comp] / weight]
+                            cc = [node, n + node]
+                            if rows.two_contacts:
+                                c.append(f["ct"][kk, comp])
+                                cc.append(t_index[node])
+                            coefs.append(np.column_stack(c))
+                            cols.append(np.column_stack(cc))
+                rhs[:, 1:-1] = scale[:, None] * np.column_stack(consts)
+                r = bld.rhs(rhs).reshape(K, dim)
+                bld.block(np.repeat(r[:, :1], 3, axis=1), w, np.full((K, 3), -1.0))
+                for k, (c, cc) in enumerate(zip(coefs, cols, strict=True)):
+                    bld.block(np.repeat(r[:, 1 + k:2 + k], cc.shape[1], axis=1), cc, -scale[:, None] * c)
+                bld.block(np.repeat(r[:, -1:], 3, axis=1), w, np.tile([-1.0, 1.0, 1.0], (K, 1)))
             else:
                 dim = 3
-                r = bld.rhs(np.array([0.0, 2.0 * math.sqrt(2.0 * grid.delta[j]), 0.0]))
-                bld.block([r[0]] * 3, [e, *w_cols], [-1.0, -1.0, -1.0])
-                bld.block([r[2]] * 3, [e, *w_cols], [-1.0, 1.0, 1.0])
-            soc.append(dim)
-            q_rows.append(e)
+                rhs = np.column_stack([np.zeros(K), 2.0 * np.sqrt(2.0 * grid.delta[js]), np.zeros(K)])
+                r = bld.rhs(rhs).reshape(K, 3)
+                bld.block(np.repeat(r[:, :1], 3, axis=1), w, np.full((K, 3), -1.0))
+                bld.block(np.repeat(r[:, 2:], 3, axis=1), w, np.tile([-1.0, 1.0, 1.0], (K, 1)))
+            soc += [dim] * K
         A = sp.csc_matrix((np.concatenate(bld.vv), (np.concatenate(bld.ri), np.concatenate(bld.ci))),
                           shape=(bld.rows, nx))
         # A zero kept in a triplet stays in the pattern of csc_matrix only if summed; make
@@ -389,7 +471,6 @@ class ConvexProgram:
         self.y0, self.e0, self.stages = y0, e0, stages
         self._A, self._b, self._q, self._P = A, bvec, q, P
         self._cones = (cones_lin, soc)
-        del cones
 
     def _roughness(self, grid: FixedGrid, nx: int) -> Any:
         """Upper triangle of P: weight * sum ((u_{j+1} - u_j) / g)^2 / delta_j (inside a phase)."""
@@ -472,5 +553,5 @@ class ConvexProgram:
         return ConvexResult(status, math.nan, None, math.nan, raw, int(sol.iterations), wall)
 
 
-__all__ = ["CONVEX_OBJECTIVES", "ConvexProgram", "ConvexResult", "phase_durations", "problem_floors", "solve_with_floors",
-           "speed_caps", "structure_of"]
+__all__ = ["CONVEX_OBJECTIVES", "ConvexProgram", "ConvexResult", "one_contact_entry_bound", "phase_durations",
+           "problem_floors", "solve_with_floors", "speed_caps", "structure_of"]

@@ -60,6 +60,26 @@ def _baseline_switch_points(problem: Problem) -> list[float]:
     return [float(tr["s"]) for tr in baseline.transitions]
 
 
+#: [s] wall-time cap of each IPOPT attempt started from the search: a start that stalls
+#: gives way to the next one instead of using the problem's whole budget.
+SEARCH_ATTEMPT_WALL = 4.0
+#: the NLP's answer is taken without trying further starts once it is within this
+#: fraction above the best cell (cells are priced on a coarser grid than the NLP's).
+SEARCH_ACCEPT = 5e-3
+
+
+def _search_options(args: argparse.Namespace):
+    from optimizer.search import SearchOptions
+
+    return SearchOptions(scheduler=getattr(args, "scheduler", None))
+
+
+def _wants_search(problem: Problem, args: argparse.Namespace) -> bool:
+    from optimizer.search import applies
+
+    return applies(problem) and not getattr(args, "no_search", False)
+
+
 def _qp(problem: Problem, args: argparse.Namespace) -> SolveOutput:
     from optimizer.fixed_geometry import solve_fixed_geometry
 
@@ -76,13 +96,24 @@ def _qp(problem: Problem, args: argparse.Namespace) -> SolveOutput:
     switch_s = getattr(args, "switch_s", None)
     free = problem.search.switch_points and problem.motion is None
     window = 0.0
+    geometry, found = problem, None
+    if free and switch_s is None and objective in ("effort", "time") and _wants_search(problem, args):
+        from optimizer.search import _placed, search
+
+        found = search(problem, _search_options(args))
+        if found.best is not None:
+            switch_s = list(found.best["switch_s"])
+            geometry = _placed(problem, found.best["position"])
+            log.info("switch points and placement from the search: %s %s", switch_s, found.best["position"])
     if free and switch_s is None:
         # The baseline's crossings are estimates: the qp may settle them onto its own curves.
         switch_s = _baseline_switch_points(problem)
         window = BASELINE_SWITCH_WINDOW
         log.info("switch points from the recursion baseline: %s", switch_s)
-    solution = solve_fixed_geometry(problem, objective=objective, grid_points=getattr(args, "grid_points", None),
+    solution = solve_fixed_geometry(geometry, objective=objective, grid_points=getattr(args, "grid_points", None),
                                     switch_s=switch_s if free else None, switch_window=window)
+    if found is not None:
+        solution.solve["search"] = found.summary()
     return SolveOutput(solution)
 
 
@@ -107,6 +138,9 @@ def _nlp(problem: Problem, args: argparse.Namespace) -> SolveOutput:
     if baseline is not None and not baseline.is_feasible_status:
         log.info("recursion baseline not feasible (%s)", baseline.message)
     source = getattr(args, "warm_start", None) or "recursion"
+    if source == "recursion" and _wants_search(problem, args):
+        solution = _search_and_polish(problem, options, baseline, args)
+        return SolveOutput(solution, baseline=baseline if baseline is not None and len(baseline.samples.t) else None)
     warm = None
     if source == "recursion" and baseline is not None and baseline.is_feasible_status:
         warm = baseline
@@ -117,6 +151,106 @@ def _nlp(problem: Problem, args: argparse.Namespace) -> SolveOutput:
     solution = solve_problem(problem, options, warm_start=warm)
     solution.solve["warm_start_from"] = source if warm is not None else "none"
     return SolveOutput(solution, baseline=baseline if baseline is not None and len(baseline.samples.t) else None)
+
+
+def _distinct_cells(found, count: int = 2) -> list[dict]:
+    """The best cells, each at least 2 cm (in some switch place) or a placement from the others."""
+    picked: list[dict] = []
+    for cell in found.ranked():
+        if all(cell["position"] != c["position"] or
+               max(abs(a - b) for a, b in zip(cell["switch_s"], c["switch_s"], strict=True)) >= 0.02
+               for c in picked):
+            picked.append(cell)
+        if len(picked) == count:
+            break
+    return picked
+
+
+def _search_and_polish(problem: Problem, options, baseline: Solution | None, args: argparse.Namespace) -> Solution:
+    """The search over switch places and placements, then the NLP from its best cells, the
+    recursion baseline and its own guess in turn (issue 11): the best answer that passes
+    its check; the best cell where the NLP finds none; infeasible only where no cell is
+    feasible and the NLP fails from every start, naming the closest cell and what breaks."""
+    import time
+
+    from models.errors import McsynthError
+    from optimizer.nlp import solve_problem
+    from optimizer.search import cell_solution, closest_cell, describe_cell, search
+
+    started = time.perf_counter()
+    found = search(problem, _search_options(args))
+    record = found.summary()
+    starts: list[tuple[str, Solution | None]] = []
+    cell_answers: list[Solution] = []
+    for cell in _distinct_cells(found):
+        try:
+            warm = cell_solution(problem, cell, options.nodes_per_phase)
+        except McsynthError as exc:
+            log.info("cell %s gives no start: %s", describe_cell(cell), exc)
+            continue
+        if len(warm.samples.t):
+            starts.append((f"search cell {describe_cell(cell)}", warm))
+            if warm.is_feasible_status:
+                cell_answers.append(warm)
+    if baseline is not None and baseline.is_feasible_status:
+        starts.append(("recursion", baseline))
+    starts.append(("the NLP's own guess", None))
+    capped = options.replace(max_wall_time=min(options.max_wall_time, SEARCH_ATTEMPT_WALL), multistart=False)
+    best: Solution | None = None
+    last: Solution | None = None
+    tried = []
+    for label, warm in starts:
+        if time.perf_counter() - started > options.max_wall_time:
+            break
+        try:
+            sol = solve_problem(problem, capped, warm_start=warm)
+        except McsynthError as exc:
+            tried.append({"start": label, "status": "error", "message": str(exc).splitlines()[0]})
+            continue
+        last = sol
+        tried.append({"start": label, "status": sol.status.value,
+                      "objective": sol.objective.get("value") if sol.objective else None,
+                      "wall_time_s": sol.solve.get("wall_time_s")})
+        if sol.is_feasible_status and (best is None or sol.objective["value"] < best.objective["value"]):
+            best = sol
+            best.solve["warm_start_from"] = label
+        if best is not None and (found.best is None or
+                                 best.objective["value"] <= found.best["value"] * (1 + SEARCH_ACCEPT)):
+            break
+    record["starts"] = tried
+    if best is not None:
+        if found.best is not None:
+            record["nlp_improvement"] = (found.best["value"] - best.objective["value"]) / found.best["value"]
+        best.solve["search"] = record
+        return best
+    if cell_answers:
+        answer = min(cell_answers, key=lambda s: s.objective["value"])
+        answer.status = Status.FEASIBLE
+        answer.message = (f"feasible: the search's best cell ({describe_cell(found.best)}), "
+                          f"{problem.objective.kind} {answer.objective['value']:.6g} "
+                          f"{answer.objective.get('unit', '')}, not proven optimal: the NLP found no answer from "
+                          f"any start ({'; '.join(t['start'] + ': ' + t['status'] for t in tried)})")
+        answer.solve["search"] = record
+        return answer
+    if found.best is not None:
+        # feasible cells, yet neither the NLP nor the finer grid of the start answered
+        cell = found.best
+        answer = cell_solution(problem, cell, found.nodes_per_phase)
+        if answer.is_feasible_status:
+            answer.status = Status.FEASIBLE
+            answer.message = (f"feasible: the search's best cell ({describe_cell(cell)}) on its own grid, not "
+                              "proven optimal: the NLP found no answer from any start")
+            answer.solve["search"] = record
+            return answer
+    cell, why = closest_cell(problem, found)
+    solution = last if last is not None else cell_solution(problem, cell, found.nodes_per_phase)
+    if found.best is None:
+        solution.status = Status.INFEASIBLE
+        where = f"closest cell {describe_cell(cell)}: {why}" if cell is not None else why
+        solution.message = (f"infeasible: no cell of the search ({record['cells_tried']} cells) holds and the NLP "
+                            f"fails from every start; {where}")
+    solution.solve["search"] = record
+    return solution
 
 
 #: name -> (function, one line of help); filled at import, in order of preference

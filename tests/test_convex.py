@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from optimizer.convex import ConvexProgram, phase_durations, solve_with_floors, speed_caps, structure_of
+from optimizer.convex import ConvexProgram, phase_durations, speed_caps, structure_of
 from optimizer.fixed_geometry import build_grid, solve_fixed_geometry, solve_on_grid
 from optimizer.solution import Status
 from problems import load_problem
@@ -68,29 +68,38 @@ def test_least_time_is_no_longer_than_least_effort_and_data_updates_match(pinned
     assert again.value == pytest.approx(fresh.value, rel=1e-6)  # both solved to a gap of 1e-9 W^2 s
 
 
-def test_floor_restrictions_meet_their_floor(pinned):
-    # without a floor the flight lasts 0.145 s; a 0.15 s floor binds
+def phase_time(sol, k):
+    t = sol.samples.t[sol.samples.phase == k]
+    return t[-1] - t[0]
+
+
+def test_floors_are_met_exactly_on_one_contact_and_by_restriction_on_two(pinned):
     free = solve_on_grid(build_grid(pinned, 240), "effort", with_band=False)
-    tf = free.samples.t[free.samples.phase == 1]
-    assert tf[-1] - tf[0] < 0.15
-    floor = 0.15
-    grid = build_grid(pinned.with_overrides({"phases[1].min_duration": floor}), 240)
+    assert phase_time(free, 1) < 0.15  # without a floor the flight lasts 0.145 s
+    # one contact: the floor is a bound on the entry speed, exact
+    grid = build_grid(pinned.with_overrides({"phases[1].min_duration": 0.15}), 240)
     sol = solve_on_grid(grid, "effort", with_band=False)
     assert sol.status == Status.OPTIMAL, sol.message
-    assert sol.solve["min_duration"]["restriction"] == "tangent"
-    t = sol.samples.t[sol.samples.phase == 1]
-    assert floor <= t[-1] - t[0] < floor * 1.01  # met, and tight
+    assert sol.solve["min_duration"]["restriction"] == "exact"
+    assert 0.15 <= phase_time(sol, 1) < 0.15 * (1 + 1e-4)  # met, and tight
     assert free.objective["value"] < sol.objective["value"] < 1.02 * free.objective["value"]
-    # the speed cap alone: the flight's path speed at most its length over the floor
-    cap = speed_caps(grid, {"flight": floor})
-    assert np.all(np.isinf(cap[grid.slices[0]])) and np.all(np.isfinite(cap[grid.slices[1]]))
-    slow = grid.problem.with_overrides({"phases[1].min_duration": 0.05})
-    res, how = solve_with_floors(build_grid(slow, 240), "effort", {"flight": 0.05})
-    assert how == "free"
-    g = build_grid(slow, 240)
-    capped = ConvexProgram(g, "effort", {"flight": 0.1}).solve()
+    # the tangent-plane restriction of the same floor is no better than the exact bound
+    b_free = np.hypot(free.samples.xd, free.samples.zd) ** 2  # |p'| = 1 on the rounded path
+    res = ConvexProgram(build_grid(pinned, 240), "effort", {"flight": 0.15}, reference_b=b_free).solve()
+    assert res.status == Status.OPTIMAL
+    assert res.value >= sol.solve["program_value"] * (1 - 1e-6)
+    # two contacts: a floor 20 % above the free takeoff, by the tangent plane (or the speed cap)
+    floor = 1.2 * phase_time(free, 0)
+    grid = build_grid(pinned.with_overrides({"phases[0].min_duration": floor}), 240)
+    slow = solve_on_grid(grid, "effort", with_band=False)
+    assert slow.status == Status.OPTIMAL, slow.message
+    assert slow.solve["min_duration"]["restriction"] in ("tangent", "cap")
+    assert floor * (1 - 1e-6) <= phase_time(slow, 0) < 1.05 * floor
+    cap = speed_caps(grid, {"takeoff": floor})
+    assert np.all(np.isfinite(cap[grid.slices[0]])) and np.all(np.isinf(cap[grid.slices[1]]))
+    capped = ConvexProgram(grid, "effort", {"takeoff": floor}).solve()
     assert capped.status == Status.OPTIMAL
-    assert phase_durations(g, capped.x[g.n:2 * g.n])[1] >= 0.1 * (1 - 1e-6)
+    assert phase_durations(grid, capped.x[grid.n:2 * grid.n])[0] >= floor * (1 - 1e-6)
 
 
 def test_qp_effort_of_a_fixed_leap_is_a_physical_duration(pinned):

@@ -1,0 +1,635 @@
+"""A search over what is not convex in a free motion: switch points and contact positions.
+
+With the switch points and the contact positions fixed, least effort and least time are
+cone programs (:mod:`optimizer.convex`). What is left is a handful of numbers: for a
+motion of two or three phases with free switch points, one or two switch places s_k;
+for each contact free in a box, where in the box it sits (for one free along a segment,
+where along it). The search lays a grid over them:
+
+* switch places every ``step`` (1 cm) along the path, every ordered pair for three
+  phases, and every ``fine_step`` over the first ``fine_span`` after each place where a
+  one-contact phase becomes possible (just after a singular point of the board's leg,
+  say: there the phase's feasible set is thin);
+* each free contact at the corners and the centre of its box (the ends and the middle
+  of its segment), one combination at a time (every combination for two free contacts);
+
+screens out the cells that cannot hold whatever the motion (a one-contact phase over a
+place where its contact alone cannot carry the CoM at any speed, a place out of reach),
+solves one cone program per remaining cell on the sweeps' executor (a local process pool,
+or Dask with a scheduler), then refines around the best cells at ``fine_step``.
+
+The cells are upper bounds on the best motion (each is an achievable motion; floors are
+met by the restrictions of :func:`optimizer.convex.solve_with_floors`) and the best cell
+starts the NLP, which then frees everything. Walking problems (one phase per step, apex
+speeds given, switch points where the steps' curves cross) and prescribed motions have
+nothing to gain from it and keep their own paths: the search applies to free-motion
+problems with free switch points, two or three phases, and an effort or time objective.
+"""
+
+from __future__ import annotations
+
+import itertools
+import logging
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from models.errors import McsynthError, SolverError
+from optimizer.solution import Status
+
+logger = logging.getLogger(__name__)
+
+#: Objectives the cone programs price a cell by.
+SEARCH_OBJECTIVES = ("effort", "time")
+
+
+@dataclass(frozen=True)
+class SearchOptions:
+    """Settings of the search.
+
+    Parameters
+    ----------
+    step: [m] spacing of the switch places.
+    fine_step: [m] spacing where a one-contact phase's feasible set is thin, and of the
+        refinement around the best cells.
+    fine_span: [m] how far past the start of such a stretch the fine spacing reaches.
+    nodes_per_phase: grid points of each phase in a cell's cone program.
+    refine_top: best cells refined.
+    workers: processes of the local pool (1: this process).
+    scheduler: a Dask scheduler address (or ``distributed.Client``): cells go there.
+    chunk: cells per task.
+    map_step: [m] spacing of the :class:`FeasibilityMap`.
+    """
+
+    step: float = 0.01
+    fine_step: float = 0.0025
+    fine_span: float = 0.02
+    nodes_per_phase: int = 30
+    refine_top: int = 3
+    workers: int = 2
+    scheduler: Any = None
+    chunk: int = 16
+    map_step: float = 0.002
+
+
+def applies(problem: Any) -> bool:
+    """Whether the search has anything to add (see the module docstring)."""
+    return (problem.motion is None and bool(problem.search.switch_points)
+            and 2 <= len(problem.phases) <= 3 and problem.objective.kind in SEARCH_OBJECTIVES)
+
+
+# ---------------------------------------------------------------------------
+# the cells
+
+
+def contact_positions(problem: Any) -> list[dict[str, list[float]]]:
+    """Contact placements to try: each free contact at the corners and the centre of its
+    box (ends and middle of its segment); the problem's own placement first."""
+    options: list[list[tuple[str, list[float]]]] = []
+    for name, cs in problem.search.contacts.items():
+        if cs.position_box is not None:
+            (x0, z0), (x1, z1) = cs.position_box
+            pts = [[0.5 * (x0 + x1), 0.5 * (z0 + z1)], [x0, z0], [x1, z0], [x0, z1], [x1, z1]]
+        elif cs.along is not None:
+            (x0, z0), (x1, z1) = cs.along
+            pts = [[0.5 * (x0 + x1), 0.5 * (z0 + z1)], [x0, z0], [x1, z1]]
+        else:
+            continue
+        own = [float(v) for v in problem.contacts[name].position]
+        if all(any(abs(a - b) > 1e-12 for a, b in zip(own, p, strict=True)) for p in pts):
+            pts.insert(0, own)
+        options.append([(name, p) for p in pts])
+    if not options:
+        return [{}]
+    return [dict(combo) for combo in itertools.product(*options)]
+
+
+def _placed(problem: Any, position: dict[str, list[float]]) -> Any:
+    if not position:
+        return problem
+    return problem.with_overrides({f"contacts.{k}.position": v for k, v in position.items()})
+
+
+def dead_places(problem: Any, s: np.ndarray) -> list[np.ndarray]:
+    """Per phase, (len(s),) bool: where no state of the phase holds, whatever the speed.
+
+    On one contact u follows from b, so each row is c0 + cb b >= 0 along the path: a place
+    is dead where these intervals of b >= 0 do not meet (the contact alone cannot carry
+    the CoM there, e.g. it would have to pull), or where a contact is out of reach.
+    """
+    from models.errors import SingularConfigurationError
+    from models.force_rows import phase_rows
+
+    p, dp, ddp = (np.asarray(v, float).reshape(-1, 2) for v in problem.path.evaluate(s))
+    mass, gravity = problem.body.mass, problem.body.gravity
+    out = []
+    tol = 1e-9 * mass * gravity
+    for i in range(len(problem.phases)):
+        contacts = problem.phase_contacts(i)
+        reach = np.column_stack([c.reach_margin(p) for c in contacts]).min(axis=1)
+        dead = reach < -1e-6
+        if len(contacts) == 1:
+            try:
+                rows = phase_rows(p, dp, ddp, contacts, mass, gravity, s)
+            except SingularConfigurationError:
+                rows = None
+            if rows is None:
+                ok = np.ones(s.size, dtype=bool)
+                for j in range(s.size):
+                    try:
+                        rj = phase_rows(p[j:j + 1], dp[j:j + 1], ddp[j:j + 1], contacts, mass, gravity, s[j:j + 1])
+                    except SingularConfigurationError:
+                        ok[j] = False
+                        continue
+                    ok[j] = _some_b(rj.c0[0], rj.cb[0], tol)
+                dead |= ~ok
+            else:
+                dead |= ~np.array([_some_b(rows.c0[j], rows.cb[j], tol) for j in range(s.size)])
+        out.append(dead)
+    return out
+
+
+def _some_b(c0: np.ndarray, cb: np.ndarray, tol: float) -> bool:
+    """Whether some b >= 0 has c0 + cb b >= -tol for every row."""
+    lo, hi = 0.0, math.inf
+    for a, k in zip(c0, cb, strict=True):
+        if abs(k) < 1e-15:
+            if a < -tol:
+                return False
+        elif k > 0:
+            lo = max(lo, (-tol - a) / k)
+        else:
+            hi = min(hi, (-tol - a) / k)
+    return lo <= hi
+
+
+def switch_places(problem: Any, options: SearchOptions, dead: list[np.ndarray], s_fine: np.ndarray) -> np.ndarray:
+    """[m] the switch places of the grid (see the module docstring)."""
+    lo, hi = problem.s_start, problem.s_stop
+    places = list(np.arange(lo + options.step, hi - 0.25 * options.step, options.step))
+    for i, d in enumerate(dead):
+        if len(problem.phase_contacts(i)) != 1:
+            continue
+        starts = np.flatnonzero(d[:-1] & ~d[1:]) + 1  # dead -> live
+        for k in starts:
+            a = s_fine[k]
+            places += list(np.arange(a, min(a + options.fine_span, hi), options.fine_step))
+    arr = np.unique(np.round(np.asarray(places, float), 9))
+    return arr[(arr > lo + 1e-6) & (arr < hi - 1e-6)]
+
+
+def _screen(problem: Any, switches: Sequence[float], dead: list[np.ndarray], s_fine: np.ndarray) -> str | None:
+    """Why a cell cannot hold whatever the motion (None where it may)."""
+    edges = [problem.s_start, *switches, problem.s_stop]
+    for i, d in enumerate(dead):
+        counts = _dead_counts(d)
+        a = int(np.searchsorted(s_fine, edges[i], side="left"))
+        b = int(np.searchsorted(s_fine, edges[i + 1], side="right"))
+        if counts[b] > counts[a]:
+            j = a + int(np.argmax(d[a:b]))
+            names = "+".join(c.name for c in problem.phase_contacts(i))
+            return f"phase {problem.phases[i].name} ({names}) cannot hold at s = {s_fine[j]:.4g} m at any speed"
+    return None
+
+
+_COUNTS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _dead_counts(dead: np.ndarray) -> np.ndarray:
+    """Prefix counts of dead places (cached per array: the screen asks for them per cell)."""
+    hit = _COUNTS.get(id(dead))
+    if hit is None or hit[0] is not dead:
+        hit = (dead, np.concatenate([[0], np.cumsum(dead)]))
+        _COUNTS[id(dead)] = hit
+        if len(_COUNTS) > 64:
+            _COUNTS.pop(next(iter(_COUNTS)))
+    return hit[1]
+
+
+@dataclass
+class FeasibilityMap:
+    """Which switch places can hold at all, from the phases' sets of b on a fine grid.
+
+    For a first phase the set of b reachable at s from the start does not depend on where
+    the phase ends, nor for a last phase the set controllable to the end on where it
+    starts (:func:`optimizer.band.phase_band` over the whole path). On a middle phase
+    with one contact, b follows from its entry value by an increasing affine map, so the
+    entry interval of every start is pushed through the phase's own sets at once, with
+    the least duration its lowest track can take (never below the phase's real one).
+    A cell is left out only where these sets do not meet: the screen is necessary, not
+    sufficient, and the cone program decides the rest.
+
+    Attributes
+    ----------
+    s: [m], (N,) the fine grid.
+    first, last: (N, 2) b sets of the first phase (reachable) and the last (controllable).
+    middle: for three phases, (N, N, 2): [i, k] the b interval at s_k of the middle phase
+        entered at s_i (NaN where empty); None where the middle phase has two contacts.
+    middle_time: (N, N) [s], the least duration bound of that phase from i to k.
+    """
+
+    s: np.ndarray
+    first: np.ndarray
+    last: np.ndarray
+    middle: np.ndarray | None
+    middle_time: np.ndarray | None
+
+    def why_not(self, problem: Any, switches: Sequence[float]) -> str | None:
+        """Why no motion switches at ``switches`` (None where one may)."""
+        idx = [int(np.argmin(np.abs(self.s - v))) for v in switches]
+        i = idx[0]
+        lo, hi = self.first[i]
+        names = [ph.name for ph in problem.phases]
+        if not lo <= hi * (1 + 1e-3) + 1e-9:
+            return f"phase {names[0]} cannot reach s = {switches[0]:.4g} m from the start"
+        if len(idx) == 1:
+            klo, khi = self.last[i]
+            if not (klo <= khi * (1 + 1e-3) + 1e-9 and klo <= hi * (1 + 1e-3) + 1e-9 and lo <= khi * (1 + 1e-3)
+                    + 1e-9):
+                return f"no speed at s = {switches[0]:.4g} m both reachable and controllable to the end"
+            return None
+        k = idx[1]
+        klo, khi = self.last[k]
+        if not klo <= khi * (1 + 1e-3) + 1e-9:
+            return f"phase {names[2]} cannot come to the end from s = {switches[1]:.4g} m"
+        if self.middle is None:
+            return None
+        mlo, mhi = self.middle[i, k]
+        if not (mlo <= khi * (1 + 1e-3) + 1e-9 and klo <= mhi * (1 + 1e-3) + 1e-9):
+            return (f"phase {names[1]} entered at s = {switches[0]:.4g} m reaches s = {switches[1]:.4g} m at no "
+                    f"speed phase {names[2]} can take")
+        least = problem.phases[1].min_duration
+        if least and self.middle_time[i, k] < least * (1 - 1e-3):
+            return (f"phase {names[1]} from s = {switches[0]:.4g} to {switches[1]:.4g} m lasts at most "
+                    f"{self.middle_time[i, k]:.3g} s (min_duration {least:g} s)")
+        return None
+
+
+def feasibility_map(problem: Any, s: np.ndarray) -> FeasibilityMap:
+    """The :class:`FeasibilityMap` of a problem (two or three phases) on the grid ``s``."""
+    from models.force_rows import phase_rows
+    from optimizer.band import phase_band
+
+    p, dp, ddp = (np.asarray(v, float).reshape(-1, 2) for v in problem.path.evaluate(s))
+    mass, gravity = problem.body.mass, problem.body.gravity
+    weight = mass * gravity
+    scale = np.linalg.norm(dp, axis=1)
+    limits = problem.limits.tension
+    n_ph = len(problem.phases)
+    b_start = None if problem.start.speed is None else (problem.start.speed / scale[0]) ** 2
+    b_end = None if problem.end.speed is None else (problem.end.speed / scale[-1]) ** 2
+
+    def rows_of(i: int):
+        return phase_rows(p, dp, ddp, problem.phase_contacts(i), mass, gravity, s)
+
+    def sets(i: int, start, end) -> np.ndarray:
+        band = phase_band(rows_of(i), s, scale, weight, 0.0, limits, b_start=start, b_end=end)
+        return band.reachable if end is None else band.controllable
+
+    first = sets(0, b_start, None)
+    last = sets(n_ph - 1, None, b_end)
+    middle = middle_time = None
+    if n_ph == 3 and len(problem.phase_contacts(1)) == 1:
+        middle, middle_time = _middle_sets(problem, rows_of(1), s, scale, weight, limits, first, last)
+    return FeasibilityMap(s, first, last, middle, middle_time)
+
+
+def _middle_sets(problem, rows, s, scale, weight, limits, first, last):
+    """Entry intervals and longest durations of a one-contact middle phase, every (i, k).
+
+    b_j = A_ij b_i + C_ij along the phase (its own dynamics, u = ua + ub b), so the
+    entries b_i that keep every b_j in the phase's feasible set X_j up to k, and land in
+    the last phase's controllable set at k, form an interval; its lowest entry gives the
+    longest the phase can last from i to k (a lower b is slower everywhere).
+    """
+    from optimizer.band import phase_band
+    from optimizer.fixed_geometry import SPEED_CAP
+
+    band = phase_band(rows, s, scale, weight, 0.0, limits)
+    X = band.feasible
+    ua, ub, _ = rows.u_single
+    n = s.size
+    d = np.diff(s)
+    cap = (SPEED_CAP / scale) ** 2
+    x_lo = np.where(np.isnan(X[:, 0]), np.inf, X[:, 0])
+    x_hi = np.where(np.isnan(X[:, 1]), -np.inf, np.minimum(X[:, 1], cap))
+    k_lo = np.where(np.isnan(last[:, 0]), np.inf, last[:, 0])
+    k_hi = np.where(np.isnan(last[:, 1]), -np.inf, last[:, 1])
+    A = np.full((n, n), np.nan)
+    C = np.full((n, n), np.nan)
+    A[np.arange(n), np.arange(n)] = 1.0
+    C[np.arange(n), np.arange(n)] = 0.0
+    for j in range(n - 1):
+        a = 1.0 + 2.0 * d[j] * ub[j]
+        A[: j + 1, j + 1] = a * A[: j + 1, j]
+        C[: j + 1, j + 1] = a * C[: j + 1, j] + 2.0 * d[j] * ua[j]
+    upper = np.triu(np.ones((n, n), dtype=bool))
+    pos = upper & (A > 0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        need_lo = np.where(pos, (x_lo[None, :] - C) / A, np.where(upper, np.inf, -np.inf))
+        need_hi = np.where(pos, (x_hi[None, :] - C) / A, np.where(upper, -np.inf, np.inf))
+        land_lo = np.where(pos, (k_lo[None, :] - C) / A, np.inf)
+        land_hi = np.where(pos, (k_hi[None, :] - C) / A, -np.inf)
+    f_lo = np.where(np.isnan(first[:, 0]), np.inf, first[:, 0])
+    f_hi = np.where(np.isnan(first[:, 1]), -np.inf, first[:, 1])
+    lo = np.maximum(np.maximum.accumulate(need_lo, axis=1), f_lo[:, None])
+    hi = np.minimum(np.minimum.accumulate(need_hi, axis=1), f_hi[:, None])
+    lo = np.maximum(np.maximum(lo, land_lo), 0.0)
+    hi = np.minimum(hi, land_hi)
+    ok = upper & (lo <= hi * (1 + 1e-3) + 1e-9)
+    middle = np.full((n, n, 2), np.nan)
+    middle[ok, 0] = lo[ok]
+    middle[ok, 1] = hi[ok]
+    # the longest duration from i to k: entry lo[i, k]
+    least = np.zeros((n, n))
+    if problem.phases[1].min_duration:
+        for i in np.flatnonzero(ok.any(axis=1)):
+            ks = np.flatnonzero(ok[i])
+            b = A[i, None, i:] * lo[i, ks, None] + C[i, None, i:]  # (k, j)
+            r = np.sqrt(np.maximum(b, 0.0))
+            step = 2.0 * d[i:][None, :] / np.maximum(r[:, :-1] + r[:, 1:], 1e-300)
+            cols = np.arange(i, n - 1)[None, :]
+            least[i, ks] = np.sum(np.where(cols < ks[:, None], step, 0.0), axis=1)
+    else:
+        least[:] = np.inf
+    return middle, least
+
+
+@dataclass(frozen=True)
+class SearchTask:
+    """Cells of one contact placement, sent to a worker (picklable)."""
+
+    raw: dict
+    source: str | None
+    position: dict[str, list[float]]
+    switches: tuple[tuple[float, ...], ...]
+    objective: str
+    nodes_per_phase: int
+    keys: tuple[str, ...]
+    params: dict = field(default_factory=dict)
+
+
+def evaluate_cells(task: SearchTask) -> list[dict[str, Any]]:
+    """One cone program per cell of a task (a data update where the structure allows)."""
+    import pathlib
+
+    from optimizer.convex import phase_durations, solve_with_floors
+    from optimizer.fixed_geometry import build_grid
+    from problems.schema import problem_from_dict
+
+    problem = _placed(problem_from_dict(task.raw, None if task.source is None else pathlib.Path(task.source)),
+                      task.position)
+    out = []
+    n = len(problem.phases)
+    for key, sw in zip(task.keys, task.switches, strict=True):
+        cell = {"key": key, "switch_s": list(sw), "position": task.position}
+        try:
+            grid = build_grid(problem, switch_s=sw, phase_points=[task.nodes_per_phase] * n)
+            res, how = solve_with_floors(grid, task.objective)
+        except McsynthError as exc:
+            out.append({**cell, "status": "error", "value": None, "why": str(exc).splitlines()[0]})
+            continue
+        if res.status == Status.OPTIMAL:
+            durations = phase_durations(grid, res.x[grid.n:2 * grid.n])
+            out.append({**cell, "status": "feasible", "value": res.value, "duration": res.duration,
+                        "phase_durations": durations.tolist(), "restriction": how})
+        else:
+            why = ("only without the floors' restrictions" if how == "restricted" else res.raw)
+            out.append({**cell, "status": "infeasible", "value": None, "why": why})
+    return out
+
+
+class _Collect:
+    """The store the sweeps' executors write to: here a list."""
+
+    def __init__(self) -> None:
+        self.cells: list[dict[str, Any]] = []
+
+    def put(self, params: dict, cells: Sequence[dict[str, Any]]) -> None:
+        self.cells.extend(cells)
+
+
+class _Bar:
+    def update(self, n: int) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+def _run(tasks: list[SearchTask], options: SearchOptions) -> list[dict[str, Any]]:
+    from optimizer import sweep
+
+    store = _Collect()
+    if options.scheduler is not None:
+        sweep._run_dask(tasks, evaluate_cells, store, _Bar(), options.scheduler)
+    elif options.workers > 1 and len(tasks) > 1:
+        sweep._run_pool(tasks, evaluate_cells, store, _Bar(), options.workers)
+    else:
+        for task in tasks:
+            store.put({}, evaluate_cells(task))
+    return store.cells
+
+
+# ---------------------------------------------------------------------------
+# the search
+
+
+@dataclass
+class SearchResult:
+    """What the search found.
+
+    Attributes
+    ----------
+    cells: every cell: switch_s, position, status ("feasible", "infeasible",
+        "screened", "error"), value (objective [N^2 s] or [s]) where feasible, why not.
+    best: the best feasible cell (None where none).
+    objective: what the cells minimised.
+    wall_time: [s].
+    nodes_per_phase: grid points of each phase in a cell.
+    """
+
+    cells: list[dict[str, Any]]
+    best: dict[str, Any] | None
+    objective: str
+    wall_time: float
+    nodes_per_phase: int
+
+    @property
+    def feasible(self) -> list[dict[str, Any]]:
+        return [c for c in self.cells if c["status"] == "feasible"]
+
+    def ranked(self) -> list[dict[str, Any]]:
+        return sorted(self.feasible, key=lambda c: c["value"])
+
+    def summary(self) -> dict[str, Any]:
+        """The search's record in ``solution.json``'s ``solve`` block (SOLUTION_SCHEMA.md)."""
+        solved = [c for c in self.cells if c["status"] in ("feasible", "infeasible")]
+        out: dict[str, Any] = {
+            "objective": self.objective,
+            "cells_tried": len(self.cells),
+            "cells_solved": len(solved),
+            "cells_screened": sum(c["status"] == "screened" for c in self.cells),
+            "cells_feasible": len(self.feasible),
+            "nodes_per_phase": self.nodes_per_phase,
+            "wall_time_s": self.wall_time,
+            "best_value": None if self.best is None else self.best["value"],
+            "best_cell": None if self.best is None else {"switch_s": self.best["switch_s"],
+                                                         "position": self.best["position"]},
+        }
+        # The map of the best placement: every cell over the switch places (for the figure).
+        if self.best is not None:
+            pos = self.best["position"]
+            same = [c for c in self.cells if c["position"] == pos]
+            out["map"] = {
+                "position": pos,
+                "switch_s": [c["switch_s"] for c in same],
+                "value": [c["value"] if c["status"] == "feasible" else None for c in same],
+            }
+        return out
+
+
+def _key(position: dict[str, list[float]], sw: Sequence[float]) -> str:
+    pos = ";".join(f"{k}={v[0]:.6f},{v[1]:.6f}" for k, v in sorted(position.items()))
+    return f"{pos}|{','.join(f'{v:.6f}' for v in sw)}"
+
+
+def search(problem: Any, options: SearchOptions | None = None,
+           progress: Callable[[str], None] | None = None) -> SearchResult:
+    """Search the switch places and contact placements of a problem (module docstring).
+
+    Raises
+    ------
+    SolverError: a problem the search does not apply to (:func:`applies`).
+    """
+    if options is None:
+        options = SearchOptions()
+    if not applies(problem):
+        raise SolverError(
+            f"the search needs a free motion with free switch points, two or three phases and an effort or time "
+            f"objective; problem {problem.name} has {len(problem.phases)} phases, objective {problem.objective.kind}"
+        )
+    started = time.perf_counter()
+    objective = problem.objective.kind
+    n_sw = len(problem.phases) - 1
+    s_fine = np.linspace(problem.s_start, problem.s_stop, int(math.ceil((problem.s_stop - problem.s_start) / 1e-3)) + 1)
+    s_map = np.linspace(problem.s_start, problem.s_stop,
+                        int(math.ceil((problem.s_stop - problem.s_start) / options.map_step)) + 1)
+    cells: list[dict[str, Any]] = []
+    tasks: list[SearchTask] = []
+    seen: set[str] = set()
+    dead_of: dict[str, list[np.ndarray]] = {}
+
+    maps: dict[str, FeasibilityMap] = {}
+
+    def plan(position: dict[str, list[float]], combos) -> None:
+        placed = _placed(problem, position)
+        pkey = _key(position, ())
+        if pkey not in dead_of:
+            dead_of[pkey] = dead_places(placed, s_fine)
+        dead = dead_of[pkey]
+        if pkey not in maps:
+            maps[pkey] = feasibility_map(placed, s_map)
+        fmap = maps[pkey]
+        todo = []
+        for sw in combos:
+            sw = tuple(float(v) for v in sw)
+            key = _key(position, sw)
+            if key in seen:
+                continue
+            seen.add(key)
+            why = _screen(placed, sw, dead, s_fine) or fmap.why_not(placed, sw)
+            if why is not None:
+                cells.append({"key": key, "switch_s": list(sw), "position": position, "status": "screened",
+                              "value": None, "why": why})
+            else:
+                todo.append((key, sw))
+        for i in range(0, len(todo), options.chunk):
+            part = todo[i:i + options.chunk]
+            tasks.append(SearchTask(problem.raw, None if problem.source is None else str(problem.source), position,
+                                    tuple(sw for _, sw in part), objective, options.nodes_per_phase,
+                                    tuple(k for k, _ in part)))
+
+    for position in contact_positions(problem):
+        dead = dead_of.setdefault(_key(position, ()), dead_places(_placed(problem, position), s_fine))
+        places = switch_places(problem, options, dead, s_fine)
+        combos = [c for c in itertools.combinations(places, n_sw)]
+        plan(position, combos)
+    if progress:
+        progress(f"search: {len(cells) + sum(len(t.keys) for t in tasks)} cells, {len(cells)} screened out")
+    cells += _run(tasks, options)
+    # refinement around the best cells: their neighbours at the fine spacing, then at half
+    # of it around the best
+    for top, step in ((options.refine_top, options.fine_step), (1, 0.5 * options.fine_step)):
+        ranked = sorted((c for c in cells if c["status"] == "feasible"), key=lambda c: c["value"])
+        tasks = []
+        for c in ranked[:top]:
+            axes = [np.array([v - step, v, v + step]) for v in c["switch_s"]]
+            combos = [sw for sw in itertools.product(*axes)
+                      if all(a < b for a, b in zip((problem.s_start, *sw), (*sw, problem.s_stop), strict=True))]
+            plan(c["position"], combos)
+        if not tasks:
+            break
+        cells += _run(tasks, options)
+    feasible = [c for c in cells if c["status"] == "feasible"]
+    best = min(feasible, key=lambda c: c["value"]) if feasible else None
+    result = SearchResult(cells, best, objective, time.perf_counter() - started, options.nodes_per_phase)
+    logger.info("search of %s: %d cells, %d feasible, best %s in %.2f s", problem.name, len(cells), len(feasible),
+                None if best is None else f"{best['value']:.6g} at {best['switch_s']}", result.wall_time)
+    return result
+
+
+def cell_solution(problem: Any, cell: dict[str, Any], nodes_per_phase: int = 100, with_band: bool = False):
+    """The checked Solution (solver "qp") of one cell: its placement, its switch places."""
+    from optimizer.fixed_geometry import build_grid, solve_on_grid
+
+    placed = _placed(problem, cell["position"])
+    grid = build_grid(placed, nodes_per_phase * len(problem.phases), switch_s=cell["switch_s"])
+    return solve_on_grid(grid, problem.objective.kind, with_band=with_band)
+
+
+def closest_cell(problem: Any, result: SearchResult, limit: int = 24) -> tuple[dict[str, Any] | None, str]:
+    """Where no cell is feasible: the cell with the largest worst margin (an LP each, on up
+    to ``limit`` of the solved cells), and what breaks there (the elastic LP's sentence)."""
+    from optimizer.fixed_geometry import build_grid, max_margin, solve_on_grid
+
+    pool = [c for c in result.cells if c["status"] == "infeasible"]
+    if not pool:
+        pool = [c for c in result.cells if c["status"] == "screened"]
+        if not pool:
+            return None, "no cell could be laid out"
+        c = pool[len(pool) // 2]
+        return c, c["why"]
+    pick = pool if len(pool) <= limit else [pool[int(k)] for k in np.linspace(0, len(pool) - 1, limit)]
+    best, best_margin = None, -math.inf
+    n = len(problem.phases)
+    for c in pick:
+        try:
+            placed = _placed(problem, c["position"])
+            margin, _, _ = max_margin(placed, None, result.nodes_per_phase * n, c["switch_s"])
+        except McsynthError:
+            continue
+        if math.isfinite(margin) and margin > best_margin:
+            best, best_margin = c, margin
+    if best is None:
+        return pool[0], pool[0].get("why", "")
+    placed = _placed(problem, best["position"])
+    grid = build_grid(placed, result.nodes_per_phase * n, switch_s=best["switch_s"])
+    sol = solve_on_grid(grid, "feasibility", with_band=False)
+    return best, sol.message
+
+
+def describe_cell(cell: dict[str, Any]) -> str:
+    """"s = 0.311, 0.397 m, board at (0.05, 0.55) m" for a message."""
+    text = "s = " + ", ".join(f"{v:.4g}" for v in cell["switch_s"]) + " m"
+    for name, p in cell["position"].items():
+        text += f", {name} at ({p[0]:.4g}, {p[1]:.4g}) m"
+    return text
+
+
+__all__ = ["SEARCH_OBJECTIVES", "SearchOptions", "SearchResult", "applies", "cell_solution", "closest_cell",
+           "contact_positions", "dead_places", "describe_cell", "search", "switch_places"]

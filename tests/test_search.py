@@ -1,0 +1,91 @@
+"""The search over switch places and placements, and the NLP polishing from it (optimizer/search.py)."""
+
+import argparse
+
+import numpy as np
+import pytest
+
+from optimizer.convex import solve_with_floors
+from optimizer.fixed_geometry import build_grid
+from optimizer.search import SearchOptions, applies, contact_positions, feasibility_map, search
+from optimizer.solution import Status
+from problems import load_problem
+
+
+@pytest.fixture(scope="module")
+def leap():
+    return load_problem("leap")
+
+
+@pytest.fixture(scope="module")
+def found(leap):
+    return search(leap, SearchOptions(workers=1))
+
+
+def test_the_search_applies_to_free_leaps_only(leap):
+    assert applies(leap)
+    assert not applies(load_problem("stairs")) and not applies(load_problem("swing"))
+    assert not applies(leap.with_overrides({"search.switch_points": False, "phases[0].s_end": 0.33,
+                                            "phases[1].s_end": 0.42}))
+    # the board's box: its corners and centre (the problem's own placement is the centre)
+    places = contact_positions(leap)
+    assert len(places) == 5 and places[0] == {"board": [0.0, 0.45]}
+    assert {tuple(p["board"]) for p in places[1:]} == {(-0.05, 0.35), (0.05, 0.35), (-0.05, 0.55), (0.05, 0.55)}
+
+
+def test_search_of_the_leap_finds_the_flight_after_the_singular_point(leap, found):
+    summary = found.summary()
+    assert summary["cells_feasible"] > 10
+    assert summary["cells_tried"] == summary["cells_screened"] + summary["cells_solved"]
+    s1, s2 = found.best["switch_s"]
+    # the board alone carries the CoM only after its leg lies along the path (s = 0.310)
+    assert 0.30 < s1 < 0.33 and 0.38 < s2 < 0.43
+    # every feasible cell's flight lasts at least its floor (the exact one-contact bound)
+    assert all(c["phase_durations"][1] >= 0.15 * (1 - 1e-6) for c in found.feasible)
+    # the map: as many values as cells at the best placement, blank where infeasible
+    m = summary["map"]
+    assert len(m["switch_s"]) == len(m["value"]) and min(v for v in m["value"] if v is not None) == found.best["value"]
+
+
+def test_the_screen_leaves_out_only_cells_without_a_motion(leap):
+    # property: a cell the feasibility map rules out has no motion on a finer cell grid either
+    fmap = feasibility_map(leap, np.linspace(leap.s_start, leap.s_stop, 316))
+    rng = np.random.default_rng(7)
+    checked = 0
+    while checked < 12:
+        s1, s2 = np.sort(rng.uniform(leap.s_start + 0.02, leap.s_stop - 0.02, 2))
+        if s2 - s1 < 0.02 or fmap.why_not(leap, [s1, s2]) is None:
+            continue
+        grid = build_grid(leap, switch_s=[s1, s2], phase_points=[80, 80, 80])
+        res, _ = solve_with_floors(grid)
+        assert res.status != Status.OPTIMAL, (s1, s2, fmap.why_not(leap, [s1, s2]))
+        checked += 1
+
+
+def nlp_args(**kw):
+    return argparse.Namespace(**{"warm_start": None, "no_search": False, "scheduler": None, **kw})
+
+
+def test_solve_polishes_the_best_cell_and_records_the_search(leap):
+    from optimizer.solvers import SOLVERS
+
+    sol = SOLVERS["nlp"][0](leap, nlp_args()).solution
+    assert sol.status == Status.OPTIMAL, sol.message
+    assert sol.check().passed
+    rec = sol.solve["search"]
+    assert rec["cells_feasible"] > 0 and rec["best_value"] is not None
+    assert sol.solve["warm_start_from"].startswith("search cell")
+    # the NLP frees what the cells fix: it is no worse than the best cell (within the grids' difference)
+    assert sol.objective["value"] <= rec["best_value"] * 1.005
+    assert rec["nlp_improvement"] == pytest.approx(1 - sol.objective["value"] / rec["best_value"])
+    assert sol.objective["value"] == pytest.approx(381914.0, rel=2e-3)  # benchmarks/README.md
+
+
+def test_a_slippery_board_is_infeasible_and_names_the_board(leap):
+    from optimizer.solvers import SOLVERS
+
+    slippery = leap.with_overrides({"contacts.board.mu": 0.05})
+    sol = SOLVERS["nlp"][0](slippery, nlp_args()).solution
+    assert sol.status == Status.INFEASIBLE, sol.message
+    assert "board" in sol.message and "closest cell" in sol.message
+    assert sol.solve["search"]["cells_feasible"] == 0
