@@ -6,20 +6,25 @@ motion of two or three phases with free switch points, one or two switch places 
 for each contact free in a box, where in the box it sits (for one free along a segment,
 where along it). The search lays a grid over them:
 
-* switch places every ``step`` (1 cm) along the path, every ordered pair for three
-  phases, and every ``fine_step`` over the first ``fine_span`` after each place where a
-  one-contact phase becomes possible (just after a singular point of the board's leg,
-  say: there the phase's feasible set is thin);
+* switch places every ``step`` (2 cm) along the path, every ordered pair for three
+  phases, and every ``fine_step`` (2.5 mm) over the first ``fine_span`` after each place
+  where a one-contact phase becomes possible (just after a singular point of the board's
+  leg, say: there the phase's feasible set is thin), at the problem's own placement;
 * each free contact at the corners and the centre of its box (the ends and the middle
-  of its segment), one combination at a time (every combination for two free contacts);
+  of its segment), one combination at a time (every combination for two free
+  contacts), at the best cells' switch places (at every one where no cell holds);
+* a pattern search around the best cells: their neighbours at half the step, moving to
+  the best, halving the spacing where none is better, down to half the fine step.
 
-screens out the cells that cannot hold whatever the motion (a one-contact phase over a
-place where its contact alone cannot carry the CoM at any speed, a place out of reach),
-solves one cone program per remaining cell on the sweeps' executor (a local process pool,
-or Dask with a scheduler), then refines around the best cells at ``fine_step``.
+Before any cone program, :class:`FeasibilityMap` screens out the cells that cannot hold
+whatever the motion (a one-contact phase over a place where its contact alone cannot
+carry the CoM at any speed, or whose entry speeds lead nowhere the next phase can take,
+or which cannot last its ``min_duration``; a place out of reach). The cells go to the
+sweeps' executor (a local process pool, or Dask with a scheduler).
 
-The cells are upper bounds on the best motion (each is an achievable motion; floors are
-met by the restrictions of :func:`optimizer.convex.solve_with_floors`) and the best cell
+The cells are upper bounds on the best motion up to their grid's discretisation (each
+is an achievable motion; floors are met exactly on one contact, by the restrictions of
+:func:`optimizer.convex.solve_with_floors` on two) and the best cell
 starts the NLP, which then frees everything. Walking problems (one phase per step, apex
 speeds given, switch points where the steps' curves cross) and prescribed motions have
 nothing to gain from it and keep their own paths: the search applies to free-motion
@@ -58,18 +63,20 @@ class SearchOptions:
         refinement around the best cells.
     fine_span: [m] how far past the start of such a stretch the fine spacing reaches.
     nodes_per_phase: grid points of each phase in a cell's cone program.
-    refine_top: best cells refined.
+    refine_top: best cells the pattern search starts from.
+    placement_top: best cells of the problem's own placement tried at the other placements.
     workers: processes of the local pool (1: this process).
     scheduler: a Dask scheduler address (or ``distributed.Client``): cells go there.
     chunk: cells per task.
     map_step: [m] spacing of the :class:`FeasibilityMap`.
     """
 
-    step: float = 0.01
+    step: float = 0.02
     fine_step: float = 0.0025
     fine_span: float = 0.02
     nodes_per_phase: int = 30
     refine_top: int = 3
+    placement_top: int = 5
     workers: int = 2
     scheduler: Any = None
     chunk: int = 16
@@ -554,27 +561,51 @@ def search(problem: Any, options: SearchOptions | None = None,
                                     tuple(sw for _, sw in part), objective, options.nodes_per_phase,
                                     tuple(k for k, _ in part)))
 
-    for position in contact_positions(problem):
+    def coarse(position: dict[str, list[float]]) -> None:
         dead = dead_of.setdefault(_key(position, ()), dead_places(_placed(problem, position), s_fine))
         places = switch_places(problem, options, dead, s_fine)
-        combos = [c for c in itertools.combinations(places, n_sw)]
-        plan(position, combos)
+        plan(position, list(itertools.combinations(places, n_sw)))
+
+    def ranked() -> list[dict[str, Any]]:
+        return sorted((c for c in cells if c["status"] == "feasible"), key=lambda c: c["value"])
+
+    def inside(sw) -> bool:
+        return all(a < b - 1e-9 for a, b in zip((problem.s_start, *sw), (*sw, problem.s_stop), strict=True))
+
+    # A: every switch place of the grid at the problem's own placement
+    positions = contact_positions(problem)
+    coarse(positions[0])
     if progress:
         progress(f"search: {len(cells) + sum(len(t.keys) for t in tasks)} cells, {len(cells)} screened out")
     cells += _run(tasks, options)
-    # refinement around the best cells: their neighbours at the fine spacing, then at half
-    # of it around the best
-    for top, step in ((options.refine_top, options.fine_step), (1, 0.5 * options.fine_step)):
-        ranked = sorted((c for c in cells if c["status"] == "feasible"), key=lambda c: c["value"])
+    # B: the other placements at the best cells' switch places (or everywhere, where no
+    # cell held at the first one)
+    tasks = []
+    top = ranked()[:options.placement_top]
+    for position in positions[1:]:
+        if top:
+            plan(position, [tuple(c["switch_s"]) for c in top])
+        else:
+            coarse(position)
+    cells += _run(tasks, options)
+    # C: a pattern search around the best cells: the neighbours at spacing h, moving to a
+    # better one, halving h where none is better, down to fine_step / 2
+    starts = ranked()[:options.refine_top]
+    h = 0.5 * options.step
+    centres = [c for c in starts]
+    while centres and h >= 0.5 * options.fine_step - 1e-12:
         tasks = []
-        for c in ranked[:top]:
-            axes = [np.array([v - step, v, v + step]) for v in c["switch_s"]]
-            combos = [sw for sw in itertools.product(*axes)
-                      if all(a < b for a, b in zip((problem.s_start, *sw), (*sw, problem.s_stop), strict=True))]
-            plan(c["position"], combos)
-        if not tasks:
-            break
+        for c in centres:
+            combos = [tuple(v + h * k for v, k in zip(c["switch_s"], ks, strict=True))
+                      for ks in itertools.product((-1, 0, 1), repeat=n_sw) if any(ks)]
+            plan(c["position"], [sw for sw in combos if inside(sw)])
         cells += _run(tasks, options)
+        best_now = ranked()[0]
+        if all(best_now is not c for c in centres):
+            centres = [best_now]  # moved: the same spacing around the new best
+        else:
+            centres = [best_now]
+            h *= 0.5
     feasible = [c for c in cells if c["status"] == "feasible"]
     best = min(feasible, key=lambda c: c["value"]) if feasible else None
     result = SearchResult(cells, best, objective, time.perf_counter() - started, options.nodes_per_phase)
