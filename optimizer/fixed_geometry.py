@@ -434,13 +434,14 @@ def build_grid(
             "motion; use optimizer.tension.motion_tension_interval"
         )
     switches = [_off_corner(problem, v) for v in _switch_points(problem, switch_s)]
-    grid = _grid(problem, switches, grid_points, speed_cap)
+    grid = _grid(problem, switches, grid_points, speed_cap, phase_points)
     if switch_window > 0.0:
         grid = _settle_switches(grid, switches, grid_points, speed_cap, switch_window)
     return grid
 
 
-def _grid(problem: Any, switches: list[float], grid_points: int | None, speed_cap: float) -> FixedGrid:
+def _grid(problem: Any, switches: list[float], grid_points: int | None, speed_cap: float,
+          phase_points: Sequence[int] | None = None) -> FixedGrid:
     """The grid of :func:`build_grid` on checked switch points."""
     n_phases = len(problem.phases)
     edges = [problem.s_start, *switches, problem.s_stop]

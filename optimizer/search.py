@@ -410,36 +410,30 @@ def evaluate_cells(task: SearchTask) -> list[dict[str, Any]]:
     return out
 
 
-class _Collect:
-    """The store the sweeps' executors write to: here a list."""
-
-    def __init__(self) -> None:
-        self.cells: list[dict[str, Any]] = []
-
-    def put(self, params: dict, cells: Sequence[dict[str, Any]]) -> None:
-        self.cells.extend(cells)
-
-
-class _Bar:
-    def update(self, n: int) -> None:
-        pass
-
-    def close(self) -> None:
-        pass
-
-
 def _run(tasks: list[SearchTask], options: SearchOptions) -> list[dict[str, Any]]:
-    from optimizer import sweep
+    """The cells of the tasks, on the sweeps' executor (:mod:`optimizer.executor`)."""
+    import hashlib
 
-    store = _Collect()
+    from optimizer.executor import connect, run_tasks
+
+    cells: list[dict[str, Any]] = []
+    if not tasks:
+        return cells
+
+    def collect(task: SearchTask, result: list[dict[str, Any]]) -> None:
+        cells.extend(result)
+
     if options.scheduler is not None:
-        sweep._run_dask(tasks, evaluate_cells, store, _Bar(), options.scheduler)
-    elif options.workers > 1 and len(tasks) > 1:
-        sweep._run_pool(tasks, evaluate_cells, store, _Bar(), options.workers)
+        client, own = connect(options.scheduler)
+        try:
+            run_tasks(tasks, evaluate_cells, collect, client=client,
+                      key=lambda t: "mcsynth-search-" + hashlib.sha256("".join(t.keys).encode()).hexdigest()[:20])
+        finally:
+            if own:
+                client.close()
     else:
-        for task in tasks:
-            store.put({}, evaluate_cells(task))
-    return store.cells
+        run_tasks(tasks, evaluate_cells, collect, workers=options.workers if len(tasks) > 1 else 1)
+    return cells
 
 
 # ---------------------------------------------------------------------------
