@@ -258,8 +258,8 @@ class PendingFigure:
 
 def figure_names(solution: Solution) -> list[str]:
     """The files of a solve's standard figures: the animation first (the longest to draw, so
-    it starts first), the tension figure only where the solution has a tension, and the
-    report page (:mod:`optimizer.page`)."""
+    it starts first), the tension figure only where the solution has a tension, the search's
+    map where a search ran and found a feasible cell, and the report page (:mod:`optimizer.page`)."""
     import numpy as np
 
     from optimizer.animation import animation_name
@@ -267,4 +267,6 @@ def figure_names(solution: Solution) -> list[str]:
     names = [animation_name(), "phase_portrait.png", "path.png", "forces.png", "trajectories.png"]
     if np.isfinite(np.asarray(solution.samples.tension, float)).any():
         names.append("tension.png")
+    if (solution.solve or {}).get("search", {}).get("map"):
+        names.append("search.png")
     return names + ["report.html"]

@@ -199,6 +199,74 @@ def trajectories(path: Path, solutions: Sequence[Solution], labels: Sequence[str
     _save(fig, path)
 
 
+def search_map(path: Path, sol: Solution) -> None:
+    """The search's cells (``solve["search"]["map"]``): the objective over the switch places.
+
+    Two switch places: a heat map over (s1, s2), the grid's cells as squares and the
+    refinement's as dots in the same colours, cells without a motion blank; one: the
+    objective against s1. The answer's own switch places are marked.
+    """
+    found = sol.solve["search"]
+    m = found["map"]
+    sw = np.asarray(m["switch_s"], float)
+    val = np.array([np.nan if v is None else v for v in m["value"]], float)
+    stage = np.asarray(m.get("stage", ["grid"] * len(val)))
+    unit = "N^2 s" if found.get("objective") == "effort" else "s"
+    names = [ph["name"] for ph in sol.phases]
+    answer = [tr["s"] for tr in sol.transitions]
+    ok = np.isfinite(val)
+    title = (f"{sol.problem}: search over the switch places ({found['cells_feasible']} of "
+             f"{found['cells_tried']} cells feasible; blank: no motion)")
+    if sw.shape[1] == 2:
+        fig, axes = plt.subplots(1, 2, figsize=(13, 5.6))
+        lo, hi = (float(np.nanmin(val)), float(np.nanpercentile(val, 95))) if ok.any() else (0.0, 1.0)
+        grid = (stage == "grid") & ok
+        fine = ok & ~grid
+        span = (float(sw[:, 0].min()) - 0.02, float(sw[:, 1].max()) + 0.02)
+        for k, ax in enumerate(axes):
+            sc = ax.scatter(sw[grid, 0], sw[grid, 1], c=val[grid], cmap="viridis", vmin=lo, vmax=hi, marker="s",
+                            s=40 if k == 0 else 120, edgecolors="none", label="cell of the grid")
+            if fine.any():
+                ax.scatter(sw[fine, 0], sw[fine, 1], c=val[fine], cmap="viridis", vmin=lo, vmax=hi, marker="o",
+                           s=10 if k == 0 else 30, edgecolors="k", linewidths=0.3,
+                           label="cell of the refinement / another placement")
+            if found.get("best_cell"):
+                ax.plot(*found["best_cell"]["switch_s"], marker="+", ms=16, mew=2, color="tab:red", ls="none",
+                        label=f"best cell ({found['best_value']:.6g} {unit})")
+            if len(answer) == 2:
+                ax.plot(*answer, marker="*", ms=14, color="tab:orange", mec="k", ls="none",
+                        label=f"{sol.solver} answer ({sol.objective['value']:.6g} {unit})")
+            ax.set_xlabel(f"s1 [m] ({names[0]} -> {names[1]})")
+            ax.set_ylabel(f"s2 [m] ({names[1]} -> {names[2]})")
+            ax.grid(alpha=0.3)
+        axes[0].plot(span, span, color="0.6", lw=0.8)
+        axes[0].set_xlim(*span)
+        axes[0].set_ylim(*span)
+        axes[0].set_title("every switch place (s1 < s2)", fontsize=10)
+        if ok.any():
+            pad = 0.005
+            axes[1].set_xlim(sw[ok, 0].min() - pad, sw[ok, 0].max() + pad)
+            axes[1].set_ylim(sw[ok, 1].min() - pad, sw[ok, 1].max() + pad)
+        axes[1].set_title("the feasible cells", fontsize=10)
+        axes[1].legend(fontsize=8, loc="best")
+        fig.colorbar(sc, ax=axes, label=f"{found.get('objective', 'objective')} of the cell [{unit}]")
+        fig.suptitle(title, fontsize=11)
+        fig.savefig(path, dpi=100)
+        plt.close(fig)
+        return
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    order = np.argsort(sw[:, 0])
+    ax.plot(sw[order, 0][ok[order]], val[order][ok[order]], "o", ms=3, label="cells")
+    if answer:
+        ax.axvline(answer[0], color="tab:orange", label=f"{sol.solver} answer")
+    ax.set_xlabel(f"s1 [m] ({names[0]} -> {names[1]})")
+    ax.set_ylabel(f"{found.get('objective', 'objective')} [{unit}]")
+    ax.set_title(title, fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    _save(fig, path)
+
+
 def standard_figures(sol: Solution, baseline: Solution | None = None,
                      tension_limits: tuple[float, float] | None = None,
                      curves: Sequence[dict] | None = None, animation_speed: float = 1.0,
@@ -220,6 +288,7 @@ def standard_figures(sol: Solution, baseline: Solution | None = None,
         "forces.png": lambda p: forces(p, sol),
         "trajectories.png": lambda p: trajectories(p, sols, labels),
         "tension.png": lambda p: tension(p, sol, tension_limits),
+        "search.png": lambda p: search_map(p, sol),
         "report.html": lambda p: write_page(p, sol, check, tension_limits, animation_speed,
                                             files=[n for n in names if n != "report.html"] + ["solution.json"]),
     }

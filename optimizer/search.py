@@ -490,6 +490,7 @@ class SearchResult:
                 "position": pos,
                 "switch_s": [c["switch_s"] for c in same],
                 "value": [c["value"] if c["status"] == "feasible" else None for c in same],
+                "stage": [c["stage"] for c in same],
             }
         return out
 
@@ -526,8 +527,9 @@ def search(problem: Any, options: SearchOptions | None = None,
     dead_of: dict[str, list[np.ndarray]] = {}
 
     maps: dict[str, FeasibilityMap] = {}
+    stages: dict[str, str] = {}
 
-    def plan(position: dict[str, list[float]], combos) -> None:
+    def plan(position: dict[str, list[float]], combos, stage: str) -> None:
         placed = _placed(problem, position)
         pkey = _key(position, ())
         if pkey not in dead_of:
@@ -546,9 +548,11 @@ def search(problem: Any, options: SearchOptions | None = None,
             why = _screen(placed, sw, dead, s_fine) or fmap.why_not(placed, sw)
             if why is not None:
                 cells.append({"key": key, "switch_s": list(sw), "position": position, "status": "screened",
+                              "stage": stage,
                               "value": None, "why": why})
             else:
                 todo.append((key, sw))
+                stages[key] = stage
         for i in range(0, len(todo), options.chunk):
             part = todo[i:i + options.chunk]
             tasks.append(SearchTask(problem.raw, None if problem.source is None else str(problem.source), position,
@@ -558,7 +562,7 @@ def search(problem: Any, options: SearchOptions | None = None,
     def coarse(position: dict[str, list[float]]) -> None:
         dead = dead_of.setdefault(_key(position, ()), dead_places(_placed(problem, position), s_fine))
         places = switch_places(problem, options, dead, s_fine)
-        plan(position, list(itertools.combinations(places, n_sw)))
+        plan(position, list(itertools.combinations(places, n_sw)), "grid")
 
     def ranked() -> list[dict[str, Any]]:
         return sorted((c for c in cells if c["status"] == "feasible"), key=lambda c: c["value"])
@@ -578,7 +582,7 @@ def search(problem: Any, options: SearchOptions | None = None,
     top = ranked()[:options.placement_top]
     for position in positions[1:]:
         if top:
-            plan(position, [tuple(c["switch_s"]) for c in top])
+            plan(position, [tuple(c["switch_s"]) for c in top], "placement")
         else:
             coarse(position)
     cells += _run(tasks, options)
@@ -592,7 +596,7 @@ def search(problem: Any, options: SearchOptions | None = None,
         for c in centres:
             combos = [tuple(v + h * k for v, k in zip(c["switch_s"], ks, strict=True))
                       for ks in itertools.product((-1, 0, 1), repeat=n_sw) if any(ks)]
-            plan(c["position"], [sw for sw in combos if inside(sw)])
+            plan(c["position"], [sw for sw in combos if inside(sw)], "refine")
         cells += _run(tasks, options)
         best_now = ranked()[0]
         if all(best_now is not c for c in centres):
@@ -600,6 +604,8 @@ def search(problem: Any, options: SearchOptions | None = None,
         else:
             centres = [best_now]
             h *= 0.5
+    for c in cells:
+        c.setdefault("stage", stages.get(c["key"], "grid"))
     feasible = [c for c in cells if c["status"] == "feasible"]
     best = min(feasible, key=lambda c: c["value"]) if feasible else None
     result = SearchResult(cells, best, objective, time.perf_counter() - started, options.nodes_per_phase)
