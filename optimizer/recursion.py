@@ -782,7 +782,69 @@ def _flight_curve(problem: Problem, accel, contact: Contact, seed: float, sdot_s
     return _merge(_join(back, "flight"), _merge(_join(up, "flight"), _join(down, "flight"), "flight"), "flight")
 
 
+#: Fractions of each stretch where the flight can be entered at which a seed is tried.
+SEED_FRACTIONS = (0.2, 0.5, 0.8, 0.05)
+
+
+def flight_seeds(problem: Problem, step: float = 0.002) -> list[float]:
+    """[m] places to seed the leap's flight where ``baseline.flight_seed_s`` is not given.
+
+    The flight's contact alone can carry the CoM only on some stretches of the path (the
+    band of one contact: some speed keeps every row, :func:`optimizer.search.dead_places`);
+    a seed is tried at :data:`SEED_FRACTIONS` of each stretch, the longest stretch first.
+    """
+    from optimizer.search import dead_places
+
+    s_start = problem.start.s if problem.start.s is not None else 0.0
+    s_end = problem.end.s if problem.end.s is not None else problem.path.s_max
+    s = np.linspace(s_start, s_end, max(3, int(np.ceil((s_end - s_start) / step)) + 1))
+    dead = dead_places(problem, s)[1]
+    stretches = []
+    k = 0
+    while k < s.size:
+        if dead[k]:
+            k += 1
+            continue
+        j = k
+        while j + 1 < s.size and not dead[j + 1]:
+            j += 1
+        a, b = s[k], s[j]
+        if b - a > 2 * step:
+            stretches.append((a, b))
+        k = j + 1
+    stretches.sort(key=lambda ab: ab[0] - ab[1])
+    seeds = [float(a + f * (b - a)) for a, b in stretches for f in SEED_FRACTIONS]
+    return [v for v in seeds if s_start < v < s_end]
+
+
 def plan_leap(problem: Problem, epsilon: float | None = None, rule: str | None = None) -> RecursionPlan:
+    """:func:`plan_leap_at` the file's ``baseline.flight_seed_s``, or, without one, at the seeds of
+    :func:`flight_seeds` in turn: the first plan that keeps every force in its set (else the first
+    plan found, else the first error)."""
+    if problem.baseline.flight_seed_s is not None:
+        return plan_leap_at(problem, problem.baseline.flight_seed_s, epsilon, rule)
+    first: RecursionPlan | None = None
+    error: Exception | None = None
+    seeds = flight_seeds(problem)
+    for seed in seeds:
+        try:
+            result = plan_leap_at(problem, seed, epsilon, rule)
+        except McsynthError as exc:
+            error = error or exc
+            continue
+        if result.solution.is_feasible_status:
+            result.solution.solve["flight_seeds_tried"] = seeds[: seeds.index(seed) + 1]
+            return result
+        first = first or result
+    if first is not None:
+        return first
+    if error is not None:
+        raise error
+    raise PlanningError("the flight's contact alone cannot carry the CoM anywhere on the path: no flight seed")
+
+
+def plan_leap_at(problem: Problem, seed: float, epsilon: float | None = None,
+                 rule: str | None = None) -> RecursionPlan:
     """Thesis Algorithms 1 and 2: takeoff forward from rest, flight through a seed, landing backward
     from rest; transitions at the crossings.
 
@@ -802,9 +864,6 @@ def plan_leap(problem: Problem, epsilon: float | None = None, rule: str | None =
     takeoff_c, flight_c, landing_c = (problem.phase_contacts(k) for k in range(3))
     names = [ph.name for ph in problem.phases]
     flight_phase = problem.phases[1]
-    seed = problem.baseline.flight_seed_s
-    if seed is None:
-        seed = 0.5 * (s_start + s_end)
     if not s_start < seed < s_end:
         raise PlanningError(f"baseline.flight_seed_s = {seed:.3f} must lie inside the path ({s_start:g}, {s_end:.3f})")
     flight_accel = single_contact_rule(problem, flight_c[0], moment)

@@ -6,10 +6,12 @@ motion of two or three phases with free switch points, one or two switch places 
 for each contact free in a box, where in the box it sits (for one free along a segment,
 where along it). The search lays a grid over them:
 
-* switch places every ``step`` (2 cm) along the path, every ordered pair for three
+* switch places every ``step`` (1 cm) along the path, every ordered pair for three
   phases, and every ``fine_step`` (2.5 mm) over the first ``fine_span`` after each place
   where a one-contact phase becomes possible (just after a singular point of the board's
-  leg, say: there the phase's feasible set is thin), at the problem's own placement;
+  leg, say: there the phase's feasible set is thin), at the problem's own placement; where
+  more than ``max_grid_cells`` of them pass the screen, an evenly spread subset (a
+  feasible set that is thin keeps its full resolution, a wide one is sampled coarser);
 * each free contact at the corners and the centre of its box (the ends and the middle
   of its segment), one combination at a time (every combination for two free
   contacts), at the best cells' switch places (at every one where no cell holds);
@@ -48,6 +50,14 @@ from optimizer.solution import Status
 
 logger = logging.getLogger(__name__)
 
+#: Relative slack of the feasibility map's comparisons of b: the map is first order on its
+#: own grid, the cells second order on theirs; a screen errs on the side of solving.
+MAP_SLACK = 0.02
+#: [-] least |sin(angle of attack)| of a one-contact phase in a cell: wider than the NLP's
+#: 0.02, since next to a place where the leg lies along the path the dynamics are stiff and
+#: a cell's coarse grid follows them badly (cells there priced motions no finer grid keeps);
+#: the NLP, started from the best cell, polishes into that margin.
+ATTACK_MARGIN = 0.05
 #: Objectives the cone programs price a cell by.
 SEARCH_OBJECTIVES = ("effort", "time")
 
@@ -65,18 +75,21 @@ class SearchOptions:
     nodes_per_phase: grid points of each phase in a cell's cone program.
     refine_top: best cells the pattern search starts from.
     placement_top: best cells of the problem's own placement tried at the other placements.
+    max_grid_cells: cone programs of the grid at most: where more cells pass the screen, an
+        evenly spread subset of them (the pattern search refines from the best).
     workers: processes of the local pool (1: this process).
     scheduler: a Dask scheduler address (or ``distributed.Client``): cells go there.
     chunk: cells per task.
     map_step: [m] spacing of the :class:`FeasibilityMap`.
     """
 
-    step: float = 0.02
+    step: float = 0.01
     fine_step: float = 0.0025
     fine_span: float = 0.02
     nodes_per_phase: int = 30
     refine_top: int = 3
     placement_top: int = 5
+    max_grid_cells: int = 40
     workers: int = 2
     scheduler: Any = None
     chunk: int = 16
@@ -126,10 +139,12 @@ def dead_places(problem: Any, s: np.ndarray) -> list[np.ndarray]:
 
     On one contact u follows from b, so each row is c0 + cb b >= 0 along the path: a place
     is dead where these intervals of b >= 0 do not meet (the contact alone cannot carry
-    the CoM there, e.g. it would have to pull), or where a contact is out of reach.
+    the CoM there, e.g. it would have to pull), where the leg lies (nearly) along the path
+    (|sin(angle of attack)| < :data:`ATTACK_MARGIN`), or where a contact is out of reach.
     """
     from models.errors import SingularConfigurationError
     from models.force_rows import phase_rows
+    from models.single_contact import attack_denominator
 
     p, dp, ddp = (np.asarray(v, float).reshape(-1, 2) for v in problem.path.evaluate(s))
     mass, gravity = problem.body.mass, problem.body.gravity
@@ -140,6 +155,10 @@ def dead_places(problem: Any, s: np.ndarray) -> list[np.ndarray]:
         reach = np.column_stack([c.reach_margin(p) for c in contacts]).min(axis=1)
         dead = reach < -1e-6
         if len(contacts) == 1:
+            # a one-contact phase cannot pass a place where the leg lies along the path (SPEC
+            # section 4), nor come close to it on a cell's grid (ATTACK_MARGIN)
+            sine = np.asarray(attack_denominator(p, dp, contacts[0]), float).reshape(-1)
+            dead |= np.abs(sine) < ATTACK_MARGIN
             try:
                 rows = phase_rows(p, dp, ddp, contacts, mass, gravity, s)
             except SingularConfigurationError:
@@ -234,8 +253,9 @@ class FeasibilityMap:
     ----------
     s: [m], (N,) the fine grid.
     first, last: (N, 2) b sets of the first phase (reachable) and the last (controllable).
-    middle: for three phases, (N, N, 2): [i, k] the b interval at s_k of the middle phase
-        entered at s_i (NaN where empty); None where the middle phase has two contacts.
+    middle: for three phases, (N, N, 2): [i, k] the interval of entry b at s_i of the middle
+        phase that keeps it feasible up to s_k and lands in the last phase's set there (NaN
+        where empty); None where the middle phase has two contacts.
     middle_time: (N, N) [s], the least duration bound of that phase from i to k.
     """
 
@@ -251,26 +271,26 @@ class FeasibilityMap:
         i = idx[0]
         lo, hi = self.first[i]
         names = [ph.name for ph in problem.phases]
-        if not lo <= hi * (1 + 1e-3) + 1e-9:
+        if not lo <= hi * (1 + MAP_SLACK) + 1e-9:
             return f"phase {names[0]} cannot reach s = {switches[0]:.4g} m from the start"
         if len(idx) == 1:
             klo, khi = self.last[i]
-            if not (klo <= khi * (1 + 1e-3) + 1e-9 and klo <= hi * (1 + 1e-3) + 1e-9 and lo <= khi * (1 + 1e-3)
-                    + 1e-9):
+            slack = 1 + MAP_SLACK
+            if not (klo <= khi * slack + 1e-9 and klo <= hi * slack + 1e-9 and lo <= khi * slack + 1e-9):
                 return f"no speed at s = {switches[0]:.4g} m both reachable and controllable to the end"
             return None
         k = idx[1]
         klo, khi = self.last[k]
-        if not klo <= khi * (1 + 1e-3) + 1e-9:
+        if not klo <= khi * (1 + MAP_SLACK) + 1e-9:
             return f"phase {names[2]} cannot come to the end from s = {switches[1]:.4g} m"
         if self.middle is None:
             return None
-        mlo, mhi = self.middle[i, k]
-        if not (mlo <= khi * (1 + 1e-3) + 1e-9 and klo <= mhi * (1 + 1e-3) + 1e-9):
+        mlo, mhi = self.middle[i, k]  # entry speeds that keep the phase and land in the last's set
+        if not mlo <= mhi * (1 + MAP_SLACK) + 1e-9:
             return (f"phase {names[1]} entered at s = {switches[0]:.4g} m reaches s = {switches[1]:.4g} m at no "
                     f"speed phase {names[2]} can take")
         least = problem.phases[1].min_duration
-        if least and self.middle_time[i, k] < least * (1 - 1e-3):
+        if least and self.middle_time[i, k] < least * (1 - MAP_SLACK):
             return (f"phase {names[1]} from s = {switches[0]:.4g} to {switches[1]:.4g} m lasts at most "
                     f"{self.middle_time[i, k]:.3g} s (min_duration {least:g} s)")
         return None
@@ -347,10 +367,18 @@ def _middle_sets(problem, rows, s, scale, weight, limits, first, last):
     hi = np.minimum(np.minimum.accumulate(need_hi, axis=1), f_hi[:, None])
     lo = np.maximum(np.maximum(lo, land_lo), 0.0)
     hi = np.minimum(hi, land_hi)
-    ok = upper & (lo <= hi * (1 + 1e-3) + 1e-9)
+    ok = upper & (lo <= hi * (1 + MAP_SLACK) + 1e-9)
+    # Near a singular point of the contact (its leg along the path) ub grows without bound
+    # and an explicit step of this grid no longer follows the dynamics: from there on the
+    # map knows nothing, and leaves the cells to the cone programs.
+    stiff = np.abs(2.0 * d * ub[:-1]) > 0.2
+    count = np.concatenate([[0], np.cumsum(stiff)])
+    unknown = upper & ((count[None, :] - count[:, None]) > 0)
     middle = np.full((n, n, 2), np.nan)
     middle[ok, 0] = lo[ok]
     middle[ok, 1] = hi[ok]
+    middle[unknown, 0] = 0.0
+    middle[unknown, 1] = np.inf
     # the longest duration from i to k: entry lo[i, k]
     least = np.zeros((n, n))
     if problem.phases[1].min_duration:
@@ -363,7 +391,22 @@ def _middle_sets(problem, rows, s, scale, weight, limits, first, last):
             least[i, ks] = np.sum(np.where(cols < ks[:, None], step, 0.0), axis=1)
     else:
         least[:] = np.inf
+    least[unknown] = np.inf
     return middle, least
+
+
+def _thin(todo: list[tuple[str, tuple[float, ...]]], most: int) -> list[tuple[str, tuple[float, ...]]]:
+    """At most ``most`` of the cells, spread evenly: a cell is kept where no kept one lies
+    within d in every switch place, d growing from 1 cm until few enough are kept."""
+    pts = np.array([sw for _, sw in todo], float)
+    for d in (0.01, 0.015, 0.02, 0.03, 0.04, 0.06, 0.08, 0.12):
+        kept: list[int] = []
+        for k in range(len(pts)):
+            if not kept or np.min(np.max(np.abs(pts[kept] - pts[k]), axis=1)) >= d - 1e-9:
+                kept.append(k)
+        if len(kept) <= most:
+            break
+    return [todo[k] for k in kept]
 
 
 @dataclass(frozen=True)
@@ -552,7 +595,10 @@ def search(problem: Any, options: SearchOptions | None = None,
                               "value": None, "why": why})
             else:
                 todo.append((key, sw))
-                stages[key] = stage
+        if stage == "grid" and len(todo) > options.max_grid_cells:
+            todo = _thin(todo, options.max_grid_cells)
+        for key, _ in todo:
+            stages[key] = stage
         for i in range(0, len(todo), options.chunk):
             part = todo[i:i + options.chunk]
             tasks.append(SearchTask(problem.raw, None if problem.source is None else str(problem.source), position,
@@ -589,7 +635,7 @@ def search(problem: Any, options: SearchOptions | None = None,
     # C: a pattern search around the best cells: the neighbours at spacing h, moving to a
     # better one, halving h where none is better, down to fine_step / 2
     starts = ranked()[:options.refine_top]
-    h = 0.5 * options.step
+    h = max(0.5 * options.step, 0.005)
     centres = [c for c in starts]
     while centres and h >= 0.5 * options.fine_step - 1e-12:
         tasks = []

@@ -184,7 +184,7 @@ def _search_and_polish(problem: Problem, options, baseline: Solution | None, arg
     cell_answers: list[Solution] = []
     for cell in _distinct_cells(found):
         try:
-            warm = cell_solution(problem, cell, options.nodes_per_phase)
+            warm = cell_solution(problem, cell, found.nodes_per_phase)
         except McsynthError as exc:
             log.info("cell %s gives no start: %s", describe_cell(cell), exc)
             continue

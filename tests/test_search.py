@@ -52,7 +52,7 @@ def test_the_screen_leaves_out_only_cells_without_a_motion(leap):
     fmap = feasibility_map(leap, np.linspace(leap.s_start, leap.s_stop, 316))
     rng = np.random.default_rng(7)
     checked = 0
-    while checked < 12:
+    while checked < 16:
         s1, s2 = np.sort(rng.uniform(leap.s_start + 0.02, leap.s_stop - 0.02, 2))
         if s2 - s1 < 0.02 or fmap.why_not(leap, [s1, s2]) is None:
             continue
@@ -89,3 +89,23 @@ def test_a_slippery_board_is_infeasible_and_names_the_board(leap):
     assert sol.status == Status.INFEASIBLE, sol.message
     assert "board" in sol.message and "closest cell" in sol.message
     assert sol.solve["search"]["cells_feasible"] == 0
+
+
+def test_the_recursion_seeds_its_own_flight(leap):
+    import copy
+
+    from optimizer.recursion import flight_seeds, plan
+    from problems.schema import problem_from_dict
+
+    raw = copy.deepcopy(leap.raw)
+    raw["baseline"].pop("flight_seed_s")
+    unseeded = problem_from_dict(raw)
+    seeds = flight_seeds(unseeded)
+    # the board alone carries the CoM after its singular point (s = 0.310) and near the start
+    assert seeds and 0.31 < seeds[0] < 0.5
+    sol = plan(unseeded).solution
+    assert sol.is_feasible_status, sol.message
+    s1, s2 = (tr["s"] for tr in sol.transitions)
+    given = plan(leap).solution  # flight_seed_s = 0.34 in the file: an override
+    g1, g2 = (tr["s"] for tr in given.transitions)
+    assert abs(s1 - g1) < 0.02 and abs(s2 - g2) < 0.02  # another seed, another greedy takeoff
