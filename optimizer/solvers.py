@@ -63,8 +63,9 @@ def _baseline_switch_points(problem: Problem) -> list[float]:
 #: [s] wall-time cap of each IPOPT attempt started from the search: a start that stalls
 #: gives way to the next one instead of using the problem's whole budget.
 SEARCH_ATTEMPT_WALL = 4.0
-#: the NLP's answer is taken without trying further starts once it is within this
-#: fraction above the best cell (cells are priced on a coarser grid than the NLP's).
+#: after the best cell's and the recursion's starts, no further start is tried once the
+#: best answer is within this fraction above the best cell (cells are priced on a coarser
+#: grid than the NLP's).
 SEARCH_ACCEPT = 5e-3
 
 
@@ -180,7 +181,7 @@ def _search_and_polish(problem: Problem, options, baseline: Solution | None, arg
     started = time.perf_counter()
     found = search(problem, _search_options(args))
     record = found.summary()
-    starts: list[tuple[str, Solution | None]] = []
+    cells: list[tuple[str, Solution]] = []
     cell_answers: list[Solution] = []
     for cell in _distinct_cells(found):
         try:
@@ -189,18 +190,25 @@ def _search_and_polish(problem: Problem, options, baseline: Solution | None, arg
             log.info("cell %s gives no start: %s", describe_cell(cell), exc)
             continue
         if len(warm.samples.t):
-            starts.append((f"search cell {describe_cell(cell)}", warm))
+            cells.append((f"search cell {describe_cell(cell)}", warm))
             if warm.is_feasible_status:
                 cell_answers.append(warm)
+    # the best cell and the recursion start (the NLP's start before the search) always;
+    # the next cell and the NLP's own guess only until an answer near the best cell is known
+    starts: list[tuple[str, Solution | None]] = cells[:1]
     if baseline is not None and baseline.is_feasible_status:
         starts.append(("recursion", baseline))
-    starts.append(("the NLP's own guess", None))
+    always = len(starts)
+    starts += cells[1:] + [("the NLP's own guess", None)]
     capped = options.replace(max_wall_time=min(options.max_wall_time, SEARCH_ATTEMPT_WALL), multistart=False)
     best: Solution | None = None
     last: Solution | None = None
     tried = []
-    for label, warm in starts:
+    for k, (label, warm) in enumerate(starts):
         if time.perf_counter() - started > options.max_wall_time:
+            break
+        if k >= always and best is not None and (
+                found.best is None or best.objective["value"] <= found.best["value"] * (1 + SEARCH_ACCEPT)):
             break
         try:
             sol = solve_problem(problem, capped, warm_start=warm)
@@ -214,9 +222,6 @@ def _search_and_polish(problem: Problem, options, baseline: Solution | None, arg
         if sol.is_feasible_status and (best is None or sol.objective["value"] < best.objective["value"]):
             best = sol
             best.solve["warm_start_from"] = label
-        if best is not None and (found.best is None or
-                                 best.objective["value"] <= found.best["value"] * (1 + SEARCH_ACCEPT)):
-            break
     record["starts"] = tried
     if best is not None:
         if found.best is not None:

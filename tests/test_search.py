@@ -109,3 +109,35 @@ def test_the_recursion_seeds_its_own_flight(leap):
     given = plan(leap).solution  # flight_seed_s = 0.34 in the file: an override
     g1, g2 = (tr["s"] for tr in given.transitions)
     assert abs(s1 - g1) < 0.02 and abs(s2 - g2) < 0.02  # another seed, another greedy takeoff
+
+
+#: A leap drawn by benchmarks/bench_leap_variants.py (seed 11, variant 3), rounded: without
+#: the search, the NLP says "infeasible" (IPOPT Infeasible_Problem_Detected at the flight's
+#: angle of attack), though a quarter of the screened cells hold a motion.
+NLP_ALONE_FAILS = {
+    "body.mass": 55.0881, "contacts.board.position": [0.0144, 0.4317], "contacts.board.normal_angle_deg": 22.9907,
+    "contacts.board.mu": 0.6166, "contacts.rung2.position": [0.8832, 0.2745], "contacts.rung2.mu": 0.5825,
+    "contacts.rung3.position": [0.8506, 0.5982], "contacts.rung3.mu": 0.5563, "limits.tension": [-1292.9751, 1292.9751],
+    "path.points": [[0.4591, 0.9997], [0.4141, 1.1387], [0.4526, 1.3303], [0.6391, 1.3176]],
+    "path.corner_radius": 0.0502, "search.contacts.board.position_box": [[-0.0356, 0.3317], [0.0644, 0.5317]],
+}
+
+
+def test_a_leap_the_nlp_alone_gets_wrong_is_solved_from_the_search(leap):
+    import copy
+
+    from optimizer.solvers import SOLVERS
+    from problems.schema import problem_from_dict
+
+    raw = copy.deepcopy(leap.with_overrides(NLP_ALONE_FAILS).raw)
+    raw.pop("baseline")
+    raw["phases"][1].pop("min_duration")
+    problem = problem_from_dict(raw)
+    alone = SOLVERS["nlp"][0](problem, nlp_args(no_search=True)).solution
+    assert alone.status == Status.INFEASIBLE  # the false verdict this issue is about
+    sol = SOLVERS["nlp"][0](problem, nlp_args()).solution
+    assert sol.status == Status.OPTIMAL, sol.message
+    assert sol.check().passed
+    rec = sol.solve["search"]
+    assert rec["cells_feasible"] > 0
+    assert sol.objective["value"] <= rec["best_value"] * 1.005
