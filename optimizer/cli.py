@@ -64,7 +64,10 @@ def _cmd_view(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     target = Path(args.folder)
-    page = target / "report.html" if target.is_dir() else target
+    page = target
+    if target.is_dir():  # a result folder, or a comparison's (its page is in comparison/)
+        page = next((p for p in (target / "report.html", target / "comparison" / "report.html") if p.is_file()),
+                    target / "report.html")
     if not page.is_file():
         raise McsynthError(f"view: {page} does not exist (a solve writes report.html into its folder unless "
                           f"--no-figures; `mcsynth compare` into its comparison/ folder)")

@@ -112,6 +112,11 @@ def test_view_opens_the_page_or_prints_its_path(tmp_path):
                           cwd=ROOT, env={**env, "BROWSER": f"{browser} %s"}, timeout=120)
     assert done.returncode == 0 and done.stdout.startswith("opened")
     assert opened.read_text().strip() == page.resolve().as_uri()
+    (tmp_path / "cmp" / "comparison").mkdir(parents=True)  # mcsynth compare's folder: its page is one down
+    (tmp_path / "cmp" / "comparison" / "report.html").write_text("<html></html>")
+    done = subprocess.run([sys.executable, "-m", "optimizer.cli", "view", str(tmp_path / "cmp")], capture_output=True,
+                          text=True, cwd=ROOT, env=env, timeout=120)
+    assert done.stdout.strip() == str((tmp_path / "cmp" / "comparison" / "report.html").resolve())
     done = subprocess.run([sys.executable, "-m", "optimizer.cli", "view", str(tmp_path / "nothing")],
                           capture_output=True, text=True, cwd=ROOT, env=env, timeout=120)
     assert done.returncode == 2 and done.stderr.count("\n") == 1 and "report.html" in done.stderr
