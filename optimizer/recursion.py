@@ -784,6 +784,8 @@ def _flight_curve(problem: Problem, accel, contact: Contact, seed: float, sdot_s
 
 #: Fractions of each stretch where the flight can be entered at which a seed is tried.
 SEED_FRACTIONS = (0.2, 0.5, 0.8, 0.05)
+#: Seeds tried at most (each a whole plan, a few tenths of a second).
+MAX_SEEDS = 6
 
 
 def flight_seeds(problem: Problem, step: float = 0.002) -> list[float]:
@@ -791,7 +793,8 @@ def flight_seeds(problem: Problem, step: float = 0.002) -> list[float]:
 
     The flight's contact alone can carry the CoM only on some stretches of the path (the
     band of one contact: some speed keeps every row, :func:`optimizer.search.dead_places`);
-    a seed is tried at :data:`SEED_FRACTIONS` of each stretch, the longest stretch first.
+    a seed is tried at :data:`SEED_FRACTIONS` of each stretch, the longest stretch first, at most
+    :data:`MAX_SEEDS` in all.
     """
     from optimizer.search import dead_places
 
@@ -814,7 +817,7 @@ def flight_seeds(problem: Problem, step: float = 0.002) -> list[float]:
         k = j + 1
     stretches.sort(key=lambda ab: ab[0] - ab[1])
     seeds = [float(a + f * (b - a)) for a, b in stretches for f in SEED_FRACTIONS]
-    return [v for v in seeds if s_start < v < s_end]
+    return [v for v in seeds if s_start < v < s_end][:MAX_SEEDS]
 
 
 def plan_leap(problem: Problem, epsilon: float | None = None, rule: str | None = None) -> RecursionPlan:

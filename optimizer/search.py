@@ -15,8 +15,9 @@ where along it). The search lays a grid over them:
 * each free contact at the corners and the centre of its box (the ends and the middle
   of its segment), one combination at a time (every combination for two free
   contacts), at the best cells' switch places (at every one where no cell holds);
-* a pattern search around the best cells: their neighbours at half the step, moving to
-  the best, halving the spacing where none is better, down to half the fine step.
+* a pattern search around the best cells: their neighbours at half the step (at least
+  5 mm), moving to the best, halving the spacing where none is better, down to the fine
+  step.
 
 Before any cone program, :class:`FeasibilityMap` screens out the cells that cannot hold
 whatever the motion (a one-contact phase over a place where its contact alone cannot
@@ -87,8 +88,8 @@ class SearchOptions:
     fine_step: float = 0.0025
     fine_span: float = 0.02
     nodes_per_phase: int = 30
-    refine_top: int = 3
-    placement_top: int = 5
+    refine_top: int = 2
+    placement_top: int = 3
     max_grid_cells: int = 40
     workers: int = 2
     scheduler: Any = None
@@ -637,7 +638,7 @@ def search(problem: Any, options: SearchOptions | None = None,
     starts = ranked()[:options.refine_top]
     h = max(0.5 * options.step, 0.005)
     centres = [c for c in starts]
-    while centres and h >= 0.5 * options.fine_step - 1e-12:
+    while centres and h >= options.fine_step - 1e-12:
         tasks = []
         for c in centres:
             combos = [tuple(v + h * k for v, k in zip(c["switch_s"], ks, strict=True))

@@ -69,6 +69,11 @@ SEARCH_ATTEMPT_WALL = 4.0
 SEARCH_ACCEPT = 5e-3
 
 
+#: [s] once an answer is known and this much of the solve has passed, no further start is
+#: tried (the best cell's and the recursion's always are).
+SEARCH_POLISH_BUDGET = 8.0
+
+
 def _search_options(args: argparse.Namespace):
     from optimizer.search import SearchOptions
 
@@ -208,7 +213,8 @@ def _search_and_polish(problem: Problem, options, baseline: Solution | None, arg
         if time.perf_counter() - started > options.max_wall_time:
             break
         if k >= always and best is not None and (
-                found.best is None or best.objective["value"] <= found.best["value"] * (1 + SEARCH_ACCEPT)):
+                found.best is None or best.objective["value"] <= found.best["value"] * (1 + SEARCH_ACCEPT)
+                or time.perf_counter() - started > SEARCH_POLISH_BUDGET):
             break
         try:
             sol = solve_problem(problem, capped, warm_start=warm)
