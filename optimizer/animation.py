@@ -204,6 +204,7 @@ def write_animation(path: str | Path, solution: Solution, speed: float = 1.0, fp
     import matplotlib.pyplot as plt
     from matplotlib.collections import LineCollection
     from matplotlib.patches import Circle, FancyArrowPatch, Polygon, Rectangle
+    from matplotlib.ticker import MaxNLocator
 
     from models.paths import path_from_dict
 
@@ -263,6 +264,8 @@ def write_animation(path: str | Path, solution: Solution, speed: float = 1.0, fp
     half = np.maximum(half, [half[1] * shape, half[0] / shape])
     ax.set_xlim(centre[0] - half[0], centre[0] + half[0])
     ax.set_ylim(centre[1] - half[1], centre[1] + half[1])
+    for axis in (ax.xaxis, ax.yaxis, ap.xaxis, ap.yaxis):  # few ticks: their texts are most of the static picture
+        axis.set_major_locator(MaxNLocator(5))
     ax.set_xlabel("x [m]")
     ax.set_ylabel("z [m]")
     ax.grid(alpha=0.25)
