@@ -7,18 +7,27 @@ fails exits with status 1.
 
 from __future__ import annotations
 
-import argparse
-import logging
+import os
+import signal
 import sys
-from collections.abc import Callable, Sequence
 
-from models.errors import McsynthError
+if __name__ == "__main__":  # a Ctrl-C before main() runs: one line, no traceback
+    signal.signal(signal.SIGINT, lambda *_: (sys.stderr.write("mcsynth: interrupted\n"), os._exit(130)))
+
+import argparse  # noqa: E402
+import logging  # noqa: E402
+import threading  # noqa: E402
+from collections.abc import Callable, Sequence  # noqa: E402
+
+from models.errors import McsynthError  # noqa: E402
 
 log = logging.getLogger("mcsynth")
 
 EXIT_OK = 0
 EXIT_CHECK_FAILED = 1
 EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130  # 128 + SIGINT, as a shell reports a command stopped by Ctrl-C
+EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE
 
 
 class _Parser(argparse.ArgumentParser):
@@ -277,7 +286,33 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
+    """Run one verb; returns the exit status. ``argv`` None: this process is the command."""
+    from optimizer import interrupt
+
+    in_main_thread = threading.current_thread() is threading.main_thread()
+    previous = interrupt.install() if in_main_thread else None
+    if argv is None:  # the command itself: a Ctrl-C stops it within a second or so, whatever runs
+        interrupt.start_watchdog()
+    seen = interrupt.count()
+    try:
+        return _run(list(sys.argv[1:] if argv is None else argv))
+    except SystemExit:  # argparse: usage errors and --help
+        raise
+    except KeyboardInterrupt:
+        return _interrupted(argv is None)
+    except BrokenPipeError:
+        return _broken_pipe()
+    except BaseException:
+        if interrupt.count() != seen:  # e.g. a module left half-imported by the Ctrl-C
+            return _interrupted(argv is None)
+        raise
+    finally:
+        if in_main_thread:
+            # the command itself: a second Ctrl-C while the interpreter winds down prints nothing
+            signal.signal(signal.SIGINT, signal.SIG_IGN if argv is None else previous)
+
+
+def _run(argv: list[str]) -> int:
     command = next((a for a in argv if not a.startswith("-")), None)
     parser = build_parser(command if command in COMMANDS else None)
     args = parser.parse_args(argv)
@@ -287,13 +322,36 @@ def main(argv: Sequence[str] | None = None) -> int:
         logging.getLogger("optimizer.moments").setLevel(logging.INFO)
     handler = COMMANDS[args.command][0]
     try:
-        return handler(args)
+        status = handler(args)
+        sys.stdout.flush()  # a closed pipe is seen here, not while the interpreter exits
+        return status
     except McsynthError as exc:
         print(f"mcsynth: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print("mcsynth: interrupted", file=sys.stderr)
-        return 130
+
+
+def _interrupted(command: bool) -> int:
+    """One line; the command then ends at once (what it wrote is gone, its workers stopped)."""
+    from optimizer import interrupt
+
+    interrupt.announce()
+    if command:
+        interrupt.exit_now()
+    return EXIT_INTERRUPTED
+
+
+def _broken_pipe() -> int:
+    """The reader of our output went away (``mcsynth list | head -2``): say so once, and
+    send what is left of the output nowhere, so that the interpreter's own flush at exit
+    does not fail again."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):
+        pass
+    print("mcsynth: standard output was closed before everything was printed", file=sys.stderr)
+    return EXIT_BROKEN_PIPE
 
 
 if __name__ == "__main__":

@@ -15,15 +15,18 @@ to the calling process: drawing in parallel is a saving, never a condition of th
 from __future__ import annotations
 
 import collections
+import contextlib
 import logging
 import multiprocessing
 import os
 import threading
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import TYPE_CHECKING
+
+from optimizer.interrupt import at_forced_exit, ignore_in_this_process, ignored_by_children
 
 if TYPE_CHECKING:  # the pool starts before the solver's modules are imported
     from optimizer.solution import Solution
@@ -95,32 +98,52 @@ class FigurePool:
         self._jobs: list[Future] = []
         self._queue: collections.deque = collections.deque()  # (draw arguments, Future) not yet given out
         self._busy: set = set()  # workers holding a figure
+        self._forget: Callable[[], None] = lambda: None
+        self._started: list[ProcessPoolExecutor] = []
         if workers < 1:
             return
-        if self._start_worker(workers):
-            log.info("figures drawn by %d worker process%s", workers, "" if workers == 1 else "es")
+        # The processes start here, in the calling (main) thread, with SIGINT ignored: a
+        # Ctrl-C is this process's to act on (it stops them), not theirs to print about.
+        started: list[ProcessPoolExecutor] = []
+        with ignored_by_children():
+            for _ in range(workers):
+                try:
+                    worker = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
+                                                 initializer=ignore_in_this_process)
+                    worker.submit(os.getpid)  # starts its process now; it does nothing else
+                except (OSError, RuntimeError) as exc:  # no processes here: the others (or this process) draw
+                    log.info("no further figure worker: %s", exc)
+                    break
+                started.append(worker)
+        self._workers = started
+        self._started = list(started)  # for _kill, whatever close() has taken out already
+        self._forget = at_forced_exit(self._kill) if started else (lambda: None)
+        if self._warm_next(started):
+            log.info("figures drawn by %d worker process%s", len(started), "" if len(started) == 1 else "es")
 
-    def _start_worker(self, left: int) -> bool:
-        """Start a worker importing the plotting stack; when it is done, the next one.
+    def _warm_next(self, waiting: list[ProcessPoolExecutor]) -> bool:
+        """Let the first waiting worker import the plotting stack; when it is done, the next.
 
-        The workers come up one after the other, so that on two cores the solver keeps one
+        The workers import one after the other, so that on two cores the solver keeps one
         core to itself (two workers importing at once slowed a leap's solve by a third).
         Returns whether this one started.
         """
         with self._lock:
-            if self._closed or left < 1:
+            if self._closed or not waiting:
                 return False
+            worker = waiting[0]
             try:
-                worker = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
                 warm = worker.submit(_warm)
-            except (OSError, RuntimeError) as exc:  # no processes here: the others (or this process) draw
+            except (BrokenProcessPool, RuntimeError) as exc:
                 log.info("no further figure worker: %s", exc)
+                if worker in self._workers:
+                    self._workers.remove(worker)
                 return False
-            self._workers.append(worker)
+
         def warmed(done: Future) -> None:
             if done.exception() is None:
                 self._dispatch(worker)  # figures may be waiting already
-                self._start_worker(left - 1)
+                self._warm_next(waiting[1:])
 
         warm.add_done_callback(warmed)
         return True
@@ -128,11 +151,12 @@ class FigurePool:
     def __enter__(self) -> FigurePool:
         return self
 
-    def __exit__(self, *exc_info) -> None:
-        self.close()
+    def __exit__(self, kind, value, traceback) -> None:
+        self.close(abandon=kind is not None and issubclass(kind, KeyboardInterrupt))
 
-    def close(self) -> None:
-        """Wait for the figures asked for, then stop the workers at once.
+    def close(self, abandon: bool = False) -> None:
+        """Wait for the figures asked for (not when ``abandon``: after a Ctrl-C), then stop
+        the workers at once.
 
         Nothing else runs in a worker, so one that is idle (or still importing, after a
         solve that ended early) loses nothing; stopping it instead of letting it unwind its
@@ -142,7 +166,9 @@ class FigurePool:
         with self._lock:
             self._closed = True
             workers, self._workers = self._workers, []
-        for job in self._jobs:
+        if abandon:
+            self._kill()
+        for job in [] if abandon else self._jobs:
             try:
                 job.result()
             except BaseException:  # noqa: BLE001 - reported by whoever waited for the figure
@@ -155,6 +181,15 @@ class FigurePool:
             for process in list(getattr(worker, "_processes", {}).values()):
                 process.terminate()
             worker.shutdown(wait=True, cancel_futures=True)
+        self._forget()
+
+    def _kill(self) -> None:
+        """Stop every worker at once (the process is being stopped by a Ctrl-C); the figures
+        they held fail (BrokenProcessPool) and are not drawn again."""
+        for worker in self._started:
+            for process in list((getattr(worker, "_processes", None) or {}).values()):
+                with contextlib.suppress(OSError, ValueError, AttributeError):
+                    process.kill()
 
     def _submit(self, *args) -> Future | None:
         """Queue a figure for the first worker free; None where there is no worker.

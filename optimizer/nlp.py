@@ -78,6 +78,7 @@ from models.single_contact import (
     cross_y,
     reaction_force,
 )
+from optimizer.interrupt import raised_after
 from optimizer.native_output import captured
 from optimizer.nlp_layout import (
     Layout,
@@ -108,6 +109,7 @@ from optimizer.nlp_result import (
     worst_constraints,
 )
 from optimizer.solution import Samples, Solution, Status
+from problems.schema import MAX_PHASE_DURATION_S
 
 logger = logging.getLogger(__name__)
 
@@ -123,7 +125,7 @@ OBJECTIVE_UNITS = {
 #: [s] bounds of every stage's duration: a stage may shrink to almost nothing where a
 #: free switch point wants it to, and no maneuver of this tool lasts minutes.
 DURATION_MIN = 1e-3
-DURATION_MAX = 120.0
+DURATION_MAX = MAX_PHASE_DURATION_S
 #: [s] least duration of a sliver stage (between a free switch and a corner on it,
 #: :class:`optimizer.nlp_layout.Stage`): at walking speeds a switch within a nanometre of
 #: the corner, where the phase curves cross on the corner itself (IPOPT's bound relaxation
@@ -825,7 +827,8 @@ class BuiltNlp:
             solver = self._warm_solver()
         started = time.perf_counter()
         try:
-            with captured(enabled=not self.options.verbose):
+            # IPOPT ends a Ctrl-C as NonIpopt_Exception_Thrown: raised_after stops, never a retry
+            with captured(enabled=not self.options.verbose), raised_after():
                 result = solver(**args)
         except RuntimeError as exc:
             raise SolverError(f"IPOPT could not run: {' '.join(str(exc).split())[:300]}") from exc

@@ -41,6 +41,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from models.errors import OutputError
+from optimizer import interrupt
 from optimizer.files import make_plain
 
 if TYPE_CHECKING:
@@ -228,6 +229,11 @@ def staged(directory: str | os.PathLike, verb: str) -> Iterator[Path]:
     except OSError as exc:
         _remove_empty(made)
         raise OutputError(f"cannot write {directory}: {(exc.strerror or str(exc)).lower()}") from None
+    def remove() -> None:
+        shutil.rmtree(staging, ignore_errors=True)
+        _remove_empty(made)
+
+    forget = interrupt.at_forced_exit(remove)  # a Ctrl-C the main thread is too busy to see
     try:
         make_plain(staging, folder=True)
         mark(staging, verb)
@@ -235,11 +241,13 @@ def staged(directory: str | os.PathLike, verb: str) -> Iterator[Path]:
         with _locked(target.parent):
             clean_stale(target.parent, target.name)
             _refuse_if_foreign(target)
-            _swap_into_place(staging, target)
+            with interrupt.deferred():  # never half-swapped
+                _swap_into_place(staging, target)
     except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        _remove_empty(made)
+        remove()
         raise
+    finally:
+        forget()
 
 
 def _remove_empty(folders: list[Path]) -> None:

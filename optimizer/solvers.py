@@ -126,7 +126,10 @@ def _qp(problem: Problem, args: argparse.Namespace) -> SolveOutput:
 def _nlp(problem: Problem, args: argparse.Namespace) -> SolveOutput:
     from optimizer.nlp import NlpOptions, solve_problem
     from optimizer.recursion import plan
+    from problems.schema import check_node_budget
 
+    if getattr(args, "nodes", None) is not None:
+        check_node_budget(args.nodes, len(problem.phases), "--nodes")
     options = NlpOptions.from_problem(
         problem,
         tolerance=getattr(args, "tolerance", None),

@@ -68,6 +68,18 @@ TWO_CONTACT_RULES = ("fastest", "least_effort")
 MOTION_KINDS = ("oscillation", "table")
 MOTION_KEYS_BY_KIND = {"oscillation": ("center_s", "amplitude", "period", "cycles"), "table": ("t", "s")}
 MOMENT_KINDS = ("constant", "table")
+#: [s] the longest phase the optimizer plans (its bound on a stage's duration): no maneuver
+#: mcsynth plans lasts minutes, and a floor above it could never be met.
+MAX_PHASE_DURATION_S = 120.0
+#: Collocation nodes of the NLP, over all phases: about 0.4 MiB of memory and, on a 2-core
+#: machine, tens of milliseconds of IPOPT per node (the leap at 3 x 4000 nodes peaks at
+#: 1.8 GB and takes five minutes), so 20000 nodes are some 8 GB; the trapezoidal error is
+#: already far below the check's tolerances at a few hundred.
+MAX_NODES = 20000
+#: Steps of one recursion phase curve: its arrays are allocated for the whole budget
+#: (five float arrays, 40 bytes a step: 200 MB at this bound; at the default time step
+#: of 1 ms, an hour and a half of motion).
+MAX_BASELINE_STEPS = 5_000_000
 APEX_PLACES = ("s", "x", "over_contact", "highest")
 
 # Where a file puts a place on the path by x, the contact position of a sliding
@@ -211,8 +223,8 @@ class _Num(_Spec):
 class _Int(_Spec):
     """An integer (a float such as 100.0 is refused: counts are whole)."""
 
-    def __init__(self, ge: int | None = None) -> None:
-        self.ge = ge
+    def __init__(self, ge: int | None = None, le: int | None = None, why: str = "") -> None:
+        self.ge, self.le, self.why = ge, le, why
 
     def check(self, value: Any, where: str) -> int:
         if isinstance(value, bool) or not isinstance(value, int):
@@ -220,6 +232,8 @@ class _Int(_Spec):
             raise ProblemError(where, f"must be an integer, got {shown}")
         if self.ge is not None and value < self.ge:
             raise ProblemError(where, f"must be >= {self.ge}, got {value}")
+        if self.le is not None and value > self.le:
+            raise ProblemError(where, f"must be <= {self.le}{self.why}, got {value}")
         return int(value)
 
 
@@ -580,7 +594,7 @@ _TOP = _Table(
                 "[solver]",
                 {
                     "transcription": _F(_Str(TRANSCRIPTIONS), default="trapezoidal"),
-                    "nodes_per_phase": _F(_Int(ge=2), default=100),
+                    "nodes_per_phase": _F(_Int(ge=2, le=MAX_NODES, why=" (the NLP's node budget)"), default=100),
                     "tolerance": _F(_Num(gt=0.0), default=1e-8),
                     "max_iterations": _F(_Int(ge=1), default=3000),
                     "max_wall_time": _F(_Num(gt=0.0), default=60.0),
@@ -592,7 +606,9 @@ _TOP = _Table(
                 "[baseline]",
                 {
                     "epsilon": _F(_Num(gt=0.0), default=1e-3),
-                    "max_steps": _F(_Int(ge=1), default=200000),
+                    "max_steps": _F(_Int(ge=1, le=MAX_BASELINE_STEPS, why=" (a phase curve's arrays are "
+                                                                             "allocated for them)"),
+                                    default=200000),
                     "two_contact_rule": _F(_Str(TWO_CONTACT_RULES), default="fastest"),
                     "flight_seed_s": _F(_Num(ge=0.0)),
                     "flight_speed_range": _F(_Interval(ge=0.0), default=(0.0, 4.0)),
@@ -1454,6 +1470,7 @@ def _build_phases(
     phases: list[Phase] = []
     seen: dict[str, int] = {}
     prev: float | None = None
+    start: float | None = None  # [s] under [motion]: when the phase starts (None: the motion's start)
     for i, ph in enumerate(tables):
         where = f"phases[{i}]"
         name = ph.get("name", f"phase{i}")
@@ -1470,8 +1487,35 @@ def _build_phases(
         else:
             s_end = _phase_s_end(where, ph, last, free_switch, s_range, prev)
             prev = s_end if s_end is not None else prev
-        phases.append(Phase(name, cs, s_end, t_end, None, ph.get("min_duration")))
+        floor = ph.get("min_duration")
+        if floor is not None:
+            _check_min_duration(where, floor, motion, None if motion is None else (start, t_end))
+        start = t_end
+        phases.append(Phase(name, cs, s_end, t_end, None, floor))
     return phases
+
+
+def check_node_budget(nodes_per_phase: int, n_phases: int, where: str) -> None:
+    """The NLP's size rule (:data:`MAX_NODES` over all phases); ``where`` names the setting."""
+    if nodes_per_phase * n_phases > MAX_NODES:
+        raise ProblemError(where, f"must be <= {MAX_NODES // n_phases} for {n_phases} phases (at most {MAX_NODES} "
+                                  f"collocation nodes in all, some 8 GB), got {nodes_per_phase}")
+
+
+def _check_min_duration(where: str, floor: float, motion: Motion | None,
+                        span: tuple[float | None, float | None] | None) -> None:
+    """A phase's duration floor must be one a plan can meet: below the longest phase the
+    optimizer plans (:data:`MAX_PHASE_DURATION_S`) and, under a prescribed motion, no
+    longer than the phase, whose times the motion fixes."""
+    if not floor < MAX_PHASE_DURATION_S:
+        raise ProblemError(f"{where}.min_duration", f"must be < {MAX_PHASE_DURATION_S:g} s (the longest phase "
+                                                    f"mcsynth plans), got {_show(floor)}")
+    if motion is not None and span is not None:
+        lo = motion.t_start if span[0] is None else span[0]
+        hi = motion.t_stop if span[1] is None else span[1]
+        if floor > hi - lo:
+            raise ProblemError(f"{where}.min_duration",
+                               f"must be <= the phase's duration under [motion], {_g(hi - lo)} s, got {_show(floor)}")
 
 
 def _build_apexes(
@@ -1637,6 +1681,7 @@ def problem_from_dict(d: Mapping[str, Any], source: pathlib.Path | None = None) 
         )
     moment = _build_moment(v["moment"], motion, *s_range) if "moment" in v else None
 
+    check_node_budget(v.get("solver", {}).get("nodes_per_phase", 100), len(phases), "solver.nodes_per_phase")
     problem = Problem(
         name=name,
         description=v["description"],

@@ -136,3 +136,126 @@ def test_our_own_result_folder_is_replaced(home):
     assert (home / "mine" / "solution.json").is_file()
     assert (home / "precious" / "thesis.txt").read_text() == "thesis\n"
     assert sorted(p.name for p in home.iterdir()) == ["mine", "notes.txt", "precious"]
+
+
+# --------------------------------------------------------------------------- 3. stopping
+
+
+def _interrupt(args: list[str], cwd: Path, after: str | float) -> tuple[subprocess.CompletedProcess, float, list[str]]:
+    """Start the command in its own process group (as a terminal runs it), send SIGINT to the
+    whole group (as Ctrl-C does) once stderr shows ``after`` (or after that many seconds),
+    and return the finished process, the seconds it took to stop and the stderr lines
+    written after the signal."""
+    import signal
+    import time
+
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
+    proc = subprocess.Popen([sys.executable, "-m", "optimizer.cli", *args], cwd=cwd, env=env, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    if isinstance(after, str):
+        for line in proc.stderr:
+            if after in line:
+                break
+        else:
+            raise AssertionError(f"{after!r} never appeared; exit {proc.wait()}")
+    else:
+        time.sleep(after)
+    sent = time.perf_counter()
+    os.killpg(proc.pid, signal.SIGINT)
+    out, err = proc.communicate(timeout=120)
+    stopped = time.perf_counter() - sent
+    return subprocess.CompletedProcess(proc.args, proc.returncode, out, err), stopped, err.splitlines()
+
+
+#: [s] a bound on stopping after Ctrl-C, loose enough for a loaded 2-core CI machine; the
+#: watchdog stops the process 1 s after the signal if the main thread has not
+STOP_BOUND_S = 15.0
+
+
+def test_ctrl_c_during_ipopt_stops_without_a_second_attempt(home):
+    """IPOPT ends a Ctrl-C as NonIpopt_Exception_Thrown; the solve used to run again with
+    IPOPT's defaults, write its result and exit 0."""
+    before = snapshot(home)
+    res, stopped, after = _interrupt(["-v", "solve", "stairs", "--nodes", "400", "--out", "o"], home,
+                                     after="built NLP of stairs")
+    assert res.returncode == 130, (res.returncode, res.stdout, res.stderr)
+    assert after == ["mcsynth: interrupted"], res.stderr  # no "solving again", no CasADi warning
+    assert stopped < STOP_BOUND_S
+    assert snapshot(home) == before  # nothing written, no staging folder left
+
+
+@pytest.mark.parametrize("delay", [0.15, 0.4, 1.0, 2.5])
+def test_ctrl_c_at_any_moment_is_one_line_and_writes_nothing(home, delay):
+    """Early start-up (imports), the figure workers starting, the recursion baseline, the
+    NLP's build: exit 130 (or killed by the signal before Python handles it), one line at
+    most, no traceback from this process or its workers."""
+    before = snapshot(home)
+    res, stopped, after = _interrupt(["solve", "stairs", "--nodes", "400", "--out", "o"], home, after=delay)
+    assert res.returncode in (130, -2), (res.returncode, res.stderr)
+    assert res.stderr in ("", "mcsynth: interrupted\n"), res.stderr
+    assert stopped < STOP_BOUND_S
+    assert snapshot(home) == before
+
+
+def test_ctrl_c_while_the_figures_are_drawn_leaves_no_staging_folder(home):
+    before = snapshot(home)
+    res, stopped, after = _interrupt(["-v", "solve", "leap", "--solver", "recursion", "--out", "o"], home,
+                                     after="writing o")
+    assert res.returncode in (0, 130), res.stderr  # the figures may all be done already
+    assert "Traceback" not in res.stderr
+    now = snapshot(home)
+    if res.returncode == 130:
+        assert after == ["mcsynth: interrupted"] and now == before
+    else:
+        assert sorted(set(now) - set(before))[0] == "o"
+    assert not [p for p in now if p.startswith(".")]
+
+
+# --------------------------------------------------------------------------- 3. one line, not a traceback
+
+
+@pytest.mark.parametrize("verb", [["list"], ["show", "stairs"], ["solve", "leap", "--solver", "recursion",
+                                                                 "--out", "o"]])
+def test_a_closed_output_pipe_is_one_line(home, verb):
+    """``mcsynth show stairs | head -2``: the reader goes away before the output is written."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
+    proc = subprocess.Popen([sys.executable, "-m", "optimizer.cli", *verb], cwd=home, env=env, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.close()  # as `head` does once it has its lines
+    err = proc.stderr.read()
+    proc.wait(timeout=300)
+    assert proc.returncode == 141, err
+    assert err == "mcsynth: standard output was closed before everything was printed\n", err
+
+
+@pytest.mark.parametrize("old, new, match", [
+    ("nodes_per_phase = 100", "nodes_per_phase = 100000000", "solver.nodes_per_phase must be <= 20000"),
+    ("nodes_per_phase = 100", "nodes_per_phase = 10000", "solver.nodes_per_phase must be <= 6666 for 3 phases"),
+    ("min_duration = 0.15", "min_duration = 1000", "phases[1].min_duration must be < 120 s"),
+    ("max_steps = 200000", "max_steps = 1000000000", "baseline.max_steps must be <= 5000000"),
+])
+def test_sizes_no_machine_can_hold_are_refused_by_show(home, old, new, match):
+    text = LEAP if old in LEAP else LEAP + "\n[solver]\nnodes_per_phase = 100\n"
+    assert old in text
+    (home / "big.toml").write_text(text.replace(old, new, 1))
+    refused("show", "big.toml", cwd=home, match=match)
+    refused("solve", "big.toml", "--out", "o", cwd=home, match=match)
+
+
+def test_a_floor_longer_than_a_prescribed_phase_is_refused(home):
+    swing = (ROOT / "problems" / "swing.toml").read_text()
+    first_phase = swing.index("[[phases]]")
+    text = swing[:first_phase] + swing[first_phase:].replace("[[phases]]", "[[phases]]\nmin_duration = 50", 1)
+    (home / "slow.toml").write_text(text)
+    refused("show", "slow.toml", cwd=home, match="phases[0].min_duration must be <= the phase's duration")
+
+
+def test_nodes_on_the_command_line_have_the_same_budget(home):
+    refused("solve", "leap", "--nodes", "9000", "--out", "o", cwd=home, match="--nodes must be <= 6666")
+
+
+@pytest.mark.parametrize("solvers, match", [(",", "--solvers must name at least one solver"),
+                                            ("recursion,recursion", "--solvers names a solver twice"),
+                                            ("recursion,magic", "unknown solver 'magic'")])
+def test_compare_needs_real_solvers(home, solvers, match):
+    refused("compare", "leap", "--solvers", solvers, "--out", "o", cwd=home, match=match)
