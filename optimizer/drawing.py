@@ -141,7 +141,7 @@ class FigurePool:
                 return False
 
         def warmed(done: Future) -> None:
-            if done.exception() is None:
+            if not done.cancelled() and done.exception() is None:  # cancelled: the pool closed
                 self._dispatch(worker)  # figures may be waiting already
                 self._warm_next(waiting[1:])
 
