@@ -62,6 +62,10 @@ def _cmd_check_solution(args: argparse.Namespace) -> int:
     report = solution.check(dense=args.dense)
     print(f"{solution.problem} / {solution.solver}: status {solution.status.value}")
     print(report.summary())
+    # one rule for every solver, as `solve`'s: 0 only for a motion one can use
+    if not solution.is_feasible_status:
+        print(f"not a usable motion: the {solution.solver} solver's answer is {solution.status.value}")
+        return EXIT_CHECK_FAILED
     return EXIT_OK if report.passed else EXIT_CHECK_FAILED
 
 
@@ -108,6 +112,7 @@ def _cmd_solve(args: argparse.Namespace) -> int:
         problem = load_problem(args.problem)
         solver_name = args.solver or default_solver()
         solve = get_solver(solver_name)
+        _refuse_unused_options(args, solver_name, problem)
         out = args.out or f"results/{problem.name}/{solver_name}"
         check_out(out)  # before any solving: a folder that is not ours is never replaced
         _progress(args, f"solving {problem.name} with {solver_name} ...")
@@ -127,6 +132,36 @@ def _cmd_solve(args: argparse.Namespace) -> int:
         write_result(out, solution, figures, extra_files=output.files)
     print(_summary(solution, report, out, time.perf_counter() - started))
     return EXIT_OK if solution.is_feasible_status else EXIT_CHECK_FAILED
+
+
+#: options of ``solve`` -> the solvers that read them; any other solver refuses them
+SOLVER_OPTIONS = {
+    "epsilon": ("recursion",), "rule": ("recursion",),
+    "tolerance": ("nlp",), "max_iterations": ("nlp",), "max_wall_time": ("nlp",), "nodes": ("nlp",),
+    "transcription": ("nlp",), "ipopt_log": ("nlp",), "warm_start": ("nlp",),
+    "objective": ("qp",), "grid_points": ("qp",), "switch_s": ("qp",),
+}
+
+
+def _refuse_unused_options(args: argparse.Namespace, solver: str, problem) -> None:
+    """An option the chosen solver would not read is an error, never silently ignored."""
+    from models.errors import ProblemError
+
+    for dest, readers in SOLVER_OPTIONS.items():
+        value = getattr(args, dest, None)
+        if value is None or value is False or solver in readers:
+            continue
+        flag = "--" + dest.replace("_", "-")
+        raise ProblemError(flag, f"is an option of --solver {' or '.join(readers)}; the {solver} solver does not "
+                                 "use it")
+    if args.switch_s is not None:
+        if problem.motion is not None:
+            raise ProblemError("--switch-s", f"does not apply: {problem.name} is a prescribed motion (its phases "
+                                             "end at t_end)")
+        if not problem.search.switch_points:
+            raise ProblemError("--switch-s", f"does not apply: {problem.name} fixes its switch points "
+                                             "(phases[].s_end); free them with [search] switch_points = true "
+                                             "to choose them here")
 
 
 def _progress(args: argparse.Namespace, text: str) -> None:

@@ -840,16 +840,23 @@ def tension_study(problem: Problem, tensions: Sequence[float] = (-100.0, -250.0,
         raise SolverError("tension_study needs at least one tension")
     states = motion_states(problem, epsilon)
     point_mass = without_moment(problem)
-    trace = None
+    trace, no_rule = None, None
     try:
         rule = make_rule(point_mass, states.phase_spans(len(problem.phases)), height)
         trace = moment_trace(point_mass, states, rule)
-    except SolverError:
+    except SolverError as exc:
         if source == "segments":
+            if moment_source is None:  # the default, for want of a [moment]
+                raise SolverError(f"{problem.name} has no [moment] to study, and the segment model cannot give "
+                                  f"one: {exc}; add a [moment] table (docs/PROBLEM_FORMAT.md)") from None
             raise
+        no_rule = exc
     if source == "problem":
         if problem.moment is None:
-            raise SolverError(f"{problem.name} has no [moment]: use moment_source = \"segments\"")
+            # suggest the segment model only where it has a pose rule for these contacts
+            raise SolverError(f"{problem.name} has no [moment]: " + (
+                "use --moment-source segments (the segment model's moments)" if trace is not None
+                else f"add a [moment] table (docs/PROBLEM_FORMAT.md); the segment model cannot give one: {no_rule}"))
         m = problem.moment
         if m.kind == "constant":
             moment = np.full(len(states.t), float(m.value))
@@ -1134,7 +1141,7 @@ def run(args: argparse.Namespace) -> int:
 
     for label, value in (("--epsilon", args.epsilon), ("--height", args.height), ("--tolerance", args.tolerance)):
         if value is not None and not (math.isfinite(value) and value > 0):
-            raise SolverError(f"mcsynth moments: {label} must be a finite number > 0, got {value}")
+            raise ProblemError(label, f"must be a finite number > 0, got {value}")
     problem = load_problem(args.problem)
     out = args.out or f"results/{problem.name}/moments"
     check_out(out)  # before any planning
@@ -1148,7 +1155,7 @@ def run(args: argparse.Namespace) -> int:
             study = walking_study(problem, args.height, args.tolerance, args.max_iterations, args.relaxation,
                                   args.epsilon, spin_only=True, apex_scan=apex_scan)
         except MomentConvergenceError as exc:
-            print(f"mcsynth moments: {exc}", file=sys.stderr)
+            print(f"mcsynth: {exc}", file=sys.stderr)
             return 1
         summary = study.summary()
         writers.update(walking_figures(study))

@@ -259,3 +259,59 @@ def test_nodes_on_the_command_line_have_the_same_budget(home):
                                             ("recursion,magic", "unknown solver 'magic'")])
 def test_compare_needs_real_solvers(home, solvers, match):
     refused("compare", "leap", "--solvers", solvers, "--out", "o", cwd=home, match=match)
+
+
+# --------------------------------------------------------------------------- 4. no option silently ignored
+
+ARC_LINE = (ROOT / "problems" / "arc_line.toml").read_text()
+
+
+@pytest.mark.parametrize("args, match", [
+    (["leap", "--grid-points", "500"], "--grid-points is an option of --solver qp; the nlp solver does not use it"),
+    (["leap", "--switch-s", "0.3,0.4"], "--switch-s is an option of --solver qp; the nlp solver does not use it"),
+    (["leap", "--solver", "qp", "--nodes", "50"], "--nodes is an option of --solver nlp"),
+    (["leap", "--solver", "recursion", "--tolerance", "1e-6"], "--tolerance is an option of --solver nlp"),
+    (["leap", "--solver", "qp", "--rule", "least_effort"], "--rule is an option of --solver recursion"),
+    (["leap", "--epsilon", "0.002"], "--epsilon is an option of --solver recursion"),
+    (["swing", "--solver", "qp", "--switch-s", "1.0"], "--switch-s does not apply: swing is a prescribed motion"),
+])
+def test_an_option_the_solver_does_not_read_is_refused(home, args, match):
+    refused("solve", *args, "--out", "o", cwd=home, match=match)
+
+
+def test_switch_points_fixed_by_the_file_are_not_silently_kept(home):
+    fixed = ARC_LINE.replace("switch_points = true", "switch_points = false", 1)
+    first = fixed.index("[[phases]]")
+    fixed = fixed[:first] + fixed[first:].replace("[[phases]]", "[[phases]]\ns_end = 0.5", 1)
+    (home / "fixed.toml").write_text(fixed)
+    assert cli("show", "fixed.toml", cwd=home).returncode == 0
+    refused("solve", "fixed.toml", "--solver", "qp", "--switch-s", "0.4", "--out", "o", cwd=home,
+            match="--switch-s does not apply: arc_line fixes its switch points")
+
+
+def test_moments_suggests_the_segment_model_only_where_it_works(home):
+    err = refused("moments", "swing", "--out", "o", cwd=home, match="add a [moment] table")
+    assert "--moment-source segments" not in err and 'moment_source = "segments"' not in err
+    err = refused("moments", "swing", "--moment-source", "problem", "--out", "o", cwd=home,
+                  match="swing has no [moment]: add a [moment] table")
+    assert "segments" not in err.split(";")[0]
+
+
+def test_moments_errors_have_one_prefix(home):
+    err = refused("moments", "stairs", "--epsilon", "-1", "--out", "o", cwd=home)
+    assert err == "mcsynth: error: --epsilon must be a finite number > 0, got -1.0\n"
+
+
+def test_check_solution_has_one_rule_for_every_solver(home):
+    """An infeasible answer is no motion to use: exit 1 from every solver (recursion and qp
+    used to exit 0, the NLP 1); a usable one that checks out exits 0."""
+    (home / "slip.toml").write_text(ARC_LINE.replace("mu = 0.7", "mu = 0.05"))
+    for solver in ("recursion", "qp", "nlp"):
+        solved = cli("solve", "slip.toml", "--solver", solver, "--out", solver, cwd=home)
+        assert solved.returncode == 1 and f"arc_line / {solver}: infeasible" in solved.stdout, solved.stderr
+        res = cli("check-solution", f"{solver}/solution.json", cwd=home)
+        assert res.returncode == 1, res.stdout
+        assert f"not a usable motion: the {solver} solver's answer is infeasible" in res.stdout
+        assert res.stderr == ""
+    assert cli("solve", "arc_line", "--solver", "recursion", "--out", "good", cwd=home).returncode == 0
+    assert cli("check-solution", "good/solution.json", cwd=home).returncode == 0
