@@ -2,7 +2,9 @@
 
 Every verb here works end to end; bad input reaches the user as one line on
 stderr with exit status 2 and no traceback; a solution whose physics check
-fails exits with status 1.
+fails, or that is no usable motion (infeasible, failed), exits with status 1.
+A Ctrl-C stops any verb within about a second, with one line and status 130
+(optimizer/interrupt.py); a closed output pipe is one line and status 141.
 """
 
 from __future__ import annotations
@@ -211,7 +213,8 @@ def _summary(solution, report, out: str, wall: float) -> str:
 COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], int], str]] = {
     "list": (_cmd_list, "list the shipped problems, one line each"),
     "show": (_cmd_show, "validate a problem and describe it"),
-    "check-solution": (_cmd_check_solution, "recompute every physics invariant of a solution.json"),
+    "check-solution": (_cmd_check_solution, "recompute every physics invariant of a solution.json (exit 0: a "
+                                            "feasible or optimal motion that checks out)"),
     "view": (_cmd_view, "open a result folder's report.html in the default browser (or print its path)"),
     "solve": (_cmd_solve, "solve a problem and write solution.json and figures"),
     "moments": (lambda args: _module_verb("optimizer.moments", args),

@@ -320,7 +320,7 @@ def _moment_on_s(problem: Any, s: np.ndarray) -> np.ndarray:
     if mo.over != "s":
         raise SolverError(
             "the fixed-geometry layer takes a moment given over s only (moment.over = \"t\" needs the NLP, "
-            "SPEC section 8)"
+            "docs/physics.md)"
         )
     return np.asarray(mo.value_at(s), dtype=float)
 

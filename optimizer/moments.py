@@ -952,7 +952,7 @@ def walking_figures(study: WalkingStudy) -> dict[str, Callable[[Path], None]]:
         ax.grid(alpha=0.3)
 
     def moment_panel(ax) -> None:
-        ax.plot(tr.states.t, tr.moment, label="m_y, full form (SPEC 10.7)")
+        ax.plot(tr.states.t, tr.moment, label="m_y, full form (orbital terms kept)")
         ax.plot(tr.states.t, tr.spin, "--", label="spin part only (Eq. A.1)")
         ax.set_xlabel("time t [s]")
         ax.set_ylabel("moment about the CoM m_y [N m]")

@@ -948,7 +948,7 @@ def build_nlp(problem, options: NlpOptions | None = None, *, guide=None) -> Buil
     path = problem.path
     if isinstance(path, Polyline) and path.corners() and path.corner_rule is None:
         raise SolverError(
-            "path.corner_rule is required: a polyline with corners needs a corner rule (SPEC section 10.3); "
+            "path.corner_rule is required: a polyline with corners needs a corner rule (docs/physics.md, corners); "
             'or use kind = "rounded" with a corner_radius'
         )
     if problem.motion is not None:

@@ -269,10 +269,10 @@ def _search_and_polish(problem: Problem, options, baseline: Solution | None, arg
 
 #: name -> (function, one line of help); filled at import, in order of preference
 SOLVERS: dict[str, tuple[SolverFunction, str]] = {
-    "nlp": (_nlp, "the multi-phase direct-collocation NLP in CasADi + IPOPT (SPEC section 9)"),
-    "recursion": (_recursion, "the thesis's phase-curve recursion baseline (SPEC section 5)"),
+    "nlp": (_nlp, "the multi-phase direct-collocation NLP in CasADi + IPOPT (docs/physics.md)"),
+    "recursion": (_recursion, "the thesis's phase-curve recursion baseline (docs/physics.md)"),
     "qp": (_qp, "the fixed-geometry LP / cone program (exact effort and time) with the feasible band "
-                "(SPEC section 8)"),
+                "(docs/physics.md)"),
 }
 
 

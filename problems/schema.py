@@ -476,7 +476,7 @@ class _PathTable(_Spec):
                         f"{where}.corner_rule",
                         f'is required for a polyline with corners (the first at vertex {corners[0].index}, '
                         f"s = {corners[0].s:.4g} m): every solver refuses a sharp corner without a rule; give one "
-                        f"of {', '.join(CORNER_RULES)} (SPEC section 10.3), "
+                        f"of {', '.join(CORNER_RULES)} (docs/physics.md, corners), "
                         'or use kind = "rounded" with a corner_radius',
                     )
         return dict(value)
