@@ -45,6 +45,7 @@ _callbacks: list[Callable[[], object]] = []
 _said = threading.Lock()
 _announced = False
 _real_stderr = None  # sys.stderr while raised_after() holds back what is written there
+_stderr_fd: int | None = None  # a copy of descriptor 2 as the command started
 
 
 def _on_sigint(signum, frame) -> None:
@@ -137,6 +138,12 @@ def announce() -> bool:
         if _announced:
             return False
         _announced = True
+    if _stderr_fd is not None:  # the terminal, even while native output is being captured
+        with contextlib.suppress(Exception):
+            (_real_stderr or sys.stderr).flush()
+        with contextlib.suppress(OSError):
+            os.write(_stderr_fd, (MESSAGE + "\n").encode())
+            return True
     print(MESSAGE, file=_real_stderr or sys.stderr, flush=True)
     return True
 
@@ -158,6 +165,9 @@ def start_watchdog(grace: float = GRACE_S) -> bool:
     it runs."""
     if not _main_thread() or not hasattr(signal, "set_wakeup_fd"):
         return False
+    global _stderr_fd
+    with contextlib.suppress(OSError):
+        _stderr_fd = os.dup(2)  # descriptor 2 may point elsewhere when the watchdog speaks
     read, write = os.pipe()
     os.set_blocking(write, False)
     try:

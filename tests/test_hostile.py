@@ -179,7 +179,9 @@ def test_ctrl_c_during_ipopt_stops_without_a_second_attempt(home):
     res, stopped, after = _interrupt(["-v", "solve", "stairs", "--nodes", "400", "--out", "o"], home,
                                      after="built NLP of stairs")
     assert res.returncode == 130, (res.returncode, res.stdout, res.stderr)
-    assert after == ["mcsynth: interrupted"], res.stderr  # no "solving again", no CasADi warning
+    assert after[-1:] == ["mcsynth: interrupted"], res.stderr
+    # -v logs what IPOPT printed, but no second attempt and no CasADi warning about the Ctrl-C
+    assert not [line for line in after if "again" in line or "KeyboardInterrupt" in line], res.stderr
     assert stopped < STOP_BOUND_S
     assert snapshot(home) == before  # nothing written, no staging folder left
 
