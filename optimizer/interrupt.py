@@ -105,7 +105,9 @@ def raised_after() -> Iterator[None]:
 def ignored_by_children() -> Iterator[None]:
     """Start processes in this block with SIGINT ignored (main thread only; elsewhere a
     no-op). A Ctrl-C during the block is held back (blocked, so not discarded) and acted
-    on when it ends."""
+    on when it ends, provided no other thread takes it meanwhile: the command starts its
+    figure workers first thing, when its only other thread is the watchdog (which blocks
+    SIGINT)."""
     if not _main_thread():
         yield
         return

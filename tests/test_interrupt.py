@@ -51,14 +51,30 @@ def test_an_error_made_of_the_ctrl_c_becomes_the_ctrl_c():
         wrapping_solver()
 
 
-def test_children_started_in_the_window_ignore_ctrl_c_and_the_parent_still_gets_it():
-    import subprocess
+_WINDOW = """
+import os, signal, subprocess, sys
+from optimizer import interrupt
+code = "import signal; print(signal.getsignal(signal.SIGINT) == signal.SIG_IGN)"
+try:
+    with interrupt.ignored_by_children():
+        child = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+        os.kill(os.getpid(), signal.SIGINT)
+    for _ in range(10**6):
+        pass
+    print("lost")
+except KeyboardInterrupt:
+    print("delivered")
+print(child.communicate(timeout=60)[0].strip())
+"""
 
-    with pytest.raises(KeyboardInterrupt):  # held back during the window, delivered after it
-        with interrupt.ignored_by_children():
-            code = "import signal; print(signal.getsignal(signal.SIGINT) == signal.SIG_IGN)"
-            child = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
-            os.kill(os.getpid(), signal.SIGINT)
-        for _ in range(10**6):
-            pass
-    assert child.communicate(timeout=60)[0].strip() == "True"
+
+def test_children_started_in_the_window_ignore_ctrl_c_and_the_parent_still_gets_it():
+    """In a process whose only thread is the main one (the command as its figure workers
+    start; in a process with other threads a Ctrl-C in the window may be lost to them)."""
+    import subprocess
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    done = subprocess.run([sys.executable, "-c", _WINDOW], capture_output=True, text=True, timeout=120,
+                          env={**os.environ, "PYTHONPATH": str(root)})
+    assert done.stdout.split() == ["delivered", "True"], done.stderr
