@@ -261,20 +261,29 @@ def _markdown_table_html(text: str) -> str:
 MAX_SWEEP_CELLS = 40_000
 
 
-def sweep_data(cells: dict[str, np.ndarray], params: Sequence[str], units: dict[str, str]) -> dict[str, Any]:
+def sweep_stride(n_values: int, n_tension: int) -> int:
+    """Every how many values of each axis the page keeps, so that the grid fits :data:`MAX_SWEEP_CELLS`."""
+    stride = 1
+    while -(-n_values // stride) * -(-n_tension // stride) > MAX_SWEEP_CELLS:
+        stride += 1
+    return stride
+
+
+def sweep_data(cells: dict[str, np.ndarray], params: Sequence[str], units: dict[str, str],
+               thinned: tuple[int, int] | None = None) -> dict[str, Any]:
     """A sweep's cells as the page draws them: margin, binding and status over (tension) or
     (first swept field, tension), the best cell over any further fields.
 
     cells: the exported table, a numpy array per column (:func:`optimizer.sweep_store.read_cells`).
     params: the swept fields, in order. units: column name -> unit.
+    thinned: (stride, cells of the whole sweep) where ``cells`` holds only the cells on every
+        stride-th value of each axis already (a large sweep, read a batch at a time).
     """
     tension = np.unique(cells["tension"])
     field = params[0] if params else None
     values = np.unique(cells[field]) if field else np.zeros(1)
     # thin each axis alike until the grid fits
-    stride = 1
-    while (len(values[::stride]) * len(tension[::stride])) > MAX_SWEEP_CELLS:
-        stride += 1
+    stride = sweep_stride(len(values), len(tension)) if thinned is None else 1
     tension, values = tension[::stride], values[::stride]
     ti = np.searchsorted(tension, cells["tension"])
     pi = np.searchsorted(values, cells[field]) if field else np.zeros(len(ti), int)
@@ -300,22 +309,25 @@ def sweep_data(cells: dict[str, np.ndarray], params: Sequence[str], units: dict[
         "tension": _round(tension), "field": field, "values": _round(values) if field else None,
         "units": {"tension": units.get("tension", "N"), **({field: units.get(field, "")} if field else {})},
         "margin": _round(grid), "feasible": feasible.astype(int).tolist(), "binding": binding.tolist(),
-        "status": status.tolist(), "labels": list(labels), "stride": stride, "cells": int(len(margin)),
+        "status": status.tolist(), "labels": list(labels), "stride": stride if thinned is None else thinned[0],
+        "cells": int(len(margin)) if thinned is None else int(thinned[1]),
         "others": list(params[1:]),
     }
 
 
 def sweep_page(problem: str, params: Sequence[str], units: dict[str, str], cells: dict[str, np.ndarray],
-               files: Sequence[str] = ()) -> str:
+               files: Sequence[str] = (), thinned: tuple[int, int, int] | None = None) -> str:
     """The ``report.html`` of a sweep folder: the feasibility map (margin over tension, and the
     first swept field), each cell's margin, binding constraint and status on hover.
 
-    cells: the exported table (:func:`sweep_data`); files: the folder's files, linked."""
-    data = sweep_data(cells, params, units)
+    cells: the exported table (:func:`sweep_data`); files: the folder's files, linked;
+    thinned: (stride, cells, feasible cells) of the whole sweep where ``cells`` is thinned already."""
+    data = sweep_data(cells, params, units, None if thinned is None else thinned[:2])
     payload = json.dumps(data, separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
     feasible = sum(map(sum, data["feasible"]))
     shown = len(data["tension"]) * (len(data["values"]) if data["values"] else 1)
-    notes = [f"{data['cells']} cells, {int(np.sum(cells['feasible']))} feasible"]
+    total_feasible = int(np.sum(cells["feasible"])) if thinned is None else thinned[2]
+    notes = [f"{data['cells']} cells, {total_feasible} feasible"]
     if data["stride"] > 1:
         notes.append(f"drawn on every {data['stride']}th value of each axis ({shown} cells, {feasible} feasible)")
     if data["others"]:

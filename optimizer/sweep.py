@@ -140,10 +140,14 @@ class Axis:
         return self.window(0, self.size)
 
     def window(self, start: int, stop: int) -> np.ndarray:
-        """Values ``start`` to ``stop - 1``: lo + i step, each the double nearest its decimal
+        """Values ``start`` to ``stop - 1`` (see :meth:`take`)."""
+        return self.take(np.arange(start, min(stop, self.size), dtype=np.int64))
+
+    def take(self, i: np.ndarray) -> np.ndarray:
+        """The values of indices ``i``: lo + i step, each the double nearest its decimal
         value where lo and step have at most 12 significant digits (0.1:0.3:0.1 gives 0.1,
         0.2 and 0.3 as typed), so that two sweeps name a value by the same double."""
-        i = np.arange(start, min(stop, self.size), dtype=np.int64)
+        i = np.asarray(i, dtype=np.int64)
         for d in range(13):
             scale = 10.0**d
             a, b = round(self.lo * scale), round(self.step * scale)
@@ -730,7 +734,7 @@ def run_sweep(
                 bar.close()
             summary, files = _export(out, problem, spec, store, base, formats, plots)
             if plots:
-                files.append(_page(out, problem, spec, files))
+                files.append(_page(out, problem, spec, files, summary.feasible))
         finally:
             store.close()
     finally:
@@ -890,17 +894,29 @@ def _export(out: pathlib.Path, problem: Any, spec: SweepSpec, store: CellStore, 
     return summary, files
 
 
-def _page(out: pathlib.Path, problem: Any, spec: SweepSpec, files: Sequence[pathlib.Path]) -> pathlib.Path:
+def _page(out: pathlib.Path, problem: Any, spec: SweepSpec, files: Sequence[pathlib.Path],
+          feasible: int) -> pathlib.Path:
     """``report.html``: the feasibility map from the exported table, each cell's margin and
     binding constraint on hover (:func:`optimizer.page.write_sweep_page`)."""
-    from optimizer.page import sweep_page
+    from optimizer.page import sweep_page, sweep_stride
     from optimizer.sweep_figures import write_text
+    from optimizer.sweep_store import iter_cells
 
     names = [a.name for a in spec.params]
     units = {**{n: unit_of(n) for n in names}, "tension": "-" if spec.profile else "N"}
-    cells = read_cells(out, columns=[*names, "tension", "feasible", "margin_N", "binding", "status"])
+    # only the cells the page draws are read into memory (a batch at a time): every stride-th
+    # value of the tension and of the first field
+    ta = spec.tension
+    first = spec.params[0] if spec.params else None
+    stride = sweep_stride(first.size if first else 1, ta.size)
+    keep_t = ta.take(np.arange(0, ta.size, stride))
+    keep_p = first.take(np.arange(0, first.size, stride)) if first else None
+    where = {"tension": keep_t, **({first.name: keep_p} if first is not None else {})}
+    parts = list(iter_cells(out, 1 << 18, [*names, "tension", "feasible", "margin_N", "binding", "status"], where))
+    cells = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]} if parts else {}
     path = out / "report.html"
-    write_text(path, sweep_page(problem.name, names, units, cells, [p.name for p in files] + [MANIFEST]))
+    write_text(path, sweep_page(problem.name, names, units, cells, [p.name for p in files] + [MANIFEST],
+                                thinned=(stride, spec.tension.size * math.prod(a.size for a in spec.params), feasible)))
     return path
 
 

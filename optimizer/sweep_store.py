@@ -431,14 +431,15 @@ def read_manifest(folder: str | os.PathLike) -> dict[str, Any]:
         raise SolverError(f"{path} cannot be read as a sweep manifest: {exc}") from None
 
 
-def iter_cells(folder: str | os.PathLike, batch_rows: int = 1 << 16,
-               columns: Sequence[str] | None = None) -> Iterator[dict[str, np.ndarray]]:
+def iter_cells(folder: str | os.PathLike, batch_rows: int = 1 << 16, columns: Sequence[str] | None = None,
+               where: dict[str, np.ndarray] | None = None) -> Iterator[dict[str, np.ndarray]]:
     """The cells of a sweep folder in sweep order, ``batch_rows`` at a time.
 
     Reads the table the sweep exported (``cells.parquet``, else ``cells.csv``, else
     ``cells.json``). Each batch maps a column name (swept parameters, then
     :data:`CELL_COLUMNS`) to a numpy array: floats as float64, ``feasible`` as bool,
-    text columns as object arrays of str.
+    text columns as object arrays of str. ``where``: column name -> values; only the rows
+    whose value in each such column is one of them (filtered before any text is decoded).
     """
     folder = pathlib.Path(folder)
     pa = _arrow()
@@ -459,8 +460,11 @@ def iter_cells(folder: str | os.PathLike, batch_rows: int = 1 << 16,
         doc = json.loads((folder / FORMAT_FILES["json"]).read_text())
         names = list(columns) if columns else doc["columns"]
         rows = doc["cells"]
+        sets = {name: set(np.asarray(values, float).tolist()) for name, values in (where or {}).items()}
         for i in range(0, len(rows), batch_rows):
             part = rows[i : i + batch_rows]
+            for name, values in sets.items():
+                part = [r for r in part if r[name] in values]
             out = {}
             for name in names:
                 values = [r[name] for r in part]
@@ -474,7 +478,12 @@ def iter_cells(folder: str | os.PathLike, batch_rows: int = 1 << 16,
         return
     else:
         raise SolverError(f"{folder} holds no sweep table (cells.parquet, cells.csv or cells.json)")
+    import pyarrow.compute as pc
+
+    tests = {name: pa.array(np.asarray(values, float)) for name, values in (where or {}).items()}
     for batch in batches:
+        for name, value_set in tests.items():
+            batch = batch.filter(pc.is_in(batch.column(name), value_set=value_set))
         out = {}
         for name in batch.schema.names:
             col = batch.column(name)

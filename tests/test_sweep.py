@@ -457,3 +457,27 @@ def test_a_million_cells_survive_a_killed_pool_worker(swing, tmp_path, monkeypat
     assert pooled.total == pooled.computed == 1_000_000 == stored(tmp_path / "pool")
     serial = run_sweep(swing, spec, tmp_path / "serial", progress=False, plots=False, formats=["parquet"])
     assert_same_cells(pooled, serial)
+
+
+def test_the_sweep_page_reads_only_the_cells_it_draws(swing, tmp_path):
+    """Above the page's cell limit the sweep hands it every stride-th value of each axis,
+    filtered while the table is read: the page's data are those of the whole table, thinned."""
+    import re as regex
+
+    from optimizer.page import MAX_SWEEP_CELLS, sweep_data, sweep_stride
+    from optimizer.sweep_store import read_cells
+
+    spec = SweepSpec(Axis("tension", 0.0, 1000.0, 0.5), (Axis("contacts.board.mu", 0.5, 0.9, 0.02),), samples=101)
+    res = run_sweep(swing, spec, tmp_path, progress=False, formats=["parquet"])
+    assert res.total == 2001 * 21 > MAX_SWEEP_CELLS
+    stride = sweep_stride(21, 2001)
+    assert stride == 2
+    page = (tmp_path / "report.html").read_text()
+    data = json.loads(regex.search(r'<script type="application/json" id="sweep-data">(.*?)</script>', page,
+                                   regex.S).group(1).replace("<\\/", "</"))
+    names = ["contacts.board.mu", "tension", "feasible", "margin_N", "binding", "status"]
+    whole = sweep_data(read_cells(tmp_path, columns=names), ["contacts.board.mu"],
+                       {"tension": "N", "contacts.board.mu": "-"})
+    assert data == whole
+    assert data["cells"] == res.total and data["stride"] == 2 and len(data["tension"]) == 1001
+    assert f"{res.total} cells, {res.feasible} feasible" in page
