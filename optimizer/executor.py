@@ -26,13 +26,13 @@ import concurrent.futures as cf
 import contextlib
 import logging
 import multiprocessing
-import signal
 import time
 from collections import deque
 from collections.abc import Callable, Hashable, Iterable
 from typing import Any
 
 from models.errors import McsynthError, ProblemError, SolverError
+from optimizer.interrupt import ignore_in_this_process
 
 logger = logging.getLogger(__name__)
 
@@ -106,13 +106,9 @@ def _pool(workers: int) -> cf.ProcessPoolExecutor:
     methods = multiprocessing.get_all_start_methods()
     # fork starts a worker in milliseconds with every module already imported.
     ctx = multiprocessing.get_context("fork" if "fork" in methods else None)
-    return cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_ignores_ctrl_c)
-
-
-def _worker_ignores_ctrl_c() -> None:
-    """Ctrl-C reaches every process of the terminal's group: the driver stops the pool, so a
-    worker neither stops half-way on its own nor prints a traceback."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # Ctrl-C reaches every process of the terminal's group: the driver stops the pool, so a
+    # worker neither stops half-way on its own nor prints a traceback
+    return cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=ignore_in_this_process)
 
 
 def _run_pool(tasks: Iterable[Any], evaluate, on_result, workers: int) -> None:
