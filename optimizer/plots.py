@@ -243,11 +243,11 @@ def search_map(path: Path, sol: Solution) -> None:
         axes[0].set_xlim(*span)
         axes[0].set_ylim(*span)
         axes[0].set_title("every switch place (s1 < s2)", fontsize=10)
-        if ok.any():
-            pad = 0.005
-            axes[1].set_xlim(sw[ok, 0].min() - pad, sw[ok, 0].max() + pad)
-            axes[1].set_ylim(sw[ok, 1].min() - pad, sw[ok, 1].max() + pad)
-        axes[1].set_title("the feasible cells", fontsize=10)
+        if found.get("best_cell"):
+            b1, b2 = found["best_cell"]["switch_s"]
+            axes[1].set_xlim(b1 - 0.03, b1 + 0.03)
+            axes[1].set_ylim(b2 - 0.03, b2 + 0.03)
+        axes[1].set_title("within 3 cm of the best cell", fontsize=10)
         axes[1].legend(fontsize=8, loc="best")
         fig.colorbar(sc, ax=axes, label=f"{found.get('objective', 'objective')} of the cell [{unit}]")
         fig.suptitle(title, fontsize=11)

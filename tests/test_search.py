@@ -66,7 +66,9 @@ def nlp_args(**kw):
     return argparse.Namespace(**{"warm_start": None, "no_search": False, "scheduler": None, **kw})
 
 
-def test_solve_polishes_the_best_cell_and_records_the_search(leap):
+def test_solve_polishes_the_best_cell_and_records_the_search(leap, tmp_path):
+    from optimizer.drawing import figure_names
+    from optimizer.plots import search_map
     from optimizer.solvers import SOLVERS
 
     sol = SOLVERS["nlp"][0](leap, nlp_args()).solution
@@ -79,6 +81,11 @@ def test_solve_polishes_the_best_cell_and_records_the_search(leap):
     assert sol.objective["value"] <= rec["best_value"] * 1.005
     assert rec["nlp_improvement"] == pytest.approx(1 - sol.objective["value"] / rec["best_value"])
     assert sol.objective["value"] == pytest.approx(381914.0, rel=2e-3)  # benchmarks/README.md
+    # the heat map of the cells is one of the solve's figures, and is written
+    assert "search.png" in figure_names(sol)
+    search_map(tmp_path / "search.png", sol)
+    assert (tmp_path / "search.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "search.png" not in figure_names(SOLVERS["nlp"][0](leap, nlp_args(no_search=True)).solution)
 
 
 def test_a_slippery_board_is_infeasible_and_names_the_board(leap):
