@@ -148,3 +148,17 @@ def test_a_leap_the_nlp_alone_gets_wrong_is_solved_from_the_search(leap):
     rec = sol.solve["search"]
     assert rec["cells_feasible"] > 0
     assert sol.objective["value"] <= rec["best_value"] * 1.005
+
+
+def test_the_search_on_a_dask_cluster_and_a_pool_gives_the_cells_of_this_process(leap, found):
+    distributed = pytest.importorskip("distributed")
+
+    def cells(result):
+        return {c["key"]: (c["status"], None if c["value"] is None else round(c["value"], 3)) for c in result.cells}
+
+    pooled = search(leap, SearchOptions(workers=2))
+    assert cells(pooled) == cells(found)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        on_dask = search(leap, SearchOptions(scheduler=client))
+    assert cells(on_dask) == cells(found)
