@@ -142,6 +142,7 @@ SOLVER_OPTIONS = {
     "tolerance": ("nlp",), "max_iterations": ("nlp",), "max_wall_time": ("nlp",), "nodes": ("nlp",),
     "transcription": ("nlp",), "ipopt_log": ("nlp",), "warm_start": ("nlp",),
     "objective": ("qp",), "grid_points": ("qp",), "switch_s": ("qp",),
+    "scheduler": ("nlp", "qp"), "no_search": ("nlp", "qp"),
 }
 
 
