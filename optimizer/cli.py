@@ -115,7 +115,7 @@ def _cmd_solve(args: argparse.Namespace) -> int:
         solver_name = args.solver or default_solver()
         solve = get_solver(solver_name)
         _refuse_unused_options(args, solver_name, problem)
-        out = args.out or f"results/{problem.name}/{solver_name}"
+        out = args.out if args.out is not None else f"results/{problem.name}/{solver_name}"
         check_out(out)  # before any solving: a folder that is not ours is never replaced
         _progress(args, f"solving {problem.name} with {solver_name} ...")
         output = solve(problem, args)

@@ -153,7 +153,7 @@ def run(args: argparse.Namespace) -> int:
             raise ProblemError("--solvers", f"names a solver twice, got {args.solvers!r}")
     else:
         solvers = ["recursion", "nlp" if "nlp" in SOLVERS else "qp"]
-    out = Path(args.out or f"results/{problem.name}/compare")
+    out = Path(args.out) if args.out is not None else Path(f"results/{problem.name}/compare")
     check_out(out)  # before any solving
     rows = compare(problem, solvers, out, args)
     print(markdown(problem, rows).rstrip())

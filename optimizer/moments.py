@@ -1143,7 +1143,7 @@ def run(args: argparse.Namespace) -> int:
         if value is not None and not (math.isfinite(value) and value > 0):
             raise ProblemError(label, f"must be a finite number > 0, got {value}")
     problem = load_problem(args.problem)
-    out = args.out or f"results/{problem.name}/moments"
+    out = args.out if args.out is not None else f"results/{problem.name}/moments"
     check_out(out)  # before any planning
     kind = planner_kind(problem)
     writers: dict[str, Callable[[Path], None]] = {}

@@ -1031,7 +1031,7 @@ def run(args: argparse.Namespace) -> int:
     formats = [f.strip() for f in args.format.split(",") if f.strip()]
     if not formats:
         raise ProblemError("--format", f"names no format, got {args.format!r}")
-    out = pathlib.Path(args.out) if args.out else pathlib.Path("results") / problem.name / "sweep"
+    out = pathlib.Path(args.out) if args.out is not None else pathlib.Path("results") / problem.name / "sweep"
     check_out(out)  # before any cell: a folder that is not ours is never written into
     res = run_sweep(problem, spec, out, workers=workers, scheduler=args.scheduler, progress=not args.no_progress,
                     formats=formats, timeout=timeout)

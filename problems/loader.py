@@ -74,7 +74,9 @@ def find_problem(name: str | os.PathLike) -> pathlib.Path:
     if p.is_file():
         return p
     if _looks_like_path(text) or isinstance(name, os.PathLike):
-        raise ProblemError(text, "does not exist")
+        if p.is_dir():
+            raise ProblemError(text, "is a folder, not a TOML file")
+        raise ProblemError(text, "is not a regular file" if p.exists() else "does not exist")
     candidate = SHIPPED_DIR / f"{text}.toml"
     if candidate.is_file():
         return candidate

@@ -317,3 +317,24 @@ def test_check_solution_has_one_rule_for_every_solver(home):
         assert res.stderr == ""
     assert cli("solve", "arc_line", "--solver", "recursion", "--out", "good", cwd=home).returncode == 0
     assert cli("check-solution", "good/solution.json", cwd=home).returncode == 0
+
+
+# --------------------------------------------------------------------------- more hostile input
+
+
+@pytest.mark.parametrize("verb", [["solve", "leap", "--solver", "recursion"], ["compare", "leap"],
+                                  ["moments", "stairs"], ["sweep", "swing", "--tension", "400:500:50"]])
+def test_an_empty_out_is_refused_not_taken_for_the_default(home, verb):
+    """``--out ""`` (an unset shell variable) used to write the default results/ folder."""
+    refused(*verb, "--out", "", cwd=home, match="--out")
+
+
+@pytest.mark.parametrize("target, match", [("/dev/null", "is not a regular file"), ("precious/", "is a folder"),
+                                           ("nothing/here.toml", "does not exist")])
+def test_a_problem_path_that_is_no_file_is_named_for_what_it_is(home, target, match):
+    refused("show", target, cwd=home, match=match)
+
+
+@pytest.mark.parametrize("target", ["precious", "notes.txt", "/dev/null"])
+def test_check_solution_of_something_else_is_one_line(home, target):
+    refused("check-solution", target, cwd=home)
