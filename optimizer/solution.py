@@ -121,6 +121,10 @@ def _jsonable(obj: Any, where: str, strict: bool = True) -> Any:
             raise _format_error(where or "solution", f"is {v}; JSON has no infinity (use null or a bound)")
         return v
     if isinstance(obj, np.ndarray):
+        if obj.dtype.kind in "iub" or (obj.dtype.kind == "f" and np.isfinite(obj).all()):
+            return obj.tolist()  # already plain ints, bools and finite floats: nothing to convert
+        if obj.dtype.kind == "f" and obj.ndim == 1 and not np.isinf(obj).any():
+            return [None if v != v else v for v in obj.tolist()]  # NaN (v != v) becomes None
         return [_jsonable(v, f"{where}[{i}]", strict) for i, v in enumerate(obj.tolist())]
     if isinstance(obj, Mapping):
         out: dict[str, Any] = {}
@@ -136,8 +140,9 @@ def _jsonable(obj: Any, where: str, strict: bool = True) -> Any:
     raise _format_error(where or "solution", f"holds a {type(obj).__name__}, which has no JSON form")
 
 
-def _is_scalar(v: Any) -> bool:
-    return not isinstance(v, (dict, list))
+def _flat(items: Any) -> bool:
+    """True where none of ``items`` is a dict or a list (checked once per type, not per item)."""
+    return not any(issubclass(kind, (dict, list)) for kind in set(map(type, items)))
 
 
 def _dumps(obj: Any, level: int = 0) -> str:
@@ -150,14 +155,17 @@ def _dumps(obj: Any, level: int = 0) -> str:
     if isinstance(obj, dict):
         if not obj:
             return "{}"
-        if all(_is_scalar(v) for v in obj.values()):
+        if _flat(obj.values()):
             flat = json.dumps(obj, allow_nan=False)
             if len(flat) <= 100:
                 return flat
         items = [f"{inner}{json.dumps(k)}: {_dumps(v, level + 1)}" for k, v in obj.items()]
         return "{\n" + ",\n".join(items) + "\n" + pad + "}"
     if isinstance(obj, list):
-        if all(_is_scalar(v) or (isinstance(v, list) and all(_is_scalar(w) for w in v)) for v in obj):
+        kinds = set(map(type, obj))
+        if not any(issubclass(kind, dict) for kind in kinds) and (
+                not any(issubclass(kind, list) for kind in kinds)
+                or all(_flat(v) for v in obj if isinstance(v, list))):
             return json.dumps(obj, allow_nan=False)
         items = [f"{inner}{_dumps(v, level + 1)}" for v in obj]
         return "[\n" + ",\n".join(items) + "\n" + pad + "]"
