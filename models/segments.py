@@ -118,7 +118,11 @@ LENGTH_FRACTION: dict[str, float] = {
 def direction(theta: Any) -> np.ndarray:
     """Unit axis ``(cos theta, -sin theta)`` of segments at angle theta [rad], shape (..., 2)."""
     th = np.asarray(theta, dtype=float)
-    return np.stack([np.cos(th), -np.sin(th)], axis=-1)
+    out = np.empty(th.shape + (2,))
+    np.cos(th, out=out[..., 0])
+    np.sin(th, out=out[..., 1])
+    np.negative(out[..., 1], out=out[..., 1])
+    return out
 
 
 def angle_of(vector: Any) -> np.ndarray:
@@ -301,7 +305,11 @@ class SegmentChain:
     def com_offset(self, theta: Any) -> np.ndarray:
         """Whole-body CoM minus the root point [m], (N, 2) (or (2,)), for angles [rad]."""
         th, single = self._angles(theta)
-        return self._out(np.einsum("j,njk->nk", self._mean, direction(th)), single)
+        return self._out(self._com_offset(th), single)
+
+    def _com_offset(self, th: np.ndarray) -> np.ndarray:
+        """:meth:`com_offset` of checked angles (N, S): ``sum_j mean_j (cos theta_j, -sin theta_j)``."""
+        return np.einsum("j,njk->nk", self._mean, direction(th))
 
     def com(self, theta: Any, root: Any = (0.0, 0.0)) -> np.ndarray:
         """Whole-body CoM [m], ``sum m_i r_i / M``, (N, 2) (or (2,))."""
@@ -541,7 +549,7 @@ def two_link(base: Any, target: Any, upper: float, lower: float, bend: float) ->
         raise McsynthError(f"two_link: target on the limb's base at sample {k}")
     span = limb_span(dist, upper + lower)
     span = np.maximum(span, abs(upper - lower) + 1e-6 * (upper + lower))
-    psi = angle_of(v)
+    psi = np.arctan2(-v[:, 1], v[:, 0])  # angle_of(v): dist > 0 is checked above
     cos_alpha = np.clip((upper * upper + span * span - lower * lower) / (2.0 * upper * span), -1.0, 1.0)
     alpha = np.arccos(cos_alpha)
     th_upper = psi + bend * alpha
@@ -637,9 +645,9 @@ class _Rule:
         root = root0.copy()
         for _ in range(self.placement_iterations):
             theta, short = limbs(root)
-            root = root + (com - (root + self.chain.com_offset(theta)))
+            root = root + (com - (root + self.chain._com_offset(theta)))
         theta, short = limbs(root)
-        err = np.hypot(*(root + self.chain.com_offset(theta) - com).T)
+        err = np.hypot(*(root + self.chain._com_offset(theta) - com).T)
         if not np.all(np.isfinite(theta)):
             k = int(np.argmax(~np.isfinite(theta).all(axis=1)))
             raise McsynthError(f"pose rule: non-finite segment angles at sample {k}")
