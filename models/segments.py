@@ -309,7 +309,10 @@ class SegmentChain:
 
     def _com_offset(self, th: np.ndarray) -> np.ndarray:
         """:meth:`com_offset` of checked angles (N, S): ``sum_j mean_j (cos theta_j, -sin theta_j)``."""
-        return np.einsum("j,njk->nk", self._mean, direction(th))
+        out = np.empty((len(th), 2))
+        np.matmul(np.cos(th), self._mean, out=out[:, 0])
+        np.matmul(np.sin(th), -self._mean, out=out[:, 1])
+        return out
 
     def com(self, theta: Any, root: Any = (0.0, 0.0)) -> np.ndarray:
         """Whole-body CoM [m], ``sum m_i r_i / M``, (N, 2) (or (2,))."""
@@ -553,9 +556,10 @@ def two_link(base: Any, target: Any, upper: float, lower: float, bend: float) ->
     cos_alpha = np.clip((upper * upper + span * span - lower * lower) / (2.0 * upper * span), -1.0, 1.0)
     alpha = np.arccos(cos_alpha)
     th_upper = psi + bend * alpha
-    joint = b + upper * direction(th_upper)
-    end = b + span[:, None] * direction(psi)
-    th_lower = angle_of(end - joint)
+    # end - joint, with end = b + span direction(psi) and joint = b + upper direction(th_upper)
+    reach = span[:, None] * direction(psi)
+    reach -= upper * direction(th_upper)
+    th_lower = angle_of(reach)
     return th_upper, th_lower, dist - span
 
 

@@ -192,7 +192,11 @@ class FigurePool:
                     process.kill()
 
     def _submit(self, *args) -> Future | None:
-        """Queue a figure for the first worker free; None where there is no worker.
+        """Queue a standard figure (the arguments of ``_draw``); see :meth:`_submit_call`."""
+        return self._submit_call(_draw, args)
+
+    def _submit_call(self, fn: Callable, args: tuple) -> Future | None:
+        """Queue ``fn(*args)`` for the first worker free; None where there is no worker.
 
         Each worker holds one figure at a time and takes the next from the queue when it
         is done, so the figures spread over the workers by how long they take to draw.
@@ -201,7 +205,7 @@ class FigurePool:
             if not self._workers:
                 return None
             future: Future = Future()
-            self._queue.append((args, future))
+            self._queue.append((fn, args, future))
             self._jobs.append(future)
             idle = [w for w in self._workers if w not in self._busy]
         for worker in idle:
@@ -213,10 +217,10 @@ class FigurePool:
         with self._lock:
             if worker in self._busy or not self._queue or worker not in self._workers:
                 return
-            args, future = self._queue.popleft()
+            fn, args, future = self._queue.popleft()
             self._busy.add(worker)
         try:
-            inner = worker.submit(_draw, *args)
+            inner = worker.submit(fn, *args)
         except (BrokenProcessPool, RuntimeError) as exc:
             # this worker is gone: its figure, and any left when no worker remains, are
             # drawn by whoever waits for them (PendingFigure.result)
@@ -224,7 +228,7 @@ class FigurePool:
                 self._busy.discard(worker)
                 if worker in self._workers:
                     self._workers.remove(worker)
-                stranded = [future] + ([f for _, f in self._queue] if not self._workers else [])
+                stranded = [future] + ([f for *_, f in self._queue] if not self._workers else [])
                 if not self._workers:
                     self._queue.clear()
                 idle = [w for w in self._workers if w not in self._busy]
@@ -258,7 +262,7 @@ class FigurePool:
         def writer(name: str):
             def write(path: Path) -> PendingFigure:
                 future = self._submit(name, str(path), *job)
-                pending = PendingFigure(name, path, job, future)
+                pending = PendingFigure(name, _draw, (name, str(path), *job), future)
                 if future is None:
                     log.info("figure %s drawn in this process: no worker", name)
                     pending.result()
@@ -268,27 +272,36 @@ class FigurePool:
 
         return {name: writer(name) for name in figure_names(solution)}
 
+    def run(self, name: str, fn: Callable, *args) -> PendingFigure:
+        """``fn(*args)`` in the next free worker (``fn`` and the arguments picklable, ``fn``
+        importable by name), queued behind the work asked for before; ``name`` labels it in
+        the log. The call is made in this process when :meth:`PendingFigure.result` is asked
+        for and no worker could take it."""
+        return PendingFigure(name, fn, args, self._submit_call(fn, args))
+
 
 class PendingFigure:
-    """A figure being drawn by a worker; :meth:`result` waits for it (and draws it in this
-    process if the worker died)."""
+    """Work given to a worker (a figure, or any call of :meth:`FigurePool.run`); :meth:`result`
+    waits for it, and makes the call in this process if the worker died or there was none."""
 
-    def __init__(self, name: str, path: Path, job: tuple, future: Future | None) -> None:
-        self.name, self.path, self._job, self._future = name, path, job, future
+    def __init__(self, name: str, fn: Callable, args: tuple, future: Future | None) -> None:
+        self.name, self._fn, self._args, self._future = name, fn, args, future
         self._done = False
+        self._value: object = None
 
-    def result(self) -> str:
+    def result(self) -> object:
+        """The call's return value (a figure's name for the standard figures)."""
         if not self._done:
             if self._future is not None:
                 try:
-                    self._future.result()
+                    self._value = self._future.result()
                 except BrokenProcessPool as exc:
-                    log.info("figure %s drawn in this process: its worker died (%s)", self.name, exc)
-                    _draw(self.name, str(self.path), *self._job)
+                    log.info("%s done in this process: its worker died (%s)", self.name, exc)
+                    self._value = self._fn(*self._args)
             else:
-                _draw(self.name, str(self.path), *self._job)
+                self._value = self._fn(*self._args)
             self._done = True
-        return self.name
+        return self._value
 
 
 def figure_names(solution: Solution) -> list[str]:

@@ -39,7 +39,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -65,6 +65,9 @@ from optimizer.recursion import RecursionPlan, plan, planner_kind
 from optimizer.solution import Solution, Status
 from problems import Problem, problem_from_dict
 
+if TYPE_CHECKING:
+    from optimizer.drawing import FigurePool
+
 log = logging.getLogger(__name__)
 
 #: [m] spacing of the s grid on which a moment profile is tabulated for the planner
@@ -82,6 +85,9 @@ class MomentConvergenceError(SolverError):
     def __init__(self, message: str, changes: Sequence[float]) -> None:
         super().__init__(message)
         self.changes = list(changes)
+
+    def __reduce__(self):  # raised in a worker process, re-raised here whole
+        return type(self), (str(self), self.changes)
 
 
 # --------------------------------------------------------------------------- problems with and without moments
@@ -566,12 +572,25 @@ class WalkingStudy:
 
 def walking_study(problem: Problem, height: float = DEFAULT_HEIGHT, tolerance: float = 0.05,
                   max_iterations: int = 30, relaxation: float = 1.0, epsilon: float | None = None,
-                  spin_only: bool = True, apex_scan: bool = False) -> WalkingStudy:
+                  spin_only: bool = True, apex_scan: bool = False, pool: FigurePool | None = None
+                  ) -> WalkingStudy:
     """Plan a walking-type problem as a point mass and with moments by the App. A recursion; compare.
 
     ``spin_only`` also runs the recursion with Eq. A.1 moments (as the thesis computed
-    them); ``apex_scan`` adds :func:`apex_speed_study`.
+    them); ``apex_scan`` adds :func:`apex_speed_study`. With a ``pool``, the Eq. A.1
+    recursion and the two apex-speed scans (independent of the rest) run in its worker
+    processes while this one plans the point mass and the full recursion: the same
+    computations, the same answers.
     """
+    recursion = (height, tolerance, max_iterations, relaxation, epsilon)
+    spin_job = apex_jobs = None
+    if pool is not None:  # longest first: the first worker to be ready takes it
+        if apex_scan:
+            apex_jobs = {label: pool.run(f"apex scan ({label})", apex_scan_of, problem, label, *recursion)
+                         for label in ("with_moments", "point_mass")}
+        if spin_only:
+            spin_job = pool.run("Eq. A.1 recursion", iterate_moments, problem, height, None, tolerance,
+                                max_iterations, relaxation, epsilon, GRID_STEP, "spin")
     point_mass = plan(without_moment(problem), epsilon)
     if point_mass.solution.status == Status.FAILED:
         log.warning("the point-mass plan of %s failed: %s", problem.name, point_mass.solution.message)
@@ -580,11 +599,16 @@ def walking_study(problem: Problem, height: float = DEFAULT_HEIGHT, tolerance: f
         if point_mass.solution.status != Status.FAILED else None
     spin = spin_change = None
     if spin_only:
-        spin = iterate_moments(problem, height, None, tolerance, max_iterations, relaxation, epsilon, form="spin")
+        spin = spin_job.result() if spin_job is not None else \
+            iterate_moments(problem, height, None, tolerance, max_iterations, relaxation, epsilon, form="spin")
         if point_mass.solution.status != Status.FAILED:
             spin_change = velocity_change(point_mass.solution, spin.plan.solution)
-    apex = apex_speed_study(problem, height=height, tolerance=tolerance, max_iterations=max_iterations,
-                            relaxation=relaxation, epsilon=epsilon) if apex_scan else None
+    apex = None
+    if apex_jobs is not None:
+        apex = _apex_summary(problem, {label: job.result() for label, job in apex_jobs.items()})
+    elif apex_scan:
+        apex = apex_speed_study(problem, height=height, tolerance=tolerance, max_iterations=max_iterations,
+                                relaxation=relaxation, epsilon=epsilon)
     if change is None:
         change = {"s": np.zeros(0), "difference": np.zeros(0), "reference_speed": np.zeros(0),
                   "max_abs": float("nan"), "max_relative": float("nan"), "rms": float("nan"), "s_at_max": None}
@@ -630,6 +654,46 @@ def _lowest(ok: Callable[[float], bool], step: float, lo: float, hi: float, reso
     return good, bad
 
 
+def apex_scan_of(problem: Problem, label: str, height: float = DEFAULT_HEIGHT, tolerance: float = 0.05,
+                 max_iterations: int = 30, relaxation: float = 1.0, epsilon: float | None = None,
+                 step: float = 0.05, lowest: float = 0.3, highest: float = 2.0, resolution: float = 0.005
+                 ) -> tuple[float | None, float | None]:
+    """One scan of :func:`apex_speed_study`: ``label`` "point_mass" or "with_moments";
+    returns (lowest scale found to work, highest found to fail)."""
+    if label == "point_mass":
+        point_mass = without_moment(problem)
+
+        def ok(scale: float) -> bool:
+            return plan(_scaled_apexes(point_mass, scale), epsilon).solution.status != Status.FAILED
+    else:
+        seed: dict[str, MomentProfile | None] = {"profile": None}
+
+        def ok(scale: float) -> bool:
+            try:
+                it = iterate_moments(_scaled_apexes(problem, scale), height, seed["profile"], tolerance,
+                                     max_iterations, relaxation, epsilon)
+            except MomentConvergenceError as exc:
+                log.info("apex scale %.4f with moments: %s", scale, exc)
+                return False
+            seed["profile"] = it.profile
+            return True
+
+    return _lowest(ok, step, lowest, highest, resolution)
+
+
+def _apex_summary(problem: Problem, scans: dict[str, tuple[float | None, float | None]],
+                  step: float = 0.05, resolution: float = 0.005) -> dict[str, Any]:
+    base = [ph.apex.speed for ph in problem.phases]
+    out: dict[str, Any] = {"apex_speeds_given": base, "step": step, "resolution": resolution}
+    for label in ("point_mass", "with_moments"):
+        good, bad = scans[label]
+        out[label] = {"scale_min": good, "apex_speeds_min": None if good is None else [good * v for v in base],
+                      "fails_at_scale": bad}
+    a, b = out["point_mass"]["scale_min"], out["with_moments"]["scale_min"]
+    out["needs_larger_without_moments"] = None if a is None or b is None else bool(a > b + resolution)
+    return out
+
+
 def apex_speed_study(problem: Problem, height: float = DEFAULT_HEIGHT, step: float = 0.05, lowest: float = 0.3,
                      highest: float = 2.0, resolution: float = 0.005, tolerance: float = 0.05,
                      max_iterations: int = 30, relaxation: float = 1.0, epsilon: float | None = None
@@ -649,32 +713,9 @@ def apex_speed_study(problem: Problem, height: float = DEFAULT_HEIGHT, step: flo
     [m/s], ``fails_at_scale`` (the highest failing scale found, None if none down to
     ``lowest``); and ``needs_larger_without_moments`` (point-mass scale_min > with-moments one).
     """
-    base = [ph.apex.speed for ph in problem.phases]
-    point_mass = without_moment(problem)
-
-    def ok_point_mass(scale: float) -> bool:
-        return plan(_scaled_apexes(point_mass, scale), epsilon).solution.status != Status.FAILED
-
-    seed: dict[str, MomentProfile | None] = {"profile": None}
-
-    def ok_moments(scale: float) -> bool:
-        try:
-            it = iterate_moments(_scaled_apexes(problem, scale), height, seed["profile"], tolerance, max_iterations,
-                                 relaxation, epsilon)
-        except MomentConvergenceError as exc:
-            log.info("apex scale %.4f with moments: %s", scale, exc)
-            return False
-        seed["profile"] = it.profile
-        return True
-
-    out: dict[str, Any] = {"apex_speeds_given": base, "step": step, "resolution": resolution}
-    for label, ok in (("point_mass", ok_point_mass), ("with_moments", ok_moments)):
-        good, bad = _lowest(ok, step, lowest, highest, resolution)
-        out[label] = {"scale_min": good, "apex_speeds_min": None if good is None else [good * v for v in base],
-                      "fails_at_scale": bad}
-    a, b = out["point_mass"]["scale_min"], out["with_moments"]["scale_min"]
-    out["needs_larger_without_moments"] = None if a is None or b is None else bool(a > b + resolution)
-    return out
+    scans = {label: apex_scan_of(problem, label, height, tolerance, max_iterations, relaxation, epsilon,
+                                 step, lowest, highest, resolution) for label in ("point_mass", "with_moments")}
+    return _apex_summary(problem, scans, step, resolution)
 
 
 # --------------------------------------------------------------------------- constant tensions (App. C)
@@ -926,8 +967,13 @@ def _draw_poses(ax, trace: MomentTrace, rule_chain: SegmentChain, count: int, pr
         ax.plot(*p[j], "o", color=colour, ms=3)
 
 
+WALKING_FIGURES = ("moments_overview.png", "state_space.png", "velocity_difference.png", "moment_profile.png",
+                   "poses.png", "convergence.png")
+
+
 def walking_figures(study: WalkingStudy) -> dict[str, Callable[[Path], None]]:
-    """Figure writers of a walking study (the thesis's Figs. A.1 and B.2, and diagnostics)."""
+    """Figure writers of a walking study (the thesis's Figs. A.1 and B.2, and diagnostics),
+    named as :data:`WALKING_FIGURES`."""
     plt = _plt()
     problem, it = study.problem, study.iteration
     pm, wm = study.point_mass.solution, it.plan.solution
@@ -1024,6 +1070,12 @@ def walking_figures(study: WalkingStudy) -> dict[str, Callable[[Path], None]]:
         "poses.png": single(path_panel, (8, 6)),
         "convergence.png": convergence,
     }
+
+
+def draw_walking_figure(study: WalkingStudy, name: str, path: str) -> str:
+    """Draw one figure of :func:`walking_figures` (in a figure worker); returns its name."""
+    walking_figures(study)[name](Path(path))
+    return name
 
 
 def tension_figures(study: TensionStudy, reference: float | None = None) -> dict[str, Callable[[Path], None]]:
@@ -1136,6 +1188,7 @@ def run(args: argparse.Namespace) -> int:
     constant-tension study. Returns 0, or 1 where the recursion does not converge (the
     reason goes to stderr); bad input raises :class:`McsynthError` for the CLI to report.
     """
+    from optimizer.drawing import DEFAULT_WORKERS, FigurePool, spawn_is_safe
     from optimizer.output import check_out, write_folder
     from problems import load_problem
 
@@ -1146,6 +1199,12 @@ def run(args: argparse.Namespace) -> int:
     out = args.out if args.out is not None else f"results/{problem.name}/moments"
     check_out(out)  # before any planning
     kind = planner_kind(problem)
+    # worker processes for the studies that do not wait for each other, then the figures
+    with FigurePool(DEFAULT_WORKERS if spawn_is_safe() and kind == "walking" else 0) as pool:
+        return _run(args, problem, out, kind, pool, write_folder)
+
+
+def _run(args: argparse.Namespace, problem: Problem, out: str, kind: str, pool: FigurePool, write_folder) -> int:
     writers: dict[str, Callable[[Path], None]] = {}
     lines = []
     if kind == "walking":
@@ -1153,12 +1212,13 @@ def run(args: argparse.Namespace) -> int:
         apex_scan = hanging if args.apex_scan is None else args.apex_scan
         try:
             study = walking_study(problem, args.height, args.tolerance, args.max_iterations, args.relaxation,
-                                  args.epsilon, spin_only=True, apex_scan=apex_scan)
+                                  args.epsilon, spin_only=True, apex_scan=apex_scan, pool=pool)
         except MomentConvergenceError as exc:
             print(f"mcsynth: {exc}", file=sys.stderr)
             return 1
         summary = study.summary()
-        writers.update(walking_figures(study))
+        for name in WALKING_FIGURES:  # drawn by the pool's workers (or here, where it has none)
+            writers[name] = lambda path, name=name: pool.run(name, draw_walking_figure, study, name, str(path))
         writers["point_mass_solution.json"] = study.point_mass.solution.write
         writers["with_moments_solution.json"] = study.iteration.plan.solution.write
         rec, ch = summary["recursion"], summary["velocity_change"]

@@ -312,9 +312,29 @@ def write_folder(directory: str | os.PathLike, writers: dict[str, Callable[[Path
                  verb: str = "solve") -> Path:
     """Write a folder of files atomically: file name -> callable writing it."""
     with staged(directory, verb) as staging:
-        for name, write in writers.items():
-            write(staging / name)
+        pending: list = []
+        try:
+            for name, write in writers.items():
+                pending.append(write(staging / name))
+        except BaseException:  # a writer may hand its file to a worker: wait for each (see fill_result)
+            _wait_for(pending, quiet=True)
+            raise
+        _wait_for(pending)
     return Path(directory)
+
+
+def _wait_for(pending: list, quiet: bool = False) -> None:
+    """Wait for every pending item (``result()``); the first failure is raised once all are
+    done, unless ``quiet`` (another failure is being raised)."""
+    error: BaseException | None = None
+    for item in pending:
+        try:
+            if hasattr(item, "result"):
+                item.result()
+        except BaseException as exc:  # noqa: BLE001 - the first failure is the one raised
+            error = error or exc
+    if error is not None and not quiet:
+        raise error
 
 
 def _swap_into_place(staging: Path, target: Path) -> None:

@@ -27,6 +27,7 @@ from optimizer.moments import (
     tension_study,
     trace_of_plan,
     velocity_change,
+    walking_study,
     without_moment,
 )
 from optimizer.recursion import plan
@@ -248,6 +249,63 @@ def test_app_a_converges_on_stairs_with_a_moderate_velocity_change(stairs_runs):
     spin_change = velocity_change(point_mass, spin.plan.solution)
     assert spin_change["max_relative"] < 0.02
     assert spin_change["max_abs"] < 0.02
+
+
+#: The App. A answers of stairs and brachiation as the code gave them before it was made faster
+#: (commit e67b48b): transitions (s [m], speed [m/s]) and duration [s] of the plan with moments,
+#: the velocity change (max, rms) [m/s] against the point mass, with full and Eq. A.1 moments.
+PINNED = {
+    "stairs": {
+        "transitions": [(0.599029041984835, 0.9619529775495712), (1.212079628939615, 0.9800692911377648),
+                        (1.806528875708966, 0.9482417256318108), (2.418483023157879, 0.9863672593911003),
+                        (3.009935071610589, 0.9779038603006117), (3.624215124242205, 0.9899752158830369)],
+        "duration": 6.923329796314883, "change": (0.109979720424351, 0.053366098883484155),
+        "spin_change": (0.011513282452856988, 0.005889277186876968), "iterations": (7, 3),
+        "peak": 52.20580942372866,
+    },
+    "brachiation": {
+        "transitions": [(0.79992750279461, 0.8832975401489321), (1.485679845270724, 0.9273463551561844)],
+        "duration": 1.6991835814416067, "change": (0.24765758488758682, 0.07269129913565558),
+        "peak": 92.96493927135268, "iterations": (7,),
+    },
+}
+
+
+def _assert_pinned(name, point_mass, full, spin=None):
+    pin = PINNED[name]
+    sol = full.plan.solution
+    got = [(t["s"], t["speed"]) for t in sol.transitions]
+    assert np.allclose(got, pin["transitions"], rtol=1e-9, atol=0.0)
+    assert sol.metrics["duration_s"] == pytest.approx(pin["duration"], rel=1e-9)
+    change = velocity_change(point_mass, sol)
+    assert (change["max_abs"], change["rms"]) == pytest.approx(pin["change"], rel=1e-9)
+    # the moment itself comes from second differences of the pose over 1e-4 m of s: a change in
+    # the last bit of a segment angle moves it by about 1e-8 of its size
+    assert np.max(np.abs(full.trace.moment)) == pytest.approx(pin["peak"], rel=1e-6)
+    assert full.iterations == pin["iterations"][0]
+    if spin is not None:
+        spin_change = velocity_change(point_mass, spin.plan.solution)
+        assert (spin_change["max_abs"], spin_change["rms"]) == pytest.approx(pin["spin_change"], rel=1e-9)
+        assert spin.iterations == pin["iterations"][1]
+
+
+def test_app_a_answers_stay_those_of_the_code_before_it_was_made_faster(stairs_runs, brachiation_runs):
+    _, stairs_pm, stairs_full, stairs_spin = stairs_runs
+    _assert_pinned("stairs", stairs_pm, stairs_full, stairs_spin)
+    _, brachiation_pm, brachiation_full = brachiation_runs
+    _assert_pinned("brachiation", brachiation_pm, brachiation_full)
+
+
+def test_walking_study_gives_the_same_answers_with_its_recursions_in_a_worker(stairs_runs):
+    from optimizer.drawing import FigurePool
+
+    problem, point_mass, full, spin = stairs_runs
+    with FigurePool(workers=1) as pool:
+        study = walking_study(problem, pool=pool)
+    assert study.spin_only.changes == spin.changes  # made in the worker: the same numbers, bit for bit
+    assert np.array_equal(study.spin_only.trace.moment, spin.trace.moment)
+    assert study.iteration.changes == full.changes
+    _assert_pinned("stairs", study.point_mass.solution, study.iteration, study.spin_only)
 
 
 def test_app_a_on_brachiation_changes_the_speeds_much_more_than_in_walking(stairs_runs, brachiation_runs):
