@@ -2,8 +2,12 @@
 against the plain Python loop, side by side in one run.
 
     python benchmarks/bench_recursion.py [--repeats 5]
+    python benchmarks/bench_recursion.py --old-rev REV [--rounds 5]
 
-Prints medians of several runs and the machine; nothing here is a test.
+Prints medians of several runs and the machine; nothing here is a test. With
+``--old-rev``: only the stairs plan at epsilon 1e-3 (compiled stepper), this tree against
+the code of REV (``git archive``), in fresh processes taking turns, each timing 15 plans
+(median of wall and of CPU time); the medians over the rounds and their ratio.
 """
 
 from __future__ import annotations
@@ -12,7 +16,11 @@ import argparse
 import os
 import platform
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -30,10 +38,54 @@ def median_time(fn, repeats: int) -> float:
     return statistics.median(times)
 
 
+ROOT = Path(__file__).resolve().parents[1]
+
+_ONE_TREE = """
+import statistics, time
+from optimizer.phase_curve import _KERNELS
+from optimizer.recursion import plan_walking
+from problems import load_problem
+stairs = load_problem("stairs")
+with _KERNELS.forced(True):
+    for _ in range(3):
+        plan_walking(stairs)
+    wall, cpu = [], []
+    for _ in range(15):
+        t, c = time.perf_counter(), time.process_time()
+        plan_walking(stairs)
+        wall.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c)
+print(statistics.median(wall), statistics.median(cpu))
+"""
+
+
+def against(rev: str, rounds: int) -> None:
+    old = Path(tempfile.mkdtemp(prefix="mcsynth-old-"))
+    archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev], capture_output=True, check=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(old)], input=archive, check=True)
+    print(f"load average at start: {os.getloadavg()}")
+    got: dict[str, list[tuple[float, float]]] = {"old": [], "new": []}
+    for _ in range(rounds):
+        for label, tree in (("old", old), ("new", ROOT)):
+            out = subprocess.run([sys.executable, "-c", _ONE_TREE], cwd=tree, capture_output=True, text=True,
+                                 check=True, env={**os.environ, "PYTHONPATH": str(tree)}).stdout.split()
+            got[label].append((float(out[0]), float(out[1])))
+    med = {k: (statistics.median(w for w, _ in v), statistics.median(c for _, c in v)) for k, v in got.items()}
+    print(f"stairs plan, epsilon 1e-3: {rev} {1e3 * med['old'][0]:.1f} ms wall ({1e3 * med['old'][1]:.1f} ms CPU), "
+          f"this tree {1e3 * med['new'][0]:.1f} ms wall ({1e3 * med['new'][1]:.1f} ms CPU): "
+          f"{med['old'][0] / med['new'][0]:.2f}x wall, {med['old'][1] / med['new'][1]:.2f}x CPU")
+    print(f"load average at end: {os.getloadavg()}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--old-rev", help="compare the stairs plan with the code of this git revision")
+    parser.add_argument("--rounds", type=int, default=5)
     args = parser.parse_args()
+    if args.old_rev:
+        against(args.old_rev, args.rounds)
+        return
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"Python {platform.python_version()}")
 

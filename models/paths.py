@@ -590,6 +590,12 @@ class Polyline(Path):
 
     def corners(self) -> list[Corner]:
         """Interior vertices where the direction changes (straight vertices are left out)."""
+        cached = self.__dict__.get("_corners")
+        if cached is None:  # the vertices are fixed: found once (a recursion plan asks a few dozen times)
+            cached = self.__dict__["_corners"] = tuple(self._find_corners())
+        return [Corner(c.index, c.s, c.vertex.copy(), c.t_in.copy(), c.t_out.copy(), c.turn_deg) for c in cached]
+
+    def _find_corners(self) -> list[Corner]:
         out = []
         for i in range(1, len(self.points) - 1):
             t_in, t_out = self._seg_dir[i - 1], self._seg_dir[i]

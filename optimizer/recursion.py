@@ -100,11 +100,14 @@ def _moment_function(problem: Problem) -> Callable[[float], float]:
     """m_y [N m] as a function of s; a moment given over time needs absolute time, which the
     apex-anchored curves of the baseline do not have until the plan is assembled."""
     m = problem.moment
-    if m is None:
-        return lambda s: 0.0
-    if m.kind == "constant":
-        value = float(m.value)
-        return lambda s: value
+    if m is None or m.kind == "constant":
+        value = 0.0 if m is None else float(m.value)
+
+        def constant(s: float) -> float:
+            return value
+
+        constant.vectorized = lambda s: np.full(np.shape(s), value)
+        return constant
     if m.over == "s":
         def table(s: float) -> float:
             return float(m.value_at(s))

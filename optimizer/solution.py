@@ -1094,11 +1094,18 @@ class Solution:
             if missing:
                 raise _format_error(f"{where}.forces", f"lacks {missing}, active in phase {phase['name']!r}")
         n_phases = len(self.phases)
-        for k, j in enumerate(samples.phase):
+        phase = np.asarray(samples.phase)
+        known = (phase >= 0) & (phase < n_phases)
+        two_contacts = np.array([len(ph["contacts"]) == 2 for ph in self.phases], bool)
+        two_at = np.zeros(len(phase), bool)
+        two_at[known] = two_contacts[phase[known].astype(int)]
+        # the samples that break a rule, in order; the loop below names the first one
+        suspect = (~known if strict_phase else np.zeros(len(phase), bool)) | (
+            known & (two_at != np.isfinite(np.asarray(samples.tension, float))))
+        for k in np.flatnonzero(suspect)[:1].tolist():
+            j = samples.phase[k]
             if not 0 <= j < n_phases:
-                if strict_phase:
-                    raise _format_error(f"{where}.phase[{k}]", f"must be in 0..{n_phases - 1}, got {j}")
-                continue  # reported by check() as a "phases" violation
+                raise _format_error(f"{where}.phase[{k}]", f"must be in 0..{n_phases - 1}, got {j}")
             two = len(self.phases[j]["contacts"]) == 2
             has = math.isfinite(samples.tension[k])
             if two and not has:

@@ -20,7 +20,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.polynomial import Polynomial
+from numpy.polynomial import polynomial as P
+from numpy.polynomial import polyutils as pu
 
 from models.errors import McsynthError
 
@@ -111,13 +112,38 @@ def polyfit_crossings(s_a, v_a, s_b, v_b, degree: int = POLYFIT_DEGREE) -> list[
     ib = (s_b >= lo) & (s_b <= hi)
     if ia.sum() <= degree or ib.sum() <= degree:
         return []
-    fa = Polynomial.fit(s_a[ia], v_a[ia], degree)
-    fb = Polynomial.fit(s_b[ib], v_b[ib], degree)
-    difference = fa.convert() - fb.convert()
-    roots = difference.roots()
+    fa = _Fit(s_a[ia], v_a[ia], degree)
+    fb = _Fit(s_b[ib], v_b[ib], degree)
+    ca, cb = fa.power_series(), fb.power_series()
+    difference = np.zeros(max(len(ca), len(cb)))
+    difference[:len(ca)] += ca
+    difference[:len(cb)] -= cb
+    roots = P.polyroots(difference)
     real = [float(r.real) for r in roots if abs(r.imag) <= 1e-9 * max(1.0, abs(r.real))]
     inside = sorted(r for r in real if lo <= r <= hi)
-    return [(r, float(fa(r))) for r in inside]
+    return [(r, fa(r)) for r in inside]
+
+
+class _Fit:
+    """A least-squares polynomial fit as ``numpy.polynomial.Polynomial.fit`` makes it (the
+    samples' range mapped onto [-1, 1]), kept as plain coefficient arrays: the class's own
+    arithmetic cost half of a stairs plan."""
+
+    def __init__(self, x: np.ndarray, y: np.ndarray, degree: int) -> None:
+        domain = pu.getdomain(x)
+        self.offset, self.scale = pu.mapparms(domain, np.array([-1.0, 1.0]))
+        self.coef = P.polyfit(self.offset + self.scale * x, y, degree)
+
+    def __call__(self, x: float) -> float:
+        return float(P.polyval(self.offset + self.scale * x, self.coef))
+
+    def power_series(self) -> np.ndarray:
+        """Coefficients in x itself (lowest first): Horner's rule in ``offset + scale x``."""
+        out = np.array([self.coef[-1]])
+        for c in self.coef[-2::-1]:
+            out = np.convolve(out, [self.offset, self.scale])
+            out[0] += c
+        return out
 
 
 def find_transition(
