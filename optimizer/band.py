@@ -45,7 +45,7 @@ import numpy as np
 
 from models.errors import SolverError
 from models.force_rows import ForceRows
-from optimizer.tension import EliminatedRows, eliminate_tension
+from optimizer.tension import EliminatedRows, _uniform_columns, eliminate_tension
 from optimizer.tiered import TieredKernels
 
 if TYPE_CHECKING:
@@ -343,7 +343,34 @@ def _passes(vx, vy, nv, delta, ratio, offset, btol):
     return X, L, K
 
 
-_KERNELS = TieredKernels(globals(), ("_clip", "_polygons_loop", "_passes"), COMPILE_AFTER_POINTS)
+def _pairs_loop(c0, cu, cb, ct, lo_c, up_c, free_c, weight, au, ab, a0, k0):
+    """The uniform Fourier-Motzkin elimination of ``optimizer.tension._eliminate_uniform``
+    (rows alone, then each lower-bound row r with each upper-bound row q), divided by the
+    body weight and written into rows ``k0...`` of the stage arrays in one pass: the same
+    operations in the same order as the vectorised version, so the same bits, without its
+    (N, L, U) temporaries."""
+    n = c0.shape[0]
+    nf = free_c.shape[0]
+    for i in range(n):
+        row = k0 + i
+        for j in range(nf):
+            r = free_c[j]
+            au[row, j] = cu[i, r] / weight
+            ab[row, j] = cb[i, r] / weight
+            a0[row, j] = c0[i, r] / weight
+        col = nf
+        for r in lo_c:
+            wr = ct[i, r]
+            for q in up_c:
+                wq = -ct[i, q]
+                total = wr + wq
+                au[row, col] = ((wr * cu[i, q] + wq * cu[i, r]) / total) / weight
+                ab[row, col] = ((wr * cb[i, q] + wq * cb[i, r]) / total) / weight
+                a0[row, col] = ((wr * c0[i, q] + wq * c0[i, r]) / total) / weight
+                col += 1
+
+
+_KERNELS = TieredKernels(globals(), ("_clip", "_polygons_loop", "_passes", "_pairs_loop"), COMPILE_AFTER_POINTS)
 
 
 # ---------------------------------------------------------------------------
@@ -372,6 +399,36 @@ class Stages:
     b_hi: np.ndarray
 
 
+@dataclass(frozen=True)
+class _Uniform:
+    """A two-contact phase's rows (tension limits appended) whose tension coefficients keep
+    their signs over the phase, for :func:`_pairs_loop`; ``a0`` only gives the shape (N, Q)."""
+
+    c0: np.ndarray
+    cu: np.ndarray
+    cb: np.ndarray
+    ct: np.ndarray
+    lo_c: np.ndarray
+    up_c: np.ndarray
+    free_c: np.ndarray
+    a0: np.ndarray
+
+
+def _uniform(rows: ForceRows, moment: Any, limits: tuple[float, float] | None) -> _Uniform | None:
+    """The rows as :func:`optimizer.tension.eliminate_tension` sees them, where it would take
+    its uniform branch (None elsewhere: one contact, or signs that change along the phase)."""
+    if not rows.two_contacts:
+        return None
+    pieces = _uniform_columns(rows, moment, limits)
+    if pieces is None:
+        return None
+    c0, cu, cb, ct, lo_c, up_c, free_c = pieces
+    width = free_c.size + lo_c.size * up_c.size
+    if width == 0:
+        return None
+    return _Uniform(c0, cu, cb, ct, lo_c, up_c, free_c, np.empty((c0.shape[0], width)))
+
+
 def stages_from_rows(
     rows: Sequence[ForceRows],
     moments: Sequence[Any],
@@ -392,7 +449,12 @@ def stages_from_rows(
     limits: [N], tension limits.
     blocked: (N,) bool, points where nothing is feasible (a reach limit broken).
     """
-    elims: list[EliminatedRows] = [eliminate_tension(r, m, limits) for r, m in zip(rows, moments, strict=True)]
+    kernels = _KERNELS.select(0)
+    # compiled: a two-contact phase whose rows keep their signs is eliminated straight into the
+    # stage arrays (_pairs_loop); otherwise (and as Python) by eliminate_tension
+    elims: list[EliminatedRows | _Uniform] = [
+        (_uniform(r, m, limits) if kernels.compiled else None) or eliminate_tension(r, m, limits)
+        for r, m in zip(rows, moments, strict=True)]
     q = max((e.a0.shape[1] for e in elims), default=0)
     n = sum(e.a0.shape[0] for e in elims)
     au = np.zeros((n, q))
@@ -404,6 +466,10 @@ def stages_from_rows(
     k = 0
     for e in elims:
         n_i, q_i = e.a0.shape
+        if isinstance(e, _Uniform):
+            kernels["_pairs_loop"](e.c0, e.cu, e.cb, e.ct, e.lo_c, e.up_c, e.free_c, float(weight), au, ab, a0, k)
+            k += n_i
+            continue
         au[k : k + n_i, :q_i] = e.au / weight
         ab[k : k + n_i, :q_i] = e.ab / weight
         a0[k : k + n_i, :q_i] = e.a0 / weight
@@ -453,7 +519,7 @@ def reachability(stages: Stages, delta: np.ndarray, ratio: np.ndarray | None = N
     u_box = 2.0 * (bmax + 1.0) / (2.0 * dmin) + float(np.max(np.abs(stages.ua), initial=0.0))
     kernels = _KERNELS.select(n)
     if kernels.compiled:
-        vx, vy = np.zeros((n, cap)), np.zeros((n, cap))
+        vx, vy = np.empty((n, cap)), np.empty((n, cap))  # read only below nv
         nv = np.zeros(n, dtype=np.int64)
         kernels["_polygons_loop"](stages.mode, np.ascontiguousarray(stages.au), np.ascontiguousarray(stages.ab),
                                   np.ascontiguousarray(stages.a0), stages.ua, stages.ub, stages.b_lo, stages.b_hi,

@@ -222,14 +222,8 @@ def eliminate_tension(
         )
     lim_names, lim_c0, lim_ct = _limit_rows(limits, n)
     names = list(rows.names) + lim_names
-    c0 = np.hstack([base, lim_c0])
-    cu = np.hstack([rows.cu, np.zeros((n, len(lim_names)))])
-    cb = np.hstack([rows.cb, np.zeros((n, len(lim_names)))])
-    ct = np.hstack([rows.ct, lim_ct])
-    scale = np.maximum(np.abs(ct).max(axis=1, keepdims=True), 1e-300)
-    pos = ct > CT_ZERO * scale
-    neg = ct < -CT_ZERO * scale
-    free = ~(pos | neg)
+    c0, cu, cb, ct = _with_limits(rows, base, lim_c0, lim_ct)
+    pos, neg, free = _signs(ct)
     if np.all(pos.all(axis=0) | neg.all(axis=0) | free.all(axis=0)):
         return _eliminate_uniform(names, c0, cu, cb, ct, pos.all(axis=0), neg.all(axis=0), n)
     lower_cols = np.flatnonzero(pos.any(axis=0))
@@ -266,6 +260,36 @@ def eliminate_tension(
         tuple(out_names), np.column_stack(au), np.column_stack(ab), np.column_stack(a0), False,
         np.zeros(n), np.zeros(n),
     )
+
+
+def _with_limits(rows: ForceRows, base: np.ndarray, lim_c0: np.ndarray, lim_ct: np.ndarray):
+    """(c0, cu, cb, ct), (N, R + limits): the rows with the tension limits as rows of their own."""
+    extra = np.zeros((base.shape[0], lim_c0.shape[1]))
+    return (np.hstack([base, lim_c0]), np.hstack([rows.cu, extra]), np.hstack([rows.cb, extra]),
+            np.hstack([rows.ct, lim_ct]))
+
+
+def _signs(ct: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Where each row bounds the tension from below, from above, or not at all (N, R) each."""
+    scale = np.maximum(np.abs(ct).max(axis=1, keepdims=True), 1e-300)
+    pos = ct > CT_ZERO * scale
+    neg = ct < -CT_ZERO * scale
+    return pos, neg, ~(pos | neg)
+
+
+def _uniform_columns(rows: ForceRows, moment: Any, limits: tuple[float, float] | None):
+    """For a two-contact phase whose rows keep the sign of their tension coefficient: (c0, cu,
+    cb, ct) with the limits appended and the moment folded in, and the columns of the lower
+    bounds, the upper bounds and the rows free of the tension; None where a sign changes."""
+    n = rows.c0.shape[0]
+    base = rows.c0 + rows.cm * _col(moment, n, "moment")[:, None]
+    _, lim_c0, lim_ct = _limit_rows(limits, n)
+    c0, cu, cb, ct = _with_limits(rows, base, lim_c0, lim_ct)
+    pos, neg, free = _signs(ct)
+    lower, upper = pos.all(axis=0), neg.all(axis=0)
+    if not np.all(lower | upper | free.all(axis=0)):
+        return None
+    return c0, cu, cb, ct, np.flatnonzero(lower), np.flatnonzero(upper), np.flatnonzero(~(lower | upper))
 
 
 def _eliminate_uniform(names, c0, cu, cb, ct, lower, upper, n) -> EliminatedRows:
