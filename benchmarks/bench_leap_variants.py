@@ -70,16 +70,17 @@ def variant(base_raw: dict, rng: np.random.Generator, outside: bool) -> tuple[di
 
 
 def _child(raw: dict, solver: str, queue) -> None:
+    import optimizer
     from models.errors import McsynthError
-    from optimizer.solvers import get_solver, verify
 
     started = time.perf_counter()
     try:
         problem = problem_from_dict(raw)
         name = "nlp" if solver == "nlp-alone" else solver
-        args = argparse.Namespace(no_search=solver == "nlp-alone", scheduler=None, warm_start=None)
-        sol = get_solver(name)(problem, args).solution
-        report = verify(sol)
+        options = optimizer.SOLVERS[name].Options.from_problem(problem, **(
+            {"search": False} if solver == "nlp-alone" else {}))
+        sol = optimizer.solve(problem, name, options)
+        report = sol.report
         row = {"status": sol.status.value, "objective": (sol.objective or {}).get("value"),
                "duration": sol.metrics.get("duration_s"), "check": bool(report.passed),
                "message": sol.message[:160]}

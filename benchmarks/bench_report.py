@@ -83,16 +83,13 @@ def main() -> None:
     import optimizer.plots as plots
     import optimizer.poses  # noqa: F401  (warm, as the worker is)
     from optimizer.animation import write_animation
-    from optimizer.cli import build_parser
+    from optimizer.api import solve_output
     from optimizer.page import check_table, write_page
-    from optimizer.solvers import attach_band, get_solver, verify
     from problems import load_problem
 
     problem = load_problem(args.problem)
-    cli = build_parser("solve").parse_args(["solve", args.problem])
-    solution = get_solver("nlp")(problem, cli).solution
-    check = check_table(verify(solution))
-    attach_band(problem, solution)
+    solution = solve_output(problem, "nlp").solution
+    check = check_table(solution.report)
     pngs = {n: w for n, w in plots.standard_figures(solution, tension_limits=problem.limits.tension).items()
             if n.endswith(".png")}
     folder = Path(tempfile.mkdtemp())

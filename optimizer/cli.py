@@ -104,53 +104,65 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     # first of all: the figure workers import matplotlib while this process loads and solves
     with FigurePool(DEFAULT_WORKERS if spawn_is_safe() and args.figures else 0) as pool:
-        import numpy as np
-
+        from optimizer.api import figure_arguments, solve_output
         from optimizer.output import check_out, write_result
-        from optimizer.page import check_table
-        from optimizer.solvers import attach_band, default_solver, get_solver, verify
+        from optimizer.solvers import default_solver
         from problems import load_problem
 
         problem = load_problem(args.problem)
         solver_name = args.solver or default_solver()
-        solve = get_solver(solver_name)
-        _refuse_unused_options(args, solver_name, problem)
+        options = solver_options(args, solver_name, problem)  # refuses what the solver does not read
         out = args.out if args.out is not None else f"results/{problem.name}/{solver_name}"
         check_out(out)  # before any solving: a folder that is not ours is never replaced
         _progress(args, f"solving {problem.name} with {solver_name} ...")
-        output = solve(problem, args)
-        solution = output.solution
-        report = verify(solution)
-        attach_band(problem, solution)
-        curves = list(output.curves)
-        if problem.objective.reference is not None:
-            ref = np.loadtxt(problem.objective.reference, delimiter=",", skiprows=1, ndmin=2)
-            curves.append({"label": "fit reference", "s": ref[:, 0], "speed": ref[:, 1]})
-        figures = pool.figures(
-            solution, baseline=output.baseline, tension_limits=problem.limits.tension, curves=curves,
-            animation_speed=args.speed, check=check_table(report),
-        ) if len(solution.samples.t) and args.figures else {}
+        output = solve_output(problem, solver_name, options)
+        solution, report = output.solution, output.solution.report
+        figures = pool.figures(solution, **figure_arguments(problem, output, args.speed)) if (
+            len(solution.samples.t) and args.figures) else {}
         _progress(args, f"writing {out} ...")
         write_result(out, solution, figures, extra_files=output.files)
     print(_summary(solution, report, out, time.perf_counter() - started))
     return EXIT_OK if solution.is_feasible_status else EXIT_CHECK_FAILED
 
 
-#: options of ``solve`` -> the solvers that read them; any other solver refuses them
+#: options of ``solve`` -> (the field of the solver's options class they set, the solvers that
+#: read them); any other solver refuses them. ``--no-search`` sets ``search`` False.
 SOLVER_OPTIONS = {
-    "epsilon": ("recursion",), "rule": ("recursion",),
-    "tolerance": ("nlp",), "max_iterations": ("nlp",), "max_wall_time": ("nlp",), "nodes": ("nlp",),
-    "transcription": ("nlp",), "ipopt_log": ("nlp",), "warm_start": ("nlp",),
-    "objective": ("qp",), "grid_points": ("qp",), "switch_s": ("qp",),
-    "scheduler": ("nlp", "qp"), "no_search": ("nlp", "qp"),
+    "epsilon": ("epsilon", ("recursion",)), "rule": ("rule", ("recursion",)),
+    "tolerance": ("tolerance", ("nlp",)), "max_iterations": ("max_iterations", ("nlp",)),
+    "max_wall_time": ("max_wall_time", ("nlp",)), "nodes": ("nodes_per_phase", ("nlp",)),
+    "transcription": ("transcription", ("nlp",)), "ipopt_log": ("verbose", ("nlp",)),
+    "warm_start": ("start", ("nlp",)),
+    "objective": ("objective", ("qp",)), "grid_points": ("grid_points", ("qp",)), "switch_s": ("switch_s", ("qp",)),
+    "scheduler": ("scheduler", ("nlp", "qp")), "no_search": ("search", ("nlp", "qp")),
 }
+
+
+def solver_options(args: argparse.Namespace, solver: str, problem):
+    """The options object of ``solver`` for ``problem``: the problem file's settings with the
+    command line's flags on top (flags not given are None/False and leave the file's value);
+    a flag the solver does not read is refused."""
+    from optimizer.solvers import get_solver
+
+    _refuse_unused_options(args, solver, problem)
+    if solver == "nlp" and args.nodes is not None:
+        from problems.schema import check_node_budget
+
+        check_node_budget(args.nodes, len(problem.phases), "--nodes")
+    overrides = {}
+    for dest, (name, readers) in SOLVER_OPTIONS.items():
+        value = getattr(args, dest, None)
+        if value is None or value is False or solver not in readers:
+            continue
+        overrides[name] = not value if dest == "no_search" else value
+    return get_solver(solver).Options.from_problem(problem, **overrides)
 
 
 def _refuse_unused_options(args: argparse.Namespace, solver: str, problem) -> None:
     """An option the chosen solver would not read is an error, never silently ignored."""
     from models.errors import ProblemError
 
-    for dest, readers in SOLVER_OPTIONS.items():
+    for dest, (_, readers) in SOLVER_OPTIONS.items():
         value = getattr(args, dest, None)
         if value is None or value is False or solver in readers:
             continue

@@ -20,11 +20,12 @@ import numpy as np
 
 from models.contacts import Contact
 from models.errors import ProblemError
+from optimizer.api import figure_arguments, solve_output
 from optimizer.output import check_out, fill_result, mark, staged
-from optimizer.page import check_table, write_comparison_page
+from optimizer.page import write_comparison_page
 from optimizer.plots import phase_portrait, standard_figures
 from optimizer.solution import Solution
-from optimizer.solvers import SOLVERS, attach_band, get_solver, verify
+from optimizer.solvers import SOLVERS, get_solver
 from problems import Problem, load_problem
 
 
@@ -90,31 +91,27 @@ def markdown(problem: Problem, rows: list[dict]) -> str:
 
 
 def compare(problem: Problem, solvers: list[str], out: Path, args: argparse.Namespace) -> list[dict]:
-    """Solve with each solver, then write ``out`` whole: a result folder per solver and
-    ``comparison/`` (nothing is written if any solver or figure fails)."""
-    rows, outputs, checks = [], [], []
+    """Solve with each solver (the problem file's settings), then write ``out`` whole: a
+    result folder per solver, as ``mcsynth solve`` writes it, and ``comparison/`` (nothing
+    is written if any solver or figure fails)."""
+    rows, outputs = [], []
     for name in solvers:
         started = time.perf_counter()
-        output = get_solver(name)(problem, args)
-        report = verify(output.solution)
-        wall = time.perf_counter() - started
-        attach_band(problem, output.solution)
-        rows.append(summary_row(name, output.solution, report.passed, wall))
+        output = solve_output(problem, name)
+        rows.append(summary_row(name, output.solution, output.solution.report.passed, time.perf_counter() - started))
         outputs.append(output)
-        checks.append(check_table(report))
     figures = getattr(args, "figures", True)
     speed = getattr(args, "speed", 1.0)
     solutions = [o.solution for o in outputs]
     with_samples = [(s, n) for s, n in zip(solutions, solvers, strict=True) if len(s.samples.t)]
     with staged(out, "compare") as staging:
-        for name, output, check in zip(solvers, outputs, checks, strict=True):
+        for name, output in zip(solvers, outputs, strict=True):
             folder = staging / name
             folder.mkdir()
             mark(folder, "solve")
             fill_result(folder, output.solution, standard_figures(
-                output.solution, tension_limits=problem.limits.tension, curves=output.curves,
-                animation_speed=speed, check=check,
-            ) if len(output.solution.samples.t) and figures else {})
+                output.solution, **figure_arguments(problem, output, speed),
+            ) if len(output.solution.samples.t) and figures else {}, extra_files=output.files)
         table = staging / "comparison"
         table.mkdir()
         mark(table, "compare")

@@ -114,6 +114,8 @@ from problems.schema import MAX_PHASE_DURATION_S
 logger = logging.getLogger(__name__)
 
 TRANSCRIPTIONS = ("trapezoidal", "hermite_simpson")
+#: where optimizer.solve takes the NLP's initial guess from (NlpOptions.start)
+STARTS = ("recursion", "qp", "none")
 GRAPHS = ("sx", "mx")
 OBJECTIVE_UNITS = {
     "effort": "N^2 s",
@@ -212,6 +214,13 @@ class NlpOptions:
         again from the same start with IPOPT's default barrier settings if that attempt
         does not end in an answer (``solve["attempts"]`` lists both). Off where ``ipopt``
         sets any of those options itself.
+    start: where :func:`optimizer.solve` given no warm start takes the initial guess from:
+        ``"recursion"`` (the search over switch places and placements where it applies,
+        else the recursion baseline), ``"qp"`` (the fixed-geometry feasibility LP) or
+        ``"none"`` (the built-in guess).
+    search: with ``start="recursion"``, run the search (:mod:`optimizer.search`) where it applies.
+    scheduler: a Dask scheduler address (or ``distributed.Client``) for the search's cells;
+        None: a local process pool.
     """
 
     transcription: str = "trapezoidal"
@@ -229,6 +238,9 @@ class NlpOptions:
     multistart: bool = False
     explore_breaks: bool = True
     fast_first: bool = True
+    start: str = "recursion"
+    search: bool = True
+    scheduler: Any = None
 
     def __post_init__(self) -> None:
         if self.transcription not in TRANSCRIPTIONS:
@@ -262,7 +274,9 @@ class NlpOptions:
             if not (isinstance(name, str) and ok and 0 <= value < DURATION_MAX):
                 raise _bad(f"min_phase_duration[{name!r}]", f"must be a duration in [0, {DURATION_MAX:g}) s", value)
         object.__setattr__(self, "min_phase_duration", {k: float(v) for k, v in self.min_phase_duration.items()})
-        for name in ("multistart", "explore_breaks", "fast_first"):
+        if self.start not in STARTS:
+            raise _bad("start", f"must be one of {', '.join(STARTS)}", self.start)
+        for name in ("multistart", "explore_breaks", "fast_first", "search"):
             if not isinstance(getattr(self, name), bool):
                 raise _bad(name, "must be true or false", getattr(self, name))
 
@@ -1702,7 +1716,8 @@ def solve_nlp(built: BuiltNlp, warm_start: Solution | None = None) -> Solution:
     if built._solver is not None:
         built._last = (solution, result, ubg)
     if solution.is_feasible_status:
-        report = solution.check()
+        # the one check of this answer: optimizer.solve hands it on rather than checking again
+        report = solution.check(dense=dense is not None)
         if not report.passed:
             worst = report.worst.message if report.worst is not None else "an invariant"
             solution.status = Status.FAILED

@@ -961,6 +961,9 @@ class Solution:
     tension_interval: dict[str, Any] | None = None
     limits: dict[str, Any] | None = None
     extra: dict[str, Any] = field(default_factory=dict)
+    #: the last :meth:`check` of this answer (not part of solution.json): after
+    #: :func:`optimizer.solve`, the check that decided its status
+    report: CheckReport | None = field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         try:
@@ -1153,6 +1156,20 @@ class Solution:
     def is_feasible_status(self) -> bool:
         """True for status optimal or feasible."""
         return self.status in (Status.OPTIMAL, Status.FEASIBLE)
+
+    @property
+    def found(self) -> bool:
+        """True where the answer is a motion one can use: status optimal or feasible (after
+        :func:`optimizer.solve`, which turns an answer that fails its check into "failed",
+        that means its physics check passed too)."""
+        return self.is_feasible_status
+
+    def checked(self, dense: bool = False) -> CheckReport:
+        """:meth:`check`, unless the last check was made of this status and ``dense`` (a
+        solver that screens its attempts by their check hands that check on with the answer)."""
+        if self.report is not None and getattr(self, "_checked_as", None) == (self.status, dense):
+            return self.report
+        return self.check(dense)
 
     # -- JSON ----------------------------------------------------------------
 
@@ -1420,4 +1437,5 @@ class Solution:
         )
         if not passed:
             logger.info("check of %s (%s) failed: %s", self.problem, self.solver, worst and worst.message)
+        self.report, self._checked_as = report, (self.status, dense)
         return report

@@ -1,23 +1,32 @@
-"""The solver registry behind ``mcsynth solve``.
+"""The solvers behind :func:`optimizer.solve`: one protocol, one options class each.
 
-Each solver takes a validated Problem and the command-line options and returns a
-:class:`SolveOutput`. Whatever the solver claims, its Solution is re-checked here
-(:meth:`optimizer.solution.Solution.check`); a "feasible" or "optimal" answer that
-fails its own physics check is reported as "failed", naming the invariant.
+A solver is an object with a ``name``, a one-line ``summary``, its ``Options`` class (a
+frozen dataclass whose ``from_problem(problem, **overrides)`` reads the problem file's
+settings, overrides given as None left alone) and ``solve(problem, options, warm_start)``
+returning a :class:`SolveOutput`. :data:`SOLVERS` holds them by name, in order of
+preference; a script may register its own beside them.
+
+A solver does not decide whether its answer counts: :func:`optimizer.solve` re-checks it
+once (:meth:`~optimizer.solution.Solution.check`) and reports a "feasible" or "optimal"
+answer that fails its own physics check as "failed", naming the invariant.
 """
 
 from __future__ import annotations
 
-import argparse
 import logging
-from collections.abc import Callable
-from dataclasses import dataclass, field
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from models.errors import SolverError
 from optimizer.solution import CheckReport, Solution, Status
 from problems import Problem
+
+if TYPE_CHECKING:
+    from optimizer.nlp import NlpOptions
 
 log = logging.getLogger(__name__)
 
@@ -36,17 +45,142 @@ class SolveOutput:
     files: dict[str, str] = field(default_factory=dict)
 
 
-SolverFunction = Callable[[Problem, argparse.Namespace], SolveOutput]
+@runtime_checkable
+class Solver(Protocol):
+    """What :data:`SOLVERS` holds: a named solver with its options class."""
+
+    name: str
+    summary: str
+
+    @property
+    def Options(self) -> type:  # noqa: N802 - a class, named as one
+        """The frozen options class, with ``from_problem(problem, **overrides)``."""
+
+    def solve(self, problem: Problem, options: Any, warm_start: Solution | None = None) -> SolveOutput:
+        """Solve ``problem``; raise :class:`~models.errors.McsynthError` for what it cannot take."""
 
 
-def _recursion(problem: Problem, args: argparse.Namespace) -> SolveOutput:
-    from optimizer.recursion import plan
+def _from_problem(cls: type, values: dict[str, Any], overrides: Mapping[str, Any]):
+    """``cls(**values)`` with the overrides that are not None; an unknown name is a SolverError."""
+    names = {f.name for f in fields(cls)}
+    unknown = sorted(set(overrides) - names)
+    if unknown:
+        raise SolverError(f"unknown {cls.__name__} option {unknown[0]} (known: {', '.join(sorted(names))})")
+    values.update({k: v for k, v in overrides.items() if v is not None})
+    return cls(**values)
 
-    result = plan(problem, epsilon=getattr(args, "epsilon", None), rule=getattr(args, "rule", None))
-    return SolveOutput(result.solution, curves=result.curve_dicts(problem))
+
+def _bad(cls: str, name: str, rule: str, value: Any) -> SolverError:
+    return SolverError(f"{cls} option {name} {rule}, got {value!r}")
 
 
-def _baseline_switch_points(problem: Problem) -> list[float]:
+#: two-contact rules of the recursion (``[baseline] two_contact_rule``)
+RULES = ("fastest", "least_effort")
+
+
+@dataclass(frozen=True)
+class RecursionOptions:
+    """Settings of the phase-curve recursion (SPEC section 5).
+
+    epsilon: [s] time step magnitude (> 0); the problem's ``[baseline] epsilon``.
+    rule: the (u, f_t) choice in two-contact phases, ``"fastest"`` or ``"least_effort"``;
+        the problem's ``[baseline] two_contact_rule``.
+    """
+
+    epsilon: float = 1e-3
+    rule: str = "fastest"
+
+    def __post_init__(self) -> None:
+        e = self.epsilon
+        if isinstance(e, bool) or not isinstance(e, (int, float)) or not (math.isfinite(e) and e > 0):
+            raise _bad("recursion", "epsilon", "must be a finite number > 0 [s]", e)
+        object.__setattr__(self, "epsilon", float(e))
+        if self.rule not in RULES:
+            raise _bad("recursion", "rule", f"must be one of {', '.join(RULES)}", self.rule)
+
+    @classmethod
+    def from_problem(cls, problem: Problem, **overrides: Any) -> RecursionOptions:
+        """The problem's ``[baseline]`` settings with ``overrides`` (None values ignored)."""
+        values = {"epsilon": problem.baseline.epsilon, "rule": problem.baseline.two_contact_rule}
+        return _from_problem(cls, values, overrides)
+
+
+#: objectives of the fixed-geometry programs (optimizer.fixed_geometry.solve_fixed_geometry)
+QP_OBJECTIVES = ("feasibility", "max_speed", "effort", "time", "tension", "path_effort")
+
+
+@dataclass(frozen=True)
+class QpOptions:
+    """Settings of the fixed-geometry LP / cone program (SPEC section 8).
+
+    objective: one of :data:`QP_OBJECTIVES`: effort [N^2 s] and time [s] are cone programs,
+        path_effort the integral of |f|^2 over s [N^2 m]; by default the problem's
+        objective where the program has it (time and effort on a free motion, effort and
+        tension on a prescribed one), else feasibility.
+    grid_points: total grid points (None: the solver's default per phase).
+    switch_s: [m] fixed switch points where the problem frees them (None: the search's
+        best cell for effort and time, else the recursion baseline's transitions).
+    search: run the search over switch places and placements where it applies.
+    scheduler: a Dask scheduler address (or ``distributed.Client``) for the search's
+        cells; None: a local process pool.
+    """
+
+    objective: str = "feasibility"
+    grid_points: int | None = None
+    switch_s: tuple[float, ...] | None = None
+    search: bool = True
+    scheduler: Any = None
+
+    def __post_init__(self) -> None:
+        if self.objective not in QP_OBJECTIVES:
+            raise _bad("qp", "objective", f"must be one of {', '.join(QP_OBJECTIVES)}", self.objective)
+        g = self.grid_points
+        if g is not None and (isinstance(g, bool) or not isinstance(g, (int, np.integer)) or g < 1):
+            raise _bad("qp", "grid_points", "must be a whole number >= 1", g)
+        if self.switch_s is not None:
+            try:
+                points = tuple(float(v) for v in self.switch_s)
+            except (TypeError, ValueError):
+                raise _bad("qp", "switch_s", "must be numbers [m]", self.switch_s) from None
+            if not all(math.isfinite(v) for v in points):
+                raise _bad("qp", "switch_s", "must be finite numbers [m]", self.switch_s)
+            object.__setattr__(self, "switch_s", points)
+        if not isinstance(self.search, bool):
+            raise _bad("qp", "search", "must be true or false", self.search)
+
+    @classmethod
+    def from_problem(cls, problem: Problem, **overrides: Any) -> QpOptions:
+        """The objective the problem asks for where this program has it, with ``overrides``."""
+        objective = {"effort": "effort", "tension": "tension", "time": "time"}.get(problem.objective.kind,
+                                                                                    "feasibility")
+        if objective == "time" and problem.motion is not None:
+            objective = "feasibility"
+        if objective == "tension" and problem.motion is None:
+            objective = "feasibility"
+        return _from_problem(cls, {"objective": objective}, overrides)
+
+
+def _no_warm_start(solver: str, warm_start: Solution | None) -> None:
+    if warm_start is not None:
+        raise SolverError(f"the {solver} solver takes no warm start (only the nlp solver starts from a solution)")
+
+
+class RecursionSolver:
+    """The thesis's phase-curve recursion baseline."""
+
+    name = "recursion"
+    summary = "the thesis's phase-curve recursion baseline (docs/physics.md)"
+    Options = RecursionOptions
+
+    def solve(self, problem: Problem, options: RecursionOptions, warm_start: Solution | None = None) -> SolveOutput:
+        from optimizer.recursion import plan
+
+        _no_warm_start(self.name, warm_start)
+        result = plan(problem, epsilon=options.epsilon, rule=options.rule)
+        return SolveOutput(result.solution, curves=result.curve_dicts(problem))
+
+
+def baseline_switch_points(problem: Problem) -> list[float]:
     """Switch points for a fixed-geometry solve of a problem that leaves them free: the
     recursion baseline's transitions."""
     from optimizer.recursion import plan
@@ -59,6 +193,8 @@ def _baseline_switch_points(problem: Problem) -> list[float]:
         )
     return [float(tr["s"]) for tr in baseline.transitions]
 
+
+_baseline_switch_points = baseline_switch_points  # the sweep's name for it
 
 #: [s] wall-time cap of each IPOPT attempt started from the search: a start that stalls
 #: gives way to the next one instead of using the problem's whole budget.
@@ -74,92 +210,98 @@ SEARCH_ACCEPT = 5e-3
 SEARCH_POLISH_BUDGET = 8.0
 
 
-def _search_options(args: argparse.Namespace):
+def _search_options(options: QpOptions | NlpOptions):
     from optimizer.search import SearchOptions
 
-    return SearchOptions(scheduler=getattr(args, "scheduler", None))
+    return SearchOptions(scheduler=options.scheduler)
 
 
-def _wants_search(problem: Problem, args: argparse.Namespace) -> bool:
+def _wants_search(problem: Problem, options: QpOptions | NlpOptions) -> bool:
     from optimizer.search import applies
 
-    return applies(problem) and not getattr(args, "no_search", False)
+    return options.search and applies(problem)
 
 
-def _qp(problem: Problem, args: argparse.Namespace) -> SolveOutput:
-    from optimizer.fixed_geometry import solve_fixed_geometry
+class QpSolver:
+    """The fixed-geometry LP / cone program with the feasible band."""
 
-    objective = getattr(args, "objective", None)
-    if objective is None:
-        objective = {"effort": "effort", "tension": "tension", "time": "time"}.get(problem.objective.kind,
-                                                                                    "feasibility")
-        if objective == "time" and problem.motion is not None:
-            objective = "feasibility"
-        if objective == "tension" and problem.motion is None:
-            objective = "feasibility"
-    from optimizer.fixed_geometry import BASELINE_SWITCH_WINDOW
+    name = "qp"
+    summary = "the fixed-geometry LP / cone program (exact effort and time) with the feasible band (docs/physics.md)"
+    Options = QpOptions
 
-    switch_s = getattr(args, "switch_s", None)
-    free = problem.search.switch_points and problem.motion is None
-    window = 0.0
-    geometry, found = problem, None
-    if free and switch_s is None and objective in ("effort", "time") and _wants_search(problem, args):
-        from optimizer.search import _placed, search
+    def solve(self, problem: Problem, options: QpOptions, warm_start: Solution | None = None) -> SolveOutput:
+        from optimizer.fixed_geometry import BASELINE_SWITCH_WINDOW, solve_fixed_geometry
 
-        found = search(problem, _search_options(args))
-        if found.best is not None:
-            switch_s = list(found.best["switch_s"])
-            geometry = _placed(problem, found.best["position"])
-            log.info("switch points and placement from the search: %s %s", switch_s, found.best["position"])
-    if free and switch_s is None:
-        # The baseline's crossings are estimates: the qp may settle them onto its own curves.
-        switch_s = _baseline_switch_points(problem)
-        window = BASELINE_SWITCH_WINDOW
-        log.info("switch points from the recursion baseline: %s", switch_s)
-    solution = solve_fixed_geometry(geometry, objective=objective, grid_points=getattr(args, "grid_points", None),
-                                    switch_s=switch_s if free else None, switch_window=window)
-    if found is not None:
-        solution.solve["search"] = found.summary()
-    return SolveOutput(solution)
+        _no_warm_start(self.name, warm_start)
+        objective = options.objective
+        switch_s = None if options.switch_s is None else list(options.switch_s)
+        free = problem.search.switch_points and problem.motion is None
+        window = 0.0
+        geometry, found = problem, None
+        if free and switch_s is None and objective in ("effort", "time") and _wants_search(problem, options):
+            from optimizer.search import _placed, search
+
+            found = search(problem, _search_options(options))
+            if found.best is not None:
+                switch_s = list(found.best["switch_s"])
+                geometry = _placed(problem, found.best["position"])
+                log.info("switch points and placement from the search: %s %s", switch_s, found.best["position"])
+        if free and switch_s is None:
+            # The baseline's crossings are estimates: the qp may settle them onto its own curves.
+            switch_s = baseline_switch_points(problem)
+            window = BASELINE_SWITCH_WINDOW
+            log.info("switch points from the recursion baseline: %s", switch_s)
+        solution = solve_fixed_geometry(geometry, objective=objective, grid_points=options.grid_points,
+                                        switch_s=switch_s if free else None, switch_window=window)
+        if found is not None:
+            solution.solve["search"] = found.summary()
+        return SolveOutput(solution)
 
 
-def _nlp(problem: Problem, args: argparse.Namespace) -> SolveOutput:
-    from optimizer.nlp import NlpOptions, solve_problem
-    from optimizer.recursion import plan
-    from problems.schema import check_node_budget
+class NlpSolver:
+    """The multi-phase direct-collocation NLP (CasADi + IPOPT), from the search's cells."""
 
-    if getattr(args, "nodes", None) is not None:
-        check_node_budget(args.nodes, len(problem.phases), "--nodes")
-    options = NlpOptions.from_problem(
-        problem,
-        tolerance=getattr(args, "tolerance", None),
-        max_iterations=getattr(args, "max_iterations", None),
-        max_wall_time=getattr(args, "max_wall_time", None),
-        nodes_per_phase=getattr(args, "nodes", None),
-        transcription=getattr(args, "transcription", None),
-        verbose=bool(getattr(args, "ipopt_log", False)) or None,
-    )
-    baseline = None
-    try:
-        baseline = plan(problem).solution
-    except SolverError as exc:  # a problem the baseline does not plan: start from the NLP's own guess
-        log.info("no recursion baseline: %s", exc)
-    if baseline is not None and not baseline.is_feasible_status:
-        log.info("recursion baseline not feasible (%s)", baseline.message)
-    source = getattr(args, "warm_start", None) or "recursion"
-    if source == "recursion" and _wants_search(problem, args):
-        solution = _search_and_polish(problem, options, baseline, args)
-        return SolveOutput(solution, baseline=baseline if baseline is not None and len(baseline.samples.t) else None)
-    warm = None
-    if source == "recursion" and baseline is not None and baseline.is_feasible_status:
-        warm = baseline
-    elif source == "qp":
-        warm = _qp(problem, argparse.Namespace(objective="feasibility")).solution
-        if not warm.is_feasible_status:
-            raise SolverError(f"the qp warm start is not feasible: {warm.message}")
-    solution = solve_problem(problem, options, warm_start=warm)
-    solution.solve["warm_start_from"] = source if warm is not None else "none"
-    return SolveOutput(solution, baseline=baseline if baseline is not None and len(baseline.samples.t) else None)
+    name = "nlp"
+    summary = "the multi-phase direct-collocation NLP in CasADi + IPOPT (docs/physics.md)"
+
+    @property
+    def Options(self) -> type[NlpOptions]:  # noqa: N802 - a class, named as one
+        from optimizer.nlp import NlpOptions  # CasADi: only where the NLP is asked for
+
+        return NlpOptions
+
+    def solve(self, problem: Problem, options: NlpOptions, warm_start: Solution | None = None) -> SolveOutput:
+        """From ``warm_start`` where given; else as ``options.start`` says."""
+        from optimizer.nlp import solve_problem
+        from optimizer.recursion import plan
+        from problems.schema import check_node_budget
+
+        check_node_budget(options.nodes_per_phase, len(problem.phases), "nodes_per_phase")
+        if warm_start is not None:
+            solution = solve_problem(problem, options, warm_start=warm_start)
+            solution.solve["warm_start_from"] = "given"
+            return SolveOutput(solution)
+        baseline = None
+        try:
+            baseline = plan(problem).solution
+        except SolverError as exc:  # a problem the baseline does not plan: start from the NLP's own guess
+            log.info("no recursion baseline: %s", exc)
+        if baseline is not None and not baseline.is_feasible_status:
+            log.info("recursion baseline not feasible (%s)", baseline.message)
+        overlay = baseline if baseline is not None and len(baseline.samples.t) else None
+        source = options.start
+        if source == "recursion" and _wants_search(problem, options):
+            return SolveOutput(_search_and_polish(problem, options, baseline), baseline=overlay)
+        warm = None
+        if source == "recursion" and baseline is not None and baseline.is_feasible_status:
+            warm = baseline
+        elif source == "qp":
+            warm = QpSolver().solve(problem, QpOptions.from_problem(problem, objective="feasibility")).solution
+            if not warm.is_feasible_status:
+                raise SolverError(f"the qp warm start is not feasible: {warm.message}")
+        solution = solve_problem(problem, options, warm_start=warm)
+        solution.solve["warm_start_from"] = source if warm is not None else "none"
+        return SolveOutput(solution, baseline=overlay)
 
 
 def _distinct_cells(found, count: int = 2) -> list[dict]:
@@ -175,7 +317,7 @@ def _distinct_cells(found, count: int = 2) -> list[dict]:
     return picked
 
 
-def _search_and_polish(problem: Problem, options, baseline: Solution | None, args: argparse.Namespace) -> Solution:
+def _search_and_polish(problem: Problem, options: NlpOptions, baseline: Solution | None) -> Solution:
     """The search over switch places and placements, then the NLP from its best cells, the
     recursion baseline and its own guess in turn (issue 11): the best answer that passes
     its check; the best cell where the NLP finds none; infeasible only where no cell is
@@ -187,7 +329,7 @@ def _search_and_polish(problem: Problem, options, baseline: Solution | None, arg
     from optimizer.search import cell_solution, closest_cell, describe_cell, search
 
     started = time.perf_counter()
-    found = search(problem, _search_options(args))
+    found = search(problem, _search_options(options))
     record = found.summary()
     cells: list[tuple[str, Solution]] = []
     cell_answers: list[Solution] = []
@@ -267,13 +409,8 @@ def _search_and_polish(problem: Problem, options, baseline: Solution | None, arg
     return solution
 
 
-#: name -> (function, one line of help); filled at import, in order of preference
-SOLVERS: dict[str, tuple[SolverFunction, str]] = {
-    "nlp": (_nlp, "the multi-phase direct-collocation NLP in CasADi + IPOPT (docs/physics.md)"),
-    "recursion": (_recursion, "the thesis's phase-curve recursion baseline (docs/physics.md)"),
-    "qp": (_qp, "the fixed-geometry LP / cone program (exact effort and time) with the feasible band "
-                "(docs/physics.md)"),
-}
+#: name -> solver, in order of preference
+SOLVERS: dict[str, Solver] = {s.name: s for s in (NlpSolver(), RecursionSolver(), QpSolver())}
 
 
 def default_solver() -> str:
@@ -281,9 +418,10 @@ def default_solver() -> str:
     return "nlp" if "nlp" in SOLVERS else "recursion"
 
 
-def get_solver(name: str) -> SolverFunction:
+def get_solver(name: str) -> Solver:
+    """The registered solver of that name; SolverError naming the available ones."""
     try:
-        return SOLVERS[name][0]
+        return SOLVERS[name]
     except KeyError:
         raise SolverError(f"unknown solver {name!r} (available: {', '.join(SOLVERS)})") from None
 
@@ -331,8 +469,9 @@ def attach_band(problem: Problem, solution: Solution) -> None:
 
 
 def verify(solution: Solution) -> CheckReport:
-    """Re-check a solver's answer; a feasible/optimal one that fails becomes "failed"."""
-    report = solution.check(dense=solution.dense is not None)
+    """The answer's check (made once: a solver's own check of the answer as returned is
+    taken as it is); a feasible/optimal answer that fails becomes "failed"."""
+    report = solution.checked(dense=solution.dense is not None)
     if solution.is_feasible_status and not report.passed:
         worst = report.worst
         solution.message = (

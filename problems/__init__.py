@@ -1,6 +1,6 @@
 """Problem schema, loader and the shipped TOML scenarios.
 
-``load_problem("leap")`` reads a shipped scenario (or a path to any TOML
+``load("leap")`` (also ``load_problem``) reads a shipped scenario (or a path to any TOML
 file), validates it against the schema of PROBLEM_FORMAT.md and returns a
 frozen :class:`Problem`; every rule it breaks is a one-line
 :class:`~models.errors.ProblemError`.
@@ -24,6 +24,13 @@ from problems.schema import (
     problem_from_dict,
 )
 
+
+def load(name_or_path) -> Problem:
+    """The validated problem of a shipped name (``"leap"``, see ``mcsynth list``) or a TOML
+    path; every rule the file breaks is a one-line :class:`~models.errors.ProblemError`."""
+    return load_problem(name_or_path)
+
+
 __all__ = [
     "Apex",
     "BaselineOptions",
@@ -40,6 +47,7 @@ __all__ = [
     "SolverOptions",
     "find_problem",
     "list_problems",
+    "load",
     "load_problem",
     "problem_from_dict",
 ]

@@ -9,7 +9,6 @@ breaks a claim fails here.
 
 from __future__ import annotations
 
-import argparse
 import copy
 import math
 import pathlib
@@ -606,7 +605,7 @@ def test_polyline_without_corners_needs_no_rule(points):
     """A rule is asked for only where there is a corner (PROBLEM_FORMAT.md): a single segment, or
     vertices on one line, load without one, and every solver plans them: the inverted pendulum's
     orbital energy v^2 - (g/h) x^2 is the same at both ends of the symmetric path."""
-    from optimizer.solvers import get_solver
+    import optimizer
 
     d = {
         "name": "line", "body": {"mass": 70.0}, "path": {"kind": "polyline", "points": points},
@@ -615,11 +614,10 @@ def test_polyline_without_corners_needs_no_rule(points):
     }
     problem = problem_from_dict(d)
     assert problem.path.corner_rule is None and problem.path.corners() == []
-    args = argparse.Namespace()
     for solver in ("recursion", "qp", "nlp"):
-        sol = get_solver(solver)(problem, args).solution
-        assert sol.is_feasible_status, (solver, sol.message)
-        assert sol.check().passed
+        sol = optimizer.solve(problem, solver)
+        assert sol.found, (solver, sol.message)
+        assert sol.report.passed and sol.check().passed
         speed = np.hypot(sol.samples.xd, sol.samples.zd)
         exact = math.sqrt(0.5**2 + 9.81 / 1.0 * 0.3**2)
         assert speed[0] == pytest.approx(exact, rel=2e-3) and speed[-1] == pytest.approx(exact, rel=2e-3), solver

@@ -1,6 +1,5 @@
 """The search over switch places and placements, and the NLP polishing from it (optimizer/search.py)."""
 
-import argparse
 
 import numpy as np
 import pytest
@@ -62,16 +61,18 @@ def test_the_screen_leaves_out_only_cells_without_a_motion(leap):
         checked += 1
 
 
-def nlp_args(**kw):
-    return argparse.Namespace(**{"warm_start": None, "no_search": False, "scheduler": None, **kw})
+def nlp(problem, **options):
+    """The NLP's answer through optimizer.solve (options over the problem file's)."""
+    import optimizer
+
+    return optimizer.solve(problem, "nlp", optimizer.NlpOptions.from_problem(problem, **options))
 
 
 def test_solve_polishes_the_best_cell_and_records_the_search(leap, tmp_path):
     from optimizer.drawing import figure_names
     from optimizer.plots import search_map
-    from optimizer.solvers import SOLVERS
 
-    sol = SOLVERS["nlp"][0](leap, nlp_args()).solution
+    sol = nlp(leap)
     assert sol.status == Status.OPTIMAL, sol.message
     assert sol.check().passed
     rec = sol.solve["search"]
@@ -85,14 +86,12 @@ def test_solve_polishes_the_best_cell_and_records_the_search(leap, tmp_path):
     assert "search.png" in figure_names(sol)
     search_map(tmp_path / "search.png", sol)
     assert (tmp_path / "search.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert "search.png" not in figure_names(SOLVERS["nlp"][0](leap, nlp_args(no_search=True)).solution)
+    assert "search.png" not in figure_names(nlp(leap, search=False))
 
 
 def test_a_slippery_board_is_infeasible_and_names_the_board(leap):
-    from optimizer.solvers import SOLVERS
-
     slippery = leap.with_overrides({"contacts.board.mu": 0.05})
-    sol = SOLVERS["nlp"][0](slippery, nlp_args()).solution
+    sol = nlp(slippery)
     assert sol.status == Status.INFEASIBLE, sol.message
     assert "board" in sol.message and "closest cell" in sol.message
     assert sol.solve["search"]["cells_feasible"] == 0
@@ -133,16 +132,15 @@ NLP_ALONE_FAILS = {
 def test_a_leap_the_nlp_alone_gets_wrong_is_solved_from_the_search(leap):
     import copy
 
-    from optimizer.solvers import SOLVERS
     from problems.schema import problem_from_dict
 
     raw = copy.deepcopy(leap.with_overrides(NLP_ALONE_FAILS).raw)
     raw.pop("baseline")
     raw["phases"][1].pop("min_duration")
     problem = problem_from_dict(raw)
-    alone = SOLVERS["nlp"][0](problem, nlp_args(no_search=True)).solution
+    alone = nlp(problem, search=False)
     assert alone.status == Status.INFEASIBLE  # the false verdict this issue is about
-    sol = SOLVERS["nlp"][0](problem, nlp_args()).solution
+    sol = nlp(problem)
     assert sol.status == Status.OPTIMAL, sol.message
     assert sol.check().passed
     rec = sol.solve["search"]
