@@ -9,8 +9,8 @@ lose it:
   :func:`raised_after` around such a call counts the SIGINTs that came during it and
   raises :class:`KeyboardInterrupt` when it returns if there was one;
 * worker processes of the same terminal get the SIGINT too and print their own
-  tracebacks. :func:`ignored_by_children` starts them with SIGINT ignored (an ignored
-  signal stays ignored across ``exec``): the parent alone decides, and stops them.
+  tracebacks. :func:`ignored_by_children` starts them with SIGINT blocked (a signal
+  mask is kept across ``exec``): the parent alone decides, and stops them.
 
 And one place would not see it for long: Python runs its handler only between bytecodes
 of the main thread, and a long compiled call (building the NLP's derivatives in CasADi,
@@ -103,20 +103,41 @@ def raised_after() -> Iterator[None]:
 
 @contextlib.contextmanager
 def ignored_by_children() -> Iterator[None]:
-    """Start processes in this block with SIGINT ignored (main thread only; elsewhere a
-    no-op). A Ctrl-C during the block is held back (blocked, so not discarded) and acted
-    on when it ends, provided no other thread takes it meanwhile: the command starts its
-    figure workers first thing, when its only other thread is the watchdog (which blocks
-    SIGINT)."""
-    if not _main_thread():
+    """Processes that ``multiprocessing`` spawns in this block start with SIGINT blocked, so
+    a Ctrl-C is the parent's alone to act on (it stops them); their initializer
+    (:func:`ignore_in_this_process`) then ignores it, which also drops one that came while
+    they were starting. Main thread only; elsewhere a no-op.
+
+    The parent's own handling is left alone. (Setting the parent's disposition to "ignore"
+    while it spawns, so that the children inherit it across ``exec``, lost a Ctrl-C about one
+    time in ten: a disposition belongs to the whole process, and a Ctrl-C that comes while it
+    is "ignore" is discarded whichever thread takes it.) Each launch is a ``posix_spawn``
+    with the child's signal mask given explicitly, passing the file descriptors
+    ``multiprocessing`` names, as its own launcher does.
+    """
+    if not _main_thread() or not hasattr(os, "posix_spawn"):
         yield
         return
-    with deferred():
-        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    import multiprocessing.util as mp_util
+
+    launch = mp_util.spawnv_passfds
+
+    def launch_deaf(path, args, passfds):
+        inheritable = {fd: os.get_inheritable(fd) for fd in passfds}
+        mask = signal.pthread_sigmask(signal.SIG_BLOCK, []) | {signal.SIGINT}
         try:
-            yield
+            for fd in inheritable:
+                os.set_inheritable(fd, True)
+            return os.posix_spawn(path, list(args), os.environ, setsigmask=mask)
         finally:
-            signal.signal(signal.SIGINT, previous)
+            for fd, was in inheritable.items():
+                os.set_inheritable(fd, was)
+
+    mp_util.spawnv_passfds = launch_deaf
+    try:
+        yield
+    finally:
+        mp_util.spawnv_passfds = launch
 
 
 @contextlib.contextmanager
