@@ -22,8 +22,10 @@ where along it). The search lays a grid over them:
 Before any cone program, :class:`FeasibilityMap` screens out the cells that cannot hold
 whatever the motion (a one-contact phase over a place where its contact alone cannot
 carry the CoM at any speed, or whose entry speeds lead nowhere the next phase can take,
-or which cannot last its ``min_duration``; a place out of reach). The cells go to the
-sweeps' executor (a local process pool, or Dask with a scheduler).
+or which cannot last its ``min_duration``; a place out of reach; the map is made for the
+grid's placements, the few cells of the other placements only pass the dead-place test).
+The cells go to the sweeps' executor (Dask with a scheduler; else this process, or a
+local process pool for a stage of more than ``pool_cells``).
 
 The cells are upper bounds on the best motion up to their grid's discretisation (each
 is an achievable motion; floors are met exactly on one contact, by the restrictions of
@@ -79,6 +81,10 @@ class SearchOptions:
     max_grid_cells: cone programs of the grid at most: where more cells pass the screen, an
         evenly spread subset of them (the pattern search refines from the best).
     workers: processes of the local pool (1: this process).
+    pool_cells: the local pool is used only for a stage of more cells than this: below,
+        the pool's start-up and each task's re-reading of the problem cost more than the
+        second process gains (the leap's 49 cells: 1.9 s in this process, 2.3 s on two
+        workers; benchmarks/README.md).
     scheduler: a Dask scheduler address (or ``distributed.Client``): cells go there.
     chunk: cells per task.
     map_step: [m] spacing of the :class:`FeasibilityMap`.
@@ -92,6 +98,7 @@ class SearchOptions:
     placement_top: int = 3
     max_grid_cells: int = 40
     workers: int = 2
+    pool_cells: int = 200
     scheduler: Any = None
     chunk: int = 16
     map_step: float = 0.002
@@ -476,7 +483,8 @@ def _run(tasks: list[SearchTask], options: SearchOptions) -> list[dict[str, Any]
             if own:
                 client.close()
     else:
-        run_tasks(tasks, evaluate_cells, collect, workers=options.workers if len(tasks) > 1 else 1)
+        small = sum(len(t.keys) for t in tasks) <= options.pool_cells
+        run_tasks(tasks, evaluate_cells, collect, workers=1 if small or len(tasks) == 1 else options.workers)
     return cells
 
 
@@ -579,9 +587,11 @@ def search(problem: Any, options: SearchOptions | None = None,
         if pkey not in dead_of:
             dead_of[pkey] = dead_places(placed, s_fine)
         dead = dead_of[pkey]
-        if pkey not in maps:
+        # the map (0.1 s a placement on the leap) pays only where it screens many cells:
+        # the few cells of another placement go to the cone programs as they are
+        if pkey not in maps and stage == "grid":
             maps[pkey] = feasibility_map(placed, s_map)
-        fmap = maps[pkey]
+        fmap = maps.get(pkey)
         todo = []
         for sw in combos:
             sw = tuple(float(v) for v in sw)
@@ -589,7 +599,7 @@ def search(problem: Any, options: SearchOptions | None = None,
             if key in seen:
                 continue
             seen.add(key)
-            why = _screen(placed, sw, dead, s_fine) or fmap.why_not(placed, sw)
+            why = _screen(placed, sw, dead, s_fine) or (fmap.why_not(placed, sw) if fmap is not None else None)
             if why is not None:
                 cells.append({"key": key, "switch_s": list(sw), "position": position, "status": "screened",
                               "stage": stage,
