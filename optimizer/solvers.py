@@ -199,14 +199,14 @@ _baseline_switch_points = baseline_switch_points  # the sweep's name for it
 #: [s] wall-time cap of each IPOPT attempt started from the search: a start that stalls
 #: gives way to the next one instead of using the problem's whole budget.
 SEARCH_ATTEMPT_WALL = 4.0
-#: after the best cell's and the recursion's starts, no further start is tried once the
+#: after the first start (the best cell's), no further start is tried once the
 #: best answer is within this fraction above the best cell (cells are priced on a coarser
 #: grid than the NLP's).
 SEARCH_ACCEPT = 5e-3
 
 
 #: [s] once an answer is known and this much of the solve has passed, no further start is
-#: tried (the best cell's and the recursion's always are).
+#: tried (the first, the best cell's or else the recursion's, always is).
 SEARCH_POLISH_BUDGET = 8.0
 
 
@@ -318,8 +318,9 @@ def _distinct_cells(found, count: int = 2) -> list[dict]:
 
 
 def _search_and_polish(problem: Problem, options: NlpOptions, baseline: Solution | None) -> Solution:
-    """The search over switch places and placements, then the NLP from its best cells, the
-    recursion baseline and its own guess in turn (issue 11): the best answer that passes
+    """The search over switch places and placements, then the NLP from its best cell, and
+    from the recursion baseline, the next cell and its own guess in turn until an answer is
+    within SEARCH_ACCEPT of the best cell (issue 11): the best answer that passes
     its check; the best cell where the NLP finds none; infeasible only where no cell is
     feasible and the NLP fails from every start, naming the closest cell and what breaks."""
     import time
@@ -343,12 +344,13 @@ def _search_and_polish(problem: Problem, options: NlpOptions, baseline: Solution
             cells.append((f"search cell {describe_cell(cell)}", warm))
             if warm.is_feasible_status:
                 cell_answers.append(warm)
-    # the best cell and the recursion start (the NLP's start before the search) always;
-    # the next cell and the NLP's own guess only until an answer near the best cell is known
+    # the best cell always; the recursion start (the NLP's start before the search), the
+    # next cell and the NLP's own guess only until an answer near the best cell is known
+    # (each start is an NLP build and solve, 0.4 s on the leap)
     starts: list[tuple[str, Solution | None]] = cells[:1]
     if baseline is not None and baseline.is_feasible_status:
         starts.append(("recursion", baseline))
-    always = len(starts)
+    always = 1
     starts += cells[1:] + [("the NLP's own guess", None)]
     capped = options.replace(max_wall_time=min(options.max_wall_time, SEARCH_ATTEMPT_WALL), multistart=False)
     best: Solution | None = None
