@@ -1283,6 +1283,14 @@ def _solve_cone(prog: _Program, objective: str, with_band: bool, start: float) -
     grid = prog.grid
     floors = problem_floors(grid.problem)
     res, how = solve_with_floors(grid, objective, floors)
+    only_motion = False
+    if res.status != Status.OPTIMAL and objective == "effort" and _pinned(grid):
+        # One motion is all the dynamics leave (see _pinned): the effort program has no
+        # interior, and Clarabel may call it infeasible; the time program finds the motion,
+        # whose effort is then the least.
+        pinned, pinned_how = solve_with_floors(grid, "time", floors)
+        if pinned.status == Status.OPTIMAL:
+            res, how, only_motion = pinned, pinned_how, True
     backend = BackendResult(res.x, None, res.status, res.raw, "clarabel-socp", res.solve_time)
     if res.status == Status.OPTIMAL:
         sol = _accept(prog, backend, objective)
@@ -1290,7 +1298,9 @@ def _solve_cone(prog: _Program, objective: str, with_band: bool, start: float) -
         if sol.is_feasible_status:
             value = sol.objective["value"]
             what = f"effort {value:.6g} N^2 s" if objective == "effort" else f"duration {value:.6g} s"
-            sol.message = (f"{sol.status.value}: {what} (second-order cone program), "
+            how_found = ("the only motion the fixed speeds allow, found by the time program" if only_motion
+                         else "second-order cone program")
+            sol.message = (f"{sol.status.value}: {what} ({how_found}), "
                            f"duration {sol.metrics['duration_s']:.4g} s")
     elif how == "restricted":
         names = ", ".join(f"{k} >= {v:g} s" for k, v in floors.items())
@@ -1313,6 +1323,17 @@ def _solve_cone(prog: _Program, objective: str, with_band: bool, start: float) -
 
         sol.band = band_on_grid(grid).to_dict()
     return sol
+
+
+def _pinned(grid: FixedGrid) -> bool:
+    """Whether the grid leaves exactly one motion: every phase on one contact (u = ua + ub b,
+    so b obeys a first-order recursion along the phase) with a speed the problem fixes on
+    one of its points (its start, end or apex, the last held to APEX_SPEED_RTOL), which
+    then sets every b of the phase."""
+    fixed = grid.b_hi <= grid.b_lo * (1 + 1e-12) + 1e-15
+    fixed[[j for j, _ in grid.apex_pins]] = True
+    return all(not rows.two_contacts and bool(np.any(fixed[sl]))
+               for rows, sl in zip(grid.rows, grid.slices, strict=True))
 
 
 def _effort_of(samples: Samples) -> float:

@@ -33,7 +33,8 @@ is an achievable motion; floors are met exactly on one contact, by the restricti
 starts the NLP, which then frees everything. Walking problems (one phase per step, apex
 speeds given, switch points where the steps' curves cross) and prescribed motions have
 nothing to gain from it and keep their own paths: the search applies to free-motion
-problems with free switch points, two or three phases, and an effort or time objective.
+problems with free switch points, two or three phases (one of them on two contacts), and
+an effort or time objective.
 """
 
 from __future__ import annotations
@@ -106,8 +107,10 @@ class SearchOptions:
 
 def applies(problem: Any) -> bool:
     """Whether the search has anything to add (see the module docstring)."""
+    # a walk (every phase on one contact) switches where its steps' curves cross
     return (problem.motion is None and bool(problem.search.switch_points)
-            and 2 <= len(problem.phases) <= 3 and problem.objective.kind in SEARCH_OBJECTIVES)
+            and 2 <= len(problem.phases) <= 3 and problem.objective.kind in SEARCH_OBJECTIVES
+            and any(len(ph.contacts) == 2 for ph in problem.phases))
 
 
 # ---------------------------------------------------------------------------

@@ -371,3 +371,21 @@ def test_sweep_over_an_apex_speed_is_feasible_where_the_curves_cross():
         cell = apply_params(problem, {"phases[1].apex.speed": v})
         margin, binding, status = max_margin(cell, None, 600, [0.4906], switch_window=math.inf)
         assert status == Status.OPTIMAL and margin > 0.0, (v, binding)
+
+
+def test_qp_effort_on_a_walk_with_fixed_apex_speeds_is_the_only_motion():
+    """arc_line's two steps are pinned by their apex speeds: one motion is all the dynamics
+    leave, and the effort cone program (no interior there) used to end PrimalInfeasible.
+    qp now answers with that motion, its effort within 0.1 % of the NLP's (2.2 of issue 10)."""
+    from optimizer import solve
+    from optimizer.search import applies
+    from problems import load
+
+    problem = load("arc_line")
+    assert not applies(problem)  # a walk switches where its steps' curves cross
+    qp = solve(problem, "qp")
+    nlp = solve(problem, "nlp")
+    assert qp.status.value == "optimal" and qp.report.passed, qp.message
+    assert "the only motion" in qp.message
+    assert qp.objective["value"] == pytest.approx(nlp.objective["value"], rel=1e-3)
+    assert qp.transitions[0]["s"] == pytest.approx(nlp.transitions[0]["s"], abs=1e-4)
