@@ -102,6 +102,83 @@ def run_tasks(
             on_result(task, evaluate(task))
 
 
+class Background:
+    """One call run in a forked process while this one goes on (a figure-free overlap of
+    two independent pieces of work on two cores); :meth:`result` waits for its answer.
+
+    The call and its arguments are not pickled (the child is a fork of this process), its
+    return value is. An exception in the child comes back and is raised by :meth:`result`;
+    a child that dies, or a system without fork, gives the call run here instead. Ctrl-C is
+    the parent's: the child ignores SIGINT and :meth:`cancel` (or leaving a ``with`` block
+    on an error) ends it at once.
+    """
+
+    def __init__(self, fn: Callable[..., Any], *args: Any) -> None:
+        self._fn, self._args = fn, args
+        self._proc = self._conn = None
+        self._done: tuple[bool, Any] | None = None
+        if "fork" not in multiprocessing.get_all_start_methods():
+            return
+        ctx = multiprocessing.get_context("fork")
+        self._conn, child = ctx.Pipe(duplex=False)
+        self._proc = ctx.Process(target=_background_child, args=(child, fn, args), daemon=True)
+        self._proc.start()
+        child.close()
+
+    def result(self) -> Any:
+        """The call's return value (waited for once, then kept)."""
+        if self._done is None:
+            if self._proc is None:
+                self._done = (True, self._fn(*self._args))
+            else:
+                try:
+                    self._done = self._conn.recv()
+                except (EOFError, OSError):  # the child died: do the work here
+                    logger.info("the background worker died; running %s here",
+                                getattr(self._fn, "__name__", self._fn))
+                    self._stop()
+                    self._done = (True, self._fn(*self._args))
+                finally:
+                    self._stop()
+        ok, value = self._done
+        if not ok:
+            raise value
+        return value
+
+    def cancel(self) -> None:
+        if self._proc is not None:
+            self._stop()
+
+    def _stop(self) -> None:
+        proc, self._proc = self._proc, None
+        if proc is None:
+            return
+        if proc.is_alive():
+            proc.terminate()
+        proc.join()
+        self._conn.close()
+
+    def __enter__(self) -> Background:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.cancel()
+
+
+def _background_child(conn: Any, fn: Callable[..., Any], args: tuple) -> None:
+    ignore_in_this_process()
+    try:
+        out = (True, fn(*args))
+    except BaseException as exc:  # noqa: BLE001 - handed to the parent, raised there
+        out = (False, exc)
+    try:
+        conn.send(out)
+    except Exception as exc:  # an answer that does not pickle: the parent runs the call itself
+        logger.info("the background answer could not be sent: %s", exc)
+    finally:
+        conn.close()
+
+
 def _pool(workers: int) -> cf.ProcessPoolExecutor:
     methods = multiprocessing.get_all_start_methods()
     # fork starts a worker in milliseconds with every module already imported.

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields
 from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
@@ -272,8 +272,8 @@ class NlpSolver:
 
     def solve(self, problem: Problem, options: NlpOptions, warm_start: Solution | None = None) -> SolveOutput:
         """From ``warm_start`` where given; else as ``options.start`` says."""
+        from optimizer.executor import Background
         from optimizer.nlp import solve_problem
-        from optimizer.recursion import plan
         from problems.schema import check_node_budget
 
         check_node_budget(options.nodes_per_phase, len(problem.phases), "nodes_per_phase")
@@ -281,17 +281,17 @@ class NlpSolver:
             solution = solve_problem(problem, options, warm_start=warm_start)
             solution.solve["warm_start_from"] = "given"
             return SolveOutput(solution)
-        baseline = None
-        try:
-            baseline = plan(problem).solution
-        except SolverError as exc:  # a problem the baseline does not plan: start from the NLP's own guess
-            log.info("no recursion baseline: %s", exc)
-        if baseline is not None and not baseline.is_feasible_status:
-            log.info("recursion baseline not feasible (%s)", baseline.message)
-        overlay = baseline if baseline is not None and len(baseline.samples.t) else None
         source = options.start
         if source == "recursion" and _wants_search(problem, options):
-            return SolveOutput(_search_and_polish(problem, options, baseline), baseline=overlay)
+            # the baseline (a fallback start, and the figures' overlay) is planned on a
+            # second core while the search runs here
+            with Background(_recursion_baseline, problem) as later:
+                solution = _search_and_polish(problem, options, later.result)
+                baseline = later.result()
+            overlay = baseline if baseline is not None and len(baseline.samples.t) else None
+            return SolveOutput(solution, baseline=overlay)
+        baseline = _recursion_baseline(problem)
+        overlay = baseline if baseline is not None and len(baseline.samples.t) else None
         warm = None
         if source == "recursion" and baseline is not None and baseline.is_feasible_status:
             warm = baseline
@@ -302,6 +302,20 @@ class NlpSolver:
         solution = solve_problem(problem, options, warm_start=warm)
         solution.solve["warm_start_from"] = source if warm is not None else "none"
         return SolveOutput(solution, baseline=overlay)
+
+
+def _recursion_baseline(problem: Problem) -> Solution | None:
+    """The recursion baseline's answer; None where it does not plan the problem."""
+    from optimizer.recursion import plan
+
+    try:
+        baseline = plan(problem).solution
+    except SolverError as exc:  # a problem the baseline does not plan: start from the NLP's own guess
+        log.info("no recursion baseline: %s", exc)
+        return None
+    if not baseline.is_feasible_status:
+        log.info("recursion baseline not feasible (%s)", baseline.message)
+    return baseline
 
 
 def _distinct_cells(found, count: int = 2) -> list[dict]:
@@ -317,12 +331,14 @@ def _distinct_cells(found, count: int = 2) -> list[dict]:
     return picked
 
 
-def _search_and_polish(problem: Problem, options: NlpOptions, baseline: Solution | None) -> Solution:
+def _search_and_polish(problem: Problem, options: NlpOptions, baseline: Callable[[], Solution | None]) -> Solution:
     """The search over switch places and placements, then the NLP from its best cell, and
     from the recursion baseline, the next cell and its own guess in turn until an answer is
     within SEARCH_ACCEPT of the best cell (issue 11): the best answer that passes
     its check; the best cell where the NLP finds none; infeasible only where no cell is
-    feasible and the NLP fails from every start, naming the closest cell and what breaks."""
+    feasible and the NLP fails from every start, naming the closest cell and what breaks.
+    ``baseline()`` gives the recursion baseline (None where there is none): asked for only
+    where that start is tried."""
     import time
 
     from models.errors import McsynthError
@@ -347,9 +363,7 @@ def _search_and_polish(problem: Problem, options: NlpOptions, baseline: Solution
     # the best cell always; the recursion start (the NLP's start before the search), the
     # next cell and the NLP's own guess only until an answer near the best cell is known
     # (each start is an NLP build and solve, 0.4 s on the leap)
-    starts: list[tuple[str, Solution | None]] = cells[:1]
-    if baseline is not None and baseline.is_feasible_status:
-        starts.append(("recursion", baseline))
+    starts: list[tuple[str, Solution | None]] = cells[:1] + [("recursion", None)]
     always = 1
     starts += cells[1:] + [("the NLP's own guess", None)]
     capped = options.replace(max_wall_time=min(options.max_wall_time, SEARCH_ATTEMPT_WALL), multistart=False)
@@ -363,6 +377,10 @@ def _search_and_polish(problem: Problem, options: NlpOptions, baseline: Solution
                 found.best is None or best.objective["value"] <= found.best["value"] * (1 + SEARCH_ACCEPT)
                 or time.perf_counter() - started > SEARCH_POLISH_BUDGET):
             break
+        if label == "recursion":
+            warm = baseline()
+            if warm is None or not warm.is_feasible_status:
+                continue
         try:
             sol = solve_problem(problem, capped, warm_start=warm)
         except McsynthError as exc:
