@@ -63,7 +63,9 @@ def search_times() -> None:
         walls = []
         for _ in range(3):
             t = time.perf_counter()
-            found = search(leap, SearchOptions(workers=workers))
+            # pool_cells=0: the two workers' pool even for the leap's few cells (the search
+            # itself runs them in this process below SearchOptions.pool_cells)
+            found = search(leap, SearchOptions(workers=workers, pool_cells=0 if workers > 1 else 200))
             walls.append(time.perf_counter() - t)
         s = found.summary()
         print(f"search of the leap, {workers} worker(s): {statistics.median(walls):.2f} s median "
