@@ -52,29 +52,42 @@ def test_an_error_made_of_the_ctrl_c_becomes_the_ctrl_c():
 
 
 _WINDOW = """
-import os, signal, subprocess, sys
+import multiprocessing, os, signal
+from concurrent.futures import ProcessPoolExecutor
 from optimizer import interrupt
-code = "import signal; print(signal.getsignal(signal.SIGINT) == signal.SIG_IGN)"
-try:
-    with interrupt.ignored_by_children():
-        child = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
-        os.kill(os.getpid(), signal.SIGINT)
-    for _ in range(10**6):
-        pass
-    print("lost")
-except KeyboardInterrupt:
-    print("delivered")
-print(child.communicate(timeout=60)[0].strip())
+
+
+def blocked():
+    return signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, [])
+
+
+if __name__ == "__main__":
+    pool = None
+    try:
+        with interrupt.ignored_by_children():
+            pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
+            pool.submit(os.getpid).result()  # its process starts in the window
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(10**6):
+                pass
+        print("lost")
+    except KeyboardInterrupt:
+        print("delivered")
+    print(pool.submit(blocked).result())
+    pool.shutdown()
 """
 
 
-def test_children_started_in_the_window_ignore_ctrl_c_and_the_parent_still_gets_it():
-    """In a process whose only thread is the main one (the command as its figure workers
-    start; in a process with other threads a Ctrl-C in the window may be lost to them)."""
+def test_children_started_in_the_window_ignore_ctrl_c_and_the_parent_still_gets_it(tmp_path):
+    """A worker spawned in the window starts with SIGINT blocked (a Ctrl-C is its parent's
+    to act on), and the parent's own handling is untouched: a Ctrl-C then still reaches it.
+    (The parent used to ignore SIGINT while it spawned, and lost a Ctrl-C that came then.)"""
     import subprocess
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[1]
-    done = subprocess.run([sys.executable, "-c", _WINDOW], capture_output=True, text=True, timeout=120,
+    script = tmp_path / "window.py"
+    script.write_text(_WINDOW)
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120,
                           env={**os.environ, "PYTHONPATH": str(root)})
     assert done.stdout.split() == ["delivered", "True"], done.stderr
