@@ -327,13 +327,7 @@ class ConvexProgram:
 
         n = grid.n
         weight = grid.problem.body.mass * grid.problem.body.gravity
-        two = np.zeros(n, dtype=bool)
-        for rows, sl in zip(grid.rows, grid.slices, strict=True):
-            if rows.two_contacts:
-                two[sl] = True
-        t_index = np.full(n, -1)
-        t_index[two] = 2 * n + np.arange(int(two.sum()))
-        y0 = 2 * n + int(two.sum())
+        t_index, y0 = grid.tension_columns()
         stages = np.flatnonzero(grid.delta > 0.0)
         e0 = y0 + n
         nx = e0 + stages.size

@@ -196,6 +196,18 @@ class FixedGrid:
         """|p'(s)| (N,): CoM speed = speed_scale * s_dot."""
         return np.linalg.norm(self.dp, axis=1)
 
+    def tension_columns(self) -> tuple[np.ndarray, int]:
+        """Where the programs on this grid keep the internal tension: the variables are u
+        (N), b (N), then f_t at each two-contact point. Returns (column of f_t at each
+        point, -1 on one contact; the number of variables so far, 2 N + those points)."""
+        two = np.zeros(self.n, dtype=bool)
+        for rows, sl in zip(self.rows, self.slices, strict=True):
+            if rows.two_contacts:
+                two[sl] = True
+        t_index = np.full(self.n, -1)
+        t_index[two] = 2 * self.n + np.arange(int(two.sum()))
+        return t_index, 2 * self.n + int(two.sum())
+
     def where(self, j: int) -> str:
         """A grid point for a message: "sample 17 (phase takeoff, s = 0.312 m)"."""
         name = self.problem.phases[int(self.phase[j])].name
@@ -642,13 +654,7 @@ class _Program:
 def _assemble(grid: FixedGrid, fixed_tension: float | None = None) -> _Program:
     n = grid.n
     weight = grid.problem.body.mass * grid.problem.body.gravity
-    two = np.zeros(n, dtype=bool)
-    for rows, sl in zip(grid.rows, grid.slices, strict=True):
-        if rows.two_contacts:
-            two[sl] = True
-    t_index = np.full(n, -1)
-    t_index[two] = 2 * n + np.arange(int(two.sum()))
-    nx = 2 * n + int(two.sum())
+    t_index, nx = grid.tension_columns()
     ri, ci, vals, h, smp, names = [], [], [], [], [], []
     row = 0
     limits = grid.tension_limits
@@ -712,8 +718,8 @@ def _assemble(grid: FixedGrid, fixed_tension: float | None = None) -> _Program:
         ev += [np.ones(idx.size), -np.asarray(ub, float)]
         eb.append(np.asarray(ua + um * grid.moment[idx], float))
         eq += idx.size
-    if fixed_tension is not None and two.any():
-        idx = np.flatnonzero(two)
+    if fixed_tension is not None and np.any(t_index >= 0):
+        idx = np.flatnonzero(t_index >= 0)
         e = eq + np.arange(idx.size)
         er.append(e)
         ec.append(t_index[idx])
