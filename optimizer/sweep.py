@@ -45,6 +45,7 @@ import argparse
 import contextlib
 import csv
 import hashlib
+import importlib
 import itertools
 import json
 import logging
@@ -97,11 +98,12 @@ EXPORT_ROWS = 1 << 17
 PARQUET_ABOVE = 100_000
 #: ... and JSON too up to this many.
 JSON_UP_TO = 10_000
-#: Source files whose text defines the "code version" of a cell.
-_CODE_FILES = (
-    "models/contacts.py", "models/force_rows.py", "models/multicontact.py", "models/paths.py",
-    "models/single_contact.py", "optimizer/tension.py", "optimizer/fixed_geometry.py", "optimizer/sweep.py",
-    "problems/schema.py",
+#: Modules whose source defines the "code version" of a cell, by import name. Each is imported
+#: (a module that moved or vanished fails loudly instead of hashing as absent) and hashed by its
+#: text alone, so moving a module without changing it keeps every cell key.
+_CODE_MODULES = (
+    "models.contacts", "models.force_rows", "models.multicontact", "models.paths", "models.single_contact",
+    "optimizer.tension", "optimizer.fixed_geometry", "optimizer.sweep", "problems.schema",
 )
 _UNITS = {"mu": "-", "mass": "kg", "gravity": "m/s^2", "normal_angle_deg": "deg", "speed": "m/s",
           "position": "m", "f_min": "N", "f_max": "N", "max_reach": "m", "tension": "N", "s": "m",
@@ -303,7 +305,6 @@ def apply_params(problem: Any, params: dict[str, float]) -> Any:
 
 def code_version() -> str:
     """A hash of the package version and of the source of every module a cell depends on."""
-    root = pathlib.Path(__file__).resolve().parent.parent
     h = hashlib.sha256()
     try:
         from importlib.metadata import version
@@ -311,10 +312,8 @@ def code_version() -> str:
         h.update(version("mcsynth").encode())
     except Exception:  # an uninstalled tree still has its sources
         h.update(b"unversioned")
-    for rel in _CODE_FILES:
-        f = root / rel
-        h.update(rel.encode())
-        h.update(f.read_bytes() if f.is_file() else b"absent")
+    for name in _CODE_MODULES:
+        h.update(pathlib.Path(importlib.import_module(name).__file__).read_bytes())
     return h.hexdigest()[:16]
 
 
