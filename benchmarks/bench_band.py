@@ -1,16 +1,16 @@
-"""The feasible band (optimizer.band) against TOPP-RA on the same constraints.
+"""The feasible band (optimizer.fixed_geometry.band) against TOPP-RA on the same constraints.
 
 Run: /work/venv/bin/python benchmarks/bench_band.py [--repeat 5]
 
 A one-phase two-contact stance (the body wedged between a board and a rung,
 rising on an arc from rest). Both codes get the same per-point constraints in
 (u, b): the cone rows with the tension eliminated exactly (Fourier-Motzkin,
-optimizer.tension.eliminate_tension), the speed cap as bounds on b, and the
+optimizer.fixed_geometry.tension.eliminate_tension), the speed cap as bounds on b, and the
 same collocation discretisation (b_{i+1} = b_i + 2 delta u_i). TOPP-RA
 (`toppra`, seidel solver wrapper, its fastest) computes the controllable and
 the reachable sets; ours computes the same two sets (stage polygons, vectorised,
 and two passes, compiled: the band's passes run as Python in a process that has
-not yet passed optimizer.band.COMPILE_AFTER_POINTS points through them, and the
+not yet passed optimizer.fixed_geometry.band.COMPILE_AFTER_POINTS points through them, and the
 "python passes" column times that tier). Timings are medians over --repeat runs,
 after one warm-up run (numba loads the compiled passes on first use; that time is
 printed apart). The band's
@@ -19,7 +19,7 @@ exclude it (its constraint object returns the precomputed arrays).
 
 With --backends it also times the fixed-geometry LP and QP on the leap (fixed
 switch points 0.34 and 0.42 m) with Clarabel and with OSQP at 10^3 and 10^4
-grid points: the measurement behind optimizer.fixed_geometry.DEFAULT_BACKEND.
+grid points: the measurement behind optimizer.fixed_geometry.programs.DEFAULT_BACKEND.
 """
 
 from __future__ import annotations
@@ -30,9 +30,9 @@ import time
 
 import numpy as np
 
-from optimizer.band import _KERNELS, reachability, stages_from_rows
-from optimizer.fixed_geometry import build_grid
-from problems.schema import problem_from_dict
+from optimizer.fixed_geometry.band import _KERNELS, reachability, stages_from_rows
+from optimizer.fixed_geometry.programs import build_grid
+from problems import problem_from_dict
 
 WEDGE = {
     "name": "wedge", "description": "wedged between a board and a rung, rising on an arc from rest",
@@ -129,8 +129,8 @@ def main() -> None:
 
 
 def backends() -> None:
-    from optimizer.fixed_geometry import solve_fixed_geometry
-    from problems.loader import load_problem
+    from optimizer.fixed_geometry.programs import solve_fixed_geometry
+    from problems import load_problem
 
     leap = load_problem("leap")
     print("\nleap, fixed switch points (0.34, 0.42) m: backend, objective, points -> status, wall time")

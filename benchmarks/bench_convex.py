@@ -21,8 +21,8 @@ import time
 
 import numpy as np
 
-from optimizer.convex import ConvexProgram
-from optimizer.fixed_geometry import build_grid
+from optimizer.fixed_geometry.convex import ConvexProgram
+from optimizer.fixed_geometry.programs import build_grid
 from problems import load_problem
 
 
@@ -74,8 +74,8 @@ def search_times() -> None:
 
 
 def agreement(count: int) -> None:
-    from optimizer.fixed_geometry import solve_on_grid
-    from optimizer.nlp import NlpOptions, solve_problem
+    from optimizer.fixed_geometry.programs import solve_on_grid
+    from optimizer.nlp.problem import NlpOptions, solve_problem
 
     leap = load_problem("leap")
     rng = np.random.default_rng(5)

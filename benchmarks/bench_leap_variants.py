@@ -28,8 +28,7 @@ import time
 
 import numpy as np
 
-from problems import load_problem
-from problems.schema import problem_from_dict
+from problems import load_problem, problem_from_dict
 
 SOLVERS = ("nlp", "nlp-alone", "recursion", "qp")
 

@@ -33,7 +33,7 @@ import time
 
 import numpy as np
 
-from optimizer.nlp import NlpOptions, build_nlp, solve_nlp, solve_problem
+from optimizer.nlp.problem import NlpOptions, build_nlp, solve_nlp, solve_problem
 from problems import load_problem
 
 TARGET_SOLVE_S = 0.2
@@ -133,7 +133,7 @@ def main(argv=None) -> int:
 
     print(f"load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f}, {os.cpu_count()} cores")
     problem = load_problem("leap")
-    from optimizer.recursion import plan
+    from optimizer.recursion.plan import plan
 
     started = time.perf_counter()
     warm = plan(problem).solution

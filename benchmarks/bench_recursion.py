@@ -24,8 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from optimizer.phase_curve import _KERNELS, integrate, integrate_table
-from optimizer.recursion import plan, plan_walking, single_contact_rule, single_contact_table
+from optimizer.recursion.phase_curve import _KERNELS, integrate, integrate_table
+from optimizer.recursion.plan import plan, plan_walking, single_contact_rule, single_contact_table
 from problems import load_problem
 
 
@@ -42,8 +42,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 _ONE_TREE = """
 import statistics, time
-from optimizer.phase_curve import _KERNELS
-from optimizer.recursion import plan_walking
+from optimizer.recursion.phase_curve import _KERNELS
+from optimizer.recursion.plan import plan_walking
 from problems import load_problem
 stairs = load_problem("stairs")
 with _KERNELS.forced(True):

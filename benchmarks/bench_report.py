@@ -25,10 +25,10 @@ from pathlib import Path
 WRAPPER = """import os, sys, time
 sys.path.insert(0, {root!r})
 if __name__ == "__main__":
-    import optimizer.cli as cli
-    import optimizer.output as out
+    import optimizer.cli.main as cli
+    import optimizer.io.output as out
     if os.environ.get("WITHOUT_ANIMATION"):
-        import optimizer.drawing as drawing
+        import optimizer.figures.drawing as drawing
         names = drawing.figure_names
         drawing.figure_names = lambda s: [n for n in names(s) if not n.startswith(("animation.", "report."))]
     write = out.write_result
@@ -80,11 +80,11 @@ def main() -> None:
     import matplotlib
 
     matplotlib.use("Agg")
-    import optimizer.plots as plots
-    import optimizer.poses  # noqa: F401  (warm, as the worker is)
-    from optimizer.animation import write_animation
+    import optimizer.figures.plots as plots
+    import optimizer.figures.poses  # noqa: F401  (warm, as the worker is)
     from optimizer.api import solve_output
-    from optimizer.page import check_table, write_page
+    from optimizer.figures.animation import write_animation
+    from optimizer.figures.page import check_table, write_page
     from problems import load_problem
 
     problem = load_problem(args.problem)

@@ -5,7 +5,7 @@ Run: /work/venv/bin/python benchmarks/bench_sweep.py [--problem swing] [--lp-cel
 1. A 10^4-cell tension sweep of a prescribed motion (the shipped swing, 401
    samples), evaluated by closed-form intervals: every margin of the motion is
    a line in the tension, one lower envelope answers every cell
-   (optimizer.sweep.evaluate_task, timed alone: no store, no files).
+   (optimizer.studies.sweep.evaluate_task, timed alone: no store, no files).
 2. The same cells by one LP per cell (Clarabel through qpsolvers): per sample
    a tension variable held at the cell's value, maximise the worst margin delta
    subject to every row >= delta. Run on --lp-cells cells and extrapolated to
@@ -29,9 +29,9 @@ import numpy as np
 import qpsolvers
 import scipy.sparse as sp
 
-from optimizer.sweep import Axis, Part, SweepSpec, Task, evaluate_task, run_sweep
-from optimizer.tension import motion_lines
-from problems.loader import load_problem
+from optimizer.fixed_geometry.tension import motion_lines
+from optimizer.studies.sweep import Axis, Part, SweepSpec, Task, evaluate_task, run_sweep
+from problems import load_problem
 
 
 def lp_margin(lines, tension: float) -> float:

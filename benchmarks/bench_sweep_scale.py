@@ -14,7 +14,7 @@ Run from the repository root:
    10^7 tension values, and a 10^7-cell map (tension x contacts.board.mu,
    3126 x 3001). The old code runs only up to ``--max-old-cells`` (its memory
    grows about 2 GB per million cells).
-2. The core alone for the same shapes: :func:`optimizer.sweep.evaluate_task`
+2. The core alone for the same shapes: :func:`optimizer.studies.sweep.evaluate_task`
    on one process, no store, no files (cells/s of one core).
 3. ``--dask``: a LocalCluster of 1 and 2 single-threaded worker processes
    running (a) the leap with one LP per cell and (b) the closed-form swing map,
@@ -78,8 +78,8 @@ def core_rate(tree: pathlib.Path, args: list[str]) -> float:
     code = r"""
 import sys, time
 import numpy as np
-from optimizer.sweep import Axis, Part, SweepSpec, Task, evaluate_task, parse_param, parse_range
-from problems.loader import load_problem
+from optimizer.studies.sweep import Axis, Part, SweepSpec, Task, evaluate_task, parse_param, parse_range
+from problems import load_problem
 args = sys.argv[1:]
 p = load_problem("swing")
 tension = Axis("tension", *parse_range(args[1], "--tension"))
@@ -135,8 +135,8 @@ def dask_workers(args: argparse.Namespace) -> None:
     sys.path.insert(0, str(ROOT))
     import distributed
 
-    from optimizer.sweep import Axis, SweepSpec, run_sweep
-    from problems.loader import load_problem
+    from optimizer.studies.sweep import Axis, SweepSpec, run_sweep
+    from problems import load_problem
 
     leap, swing = load_problem("leap"), load_problem("swing")
     n_t = max(1, args.lp_cells // 3)
@@ -174,8 +174,8 @@ def dask_workers(args: argparse.Namespace) -> None:
                 print(f"| {label} | {workers} | {res.total:,} | {wall:.2f} | {res.total / wall:,.1f} |", flush=True)
     import numpy as np
 
-    from optimizer.sweep import LP_CHUNK, Part, Task, _Committer, evaluate_task
-    from optimizer.sweep_store import CellBatch, CellStore
+    from optimizer.studies.sweep import LP_CHUNK, Part, Task, _Committer, evaluate_task
+    from optimizer.studies.sweep_store import CellBatch, CellStore
 
     class NoBar:
         def update(self, n: int) -> None:

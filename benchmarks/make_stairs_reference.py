@@ -19,7 +19,7 @@ import sys
 
 import numpy as np
 
-from optimizer.nlp import NlpOptions, solve_problem
+from optimizer.nlp.problem import NlpOptions, solve_problem
 from problems import load_problem, problem_from_dict
 
 #: [m] foothold x offsets of the truth from the file's positions, s1..s7.

@@ -10,7 +10,7 @@ acceleration u, in b = s_dot^2, in the tension f_t and in the moment m_y
 at each grid point. With one contact u is not free: the moment balance fixes it,
 u = ua + ub b + um m_y (SPEC section 4), and the rows are written with u
 substituted (cu = 0). This table is what the fixed-geometry LP, the feasible band,
-the closed-form tension interval (:mod:`optimizer.tension`) and the recursion's
+the closed-form tension interval (:mod:`optimizer.fixed_geometry.tension`) and the recursion's
 two-contact rule all read.
 The coefficients are extracted from the one implementation of the physics
 (:func:`models.single_contact.path_acceleration`,

@@ -8,49 +8,43 @@
 - :data:`SOLVERS` (:mod:`optimizer.solvers`): the solvers by name, one protocol
   (:class:`Solver`), one frozen options class each: :class:`NlpOptions` (the collocation
   NLP, :mod:`optimizer.nlp`), :class:`RecursionOptions` (the thesis's phase-curve
-  recursion, :mod:`optimizer.recursion`), :class:`QpOptions` (the fixed-geometry LP and
-  cone programs, :mod:`optimizer.fixed_geometry`, :mod:`optimizer.convex`).
-- Studies: :mod:`optimizer.sweep` (feasibility maps), :mod:`optimizer.moments` (moments
-  about the CoM), :mod:`optimizer.compare` (solvers side by side).
-- Figures and files: :mod:`optimizer.plots`, :mod:`optimizer.page`, :mod:`optimizer.output`;
-  the command line: :mod:`optimizer.cli`.
+  recursion, :mod:`optimizer.recursion`), :class:`QpOptions` (the LP and cone programs on
+  a fixed geometry, :mod:`optimizer.fixed_geometry`); :mod:`optimizer.search` chooses the
+  switch points and placements they start from.
+- :mod:`optimizer.studies`: feasibility maps (sweep), moments about the CoM, solvers side
+  by side (compare).
+- :mod:`optimizer.figures` (plots, animation, the report page), :mod:`optimizer.io`
+  (result folders), :mod:`optimizer.runtime` (worker pools, Ctrl-C, compiled loops), and
+  the command line :mod:`optimizer.cli`.
 
-The names here are imported on first use, so that ``import optimizer.cli`` (and every
-figure worker) loads no solver it does not run.
+Each package's ``__init__`` is its face: a docstring of what lives there and the names it
+exports. The names are imported on first use (:mod:`optimizer._faces`), so that
+``import optimizer.cli`` (and every figure worker) loads no solver it does not run.
 """
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from optimizer._faces import lazy_exports
 
 if TYPE_CHECKING:
     from optimizer.api import solve
-    from optimizer.nlp import NlpOptions
-    from optimizer.solution import CheckReport, Solution, Status
+    from optimizer.nlp.problem import NlpOptions
+    from optimizer.solution.core import CheckReport, Solution, Status
     from optimizer.solvers import SOLVERS, QpOptions, RecursionOptions, Solver
 
 #: name -> the module it comes from
 _EXPORTS = {
     "solve": "optimizer.api",
-    "Solution": "optimizer.solution", "Status": "optimizer.solution", "CheckReport": "optimizer.solution",
+    "Solution": "optimizer.solution.core", "Status": "optimizer.solution.core",
+    "CheckReport": "optimizer.solution.core",
     "SOLVERS": "optimizer.solvers", "Solver": "optimizer.solvers",
     "RecursionOptions": "optimizer.solvers", "QpOptions": "optimizer.solvers",
-    "NlpOptions": "optimizer.nlp",
+    "NlpOptions": "optimizer.nlp.problem",
 }
 
 __all__ = ["SOLVERS", "CheckReport", "NlpOptions", "QpOptions", "RecursionOptions", "Solution", "Solver", "Status",
            "solve"]
 
-
-def __getattr__(name: str) -> Any:
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'optimizer' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_EXPORTS))
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

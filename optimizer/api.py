@@ -6,7 +6,7 @@
 
 :func:`solve` takes the solver from :data:`optimizer.solvers.SOLVERS`, its options from
 the problem file where none are given (``<Options>.from_problem``), and re-checks the
-answer once (:meth:`~optimizer.solution.Solution.check`): a "feasible" or "optimal"
+answer once (:meth:`~optimizer.solution.core.Solution.check`): a "feasible" or "optimal"
 answer that fails its physics check comes back "failed", naming the invariant, and
 ``solution.report`` holds the check; the answer then gets the feasible band of its own
 geometry (SPEC section 8), as solution.json carries it. :func:`solve_output` keeps what a result folder
@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from models.errors import SolverError
-from optimizer.solution import Solution
+from optimizer.solution.core import Solution
 from optimizer.solvers import SolveOutput, attach_band, get_solver, verify
 from problems import Problem
 
@@ -55,7 +55,7 @@ def solve(problem: Problem, solver: str = "nlp", options: Any = None, warm_start
     ----------
     problem: a validated :class:`problems.Problem` (:func:`problems.load`).
     solver: ``"nlp"``, ``"recursion"`` or ``"qp"`` (any name in ``optimizer.SOLVERS``).
-    options: that solver's options (:class:`~optimizer.nlp.NlpOptions`,
+    options: that solver's options (:class:`~optimizer.nlp.problem.NlpOptions`,
         :class:`~optimizer.solvers.RecursionOptions`, :class:`~optimizer.solvers.QpOptions`);
         None: ``Options.from_problem(problem)``, the problem file's settings.
     warm_start: a Solution the NLP starts from (None: the search's cells and the
@@ -71,9 +71,9 @@ def solve(problem: Problem, solver: str = "nlp", options: Any = None, warm_start
 
 
 def figure_arguments(problem: Problem, output: SolveOutput, speed: float = 1.0) -> dict[str, Any]:
-    """The keyword arguments of :func:`optimizer.plots.standard_figures` (and of
-    :meth:`optimizer.drawing.FigurePool.figures`) for one answer of :func:`solve_output`."""
-    from optimizer.page import check_table
+    """The keyword arguments of :func:`optimizer.figures.plots.standard_figures` (and of
+    :meth:`optimizer.figures.drawing.FigurePool.figures`) for one answer of :func:`solve_output`."""
+    from optimizer.figures.page import check_table
 
     return {"baseline": output.baseline, "tension_limits": problem.limits.tension, "curves": output.curves,
             "animation_speed": speed, "check": check_table(output.solution.report)}

@@ -1,7 +1,7 @@
 """A search over what is not convex in a free motion: switch points and contact positions.
 
 With the switch points and the contact positions fixed, least effort and least time are
-cone programs (:mod:`optimizer.convex`). What is left is a handful of numbers: for a
+cone programs (:mod:`optimizer.fixed_geometry.convex`). What is left is a handful of numbers: for a
 motion of two or three phases with free switch points, one or two switch places s_k;
 for each contact free in a box, where in the box it sits (for one free along a segment,
 where along it). The search lays a grid over them:
@@ -29,7 +29,7 @@ local process pool for a stage of more than ``pool_cells``).
 
 The cells are upper bounds on the best motion up to their grid's discretisation (each
 is an achievable motion; floors are met exactly on one contact, by the restrictions of
-:func:`optimizer.convex.solve_with_floors` on two) and the best cell
+:func:`optimizer.fixed_geometry.convex.solve_with_floors` on two) and the best cell
 starts the NLP, which then frees everything. Walking problems (one phase per step, apex
 speeds given, switch points where the steps' curves cross) and prescribed motions have
 nothing to gain from it and keep their own paths: the search applies to free-motion
@@ -50,7 +50,7 @@ from typing import Any
 import numpy as np
 
 from models.errors import McsynthError, SolverError
-from optimizer.solution import Status
+from optimizer.solution.core import Status
 
 logger = logging.getLogger(__name__)
 
@@ -253,7 +253,7 @@ class FeasibilityMap:
 
     For a first phase the set of b reachable at s from the start does not depend on where
     the phase ends, nor for a last phase the set controllable to the end on where it
-    starts (:func:`optimizer.band.phase_band` over the whole path). On a middle phase
+    starts (:func:`optimizer.fixed_geometry.band.phase_band` over the whole path). On a middle phase
     with one contact, b follows from its entry value by an increasing affine map, so the
     entry interval of every start is pushed through the phase's own sets at once, with
     the least duration its lowest track can take (never below the phase's real one).
@@ -310,7 +310,7 @@ class FeasibilityMap:
 def feasibility_map(problem: Any, s: np.ndarray) -> FeasibilityMap:
     """The :class:`FeasibilityMap` of a problem (two or three phases) on the grid ``s``."""
     from models.force_rows import phase_rows
-    from optimizer.band import phase_band
+    from optimizer.fixed_geometry.band import phase_band
 
     p, dp, ddp = (np.asarray(v, float).reshape(-1, 2) for v in problem.path.evaluate(s))
     mass, gravity = problem.body.mass, problem.body.gravity
@@ -344,8 +344,8 @@ def _middle_sets(problem, rows, s, scale, weight, limits, first, last):
     the last phase's controllable set at k, form an interval; its lowest entry gives the
     longest the phase can last from i to k (a lower b is slower everywhere).
     """
-    from optimizer.band import phase_band
-    from optimizer.fixed_geometry import SPEED_CAP
+    from optimizer.fixed_geometry.band import phase_band
+    from optimizer.fixed_geometry.programs import SPEED_CAP
 
     band = phase_band(rows, s, scale, weight, 0.0, limits)
     X = band.feasible
@@ -438,9 +438,9 @@ def evaluate_cells(task: SearchTask) -> list[dict[str, Any]]:
     """One cone program per cell of a task (a data update where the structure allows)."""
     import pathlib
 
-    from optimizer.convex import phase_durations, solve_with_floors
-    from optimizer.fixed_geometry import build_grid
-    from problems.schema import problem_from_dict
+    from optimizer.fixed_geometry.convex import phase_durations, solve_with_floors
+    from optimizer.fixed_geometry.programs import build_grid
+    from problems import problem_from_dict
 
     problem = _placed(problem_from_dict(task.raw, None if task.source is None else pathlib.Path(task.source)),
                       task.position)
@@ -465,10 +465,10 @@ def evaluate_cells(task: SearchTask) -> list[dict[str, Any]]:
 
 
 def _run(tasks: list[SearchTask], options: SearchOptions) -> list[dict[str, Any]]:
-    """The cells of the tasks, on the sweeps' executor (:mod:`optimizer.executor`)."""
+    """The cells of the tasks, on the sweeps' executor (:mod:`optimizer.runtime.executor`)."""
     import hashlib
 
-    from optimizer.executor import connect, run_tasks
+    from optimizer.runtime.executor import connect, run_tasks
 
     cells: list[dict[str, Any]] = []
     if not tasks:
@@ -676,7 +676,7 @@ def search(problem: Any, options: SearchOptions | None = None,
 
 def cell_solution(problem: Any, cell: dict[str, Any], nodes_per_phase: int = 100, with_band: bool = False):
     """The checked Solution (solver "qp") of one cell: its placement, its switch places."""
-    from optimizer.fixed_geometry import build_grid, solve_on_grid
+    from optimizer.fixed_geometry.programs import build_grid, solve_on_grid
 
     placed = _placed(problem, cell["position"])
     grid = build_grid(placed, nodes_per_phase * len(problem.phases), switch_s=cell["switch_s"])
@@ -686,7 +686,7 @@ def cell_solution(problem: Any, cell: dict[str, Any], nodes_per_phase: int = 100
 def closest_cell(problem: Any, result: SearchResult, limit: int = 24) -> tuple[dict[str, Any] | None, str]:
     """Where no cell is feasible: the cell with the largest worst margin (an LP each, on up
     to ``limit`` of the solved cells), and what breaks there (the elastic LP's sentence)."""
-    from optimizer.fixed_geometry import build_grid, max_margin, solve_on_grid
+    from optimizer.fixed_geometry.programs import build_grid, max_margin, solve_on_grid
 
     pool = [c for c in result.cells if c["status"] == "infeasible"]
     if not pool:

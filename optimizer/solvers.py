@@ -7,7 +7,7 @@ returning a :class:`SolveOutput`. :data:`SOLVERS` holds them by name, in order o
 preference; a script may register its own beside them.
 
 A solver does not decide whether its answer counts: :func:`optimizer.solve` re-checks it
-once (:meth:`~optimizer.solution.Solution.check`) and reports a "feasible" or "optimal"
+once (:meth:`~optimizer.solution.core.Solution.check`) and reports a "feasible" or "optimal"
 answer that fails its own physics check as "failed", naming the invariant.
 """
 
@@ -22,11 +22,11 @@ from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 import numpy as np
 
 from models.errors import SolverError
-from optimizer.solution import CheckReport, Solution, Status
+from optimizer.solution.core import CheckReport, Solution, Status
 from problems import Problem
 
 if TYPE_CHECKING:
-    from optimizer.nlp import NlpOptions
+    from optimizer.nlp.problem import NlpOptions
 
 log = logging.getLogger(__name__)
 
@@ -105,7 +105,7 @@ class RecursionOptions:
         return _from_problem(cls, values, overrides)
 
 
-#: objectives of the fixed-geometry programs (optimizer.fixed_geometry.solve_fixed_geometry)
+#: objectives of the fixed-geometry programs (optimizer.fixed_geometry.programs.solve_fixed_geometry)
 QP_OBJECTIVES = ("feasibility", "max_speed", "effort", "time", "tension", "path_effort")
 
 
@@ -173,7 +173,7 @@ class RecursionSolver:
     Options = RecursionOptions
 
     def solve(self, problem: Problem, options: RecursionOptions, warm_start: Solution | None = None) -> SolveOutput:
-        from optimizer.recursion import plan
+        from optimizer.recursion.plan import plan
 
         _no_warm_start(self.name, warm_start)
         result = plan(problem, epsilon=options.epsilon, rule=options.rule)
@@ -183,7 +183,7 @@ class RecursionSolver:
 def baseline_switch_points(problem: Problem) -> list[float]:
     """Switch points for a fixed-geometry solve of a problem that leaves them free: the
     recursion baseline's transitions."""
-    from optimizer.recursion import plan
+    from optimizer.recursion.plan import plan
 
     baseline = plan(problem).solution
     if len(baseline.transitions) != len(problem.phases) - 1:
@@ -230,7 +230,7 @@ class QpSolver:
     Options = QpOptions
 
     def solve(self, problem: Problem, options: QpOptions, warm_start: Solution | None = None) -> SolveOutput:
-        from optimizer.fixed_geometry import BASELINE_SWITCH_WINDOW, solve_fixed_geometry
+        from optimizer.fixed_geometry.programs import BASELINE_SWITCH_WINDOW, solve_fixed_geometry
 
         _no_warm_start(self.name, warm_start)
         objective = options.objective
@@ -266,15 +266,15 @@ class NlpSolver:
 
     @property
     def Options(self) -> type[NlpOptions]:  # noqa: N802 - a class, named as one
-        from optimizer.nlp import NlpOptions  # CasADi: only where the NLP is asked for
+        from optimizer.nlp.problem import NlpOptions  # CasADi: only where the NLP is asked for
 
         return NlpOptions
 
     def solve(self, problem: Problem, options: NlpOptions, warm_start: Solution | None = None) -> SolveOutput:
         """From ``warm_start`` where given; else as ``options.start`` says."""
-        from optimizer.executor import Background
-        from optimizer.nlp import solve_problem
-        from problems.schema import check_node_budget
+        from optimizer.nlp.problem import solve_problem
+        from optimizer.runtime.executor import Background
+        from problems import check_node_budget
 
         check_node_budget(options.nodes_per_phase, len(problem.phases), "nodes_per_phase")
         if warm_start is not None:
@@ -306,7 +306,7 @@ class NlpSolver:
 
 def _recursion_baseline(problem: Problem) -> Solution | None:
     """The recursion baseline's answer; None where it does not plan the problem."""
-    from optimizer.recursion import plan
+    from optimizer.recursion.plan import plan
 
     try:
         baseline = plan(problem).solution
@@ -342,7 +342,7 @@ def _search_and_polish(problem: Problem, options: NlpOptions, baseline: Callable
     import time
 
     from models.errors import McsynthError
-    from optimizer.nlp import solve_problem
+    from optimizer.nlp.problem import solve_problem
     from optimizer.search import cell_solution, closest_cell, describe_cell, search
 
     started = time.perf_counter()
@@ -459,7 +459,7 @@ def attach_band(problem: Problem, solution: Solution) -> None:
     if problem.motion is not None:
         if solution.tension_interval is None:
             from models.errors import McsynthError
-            from optimizer.tension import motion_tension_interval
+            from optimizer.fixed_geometry.tension import motion_tension_interval
 
             try:
                 ti = motion_tension_interval(problem, times=np.unique(solution.samples.t))
@@ -472,7 +472,7 @@ def attach_band(problem: Problem, solution: Solution) -> None:
     if len(solution.transitions) != len(problem.phases) - 1:
         return
     from models.errors import McsynthError
-    from optimizer.band import feasible_band
+    from optimizer.fixed_geometry.band import feasible_band
 
     overrides = {}
     for name, contact in problem.contacts.items():

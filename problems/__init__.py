@@ -6,8 +6,9 @@ frozen :class:`Problem`; every rule it breaks is a one-line
 :class:`~models.errors.ProblemError`.
 """
 
-from problems.loader import find_problem, list_problems, load_problem
+from problems.loader import SHIPPED_DIR, find_problem, list_problems, load_problem
 from problems.schema import (
+    MAX_PHASE_DURATION_S,
     Apex,
     BaselineOptions,
     Body,
@@ -21,6 +22,7 @@ from problems.schema import (
     Problem,
     Search,
     SolverOptions,
+    check_node_budget,
     problem_from_dict,
 )
 
@@ -32,6 +34,8 @@ def load(name_or_path) -> Problem:
 
 
 __all__ = [
+    "MAX_PHASE_DURATION_S",
+    "SHIPPED_DIR",
     "Apex",
     "BaselineOptions",
     "Body",
@@ -45,6 +49,7 @@ __all__ = [
     "Problem",
     "Search",
     "SolverOptions",
+    "check_node_budget",
     "find_problem",
     "list_problems",
     "load",

@@ -1,4 +1,4 @@
-"""The animation of a solve (optimizer/animation.py): the stick figure on the plan, the frames
+"""The animation of a solve (optimizer/figures/animation.py): the stick figure on the plan, the frames
 in time, the force sets drawn, the GIF written."""
 
 from __future__ import annotations
@@ -14,9 +14,9 @@ from PIL import Image
 
 from models.contacts import Contact
 from models.segments import limb_span
-from optimizer.animation import END_HOLD, MAX_FRAMES, Motion, write_animation
-from optimizer.poses import solution_poses
-from optimizer.recursion import plan
+from optimizer.figures.animation import END_HOLD, MAX_FRAMES, Motion, write_animation
+from optimizer.figures.poses import solution_poses
+from optimizer.recursion.plan import plan
 from problems import load_problem
 
 
@@ -147,7 +147,7 @@ def test_an_mp4_where_ffmpeg_is_present(tmp_path, leap):
 
 
 def test_a_band_of_no_width_is_neither_shaded_nor_listed():
-    from optimizer.animation import band_has_width
+    from optimizer.figures.animation import band_has_width
 
     s = np.linspace(0, 1, 11)
     line = 1.0 + 0.5 * s

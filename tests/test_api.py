@@ -14,8 +14,8 @@ import pytest
 import optimizer
 import problems
 from models.errors import McsynthError, ProblemError, SolverError
-from optimizer.cli import build_parser, solver_options
-from optimizer.solution import Solution, Status
+from optimizer.cli.main import build_parser, solver_options
+from optimizer.solution.core import Solution, Status
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -164,8 +164,9 @@ def test_importing_the_command_line_loads_no_solver():
     """The face is lazy: ``import optimizer.cli`` (each figure worker's ``optimizer`` too)
     pulls in neither CasADi nor the solvers; ``optimizer.solve`` loads the registry, not the
     NLP, which ``optimizer.NlpOptions`` does."""
-    code = ("import sys, optimizer.cli, optimizer; assert 'casadi' not in sys.modules; "
+    code = ("import sys, optimizer.cli, optimizer.cli.main, optimizer; assert 'casadi' not in sys.modules; "
             "assert 'optimizer.solvers' not in sys.modules; optimizer.solve; "
-            "assert 'optimizer.api' in sys.modules and 'optimizer.nlp' not in sys.modules; optimizer.NlpOptions; "
-            "assert 'optimizer.nlp' in sys.modules")
+            "assert 'optimizer.api' in sys.modules and 'optimizer.nlp.problem' not in sys.modules; "
+            "optimizer.NlpOptions; "
+            "assert 'optimizer.nlp.problem' in sys.modules")
     subprocess.run([sys.executable, "-c", code], cwd=ROOT, check=True)

@@ -9,11 +9,10 @@ import pytest
 from builders import wedge_dict
 
 from models.errors import SolverError
-from optimizer.band import band_on_grid, feasible_band, phase_band
-from optimizer.fixed_geometry import build_grid, lp_feasible, solve_on_grid
-from optimizer.solution import Status
-from problems.loader import load_problem
-from problems.schema import problem_from_dict
+from optimizer.fixed_geometry.band import band_on_grid, feasible_band, phase_band
+from optimizer.fixed_geometry.programs import build_grid, lp_feasible, solve_on_grid
+from optimizer.solution.core import Status
+from problems import load_problem, problem_from_dict
 
 SWITCH = [0.34, 0.42]
 
@@ -88,7 +87,7 @@ def test_states_just_outside_the_band_are_infeasible(leap):
 
 def test_band_contains_the_recursion_baseline(leap):
     """The baseline's own switch points fix the geometry; its states lie in the band up to its O(eps)."""
-    from optimizer.recursion import plan
+    from optimizer.recursion.plan import plan
 
     rec = plan(leap).solution
     assert rec.status == Status.FEASIBLE
@@ -174,7 +173,7 @@ def test_band_against_toppra():
     import toppra.algorithm as algo
     import toppra.constraint as constraint
 
-    from optimizer.band import reachability, stages_from_rows
+    from optimizer.fixed_geometry.band import reachability, stages_from_rows
 
     problem = problem_from_dict(WEDGE)
     grid = build_grid(problem, 300)
@@ -205,7 +204,7 @@ def test_band_against_toppra():
 
 
 def test_both_tiers_of_the_band_passes_agree_to_the_bit(leap_grid):
-    from optimizer.band import _KERNELS
+    from optimizer.fixed_geometry.band import _KERNELS
 
     with _KERNELS.forced(False):
         slow = band_on_grid(leap_grid)
@@ -221,7 +220,7 @@ def test_vectorised_polygons_are_the_feasible_sets_of_their_half_planes():
     over the same half-planes and box finds (random stages, both signs of every coefficient)."""
     from scipy.optimize import linprog
 
-    from optimizer.band import FORCE_TOL, _polygons
+    from optimizer.fixed_geometry.band import FORCE_TOL, _polygons
 
     rng = np.random.default_rng(3)
     n, q, u_box = 60, 6, 50.0

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from optimizer.cli import main
-from optimizer.output import MARKER
+from optimizer.cli.main import main
+from optimizer.io.output import MARKER
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -74,7 +74,7 @@ def test_no_figures_writes_the_solution_alone_and_speed_sets_the_animation(tmp_p
 
     assert main(["solve", "arc_line", "--solver", "recursion", "--out", str(tmp_path / "bare"), "--no-figures"]) == 0
     assert sorted(p.name for p in (tmp_path / "bare").iterdir()) == sorted([MARKER, "solution.json"])
-    from optimizer.animation import animation_name
+    from optimizer.figures.names import animation_name
 
     if animation_name() != "animation.gif":
         pytest.skip("ffmpeg on the PATH: the animation is an MP4, its frames not counted here")

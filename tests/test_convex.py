@@ -1,11 +1,11 @@
-"""The cone programs of a fixed geometry: exact effort [N^2 s] and time [s] (optimizer/convex.py)."""
+"""The cone programs of a fixed geometry: exact effort [N^2 s] and time [s] (optimizer/fixed_geometry/convex.py)."""
 
 import numpy as np
 import pytest
 
-from optimizer.convex import ConvexProgram, phase_durations, speed_caps, structure_of
-from optimizer.fixed_geometry import build_grid, solve_fixed_geometry, solve_on_grid
-from optimizer.solution import Status
+from optimizer.fixed_geometry.convex import ConvexProgram, phase_durations, speed_caps, structure_of
+from optimizer.fixed_geometry.programs import build_grid, solve_fixed_geometry, solve_on_grid
+from optimizer.solution.core import Status
 from problems import load_problem
 
 PINNED = {"search.switch_points": False, "phases[0].s_end": 0.33, "phases[1].s_end": 0.42,
@@ -40,7 +40,7 @@ def test_effort_is_the_integral_over_time_and_second_order(pinned):
 
 
 def test_convex_effort_agrees_with_the_nlp_on_pinned_switches(pinned):
-    from optimizer.nlp import NlpOptions, solve_problem
+    from optimizer.nlp.problem import NlpOptions, solve_problem
 
     nlp = solve_problem(pinned, NlpOptions.from_problem(pinned, nodes_per_phase=60))
     cone = solve_on_grid(build_grid(pinned, 3 * 60), "effort", with_band=False)

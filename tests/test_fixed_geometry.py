@@ -10,12 +10,11 @@ import pytest
 from builders import wedge_dict
 
 from models.errors import SolverError
-from optimizer.band import band_on_grid
-from optimizer.fixed_geometry import build_grid, max_margin, solve_fixed_geometry
-from optimizer.solution import Status
-from optimizer.tension import sample_motion
-from problems.loader import load_problem
-from problems.schema import problem_from_dict
+from optimizer.fixed_geometry.band import band_on_grid
+from optimizer.fixed_geometry.programs import build_grid, max_margin, solve_fixed_geometry
+from optimizer.fixed_geometry.tension import sample_motion
+from optimizer.solution.core import Status
+from problems import load_problem, problem_from_dict
 
 SWITCH = [0.34, 0.42]
 
@@ -96,7 +95,7 @@ def test_max_speed_converges_at_first_order(leap):
 
 def test_lp_and_nlp_agree_on_feasibility_and_largest_final_speed(leap):
     """SPEC section 8: the layers' efforts differ; feasibility and the largest final speed must agree."""
-    nlp = pytest.importorskip("optimizer.nlp")
+    nlp = pytest.importorskip("optimizer.nlp.problem")
     fixed = leap.with_overrides({"search.switch_points": False, "search.contacts": {},
                                  "phases[0].s_end": SWITCH[0], "phases[1].s_end": SWITCH[1]})
     lp = solve_fixed_geometry(fixed.with_overrides({"end": {}}), "max_speed")
@@ -298,8 +297,8 @@ def test_fixed_apex_walk_agrees_with_the_converged_recursion(name):
     """Two one-contact phases with fixed apex speeds fix both phase curves: the switch lies where
     they cross. The qp settles the baseline's estimate onto its own (fourth-order) curves, and its
     transition agrees with the recursion's, whose first-order error shrinks tenfold with epsilon."""
-    from optimizer.fixed_geometry import BASELINE_SWITCH_WINDOW
-    from optimizer.recursion import plan
+    from optimizer.fixed_geometry.programs import BASELINE_SWITCH_WINDOW
+    from optimizer.recursion.plan import plan
 
     problem = _fixed_apex(name) if name == "brachiation" else load_problem(name)
     coarse = plan(problem).solution
@@ -337,7 +336,7 @@ def test_one_contact_stage_maps_are_fourth_order():
     """The one-contact stages step the phase curve by Runge-Kutta: on a smooth path (an arc, a
     leg swinging about a foot off its centre) halving the spacing cuts the speed reached from a
     fixed apex about sixteenfold (forward Euler: twofold)."""
-    from optimizer.fixed_geometry import _step_curve
+    from optimizer.fixed_geometry.grid import _step_curve
 
     d = {
         "name": "swing_leg", "description": "one foot below an arc", "body": {"mass": 70.0},
@@ -364,7 +363,7 @@ def test_sweep_over_an_apex_speed_is_feasible_where_the_curves_cross():
     """A sweep cell of a problem that frees its switch points settles the given estimate onto the
     crossing: every apex speed of the line step gives a finite margin (the qp used to say
     'backend PrimalInfeasible' on every cell, the file's own value included)."""
-    from optimizer.sweep import apply_params
+    from optimizer.studies.sweep import apply_params
 
     problem = load_problem("arc_line")
     for v in (0.1, 0.45, 1.0):

@@ -1,4 +1,4 @@
-"""Ctrl-C handling (optimizer/interrupt.py): a swallowed KeyboardInterrupt is raised again."""
+"""Ctrl-C handling (optimizer/runtime/interrupt.py): a swallowed KeyboardInterrupt is raised again."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from optimizer import interrupt
+from optimizer.runtime import interrupt
 
 
 def _swallowing_solver(stop: bool) -> str:
@@ -54,9 +54,7 @@ def test_an_error_made_of_the_ctrl_c_becomes_the_ctrl_c():
 _WINDOW = """
 import multiprocessing, os, signal
 from concurrent.futures import ProcessPoolExecutor
-from optimizer import interrupt
-
-
+from optimizer.runtime import interrupt
 def blocked():
     return signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, [])
 

@@ -1,4 +1,4 @@
-"""Moments about the CoM (optimizer/moments.py): closed forms, the App. A recursion, App. B-C studies."""
+"""Moments about the CoM (optimizer/studies/moments.py): closed forms, the App. A recursion, App. B-C studies."""
 
 import argparse
 import json
@@ -11,7 +11,10 @@ from models.contacts import Contact
 from models.errors import SolverError
 from models.force_rows import phase_rows
 from models.multicontact import planar_reaction_forces
-from optimizer.moments import (
+from optimizer.fixed_geometry.tension import tension_interval
+from optimizer.recursion.plan import plan
+from optimizer.solution.core import Status
+from optimizer.studies.moments import (
     MomentConvergenceError,
     MomentProfile,
     MotionStates,
@@ -30,9 +33,6 @@ from optimizer.moments import (
     walking_study,
     without_moment,
 )
-from optimizer.recursion import plan
-from optimizer.solution import Status
-from optimizer.tension import tension_interval
 from problems import load_problem, problem_from_dict
 
 G = 9.81
@@ -297,7 +297,7 @@ def test_app_a_answers_stay_those_of_the_code_before_it_was_made_faster(stairs_r
 
 
 def test_walking_study_gives_the_same_answers_with_its_recursions_in_a_worker(stairs_runs):
-    from optimizer.drawing import FigurePool
+    from optimizer.figures.drawing import FigurePool
 
     problem, point_mass, full, spin = stairs_runs
     with FigurePool(workers=1) as pool:
@@ -446,7 +446,7 @@ def test_moments_command_writes_the_brachiation_study(tmp_path):
 
 
 def test_the_least_apex_speed_scale_prints_to_three_digits():
-    from optimizer.moments import _scale
+    from optimizer.studies.moments import _scale
 
     assert _scale(0.7437499999999998) == "0.744" and _scale(0.8031249999999999) == "0.803"
     assert _scale(None) == "none found"

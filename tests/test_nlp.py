@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from models.errors import SolverError
-from optimizer.nlp import NlpOptions, build_nlp, solve_nlp, solve_problem
-from optimizer.nlp_layout import cold_trajectory, trajectory_from_solution
-from optimizer.solution import Status
+from optimizer.nlp.layout import cold_trajectory, trajectory_from_solution
+from optimizer.nlp.problem import NlpOptions, build_nlp, solve_nlp, solve_problem
+from optimizer.solution.core import Status
 from problems import list_problems, load_problem, problem_from_dict
 
 G = 9.81
@@ -104,7 +104,7 @@ def test_inverted_pendulum_keeps_its_orbital_energy_on_a_sloped_line():
 def test_prescribed_tensions_match_the_fixed_geometry_qp():
     # the two-hand swing: the motion is given, only tensions are free, and both layers
     # minimise int sum |f|^2 dt + w (M g)^2 int (df_t/dt)^2 dt, a convex QP (SPEC sections 8, 9)
-    fixed_geometry = pytest.importorskip("optimizer.fixed_geometry")
+    fixed_geometry = pytest.importorskip("optimizer.fixed_geometry.programs")
     problem = load_problem("brachiation_two_hand")
     qp = fixed_geometry.solve_fixed_geometry(problem, objective="effort", backend="clarabel")
     nlp = solve_problem(problem, NlpOptions.from_problem(problem, nodes_per_phase=200))
@@ -117,7 +117,7 @@ def test_prescribed_tensions_match_the_fixed_geometry_qp():
 def test_walking_transition_matches_the_recursion_baseline():
     # arc_line: two one-contact steps with given apexes, so the motion is determined; the
     # recursion baseline (first order in its epsilon = 1e-3 s) finds the same transition
-    recursion = pytest.importorskip("optimizer.recursion")
+    recursion = pytest.importorskip("optimizer.recursion.plan")
     problem = load_problem("arc_line")
     base = recursion.plan(problem).solution
     sol = solve_problem(problem)
@@ -296,7 +296,7 @@ def test_warm_start_from_its_own_answer_converges_at_once(leap):
 
 
 def test_warm_start_from_the_recursion_baseline(leap):
-    recursion = pytest.importorskip("optimizer.recursion")
+    recursion = pytest.importorskip("optimizer.recursion.plan")
     base = recursion.plan(leap).solution
     sol = solve_problem(leap, NlpOptions.from_problem(leap, nodes_per_phase=40, multistart=True), base)
     assert sol.status is Status.OPTIMAL
@@ -332,7 +332,7 @@ def test_too_little_friction_is_infeasible_and_names_the_contact(leap):
 def test_a_warm_start_that_switches_elsewhere_starts_a_fixed_switch_problem(leap):
     """The recursion plan switches at 0.34 and 0.42 m; a leap with its switches fixed at 0.05
     and 0.15 m takes the plan's motion with its phases moved to them."""
-    from optimizer.recursion import plan
+    from optimizer.recursion.plan import plan
 
     warm = plan(leap).solution
     fixed = leap.with_overrides({"search.switch_points": False, "phases[0].s_end": 0.05, "phases[1].s_end": 0.15})
@@ -430,7 +430,7 @@ def test_cold_guess_places_the_flight_where_the_board_can_carry_it(leap):
 
 def test_casadi_expressions_of_the_pieces_match_the_path():
     # stages move on analytic pieces (lines, arcs, cubics): their CasADi form is the path itself
-    from optimizer.nlp_layout import path_pieces
+    from optimizer.nlp.layout import path_pieces
 
     for name in ("leap", "arc_line", "stairs", "brachiation"):
         path = load_problem(name).path
@@ -471,8 +471,8 @@ def test_a_switch_on_a_corner_is_well_posed(capfd):
     beside its corner (a sliver stage), so the NLP is not overconstrained, solves from the
     baseline at the first build, agrees with the recursion, and nothing of CasADi's or IPOPT's
     reaches the process's stdout or stderr."""
-    from optimizer.nlp import _build_on, _flipped_guide
-    from optimizer.recursion import plan
+    from optimizer.nlp.problem import _build_on, _flipped_guide
+    from optimizer.recursion.plan import plan
 
     problem = problem_from_dict(zigzag_problem())
     corners = [c.s for c in problem.path.corners()]
@@ -503,8 +503,8 @@ def test_a_switch_on_a_corner_is_well_posed(capfd):
 def test_a_sliver_duration_relaxed_below_zero_reads_as_zero():
     """IPOPT relaxes bounds by about 1e-8: a sliver stage's duration (bounded by 1e-9 s) may come
     back a few nanoseconds negative, which would run time backwards between its samples."""
-    from optimizer.nlp import _stage_values
-    from optimizer.recursion import plan
+    from optimizer.nlp.problem import _stage_values
+    from optimizer.recursion.plan import plan
 
     problem = problem_from_dict(zigzag_problem())
     built = build_nlp(problem, NlpOptions.from_problem(problem), guide=plan(problem).solution)
@@ -523,7 +523,7 @@ def test_native_output_is_logged_not_printed(capfd, caplog):
     import logging
     import os
 
-    from optimizer.native_output import captured
+    from optimizer.nlp.native_output import captured
 
     with caplog.at_level(logging.INFO, logger="optimizer.native"):
         with captured("casadi"):

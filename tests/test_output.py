@@ -13,11 +13,12 @@ from matplotlib.image import imread
 from PIL import Image
 
 from models.errors import OutputError
-from optimizer.drawing import FigurePool, figure_names
-from optimizer.output import MARKER, check_out, write_result
-from optimizer.plots import standard_figures
-from optimizer.recursion import plan
-from optimizer.solution import Solution
+from optimizer.figures.drawing import FigurePool
+from optimizer.figures.names import figure_names
+from optimizer.figures.plots import standard_figures
+from optimizer.io.output import MARKER, check_out, write_result
+from optimizer.recursion.plan import plan
+from optimizer.solution.core import Solution
 from problems import load_problem
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -149,7 +150,7 @@ def test_the_command_draws_in_workers_and_an_unguarded_script_runs_once(tmp_path
     assert done.returncode == 0, done.stderr
     assert "figures drawn by 2 worker processes" in done.stderr
     script = tmp_path / "unguarded.py"
-    script.write_text("from optimizer.cli import main\nprint('script ran')\n"
+    script.write_text("from optimizer.cli.main import main\nprint('script ran')\n"
                       f"main(['solve', 'arc_line', '--solver', 'recursion', '--out', {str(tmp_path / 'lib')!r}])\n")
     done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
@@ -172,7 +173,7 @@ def test_every_figure_is_drawn_when_all_workers_die_with_figures_queued(tmp_path
 
 _WRITER = """
 import sys, time
-from optimizer.output import write_folder
+from optimizer.io.output import write_folder
 target, writes, who, start = sys.argv[1], int(sys.argv[2]), sys.argv[3], float(sys.argv[4])
 time.sleep(max(0.0, start - time.time()))  # all four start writing together
 for i in range(writes):
@@ -210,7 +211,8 @@ def test_a_hard_killed_write_leaves_a_staging_folder_the_next_write_removes(tmp_
     _, solution = arc_line
     source = solution.write(tmp_path / "source.json")
     target = tmp_path / "out" / "r"
-    script = ("import sys, time\nfrom optimizer.output import write_result\nfrom optimizer.solution import Solution\n"
+    script = ("import sys, time\nfrom optimizer.io.output import write_result\n"
+              "from optimizer.solution.core import Solution\n"
               "def slow(path):\n    print('staging', flush=True)\n    time.sleep(60)\n"
               "write_result(sys.argv[2], Solution.read(sys.argv[1]), {'slow.png': slow})\n")
     proc = subprocess.Popen([sys.executable, "-c", script, str(source), str(target)], stdout=subprocess.PIPE,

@@ -1,4 +1,4 @@
-"""The report page (optimizer/page.py): self-contained, its data the solution's, its size kept."""
+"""The report page (optimizer/figures/page.py): self-contained, its data the solution's, its size kept."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from models.contacts import Contact
-from optimizer.page import MAX_SAMPLES, MAX_SWEEP_CELLS, check_table, run_data, sweep_data, write_page
-from optimizer.recursion import plan
+from optimizer.figures.page import MAX_SAMPLES, MAX_SWEEP_CELLS, check_table, run_data, sweep_data, write_page
+from optimizer.recursion.plan import plan
 from problems import load_problem
 
 

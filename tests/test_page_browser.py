@@ -19,10 +19,10 @@ import numpy as np
 import pytest
 
 from models.contacts import Contact
-from optimizer.animation import signed_speed
-from optimizer.compare import markdown, summary_row
-from optimizer.page import check_table, write_comparison_page, write_page
-from optimizer.recursion import plan
+from optimizer.figures.animation import signed_speed
+from optimizer.figures.page import check_table, write_comparison_page, write_page
+from optimizer.recursion.plan import plan
+from optimizer.studies.compare import markdown, summary_row
 from problems import load_problem
 
 LAUNCH_FLAGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
@@ -261,8 +261,8 @@ def test_the_comparison_page_overlays_its_solvers(browser, tmp_path):
 
 
 def test_the_sweep_map_shows_each_cells_margin_and_binding_on_hover(browser, tmp_path):
-    from optimizer.sweep import Axis, SweepSpec, run_sweep
-    from optimizer.sweep_store import read_cells
+    from optimizer.studies.sweep import Axis, SweepSpec, run_sweep
+    from optimizer.studies.sweep_store import read_cells
 
     swing = load_problem("swing")
     spec = SweepSpec(Axis("tension", 300.0, 600.0, 25.0), (Axis("contacts.board.mu", 0.4, 1.0, 0.1),), samples=101)

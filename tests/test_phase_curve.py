@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from models.errors import McsynthError, SingularConfigurationError
-from optimizer.phase_curve import AccelerationUnavailable, Stop, integrate
-from optimizer.transitions import NoTransitionError, exact_crossings, find_transition, polyfit_crossings
+from optimizer.recursion.phase_curve import AccelerationUnavailable, Stop, integrate
+from optimizer.recursion.transitions import NoTransitionError, exact_crossings, find_transition, polyfit_crossings
 
 G = 9.81
 HEIGHT = 0.95  # [m] straight path's height above the contact at x = c_x
@@ -150,7 +150,7 @@ def test_no_intersection_reports_gap():
 
 @pytest.mark.parametrize("compiled", [False, True], ids=["python tier", "compiled tier"])
 def test_table_stepper_matches_python_loop(compiled):
-    from optimizer.phase_curve import _KERNELS, integrate_table
+    from optimizer.recursion.phase_curve import _KERNELS, integrate_table
 
     # x'' = beta x as a table: n0 = beta s, n1 = 0, d = 1 (exactly linear, so the table is exact)
     knots = np.linspace(-0.5, 0.5, 11)
@@ -169,7 +169,7 @@ def test_table_stepper_matches_python_loop(compiled):
 
 @pytest.mark.parametrize("compiled", [False, True], ids=["python tier", "compiled tier"])
 def test_table_stepper_stops_at_singular_point(compiled):
-    from optimizer.phase_curve import _KERNELS, integrate_table
+    from optimizer.recursion.phase_curve import _KERNELS, integrate_table
 
     knots = np.array([0.0, 1.0])
     # d goes through zero at s = 0.5
@@ -181,7 +181,7 @@ def test_table_stepper_stops_at_singular_point(compiled):
 
 
 def test_both_tiers_of_the_table_stepper_give_the_same_curve_to_the_bit():
-    from optimizer.phase_curve import _KERNELS, integrate_table
+    from optimizer.recursion.phase_curve import _KERNELS, integrate_table
 
     rng = np.random.default_rng(7)
     knots = np.linspace(0.0, 1.0, 41)
@@ -201,7 +201,7 @@ def _double(x):
 
 
 def test_tiered_kernels_compile_once_the_budget_is_spent():
-    from optimizer.tiered import TieredKernels
+    from optimizer.runtime.tiered import TieredKernels
 
     double = _double
     kernels = TieredKernels(globals(), ("_double",), budget=10)
@@ -229,7 +229,7 @@ def test_singular_points_of_the_leap_lie_where_the_leg_is_along_the_path():
     from scipy.optimize import brentq
 
     from models.single_contact import attack_denominator
-    from optimizer.recursion import singular_points
+    from optimizer.recursion.plan import singular_points
     from problems import load_problem
 
     problem = load_problem("leap")

@@ -20,6 +20,7 @@ from hypothesis import strategies as st
 
 from models.errors import ProblemError
 from problems import (
+    SHIPPED_DIR,
     Apex,
     Boundary,
     Problem,
@@ -28,7 +29,6 @@ from problems import (
     load_problem,
     problem_from_dict,
 )
-from problems.loader import SHIPPED_DIR
 
 SHIPPED = [name for name, _, _ in list_problems()]
 

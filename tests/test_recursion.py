@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from optimizer.phase_curve import integrate
-from optimizer.recursion import plan, single_contact_rule
-from optimizer.solution import Status
+from optimizer.recursion.phase_curve import integrate
+from optimizer.recursion.plan import plan, single_contact_rule
+from optimizer.solution.core import Status
 from problems import load_problem, problem_from_dict
 
 G = 9.81
@@ -171,8 +171,8 @@ def test_prescribed_swing_over_its_tension_limit_is_infeasible(tmp_path):
     if its status is edited to feasible."""
     import json
 
-    from optimizer.cli import main
-    from optimizer.solution import Solution
+    from optimizer.cli.main import main
+    from optimizer.solution.core import Solution
 
     problem = load_problem("swing").with_overrides({"limits.tension": [0.0, 200.0]})
     sol = plan(problem).solution

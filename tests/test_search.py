@@ -4,10 +4,10 @@
 import numpy as np
 import pytest
 
-from optimizer.convex import solve_with_floors
-from optimizer.fixed_geometry import build_grid
+from optimizer.fixed_geometry.convex import solve_with_floors
+from optimizer.fixed_geometry.programs import build_grid
 from optimizer.search import SearchOptions, applies, contact_positions, feasibility_map, search
-from optimizer.solution import Status
+from optimizer.solution.core import Status
 from problems import load_problem
 
 
@@ -69,8 +69,8 @@ def nlp(problem, **options):
 
 
 def test_solve_polishes_the_best_cell_and_records_the_search(leap, tmp_path):
-    from optimizer.drawing import figure_names
-    from optimizer.plots import search_map
+    from optimizer.figures.names import figure_names
+    from optimizer.figures.plots import search_map
 
     sol = nlp(leap)
     assert sol.status == Status.OPTIMAL, sol.message
@@ -100,8 +100,8 @@ def test_a_slippery_board_is_infeasible_and_names_the_board(leap):
 def test_the_recursion_seeds_its_own_flight(leap):
     import copy
 
-    from optimizer.recursion import flight_seeds, plan
-    from problems.schema import problem_from_dict
+    from optimizer.recursion.plan import flight_seeds, plan
+    from problems import problem_from_dict
 
     raw = copy.deepcopy(leap.raw)
     raw["baseline"].pop("flight_seed_s")
@@ -132,7 +132,7 @@ NLP_ALONE_FAILS = {
 def test_a_leap_the_nlp_alone_gets_wrong_is_solved_from_the_search(leap):
     import copy
 
-    from problems.schema import problem_from_dict
+    from problems import problem_from_dict
 
     raw = copy.deepcopy(leap.with_overrides(NLP_ALONE_FAILS).raw)
     raw.pop("baseline")

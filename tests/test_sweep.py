@@ -14,7 +14,8 @@ import pytest
 from builders import wedge_dict
 
 from models.errors import ProblemError
-from optimizer.sweep import (
+from optimizer.fixed_geometry.tension import motion_tension_interval
+from optimizer.studies.sweep import (
     DB_FILE,
     Axis,
     Part,
@@ -31,9 +32,7 @@ from optimizer.sweep import (
     run_sweep,
     unit_of,
 )
-from optimizer.tension import motion_tension_interval
-from problems.loader import load_problem
-from problems.schema import problem_from_dict
+from problems import load_problem, problem_from_dict
 
 SWING = wedge_dict(
     name="swing_test",
@@ -271,7 +270,7 @@ def test_shipped_swing_and_two_hand_brachiation():
     """The thesis's trial values: 400-500 N in the swing; -100, -250, -400 N with two hands (App. C)."""
     swing = load_problem("swing")
     two = load_problem("brachiation_two_hand")
-    from optimizer.tension import lower_envelope, motion_lines
+    from optimizer.fixed_geometry.tension import lower_envelope, motion_lines
 
     lines = motion_lines(swing)
     margin, _ = lower_envelope(lines.intercept, lines.slope, np.arange(0.0, 1001.0, 1.0))
@@ -288,7 +287,7 @@ def test_a_pool_that_breaks_while_tasks_are_handed_out_loses_no_cell(swing, tmp_
     to a new pool like those of a worker that died holding them."""
     import concurrent.futures as cf
 
-    import optimizer.executor as sweep_module
+    import optimizer.runtime.executor as sweep_module
 
     real_pool = sweep_module._pool
     calls = []
@@ -337,8 +336,8 @@ def test_axis_values_are_the_typed_decimals_in_windows():
 
 
 def test_tables_in_every_format_read_back_the_same(swing, tmp_path):
-    from optimizer.sweep import formats_for
-    from optimizer.sweep_store import read_cells, read_manifest
+    from optimizer.studies.sweep import formats_for
+    from optimizer.studies.sweep_store import read_cells, read_manifest
 
     assert formats_for(100) == ["csv", "json"] and formats_for(50_000) == ["csv"]
     assert formats_for(10**6) == ["parquet"] and formats_for(10**6, ["json", "csv"]) == ["json", "csv"]
@@ -374,7 +373,7 @@ def test_tables_in_every_format_read_back_the_same(swing, tmp_path):
 
 def test_boundary_points_lie_on_the_exact_boundary():
     """Margins linear in (t, p): the interpolated crossings are exact, along both axes."""
-    from optimizer.sweep_figures import MarginLine, MarginMap
+    from optimizer.figures.sweep import MarginLine, MarginMap
 
     tv = np.linspace(0.0, 10.0, 101)
     pv = np.linspace(0.0, 1.0, 11)
@@ -464,8 +463,8 @@ def test_the_sweep_page_reads_only_the_cells_it_draws(swing, tmp_path):
     filtered while the table is read: the page's data are those of the whole table, thinned."""
     import re as regex
 
-    from optimizer.page import MAX_SWEEP_CELLS, sweep_data, sweep_stride
-    from optimizer.sweep_store import read_cells
+    from optimizer.figures.page import MAX_SWEEP_CELLS, sweep_data, sweep_stride
+    from optimizer.studies.sweep_store import read_cells
 
     spec = SweepSpec(Axis("tension", 0.0, 1000.0, 0.5), (Axis("contacts.board.mu", 0.5, 0.9, 0.02),), samples=101)
     res = run_sweep(swing, spec, tmp_path, progress=False, formats=["parquet"])

@@ -12,9 +12,9 @@ import re
 import numpy as np
 import pytest
 
-from optimizer.cli import main
-from optimizer.sweep_store import read_cells
-from problems.loader import load_problem
+from optimizer.cli.main import main
+from optimizer.studies.sweep_store import read_cells
+from problems import load_problem
 
 ARC_LINE = pathlib.Path(__file__).resolve().parent.parent / "problems" / "arc_line.toml"
 
@@ -60,7 +60,7 @@ def test_tension_only_where_a_phase_has_two_contacts(capsys, tmp_path):
 
 def test_a_one_contact_walk_sweeps_without_tension_or_switch_points(capsys, tmp_path):
     """As ``solve --solver qp`` does: switch points from the recursion baseline, no tension."""
-    from optimizer.fixed_geometry import BASELINE_SWITCH_WINDOW, max_margin
+    from optimizer.fixed_geometry.programs import BASELINE_SWITCH_WINDOW, max_margin
     from optimizer.solvers import _baseline_switch_points
 
     rc = main(["sweep", "arc_line", "--param", "contacts.foot2.mu=0.5:0.7:0.1", "--workers", "1",

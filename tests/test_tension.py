@@ -16,7 +16,7 @@ from models.contacts import Contact
 from models.errors import SolverError
 from models.force_rows import phase_rows
 from models.multicontact import planar_reaction_forces
-from optimizer.tension import (
+from optimizer.fixed_geometry.tension import (
     TENSION_LOWER,
     eliminate_tension,
     lower_envelope,
@@ -26,7 +26,7 @@ from optimizer.tension import (
     tension_interval,
     u_interval,
 )
-from problems.schema import problem_from_dict
+from problems import problem_from_dict
 
 MASS, G = 70.0, 9.81
 WEIGHT = MASS * G

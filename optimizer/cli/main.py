@@ -4,7 +4,7 @@ Every verb here works end to end; bad input reaches the user as one line on
 stderr with exit status 2 and no traceback; a solution whose physics check
 fails, or that is no usable motion (infeasible, failed), exits with status 1.
 A Ctrl-C stops any verb within about a second, with one line and status 130
-(optimizer/interrupt.py); a closed output pipe is one line and status 141.
+(optimizer/runtime/interrupt.py); a closed output pipe is one line and status 141.
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ import threading  # noqa: E402
 from collections.abc import Callable, Sequence  # noqa: E402
 
 from models.errors import McsynthError  # noqa: E402
+from optimizer.cli.arguments import _float_list, _positive, _positive_int, add_figure_arguments  # noqa: E402
 
 log = logging.getLogger("mcsynth")
 
@@ -50,7 +51,7 @@ def _cmd_list(args: argparse.Namespace) -> int:
 
 
 def _cmd_show(args: argparse.Namespace) -> int:
-    from optimizer.report import describe_problem
+    from optimizer.cli.show import describe_problem
     from problems import load_problem
 
     print(describe_problem(load_problem(args.problem)))
@@ -58,7 +59,7 @@ def _cmd_show(args: argparse.Namespace) -> int:
 
 
 def _cmd_check_solution(args: argparse.Namespace) -> int:
-    from optimizer.solution import Solution
+    from optimizer.solution.core import Solution
 
     solution = Solution.read(args.file)
     report = solution.check(dense=args.dense)
@@ -99,13 +100,13 @@ def _cmd_view(args: argparse.Namespace) -> int:
 def _cmd_solve(args: argparse.Namespace) -> int:
     import time
 
-    from optimizer.drawing import DEFAULT_WORKERS, FigurePool, spawn_is_safe
+    from optimizer.figures.drawing import DEFAULT_WORKERS, FigurePool, spawn_is_safe
 
     started = time.perf_counter()
     # first of all: the figure workers import matplotlib while this process loads and solves
     with FigurePool(DEFAULT_WORKERS if spawn_is_safe() and args.figures else 0) as pool:
         from optimizer.api import figure_arguments, solve_output
-        from optimizer.output import check_out, write_result
+        from optimizer.io.output import check_out, write_result
         from optimizer.solvers import default_solver
         from problems import load_problem
 
@@ -146,7 +147,7 @@ def solver_options(args: argparse.Namespace, solver: str, problem):
 
     _refuse_unused_options(args, solver, problem)
     if solver == "nlp" and args.nodes is not None:
-        from problems.schema import check_node_budget
+        from problems import check_node_budget
 
         check_node_budget(args.nodes, len(problem.phases), "--nodes")
     overrides = {}
@@ -230,60 +231,23 @@ COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], int], str]] = {
                                             "feasible or optimal motion that checks out)"),
     "view": (_cmd_view, "open a result folder's report.html in the default browser (or print its path)"),
     "solve": (_cmd_solve, "solve a problem and write solution.json and figures"),
-    "moments": (lambda args: _module_verb("optimizer.moments", args),
+    "moments": (lambda args: _module_verb("optimizer.studies.moments", args),
                 "plan with and without moments about the CoM (thesis App. A-C) and compare"),
-    "sweep": (lambda args: _module_verb("optimizer.sweep", args),
+    "sweep": (lambda args: _module_verb("optimizer.studies.sweep", args),
               "feasibility maps over tension and any numeric problem field"),
-    "compare": (lambda args: _module_verb("optimizer.compare", args),
+    "compare": (lambda args: _module_verb("optimizer.studies.compare", args),
                 "run several solvers on one problem and tabulate their answers side by side"),
 }
 
 #: verbs whose parser and handler live in their own module (configure_parser, run)
-MODULE_VERBS = {"moments": "optimizer.moments", "sweep": "optimizer.sweep", "compare": "optimizer.compare"}
+MODULE_VERBS = {"moments": "optimizer.studies.moments", "sweep": "optimizer.studies.sweep",
+                "compare": "optimizer.studies.compare"}
 
 
 def _module_verb(module: str, args: argparse.Namespace) -> int:
     import importlib
 
     return importlib.import_module(module).run(args)
-
-
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
-    if not value > 0 or value != value or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
-    return value
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
-    return value
-
-
-def _float_list(text: str) -> list[float]:
-    try:
-        values = [float(v) for v in text.split(",") if v.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be numbers separated by commas, got {text!r}") from None
-    if not values or any(v != v or abs(v) == float("inf") for v in values):
-        raise argparse.ArgumentTypeError(f"must be finite numbers separated by commas, got {text!r}")
-    return values
-
-
-def add_figure_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--no-figures`` and ``--speed`` (the animation's playback speed)."""
-    parser.add_argument("--no-figures", dest="figures", action="store_false",
-                        help="write solution.json only: no figures, animation or report page")
-    parser.add_argument("--speed", type=_positive, default=1.0, metavar="FACTOR",
-                        help="playback speed of the animation as a multiple of real time (default 1)")
 
 
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:
@@ -338,8 +302,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one verb; returns the exit status. ``argv`` None: this process is the command."""
-    from optimizer import interrupt
-
+    from optimizer.runtime import interrupt
     in_main_thread = threading.current_thread() is threading.main_thread()
     previous = interrupt.install() if in_main_thread else None
     if argv is None:  # the command itself: a Ctrl-C stops it within a second or so, whatever runs
@@ -370,7 +333,7 @@ def _run(argv: list[str]) -> int:
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(message)s")
     if sys.stderr.isatty():
         # the long iterative verbs report each round on a terminal (sweeps draw their own bar)
-        logging.getLogger("optimizer.moments").setLevel(logging.INFO)
+        logging.getLogger("optimizer.studies.moments").setLevel(logging.INFO)
     handler = COMMANDS[args.command][0]
     try:
         status = handler(args)
@@ -383,8 +346,7 @@ def _run(argv: list[str]) -> int:
 
 def _interrupted(command: bool) -> int:
     """One line; the command then ends at once (what it wrote is gone, its workers stopped)."""
-    from optimizer import interrupt
-
+    from optimizer.runtime import interrupt
     interrupt.announce()
     if command:
         interrupt.exit_now()

@@ -2,7 +2,7 @@
 
 A :class:`Motion` holds what a viewer of a plan wants to see at each sample: the CoM
 (x, z) and its signed speed along the path, the phase, each contact's reaction force,
-and the body as the segment model's stick figure (:func:`optimizer.poses.solution_poses`:
+and the body as the segment model's stick figure (:func:`optimizer.figures.poses.solution_poses`:
 the walking, wedged-stance or hanging pose rule on the contacts where the solver put
 them). :func:`write_animation` plays it at ``speed`` times real time: frame k shows the
 plan at ``t0 + k speed / fps``, the CoM and the body interpolated between the two samples
@@ -35,7 +35,7 @@ import numpy as np
 
 from models.contacts import Contact
 from models.errors import McsynthError
-from optimizer.solution import Solution
+from optimizer.solution.core import Solution
 
 log = logging.getLogger(__name__)
 
@@ -48,11 +48,6 @@ END_HOLD = 1.0
 MAX_FRAMES = 300
 #: Dots per inch of the frames (the figure is 8.4 x 3.8 in: 672 x 304 pixels).
 DEFAULT_DPI = 80
-
-
-def animation_name() -> str:
-    """``animation.mp4`` where ``ffmpeg`` is on the PATH, else ``animation.gif``."""
-    return "animation.mp4" if shutil.which("ffmpeg") else "animation.gif"
 
 
 def signed_speed(solution: Solution) -> np.ndarray:
@@ -109,7 +104,7 @@ class Motion:
 
     @classmethod
     def of_solution(cls, solution: Solution, height: float | None = None) -> Motion:
-        from optimizer.poses import DEFAULT_HEIGHT, solution_poses
+        from optimizer.figures.poses import DEFAULT_HEIGHT, solution_poses
 
         smp = solution.samples
         if len(smp.t) == 0:

@@ -3,9 +3,9 @@
 Matplotlib costs about half a second to import and a tenth of a second or more per
 figure to draw; on a solve that itself takes two seconds, that is a third of the wall
 time. A :class:`FigurePool` started before the solve imports matplotlib and
-:mod:`optimizer.plots` in its workers while the main process plans and solves, then
+:mod:`optimizer.figures.plots` in its workers while the main process plans and solves, then
 draws the figures in parallel once the Solution exists. The figures are the same as
-:func:`optimizer.plots.standard_figures` draws in the calling process.
+:func:`optimizer.figures.plots.standard_figures` draws in the calling process.
 
 The workers are spawned (a fresh interpreter each, never a fork of a process that may
 hold solver threads). A pool that cannot start, or a worker that dies, leaves the figures
@@ -26,10 +26,11 @@ from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from optimizer.interrupt import at_forced_exit, ignore_in_this_process, ignored_by_children
+from optimizer.figures.names import figure_names
+from optimizer.runtime.interrupt import at_forced_exit, ignore_in_this_process, ignored_by_children
 
 if TYPE_CHECKING:  # the pool starts before the solver's modules are imported
-    from optimizer.solution import Solution
+    from optimizer.solution.core import Solution
 
 log = logging.getLogger(__name__)
 
@@ -40,10 +41,10 @@ DEFAULT_WORKERS = 2
 
 def _warm() -> int:
     """Import the plotting stack (run once in each worker, while the solver works)."""
-    import optimizer.animation  # noqa: F401
-    import optimizer.page  # noqa: F401
-    import optimizer.plots  # noqa: F401
-    import optimizer.poses  # noqa: F401  (the stick figure's pose rules)
+    import optimizer.figures.animation  # noqa: F401
+    import optimizer.figures.page  # noqa: F401
+    import optimizer.figures.plots  # noqa: F401
+    import optimizer.figures.poses  # noqa: F401  (the stick figure's pose rules)
 
     return os.getpid()
 
@@ -51,7 +52,7 @@ def _warm() -> int:
 def _draw(name: str, path: str, solution: Solution, baseline: Solution | None,
           tension_limits: tuple[float, float] | None, curves: Sequence[dict] | None,
           animation_speed: float = 1.0, check: dict | None = None) -> str:
-    from optimizer.plots import standard_figures
+    from optimizer.figures.plots import standard_figures
 
     standard_figures(solution, baseline=baseline, tension_limits=tension_limits, curves=curves,
                      animation_speed=animation_speed, check=check)[name](Path(path))
@@ -62,7 +63,7 @@ def spawn_is_safe() -> bool:
     """True where this process's ``__main__`` is the ``mcsynth`` command itself.
 
     A spawned worker imports the parent's main module before it runs anything; a script
-    that calls :func:`optimizer.cli.main` without an ``if __name__ == "__main__"`` guard
+    that calls :func:`optimizer.cli.main.main` without an ``if __name__ == "__main__"`` guard
     would run again in it. The command (the ``mcsynth`` script, ``python -m optimizer.cli``)
     is guarded, so only there are figures drawn by workers by default.
     """
@@ -71,7 +72,7 @@ def spawn_is_safe() -> bool:
     main = sys.modules.get("__main__")
     if main is None:
         return False
-    if getattr(getattr(main, "__spec__", None), "name", None) == "optimizer.cli":
+    if getattr(getattr(main, "__spec__", None), "name", None) in ("optimizer.cli.__main__", "optimizer.cli.main"):
         return True
     return Path(getattr(main, "__file__", "") or "").stem in ("mcsynth", "mcsynth-script")
 
@@ -85,7 +86,7 @@ class FigurePool:
             solution = solve(...)
             write_result(out, solution, pool.figures(solution, baseline=...))
 
-    :meth:`figures` returns writers for :func:`optimizer.output.write_result`; each one
+    :meth:`figures` returns writers for :func:`optimizer.io.output.write_result`; each one
     queues its figure and returns a :class:`PendingFigure`, which ``write_result`` waits
     for before it moves the folder into place.
     """
@@ -255,7 +256,7 @@ class FigurePool:
                 curves: Sequence[dict] | None = None, animation_speed: float = 1.0,
                 check: dict | None = None) -> dict:
         """Writers of the standard figures of ``solution`` (the names and content of
-        :func:`optimizer.plots.standard_figures`), drawn by the pool's workers."""
+        :func:`optimizer.figures.plots.standard_figures`), drawn by the pool's workers."""
         job = (solution, baseline, tension_limits, [dict(c) for c in curves] if curves else None, animation_speed,
                check)
 
@@ -304,17 +305,3 @@ class PendingFigure:
         return self._value
 
 
-def figure_names(solution: Solution) -> list[str]:
-    """The files of a solve's standard figures: the animation first (the longest to draw, so
-    it starts first), the tension figure only where the solution has a tension, the search's
-    map where a search ran and found a feasible cell, and the report page (:mod:`optimizer.page`)."""
-    import numpy as np
-
-    from optimizer.animation import animation_name
-
-    names = [animation_name(), "phase_portrait.png", "path.png", "forces.png", "trajectories.png"]
-    if np.isfinite(np.asarray(solution.samples.tension, float)).any():
-        names.append("tension.png")
-    if (solution.solve or {}).get("search", {}).get("map"):
-        names.append("search.png")
-    return names + ["report.html"]

@@ -37,8 +37,8 @@ from typing import Any
 
 import numpy as np
 
-from optimizer.animation import Motion
-from optimizer.solution import CheckReport, Solution
+from optimizer.figures.animation import Motion
+from optimizer.solution.core import CheckReport, Solution
 
 #: Most samples a page carries per solution (a recursion at 1 ms steps has thousands).
 MAX_SAMPLES = 1500
@@ -172,7 +172,7 @@ def _summary_html(solution: Solution, check: dict[str, Any] | None) -> str:
 
 
 def _asset(name: str) -> str:
-    return resources.files("optimizer").joinpath("page_assets", name).read_text(encoding="utf-8")
+    return resources.files(__package__).joinpath("page_assets", name).read_text(encoding="utf-8")
 
 
 def render(title: str, summary: str, runs: list[dict], scene: dict, speed: float = 1.0,
@@ -274,7 +274,7 @@ def sweep_data(cells: dict[str, np.ndarray], params: Sequence[str], units: dict[
     """A sweep's cells as the page draws them: margin, binding and status over (tension) or
     (first swept field, tension), the best cell over any further fields.
 
-    cells: the exported table, a numpy array per column (:func:`optimizer.sweep_store.read_cells`).
+    cells: the exported table, a numpy array per column (:func:`optimizer.studies.sweep_store.read_cells`).
     params: the swept fields, in order. units: column name -> unit.
     thinned: (stride, cells of the whole sweep) where ``cells`` holds only the cells on every
         stride-th value of each axis already (a large sweep, read a batch at a time).

@@ -1,6 +1,6 @@
 """Figures of a Solution (SPEC section 12): phase portrait, path with contacts and
 cones, reaction forces against their cone limits, tension, time trajectories, and the
-animation of the motion (:mod:`optimizer.animation`).
+animation of the motion (:mod:`optimizer.figures.animation`).
 
 Every function takes Solutions (and optional overlays) and writes one PNG; axes
 carry units. Matplotlib runs on the Agg backend: no screen is needed.
@@ -20,10 +20,10 @@ import numpy as np  # noqa: E402
 
 from models.contacts import Contact  # noqa: E402
 from models.paths import path_from_dict  # noqa: E402
-from optimizer.animation import band_has_width, signed_speed, write_animation  # noqa: E402
-from optimizer.drawing import figure_names  # noqa: E402
-from optimizer.page import write_page  # noqa: E402
-from optimizer.solution import Solution  # noqa: E402
+from optimizer.figures.animation import band_has_width, signed_speed, write_animation  # noqa: E402
+from optimizer.figures.names import figure_names  # noqa: E402
+from optimizer.figures.page import write_page  # noqa: E402
+from optimizer.solution.core import Solution  # noqa: E402
 
 _COLOURS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
 
@@ -271,10 +271,10 @@ def standard_figures(sol: Solution, baseline: Solution | None = None,
                      tension_limits: tuple[float, float] | None = None,
                      curves: Sequence[dict] | None = None, animation_speed: float = 1.0,
                      check: dict | None = None) -> dict:
-    """The figure writers every solve produces, for :func:`optimizer.output.write_result`.
+    """The figure writers every solve produces, for :func:`optimizer.io.output.write_result`.
 
     ``animation_speed``: playback speed of the animation and the report page's motion, a
-    multiple of real time. ``check``: :func:`optimizer.page.check_table` of the solution's
+    multiple of real time. ``check``: :func:`optimizer.figures.page.check_table` of the solution's
     check, for the report page (recomputed there where not given).
     """
     names = figure_names(sol)

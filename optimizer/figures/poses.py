@@ -6,7 +6,7 @@ tell contacts below the CoM from those above); :func:`make_rule` builds the rule
 (:class:`models.segments.StanceRule` for feet on surfaces below the CoM, one a phase for
 walking or two for a wedged stance; :class:`models.segments.HangingRule` for hands on holds
 above it); :func:`solution_poses` places the body at every sample of a solved plan (the
-animation and the report page draw it). :mod:`optimizer.moments` computes the moment about
+animation and the report page draw it). :mod:`optimizer.studies.moments` computes the moment about
 the CoM from the same poses (thesis App. A).
 
 Light on purpose: the figure workers import it beside matplotlib, not the planners.
@@ -33,7 +33,7 @@ from models.segments import (
 )
 
 if TYPE_CHECKING:
-    from optimizer.solution import Solution
+    from optimizer.solution.core import Solution
     from problems import Problem
 
 #: [m] default body height of the segment model: an adult of the shipped problems' 70 kg

@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from optimizer.files import make_plain
+from optimizer.io.files import make_plain
 
 logger = logging.getLogger(__name__)
 
@@ -251,7 +251,7 @@ class MarginMap:
 
 def tension_band(out: pathlib.Path, problem: Any, samples: int) -> list[pathlib.Path]:
     """The feasible tension over time of the (unswept) motion: tension_interval.json and its plot."""
-    from optimizer.tension import motion_tension_interval
+    from optimizer.fixed_geometry.tension import motion_tension_interval
 
     plt = _pyplot()
     ti = motion_tension_interval(problem, samples)

@@ -3,7 +3,7 @@
 For every grid point, the interval of b = s_dot^2 (drawn as CoM speed) that is
 both reachable from the start and controllable to the end, the tension free
 within its limits: the exact set of states that some feasible motion of the
-fixed-geometry LP passes through (:mod:`optimizer.fixed_geometry`, same grid,
+fixed-geometry LP passes through (:mod:`optimizer.fixed_geometry.programs`, same grid,
 same dynamics ``b_{j+1} = rho_j b_j + 2 delta_j u_j``).
 
 As in time-optimal path parameterisation by reachability analysis (TOPP-RA),
@@ -11,7 +11,7 @@ it takes one forward and one backward pass of small LPs. Here each stage is
 solved in closed form:
 
 1. per point, the feasible (u, b) set is a convex polygon: the tension is
-   eliminated exactly (:func:`optimizer.tension.eliminate_tension`), which
+   eliminated exactly (:func:`optimizer.fixed_geometry.tension.eliminate_tension`), which
    leaves half-planes in (u, b); clipping a box by them (Sutherland-Hodgman)
    gives the polygon. On one contact u is fixed by b (SPEC section 4) and the
    "polygon" is a segment.
@@ -22,7 +22,7 @@ solved in closed form:
 3. the band is ``L_j & K_j``; for a 1-D state and convex stages it holds exactly
    the states of feasible motions.
 
-The stages run in two tiers (:mod:`optimizer.tiered`): until the process has put
+The stages run in two tiers (:mod:`optimizer.runtime.tiered`): until the process has put
 ``COMPILE_AFTER_POINTS`` points through them, step 1 vectorised over all points
 (numpy) and the passes of step 2 as a plain Python loop (about 30 us a point); from
 then on both as loops compiled with numba (well under 1 us a point). One band of a
@@ -45,11 +45,12 @@ import numpy as np
 
 from models.errors import SolverError
 from models.force_rows import ForceRows
-from optimizer.tension import EliminatedRows, _uniform_columns, eliminate_tension
-from optimizer.tiered import TieredKernels
+from optimizer.fixed_geometry.grid import SPEED_CAP, build_grid
+from optimizer.fixed_geometry.tension import EliminatedRows, _uniform_columns, eliminate_tension
+from optimizer.runtime.tiered import TieredKernels
 
 if TYPE_CHECKING:
-    from optimizer.fixed_geometry import FixedGrid
+    from optimizer.fixed_geometry.grid import FixedGrid
 
 logger = logging.getLogger(__name__)
 
@@ -344,7 +345,7 @@ def _passes(vx, vy, nv, delta, ratio, offset, btol):
 
 
 def _pairs_loop(c0, cu, cb, ct, lo_c, up_c, free_c, weight, au, ab, a0, k0):
-    """The uniform Fourier-Motzkin elimination of ``optimizer.tension._eliminate_uniform``
+    """The uniform Fourier-Motzkin elimination of ``optimizer.fixed_geometry.tension._eliminate_uniform``
     (rows alone, then each lower-bound row r with each upper-bound row q), divided by the
     body weight and written into rows ``k0...`` of the stage arrays in one pass: the same
     operations in the same order as the vectorised version, so the same bits, without its
@@ -415,7 +416,7 @@ class _Uniform:
 
 
 def _uniform(rows: ForceRows, moment: Any, limits: tuple[float, float] | None) -> _Uniform | None:
-    """The rows as :func:`optimizer.tension.eliminate_tension` sees them, where it would take
+    """The rows as :func:`optimizer.fixed_geometry.tension.eliminate_tension` sees them, where it would take
     its uniform branch (None elsewhere: one contact, or signs that change along the phase)."""
     if not rows.two_contacts:
         return None
@@ -630,8 +631,6 @@ def phase_band(
     b_start, b_end: b (or (lo, hi)) at the first / last point; None: free.
     b_cap: upper bound on b (default: the layer's speed cap).
     """
-    from optimizer.fixed_geometry import SPEED_CAP
-
     s = np.asarray(s, float)
     scale = np.asarray(speed_scale, float)
     n = s.shape[0]
@@ -664,6 +663,4 @@ def feasible_band(
     ``{"s", "speed_lo", "speed_hi", "phase"}``: speeds [m/s], null where no
     feasible motion passes (the whole band is null when the problem is infeasible).
     """
-    from optimizer.fixed_geometry import build_grid
-
     return band_on_grid(build_grid(problem, grid_points, switch_s)).to_dict()

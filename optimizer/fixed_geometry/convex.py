@@ -57,8 +57,8 @@ from typing import Any
 import numpy as np
 
 from models.errors import SolverError
-from optimizer.fixed_geometry import FixedGrid
-from optimizer.solution import Status
+from optimizer.fixed_geometry.grid import FixedGrid
+from optimizer.solution.core import Status
 
 #: What a convex program can minimise, and the unit of its value.
 CONVEX_OBJECTIVES = {"effort": "N^2 s", "time": "s"}
@@ -79,7 +79,7 @@ class ConvexResult:
     status: OPTIMAL (Clarabel solved), INFEASIBLE (primal infeasible certificate), or
         MAX_ITERATIONS / FAILED.
     value: the objective [N^2 s] or [s] (NaN unless OPTIMAL), roughness left out.
-    x: the layer's vector (u, b, tau) (see :class:`optimizer.fixed_geometry._Program`), or None.
+    x: the layer's vector (u, b, tau) (see :class:`optimizer.fixed_geometry.programs._Program`), or None.
     duration: [s] the motion's duration from its speeds (NaN unless OPTIMAL).
     raw: Clarabel's status text.
     iterations: Clarabel's iterations.

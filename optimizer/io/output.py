@@ -41,11 +41,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from models.errors import OutputError
-from optimizer import interrupt
-from optimizer.files import make_plain
+from optimizer.io.files import make_plain
+from optimizer.runtime import interrupt
 
 if TYPE_CHECKING:
-    from optimizer.solution import Solution
+    from optimizer.solution.core import Solution
 
 try:  # POSIX; elsewhere concurrent writers are not serialised
     import fcntl
@@ -268,7 +268,7 @@ def fill_result(
     """Write ``solution.json``, the figures and the extra files into ``folder`` (existing).
 
     Figure writers may return a pending figure (anything with ``result()``, as
-    :class:`optimizer.drawing.FigurePool` writers do); every one is waited for before this
+    :class:`optimizer.figures.drawing.FigurePool` writers do); every one is waited for before this
     returns, also when something fails, so that no worker writes into a folder being removed.
     """
     pending: list = []

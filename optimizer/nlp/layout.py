@@ -1,6 +1,6 @@
 """Stage layout and starting points of the collocation NLP (SPEC section 9).
 
-The NLP of :mod:`optimizer.nlp` cuts the motion into *stages*: time intervals
+The NLP of :mod:`optimizer.nlp.problem` cuts the motion into *stages*: time intervals
 with a fixed contact set and one smooth piece of path, each with its own free
 duration and its own collocation grid. A phase of the problem is one stage, or
 several where it holds a cut:
@@ -19,12 +19,12 @@ several where it holds a cut:
 
 Where a cut falls relative to the (free) phase switches is read from a guide
 trajectory, the warm start or a cold guess; the NLP keeps that order (and
-:func:`optimizer.nlp.solve_problem` tries the other side of any break where the
+:func:`optimizer.nlp.problem.solve_problem` tries the other side of any break where the
 answer leaves a switch pinned).
 
 This module holds the numeric side (numpy): trajectories (a motion sampled in
 time), the cold guess, the path pieces (also as CasADi expressions), the layout,
-and the per-stage starting values that :mod:`optimizer.nlp` turns into IPOPT's
+and the per-stage starting values that :mod:`optimizer.nlp.problem` turns into IPOPT's
 initial point.
 """
 
@@ -132,7 +132,7 @@ def moment_values(problem, s: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 
 def trajectory_from_solution(problem, solution) -> Trajectory:
-    """A :class:`Trajectory` from any solver's :class:`~optimizer.solution.Solution`.
+    """A :class:`Trajectory` from any solver's :class:`~optimizer.solution.core.Solution`.
 
     ``sdot = p' . v / |p'|^2`` and ``u = p' . (a - p'' sdot^2) / |p'|^2`` are recovered
     from the CoM velocity and acceleration (SPEC section 3), so the samples of any

@@ -5,7 +5,7 @@ Mathematics
 The CoM moves on the problem's path ``p(s)`` with state ``(s, sdot)`` at the
 nodes of each *stage* (a phase, or a piece of one cut at an apex or at a break
 of a piecewise path: every stage lies on one analytic piece of path, see
-:mod:`optimizer.nlp_layout`). Stage ``j`` has a free duration ``T_j`` and ``n_j``
+:mod:`optimizer.nlp.layout`). Stage ``j`` has a free duration ``T_j`` and ``n_j``
 nodes evenly spaced in time, ``h_j = T_j/(n_j - 1)``.
 
 - Dynamics, trapezoidal: ``s_{i+1} - s_i = h/2 (sdot_i + sdot_{i+1})``,
@@ -47,7 +47,7 @@ Build once, solve many times: :func:`build_nlp` returns a :class:`BuiltNlp`
 whose variables and constraints are named blocks (``built.describe()``), and
 :func:`solve_nlp` runs it from a warm start (any solver's Solution) or from the
 NLP's own cold guess. Collocation holds the force sets at the nodes only; the
-answer is re-checked densely between them (:mod:`optimizer.nlp_result`), and a row
+answer is re-checked densely between them (:mod:`optimizer.nlp.result`), and a row
 short there is tightened at its neighbouring nodes and the NLP solved again from
 its answer (``NlpOptions.dense_rounds``). :func:`solve_problem` does both steps
 and the searches over starts and stage layouts.
@@ -78,9 +78,7 @@ from models.single_contact import (
     cross_y,
     reaction_force,
 )
-from optimizer.interrupt import raised_after
-from optimizer.native_output import captured
-from optimizer.nlp_layout import (
+from optimizer.nlp.layout import (
     Layout,
     Stage,
     StageStart,
@@ -97,7 +95,8 @@ from optimizer.nlp_layout import (
     stage_starts,
     trajectory_from_solution,
 )
-from optimizer.nlp_result import (
+from optimizer.nlp.native_output import captured
+from optimizer.nlp.result import (
     Points,
     StageValues,
     build_samples,
@@ -108,8 +107,9 @@ from optimizer.nlp_result import (
     node_points,
     worst_constraints,
 )
-from optimizer.solution import Samples, Solution, Status
-from problems.schema import MAX_PHASE_DURATION_S
+from optimizer.runtime.interrupt import raised_after
+from optimizer.solution.core import Samples, Solution, Status
+from problems import MAX_PHASE_DURATION_S
 
 logger = logging.getLogger(__name__)
 
@@ -129,7 +129,7 @@ OBJECTIVE_UNITS = {
 DURATION_MIN = 1e-3
 DURATION_MAX = MAX_PHASE_DURATION_S
 #: [s] least duration of a sliver stage (between a free switch and a corner on it,
-#: :class:`optimizer.nlp_layout.Stage`): at walking speeds a switch within a nanometre of
+#: :class:`optimizer.nlp.layout.Stage`): at walking speeds a switch within a nanometre of
 #: the corner, where the phase curves cross on the corner itself (IPOPT's bound relaxation
 #: may take it a little below zero; the samples read it as zero, see _stage_values).
 SLIVER_DURATION_MIN = 1e-9
@@ -592,7 +592,7 @@ class BuiltNlp:
     Attributes
     ----------
     problem, options: what it was built from.
-    layout: the stages (:class:`optimizer.nlp_layout.Layout`).
+    layout: the stages (:class:`optimizer.nlp.layout.Layout`).
     variables: the decision vector's named blocks, in order.
     constraints: the constraint vector's named blocks, in order.
     n_variables, n_constraints: sizes.
@@ -941,7 +941,7 @@ def build_nlp(problem, options: NlpOptions | None = None, *, guide=None) -> Buil
     ----------
     problem: a :class:`problems.Problem`.
     options: :class:`NlpOptions` (default: the problem's ``[solver]`` table).
-    guide: optional :class:`~optimizer.solution.Solution` (e.g. the recursion baseline)
+    guide: optional :class:`~optimizer.solution.core.Solution` (e.g. the recursion baseline)
         that places the stages: which polyline corners each phase crosses and the sign of
         each one-contact angle of attack. Default: the NLP's cold guess.
 

@@ -27,7 +27,7 @@ from models.contacts import Contact
 from models.force_rows import phase_rows
 from models.multicontact import planar_reaction_forces
 from models.single_contact import com_acceleration, cross_y, reaction_force
-from optimizer.nlp_layout import (
+from optimizer.nlp.layout import (
     Stage,
     best_tension,
     closed_form_u,
@@ -35,7 +35,7 @@ from optimizer.nlp_layout import (
     stage_geometry,
     tension_bounds,
 )
-from optimizer.solution import Samples
+from optimizer.solution.core import Samples
 
 
 @dataclass

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from models.errors import McsynthError, SingularConfigurationError
-from optimizer.tiered import TieredKernels
+from optimizer.runtime.tiered import TieredKernels
 
 
 class Stop(enum.StrEnum):
@@ -264,7 +264,7 @@ def _run_table(knots, n0, n1, d, dmin, s0, sd0, eps, lo, hi, max_steps, t_out, s
     return count, stop
 
 
-#: Steps after which a process compiles the stepper (:mod:`optimizer.tiered`): about 7 us a
+#: Steps after which a process compiles the stepper (:mod:`optimizer.runtime.tiered`): about 7 us a
 #: step as Python, so compiling (0.5-0.75 s all told) pays after some 10^5 steps.
 COMPILE_AFTER_STEPS = 100_000
 _KERNELS = TieredKernels(globals(), ("_run_table",), COMPILE_AFTER_STEPS)

@@ -4,10 +4,10 @@ Two planners, chosen by the shape of the problem:
 
 - **walking** (thesis chapter 3): every phase has one contact and an apex state.
   Each step's phase curve is integrated forward and backward from its apex with
-  the T2.23 update (:mod:`optimizer.phase_curve`) over the span between its
+  the T2.23 update (:mod:`optimizer.recursion.phase_curve`) over the span between its
   neighbours' apexes; polyline corners are crossed by the problem's corner rule
   (SPEC section 10.3); neighbouring curves meet at the transitions
-  (:mod:`optimizer.transitions`).
+  (:mod:`optimizer.recursion.transitions`).
 - **leap** (thesis section 5.3, Algorithms 1 and 2): two contacts, one, two; start
   and end at rest. The single-contact phase is integrated from a seed state whose
   speed is found by bisection so that the curve reaches its apex (default: the top
@@ -21,7 +21,7 @@ Two planners, chosen by the shape of the problem:
     middle of its feasible interval at that u. SPEC section 5 finds this u by
     bisection on u with the tension interval at each trial; here the feasible u
     interval is computed exactly by eliminating the tension from the cone rows
-    (:func:`optimizer.tension.u_interval`), which gives the same u without a
+    (:func:`optimizer.fixed_geometry.tension.u_interval`), which gives the same u without a
     bisection tolerance.
   * ``least_effort``: halfway from the feasible u nearest zero to the fastest one,
     and the tension in its interval at that u that minimises the summed squared
@@ -49,10 +49,10 @@ from models.force_rows import TERMS, phase_rows
 from models.multicontact import planar_reaction_forces
 from models.paths import Polyline
 from models.single_contact import ATTACK_TOL, acceleration_terms, attack_denominator, path_acceleration
-from optimizer.phase_curve import AccelerationUnavailable, PhaseCurve, Stop, integrate, integrate_table
-from optimizer.solution import Samples, Solution, Status
-from optimizer.tension import tension_interval, u_interval
-from optimizer.transitions import NoTransitionError, Transition, exact_crossings, find_transition
+from optimizer.fixed_geometry.tension import tension_interval, u_interval
+from optimizer.recursion.phase_curve import AccelerationUnavailable, PhaseCurve, Stop, integrate, integrate_table
+from optimizer.recursion.transitions import NoTransitionError, Transition, exact_crossings, find_transition
+from optimizer.solution.core import Samples, Solution, Status
 from problems import Problem
 
 log = logging.getLogger(__name__)
@@ -325,13 +325,13 @@ def speed_cap(
     On a grid between the anchor and the horizon, the largest b = s_dot^2 at each point from
     which some sequence of feasible (u, f_t) carries the state to the horizon (any speed there),
     moving along b_{i+1} = b_i + 2 u_i ds: the controllable sets of the fixed-geometry band
-    (:func:`optimizer.band.reachability`, SPEC section 8) for a forward phase, the reachable
+    (:func:`optimizer.fixed_geometry.band.reachability`, SPEC section 8) for a forward phase, the reachable
     sets from the horizon for a phase integrated backward. A phase that stays below this
     bound can always go on; one that rises above it must leave its force sets before the
     horizon (the fastest greedy choice does exactly that on a tight bend). The bound is scaled
     by ``safety`` < 1: the stages hold u over a grid step, the integrator does not.
     """
-    from optimizer.band import reachability, stages_from_rows
+    from optimizer.fixed_geometry.band import reachability, stages_from_rows
 
     path, mass, g = problem.path, problem.body.mass, problem.body.gravity
     forward = horizon > anchor
@@ -658,7 +658,7 @@ def plan_walking(problem: Problem, epsilon: float | None = None, tabulated: bool
     """Thesis chapter 3: one curve per step from its apex, transitions between neighbours.
 
     ``tabulated`` steps the phase curves with the loop over a tabulated closed form
-    (:func:`optimizer.phase_curve.integrate_table`, compiled once a process has stepped
+    (:func:`optimizer.recursion.phase_curve.integrate_table`, compiled once a process has stepped
     enough); False uses the plain Python loop that calls the closed form at every step
     (the benchmark compares the two).
     """

@@ -32,7 +32,7 @@ from collections.abc import Callable, Hashable, Iterable
 from typing import Any
 
 from models.errors import McsynthError, ProblemError, SolverError
-from optimizer.interrupt import ignore_in_this_process
+from optimizer.runtime.interrupt import ignore_in_this_process
 
 logger = logging.getLogger(__name__)
 

@@ -1,7 +1,7 @@
 """Inner loops that run as Python until compiling them pays.
 
-The band passes (:mod:`optimizer.band`) and the tabulated phase-curve stepper
-(:mod:`optimizer.phase_curve`) are loops over grid points or time steps: about 30
+The band passes (:mod:`optimizer.fixed_geometry.band`) and the tabulated phase-curve stepper
+(:mod:`optimizer.recursion.phase_curve`) are loops over grid points or time steps: about 30
 and 7 microseconds per point or step as Python, well under one compiled with numba.
 Compiling is not free, even from numba's on-disk cache: about 0.25 s to import
 numba, 0.25 s to load the cached kernels and 0.25 s to unload them when the process

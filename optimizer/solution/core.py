@@ -33,7 +33,7 @@ from models.contacts import Contact
 from models.errors import PathError, ProblemError, SolutionFormatError
 from models.paths import Path as ComPath
 from models.paths import path_from_dict
-from optimizer.files import make_plain
+from optimizer.io.files import make_plain
 
 logger = logging.getLogger(__name__)
 

@@ -2,7 +2,7 @@
 
 Writes ``comparison.json``, ``comparison.md`` (a markdown table), an overlaid
 phase portrait and ``report.html`` (the report page with every solver overlaid,
-:mod:`optimizer.page`) into one folder (whole or not at all), and each solver's own
+:mod:`optimizer.figures.page`) into one folder (whole or not at all), and each solver's own
 result folder beside it. What is compared: the feasibility verdicts, objectives
 (each solver's own and, recomputed from the samples, the effort integral of
 SPEC section 9 so that the numbers mean the same thing), durations, transition
@@ -21,10 +21,11 @@ import numpy as np
 from models.contacts import Contact
 from models.errors import ProblemError
 from optimizer.api import figure_arguments, solve_output
-from optimizer.output import check_out, fill_result, mark, staged
-from optimizer.page import write_comparison_page
-from optimizer.plots import phase_portrait, standard_figures
-from optimizer.solution import Solution
+from optimizer.cli.arguments import add_figure_arguments
+from optimizer.figures.page import write_comparison_page
+from optimizer.figures.plots import phase_portrait, standard_figures
+from optimizer.io.output import check_out, fill_result, mark, staged
+from optimizer.solution.core import Solution
 from optimizer.solvers import SOLVERS, get_solver
 from problems import Problem, load_problem
 
@@ -132,8 +133,6 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--solvers", default=None, metavar="A,B",
                         help="solvers to compare (default: recursion and the NLP where it exists, else qp)")
     parser.add_argument("--out", help="folder (default results/<problem>/compare)")
-    from optimizer.cli import add_figure_arguments
-
     add_figure_arguments(parser)
 
 

@@ -11,7 +11,7 @@ circle by iterating:
 3. recompute the moment from the segments (the full form of SPEC section 10.7);
 4. replan with it, until the moment fed in and the moment computed agree.
 
-The planner is the recursion baseline (:func:`optimizer.recursion.plan`): walking and
+The planner is the recursion baseline (:func:`optimizer.recursion.plan.plan`): walking and
 one-hand brachiation take the moment as a table over s, which is monotone in them, so
 each iterate is written as a ``[moment] kind = "table", over = "s"`` on a uniform grid.
 The pose rules give segment angles as functions of s inside a phase; their time
@@ -51,7 +51,7 @@ from models.segments import (
     SegmentChain,
     StanceRule,
 )
-from optimizer.poses import (
+from optimizer.figures.poses import (
     DEFAULT_HEIGHT,
     DIFFERENCE_STEP,
     MotionStates,
@@ -61,12 +61,12 @@ from optimizer.poses import (
     plan_states,
     rule_kind,
 )
-from optimizer.recursion import RecursionPlan, plan, planner_kind
-from optimizer.solution import Solution, Status
+from optimizer.recursion.plan import RecursionPlan, plan, planner_kind
+from optimizer.solution.core import Solution, Status
 from problems import Problem, problem_from_dict
 
 if TYPE_CHECKING:
-    from optimizer.drawing import FigurePool
+    from optimizer.figures.drawing import FigurePool
 
 log = logging.getLogger(__name__)
 
@@ -151,7 +151,7 @@ def _grid(problem: Problem, step: float) -> np.ndarray:
     return np.linspace(0.0, s_max, n)
 
 
-# --------------------------------------------------------------------------- pose rules: optimizer/poses.py
+# --------------------------------------------------------------------------- pose rules: optimizer/figures/poses.py
 
 
 # --------------------------------------------------------------------------- moments of a motion
@@ -409,7 +409,7 @@ def iterate_moments(
     Parameters
     ----------
     problem: a walking-type problem (one contact and an apex per phase: walking, one-hand
-        brachiation), planned by :func:`optimizer.recursion.plan`.
+        brachiation), planned by :func:`optimizer.recursion.plan.plan`.
     height: [m] body height of the segment model.
     guess: the first moment profile; default the problem's own ``[moment]`` (zeros without one).
     tolerance: [N m], converged when max_s |m_computed(s) - m_fed(s)| <= tolerance.
@@ -1188,8 +1188,8 @@ def run(args: argparse.Namespace) -> int:
     constant-tension study. Returns 0, or 1 where the recursion does not converge (the
     reason goes to stderr); bad input raises :class:`McsynthError` for the CLI to report.
     """
-    from optimizer.drawing import DEFAULT_WORKERS, FigurePool, spawn_is_safe
-    from optimizer.output import check_out, write_folder
+    from optimizer.figures.drawing import DEFAULT_WORKERS, FigurePool, spawn_is_safe
+    from optimizer.io.output import check_out, write_folder
     from problems import load_problem
 
     for label, value in (("--epsilon", args.epsilon), ("--height", args.height), ("--tolerance", args.tolerance)):

@@ -6,36 +6,36 @@ swept problem fields (``contacts.board.mu``, ``body.mass``,
 ``contacts.board.position[0]``, ``phases[1].apex.speed`` ...). A cell records
 whether the maneuver is feasible, its margin (the smallest cone or bound
 margin over the motion, negative where infeasible) and the constraint that
-sets it, "contact:row@t" (columns: :mod:`optimizer.sweep_store`).
+sets it, "contact:row@t" (columns: :mod:`optimizer.studies.sweep_store`).
 
 How a cell is evaluated:
 
 * a prescribed motion (``[motion]``: the swing, brachiation): every margin of
   the motion is affine in the tension (constant, or a profile scaled by the
   swept value), so one lower envelope of lines answers every tension value of
-  a parameter combination at once (:func:`optimizer.tension.motion_lines`,
-  :func:`optimizer.tension.lower_envelope`): about a microsecond a cell;
+  a parameter combination at once (:func:`optimizer.fixed_geometry.tension.motion_lines`,
+  :func:`optimizer.fixed_geometry.tension.lower_envelope`): about a microsecond a cell;
 * a free motion with fixed switch points: the fixed-geometry LP with the
   tension held at the cell's value, maximising the worst margin
-  (:func:`optimizer.fixed_geometry.max_margin`): milliseconds a cell.
+  (:func:`optimizer.fixed_geometry.programs.max_margin`): milliseconds a cell.
 
 Scale: the cells of one parameter combination (a *group*, keyed by a hash of
 the problem, its parameters, the evaluation settings and the code version)
 travel as numpy columns, never as one object a cell. Tasks are made lazily
 from the store's answer to "which tension values of this group are there?",
 run in this process, on a local process pool (``--workers``) or on a Dask
-cluster (``--scheduler ADDRESS``; :mod:`optimizer.executor`), and each result
+cluster (``--scheduler ADDRESS``; :mod:`optimizer.runtime.executor`), and each result
 is committed to ``cells.sqlite`` in one transaction as it arrives: a killed
 worker or driver loses nothing committed, and a rerun computes only what is
 missing. The exports stream from the store in sweep order: ``cells.parquet``
 for large sweeps, ``cells.csv`` for small ones, ``cells.json`` for the
 smallest or on request (``--format``), the heat maps from a reduced grid
-(:mod:`optimizer.sweep_figures`), and ``sweep.json``, the manifest naming
+(:mod:`optimizer.figures.sweep`), and ``sweep.json``, the manifest naming
 every file of the folder. A rerun writes the folder whole: files of an
 earlier sweep there that this one does not write are removed.
 
-Reading a sweep back: :func:`optimizer.sweep_store.read_cells` /
-:func:`optimizer.sweep_store.iter_cells` (numpy arrays by column, a batch at a
+Reading a sweep back: :func:`optimizer.studies.sweep_store.read_cells` /
+:func:`optimizer.studies.sweep_store.iter_cells` (numpy arrays by column, a batch at a
 time), or the Parquet/CSV file with any table library.
 """
 
@@ -63,9 +63,9 @@ from typing import Any
 import numpy as np
 
 from models.errors import McsynthError, ProblemError
-from optimizer.executor import connect, run_tasks
-from optimizer.output import check_out, mark
-from optimizer.sweep_store import (
+from optimizer.io.output import check_out, mark
+from optimizer.runtime.executor import connect, run_tasks
+from optimizer.studies.sweep_store import (
     CELL_COLUMNS,
     DB_FILE,
     FORMAT_FILES,
@@ -103,7 +103,8 @@ JSON_UP_TO = 10_000
 #: text alone, so moving a module without changing it keeps every cell key.
 _CODE_MODULES = (
     "models.contacts", "models.force_rows", "models.multicontact", "models.paths", "models.single_contact",
-    "optimizer.tension", "optimizer.fixed_geometry", "optimizer.sweep", "problems.schema",
+    "optimizer.fixed_geometry.tension", "optimizer.fixed_geometry.grid", "optimizer.fixed_geometry.programs",
+    "optimizer.studies.sweep", "problems.schema",
 )
 _UNITS = {"mu": "-", "mass": "kg", "gravity": "m/s^2", "normal_angle_deg": "deg", "speed": "m/s",
           "position": "m", "f_min": "N", "f_max": "N", "max_reach": "m", "tension": "N", "s": "m",
@@ -377,7 +378,7 @@ _LINES: dict[str, Any] = {}
 
 def _base_problem(task: Task) -> Any:
     """The task's problem before its parameters (parsed once per worker process)."""
-    from problems.schema import problem_from_dict
+    from problems import problem_from_dict
 
     ident = hashlib.sha256(json.dumps([task.raw, task.source], sort_keys=True, default=str).encode()).hexdigest()
     if ident not in _BASES:
@@ -388,7 +389,7 @@ def _base_problem(task: Task) -> Any:
 
 def _motion_lines(problem: Any, part: Part, task: Task) -> Any:
     """The margin lines of a parameter combination (kept for the next task of the same one)."""
-    from optimizer.tension import motion_lines
+    from optimizer.fixed_geometry.tension import motion_lines
 
     lines = _LINES.get(part.key)
     if lines is None:
@@ -404,7 +405,7 @@ def _motion_lines(problem: Any, part: Part, task: Task) -> Any:
 
 
 def _closed_form(problem: Any, part: Part, task: Task, tol: float) -> CellBatch:
-    from optimizer.tension import lower_envelope
+    from optimizer.fixed_geometry.tension import lower_envelope
 
     lines = _motion_lines(problem, part, task)
     margin, line = lower_envelope(lines.intercept, lines.slope, part.tensions)
@@ -433,11 +434,11 @@ def lp_geometry(problem: Any, grid_points: int | None, switch_s: Sequence[float]
 
     Where the problem frees its switch points and none are given, they come from the
     recursion baseline and may settle within
-    :data:`~optimizer.fixed_geometry.BASELINE_SWITCH_WINDOW`, as ``solve --solver qp``
+    :data:`~optimizer.fixed_geometry.programs.BASELINE_SWITCH_WINDOW`, as ``solve --solver qp``
     does; given ones are estimates that a switch between two fixed phase curves leaves
     for their crossing. The reach margin does not depend on the tension: the grid's.
     """
-    from optimizer.fixed_geometry import BASELINE_SWITCH_WINDOW, build_grid
+    from optimizer.fixed_geometry.programs import BASELINE_SWITCH_WINDOW, build_grid
 
     window = 0.0
     points = None if switch_s is None else tuple(float(v) for v in switch_s)
@@ -456,7 +457,7 @@ def lp_geometry(problem: Any, grid_points: int | None, switch_s: Sequence[float]
 
 
 def _lp_cells(problem: Any, part: Part, task: Task, tol: float) -> CellBatch:
-    from optimizer.fixed_geometry import max_margin
+    from optimizer.fixed_geometry.programs import max_margin
 
     geometry = _GEOMETRY.get(part.key)
     if geometry is None:
@@ -779,7 +780,7 @@ class _Committer:
 
 def _import_pyplot() -> None:
     with contextlib.suppress(Exception):
-        from optimizer.sweep_figures import _pyplot
+        from optimizer.figures.sweep import _pyplot
 
         _pyplot()
 
@@ -826,8 +827,7 @@ def _map_value(cells: CellBatch, tol: float) -> np.ndarray:
 def _export(out: pathlib.Path, problem: Any, spec: SweepSpec, store: CellStore, base: dict[str, Any],
             formats: Sequence[str], plots: bool) -> tuple[_Summary, list[pathlib.Path]]:
     """Stream every cell of the sweep from the store into the tables and the figures."""
-    from optimizer import sweep_figures as figs
-
+    from optimizer.figures import sweep as figs
     names = [a.name for a in spec.params]
     ta = spec.tension
     tol = 1e-6 * problem.body.mass * problem.body.gravity
@@ -896,10 +896,10 @@ def _export(out: pathlib.Path, problem: Any, spec: SweepSpec, store: CellStore, 
 def _page(out: pathlib.Path, problem: Any, spec: SweepSpec, files: Sequence[pathlib.Path],
           feasible: int) -> pathlib.Path:
     """``report.html``: the feasibility map from the exported table, each cell's margin and
-    binding constraint on hover (:func:`optimizer.page.write_sweep_page`)."""
-    from optimizer.page import sweep_page, sweep_stride
-    from optimizer.sweep_figures import write_text
-    from optimizer.sweep_store import iter_cells
+    binding constraint on hover (:func:`optimizer.figures.page.write_sweep_page`)."""
+    from optimizer.figures.page import sweep_page, sweep_stride
+    from optimizer.figures.sweep import write_text
+    from optimizer.studies.sweep_store import iter_cells
 
     names = [a.name for a in spec.params]
     units = {**{n: unit_of(n) for n in names}, "tension": "-" if spec.profile else "N"}
@@ -922,7 +922,7 @@ def _page(out: pathlib.Path, problem: Any, spec: SweepSpec, files: Sequence[path
 def _write_manifest(out: pathlib.Path, problem: Any, spec: SweepSpec, result: SweepResult,
                     formats: Sequence[str]) -> None:
     """``sweep.json``, then remove what an earlier sweep wrote here and this one did not."""
-    from optimizer.sweep_figures import write_text
+    from optimizer.figures.sweep import write_text
 
     names = [a.name for a in spec.params]
     units = {**{n: unit_of(n) for n in names}, "tension": "-" if spec.profile else "N", "margin_N": "N",
@@ -1013,7 +1013,7 @@ def spec_from_args(args: argparse.Namespace, problem: Any = None) -> SweepSpec:
 
 def run(args: argparse.Namespace) -> int:
     """``mcsynth sweep``: run the sweep, print a summary; 0 on success."""
-    from problems.loader import load_problem
+    from problems import load_problem
 
     problem = load_problem(args.problem)
     spec = spec_from_args(args, problem)

@@ -51,7 +51,7 @@ from typing import Any
 import numpy as np
 
 from models.errors import SolverError
-from optimizer.files import make_plain
+from optimizer.io.files import make_plain
 
 DB_FILE = "cells.sqlite"
 MANIFEST = "sweep.json"

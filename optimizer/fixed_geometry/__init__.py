@@ -1,0 +1,38 @@
+"""Programs on a fixed geometry: path, contacts and switch points given (SPEC section 8).
+
+- :mod:`optimizer.fixed_geometry.grid`: s discretised along the path (:class:`FixedGrid`,
+  :func:`build_grid`), read by every program below.
+- :mod:`optimizer.fixed_geometry.programs`: the LP/QP over the grid (:func:`solve_fixed_geometry`,
+  :func:`solve_on_grid`, :func:`lp_feasible`, :func:`max_margin`).
+- :mod:`optimizer.fixed_geometry.convex`: exact effort and time as second-order cone
+  programs (:class:`ConvexProgram`).
+- :mod:`optimizer.fixed_geometry.band`: the feasible phase-plane band (:func:`feasible_band`).
+- :mod:`optimizer.fixed_geometry.tension`: closed-form tension and acceleration intervals
+  (:func:`tension_interval`, :func:`eliminate_tension`).
+
+The names below are imported on first use (:mod:`optimizer._faces`).
+"""
+
+from __future__ import annotations
+
+from optimizer._faces import lazy_exports
+
+#: name -> the module it comes from
+_EXPORTS = {
+    "FixedGrid": "optimizer.fixed_geometry.grid",
+    "build_grid": "optimizer.fixed_geometry.grid",
+    "solve_fixed_geometry": "optimizer.fixed_geometry.programs",
+    "solve_on_grid": "optimizer.fixed_geometry.programs",
+    "lp_feasible": "optimizer.fixed_geometry.programs",
+    "max_margin": "optimizer.fixed_geometry.programs",
+    "ConvexProgram": "optimizer.fixed_geometry.convex",
+    "ConvexResult": "optimizer.fixed_geometry.convex",
+    "Band": "optimizer.fixed_geometry.band",
+    "feasible_band": "optimizer.fixed_geometry.band",
+    "tension_interval": "optimizer.fixed_geometry.tension",
+    "eliminate_tension": "optimizer.fixed_geometry.tension",
+}
+
+__all__ = sorted(_EXPORTS)
+
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -1,0 +1,549 @@
+"""The grid of the fixed-geometry layer: s discretised along a fixed path (SPEC section 8).
+
+With the path, the contacts and the phase-switch points fixed, :func:`build_grid` lays
+grid points s_j [m] along the path and gives a :class:`FixedGrid`: per point the force
+rows of its active contacts (affine in the path acceleration u_j, b_j = s_dot_j^2 and the
+tension, :mod:`models.force_rows`), the speed scale |p'(s_j)| and the bounds on b_j.
+Phase switches are grid points taken twice, once per phase, with the same s and b;
+corners of a polyline are taken twice too, with the corner rule's jump ``b+ = rho b-``
+(:class:`CornerJump`, SPEC section 10.3), and so are the points where p'' jumps (the ends
+of a rounded corner's blend). Where a phase's apex speed is given, its grid point carries
+that speed; a switch point the problem frees is settled onto the crossing of the grid's
+own phase curves (Newton steps, :func:`_settle_switches`).
+
+Every program on a fixed geometry reads this grid: the LP/QP of
+:mod:`optimizer.fixed_geometry.programs`, the cone programs of
+:mod:`optimizer.fixed_geometry.convex` and the band of :mod:`optimizer.fixed_geometry.band`.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from models.errors import SolverError
+from models.force_rows import ForceRows, phase_rows
+from models.paths import Polyline
+
+logger = logging.getLogger(__name__)
+
+#: [m/s] The fastest CoM speed the layer considers: keeps every LP bounded.
+SPEED_CAP = 20.0
+#: [m/s] Least CoM speed at interior grid points, so that the motion moves
+#: (two consecutive points at rest would take infinite time).
+SPEED_FLOOR = 1e-3
+#: Grid points per phase when none are asked for. The layer is first order in
+#: the grid spacing; 1000 per phase keeps the samples' time integration within
+#: the checker's 2 % on the shipped paths, at a few tenths of a second.
+DEFAULT_POINTS_PER_PHASE = 1000
+MIN_POINTS_PER_PHASE = 3
+#: [-] relative: how closely a grid node holds an apex speed the problem fixes (1e-3 mm/s
+#: at a walking speed). The one-contact stages step the exact phase curve to fourth order
+#: on smooth paths, second on a cubic spline (:func:`_stage_maps`: about 1e-8 relative at
+#: the default grid on ``arc_line``), so a consistent set of apex speeds and switch points
+#: is met; a switch settled onto the grid's own curves (:func:`_settle_switches`) is met
+#: on any grid.
+APEX_SPEED_RTOL = 1e-6
+#: Newton steps toward a crossing of two phase curves (quadratic: three are usually enough).
+SWITCH_STEPS = 8
+#: [m] a settled switch this close to a polyline corner is moved just before it, as the
+#: recursion does (optimizer.recursion.plan.CORNER_SNAP, CORNER_SETBACK).
+_CORNER_SNAP, _CORNER_SETBACK = 1e-9, 1e-7
+
+
+@dataclass(frozen=True)
+class CornerJump:
+    """A polyline corner crossed by a corner rule (SPEC section 10.3).
+
+    Attributes
+    ----------
+    stage: index j of the grid stage (j -> j + 1, both at the corner).
+    s: [m] arc length of the corner.
+    rule: the corner rule.
+    speed_ratio: s_dot+ / s_dot- (> 0).
+    t_in, t_out: (2,) unit tangents before and after.
+    """
+
+    stage: int
+    s: float
+    rule: str
+    speed_ratio: float
+    t_in: np.ndarray
+    t_out: np.ndarray
+
+
+@dataclass(frozen=True)
+class FixedGrid:
+    """The discretisation of a fixed-geometry problem (SPEC section 8).
+
+    Attributes
+    ----------
+    problem: the problem.
+    s: [m], (N,), grid points in order; switch points, corners and curvature jumps
+        (the ends of a rounded corner's blend) appear twice, once per side.
+    phase: (N,) int, phase of each point.
+    delta: [m], (N-1,), s_{j+1} - s_j (0 across a switch or a corner).
+    ratio: (N-1,), b_{j+1} = ratio_j b_j + 2 delta_j u_j (1 but at corners).
+    p, dp, ddp: [m], (N, 2), path at each point (the incoming tangent before a corner).
+    moment: [N m], (N,).
+    rows: per phase, its :class:`ForceRows` on its points.
+    slices: per phase, the slice of its points in the grid.
+    b_lo, b_hi: (N,), bounds on b = s_dot^2: speed floor and cap, start, end, apex.
+    switch_s: [m], the switch points used.
+    tension_limits: [N], (lo, hi) or None.
+    corners: the corner jumps.
+    reach_margin: [m], (N,), least reach margin of the active contacts (+inf where unset).
+    reach_contact: (N,) name of the contact of that margin ("" where unset).
+    stage_map: (N-1, 2), on one contact the exact step of the phase curve over stage j,
+        ``b_{j+1} = stage_map[j, 0] b_j + stage_map[j, 1]`` (:func:`_stage_maps`); NaN
+        on the stages the dynamics above govern (two contacts, corners, switches).
+    apex_pins: (grid index, speed [m/s]) of each apex whose speed the problem fixes; the
+        node holds it to :data:`APEX_SPEED_RTOL`.
+    """
+
+    problem: Any
+    s: np.ndarray
+    phase: np.ndarray
+    delta: np.ndarray
+    ratio: np.ndarray
+    p: np.ndarray
+    dp: np.ndarray
+    ddp: np.ndarray
+    moment: np.ndarray
+    rows: tuple[ForceRows, ...]
+    slices: tuple[slice, ...]
+    b_lo: np.ndarray
+    b_hi: np.ndarray
+    switch_s: tuple[float, ...]
+    tension_limits: tuple[float, float] | None
+    corners: tuple[CornerJump, ...] = field(default=())
+    reach_margin: np.ndarray | None = None
+    reach_contact: np.ndarray | None = None
+    stage_map: np.ndarray | None = None
+    apex_pins: tuple[tuple[int, float], ...] = ()
+
+    @property
+    def n(self) -> int:
+        return int(self.s.shape[0])
+
+    @property
+    def speed_scale(self) -> np.ndarray:
+        """|p'(s)| (N,): CoM speed = speed_scale * s_dot."""
+        return np.linalg.norm(self.dp, axis=1)
+
+    def tension_columns(self) -> tuple[np.ndarray, int]:
+        """Where the programs on this grid keep the internal tension: the variables are u
+        (N), b (N), then f_t at each two-contact point. Returns (column of f_t at each
+        point, -1 on one contact; the number of variables so far, 2 N + those points)."""
+        two = np.zeros(self.n, dtype=bool)
+        for rows, sl in zip(self.rows, self.slices, strict=True):
+            if rows.two_contacts:
+                two[sl] = True
+        t_index = np.full(self.n, -1)
+        t_index[two] = 2 * self.n + np.arange(int(two.sum()))
+        return t_index, 2 * self.n + int(two.sum())
+
+    def where(self, j: int) -> str:
+        """A grid point for a message: "sample 17 (phase takeoff, s = 0.312 m)"."""
+        name = self.problem.phases[int(self.phase[j])].name
+        return f"sample {j} (phase {name}, s = {self.s[j]:.4g} m)"
+
+
+def _switch_points(problem: Any, switch_s: Sequence[float] | None) -> list[float]:
+    n_phases = len(problem.phases)
+    if problem.search.switch_points:
+        if switch_s is None:
+            raise SolverError(
+                f"the qp solver needs fixed switch points: problem {problem.name} frees them "
+                "([search] switch_points = true); pass switch_s (one s per phase switch)"
+            )
+        points = [float(v) for v in switch_s]
+    elif switch_s is not None:
+        points = [float(v) for v in switch_s]
+    else:
+        points = [float(v) for v in problem.switch_s()]
+    if len(points) != n_phases - 1:
+        raise SolverError(f"switch_s needs {n_phases - 1} values (one per phase switch), got {len(points)}")
+    lo, hi = problem.s_start, problem.s_stop
+    prev = lo
+    for i, v in enumerate(points):
+        if not (math.isfinite(v) and prev < v < hi):
+            raise SolverError(
+                f"switch point {i} at s = {v} must lie strictly between {prev:.6g} and {hi:.6g} m"
+            )
+        prev = v
+    return points
+
+
+def _step_curve(grid: FixedGrid, j: int, b: float, forward: bool) -> float:
+    """b after (forward) or before stage j of the grid's one-contact dynamics."""
+    phi, gamma = grid.stage_map[j]
+    if math.isfinite(phi):
+        return phi * b + gamma if forward else (b - gamma) / phi
+    return grid.ratio[j] * b if forward else b / grid.ratio[j]
+
+
+def _switch_step(grid: FixedGrid, k: int) -> float | None:
+    """Newton's step [m] for switch k toward the crossing of its two phases' curves.
+
+    Only where both phases have one contact and an apex of fixed speed (so both curves
+    are fixed); None elsewhere, or where the curves are parallel at the switch.
+    """
+    pins = dict(grid.apex_pins)
+    ends = []
+    for i, forward in ((k, True), (k + 1, False)):
+        sl = grid.slices[i]
+        rows = grid.rows[i]
+        apex = [j for j in pins if sl.start <= j < sl.stop]
+        if rows.two_contacts or not apex:
+            return None
+        j0 = apex[-1] if forward else apex[0]
+        b = (pins[j0] / grid.speed_scale[j0]) ** 2
+        stages = range(j0, sl.stop - 1) if forward else range(j0 - 1, sl.start - 1, -1)
+        for j in stages:
+            b = _step_curve(grid, j, b, forward)
+        end = sl.stop - 1 if forward else sl.start
+        ua, ub, um = (v[end - sl.start] for v in rows.u_single)
+        ends.append((b, 2.0 * (ua + ub * b + um * grid.moment[end])))
+    (b_in, slope_in), (b_out, slope_out) = ends
+    gap = b_in - b_out
+    if abs(gap) <= 1e-14 * max(b_in, b_out):
+        return 0.0
+    if abs(slope_in - slope_out) < 1e-12 * max(abs(slope_in), abs(slope_out), 1.0):
+        return None
+    return -gap / (slope_in - slope_out)
+
+
+def _settle_switches(grid: FixedGrid, given: list[float], grid_points: int | None, speed_cap: float,
+                     window: float) -> FixedGrid:
+    """Move estimated switch points to the crossings of the grid's own phase curves.
+
+    A switch between two one-contact phases whose apex speeds are fixed is over-determined:
+    both curves are fixed, and the motion exists only where they cross. The recursion
+    baseline gives that crossing to its own accuracy; Newton's method on the gap between
+    the two curves at the switch (their slopes are 2 u there) finds it on this grid, and a
+    switch that would move farther than ``window`` from the given value stays where it is
+    (the LP then says whether that point works).
+    """
+    problem = grid.problem
+    switches = list(given)
+    for _ in range(SWITCH_STEPS):
+        moved = False
+        for k in range(len(switches)):
+            step = _switch_step(grid, k)
+            if step is None or step == 0.0:
+                continue
+            new = _off_corner(problem, switches[k] + step)
+            lo = switches[k - 1] if k > 0 else problem.s_start
+            hi = switches[k + 1] if k + 1 < len(switches) else problem.s_stop
+            if abs(new - given[k]) > window or not lo < new < hi:
+                logger.info("switch %d: the phase curves cross %.3g m from %.6g m, outside the %.3g m window",
+                            k, new - given[k], given[k], window)
+                continue
+            moved |= abs(new - switches[k]) > 1e-13
+            switches[k] = float(new)
+        if not moved:
+            break
+        grid = _grid(problem, switches, grid_points, speed_cap)
+    return grid
+
+
+def _off_corner(problem: Any, s: float) -> float:
+    """A switch on a polyline corner (the NLP's may end there: its phase curves cross on the
+    corner) moved just before it, onto the incoming segment, as the recursion does."""
+    if isinstance(problem.path, Polyline):
+        for c in problem.path.corners():
+            if abs(s - c.s) < _CORNER_SNAP:
+                return float(c.s - _CORNER_SETBACK)
+    return float(s)
+
+
+def _moment_on_s(problem: Any, s: np.ndarray) -> np.ndarray:
+    mo = problem.moment
+    if mo is None:
+        return np.zeros_like(s)
+    if mo.kind == "constant":
+        return np.full_like(s, float(mo.value))
+    if mo.over != "s":
+        raise SolverError(
+            "the fixed-geometry layer takes a moment given over s only (moment.over = \"t\" needs the NLP, "
+            "docs/physics.md)"
+        )
+    return np.asarray(mo.value_at(s), dtype=float)
+
+
+def _stage_maps(problem: Any, contacts: Sequence[Any], s: np.ndarray, rows: ForceRows,
+                moment: np.ndarray) -> np.ndarray:
+    """The exact step of a one-contact phase curve over each stage, (n-1, 2) (NaN where s repeats).
+
+    On one contact b = s_dot^2 obeys the linear ODE ``db/ds = 2 u = 2 (ua + ub b + um m)``
+    (SPEC section 4). One classical Runge-Kutta step over [s_j, s_{j+1}], with the
+    closed form at both ends (each point's own side of a corner or blend end) and at the
+    midpoint, is affine in b_j: ``b_{j+1} = phi_j b_j + gamma_j``, fourth order in the
+    spacing. Forward Euler (the two-contact dynamics) is first order, and a first-order
+    curve from a fixed apex cannot meet a neighbour's at the switch point of the exact
+    curves: the discretisation would make every walk with fixed apex speeds infeasible.
+    """
+    d = np.diff(s)
+    out = np.full((d.size, 2), np.nan)
+    j = np.flatnonzero(d > 0)
+    if j.size == 0:
+        return out
+    ua, ub, um = rows.u_single
+    a = 2.0 * (ua + um * moment)
+    c = 2.0 * ub
+    mid = 0.5 * (s[j] + s[j + 1])
+    p, dp, ddp = (np.asarray(v, float).reshape(-1, 2) for v in problem.path.evaluate(mid))
+    ma, mb, mm = phase_rows(p, dp, ddp, contacts, problem.body.mass, problem.body.gravity, mid).u_single
+    am = 2.0 * (ma + mm * _moment_on_s(problem, mid))
+    cm = 2.0 * mb
+    h = d[j]
+    # Each Runge-Kutta stage k = kb b_j + k0, carried as (kb, k0).
+    k1 = (c[j], a[j])
+    k2 = (cm * (1.0 + 0.5 * h * k1[0]), am + 0.5 * h * cm * k1[1])
+    k3 = (cm * (1.0 + 0.5 * h * k2[0]), am + 0.5 * h * cm * k2[1])
+    k4 = (c[j + 1] * (1.0 + h * k3[0]), a[j + 1] + h * c[j + 1] * k3[1])
+    out[j, 0] = 1.0 + h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
+    out[j, 1] = h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
+    return out
+
+
+def _corner_ratio(rule: str, corner: Any, contacts: Sequence[Any]) -> float:
+    """s_dot+ / s_dot- across a polyline corner under ``rule`` (SPEC section 10.3)."""
+    t_in, t_out = corner.t_in, corner.t_out
+    where = f"corner at s = {corner.s:.4g} m (vertex {corner.index})"
+    if rule in ("keep_xdot", "keep_zdot"):
+        k = 0 if rule == "keep_xdot" else 1
+        if abs(t_out[k]) < 1e-9:
+            raise SolverError(f"{rule} cannot cross the {where}: the outgoing segment has no {'xz'[k]} motion")
+        ratio = t_in[k] / t_out[k]
+    elif rule == "leg_impulse":
+        if len(contacts) != 1:
+            raise SolverError(f"leg_impulse needs one active contact at the {where}, got {len(contacts)}")
+        r = corner.vertex - contacts[0].position
+        den = r[0] * t_out[1] - r[1] * t_out[0]
+        if abs(den) < 1e-9 * np.linalg.norm(r):
+            raise SolverError(f"leg_impulse cannot cross the {where}: the leg is along the outgoing segment")
+        ratio = (r[0] * t_in[1] - r[1] * t_in[0]) / den
+    else:
+        raise SolverError(f"the {where} needs a corner rule (path.corner_rule)")
+    if not ratio > 0:
+        raise SolverError(f"{rule} would reverse the motion at the {where} (speed ratio {ratio:.3g})")
+    if rule == "leg_impulse":
+        # The impulse (per unit of incoming speed) must push along the leg and lie in the cone.
+        c = contacts[0]
+        impulse = ratio * t_out - t_in
+        if np.linalg.norm(impulse) > 1e-12:
+            margins = c.margins(impulse / np.linalg.norm(impulse) * 1e3)
+            if margins.min() < -1e-6:
+                raise SolverError(
+                    f"leg_impulse at the {where}: the impulse leaves the force set of {c.name} "
+                    f"({c.row_names[int(np.argmin(margins))]})"
+                )
+    return float(ratio)
+
+
+def build_grid(
+    problem: Any,
+    grid_points: int | None = None,
+    switch_s: Sequence[float] | None = None,
+    speed_cap: float = SPEED_CAP,
+    switch_window: float = 0.0,
+    phase_points: Sequence[int] | None = None,
+) -> FixedGrid:
+    """Discretise a fixed-geometry problem (SPEC section 8).
+
+    Parameters
+    ----------
+    problem: a problem without a ``[motion]``.
+    grid_points: total points (shared among phases by length, at least 3 each);
+        default :data:`DEFAULT_POINTS_PER_PHASE` per phase.
+    switch_s: [m], the switch points, needed where the problem frees them.
+    speed_cap: [m/s], the fastest CoM speed considered.
+    switch_window: [m], how far a switch point given as an estimate (the recursion
+        baseline's crossing, where the problem frees the switch points) may move: a
+        switch between two one-contact phases whose apex speeds are both fixed goes
+        to the crossing of their phase curves on this grid, if that lies within the
+        window (:func:`_settle_switches`); 0 keeps every switch where it is given.
+    phase_points: points of each phase (at least 3 each; corners and curvature jumps
+        add theirs), instead of sharing ``grid_points`` by length: grids of several
+        switch points with the same structure (:func:`optimizer.fixed_geometry.convex.structure_of`).
+
+    Raises
+    ------
+    SolverError: a prescribed motion, free switch points without ``switch_s``,
+        a moment over time, a polyline corner the rule cannot cross.
+    SingularConfigurationError: angle of attack zero on a one-contact point.
+    """
+    if problem.motion is not None:
+        raise SolverError(
+            f"problem {problem.name} prescribes its motion ([motion]): the grid in s needs a free, monotone "
+            "motion; use optimizer.fixed_geometry.tension.motion_tension_interval"
+        )
+    switches = [_off_corner(problem, v) for v in _switch_points(problem, switch_s)]
+    grid = _grid(problem, switches, grid_points, speed_cap, phase_points)
+    if switch_window > 0.0:
+        grid = _settle_switches(grid, switches, grid_points, speed_cap, switch_window)
+    return grid
+
+
+def _grid(problem: Any, switches: list[float], grid_points: int | None, speed_cap: float,
+          phase_points: Sequence[int] | None = None) -> FixedGrid:
+    """The grid of :func:`build_grid` on checked switch points."""
+    n_phases = len(problem.phases)
+    edges = [problem.s_start, *switches, problem.s_stop]
+    total = edges[-1] - edges[0]
+    if grid_points is None:
+        grid_points = DEFAULT_POINTS_PER_PHASE * n_phases
+    if grid_points < MIN_POINTS_PER_PHASE * n_phases:
+        raise SolverError(f"grid_points must be at least {MIN_POINTS_PER_PHASE * n_phases}, got {grid_points}")
+    path = problem.path
+    corners = []
+    rule = None
+    if isinstance(path, Polyline):
+        corners = [c for c in path.corners() if edges[0] < c.s < edges[-1]]
+        rule = path.corner_rule
+        for c in corners:
+            if any(abs(c.s - e) < 1e-9 for e in edges[1:-1]):
+                raise SolverError(f"the corner at s = {c.s:.4g} m coincides with a phase switch; move the switch")
+        if corners and rule is None:
+            raise SolverError(
+                f"the polyline has corners (first at s = {corners[0].s:.4g} m) and no path.corner_rule; "
+                "give one (keep_xdot, keep_zdot, leg_impulse) or use kind = \"rounded\""
+            )
+    # Where p'' jumps (the ends of a rounded corner's blend) the acceleration jumps too.
+    curvature_breaks: list[float] = []
+    if hasattr(path, "blends"):
+        for blend in path.blends():
+            curvature_breaks += [float(blend.s_start), float(blend.s_end)]
+    mass, gravity = problem.body.mass, problem.body.gravity
+
+    s_parts, phase_parts, delta_parts, ratio_parts = [], [], [], []
+    p_parts, dp_parts, ddp_parts = [], [], []
+    rows: list[ForceRows] = []
+    slices: list[slice] = []
+    b_lo_parts, b_hi_parts = [], []
+    jumps: list[CornerJump] = []
+    reach_m, reach_c = [], []
+    map_parts: list[np.ndarray] = []
+    offset = 0
+    for i in range(n_phases):
+        a, b = edges[i], edges[i + 1]
+        if phase_points is not None:
+            n_i = max(MIN_POINTS_PER_PHASE, int(phase_points[i]))
+        else:
+            n_i = max(MIN_POINTS_PER_PHASE, int(round(grid_points * (b - a) / total)))
+        s_i = np.linspace(a, b, n_i)
+        if problem.phases[i].apex is not None:
+            s_apex = problem.apex_s(i)
+            if a <= s_apex <= b:
+                k = int(np.argmin(np.abs(s_i - s_apex)))
+                if 0 < k < n_i - 1:
+                    s_i[k] = s_apex
+        phase_corners = [c for c in corners if a < c.s < b]
+        phase_breaks = [v for v in curvature_breaks if a < v < b and all(abs(v - c.s) > 1e-9 for c in phase_corners)]
+        splits = sorted([(c.s, c) for c in phase_corners] + [(v, None) for v in phase_breaks], key=lambda t: t[0])
+        if splits:
+            near = np.zeros(s_i.shape, dtype=bool)
+            for v, _ in splits:
+                near |= np.abs(s_i - v) < 1e-9
+            near[[0, -1]] = False
+            s_i = np.unique(np.concatenate([s_i[~near], [v for v, _ in splits]]))
+        split_pos = [int(np.argmin(np.abs(s_i - v))) for v, _ in splits]
+        # A corner (tangent jump) or a curvature jump is taken twice at one s:
+        # first with the incoming segment's derivatives, then with the outgoing.
+        order = np.repeat(np.arange(s_i.size), [2 if k in split_pos else 1 for k in range(s_i.size)])
+        s_i = s_i[order]
+        p, dp, ddp = (np.asarray(v, float).reshape(-1, 2).copy() for v in path.evaluate(s_i))
+        contacts = problem.phase_contacts(i)
+        for (v, corner), k in zip(splits, split_pos, strict=True):
+            pos = int(np.searchsorted(order, k, side="left"))
+            if corner is not None:
+                dp[pos] = corner.t_in
+                jumps.append(CornerJump(offset + pos, corner.s, rule, _corner_ratio(rule, corner, contacts),
+                                        corner.t_in.copy(), corner.t_out.copy()))
+            else:
+                ddp[pos] = np.asarray(path.evaluate(max(v - 1e-9, a))[2], float)
+        n_i = s_i.shape[0]
+        rows.append(phase_rows(p, dp, ddp, contacts, mass, gravity, s_i))
+        if not rows[-1].two_contacts:
+            map_parts.append(_stage_maps(problem, contacts, s_i, rows[-1], _moment_on_s(problem, s_i)))
+        else:
+            map_parts.append(np.full((n_i - 1, 2), np.nan))
+        if i < n_phases - 1:
+            map_parts.append(np.full((1, 2), np.nan))
+        slices.append(slice(offset, offset + n_i))
+        d = np.diff(s_i)
+        r = np.ones(n_i - 1)
+        for jmp in jumps:
+            if offset <= jmp.stage < offset + n_i - 1:
+                r[jmp.stage - offset] = jmp.speed_ratio**2
+        s_parts.append(s_i)
+        phase_parts.append(np.full(n_i, i))
+        delta_parts.append(d)
+        ratio_parts.append(r)
+        if i < n_phases - 1:
+            delta_parts.append(np.zeros(1))
+            ratio_parts.append(np.ones(1))
+        p_parts.append(p)
+        dp_parts.append(dp)
+        ddp_parts.append(ddp)
+        scale = np.linalg.norm(dp, axis=1)
+        b_hi = (speed_cap / scale) ** 2
+        b_lo = np.minimum((SPEED_FLOOR / scale) ** 2, b_hi)
+        b_lo_parts.append(b_lo)
+        b_hi_parts.append(b_hi)
+        margins = np.column_stack([c.reach_margin(p) for c in contacts])
+        kmin = np.argmin(margins, axis=1)
+        reach_m.append(margins[np.arange(n_i), kmin])
+        reach_c.append(np.array([contacts[k].name if np.isfinite(margins[j, k]) else "" for j, k in
+                                 enumerate(kmin)], dtype=object))
+        offset += n_i
+    s = np.concatenate(s_parts)
+    dp = np.concatenate(dp_parts)
+    scale = np.linalg.norm(dp, axis=1)
+    b_lo = np.concatenate(b_lo_parts)
+    b_hi = np.concatenate(b_hi_parts)
+    b_lo[0] = 0.0
+    b_lo[-1] = 0.0
+    for end, speed in ((0, problem.start.speed), (-1, problem.end.speed)):
+        if speed is not None:
+            b = (float(speed) / scale[end]) ** 2
+            if b > b_hi[end]:
+                raise SolverError(f"a boundary speed of {speed} m/s is above the speed cap {speed_cap} m/s")
+            b_lo[end] = b_hi[end] = b
+    phase = np.concatenate(phase_parts)
+    pins = []
+    for i, ph in enumerate(problem.phases):
+        if ph.apex is None:
+            continue
+        s_apex = problem.apex_s(i)
+        idx = np.flatnonzero((phase == i) & np.isclose(s, s_apex, atol=1e-9, rtol=0))
+        if idx.size == 0:
+            raise SolverError(f"the apex of phase {ph.name} (s = {s_apex:.4g} m) lies outside the phase")
+        if problem.search.apex_speed is not None:
+            lo, hi = problem.search.apex_speed
+        else:
+            # A fixed apex speed is met to the accuracy of the discrete phase curves, not
+            # to round-off: exactly, it and a switch point over-determine a one-contact phase.
+            speed = float(ph.apex.speed)
+            lo, hi = speed * (1.0 - APEX_SPEED_RTOL), speed * (1.0 + APEX_SPEED_RTOL)
+            pins += [(int(j), speed) for j in idx]
+        for j in idx:
+            b_lo[j] = max(b_lo[j], (lo / scale[j]) ** 2) if lo > 0 else 0.0
+            b_hi[j] = min(b_hi[j], (hi / scale[j]) ** 2)
+    moment = _moment_on_s(problem, s)
+    # A moment varies along s: the rows hold c_m, so it enters at solve time.
+    return FixedGrid(
+        problem=problem, s=s, phase=phase, delta=np.concatenate(delta_parts), ratio=np.concatenate(ratio_parts),
+        p=np.concatenate(p_parts), dp=dp, ddp=np.concatenate(ddp_parts), moment=moment, rows=tuple(rows),
+        slices=tuple(slices), b_lo=b_lo, b_hi=b_hi, switch_s=tuple(switches),
+        tension_limits=problem.limits.tension, corners=tuple(jumps),
+        reach_margin=np.concatenate(reach_m), reach_contact=np.concatenate(reach_c),
+        stage_map=np.concatenate(map_parts), apex_pins=tuple(pins),
+    )

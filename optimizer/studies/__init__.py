@@ -1,0 +1,33 @@
+"""Studies built on the solvers: many solves, compared or swept.
+
+- :mod:`optimizer.studies.sweep`: feasibility maps over tension and problem fields
+  (:class:`SweepSpec`, :class:`Axis`, :func:`run_sweep`); its cells in
+  :mod:`optimizer.studies.sweep_store` (:func:`read_cells`).
+- :mod:`optimizer.studies.moments`: moments about the CoM, thesis App. A-C
+  (:func:`iterate_moments`, :func:`walking_study`, :func:`tension_study`).
+- :mod:`optimizer.studies.compare`: one problem through several solvers, side by side.
+
+The names below are imported on first use (:mod:`optimizer._faces`).
+"""
+
+from __future__ import annotations
+
+from optimizer._faces import lazy_exports
+
+#: name -> the module it comes from
+_EXPORTS = {
+    "SweepSpec": "optimizer.studies.sweep",
+    "Axis": "optimizer.studies.sweep",
+    "run_sweep": "optimizer.studies.sweep",
+    "SweepResult": "optimizer.studies.sweep",
+    "read_cells": "optimizer.studies.sweep_store",
+    "CellStore": "optimizer.studies.sweep_store",
+    "iterate_moments": "optimizer.studies.moments",
+    "walking_study": "optimizer.studies.moments",
+    "tension_study": "optimizer.studies.moments",
+    "MomentProfile": "optimizer.studies.moments",
+}
+
+__all__ = sorted(_EXPORTS)
+
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
