@@ -39,9 +39,11 @@ an effort or time objective.
 
 from __future__ import annotations
 
+import hashlib
 import itertools
 import logging
 import math
+import pathlib
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -49,7 +51,9 @@ from typing import Any
 
 import numpy as np
 
-from models.errors import McsynthError, SolverError
+from models.errors import McsynthError, SingularConfigurationError, SolverError
+from models.force_rows import phase_rows
+from models.single_contact import attack_denominator
 from optimizer.solution.core import Status
 
 logger = logging.getLogger(__name__)
@@ -153,10 +157,6 @@ def dead_places(problem: Any, s: np.ndarray) -> list[np.ndarray]:
     the CoM there, e.g. it would have to pull), where the leg lies (nearly) along the path
     (|sin(angle of attack)| < :data:`ATTACK_MARGIN`), or where a contact is out of reach.
     """
-    from models.errors import SingularConfigurationError
-    from models.force_rows import phase_rows
-    from models.single_contact import attack_denominator
-
     p, dp, ddp = (np.asarray(v, float).reshape(-1, 2) for v in problem.path.evaluate(s))
     mass, gravity = problem.body.mass, problem.body.gravity
     out = []
@@ -309,7 +309,7 @@ class FeasibilityMap:
 
 def feasibility_map(problem: Any, s: np.ndarray) -> FeasibilityMap:
     """The :class:`FeasibilityMap` of a problem (two or three phases) on the grid ``s``."""
-    from models.force_rows import phase_rows
+    # the programs load when a search runs: dead_places, read by the recursion, needs none
     from optimizer.fixed_geometry.band import phase_band
 
     p, dp, ddp = (np.asarray(v, float).reshape(-1, 2) for v in problem.path.evaluate(s))
@@ -344,6 +344,7 @@ def _middle_sets(problem, rows, s, scale, weight, limits, first, last):
     the last phase's controllable set at k, form an interval; its lowest entry gives the
     longest the phase can last from i to k (a lower b is slower everywhere).
     """
+    # the programs load when a search runs: dead_places, read by the recursion, needs none
     from optimizer.fixed_geometry.band import phase_band
     from optimizer.fixed_geometry.programs import SPEED_CAP
 
@@ -436,8 +437,7 @@ class SearchTask:
 
 def evaluate_cells(task: SearchTask) -> list[dict[str, Any]]:
     """One cone program per cell of a task (a data update where the structure allows)."""
-    import pathlib
-
+    # the programs load when a search runs: dead_places, read by the recursion, needs none
     from optimizer.fixed_geometry.convex import phase_durations, solve_with_floors
     from optimizer.fixed_geometry.programs import build_grid
     from problems import problem_from_dict
@@ -466,8 +466,7 @@ def evaluate_cells(task: SearchTask) -> list[dict[str, Any]]:
 
 def _run(tasks: list[SearchTask], options: SearchOptions) -> list[dict[str, Any]]:
     """The cells of the tasks, on the sweeps' executor (:mod:`optimizer.runtime.executor`)."""
-    import hashlib
-
+    # the programs load when a search runs: dead_places, read by the recursion, needs none
     from optimizer.runtime.executor import connect, run_tasks
 
     cells: list[dict[str, Any]] = []
@@ -676,6 +675,7 @@ def search(problem: Any, options: SearchOptions | None = None,
 
 def cell_solution(problem: Any, cell: dict[str, Any], nodes_per_phase: int = 100, with_band: bool = False):
     """The checked Solution (solver "qp") of one cell: its placement, its switch places."""
+    # the programs load when a search runs: dead_places, read by the recursion, needs none
     from optimizer.fixed_geometry.programs import build_grid, solve_on_grid
 
     placed = _placed(problem, cell["position"])
@@ -686,6 +686,7 @@ def cell_solution(problem: Any, cell: dict[str, Any], nodes_per_phase: int = 100
 def closest_cell(problem: Any, result: SearchResult, limit: int = 24) -> tuple[dict[str, Any] | None, str]:
     """Where no cell is feasible: the cell with the largest worst margin (an LP each, on up
     to ``limit`` of the solved cells), and what breaks there (the elastic LP's sentence)."""
+    # the programs load when a search runs: dead_places, read by the recursion, needs none
     from optimizer.fixed_geometry.programs import build_grid, max_margin, solve_on_grid
 
     pool = [c for c in result.cells if c["status"] == "infeasible"]

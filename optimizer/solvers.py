@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import logging
 import math
+import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields
 from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
@@ -173,6 +174,7 @@ class RecursionSolver:
     Options = RecursionOptions
 
     def solve(self, problem: Problem, options: RecursionOptions, warm_start: Solution | None = None) -> SolveOutput:
+        # a solver's modules load when it runs: optimizer.solve imports none it does not use
         from optimizer.recursion.plan import plan
 
         _no_warm_start(self.name, warm_start)
@@ -183,6 +185,7 @@ class RecursionSolver:
 def baseline_switch_points(problem: Problem) -> list[float]:
     """Switch points for a fixed-geometry solve of a problem that leaves them free: the
     recursion baseline's transitions."""
+    # a solver's modules load when it runs: optimizer.solve imports none it does not use
     from optimizer.recursion.plan import plan
 
     baseline = plan(problem).solution
@@ -211,12 +214,14 @@ SEARCH_POLISH_BUDGET = 8.0
 
 
 def _search_options(options: QpOptions | NlpOptions):
+    # a solver's modules load when it runs: optimizer.solve imports none it does not use
     from optimizer.search import SearchOptions
 
     return SearchOptions(scheduler=options.scheduler)
 
 
 def _wants_search(problem: Problem, options: QpOptions | NlpOptions) -> bool:
+    # a solver's modules load when it runs: optimizer.solve imports none it does not use
     from optimizer.search import applies
 
     return options.search and applies(problem)
@@ -230,6 +235,7 @@ class QpSolver:
     Options = QpOptions
 
     def solve(self, problem: Problem, options: QpOptions, warm_start: Solution | None = None) -> SolveOutput:
+        # a solver's modules load when it runs: optimizer.solve imports none it does not use
         from optimizer.fixed_geometry.programs import BASELINE_SWITCH_WINDOW, solve_fixed_geometry
 
         _no_warm_start(self.name, warm_start)
@@ -272,6 +278,7 @@ class NlpSolver:
 
     def solve(self, problem: Problem, options: NlpOptions, warm_start: Solution | None = None) -> SolveOutput:
         """From ``warm_start`` where given; else as ``options.start`` says."""
+        # a solver's modules load when it runs: optimizer.solve imports none it does not use
         from optimizer.nlp.problem import solve_problem
         from optimizer.runtime.executor import Background
         from problems import check_node_budget
@@ -306,6 +313,7 @@ class NlpSolver:
 
 def _recursion_baseline(problem: Problem) -> Solution | None:
     """The recursion baseline's answer; None where it does not plan the problem."""
+    # a solver's modules load when it runs: optimizer.solve imports none it does not use
     from optimizer.recursion.plan import plan
 
     try:
@@ -339,8 +347,7 @@ def _search_and_polish(problem: Problem, options: NlpOptions, baseline: Callable
     feasible and the NLP fails from every start, naming the closest cell and what breaks.
     ``baseline()`` gives the recursion baseline (None where there is none): asked for only
     where that start is tried."""
-    import time
-
+    # a solver's modules load when it runs: optimizer.solve imports none it does not use
     from models.errors import McsynthError
     from optimizer.nlp.problem import solve_problem
     from optimizer.search import cell_solution, closest_cell, describe_cell, search
@@ -458,6 +465,7 @@ def attach_band(problem: Problem, solution: Solution) -> None:
         return
     if problem.motion is not None:
         if solution.tension_interval is None:
+            # a solver's modules load when it runs: optimizer.solve imports none it does not use
             from models.errors import McsynthError
             from optimizer.fixed_geometry.tension import motion_tension_interval
 

@@ -123,6 +123,35 @@ def test_layers_import_only_downwards(package):
     assert not upward, "; ".join(upward)
 
 
+def uncommented_local_imports(path: Path) -> list[str]:
+    """The functions of a module whose local imports say nothing of why they are local.
+
+    A function's first import (in its own body, not in a nested function) carries a comment
+    on its line or on the line above; the comment speaks for the function's other imports."""
+    lines = path.read_text(encoding="utf-8").splitlines()
+    found = []
+    for fn in ast.walk(ast.parse("\n".join(lines))):
+        if not isinstance(fn, ast.FunctionDef | ast.AsyncFunctionDef):
+            continue
+        nested = {id(node) for inner in ast.walk(fn) if inner is not fn
+                  and isinstance(inner, ast.FunctionDef | ast.AsyncFunctionDef) for node in ast.walk(inner)}
+        imports = [node for node in ast.walk(fn)
+                   if isinstance(node, ast.Import | ast.ImportFrom) and id(node) not in nested]
+        if not imports:
+            continue
+        first = min(node.lineno for node in imports)
+        if "#" not in lines[first - 1] and "#" not in lines[first - 2]:
+            found.append(f"{path.relative_to(ROOT)}:{first} ({fn.name})")
+    return found
+
+
+def test_function_local_imports_say_why():
+    """Imports inside functions only for slow or optional dependencies (matplotlib, pyarrow,
+    Dask, numba, the solvers a verb does not run), each saying so; the rest at the top."""
+    found = [where for path in sorted((ROOT / "optimizer").rglob("*.py")) for where in uncommented_local_imports(path)]
+    assert not found, "function-local imports without a comment saying why: " + ", ".join(found)
+
+
 def test_every_package_has_a_face_with_a_docstring():
     for package in PACKAGES:
         for folder in sorted(p for p in (ROOT / package).rglob("*") if p.is_dir() and any(p.glob("*.py"))):

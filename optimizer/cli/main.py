@@ -17,11 +17,13 @@ if __name__ == "__main__":  # a Ctrl-C before main() runs: one line, no tracebac
     signal.signal(signal.SIGINT, lambda *_: (sys.stderr.write("mcsynth: interrupted\n"), os._exit(130)))
 
 import argparse  # noqa: E402
+import importlib  # noqa: E402
 import logging  # noqa: E402
 import threading  # noqa: E402
+import time  # noqa: E402
 from collections.abc import Callable, Sequence  # noqa: E402
 
-from models.errors import McsynthError  # noqa: E402
+from models.errors import McsynthError, ProblemError  # noqa: E402
 from optimizer.cli.arguments import _float_list, _positive, _positive_int, add_figure_arguments  # noqa: E402
 
 log = logging.getLogger("mcsynth")
@@ -41,6 +43,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _cmd_list(args: argparse.Namespace) -> int:
+    # loaded when the verb runs: `import optimizer.cli` stays free of numpy and casadi
     from problems import list_problems
 
     rows = list_problems()
@@ -51,6 +54,7 @@ def _cmd_list(args: argparse.Namespace) -> int:
 
 
 def _cmd_show(args: argparse.Namespace) -> int:
+    # loaded when the verb runs: `import optimizer.cli` stays free of numpy and casadi
     from optimizer.cli.show import describe_problem
     from problems import load_problem
 
@@ -59,6 +63,7 @@ def _cmd_show(args: argparse.Namespace) -> int:
 
 
 def _cmd_check_solution(args: argparse.Namespace) -> int:
+    # loaded when the verb runs: `import optimizer.cli` stays free of numpy and casadi
     from optimizer.solution.core import Solution
 
     solution = Solution.read(args.file)
@@ -75,8 +80,7 @@ def _cmd_check_solution(args: argparse.Namespace) -> int:
 def _cmd_view(args: argparse.Namespace) -> int:
     """Open a result folder's report page in the default browser, or print its path where
     there is none (no display and no $BROWSER)."""
-    import os
-    import webbrowser
+    import webbrowser  # webbrowser and pathlib cost 15 ms of every start: only `view` needs them
     from pathlib import Path
 
     target = Path(args.folder)
@@ -98,8 +102,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
 
 
 def _cmd_solve(args: argparse.Namespace) -> int:
-    import time
-
+    # loaded when the verb runs: `import optimizer.cli` stays free of numpy and casadi
     from optimizer.figures.drawing import DEFAULT_WORKERS, FigurePool, spawn_is_safe
 
     started = time.perf_counter()
@@ -143,6 +146,7 @@ def solver_options(args: argparse.Namespace, solver: str, problem):
     """The options object of ``solver`` for ``problem``: the problem file's settings with the
     command line's flags on top (flags not given are None/False and leave the file's value);
     a flag the solver does not read is refused."""
+    # loaded when the verb runs: `import optimizer.cli` stays free of numpy and casadi
     from optimizer.solvers import get_solver
 
     _refuse_unused_options(args, solver, problem)
@@ -161,8 +165,6 @@ def solver_options(args: argparse.Namespace, solver: str, problem):
 
 def _refuse_unused_options(args: argparse.Namespace, solver: str, problem) -> None:
     """An option the chosen solver would not read is an error, never silently ignored."""
-    from models.errors import ProblemError
-
     for dest, (_, readers) in SOLVER_OPTIONS.items():
         value = getattr(args, dest, None)
         if value is None or value is False or solver in readers:
@@ -245,8 +247,6 @@ MODULE_VERBS = {"moments": "optimizer.studies.moments", "sweep": "optimizer.stud
 
 
 def _module_verb(module: str, args: argparse.Namespace) -> int:
-    import importlib
-
     return importlib.import_module(module).run(args)
 
 
@@ -261,7 +261,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         if name == "show":
             p.add_argument("problem", help="a shipped problem name (see `mcsynth list`) or a TOML path")
         elif name == "solve":
-            from optimizer.solvers import SOLVERS
+            from optimizer.solvers import SOLVERS  # the registry: only `solve` lists its solvers
 
             p.add_argument("problem", help="a shipped problem name (see `mcsynth list`) or a TOML path")
             p.add_argument("--solver", choices=list(SOLVERS), help="which solver (default: the best available)")
@@ -289,8 +289,6 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
             p.add_argument("--switch-s", type=_float_list, metavar="S1,S2,...",
                            help="[m] fixed switch points for the qp solver (default: the baseline's transitions)")
         elif name in MODULE_VERBS and command in (None, name):
-            import importlib
-
             importlib.import_module(MODULE_VERBS[name]).configure_parser(p)
         elif name == "view":
             p.add_argument("folder", help="a result folder (or its report.html)")
@@ -302,7 +300,9 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one verb; returns the exit status. ``argv`` None: this process is the command."""
+    # not at the top: each figure worker imports this module (the command's __main__) and never runs main
     from optimizer.runtime import interrupt
+
     in_main_thread = threading.current_thread() is threading.main_thread()
     previous = interrupt.install() if in_main_thread else None
     if argv is None:  # the command itself: a Ctrl-C stops it within a second or so, whatever runs
@@ -346,7 +346,8 @@ def _run(argv: list[str]) -> int:
 
 def _interrupted(command: bool) -> int:
     """One line; the command then ends at once (what it wrote is gone, its workers stopped)."""
-    from optimizer.runtime import interrupt
+    from optimizer.runtime import interrupt  # see main()
+
     interrupt.announce()
     if command:
         interrupt.exit_now()

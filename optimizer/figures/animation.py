@@ -35,6 +35,8 @@ import numpy as np
 
 from models.contacts import Contact
 from models.errors import McsynthError
+from models.paths import path_from_dict
+from optimizer.figures.poses import DEFAULT_HEIGHT, solution_poses
 from optimizer.solution.core import Solution
 
 log = logging.getLogger(__name__)
@@ -104,8 +106,6 @@ class Motion:
 
     @classmethod
     def of_solution(cls, solution: Solution, height: float | None = None) -> Motion:
-        from optimizer.figures.poses import DEFAULT_HEIGHT, solution_poses
-
         smp = solution.samples
         if len(smp.t) == 0:
             raise McsynthError(f"{solution.problem}: the solution has no samples to draw ({solution.message})")
@@ -193,15 +193,13 @@ def write_animation(path: str | Path, solution: Solution, speed: float = 1.0, fp
     dpi: resolution of the frames.
     band: the feasible band to shade on the phase portrait (default ``solution.band``).
     """
-    import matplotlib
+    import matplotlib  # matplotlib costs half a second to import: only a figure needs it
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.collections import LineCollection
     from matplotlib.patches import Circle, FancyArrowPatch, Polygon, Rectangle
     from matplotlib.ticker import MaxNLocator
-
-    from models.paths import path_from_dict
 
     path = Path(path)
     motion = Motion.of_solution(solution)
@@ -350,14 +348,14 @@ class _Labels:
     """Text written on a frame in matplotlib's own sans-serif font."""
 
     def __init__(self, size_px: int) -> None:
-        from matplotlib import font_manager
+        from matplotlib import font_manager  # matplotlib and Pillow: only a drawn animation needs them
         from PIL import ImageFont
 
         self.font = ImageFont.truetype(font_manager.findfont("DejaVu Sans"), max(size_px, 6))
 
     def write(self, rgba: memoryview, size: tuple[int, int], at: tuple[float, float], text: str):
         """An RGB image of the canvas's RGBA buffer (copied) with the text on it."""
-        from PIL import Image, ImageDraw
+        from PIL import Image, ImageDraw  # Pillow: only a drawn animation needs it
 
         image = Image.frombytes("RGB", size, rgba, "raw", "RGBX")  # the alpha dropped as it is copied
         ImageDraw.Draw(image).multiline_text(at, text, font=self.font, fill=(20, 20, 20), spacing=2)
@@ -365,7 +363,7 @@ class _Labels:
 
 
 def _write_gif(path: Path, frames: list, fps: float) -> None:
-    from PIL import Image
+    from PIL import Image  # Pillow: only a drawn animation needs it
 
     # one palette for every frame, from a strip of frames spread over the motion
     picks = sorted({0, len(frames) // 3, 2 * len(frames) // 3, len(frames) - 1})

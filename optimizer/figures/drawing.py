@@ -19,6 +19,7 @@ import contextlib
 import logging
 import multiprocessing
 import os
+import sys
 import threading
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
@@ -41,6 +42,7 @@ DEFAULT_WORKERS = 2
 
 def _warm() -> int:
     """Import the plotting stack (run once in each worker, while the solver works)."""
+    # matplotlib and the solution's modules: what this module keeps out of the parent's start
     import optimizer.figures.animation  # noqa: F401
     import optimizer.figures.page  # noqa: F401
     import optimizer.figures.plots  # noqa: F401
@@ -52,7 +54,7 @@ def _warm() -> int:
 def _draw(name: str, path: str, solution: Solution, baseline: Solution | None,
           tension_limits: tuple[float, float] | None, curves: Sequence[dict] | None,
           animation_speed: float = 1.0, check: dict | None = None) -> str:
-    from optimizer.figures.plots import standard_figures
+    from optimizer.figures.plots import standard_figures  # matplotlib: loaded by the worker, not the parent
 
     standard_figures(solution, baseline=baseline, tension_limits=tension_limits, curves=curves,
                      animation_speed=animation_speed, check=check)[name](Path(path))
@@ -67,8 +69,6 @@ def spawn_is_safe() -> bool:
     would run again in it. The command (the ``mcsynth`` script, ``python -m optimizer.cli``)
     is guarded, so only there are figures drawn by workers by default.
     """
-    import sys
-
     main = sys.modules.get("__main__")
     if main is None:
         return False

@@ -37,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from models.paths import path_from_dict
 from optimizer.figures.animation import Motion
 from optimizer.solution.core import CheckReport, Solution
 
@@ -133,8 +134,6 @@ def run_data(solution: Solution, label: str, tension_limits: Sequence[float] | N
 
 def scene_data(solution: Solution) -> dict[str, Any]:
     """The static scene: the path drawn as a polyline."""
-    from models.paths import path_from_dict
-
     points = path_from_dict(solution.path).sample(300)
     return {"path": _round(points)}
 

@@ -22,6 +22,7 @@ import numpy as np
 
 from models.contacts import GRASP, Contact
 from models.errors import McsynthError, SolverError
+from models.paths import path_from_dict
 from models.segments import (
     HangingRule,
     PhaseLayout,
@@ -81,8 +82,6 @@ class PosePlan:
 
     @classmethod
     def of_solution(cls, solution: Solution) -> PosePlan:
-        from models.paths import path_from_dict
-
         contacts = solution.contact_objects()
         smp = solution.samples
         heights = []

@@ -323,7 +323,7 @@ class ConvexProgram:
     # -- layout -----------------------------------------------------------------
 
     def _load(self, grid: FixedGrid) -> None:
-        import scipy.sparse as sp
+        import scipy.sparse as sp  # 0.1 s: a grid that is only screened needs no matrices
 
         n = grid.n
         weight = grid.problem.body.mass * grid.problem.body.gravity
@@ -468,7 +468,7 @@ class ConvexProgram:
 
     def _roughness(self, grid: FixedGrid, nx: int) -> Any:
         """Upper triangle of P: weight * sum ((u_{j+1} - u_j) / g)^2 / delta_j (inside a phase)."""
-        import scipy.sparse as sp
+        import scipy.sparse as sp  # 0.1 s: a grid that is only screened needs no matrices
 
         g = grid.problem.body.gravity
         j = np.flatnonzero((grid.delta > 0) & (grid.phase[:-1] == grid.phase[1:]))
@@ -485,7 +485,7 @@ class ConvexProgram:
     # -- solving ----------------------------------------------------------------
 
     def _make_solver(self) -> Any:
-        import clarabel
+        import clarabel  # the solver's library: loaded when a cone program is solved
 
         (n_eq, n_ineq), soc = self._cones
         cones = [clarabel.ZeroConeT(n_eq), clarabel.NonnegativeConeT(n_ineq)]

@@ -54,8 +54,10 @@ import numpy as np
 
 from models.errors import SolverError
 from models.force_rows import ForceRows, phase_rows
+from optimizer.fixed_geometry.band import band_on_grid
+from optimizer.fixed_geometry.convex import problem_floors, solve_with_floors
 from optimizer.fixed_geometry.grid import DEFAULT_POINTS_PER_PHASE, SPEED_CAP, FixedGrid, build_grid
-from optimizer.fixed_geometry.tension import TENSION_LOWER, TENSION_UPPER, sample_motion, tension_interval
+from optimizer.fixed_geometry.tension import TENSION_LOWER, TENSION_UPPER, sample_motion, tension_interval, u_interval
 from optimizer.solution.core import Samples, Solution, Status
 
 logger = logging.getLogger(__name__)
@@ -66,7 +68,7 @@ class _LazySparse:
     import costs about 0.1 s of every ``mcsynth solve`` that only draws a band."""
 
     def __getattr__(self, name: str) -> Any:
-        import scipy.sparse
+        import scipy.sparse  # see the class's docstring
 
         return getattr(scipy.sparse, name)
 
@@ -336,7 +338,7 @@ def _run_backend(
     time_limit: float | None = None,
 ) -> BackendResult:
     """Solve ``min 1/2 x'Px + q'x  s.t.  Gx <= h, Ax = beq`` through qpsolvers."""
-    import qpsolvers
+    import qpsolvers  # qpsolvers imports every backend it finds (0.3 s): only an LP/QP solve needs it
 
     if backend not in BACKENDS:
         raise SolverError(f"unknown backend {backend!r}; known: {', '.join(BACKENDS)}")
@@ -417,9 +419,6 @@ def _settle_free_points(prog: _Program, x: np.ndarray) -> np.ndarray:
 
 def _settle(prog: _Program, rows: ForceRows, sl: slice, j: int, x: np.ndarray) -> None:
     """Set u_j (unused by the dynamics) to the nearest feasible value to u_{j-1}, in place."""
-    from optimizer.fixed_geometry.tension import tension_interval as _interval
-    from optimizer.fixed_geometry.tension import u_interval
-
     grid = prog.grid
     k = j - sl.start
     b = float(np.clip(x[grid.n + j], grid.b_lo[j], grid.b_hi[j]))
@@ -427,7 +426,7 @@ def _settle(prog: _Program, rows: ForceRows, sl: slice, j: int, x: np.ndarray) -
     if not lo <= hi:
         return
     u = float(np.clip(x[j - 1], lo, hi))
-    t_lo, t_hi, _, _ = _interval(_slice_rows(rows, k), u, b, float(grid.moment[j]), grid.tension_limits)
+    t_lo, t_hi, _, _ = tension_interval(_slice_rows(rows, k), u, b, float(grid.moment[j]), grid.tension_limits)
     if not t_lo[0] <= t_hi[0]:
         return
     x[j] = u
@@ -751,8 +750,6 @@ def solve_on_grid(
         "switch_s": list(grid.switch_s),
     }
     if with_band:
-        from optimizer.fixed_geometry.band import band_on_grid
-
         sol.band = band_on_grid(grid).to_dict()
     return sol
 
@@ -765,8 +762,6 @@ def _solve_cone(prog: _Program, objective: str, with_band: bool, start: float) -
     answer, the message says so: the floor may still be met by a motion they exclude
     (the NLP takes the exact floor).
     """
-    from optimizer.fixed_geometry.convex import problem_floors, solve_with_floors
-
     grid = prog.grid
     floors = problem_floors(grid.problem)
     res, how = solve_with_floors(grid, objective, floors)
@@ -806,8 +801,6 @@ def _solve_cone(prog: _Program, objective: str, with_band: bool, start: float) -
     if floors:
         sol.solve["min_duration"] = {"floors": floors, "restriction": how}
     if with_band:
-        from optimizer.fixed_geometry.band import band_on_grid
-
         sol.band = band_on_grid(grid).to_dict()
     return sol
 

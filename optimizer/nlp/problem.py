@@ -55,6 +55,7 @@ and the searches over starts and stage layouts.
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 import logging
 import math
@@ -549,8 +550,6 @@ def _node_function(problem, stage: Stage, uses_fit: bool, reference: Any,
 
 def _reference_function(problem) -> Any:
     """The fit's reference speed [m/s] as a smooth function of s (B-spline through the CSV)."""
-    import csv
-
     ref = problem.objective.reference
     with open(ref, newline="") as fh:
         reader = csv.DictReader(fh)

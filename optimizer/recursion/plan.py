@@ -49,9 +49,11 @@ from models.force_rows import TERMS, phase_rows
 from models.multicontact import planar_reaction_forces
 from models.paths import Polyline
 from models.single_contact import ATTACK_TOL, acceleration_terms, attack_denominator, path_acceleration
+from optimizer.fixed_geometry.band import reachability, stages_from_rows
 from optimizer.fixed_geometry.tension import tension_interval, u_interval
 from optimizer.recursion.phase_curve import AccelerationUnavailable, PhaseCurve, Stop, integrate, integrate_table
 from optimizer.recursion.transitions import NoTransitionError, Transition, exact_crossings, find_transition
+from optimizer.search import dead_places
 from optimizer.solution.core import Samples, Solution, Status
 from problems import Problem
 
@@ -331,8 +333,6 @@ def speed_cap(
     horizon (the fastest greedy choice does exactly that on a tight bend). The bound is scaled
     by ``safety`` < 1: the stages hold u over a grid step, the integrator does not.
     """
-    from optimizer.fixed_geometry.band import reachability, stages_from_rows
-
     path, mass, g = problem.path, problem.body.mass, problem.body.gravity
     forward = horizon > anchor
     grid = np.linspace(min(anchor, horizon), max(anchor, horizon), points)
@@ -799,8 +799,6 @@ def flight_seeds(problem: Problem, step: float = 0.002) -> list[float]:
     a seed is tried at :data:`SEED_FRACTIONS` of each stretch, the longest stretch first, at most
     :data:`MAX_SEEDS` in all.
     """
-    from optimizer.search import dead_places
-
     s_start = problem.start.s if problem.start.s is not None else 0.0
     s_end = problem.end.s if problem.end.s is not None else problem.path.s_max
     s = np.linspace(s_start, s_end, max(3, int(np.ceil((s_end - s_start) / step)) + 1))

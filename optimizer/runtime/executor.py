@@ -55,9 +55,9 @@ def connect(scheduler: Any, timeout: float = 30.0) -> tuple[Any, bool]:
     ProblemError: the address is malformed (``--scheduler``).
     SolverError: Dask is not installed, or no scheduler answers within ``timeout`` [s].
     """
-    try:
+    try:  # Dask (the optional "dist" extra) is loaded only to reach a scheduler
         from distributed import Client
-    except ImportError:  # the optional "dist" extra
+    except ImportError:
         raise SolverError("--scheduler needs Dask: pip install 'mcsynth[dist]'") from None
     if isinstance(scheduler, Client):
         return scheduler, False
@@ -270,7 +270,7 @@ def _run_dask(tasks: Iterable[Any], evaluate, on_result, client: Any, timeout: f
 
 
 def _dask_loop(source, evaluate, on_result, client, timeout, key, retries, limit, inflight, no_worker_for) -> None:
-    from distributed import wait
+    from distributed import wait  # the optional "dist" extra; connect() has loaded it
 
     idle_since: float | None = None
     poll = min(1.0, max(0.05, timeout / 10))

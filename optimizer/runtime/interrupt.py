@@ -118,7 +118,7 @@ def ignored_by_children() -> Iterator[None]:
     if not _main_thread() or not hasattr(os, "posix_spawn"):
         yield
         return
-    import multiprocessing.util as mp_util
+    import multiprocessing.util as mp_util  # multiprocessing is loaded only by the verbs that spawn
 
     launch = mp_util.spawnv_passfds
 

@@ -84,7 +84,7 @@ class TieredKernels:
 
     def _compile(self) -> dict[str, Any]:
         if self._compiled is None:
-            import numba
+            import numba  # a quarter of a second to import, more to compile: only once compiling pays
 
             # Copies of the kernels whose globals name the compiled callees: numba resolves
             # a kernel's calls through its globals when it compiles it. numba caches each

@@ -51,6 +51,7 @@ from models.segments import (
     SegmentChain,
     StanceRule,
 )
+from optimizer.figures.drawing import DEFAULT_WORKERS, FigurePool, spawn_is_safe
 from optimizer.figures.poses import (
     DEFAULT_HEIGHT,
     DIFFERENCE_STEP,
@@ -61,9 +62,10 @@ from optimizer.figures.poses import (
     plan_states,
     rule_kind,
 )
+from optimizer.io.output import check_out, write_folder
 from optimizer.recursion.plan import RecursionPlan, plan, planner_kind
 from optimizer.solution.core import Solution, Status
-from problems import Problem, problem_from_dict
+from problems import Problem, load_problem, problem_from_dict
 
 if TYPE_CHECKING:
     from optimizer.figures.drawing import FigurePool
@@ -932,7 +934,7 @@ def tension_study(problem: Problem, tensions: Sequence[float] = (-100.0, -250.0,
 
 
 def _plt():
-    import matplotlib
+    import matplotlib  # matplotlib costs half a second to import: only a figure needs it
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -1188,10 +1190,6 @@ def run(args: argparse.Namespace) -> int:
     constant-tension study. Returns 0, or 1 where the recursion does not converge (the
     reason goes to stderr); bad input raises :class:`McsynthError` for the CLI to report.
     """
-    from optimizer.figures.drawing import DEFAULT_WORKERS, FigurePool, spawn_is_safe
-    from optimizer.io.output import check_out, write_folder
-    from problems import load_problem
-
     for label, value in (("--epsilon", args.epsilon), ("--height", args.height), ("--tolerance", args.tolerance)):
         if value is not None and not (math.isfinite(value) and value > 0):
             raise ProblemError(label, f"must be a finite number > 0, got {value}")

@@ -58,11 +58,14 @@ import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
+from importlib.metadata import version
 from typing import Any
 
 import numpy as np
 
 from models.errors import McsynthError, ProblemError
+from optimizer.figures import sweep as figs
+from optimizer.figures.sweep import _pyplot, write_text
 from optimizer.io.output import check_out, mark
 from optimizer.runtime.executor import connect, run_tasks
 from optimizer.studies.sweep_store import (
@@ -74,6 +77,7 @@ from optimizer.studies.sweep_store import (
     CellStore,
     commit_sinks,
     discard_sinks,
+    iter_cells,
     open_sinks,
     read_cells,
     record_batch,
@@ -308,8 +312,6 @@ def code_version() -> str:
     """A hash of the package version and of the source of every module a cell depends on."""
     h = hashlib.sha256()
     try:
-        from importlib.metadata import version
-
         h.update(version("mcsynth").encode())
     except Exception:  # an uninstalled tree still has its sources
         h.update(b"unversioned")
@@ -378,6 +380,7 @@ _LINES: dict[str, Any] = {}
 
 def _base_problem(task: Task) -> Any:
     """The task's problem before its parameters (parsed once per worker process)."""
+    # the models and programs (casadi, 0.4 s) load where cells are evaluated, not to parse arguments
     from problems import problem_from_dict
 
     ident = hashlib.sha256(json.dumps([task.raw, task.source], sort_keys=True, default=str).encode()).hexdigest()
@@ -389,6 +392,7 @@ def _base_problem(task: Task) -> Any:
 
 def _motion_lines(problem: Any, part: Part, task: Task) -> Any:
     """The margin lines of a parameter combination (kept for the next task of the same one)."""
+    # the models and programs (casadi, 0.4 s) load where cells are evaluated, not to parse arguments
     from optimizer.fixed_geometry.tension import motion_lines
 
     lines = _LINES.get(part.key)
@@ -405,6 +409,7 @@ def _motion_lines(problem: Any, part: Part, task: Task) -> Any:
 
 
 def _closed_form(problem: Any, part: Part, task: Task, tol: float) -> CellBatch:
+    # the models and programs (casadi, 0.4 s) load where cells are evaluated, not to parse arguments
     from optimizer.fixed_geometry.tension import lower_envelope
 
     lines = _motion_lines(problem, part, task)
@@ -438,6 +443,7 @@ def lp_geometry(problem: Any, grid_points: int | None, switch_s: Sequence[float]
     does; given ones are estimates that a switch between two fixed phase curves leaves
     for their crossing. The reach margin does not depend on the tension: the grid's.
     """
+    # the models and programs (casadi, 0.4 s) load where cells are evaluated, not to parse arguments
     from optimizer.fixed_geometry.programs import BASELINE_SWITCH_WINDOW, build_grid
 
     window = 0.0
@@ -457,6 +463,7 @@ def lp_geometry(problem: Any, grid_points: int | None, switch_s: Sequence[float]
 
 
 def _lp_cells(problem: Any, part: Part, task: Task, tol: float) -> CellBatch:
+    # the models and programs (casadi, 0.4 s) load where cells are evaluated, not to parse arguments
     from optimizer.fixed_geometry.programs import max_margin
 
     geometry = _GEOMETRY.get(part.key)
@@ -780,8 +787,6 @@ class _Committer:
 
 def _import_pyplot() -> None:
     with contextlib.suppress(Exception):
-        from optimizer.figures.sweep import _pyplot
-
         _pyplot()
 
 
@@ -796,7 +801,7 @@ class _NoBar:
 def _progress(total: int, show: bool):
     if not show or total == 0:
         return _NoBar()
-    from tqdm import tqdm
+    from tqdm import tqdm  # only a sweep that shows its progress bar needs it
 
     return tqdm(total=total, unit="cell", dynamic_ncols=True, file=sys.stderr, desc="sweep", smoothing=0.1)
 
@@ -827,7 +832,6 @@ def _map_value(cells: CellBatch, tol: float) -> np.ndarray:
 def _export(out: pathlib.Path, problem: Any, spec: SweepSpec, store: CellStore, base: dict[str, Any],
             formats: Sequence[str], plots: bool) -> tuple[_Summary, list[pathlib.Path]]:
     """Stream every cell of the sweep from the store into the tables and the figures."""
-    from optimizer.figures import sweep as figs
     names = [a.name for a in spec.params]
     ta = spec.tension
     tol = 1e-6 * problem.body.mass * problem.body.gravity
@@ -897,9 +901,7 @@ def _page(out: pathlib.Path, problem: Any, spec: SweepSpec, files: Sequence[path
           feasible: int) -> pathlib.Path:
     """``report.html``: the feasibility map from the exported table, each cell's margin and
     binding constraint on hover (:func:`optimizer.figures.page.write_sweep_page`)."""
-    from optimizer.figures.page import sweep_page, sweep_stride
-    from optimizer.figures.sweep import write_text
-    from optimizer.studies.sweep_store import iter_cells
+    from optimizer.figures.page import sweep_page, sweep_stride  # the solution's modules (casadi): the page's need
 
     names = [a.name for a in spec.params]
     units = {**{n: unit_of(n) for n in names}, "tension": "-" if spec.profile else "N"}
@@ -922,8 +924,6 @@ def _page(out: pathlib.Path, problem: Any, spec: SweepSpec, files: Sequence[path
 def _write_manifest(out: pathlib.Path, problem: Any, spec: SweepSpec, result: SweepResult,
                     formats: Sequence[str]) -> None:
     """``sweep.json``, then remove what an earlier sweep wrote here and this one did not."""
-    from optimizer.figures.sweep import write_text
-
     names = [a.name for a in spec.params]
     units = {**{n: unit_of(n) for n in names}, "tension": "-" if spec.profile else "N", "margin_N": "N",
              "reach_margin_m": "m"}
@@ -1013,6 +1013,7 @@ def spec_from_args(args: argparse.Namespace, problem: Any = None) -> SweepSpec:
 
 def run(args: argparse.Namespace) -> int:
     """``mcsynth sweep``: run the sweep, print a summary; 0 on success."""
+    # the models and programs (casadi, 0.4 s) load where cells are evaluated, not to parse arguments
     from problems import load_problem
 
     problem = load_problem(args.problem)

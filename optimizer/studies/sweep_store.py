@@ -261,7 +261,7 @@ class CellStore:
 
 
 def _arrow():
-    try:
+    try:  # pyarrow (0.2 s) is loaded by the tables, not by the store
         import pyarrow as pa
     except ImportError:  # a core dependency; say so rather than print a traceback
         raise SolverError("the sweep tables need pyarrow: pip install pyarrow") from None
@@ -315,7 +315,7 @@ class _ParquetSink:
     ROW_GROUP = 1 << 18
 
     def __init__(self, path: pathlib.Path, names: Sequence[str]) -> None:
-        import pyarrow.parquet as pq
+        import pyarrow.parquet as pq  # loaded by the tables, not by the store
 
         self.staged = _Staged(path)
         self.schema = schema(names)
@@ -345,7 +345,7 @@ class _ParquetSink:
 
 class _CsvSink:
     def __init__(self, path: pathlib.Path, names: Sequence[str]) -> None:
-        import pyarrow.csv as pc
+        import pyarrow.csv as pc  # loaded by the tables, not by the store
 
         self.staged = _Staged(path)
         self.writer = pc.CSVWriter(self.staged.tmp, schema(names), write_options=pc.WriteOptions(
@@ -444,7 +444,7 @@ def iter_cells(folder: str | os.PathLike, batch_rows: int = 1 << 16, columns: Se
     folder = pathlib.Path(folder)
     pa = _arrow()
     if (folder / FORMAT_FILES["parquet"]).is_file():
-        import pyarrow.parquet as pq
+        import pyarrow.parquet as pq  # pyarrow's readers: loaded by the tables, not by the store
 
         reader = pq.ParquetFile(folder / FORMAT_FILES["parquet"])
         batches = reader.iter_batches(batch_size=batch_rows, columns=list(columns) if columns else None)
