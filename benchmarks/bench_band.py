@@ -80,50 +80,115 @@ def toppra_sets(st, grid):
     return L, K
 
 
-def median_time(fn, repeat):
-    times = []
-    out = None
-    for _ in range(repeat):
-        t = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t)
-    return statistics.median(times), out
+def old_band(rev: str):
+    """optimizer/band.py as of git revision ``rev``, imported beside this tree's (its imports of
+    the modules around it pointed at where they live now)."""
+    import importlib.util
+    import subprocess
+    import tempfile
+    from pathlib import Path
+
+    import optimizer.fixed_geometry.band as current
+
+    root = Path(__file__).resolve().parents[1]
+    for path in ("optimizer/fixed_geometry/band.py", "optimizer/band.py"):
+        run = subprocess.run(["git", "show", f"{rev}:{path}"], cwd=root, capture_output=True, text=True)
+        if run.returncode == 0:
+            break
+    else:
+        raise SystemExit(f"no band module at revision {rev}")
+    text = run.stdout
+    for name, module in (("tension", current.eliminate_tension.__module__),
+                         ("tiered", current.TieredKernels.__module__)):
+        text = text.replace(f"optimizer.{name} import", f"{module} import")
+    folder = Path(tempfile.gettempdir()) / f"mcsynth_band_{rev}"
+    folder.mkdir(exist_ok=True)
+    file = folder / "band_old.py"
+    if not file.exists() or file.read_text() != text:
+        file.write_text(text)
+    spec = importlib.util.spec_from_file_location(f"band_old_{rev}", file)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def run_ours(module, grid, weight, limits):
+    st = module.stages_from_rows(grid.rows, [0.0], np.zeros(grid.n), np.full(grid.n, CAP), weight, limits)
+    st.b_hi[0] = 0.0
+    return module.reachability(st, grid.delta)
+
+
+def cpu_time(fn, least: float = 0.005) -> float:
+    """CPU seconds per call of fn: the mean of as many back-to-back calls as fill ``least``."""
+    t = time.process_time()
+    fn()
+    once = max(time.process_time() - t, 1e-6)
+    calls = max(1, int(least / once))
+    t = time.process_time()
+    for _ in range(calls):
+        fn()
+    return (time.process_time() - t) / calls
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--old-rev", default=None, help="also time optimizer/band.py of this git revision, interleaved")
+    ap.add_argument("--sizes", default="100,1000,10000", help="grid points, comma-separated")
     ap.add_argument("--backends", action="store_true", help="also time the LP/QP backends")
     args = ap.parse_args()
     problem = problem_from_dict(WEDGE)
     weight = problem.body.mass * problem.body.gravity
     limits = problem.limits.tension
+    old = old_band(args.old_rev) if args.old_rev else None
     t = time.perf_counter()
     with _KERNELS.forced(True):
         ours(build_grid(problem, 50), weight, limits)
     print(f"numba compile / cache load on first call: {time.perf_counter() - t:.2f} s")
-    print(f"{'points':>7} {'band [ms]':>10} {'toppra [ms]':>12} {'speed-up':>9} {'max |dK| [b]':>13} "
-          f"{'max |dL| [b]':>13} {'rows+band [ms]':>15} {'python passes [ms]':>19}")
-    for n in (100, 1000, 10000):
+    if old is not None:
+        with old._KERNELS.forced(True):
+            run_ours(old, build_grid(problem, 50), weight, limits)
+    print(f"CPU time per call, median of {args.repeat} rounds (band, old band, TOPP-RA taking turns)")
+    head = f"{'points':>7} {'band [ms]':>10} {'toppra [ms]':>12} {'speed-up':>9}"
+    if old is not None:
+        head += f" {args.old_rev[:10] + ' [ms]':>16} {'its speed-up':>13} {'old/new':>8}"
+    print(head + f" {'max |dK| [b]':>13} {'max |dL| [b]':>13} {'rows+band [ms]':>15} {'python tier [ms]':>17}")
+    for n in (int(v) for v in args.sizes.split(",")):
         grid = build_grid(problem, n)
         with _KERNELS.forced(True):
-            t_band, (st, L, K) = median_time(lambda grid=grid: ours(grid, weight, limits), args.repeat)
+            st, L, K = ours(grid, weight, limits)
         with _KERNELS.forced(False):
-            t_py, (_, L_py, K_py) = median_time(lambda grid=grid: ours(grid, weight, limits),
-                                                max(1, args.repeat if n < 10000 else 1))
+            t = time.process_time()
+            _, L_py, K_py = ours(grid, weight, limits)
+            t_py = time.process_time() - t
         assert np.array_equal(L_py, L, equal_nan=True) and np.array_equal(K_py, K, equal_nan=True)
-        reps = max(1, args.repeat if n < 10000 else 3)
-        t_top, (L_ref, K_ref) = median_time(lambda st=st, grid=grid: toppra_sets(st, grid), reps)
+        if old is not None:
+            with old._KERNELS.forced(True):
+                _, L_old, K_old = run_ours(old, grid, weight, limits)
+            assert np.array_equal(L_old, L, equal_nan=True) and np.array_equal(K_old, K, equal_nan=True)
+        L_ref, K_ref = toppra_sets(st, grid)
+        times: dict[str, list[float]] = {"new": [], "old": [], "toppra": [], "full": []}
+        for _ in range(args.repeat):
+            with _KERNELS.forced(True):
+                times["new"].append(cpu_time(lambda grid=grid: ours(grid, weight, limits)))
+            if old is not None:
+                with old._KERNELS.forced(True):
+                    times["old"].append(cpu_time(lambda grid=grid: run_ours(old, grid, weight, limits)))
+            times["toppra"].append(cpu_time(lambda st=st, grid=grid: toppra_sets(st, grid), 0.0))
         with _KERNELS.forced(True):
-            t_full, _ = median_time(lambda n=n: ours(build_grid(problem, n), weight, limits), reps)
+            times["full"].append(cpu_time(lambda n=n: ours(build_grid(problem, n), weight, limits), 0.0))
+        med = {k: statistics.median(v) for k, v in times.items() if v}
         # point 0 is the start, fixed at rest on our side: compare the controllable sets after it
         ok_k = np.isfinite(K).all(axis=1) & np.isfinite(K_ref).all(axis=1)
         ok_k[0] = False
         ok_l = np.isfinite(L).all(axis=1) & np.isfinite(L_ref).all(axis=1)
         dk = float(np.max(np.abs(K[ok_k] - K_ref[ok_k]))) if ok_k.any() else float("nan")
         dl = float(np.max(np.abs(L[ok_l] - L_ref[ok_l]))) if ok_l.any() else float("nan")
-        print(f"{grid.n:>7} {1e3 * t_band:>10.2f} {1e3 * t_top:>12.1f} {t_top / t_band:>8.0f}x {dk:>13.2e} "
-              f"{dl:>13.2e} {1e3 * t_full:>15.1f} {1e3 * t_py:>19.1f}")
+        line = f"{grid.n:>7} {1e3 * med['new']:>10.3f} {1e3 * med['toppra']:>12.1f} {med['toppra'] / med['new']:>8.0f}x"
+        if old is not None:
+            line += (f" {1e3 * med['old']:>16.3f} {med['toppra'] / med['old']:>12.0f}x"
+                     f" {med['old'] / med['new']:>7.2f}x")
+        print(line + f" {dk:>13.2e} {dl:>13.2e} {1e3 * med['full']:>15.1f} {1e3 * t_py:>17.1f}")
     if args.backends:
         backends()
 

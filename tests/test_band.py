@@ -7,6 +7,8 @@ import dataclasses
 import numpy as np
 import pytest
 from builders import wedge_dict
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from models.errors import SolverError
 from optimizer.fixed_geometry.band import band_on_grid, feasible_band, phase_band
@@ -242,3 +244,82 @@ def test_vectorised_polygons_are_the_feasible_sets_of_their_half_planes():
         assert np.all(A @ np.vstack([x, y]) <= h[:, None] + 1e-6)
         assert y.min() == pytest.approx(lp[0].fun, abs=1e-6)
         assert y.max() == pytest.approx(-lp[1].fun, abs=1e-6)
+
+
+def _random_stages(seed: int, n: int, q: int, feasible: bool):
+    """Stages with every kind of point: polygons, segments, empty points; coefficients of
+    both signs and exact zeros; when ``feasible``, the origin mostly inside (long passes)."""
+    from optimizer.fixed_geometry.band import Stages
+
+    rng = np.random.default_rng(seed)
+    au, ab = rng.normal(size=(n, q)), rng.normal(size=(n, q))
+    a0 = rng.normal(size=(n, q)) + rng.uniform(0.0, 3.0)
+    if feasible:
+        a0 = np.abs(a0) + 0.05
+        a0[rng.random((n, q)) < 0.003] = -0.1
+    au[rng.random((n, q)) < 0.05] = 0.0
+    ab[rng.random((n, q)) < 0.05] = 0.0
+    mode = rng.choice([0, 1, 2], size=n, p=[0.7, 0.27, 0.03]).astype(np.int8)
+    au[mode == 1] = 0.0
+    ua = np.where(mode == 1, rng.normal(size=n), 0.0)
+    ub = np.where(mode == 1, rng.normal(size=n), 0.0)
+    b_lo = np.where(rng.random(n) < 0.1, rng.uniform(0.0, 1.0, n), 0.0) * (not feasible)
+    b_hi = rng.uniform(0.5, 4.0, n)
+    delta = rng.uniform(0.0, 0.05, n - 1)
+    delta[rng.random(n - 1) < 0.03] = 0.0
+    ratio = np.where(rng.random(n - 1) < 0.1, rng.uniform(0.5, 1.0, n - 1), 1.0)
+    offset = np.where(rng.random(n - 1) < 0.1, np.abs(rng.normal(0.0, 0.05, n - 1)), 0.0)
+    return Stages(mode, au, ab, a0, ua, ub, b_lo, b_hi), delta, ratio, offset
+
+
+@settings(max_examples=40)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(2, 300), q=st.integers(1, 14), feasible=st.booleans())
+def test_compiled_and_python_reachability_agree_to_the_bit(seed, n, q, feasible):
+    """The compiled polygons (compact store, skipped half-planes) and passes against the
+    vectorised polygons and the passes run as Python, on random stages."""
+    from optimizer.fixed_geometry.band import _KERNELS, reachability
+
+    stages, delta, ratio, offset = _random_stages(seed, n, q, feasible)
+    with _KERNELS.forced(False):
+        slow = reachability(stages, delta, ratio, offset)
+    with _KERNELS.forced(True):
+        fast = reachability(stages, delta, ratio, offset)
+    for a, b in zip(slow, fast, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+@pytest.fixture(scope="module")
+def wedge_rows():
+    problem = problem_from_dict(WEDGE)
+    return build_grid(problem, 60).rows[0], problem.body.mass * problem.body.gravity
+
+
+@settings(max_examples=40)
+@given(seed=st.integers(0, 2**32 - 1), limits=st.sampled_from([None, (-800.0, 900.0), (0.0, 0.0)]),
+       flips=st.integers(0, 3), scalar_moment=st.booleans())
+def test_compiled_elimination_is_eliminate_tension(wedge_rows, seed, limits, flips, scalar_moment):
+    """The compiled elimination straight from the rows (_stage_rows) against
+    ``optimizer.fixed_geometry.tension.eliminate_tension``: random rows of a two-contact phase, each row
+    bounding the tension on one side throughout, on none, or (``flips``) changing side part
+    way, which sends the phase back to ``eliminate_tension``; the stage arrays to the bit."""
+    from optimizer.fixed_geometry.band import _KERNELS, stages_from_rows
+
+    rows, weight = wedge_rows
+    rng = np.random.default_rng(seed)
+    n, r = rows.c0.shape
+    side = rng.choice([-1.0, 0.0, 1.0], size=r)
+    ct = side * rng.uniform(0.1, 2.0, size=(n, r))
+    for k in rng.choice(r, size=min(flips, r), replace=False):
+        ct[n // 2 :, k] *= -1.0 if side[k] else 0.0
+        if not side[k]:
+            ct[n // 2 :, k] = rng.uniform(0.1, 1.0, n - n // 2)
+    rand = dataclasses.replace(rows, c0=rng.normal(size=(n, r)) * 300, cu=rng.normal(size=(n, r)) * 70,
+                               cb=rng.normal(size=(n, r)) * 70, ct=ct, cm=rng.normal(size=(n, r)))
+    moment = float(rng.normal()) if scalar_moment else rng.normal(size=n) * 20
+    b = np.full(n, 4.0)
+    with _KERNELS.forced(False):
+        slow = stages_from_rows([rand, rows], [moment, 0.0], np.zeros(2 * n), np.r_[b, b], weight, limits)
+    with _KERNELS.forced(True):
+        fast = stages_from_rows([rand, rows], [moment, 0.0], np.zeros(2 * n), np.r_[b, b], weight, limits)
+    for name in ("mode", "au", "ab", "a0", "ua", "ub"):
+        np.testing.assert_array_equal(getattr(slow, name), getattr(fast, name), err_msg=name)

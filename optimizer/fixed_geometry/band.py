@@ -10,22 +10,33 @@ As in time-optimal path parameterisation by reachability analysis (TOPP-RA),
 it takes one forward and one backward pass of small LPs. Here each stage is
 solved in closed form:
 
-1. per point, the feasible (u, b) set is a convex polygon: the tension is
-   eliminated exactly (:func:`optimizer.fixed_geometry.tension.eliminate_tension`), which
-   leaves half-planes in (u, b); clipping a box by them (Sutherland-Hodgman)
-   gives the polygon. On one contact u is fixed by b (SPEC section 4) and the
-   "polygon" is a segment.
-2. forward: ``L_{j+1} = {rho b + 2 delta u : (u, b) in P_j, b in L_j} & X_{j+1}``
+1. per point, the tension is eliminated exactly (Fourier-Motzkin,
+   :func:`optimizer.fixed_geometry.tension.eliminate_tension`): a row r with ``ct_r > 0`` bounds
+   f_t from below, one with ``ct_q < 0`` from above, and a tension exists iff
+   every pair leaves room, ``(ct_r a_q + |ct_q| a_r) / (ct_r + |ct_q|) >= 0`` with
+   ``a = c0 + cu u + cb b + cm m``; with the rows free of the tension that leaves
+   Q half-planes ``au u + ab b + a0 >= 0`` in (u, b), in body weights.
+2. the feasible (u, b) set of a point is the box ``|u| <= u_box``,
+   ``b_lo <= b <= b_hi`` clipped by its half-planes in turn (Sutherland-Hodgman),
+   a convex polygon. A half-plane that holds at the corner of the polygon's
+   bounding box lowest on its form ``au u + ab b`` holds at every vertex (rounding
+   is monotone), so it is skipped without touching the vertices. On one contact u
+   is fixed by b (SPEC section 4) and the "polygon" is a segment.
+3. forward: ``L_{j+1} = {rho b + 2 delta u : (u, b) in P_j, b in L_j} & X_{j+1}``
    with ``X`` the polygons' b ranges; backward:
    ``K_j = {b : (u, b) in P_j, rho b + 2 delta u in K_{j+1}}``. Each is two more
    clips and a min/max over a handful of vertices.
-3. the band is ``L_j & K_j``; for a 1-D state and convex stages it holds exactly
+4. the band is ``L_j & K_j``; for a 1-D state and convex stages it holds exactly
    the states of feasible motions.
 
 The stages run in two tiers (:mod:`optimizer.runtime.tiered`): until the process has put
-``COMPILE_AFTER_POINTS`` points through them, step 1 vectorised over all points
-(numpy) and the passes of step 2 as a plain Python loop (about 30 us a point); from
-then on both as loops compiled with numba (well under 1 us a point). One band of a
+``COMPILE_AFTER_POINTS`` points through them, step 1 by ``eliminate_tension``, step 2
+vectorised over all points (numpy) and the passes of step 3 as a plain Python loop
+(about 30 us a point); from then on as loops compiled with numba (about 0.4 us a
+point): step 1 straight from the rows for a phase whose rows keep their sides (one
+constraint at a time over all points, the divisions in SIMD lanes), steps 2 and 3
+point by point with the polygons in one compact vertex store. Both tiers do the same
+floating-point operations in the same order, so they agree to the bit. One band of a
 shipped problem costs less as Python than loading the compiled loops would.
 
 Start, end and apex speeds enter as bounds on b at their points; the speed cap
@@ -46,7 +57,7 @@ import numpy as np
 from models.errors import SolverError
 from models.force_rows import ForceRows
 from optimizer.fixed_geometry.grid import SPEED_CAP, build_grid
-from optimizer.fixed_geometry.tension import EliminatedRows, _uniform_columns, eliminate_tension
+from optimizer.fixed_geometry.tension import CT_ZERO, EliminatedRows, _col, _limit_rows, eliminate_tension
 from optimizer.runtime.tiered import TieredKernels
 
 if TYPE_CHECKING:
@@ -194,27 +205,212 @@ def _polygons(mode, au, ab, a0, ua, ub, b_lo, b_hi, u_box, ftol, btol, cap):
     return vx, vy, nv
 
 
-def _polygons_loop(mode, au, ab, a0, ua, ub, b_lo, b_hi, u_box, ftol, btol, vx, vy, nv):
-    """:func:`_polygons` as a loop over the points (vertices into vx, vy; counts into nv), for
-    the compiled tier: compiled, it is ten times faster than the vectorised version; as
-    Python, a hundred times slower. The two agree to the bit (``tests/test_band.py``)."""
-    n, q = a0.shape
-    cap = vx.shape[1]
-    bx = np.empty(cap)
-    by = np.empty(cap)
-    cx = np.empty(cap)
-    cy = np.empty(cap)
+def _cut(bx, by, src, n, cu, cb, c0, tol, vals):
+    """:func:`_clip` of the polygon in row ``src`` of the buffers (bx, by) (2, cap) into the
+    other row, evaluating the half-plane at every vertex first (into ``vals``): -1 where
+    every vertex holds (the clip would return the polygon as it is, so the caller keeps it),
+    else the size of the clipped polygon. The same values, tests and vertices as
+    :func:`_clip`, so the same bits."""
+    if n == 0:
+        return 0
+    inside = True
+    for k in range(n):
+        v = cu * bx[src, k] + cb * by[src, k] + c0 + tol
+        vals[k] = v
+        if not v >= 0.0:
+            inside = False
+    if inside:
+        return -1
+    dst = 1 - src
+    cap = bx.shape[1]
+    m = 0
+    px = bx[src, n - 1]
+    py = by[src, n - 1]
+    pv = vals[n - 1]
+    for k in range(n):
+        qx = bx[src, k]
+        qy = by[src, k]
+        qv = vals[k]
+        if qv >= 0.0:
+            if pv < 0.0 and m < cap:
+                w = pv / (pv - qv)
+                bx[dst, m] = px + w * (qx - px)
+                by[dst, m] = py + w * (qy - py)
+                m += 1
+            if m < cap:
+                bx[dst, m] = qx
+                by[dst, m] = qy
+                m += 1
+        elif pv >= 0.0 and m < cap:
+            w = pv / (pv - qv)
+            bx[dst, m] = px + w * (qx - px)
+            by[dst, m] = py + w * (qy - py)
+            m += 1
+        px = qx
+        py = qy
+        pv = qv
+    return m
+
+
+def _column_classes(ct, limits, cls):
+    """Which side each row bounds the tension on at the first point, as
+    :func:`optimizer.fixed_geometry.tension._signs` decides it: ``cls[r]`` 0 from below, 1 from above, 2 not
+    at all (the rows, then the two limit rows if ``limits``); all 3 where a coefficient is
+    not finite (left to ``eliminate_tension``)."""
+    nr = ct.shape[1]
+    scale = 1.0 if limits else 0.0  # the limit rows' |ct| = 1
+    for r in range(nr):
+        t = ct[0, r]
+        if not t - t == 0.0:
+            for k in range(cls.shape[0]):
+                cls[k] = 3
+            return
+        scale = max(scale, abs(t))
+    thr = CT_ZERO * max(scale, 1e-300)
+    for r in range(cls.shape[0]):
+        t = ct[0, r] if r < nr else (1.0 if r == nr else -1.0)
+        cls[r] = 0 if t > thr else (1 if t < -thr else 2)
+
+
+def _stage_rows(c0, cu, cb, ct, cm, moment, lim_lo, lim_hi, cls, weight, au, ab, a0, k0):
+    """The uniform Fourier-Motzkin elimination of ``optimizer.fixed_geometry.tension._eliminate_uniform``
+    straight from a phase's rows, for rows that bound the tension on the side ``cls`` gives
+    at every point: the moment folded in (``c0 + cm m``), the tension limits as two more
+    rows, each row free of the tension alone, then each lower-bound row r with each
+    upper-bound row q as ``(ct_r a_q + |ct_q| a_r) / (ct_r + |ct_q|)``, divided by the body
+    weight. Written into columns ``k0...`` of the transposed stage arrays (au, ab, a0)
+    (Q, N); constraints past the phase's own are the trivial ``0 u + 0 b + 1 >= 0``. The
+    same operations in the same order as the vectorised version, so the same bits, without
+    its (N, L, U) temporaries; constraint after constraint over the points, so the divisions
+    run in SIMD lanes.
+
+    Returns 0, or 1 where a coefficient is not finite, or 2 where a row changes the side it
+    bounds the tension on (the caller then eliminates the phase by ``eliminate_tension``).
+    """
+    n, nr = c0.shape
+    total = cls.shape[0]
+    q = au.shape[0]
+    t0 = np.empty((total, n))  # the rows transposed, the moment folded in, the limits below
+    tu = np.empty((total, n))
+    tb = np.empty((total, n))
+    tt = np.empty((total, n))
     for i in range(n):
+        scale = 1.0 if total > nr else 0.0  # the limit rows' |ct| = 1
+        for r in range(nr):
+            t = ct[i, r]
+            if not t - t == 0.0:
+                return 2
+            scale = max(scale, abs(t))
+            t0[r, i] = c0[i, r] + cm[i, r] * moment[i]
+            tu[r, i] = cu[i, r]
+            tb[r, i] = cb[i, r]
+            tt[r, i] = t
+        thr = CT_ZERO * max(scale, 1e-300)
+        for r in range(nr):
+            t = tt[r, i]
+            if (0 if t > thr else (1 if t < -thr else 2)) != cls[r]:
+                return 2
+    for r in range(nr, total):
+        for i in range(n):
+            t0[r, i] = -lim_lo if r == nr else lim_hi
+            tu[r, i] = 0.0
+            tb[r, i] = 0.0
+            tt[r, i] = 1.0 if r == nr else -1.0
+    col = 0
+    for r in range(total):
+        if cls[r] == 2:
+            for i in range(n):
+                au[col, k0 + i] = tu[r, i] / weight
+                ab[col, k0 + i] = tb[r, i] / weight
+                a0[col, k0 + i] = t0[r, i] / weight
+            col += 1
+    for r in range(total):
+        if cls[r] != 0:
+            continue
+        for s in range(total):
+            if cls[s] != 1:
+                continue
+            for i in range(n):
+                wr = tt[r, i]
+                wq = -tt[s, i]
+                tot = wr + wq
+                au[col, k0 + i] = ((wr * tu[s, i] + wq * tu[r, i]) / tot) / weight
+                ab[col, k0 + i] = ((wr * tb[s, i] + wq * tb[r, i]) / tot) / weight
+                a0[col, k0 + i] = ((wr * t0[s, i] + wq * t0[r, i]) / tot) / weight
+            col += 1
+    finite = True
+    for j in range(col):
+        for i in range(n):
+            v = au[j, k0 + i] + ab[j, k0 + i] + a0[j, k0 + i]  # inf or NaN if any of the three is
+            finite = finite & (v - v == 0.0)
+    for j in range(col, q):
+        for i in range(n):
+            au[j, k0 + i] = 0.0
+            ab[j, k0 + i] = 0.0
+            a0[j, k0 + i] = 1.0
+    return 0 if finite else 1
+
+
+def _u_box(b_hi, delta, ua):
+    """u beyond this would leave [0, b_max] in one stage (b_max the largest b bound, over the
+    shortest step), so a box of this half-width about u = 0 loses nothing of a stage."""
+    n = b_hi.shape[0]
+    bmax = 1.0
+    if n:
+        bmax = b_hi[0]
+        for i in range(1, n):
+            v = b_hi[i]
+            if v > bmax or v != v:
+                bmax = v
+            if bmax != bmax:
+                break
+    dmin = np.inf
+    for i in range(delta.shape[0]):
+        d = delta[i]
+        if d > 0.0 and d < dmin:
+            dmin = d
+    if dmin == np.inf:
+        dmin = 1.0
+    umax = 0.0
+    for i in range(ua.shape[0]):
+        umax = max(umax, abs(ua[i]))
+    return 2.0 * (bmax + 1.0) / (2.0 * dmin) + umax
+
+
+def _polygons_flat(mode, au, ab, a0, ua, ub, b_lo, b_hi, delta, ftol, btol, cap, start, count, X):
+    """:func:`_polygons` as a loop over the points, for the compiled tier: point i's vertices
+    go to ``(vx, vy)[start[i] : start[i] + count[i]]``, one after the other (a compact store
+    the passes read in order), and its b range to ``X[i]`` (left NaN where empty). The
+    stage arrays come transposed, (Q, N). A
+    half-plane every vertex satisfies is skipped (clipping by it would change nothing).
+    The same vertices to the bit as the vectorised version (``tests/test_band.py``)."""
+    q, n = a0.shape
+    u_box = _u_box(b_hi, delta, ua)
+    bx = np.empty((2, cap))  # the polygon in row src, its clip into the other
+    by = np.empty((2, cap))
+    vals = np.empty(cap)
+    vx = np.empty(6 * n + cap)  # grows when full: most polygons have 4 vertices
+    vy = np.empty(6 * n + cap)
+    top = 0
+    for i in range(n):
+        if top + cap > vx.shape[0]:
+            wider = np.empty(2 * vx.shape[0])
+            wider[:top] = vx[:top]
+            vx = wider
+            wider = np.empty(2 * vy.shape[0])
+            wider[:top] = vy[:top]
+            vy = wider
+        start[i] = top
+        count[i] = 0
         if mode[i] == 2 or b_lo[i] > b_hi[i]:
-            nv[i] = 0
             continue
         if mode[i] == 1:
             lo = b_lo[i] - btol * (1.0 + abs(b_lo[i]))
             hi = b_hi[i] + btol * (1.0 + abs(b_hi[i]))
             ok = True
             for k in range(q):
-                c = ab[i, k]
-                d = a0[i, k] + ftol
+                c = ab[k, i]
+                d = a0[k, i] + ftol
                 if c > 0.0:
                     v = -d / c
                     if v > lo:
@@ -226,88 +422,112 @@ def _polygons_loop(mode, au, ab, a0, ua, ub, b_lo, b_hi, u_box, ftol, btol, vx, 
                 elif d < 0.0:
                     ok = False
             if not ok or lo > hi:
-                nv[i] = 0
                 continue
-            vx[i, 0] = ua[i] + ub[i] * lo
-            vy[i, 0] = lo
-            vx[i, 1] = ua[i] + ub[i] * hi
-            vy[i, 1] = hi
-            nv[i] = 2
+            vx[top] = ua[i] + ub[i] * lo
+            vy[top] = lo
+            vx[top + 1] = ua[i] + ub[i] * hi
+            vy[top + 1] = hi
+            count[i] = 2
+            X[i, 0] = min(lo, hi)
+            X[i, 1] = max(lo, hi)
+            top += 2
             continue
-        bx[0] = -u_box
-        by[0] = b_lo[i]
-        bx[1] = u_box
-        by[1] = b_lo[i]
-        bx[2] = u_box
-        by[2] = b_hi[i]
-        bx[3] = -u_box
-        by[3] = b_hi[i]
+        src = 0
+        bx[0, 0] = -u_box
+        by[0, 0] = b_lo[i]
+        bx[0, 1] = u_box
+        by[0, 1] = b_lo[i]
+        bx[0, 2] = u_box
+        by[0, 2] = b_hi[i]
+        bx[0, 3] = -u_box
+        by[0, 3] = b_hi[i]
         m = 4
+        x_lo, x_hi, y_lo, y_hi = -u_box, u_box, b_lo[i], b_hi[i]  # the polygon's bounding box
         for k in range(q):
-            c1 = au[i, k]
-            c2 = ab[i, k]
-            c3 = a0[i, k]
+            c1 = au[k, i]
+            c2 = ab[k, i]
+            c3 = a0[k, i]
             if c1 == 0.0 and c2 == 0.0:
                 if c3 < -ftol:
                     m = 0
                     break
                 continue
-            m = _clip(bx, by, m, c1, c2, c3, ftol, cx, cy)
-            for j in range(m):
-                bx[j] = cx[j]
-                by[j] = cy[j]
+            # the box's corner lowest on the half-plane's form: where it holds, every vertex
+            # does (rounding keeps the order of products and sums), and the clip keeps them all
+            if c1 * (x_lo if c1 > 0.0 else x_hi) + c2 * (y_lo if c2 > 0.0 else y_hi) + c3 + ftol >= 0.0:
+                continue
+            out = _cut(bx, by, src, m, c1, c2, c3, ftol, vals)
+            if out < 0:
+                continue
+            m = out
+            src = 1 - src
             if m == 0:
                 break
-        m = min(m, cap)
+            x_lo = x_hi = bx[src, 0]
+            y_lo = y_hi = by[src, 0]
+            for j in range(1, m):
+                x_lo = min(x_lo, bx[src, j])
+                x_hi = max(x_hi, bx[src, j])
+                y_lo = min(y_lo, by[src, j])
+                y_hi = max(y_hi, by[src, j])
+        if m == 0:
+            continue
+        lo = by[src, 0]
+        hi = by[src, 0]
         for j in range(m):
-            vx[i, j] = bx[j]
-            vy[i, j] = by[j]
-        nv[i] = m
+            vx[top + j] = bx[src, j]
+            vy[top + j] = by[src, j]
+            lo = min(lo, by[src, j])
+            hi = max(hi, by[src, j])
+        count[i] = m
+        X[i, 0] = lo
+        X[i, 1] = hi
+        top += m
+    return vx, vy
 
 
-def _passes(vx, vy, nv, delta, ratio, offset, btol):
-    """Forward reachable and backward controllable b intervals (NaN where empty); stage i maps
-    (u, b) to ``ratio_i b + 2 delta_i u + offset_i``."""
-    n = nv.shape[0]
-    cap = vx.shape[1] + 4
-    X = np.full((n, 2), np.nan)
-    L = np.full((n, 2), np.nan)
-    K = np.full((n, 2), np.nan)
-    ax = np.empty(cap)
-    ay = np.empty(cap)
-    bx = np.empty(cap)
-    by = np.empty(cap)
-    for i in range(n):
-        if nv[i] > 0:
-            lo = vy[i, 0]
-            hi = vy[i, 0]
-            for j in range(1, nv[i]):
-                lo = min(lo, vy[i, j])
-                hi = max(hi, vy[i, j])
-            X[i, 0] = lo
-            X[i, 1] = hi
+def _passes_flat(start, count, vx, vy, X, delta, ratio, offset, btol, cap, L, K):
+    """Forward reachable and backward controllable b intervals into L and K (left NaN where
+    empty) from the polygons of :func:`_polygons_flat`; stage i maps (u, b) to
+    ``ratio_i b + 2 delta_i u + offset_i``. Each stage is two clips of its polygon (a clip
+    that would keep every vertex is skipped) and a min/max over the vertices left."""
+    n = count.shape[0]
+    bx = np.empty((2, cap))  # the polygon in row src, its clip into the other
+    by = np.empty((2, cap))
+    vals = np.empty(cap)
     # forward
     L[0, 0] = X[0, 0]
     L[0, 1] = X[0, 1]
     for i in range(n - 1):
         if np.isnan(L[i, 0]) or np.isnan(X[i + 1, 0]):
             break
-        m = nv[i]
+        m = count[i]
+        s = start[i]
         for j in range(m):
-            ax[j] = vx[i, j]
-            ay[j] = vy[i, j]
-        tol = btol * (1.0 + abs(L[i, 1]))
-        m = _clip(ax, ay, m, 0.0, 1.0, -L[i, 0], tol, bx, by)
-        m = _clip(bx, by, m, 0.0, -1.0, L[i, 1], tol, ax, ay)
+            bx[0, j] = vx[s + j]
+            by[0, j] = vy[s + j]
+        src = 0
+        lo_b = L[i, 0]
+        hi_b = L[i, 1]
+        tol = btol * (1.0 + abs(hi_b))
+        out = _cut(bx, by, src, m, 0.0, 1.0, -lo_b, tol, vals)
+        if out >= 0:
+            m = out
+            src = 1 - src
+        out = _cut(bx, by, src, m, 0.0, -1.0, hi_b, tol, vals)
+        if out >= 0:
+            m = out
+            src = 1 - src
         if m == 0:
             break
-        for j in range(m):
-            # the slack only keeps degenerate sets alive; it must not add up over the stages
-            ay[j] = min(max(ay[j], L[i, 0]), L[i, 1])
-        lo = ratio[i] * ay[0] + 2.0 * delta[i] * ax[0] + offset[i]
+        r = ratio[i]
+        two_d = 2.0 * delta[i]
+        off = offset[i]
+        # the slack only keeps degenerate sets alive; it must not add up over the stages
+        lo = r * min(max(by[src, 0], lo_b), hi_b) + two_d * bx[src, 0] + off
         hi = lo
         for j in range(1, m):
-            v = ratio[i] * ay[j] + 2.0 * delta[i] * ax[j] + offset[i]
+            v = r * min(max(by[src, j], lo_b), hi_b) + two_d * bx[src, j] + off
             lo = min(lo, v)
             hi = max(hi, v)
         lo = max(lo, X[i + 1, 0])
@@ -322,56 +542,54 @@ def _passes(vx, vy, nv, delta, ratio, offset, btol):
     K[n - 1, 0] = X[n - 1, 0]
     K[n - 1, 1] = X[n - 1, 1]
     for i in range(n - 2, -1, -1):
-        if np.isnan(K[i + 1, 0]) or nv[i] == 0:
+        if np.isnan(K[i + 1, 0]) or count[i] == 0:
             break
-        m = nv[i]
+        m = count[i]
+        s = start[i]
         for j in range(m):
-            ax[j] = vx[i, j]
-            ay[j] = vy[i, j]
+            bx[0, j] = vx[s + j]
+            by[0, j] = vy[s + j]
+        src = 0
         two_d = 2.0 * delta[i]
         tol = btol * (1.0 + abs(K[i + 1, 1]))
-        m = _clip(ax, ay, m, two_d, ratio[i], offset[i] - K[i + 1, 0], tol, bx, by)
-        m = _clip(bx, by, m, -two_d, -ratio[i], K[i + 1, 1] - offset[i], tol, ax, ay)
+        out = _cut(bx, by, src, m, two_d, ratio[i], offset[i] - K[i + 1, 0], tol, vals)
+        if out >= 0:
+            m = out
+            src = 1 - src
+        out = _cut(bx, by, src, m, -two_d, -ratio[i], K[i + 1, 1] - offset[i], tol, vals)
+        if out >= 0:
+            m = out
+            src = 1 - src
         if m == 0:
             break
-        lo = ay[0]
-        hi = ay[0]
+        lo = by[src, 0]
+        hi = by[src, 0]
         for j in range(1, m):
-            lo = min(lo, ay[j])
-            hi = max(hi, ay[j])
+            lo = min(lo, by[src, j])
+            hi = max(hi, by[src, j])
         K[i, 0] = max(lo, X[i, 0])
         K[i, 1] = min(hi, X[i, 1])
+
+
+def _reach(mode, au, ab, a0, ua, ub, b_lo, b_hi, delta, ratio, offset, ftol, btol):
+    """(X, L, K) of :func:`reachability` in the compiled tier: :func:`_polygons_flat`, then
+    :func:`_passes_flat`, in one call."""
+    q, n = a0.shape
+    cap = 2 * (q + 4) + 4
+    X = np.full((n, 2), np.nan)
+    L = np.full((n, 2), np.nan)
+    K = np.full((n, 2), np.nan)
+    start = np.empty(n, dtype=np.int64)
+    count = np.empty(n, dtype=np.int64)
+    vx, vy = _polygons_flat(mode, au, ab, a0, ua, ub, b_lo, b_hi, delta, ftol, btol, cap, start, count, X)
+    if n:
+        _passes_flat(start, count, vx, vy, X, delta, ratio, offset, btol, cap + 4, L, K)
     return X, L, K
 
 
-def _pairs_loop(c0, cu, cb, ct, lo_c, up_c, free_c, weight, au, ab, a0, k0):
-    """The uniform Fourier-Motzkin elimination of ``optimizer.fixed_geometry.tension._eliminate_uniform``
-    (rows alone, then each lower-bound row r with each upper-bound row q), divided by the
-    body weight and written into rows ``k0...`` of the stage arrays in one pass: the same
-    operations in the same order as the vectorised version, so the same bits, without its
-    (N, L, U) temporaries."""
-    n = c0.shape[0]
-    nf = free_c.shape[0]
-    for i in range(n):
-        row = k0 + i
-        for j in range(nf):
-            r = free_c[j]
-            au[row, j] = cu[i, r] / weight
-            ab[row, j] = cb[i, r] / weight
-            a0[row, j] = c0[i, r] / weight
-        col = nf
-        for r in lo_c:
-            wr = ct[i, r]
-            for q in up_c:
-                wq = -ct[i, q]
-                total = wr + wq
-                au[row, col] = ((wr * cu[i, q] + wq * cu[i, r]) / total) / weight
-                ab[row, col] = ((wr * cb[i, q] + wq * cb[i, r]) / total) / weight
-                a0[row, col] = ((wr * c0[i, q] + wq * c0[i, r]) / total) / weight
-                col += 1
-
-
-_KERNELS = TieredKernels(globals(), ("_clip", "_polygons_loop", "_passes", "_pairs_loop"), COMPILE_AFTER_POINTS)
+_KERNELS = TieredKernels(globals(), ("_cut", "_column_classes", "_stage_rows", "_u_box", "_polygons_flat",
+                                     "_passes_flat", "_reach"),
+                         COMPILE_AFTER_POINTS, inline=("_cut",), error_model="numpy")
 
 
 # ---------------------------------------------------------------------------
@@ -400,34 +618,26 @@ class Stages:
     b_hi: np.ndarray
 
 
-@dataclass(frozen=True)
-class _Uniform:
-    """A two-contact phase's rows (tension limits appended) whose tension coefficients keep
-    their signs over the phase, for :func:`_pairs_loop`; ``a0`` only gives the shape (N, Q)."""
-
-    c0: np.ndarray
-    cu: np.ndarray
-    cb: np.ndarray
-    ct: np.ndarray
-    lo_c: np.ndarray
-    up_c: np.ndarray
-    free_c: np.ndarray
-    a0: np.ndarray
+def _moment_column(moment: Any, n: int) -> np.ndarray:
+    """The moment [N m] at each of n points (the checks of ``optimizer.fixed_geometry.tension._col``)."""
+    if np.ndim(moment) == 0 and math.isfinite(moment):
+        return np.full(n, float(moment))
+    return _col(moment, n, "moment")
 
 
-def _uniform(rows: ForceRows, moment: Any, limits: tuple[float, float] | None) -> _Uniform | None:
-    """The rows as :func:`optimizer.fixed_geometry.tension.eliminate_tension` sees them, where it would take
-    its uniform branch (None elsewhere: one contact, or signs that change along the phase)."""
-    if not rows.two_contacts:
+def _first_classes(kernels, rows: ForceRows, limits: tuple[float, float] | None) -> tuple[np.ndarray, int] | None:
+    """:func:`_column_classes` of a two-contact phase and the number of constraints its
+    elimination leaves (rows free of the tension, and pairs); None for one contact, no
+    points, a coefficient that is not finite, or rows that leave no constraint."""
+    if not rows.two_contacts or rows.ct.shape[0] == 0:
         return None
-    pieces = _uniform_columns(rows, moment, limits)
-    if pieces is None:
+    cls = np.empty(rows.ct.shape[1] + (0 if limits is None else 2), dtype=np.int64)
+    kernels["_column_classes"](rows.ct, limits is not None, cls)
+    sides = cls.tolist()
+    width = sides.count(2) + sides.count(0) * sides.count(1)
+    if 3 in sides or width == 0:
         return None
-    c0, cu, cb, ct, lo_c, up_c, free_c = pieces
-    width = free_c.size + lo_c.size * up_c.size
-    if width == 0:
-        return None
-    return _Uniform(c0, cu, cb, ct, lo_c, up_c, free_c, np.empty((c0.shape[0], width)))
+    return cls, width
 
 
 def stages_from_rows(
@@ -451,41 +661,66 @@ def stages_from_rows(
     blocked: (N,) bool, points where nothing is feasible (a reach limit broken).
     """
     kernels = _KERNELS.select(0)
-    # compiled: a two-contact phase whose rows keep their signs is eliminated straight into the
-    # stage arrays (_pairs_loop); otherwise (and as Python) by eliminate_tension
-    elims: list[EliminatedRows | _Uniform] = [
-        (_uniform(r, m, limits) if kernels.compiled else None) or eliminate_tension(r, m, limits)
-        for r, m in zip(rows, moments, strict=True)]
-    q = max((e.a0.shape[1] for e in elims), default=0)
-    n = sum(e.a0.shape[0] for e in elims)
-    au = np.zeros((n, q))
-    ab = np.zeros((n, q))
-    a0 = np.ones((n, q))
-    ua = np.zeros(n)
-    ub = np.zeros(n)
-    mode = np.zeros(n, dtype=np.int8)
-    k = 0
-    for e in elims:
-        n_i, q_i = e.a0.shape
-        if isinstance(e, _Uniform):
-            kernels["_pairs_loop"](e.c0, e.cu, e.cb, e.ct, e.lo_c, e.up_c, e.free_c, float(weight), au, ab, a0, k)
+    weight = float(weight)
+    if limits is not None and not float(limits[0]) <= float(limits[1]):
+        _limit_rows(limits, 0)  # the message for limits the wrong way round
+    # Compiled, a two-contact phase whose rows keep their sides is eliminated by _stage_rows
+    # (the same arithmetic as eliminate_tension's, scaled); any other phase, and every phase
+    # as Python, by eliminate_tension. _stage_rows takes the sides at the first point and
+    # checks them at every other: where one changes, the phase goes to eliminate_tension and
+    # the stack is made again. The stage arrays are kept transposed, (Q, N): a constraint's
+    # values over the grid are contiguous; Stages holds their (N, Q) views.
+    plan: list[tuple[np.ndarray, int] | EliminatedRows] = []
+    for r, m in zip(rows, moments, strict=True):
+        cls = _first_classes(kernels, r, limits) if kernels.compiled else None
+        plan.append(cls if cls is not None else _scaled(eliminate_tension(r, m, limits), weight))
+    sizes = [r.c0.shape[0] for r in rows]
+    n = sum(sizes)
+    lim_lo, lim_hi = (0.0, 0.0) if limits is None else (float(limits[0]), float(limits[1]))
+    while True:
+        q = max((e[1] if isinstance(e, tuple) else e.a0.shape[1] for e in plan), default=0)
+        au, ab, a0 = np.empty((q, n)), np.empty((q, n)), np.empty((q, n))
+        ua, ub = np.zeros(n), np.zeros(n)
+        mode = np.zeros(n, dtype=np.int8)
+        finite, k, again = True, 0, False
+        for j, (r, m, e, n_i) in enumerate(zip(rows, moments, plan, sizes, strict=True)):
+            if isinstance(e, tuple):
+                code = kernels["_stage_rows"](r.c0, r.cu, r.cb, r.ct, r.cm, _moment_column(m, n_i), lim_lo, lim_hi,
+                                              e[0], weight, au, ab, a0, k)
+                if code == 2:
+                    plan[j] = _scaled(eliminate_tension(r, m, limits), weight)
+                    again = True
+                    break
+                finite &= code == 0
+                k += n_i
+                continue
+            q_i = e.a0.shape[1]
+            au[:q_i, k : k + n_i], ab[:q_i, k : k + n_i], a0[:q_i, k : k + n_i] = e.au.T, e.ab.T, e.a0.T
+            au[q_i:, k : k + n_i] = 0.0  # 0 u + 0 b + 1 >= 0 beyond the phase's own constraints
+            ab[q_i:, k : k + n_i] = 0.0
+            a0[q_i:, k : k + n_i] = 1.0
+            if e.single:
+                mode[k : k + n_i] = _SEGMENT
+                ua[k : k + n_i] = e.ua
+                ub[k : k + n_i] = e.ub
+            finite &= all(bool(np.isfinite(v).all()) for v in (e.au, e.ab, e.a0, e.ua, e.ub))
             k += n_i
-            continue
-        au[k : k + n_i, :q_i] = e.au / weight
-        ab[k : k + n_i, :q_i] = e.ab / weight
-        a0[k : k + n_i, :q_i] = e.a0 / weight
-        if e.single:
-            mode[k : k + n_i] = _SEGMENT
-            ua[k : k + n_i] = e.ua
-            ub[k : k + n_i] = e.ub
-        k += n_i
+        if not again:
+            break
+    au, ab, a0 = au.T, ab.T, a0.T
     if blocked is not None:
         mode[np.asarray(blocked, bool)] = _EMPTY
-    for name, arr in (("a0", a0), ("ab", ab), ("au", au), ("ua", ua), ("ub", ub)):
-        if not np.all(np.isfinite(arr)):
-            j = int(np.argmax(~np.isfinite(arr).reshape(n, -1).all(axis=1)))
-            raise SolverError(f"band stage {j}: the coefficient {name} is not finite")
+    if not finite:
+        for name, arr in (("a0", a0), ("ab", ab), ("au", au), ("ua", ua), ("ub", ub)):
+            if not np.all(np.isfinite(arr)):
+                j = int(np.argmax(~np.isfinite(arr).reshape(n, -1).all(axis=1)))
+                raise SolverError(f"band stage {j}: the coefficient {name} is not finite")
     return Stages(mode, au, ab, a0, ua, ub, np.asarray(b_lo, float), np.asarray(b_hi, float))
+
+
+def _scaled(e: EliminatedRows, weight: float) -> EliminatedRows:
+    """Eliminated rows in body weights."""
+    return EliminatedRows(e.names, e.au / weight, e.ab / weight, e.a0 / weight, e.single, e.ua, e.ub)
 
 
 def reachability(stages: Stages, delta: np.ndarray, ratio: np.ndarray | None = None,
@@ -511,24 +746,28 @@ def reachability(stages: Stages, delta: np.ndarray, ratio: np.ndarray | None = N
     offset = np.zeros(n - 1) if offset is None else np.ascontiguousarray(offset, dtype=float)
     if delta.shape != (n - 1,) or ratio.shape != (n - 1,) or offset.shape != (n - 1,):
         raise SolverError(f"delta and ratio need shape ({n - 1},), got {delta.shape} and {ratio.shape}")
-    q = stages.a0.shape[1]
-    cap = 2 * (q + 4) + 4
-    bmax = float(np.max(stages.b_hi)) if n else 1.0
-    positive = delta[delta > 0]
-    dmin = float(positive.min()) if positive.size else 1.0
-    # u beyond this would leave [0, b_max] in one stage, so the box loses nothing.
-    u_box = 2.0 * (bmax + 1.0) / (2.0 * dmin) + float(np.max(np.abs(stages.ua), initial=0.0))
     kernels = _KERNELS.select(n)
     if kernels.compiled:
-        vx, vy = np.empty((n, cap)), np.empty((n, cap))  # read only below nv
-        nv = np.zeros(n, dtype=np.int64)
-        kernels["_polygons_loop"](stages.mode, np.ascontiguousarray(stages.au), np.ascontiguousarray(stages.ab),
-                                  np.ascontiguousarray(stages.a0), stages.ua, stages.ub, stages.b_lo, stages.b_hi,
-                                  u_box, FORCE_TOL, B_TOL, vx, vy, nv)
-    else:
-        vx, vy, nv = _polygons(stages.mode, stages.au, stages.ab, stages.a0, stages.ua, stages.ub,
-                               stages.b_lo, stages.b_hi, u_box, FORCE_TOL, B_TOL, cap)
-    return kernels["_passes"](vx, vy, nv, delta, ratio, offset, B_TOL)
+        return kernels["_reach"](stages.mode, np.ascontiguousarray(stages.au.T), np.ascontiguousarray(stages.ab.T),
+                                 np.ascontiguousarray(stages.a0.T), stages.ua, stages.ub, stages.b_lo, stages.b_hi,
+                                 delta, ratio, offset, FORCE_TOL, B_TOL)
+    # Python: the polygons vectorised (dense arrays, then the compact store), the passes a loop
+    cap = 2 * (stages.a0.shape[1] + 4) + 4
+    u_box = kernels["_u_box"](stages.b_hi, delta, stages.ua)
+    dense_x, dense_y, count = _polygons(stages.mode, stages.au, stages.ab, stages.a0, stages.ua, stages.ub,
+                                        stages.b_lo, stages.b_hi, u_box, FORCE_TOL, B_TOL, cap)
+    held = np.arange(dense_x.shape[1])[None, :] < count[:, None]
+    some = count > 0
+    X = np.full((n, 2), np.nan)
+    X[some, 0] = np.where(held, dense_y, np.inf).min(axis=1)[some]
+    X[some, 1] = np.where(held, dense_y, -np.inf).max(axis=1)[some]
+    start = np.cumsum(count) - count
+    vx, vy = dense_x[held], dense_y[held]  # row after row: point i's vertices from start[i]
+    L = np.full((n, 2), np.nan)
+    K = np.full((n, 2), np.nan)
+    if n:
+        kernels["_passes_flat"](start, count, vx, vy, X, delta, ratio, offset, B_TOL, cap + 4, L, K)
+    return X, L, K
 
 
 # ---------------------------------------------------------------------------

@@ -41,11 +41,19 @@ class TieredKernels:
     names: the kernels, callees before callers (a compiled kernel calls the compiled
         versions of the others).
     budget: units of work (as the caller counts them) after which the process compiles.
+    inline: kernels that the compiled callers take in whole (numba's ``inline="always"``):
+        small helpers called in an inner loop, where a call costs more than the work.
+    error_model: numba's: "numpy" lets a compiled division run in SIMD lanes (it gives inf
+        or NaN where "python", the default, raises ZeroDivisionError), for kernels that
+        never divide by zero.
     """
 
-    def __init__(self, namespace: dict[str, Any], names: Sequence[str], budget: int) -> None:
+    def __init__(self, namespace: dict[str, Any], names: Sequence[str], budget: int,
+                 inline: Sequence[str] = (), error_model: str = "python") -> None:
         self._namespace = namespace
         self._names = tuple(names)
+        self._inline = frozenset(inline)
+        self._error_model = error_model
         self.budget = int(budget)
         self.work = 0
         self._compiled: dict[str, Any] | None = None
@@ -94,6 +102,7 @@ class TieredKernels:
                 fn = self._namespace[name]
                 copy = types.FunctionType(fn.__code__, scope, fn.__name__, fn.__defaults__, fn.__closure__)
                 copy.__qualname__ = fn.__qualname__
-                scope[name] = numba.njit(cache=True)(copy)
+                scope[name] = numba.njit(cache=True, inline="always" if name in self._inline else "never",
+                                         error_model=self._error_model)(copy)
             self._compiled = {name: scope[name] for name in self._names}
         return self._compiled
