@@ -26,9 +26,13 @@ from __future__ import annotations
 
 import argparse
 import statistics
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree's code, not the installed one
 
 from optimizer.fixed_geometry.band import _KERNELS, reachability, stages_from_rows
 from optimizer.fixed_geometry.programs import build_grid
@@ -108,6 +112,7 @@ def old_band(rev: str):
         file.write_text(text)
     spec = importlib.util.spec_from_file_location(f"band_old_{rev}", file)
     module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # numba's cache finds the module's globals by its name
     spec.loader.exec_module(module)
     return module
 
