@@ -123,9 +123,12 @@ def _cmd_solve(args: argparse.Namespace) -> int:
         solution, report = output.solution, output.solution.report
         figures = pool.figures(solution, **figure_arguments(problem, output, args.speed)) if (
             len(solution.samples.t) and args.figures) else {}
+        # the answer is known: say it now, while the figures are drawn (the folder still
+        # appears whole, once they are done, or not at all)
+        print(_summary(solution, report, out, time.perf_counter() - started), flush=True)
         _progress(args, f"writing {out} ...")
         write_result(out, solution, figures, extra_files=output.files)
-    print(_summary(solution, report, out, time.perf_counter() - started))
+    print(f"  written    {out}/ ({time.perf_counter() - started:.2f} s in all)")
     return EXIT_OK if solution.is_feasible_status else EXIT_CHECK_FAILED
 
 
@@ -222,7 +225,7 @@ def _summary(solution, report, out: str, wall: float) -> str:
         text += f" ({found['wall_time_s']:.2f} s)"
         lines.append(text)
     lines.append(f"  check      {'passed' if report.passed else 'FAILED: ' + ', '.join(report.failed)}")
-    lines.append(f"  wall time  {wall:.2f} s; written to {out}/")
+    lines.append(f"  wall time  {wall:.2f} s to the answer; writing {out}/")
     return "\n".join(lines)
 
 
