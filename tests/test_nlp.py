@@ -500,6 +500,37 @@ def test_a_switch_on_a_corner_is_well_posed(capfd):
     assert "CasADi" not in out + err and "Ipopt" not in out + err and "overconstrained" not in out + err
 
 
+def test_exploring_the_corners_of_a_zigzag_walk_stops_early(monkeypatch):
+    """On a zigzag walk of five footholds every switch lies on a corner, and each corner's
+    other side gains a few parts in a million: the exploration keeps the first such move
+    but stops there (EXPLORE_GAIN), where it used to try every corner again and again
+    (ten builds); the answer is the same to 1e-5."""
+    import optimizer.nlp as nlp
+
+    raw = zigzag_problem()
+    n = 5
+    raw["contacts"] = {f"f{i + 1}": {"position": [0.6 * i, 0.0], "normal": [0.0, 1.0], "mu": 0.7} for i in range(n)}
+    raw["path"]["points"] = [[-0.3 + 0.6 * i, 1.0 if i % 2 == 0 else 0.95] for i in range(n + 1)]
+    raw["phases"] = [{"name": f"st{i + 1}", "contacts": [f"f{i + 1}"], "apex": {"over_contact": True, "speed": 0.5}}
+                     for i in range(n)]
+    problem = problem_from_dict(raw)
+    builds = []
+    real = nlp._build_on
+    monkeypatch.setattr(nlp, "_build_on", lambda *a, **k: builds.append(1) or real(*a, **k))
+    sol = nlp.solve_problem(problem)
+    assert sol.status == Status.OPTIMAL and sol.check(dense=True).passed
+    first = sol.solve["explored_from"]
+    gain = (first - sol.objective["value"]) / first
+    assert 0 < gain < nlp.EXPLORE_GAIN  # moved once, by less than the threshold: stopped
+    assert len(builds) == 2  # the NLP's own build, one try that gains: no more (eleven builds before)
+    # without the threshold it goes on and finds almost nothing more
+    monkeypatch.setattr(nlp, "EXPLORE_GAIN", 0.0)
+    builds.clear()
+    longer = nlp.solve_problem(problem)
+    assert len(builds) == 1 + nlp.EXPLORE_TRIES_PER_SWITCH * (n - 1)  # the budget ends it
+    assert longer.objective["value"] == pytest.approx(sol.objective["value"], rel=1e-5)
+
+
 def test_a_sliver_duration_relaxed_below_zero_reads_as_zero():
     """IPOPT relaxes bounds by about 1e-8: a sliver stage's duration (bounded by 1e-9 s) may come
     back a few nanoseconds negative, which would run time backwards between its samples."""

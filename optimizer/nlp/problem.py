@@ -157,6 +157,13 @@ FAST_IPOPT = {"mu_oracle": "probing", "mumps_scaling": 0, "mumps_permuting_scali
 #: [s] wall-time cap of the first attempt: this much, or 1 ms per variable if more.
 FAST_WALL_MIN = 1.0
 FAST_WALL_PER_VARIABLE = 1e-3
+#: Least relative gain of the objective for :func:`_explore` to look further: a move of a
+#: switch across a break that gains less is kept, but ends the exploration (on a zigzag
+#: walk, every corner's other side gains a few parts in a million, each costing a build
+#: and a solve: ten of them took 16-37 s under load on five footholds).
+EXPLORE_GAIN = 1e-4
+#: Builds :func:`_explore` may try, per free switch of the problem.
+EXPLORE_TRIES_PER_SWITCH = 2
 #: IPOPT ends that are an answer; any other end of a first attempt is solved again.
 _SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
@@ -1857,21 +1864,28 @@ def _flipped_guide(problem, built: BuiltNlp) -> Trajectory | None:
 
 
 def _explore(problem, options: NlpOptions, built: BuiltNlp, solution: Solution) -> Solution:
-    """Local search over which side of a break each pinned switch lies (see solve_problem)."""
+    """Local search over which side of a break each pinned switch lies (see solve_problem).
+
+    Each round tries the pinned switches of the best answer so far, one side at a time, and
+    moves to the first that improves it. A move that gains less than :data:`EXPLORE_GAIN`
+    (relative) is kept but ends the search, as does the budget of
+    :data:`EXPLORE_TRIES_PER_SWITCH` builds per free switch: each try is a build and a solve.
+    """
     best, best_built = solution, built
     tried: set[tuple[int, float, bool]] = set()
-    for _ in range(2 * len(problem.phases)):
-        improved = False
+    budget = EXPLORE_TRIES_PER_SWITCH * max(1, len(problem.phases) - 1)
+    tries = 0
+    go_on = True
+    while go_on and tries < budget:
+        go_on = False
         for k, s_break, side in _pinned_switches(best_built, best):
-            for into_later in ((True, False) if side == "both" else (side == "before",)):
-                if side == "before":
-                    into_later = False
-                elif side == "after":
-                    into_later = True
+            sides = (True, False) if side == "both" else (side == "after",)
+            for into_later in sides:
                 key = (k, round(s_break, 9), into_later)
-                if key in tried:
+                if key in tried or tries >= budget:
                     continue
                 tried.add(key)
+                tries += 1
                 try:
                     guide = _moved_guide(problem, best, k, s_break, into_later)
                     candidate_built = _build_on(problem, options, guide)
@@ -1879,15 +1893,16 @@ def _explore(problem, options: NlpOptions, built: BuiltNlp, solution: Solution) 
                 except McsynthError as exc:
                     logger.info("moving switch %s across s = %.4g failed: %s", problem.phases[k].name, s_break, exc)
                     continue
-                if candidate.is_feasible_status and candidate.objective["value"] < best.objective["value"] - 1e-9 * abs(
-                        best.objective["value"]):
+                old = best.objective["value"]
+                new = candidate.objective["value"] if candidate.is_feasible_status else math.inf
+                if new < old - 1e-9 * abs(old):
                     logger.info("switch %s moved across s = %.4g: %s %.6g -> %.6g", problem.phases[k].name, s_break,
-                                problem.objective.kind, best.objective["value"], candidate.objective["value"])
-                    best, best_built, improved = candidate, candidate_built, True
+                                problem.objective.kind, old, new)
+                    best, best_built = candidate, candidate_built
+                    go_on = old - new >= EXPLORE_GAIN * abs(old)
                     break
-            if improved:
-                break
-        if not improved:
+            else:
+                continue
             break
     if best is not solution:
         best.solve["explored_from"] = solution.objective["value"]
