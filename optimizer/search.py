@@ -39,6 +39,7 @@ an effort or time objective.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import itertools
 import logging
@@ -81,6 +82,13 @@ class SearchOptions:
         refinement around the best cells.
     fine_span: [m] how far past the start of such a stretch the fine spacing reaches.
     nodes_per_phase: grid points of each phase in a cell's cone program.
+    screen_nodes: grid points of each phase on the screen of the grid's cells (0: no
+        screen, every cell at ``nodes_per_phase``): the grid is solved at this coarser
+        resolution first, and only its ``screen_top`` best cells again at full
+        resolution (every cell, where none holds on the screen); placements and the
+        pattern search work at full resolution. A cell at 10 points a phase costs about
+        half one at 30 (the layout of a cell costs as much as its solve there).
+    screen_top: cells of the screen solved again at full resolution.
     refine_top: best cells the pattern search starts from.
     placement_top: best cells of the problem's own placement tried at the other placements.
     max_grid_cells: cone programs of the grid at most: where more cells pass the screen, an
@@ -90,6 +98,10 @@ class SearchOptions:
         the pool's start-up and each task's re-reading of the problem cost more than the
         second process gains (the leap's 49 cells: 1.9 s in this process, 2.3 s on two
         workers; benchmarks/README.md).
+    split_cells: a stage of at least this many cells and at most ``pool_cells`` (with
+        ``workers`` > 1) gives half of them to one forked process
+        (:class:`optimizer.runtime.executor.Background`: the problem is not re-read, a fork costs
+        about 25 ms) and solves the other half here.
     scheduler: a Dask scheduler address (or ``distributed.Client``): cells go there.
     chunk: cells per task.
     map_step: [m] spacing of the :class:`FeasibilityMap`.
@@ -99,11 +111,14 @@ class SearchOptions:
     fine_step: float = 0.0025
     fine_span: float = 0.02
     nodes_per_phase: int = 30
+    screen_nodes: int = 10
+    screen_top: int = 4
     refine_top: int = 2
     placement_top: int = 3
     max_grid_cells: int = 40
     workers: int = 2
     pool_cells: int = 200
+    split_cells: int = 6
     scheduler: Any = None
     chunk: int = 16
     map_step: float = 0.002
@@ -436,14 +451,20 @@ class SearchTask:
 
 
 def evaluate_cells(task: SearchTask) -> list[dict[str, Any]]:
-    """One cone program per cell of a task (a data update where the structure allows)."""
+    """One cone program per cell of a task (a worker's entry: the problem is read from the task)."""
+    from problems import problem_from_dict
+
+    problem = problem_from_dict(task.raw, None if task.source is None else pathlib.Path(task.source))
+    return _evaluate(problem, task)
+
+
+def _evaluate(problem: Any, task: SearchTask) -> list[dict[str, Any]]:
+    """The cells of a task on ``problem`` (the problem the task was made from)."""
     # the programs load when a search runs: dead_places, read by the recursion, needs none
     from optimizer.fixed_geometry.convex import phase_durations, solve_with_floors
     from optimizer.fixed_geometry.programs import build_grid
-    from problems import problem_from_dict
 
-    problem = _placed(problem_from_dict(task.raw, None if task.source is None else pathlib.Path(task.source)),
-                      task.position)
+    problem = _placed(problem, task.position)
     out = []
     n = len(problem.phases)
     for key, sw in zip(task.keys, task.switches, strict=True):
@@ -464,10 +485,27 @@ def evaluate_cells(task: SearchTask) -> list[dict[str, Any]]:
     return out
 
 
-def _run(tasks: list[SearchTask], options: SearchOptions) -> list[dict[str, Any]]:
-    """The cells of the tasks, on the sweeps' executor (:mod:`optimizer.runtime.executor`)."""
+def _evaluate_all(problem: Any, tasks: Sequence[SearchTask]) -> list[dict[str, Any]]:
+    return [cell for task in tasks for cell in _evaluate(problem, task)]
+
+
+def _halves(tasks: Sequence[SearchTask]) -> tuple[list[SearchTask], list[SearchTask]]:
+    """The tasks' cells in two halves of (nearly) equal size, every other cell to each."""
+    mine: list[SearchTask] = []
+    theirs: list[SearchTask] = []
+    for task in tasks:
+        for part, start in ((mine, 0), (theirs, 1)):
+            keys = task.keys[start::2]
+            if keys:
+                part.append(dataclasses.replace(task, switches=task.switches[start::2], keys=keys))
+    return mine, theirs
+
+
+def _run(tasks: list[SearchTask], options: SearchOptions, problem: Any = None) -> list[dict[str, Any]]:
+    """The cells of the tasks, on the sweeps' executor (:mod:`optimizer.runtime.executor`), or
+    on this process and a forked one (``options.split_cells``); in the tasks' order."""
     # the programs load when a search runs: dead_places, read by the recursion, needs none
-    from optimizer.runtime.executor import connect, run_tasks
+    from optimizer.runtime.executor import Background, connect, run_tasks
 
     cells: list[dict[str, Any]] = []
     if not tasks:
@@ -485,9 +523,20 @@ def _run(tasks: list[SearchTask], options: SearchOptions) -> list[dict[str, Any]
             if own:
                 client.close()
     else:
-        small = sum(len(t.keys) for t in tasks) <= options.pool_cells
-        run_tasks(tasks, evaluate_cells, collect, workers=1 if small or len(tasks) == 1 else options.workers)
-    return cells
+        count = sum(len(t.keys) for t in tasks)
+        if count > options.pool_cells and len(tasks) > 1 and options.workers > 1:
+            run_tasks(tasks, evaluate_cells, collect, workers=options.workers)
+        elif problem is not None and options.workers > 1 and count >= options.split_cells:
+            mine, theirs = _halves(tasks)
+            with Background(_evaluate_all, problem, theirs) as other:
+                cells = _evaluate_all(problem, mine)
+                cells += other.result()
+        elif problem is not None:
+            cells = _evaluate_all(problem, tasks)
+        else:
+            run_tasks(tasks, evaluate_cells, collect)
+    order = {key: k for k, key in enumerate(key for t in tasks for key in t.keys)}
+    return sorted(cells, key=lambda c: order[c["key"]])
 
 
 # ---------------------------------------------------------------------------
@@ -506,6 +555,9 @@ class SearchResult:
     objective: what the cells minimised.
     wall_time: [s].
     nodes_per_phase: grid points of each phase in a cell.
+    screen_nodes: grid points of each phase on the grid's screen (0: no screen). A cell
+        the screen left out has status "screened" and its screen's value (None: no
+        motion there) as ``screen_value``; a cell solved again has both values.
     """
 
     cells: list[dict[str, Any]]
@@ -513,6 +565,7 @@ class SearchResult:
     objective: str
     wall_time: float
     nodes_per_phase: int
+    screen_nodes: int = 0
 
     @property
     def feasible(self) -> list[dict[str, Any]]:
@@ -531,6 +584,8 @@ class SearchResult:
             "cells_screened": sum(c["status"] == "screened" for c in self.cells),
             "cells_feasible": len(self.feasible),
             "nodes_per_phase": self.nodes_per_phase,
+            "screen_nodes_per_phase": self.screen_nodes,
+            "cells_on_screen": sum("screen_value" in c for c in self.cells),
             "wall_time_s": self.wall_time,
             "best_value": None if self.best is None else self.best["value"],
             "best_cell": None if self.best is None else {"switch_s": self.best["switch_s"],
@@ -546,6 +601,8 @@ class SearchResult:
                 "value": [c["value"] if c["status"] == "feasible" else None for c in same],
                 "stage": [c["stage"] for c in same],
             }
+            if self.screen_nodes:
+                out["map"]["screen_value"] = [c.get("screen_value") for c in same]
         return out
 
 
@@ -583,7 +640,7 @@ def search(problem: Any, options: SearchOptions | None = None,
     maps: dict[str, FeasibilityMap] = {}
     stages: dict[str, str] = {}
 
-    def plan(position: dict[str, list[float]], combos, stage: str) -> None:
+    def plan(position: dict[str, list[float]], combos, stage: str, nodes: int | None = None) -> None:
         placed = _placed(problem, position)
         pkey = _key(position, ())
         if pkey not in dead_of:
@@ -615,13 +672,55 @@ def search(problem: Any, options: SearchOptions | None = None,
         for i in range(0, len(todo), options.chunk):
             part = todo[i:i + options.chunk]
             tasks.append(SearchTask(problem.raw, None if problem.source is None else str(problem.source), position,
-                                    tuple(sw for _, sw in part), objective, options.nodes_per_phase,
+                                    tuple(sw for _, sw in part), objective, nodes or options.nodes_per_phase,
                                     tuple(k for k, _ in part)))
 
+    screening = 0 < options.screen_nodes < options.nodes_per_phase
+
     def coarse(position: dict[str, list[float]]) -> None:
+        nonlocal tasks
         dead = dead_of.setdefault(_key(position, ()), dead_places(_placed(problem, position), s_fine))
         places = switch_places(problem, options, dead, s_fine)
-        plan(position, list(itertools.combinations(places, n_sw)), "grid")
+        combos = list(itertools.combinations(places, n_sw))
+        if not screening:
+            plan(position, combos, "grid")
+            return
+        # the screen: every cell at screen_nodes, then its best again at full resolution
+        pending, tasks = tasks, []
+        plan(position, combos, "grid", options.screen_nodes)
+        mine, tasks = tasks, pending
+        screened = _run(mine, options, problem)
+        held = sorted((c for c in screened if c["status"] == "feasible"), key=lambda c: c["value"])
+        # the best of the screen, screen_top at a time, until one holds at full resolution
+        # (a cell by a boundary of the feasible set may hold on the coarse grid only); where
+        # none does, every cell of the screen
+        full: dict[str, dict[str, Any]] = {}
+        for k in range(0, len(held), options.screen_top):
+            part = _run(_tasks_of(position, held[k:k + options.screen_top]), options, problem)
+            full.update((c["key"], c) for c in part)
+            if any(c["status"] == "feasible" for c in part):
+                break
+        else:
+            rest = [c for c in screened if c["status"] == "infeasible"]
+            full.update((c["key"], c) for c in _run(_tasks_of(position, rest), options, problem))
+        for c in screened:
+            c["screen_value"] = c["value"]
+            if c["key"] in full:
+                c.update(full[c["key"]])
+            elif c["status"] != "error":
+                c.update(status="screened", value=None, why=(
+                    f"{'below the best' if c['screen_value'] is not None else 'no motion'} on the screen at "
+                    f"{options.screen_nodes} points a phase"))
+        cells.extend(screened)
+
+    def _tasks_of(position: dict[str, list[float]], chosen: list[dict[str, Any]]) -> list[SearchTask]:
+        out = []
+        for i in range(0, len(chosen), options.chunk):
+            part = chosen[i:i + options.chunk]
+            out.append(SearchTask(problem.raw, None if problem.source is None else str(problem.source), position,
+                                  tuple(tuple(c["switch_s"]) for c in part), objective, options.nodes_per_phase,
+                                  tuple(c["key"] for c in part)))
+        return out
 
     def ranked() -> list[dict[str, Any]]:
         return sorted((c for c in cells if c["status"] == "feasible"), key=lambda c: c["value"])
@@ -634,17 +733,21 @@ def search(problem: Any, options: SearchOptions | None = None,
     coarse(positions[0])
     if progress:
         progress(f"search: {len(cells) + sum(len(t.keys) for t in tasks)} cells, {len(cells)} screened out")
-    cells += _run(tasks, options)
+    cells += _run(tasks, options, problem)
     # B: the other placements at the best cells' switch places (or everywhere, where no
     # cell held at the first one)
     tasks = []
     top = ranked()[:options.placement_top]
+    if screening:  # the next best of the screen where few cells were solved again
+        chosen = {c["key"] for c in top}
+        top += sorted((c for c in cells if c.get("screen_value") is not None and c["key"] not in chosen),
+                      key=lambda c: c["screen_value"])[:options.placement_top - len(top)]
     for position in positions[1:]:
         if top:
             plan(position, [tuple(c["switch_s"]) for c in top], "placement")
         else:
             coarse(position)
-    cells += _run(tasks, options)
+    cells += _run(tasks, options, problem)
     # C: a pattern search around the best cells: the neighbours at spacing h, moving to a
     # better one, halving h where none is better, down to fine_step / 2
     starts = ranked()[:options.refine_top]
@@ -656,7 +759,7 @@ def search(problem: Any, options: SearchOptions | None = None,
             combos = [tuple(v + h * k for v, k in zip(c["switch_s"], ks, strict=True))
                       for ks in itertools.product((-1, 0, 1), repeat=n_sw) if any(ks)]
             plan(c["position"], [sw for sw in combos if inside(sw)], "refine")
-        cells += _run(tasks, options)
+        cells += _run(tasks, options, problem)
         best_now = ranked()[0]
         if all(best_now is not c for c in centres):
             centres = [best_now]  # moved: the same spacing around the new best
@@ -667,7 +770,8 @@ def search(problem: Any, options: SearchOptions | None = None,
         c.setdefault("stage", stages.get(c["key"], "grid"))
     feasible = [c for c in cells if c["status"] == "feasible"]
     best = min(feasible, key=lambda c: c["value"]) if feasible else None
-    result = SearchResult(cells, best, objective, time.perf_counter() - started, options.nodes_per_phase)
+    result = SearchResult(cells, best, objective, time.perf_counter() - started, options.nodes_per_phase,
+                          options.screen_nodes if screening else 0)
     logger.info("search of %s: %d cells, %d feasible, best %s in %.2f s", problem.name, len(cells), len(feasible),
                 None if best is None else f"{best['value']:.6g} at {best['switch_s']}", result.wall_time)
     return result

@@ -36,6 +36,8 @@ def test_search_of_the_leap_finds_the_flight_after_the_singular_point(leap, foun
     summary = found.summary()
     assert summary["cells_feasible"] > 10
     assert summary["cells_tried"] == summary["cells_screened"] + summary["cells_solved"]
+    # the grid's 30 cells on the screen at 10 points a phase, its best again at 30
+    assert summary["screen_nodes_per_phase"] == 10 and summary["cells_on_screen"] == 30
     s1, s2 = found.best["switch_s"]
     # the board alone carries the CoM only after its leg lies along the path (s = 0.310)
     assert 0.30 < s1 < 0.33 and 0.38 < s2 < 0.43
@@ -44,6 +46,36 @@ def test_search_of_the_leap_finds_the_flight_after_the_singular_point(leap, foun
     # the map: as many values as cells at the best placement, blank where infeasible
     m = summary["map"]
     assert len(m["switch_s"]) == len(m["value"]) and min(v for v in m["value"] if v is not None) == found.best["value"]
+
+
+def test_the_coarse_screen_finds_the_best_cell_of_the_full_grid(leap):
+    """Screening the grid at 10 points a phase and solving only its best cells again at 30
+    ends at the same best cell, to the bit, as solving every cell at 30: on the leap and on
+    the first and third variants of bench_leap_variants.py (seed 11), whose best cells lie
+    elsewhere (s = 0.327, 0.327 m and 0.1325, 0.135 m)."""
+    import importlib.util
+    import pathlib
+
+    from problems.schema import problem_from_dict
+
+    path = pathlib.Path(__file__).resolve().parents[1] / "benchmarks" / "bench_leap_variants.py"
+    spec = importlib.util.spec_from_file_location("bench_leap_variants", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    rng = np.random.default_rng(11)
+    drawn = [problem_from_dict(bench.variant(leap.raw, rng, False)[0], leap.source) for _ in range(3)]
+    variants = [leap, drawn[0], drawn[2]]
+    bests = set()
+    for problem in variants:
+        screened = search(problem, SearchOptions(workers=1))
+        full = search(problem, SearchOptions(workers=1, screen_nodes=0))
+        bests.add(tuple(full.best["switch_s"]))
+        assert screened.best["switch_s"] == full.best["switch_s"]
+        assert screened.best["position"] == full.best["position"]
+        assert screened.best["value"] == full.best["value"]
+        # fewer cone programs at full resolution
+        assert screened.summary()["cells_solved"] < full.summary()["cells_solved"]
+    assert len(bests) == 3
 
 
 def test_the_screen_leaves_out_only_cells_without_a_motion(leap):

@@ -211,6 +211,9 @@ def search_map(path: Path, sol: Solution) -> None:
     sw = np.asarray(m["switch_s"], float)
     val = np.array([np.nan if v is None else v for v in m["value"]], float)
     stage = np.asarray(m.get("stage", ["grid"] * len(val)))
+    # the grid's cells the screen left out: their values at its coarser resolution
+    screen = np.array([np.nan if v is None else v for v in m.get("screen_value", [None] * len(val))], float)
+    screen[np.isfinite(val) | (stage != "grid")] = np.nan
     unit = "N^2 s" if found.get("objective") == "effort" else "s"
     names = [ph["name"] for ph in sol.phases]
     answer = [tr["s"] for tr in sol.transitions]
@@ -222,8 +225,13 @@ def search_map(path: Path, sol: Solution) -> None:
         lo, hi = (float(np.nanmin(val)), float(np.nanpercentile(val, 95))) if ok.any() else (0.0, 1.0)
         grid = (stage == "grid") & ok
         fine = ok & ~grid
+        coarse = np.isfinite(screen)
         span = (float(sw[:, 0].min()) - 0.02, float(sw[:, 1].max()) + 0.02)
         for k, ax in enumerate(axes):
+            if coarse.any():
+                ax.scatter(sw[coarse, 0], sw[coarse, 1], c=screen[coarse], cmap="viridis", vmin=lo, vmax=hi,
+                           marker="s", s=40 if k == 0 else 120, alpha=0.35, edgecolors="none",
+                           label=f"cell of the screen ({found.get('screen_nodes_per_phase')} points a phase)")
             sc = ax.scatter(sw[grid, 0], sw[grid, 1], c=val[grid], cmap="viridis", vmin=lo, vmax=hi, marker="s",
                             s=40 if k == 0 else 120, edgecolors="none", label="cell of the grid")
             if fine.any():
