@@ -355,38 +355,51 @@ def _search_and_polish(problem: Problem, options: NlpOptions, baseline: Callable
     started = time.perf_counter()
     found = search(problem, _search_options(options))
     record = found.summary()
-    cells: list[tuple[str, Solution]] = []
     cell_answers: list[Solution] = []
-    for cell in _distinct_cells(found):
-        try:
-            warm = cell_solution(problem, cell, found.nodes_per_phase)
-        except McsynthError as exc:
-            log.info("cell %s gives no start: %s", describe_cell(cell), exc)
-            continue
-        if len(warm.samples.t):
-            cells.append((f"search cell {describe_cell(cell)}", warm))
-            if warm.is_feasible_status:
+    made: dict[int, Solution | None] = {}
+
+    def start_of(k: int, cell: dict) -> Solution | None:
+        """The checked motion of a cell on its own grid (made when first asked for)."""
+        if k not in made:
+            try:
+                warm = cell_solution(problem, cell, found.nodes_per_phase)
+            except McsynthError as exc:
+                log.info("cell %s gives no start: %s", describe_cell(cell), exc)
+                warm = None
+            if warm is not None and not len(warm.samples.t):
+                warm = None
+            if warm is not None and warm.is_feasible_status:
                 cell_answers.append(warm)
+            made[k] = warm
+        return made[k]
+
+    distinct = _distinct_cells(found)
+    cells = [(f"search cell {describe_cell(cell)}", k) for k, cell in enumerate(distinct)]
     # the best cell always; the recursion start (the NLP's start before the search), the
     # next cell and the NLP's own guess only until an answer near the best cell is known
-    # (each start is an NLP build and solve, 0.4 s on the leap)
-    starts: list[tuple[str, Solution | None]] = cells[:1] + [("recursion", None)]
+    # (each start is an NLP build and solve, 0.4 s on the leap; a cell's motion, 0.05 s)
+    starts: list[tuple[str, int | None]] = cells[:1] + [("recursion", None)]
     always = 1
     starts += cells[1:] + [("the NLP's own guess", None)]
     capped = options.replace(max_wall_time=min(options.max_wall_time, SEARCH_ATTEMPT_WALL), multistart=False)
     best: Solution | None = None
     last: Solution | None = None
     tried = []
-    for k, (label, warm) in enumerate(starts):
+    for k, (label, which) in enumerate(starts):
         if time.perf_counter() - started > options.max_wall_time:
             break
         if k >= always and best is not None and (
                 found.best is None or best.objective["value"] <= found.best["value"] * (1 + SEARCH_ACCEPT)
                 or time.perf_counter() - started > SEARCH_POLISH_BUDGET):
             break
+        warm = None
         if label == "recursion":
             warm = baseline()
             if warm is None or not warm.is_feasible_status:
+                continue
+        elif which is not None:
+            warm = start_of(which, distinct[which])
+            if warm is None:
                 continue
         try:
             sol = solve_problem(problem, capped, warm_start=warm)
@@ -406,6 +419,8 @@ def _search_and_polish(problem: Problem, options: NlpOptions, baseline: Callable
             record["nlp_improvement"] = (found.best["value"] - best.objective["value"]) / found.best["value"]
         best.solve["search"] = record
         return best
+    for k, cell in enumerate(distinct):  # the NLP answered from no start: every cell's own motion
+        start_of(k, cell)
     if cell_answers:
         answer = min(cell_answers, key=lambda s: s.objective["value"])
         answer.status = Status.FEASIBLE
