@@ -11,7 +11,10 @@ Measures, for the leap with free switch points and the board free in its box:
 3. ``--brute``: a brute-force search over the two switch points with fixed-switch
    solves, against the free-switch answer;
 4. ``--e2e``: ``mcsynth solve leap`` end to end (start-up, build, solve, check,
-   plots) in a fresh process.
+   plots) in a fresh process; with ``--old-rev REV``, this tree against the code of REV
+   (``git archive``) in fresh processes taking turns, with and without figures: the time
+   to the summary line (its first line on stdout), to the end, and the CPU time of the
+   process and its children (one warm-up run of each tree first, left out).
 
 Targets (issue 4): the warm-started solve at 100 nodes per phase under 0.2 s median
 on this 2-core machine; end to end under 3 s; the free-switch objective no worse
@@ -122,6 +125,57 @@ def end_to_end(runs: int) -> tuple[str, list[float]]:
     return label, times
 
 
+def _timed_run(cmd: list[str], cwd: str) -> tuple[float, float, float]:
+    """(seconds to the first line on stdout, to the end, CPU seconds of the process tree)."""
+    import resource
+
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    started = time.perf_counter()
+    proc = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "PYTHONPATH": cwd})
+    first = proc.stdout.readline()
+    to_summary = time.perf_counter() - started
+    rest, err = proc.communicate()
+    wall = time.perf_counter() - started
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if proc.returncode != 0 or not first:
+        raise SystemExit(f"end-to-end run failed in {cwd}:\n{first}{rest}\n{err}")
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return to_summary, wall, cpu
+
+
+def against(rev: str, runs: int) -> None:
+    """``mcsynth solve leap`` of this tree against REV's, interleaved (see the module docstring)."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    old = tempfile.mkdtemp(prefix="mcsynth-old-")
+    archive = subprocess.run(["git", "-C", str(root), "archive", rev], capture_output=True, check=True).stdout
+    subprocess.run(["tar", "-x", "-C", old], input=archive, check=True)
+    print(f"load average at start {os.getloadavg()[0]:.2f}")
+    trees = (("old", old), ("new", str(root)))
+    with tempfile.TemporaryDirectory() as tmp:
+        for figures in ((), ("--no-figures",)):
+            got: dict[str, list[tuple[float, float, float]]] = {"old": [], "new": []}
+            for k in range(runs + 1):
+                for label, tree in trees if k % 2 == 0 else trees[::-1]:
+                    cmd = [sys.executable, "-m", "optimizer.cli", "solve", "leap", *figures,
+                           "--out", os.path.join(tmp, f"{label}{k}")]
+                    timing = _timed_run(cmd, tree)
+                    if k:
+                        got[label].append(timing)
+            what = "solve leap " + " ".join(figures)
+            for label, _ in trees:
+                rows = got[label]
+                print(f"{what:<27} {label} ({rev if label == 'old' else 'this tree'}): to the summary "
+                      f"{_median([r[0] for r in rows]):.2f} s, to the end {_median([r[1] for r in rows]):.2f} s, "
+                      f"CPU {_median([r[2] for r in rows]):.2f} s (medians of {len(rows)})")
+            ratio = _median([r[0] for r in got["old"]]) / _median([r[0] for r in got["new"]])
+            cpu = _median([r[2] for r in got["old"]]) / _median([r[2] for r in got["new"]])
+            print(f"{'':<27} to the summary {ratio:.2f}x faster, CPU {cpu:.2f}x less")
+    print(f"load average at end {os.getloadavg()[0]:.2f}")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=5, help="solves per configuration (median)")
@@ -129,7 +183,11 @@ def main(argv=None) -> int:
     parser.add_argument("--graphs", nargs="+", default=["sx", "mx"])
     parser.add_argument("--brute", action="store_true", help="brute force over fixed switch points")
     parser.add_argument("--e2e", action="store_true", help="end-to-end runs in a fresh process")
+    parser.add_argument("--old-rev", help="with --e2e only: this tree against the code of this git revision")
     args = parser.parse_args(argv)
+    if args.e2e and args.old_rev:
+        against(args.old_rev, args.runs)
+        return 0
 
     print(f"load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f}, {os.cpu_count()} cores")
     problem = load_problem("leap")

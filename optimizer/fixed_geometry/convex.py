@@ -166,16 +166,18 @@ def one_contact_entry_bound(grid: FixedGrid, name: str, least: float) -> tuple[i
     for k in range(a.size):
         C[k + 1] = a[k] * C[k] + c[k]
 
-    def duration(b0: float) -> float:
+    moving = d > 0
+    twice = 2.0 * d[moving]
+
+    def duration(b0: float) -> float:  # called some 60 times a cell: kept lean
         b = A * b0 + C
-        if np.any(b < 0):
+        if b.min() < 0:
             return math.inf
         r = np.sqrt(b)
-        w = r[:-1] + r[1:]
-        moving = d > 0
-        if np.any(w[moving] <= 0):
+        w = (r[:-1] + r[1:])[moving]
+        if w.size and w.min() <= 0:
             return math.inf
-        return float(np.sum(2.0 * d[moving] / w[moving]))
+        return float(np.sum(twice / w))
 
     if np.any(den <= 0) or np.any(a <= 0) or duration(hi_b) >= least:
         return sl.start, hi_b
