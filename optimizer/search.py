@@ -602,7 +602,9 @@ class SearchResult:
                 "stage": [c["stage"] for c in same],
             }
             if self.screen_nodes:
-                out["map"]["screen_value"] = [c.get("screen_value") for c in same]
+                # the screen's value where it is all there is (a cell solved again has its own)
+                out["map"]["screen_value"] = [c.get("screen_value") if c["status"] == "screened" else None
+                                              for c in same]
         return out
 
 
