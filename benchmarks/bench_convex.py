@@ -6,7 +6,8 @@ Run: python benchmarks/bench_convex.py [--repeat 7] [--agreement 5] [--no-search
    exact) at 300 grid points (100 a phase) and at 90 (30 a phase, the search's cells):
    Clarabel's setup and solve, and a data update of the same structure (the switch moved
    by 0.2 mm), medians of ``--repeat``.
-2. The whole search of the shipped leap with 1 and 2 local workers (medians of 3).
+2. The whole search of the shipped leap: with and without the coarse screen, in one process
+   and split over two (medians of ``--repeat``, taking turns, CPU time with the children's).
 3. With the switch points pinned and the board fixed, the convex effort against the NLP's
    on ``--agreement`` seeded variants (mass, board tilt, friction, switch places), both
    trapezoidal at 100 nodes a phase, and the convex one at 400 a phase (the finer).
@@ -55,22 +56,41 @@ def cells(repeat: int) -> None:
               f"{1e3 * statistics.median(update):.1f} ms (Clarabel's own time)")
 
 
-def search_times() -> None:
+def _cpu() -> float:
+    """CPU seconds of this process and its waited-for children (the search's forked halves)."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
+
+
+def search_times(repeat: int = 5) -> None:
+    """The search of the leap four ways, taking turns (medians of ``repeat``): every grid cell
+    at full resolution in this process (the code before the screen), the screen alone, the
+    split alone, both (the default)."""
     from optimizer.search import SearchOptions, search
 
     leap = load_problem("leap")
-    for workers in (1, 2):
-        walls = []
-        for _ in range(3):
-            t = time.perf_counter()
-            # pool_cells=0: the two workers' pool even for the leap's few cells (the search
-            # itself runs them in this process below SearchOptions.pool_cells)
-            found = search(leap, SearchOptions(workers=workers, pool_cells=0 if workers > 1 else 200))
-            walls.append(time.perf_counter() - t)
-        s = found.summary()
-        print(f"search of the leap, {workers} worker(s): {statistics.median(walls):.2f} s median "
-              f"({min(walls):.2f}-{max(walls):.2f}); {s['cells_tried']} cells, {s['cells_solved']} solved, "
-              f"{s['cells_feasible']} feasible, best {s['best_value']:.6g} at {s['best_cell']['switch_s']}")
+    ways = {
+        "full grid, one process": SearchOptions(screen_nodes=0, split_cells=10**9),
+        "screen, one process": SearchOptions(split_cells=10**9),
+        "full grid, split": SearchOptions(screen_nodes=0),
+        "screen, split (default)": SearchOptions(),
+    }
+    search(leap, SearchOptions())  # warm-up: imports, first-call costs
+    got: dict[str, list[tuple[float, float]]] = {k: [] for k in ways}
+    found = {}
+    for _ in range(repeat):
+        for name, opts in ways.items():
+            t, c = time.perf_counter(), _cpu()
+            found[name] = search(leap, opts)
+            got[name].append((time.perf_counter() - t, _cpu() - c))
+    base = statistics.median(c for _, c in got["full grid, one process"])
+    for name in ways:
+        wall = statistics.median(w for w, _ in got[name])
+        cpu = statistics.median(c for _, c in got[name])
+        s = found[name].summary()
+        print(f"search of the leap, {name}: {wall:.2f} s wall, {cpu:.2f} s CPU ({cpu / base:.2f} of the full grid's); "
+              f"{s['cells_solved']} cells at full resolution, {s['cells_on_screen']} on the screen, "
+              f"{s['cells_feasible']} feasible, best {s['best_value']:.10g} at {s['best_cell']['switch_s']}")
 
 
 def agreement(count: int) -> None:
@@ -111,7 +131,7 @@ def main() -> None:
     print(f"# load average {os.getloadavg()[0]:.1f}")
     cells(args.repeat)
     if not args.no_search:
-        search_times()
+        search_times(args.repeat)
     if args.agreement:
         agreement(args.agreement)
 

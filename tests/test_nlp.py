@@ -352,10 +352,10 @@ def test_a_flight_that_cannot_fit_between_fixed_switches_is_answered_infeasible(
     fixed = leap.with_overrides({"search.switch_points": False, "phases[0].s_end": 0.42, "phases[1].s_end": 0.424})
     sol = solve_problem(fixed, NlpOptions.from_problem(fixed, nodes_per_phase=100, max_wall_time=30.0))
     assert sol.status is Status.INFEASIBLE, sol.message
-    # the fast first attempt stalls here (its wall cap ends it); IPOPT's defaults then answer
+    # the fast first attempt stalls here (its CPU-time cap ends it); IPOPT's defaults then answer
     settings = [a["settings"] for a in sol.solve["attempts"]]
     assert settings == ["fast", "default"]
-    assert sol.solve["attempts"][0]["return_status"] == "Maximum_WallTime_Exceeded"
+    assert sol.solve["attempts"][0]["return_status"] == "Maximum_CpuTime_Exceeded"
     assert sol.solve["iterations"] == sum(a["iterations"] for a in sol.solve["attempts"])
 
 

@@ -151,10 +151,12 @@ MAX_BACKOFF_PER_WEIGHT = 0.05
 #: barrier oracle (the default quality-function oracle solves the KKT system several
 #: times an iteration) and MUMPS without its own scaling of the (already scaled) KKT
 #: system. On the shipped problems: the same or fewer iterations, 20-30 % less time. On
-#: hard problems (an infeasible fixed-switch leap) they can stall, hence the wall cap
-#: below and the fallback to IPOPT's defaults.
+#: hard problems (an infeasible fixed-switch leap) they can stall, hence the cap below
+#: and the fallback to IPOPT's defaults.
 FAST_IPOPT = {"mu_oracle": "probing", "mumps_scaling": 0, "mumps_permuting_scaling": 0}
-#: [s] wall-time cap of the first attempt: this much, or 1 ms per variable if more.
+#: [s] cap of the first attempt, in CPU time (IPOPT's max_cpu_time: the same attempt ends
+#: the same way on a busy machine, where a wall-time cap cut off solves that were going
+#: well and solved them again with the defaults): this much, or 1 ms per variable if more.
 FAST_WALL_MIN = 1.0
 FAST_WALL_PER_VARIABLE = 1e-3
 #: Least relative gain of the objective for :func:`_explore` to look further: a move of a
@@ -218,7 +220,7 @@ class NlpOptions:
     explore_breaks: :func:`solve_problem` tries moving every free phase switch that ends
         up on a break of the path (where the stage layout pins it) to the other side of
         the break, and keeps any improvement (see :func:`solve_problem`).
-    fast_first: solve first with :data:`FAST_IPOPT` under a short wall-time cap, and
+    fast_first: solve first with :data:`FAST_IPOPT` under a short CPU-time cap, and
         again from the same start with IPOPT's default barrier settings if that attempt
         does not end in an answer (``solve["attempts"]`` lists both). Off where ``ipopt``
         sets any of those options itself.
@@ -627,7 +629,7 @@ class BuiltNlp:
         self._solver_warm: ca.Function | None = None
         self._warm_pending: Future | None = None
         self._solver_default: ca.Function | None = None  # IPOPT's defaults, for a failed fast attempt
-        self._fast_cap = 0.0  # [s] wall cap of the fast first attempt; 0: no fast attempt
+        self._fast_cap = 0.0  # [s] CPU-time cap of the fast first attempt; 0: no fast attempt
         self._scale = 1.0
         self._objective_fn: ca.Function | None = None
         # The last answer of this NLP, to restart from it with its multipliers and back-offs.
@@ -1262,7 +1264,7 @@ def _assemble(built: BuiltNlp) -> None:
     if options.fast_first and not set(FAST_IPOPT) & set(options.ipopt):
         built._fast_cap = max(FAST_WALL_MIN, FAST_WALL_PER_VARIABLE * reg.nx)
         first.update(FAST_IPOPT)
-        first["max_wall_time"] = min(options.max_wall_time, built._fast_cap)
+        first["max_cpu_time"] = min(float(options.ipopt.get("max_cpu_time", math.inf)), built._fast_cap)
     opts = {"ipopt": first, "print_time": options.verbose, "error_on_fail": False}
     try:
         with captured(enabled=not options.verbose):
@@ -1551,14 +1553,9 @@ def _attempt(settings: str, result: dict[str, Any]) -> dict[str, Any]:
 
 def _retry_with_defaults(built: BuiltNlp, result: dict[str, Any]) -> bool:
     """Whether a fast first attempt's end calls for a run with IPOPT's defaults: anything
-    but an answer, except the user's own iteration budget, or the user's own wall time
-    where it is no longer than the fast attempt's cap."""
+    but an answer, except the user's own iteration budget or wall time."""
     status = result["status"]
-    if status in _SUCCESS or status == "Maximum_Iterations_Exceeded":
-        return False
-    if status == "Maximum_WallTime_Exceeded" and built.options.max_wall_time <= built._fast_cap:
-        return False
-    return True
+    return not (status in _SUCCESS or status in ("Maximum_Iterations_Exceeded", "Maximum_WallTime_Exceeded"))
 
 
 def _ipopt_status(name: str, g: np.ndarray, built: BuiltNlp) -> Status:
