@@ -158,10 +158,22 @@ def contact_positions(problem: Any) -> list[dict[str, list[float]]]:
     return [dict(combo) for combo in itertools.product(*options)]
 
 
+_PLACED: dict[tuple[int, str], tuple[Any, Any]] = {}
+
+
 def _placed(problem: Any, position: dict[str, list[float]]) -> Any:
+    """The problem with its free contacts at ``position`` (kept per problem and placement: a
+    placement is validated afresh, about 10 ms, and the search asks for each many times)."""
     if not position:
         return problem
-    return problem.with_overrides({f"contacts.{k}.position": v for k, v in position.items()})
+    key = (id(problem), _key(position, ()))
+    hit = _PLACED.get(key)
+    if hit is None or hit[0] is not problem:
+        hit = (problem, problem.with_overrides({f"contacts.{k}.position": v for k, v in position.items()}))
+        _PLACED[key] = hit
+        if len(_PLACED) > 32:
+            _PLACED.pop(next(iter(_PLACED)))
+    return hit[1]
 
 
 def dead_places(problem: Any, s: np.ndarray) -> list[np.ndarray]:
@@ -234,18 +246,25 @@ def switch_places(problem: Any, options: SearchOptions, dead: list[np.ndarray], 
     return arr[(arr > lo + 1e-6) & (arr < hi - 1e-6)]
 
 
-def _screen(problem: Any, switches: Sequence[float], dead: list[np.ndarray], s_fine: np.ndarray) -> str | None:
-    """Why a cell cannot hold whatever the motion (None where it may)."""
-    edges = [problem.s_start, *switches, problem.s_stop]
+def _screen(problem: Any, switches: np.ndarray, dead: list[np.ndarray], s_fine: np.ndarray) -> list[str | None]:
+    """Per cell (a row of ``switches``, (K, phases - 1)), why it cannot hold whatever the
+    motion: the first phase with a dead place between its edges (None where none is)."""
+    k = len(switches)
+    if not k:
+        return []
+    switches = np.asarray(switches, float).reshape(k, -1)
+    edges = np.column_stack([np.full(k, problem.s_start), switches, np.full(k, problem.s_stop)])
+    out: list[str | None] = [None] * k
     for i, d in enumerate(dead):
         counts = _dead_counts(d)
-        a = int(np.searchsorted(s_fine, edges[i], side="left"))
-        b = int(np.searchsorted(s_fine, edges[i + 1], side="right"))
-        if counts[b] > counts[a]:
-            j = a + int(np.argmax(d[a:b]))
-            names = "+".join(c.name for c in problem.phase_contacts(i))
-            return f"phase {problem.phases[i].name} ({names}) cannot hold at s = {s_fine[j]:.4g} m at any speed"
-    return None
+        a = np.searchsorted(s_fine, edges[:, i], side="left")
+        b = np.searchsorted(s_fine, edges[:, i + 1], side="right")
+        for c in np.flatnonzero(counts[b] > counts[a]):
+            if out[c] is None:
+                j = a[c] + int(np.argmax(d[a[c]:b[c]]))
+                names = "+".join(x.name for x in problem.phase_contacts(i))
+                out[c] = f"phase {problem.phases[i].name} ({names}) cannot hold at s = {s_fine[j]:.4g} m at any speed"
+    return out
 
 
 _COUNTS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
@@ -293,33 +312,49 @@ class FeasibilityMap:
 
     def why_not(self, problem: Any, switches: Sequence[float]) -> str | None:
         """Why no motion switches at ``switches`` (None where one may)."""
-        idx = [int(np.argmin(np.abs(self.s - v))) for v in switches]
-        i = idx[0]
-        lo, hi = self.first[i]
+        return self.why_not_many(problem, np.asarray([switches], float))[0]
+
+    def why_not_many(self, problem: Any, switches: np.ndarray) -> list[str | None]:
+        """:meth:`why_not` of each row of ``switches`` (K, phases - 1), at once."""
+        out: list[str | None] = [None] * len(switches)
+        if not out:
+            return out
+        sw = np.asarray(switches, float).reshape(len(switches), -1)
+        # the nearest map point of each switch (the first of two as near)
+        idx = np.abs(self.s[None, None, :] - sw[:, :, None]).argmin(axis=2)
         names = [ph.name for ph in problem.phases]
-        if not lo <= hi * (1 + MAP_SLACK) + 1e-9:
-            return f"phase {names[0]} cannot reach s = {switches[0]:.4g} m from the start"
-        if len(idx) == 1:
-            klo, khi = self.last[i]
-            slack = 1 + MAP_SLACK
-            if not (klo <= khi * slack + 1e-9 and klo <= hi * slack + 1e-9 and lo <= khi * slack + 1e-9):
-                return f"no speed at s = {switches[0]:.4g} m both reachable and controllable to the end"
-            return None
-        k = idx[1]
-        klo, khi = self.last[k]
-        if not klo <= khi * (1 + MAP_SLACK) + 1e-9:
-            return f"phase {names[2]} cannot come to the end from s = {switches[1]:.4g} m"
+        slack = 1 + MAP_SLACK
+
+        def say(bad: np.ndarray, text) -> None:
+            for c in np.flatnonzero(bad):
+                if out[c] is None:
+                    out[c] = text(c)
+
+        i = idx[:, 0]
+        lo, hi = self.first[i, 0], self.first[i, 1]
+        say(~(lo <= hi * slack + 1e-9), lambda c: f"phase {names[0]} cannot reach s = {sw[c, 0]:.4g} m from the start")
+        if sw.shape[1] == 1:
+            klo, khi = self.last[i, 0], self.last[i, 1]
+            say(~((klo <= khi * slack + 1e-9) & (klo <= hi * slack + 1e-9) & (lo <= khi * slack + 1e-9)),
+                lambda c: f"no speed at s = {sw[c, 0]:.4g} m both reachable and controllable to the end")
+            return out
+        k = idx[:, 1]
+        klo, khi = self.last[k, 0], self.last[k, 1]
+        say(~(klo <= khi * slack + 1e-9),
+            lambda c: f"phase {names[2]} cannot come to the end from s = {sw[c, 1]:.4g} m")
         if self.middle is None:
-            return None
-        mlo, mhi = self.middle[i, k]  # entry speeds that keep the phase and land in the last's set
-        if not mlo <= mhi * (1 + MAP_SLACK) + 1e-9:
-            return (f"phase {names[1]} entered at s = {switches[0]:.4g} m reaches s = {switches[1]:.4g} m at no "
-                    f"speed phase {names[2]} can take")
+            return out
+        mlo, mhi = self.middle[i, k, 0], self.middle[i, k, 1]  # entry speeds that keep the phase and land
+        say(~(mlo <= mhi * slack + 1e-9),
+            lambda c: (f"phase {names[1]} entered at s = {sw[c, 0]:.4g} m reaches s = {sw[c, 1]:.4g} m at no "
+                       f"speed phase {names[2]} can take"))
         least = problem.phases[1].min_duration
-        if least and self.middle_time[i, k] < least * (1 - MAP_SLACK):
-            return (f"phase {names[1]} from s = {switches[0]:.4g} to {switches[1]:.4g} m lasts at most "
-                    f"{self.middle_time[i, k]:.3g} s (min_duration {least:g} s)")
-        return None
+        if least:
+            longest = self.middle_time[i, k]
+            say(longest < least * (1 - MAP_SLACK),
+                lambda c: (f"phase {names[1]} from s = {sw[c, 0]:.4g} to {sw[c, 1]:.4g} m lasts at most "
+                           f"{longest[c]:.3g} s (min_duration {least:g} s)"))
+        return out
 
 
 def feasibility_map(problem: Any, s: np.ndarray) -> FeasibilityMap:
@@ -654,13 +689,20 @@ def search(problem: Any, options: SearchOptions | None = None,
             maps[pkey] = feasibility_map(placed, s_map)
         fmap = maps.get(pkey)
         todo = []
+        fresh = []
         for sw in combos:
             sw = tuple(float(v) for v in sw)
             key = _key(position, sw)
-            if key in seen:
-                continue
-            seen.add(key)
-            why = _screen(placed, sw, dead, s_fine) or (fmap.why_not(placed, sw) if fmap is not None else None)
+            if key not in seen:
+                seen.add(key)
+                fresh.append((key, sw))
+        whys = _screen(placed, np.array([sw for _, sw in fresh], float).reshape(len(fresh), n_sw), dead, s_fine)
+        if fmap is not None:
+            rest = [c for c, why in enumerate(whys) if why is None]
+            for c, why in zip(rest, fmap.why_not_many(placed, np.array([fresh[c][1] for c in rest], float).reshape(
+                    len(rest), n_sw)), strict=True):
+                whys[c] = why
+        for (key, sw), why in zip(fresh, whys, strict=True):
             if why is not None:
                 cells.append({"key": key, "switch_s": list(sw), "position": position, "status": "screened",
                               "stage": stage,
@@ -681,7 +723,10 @@ def search(problem: Any, options: SearchOptions | None = None,
 
     def coarse(position: dict[str, list[float]]) -> None:
         nonlocal tasks
-        dead = dead_of.setdefault(_key(position, ()), dead_places(_placed(problem, position), s_fine))
+        pkey = _key(position, ())
+        if pkey not in dead_of:
+            dead_of[pkey] = dead_places(_placed(problem, position), s_fine)
+        dead = dead_of[pkey]
         places = switch_places(problem, options, dead, s_fine)
         combos = list(itertools.combinations(places, n_sw))
         if not screening:
