@@ -505,7 +505,7 @@ def test_exploring_the_corners_of_a_zigzag_walk_stops_early(monkeypatch):
     other side gains a few parts in a million: the exploration keeps the first such move
     but stops there (EXPLORE_GAIN), where it used to try every corner again and again
     (ten builds); the answer is the same to 1e-5."""
-    import optimizer.nlp as nlp
+    import optimizer.nlp.problem as nlp
 
     raw = zigzag_problem()
     n = 5
