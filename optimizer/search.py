@@ -56,6 +56,7 @@ from models.errors import McsynthError, SingularConfigurationError, SolverError
 from models.force_rows import phase_rows
 from models.single_contact import attack_denominator
 from optimizer.solution.core import Status
+from problems import problem_from_dict
 
 logger = logging.getLogger(__name__)
 
@@ -487,8 +488,6 @@ class SearchTask:
 
 def evaluate_cells(task: SearchTask) -> list[dict[str, Any]]:
     """One cone program per cell of a task (a worker's entry: the problem is read from the task)."""
-    from problems import problem_from_dict
-
     problem = problem_from_dict(task.raw, None if task.source is None else pathlib.Path(task.source))
     return _evaluate(problem, task)
 
