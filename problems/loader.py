@@ -1,4 +1,5 @@
-"""Finding and reading problem files (PROBLEM_FORMAT.md).
+"""Finding and reading problem files (PROBLEM_FORMAT.md): the loader's job is the file, the
+document's rules are ``problems.document`` and ``problems.build``.
 
 A problem is named either by a shipped name (``"leap"``: the file
 ``problems/leap.toml``, or a shipped file whose ``name`` key says so) or by a
@@ -16,7 +17,9 @@ import tomllib
 from typing import Any
 
 from models.errors import ProblemError
-from problems.schema import Problem, _named_error, problem_from_dict
+from problems.build import problem_from_dict
+from problems.messages import named_error
+from problems.model import Problem
 
 __all__ = ["SHIPPED_DIR", "find_problem", "list_problems", "load_problem", "read_toml"]
 
@@ -87,7 +90,7 @@ def find_problem(name: str | os.PathLike) -> pathlib.Path:
     names = [n for n, _, _ in shipped]
     close = difflib.get_close_matches(text, names, n=1, cutoff=0.6)
     hint = f"did you mean {close[0]}? " if close else ""
-    raise _named_error(
+    raise named_error(
         text, f"unknown problem {text!r} ({hint}shipped: {', '.join(names)}; or give a path to a .toml file)"
     )
 

@@ -616,7 +616,7 @@ def solve_fixed_geometry(
 
     Parameters
     ----------
-    problem: a :class:`problems.schema.Problem`. With a ``[motion]`` only the
+    problem: a :class:`problems.Problem`. With a ``[motion]`` only the
         tensions are free (see the module docstring).
     objective: ``"feasibility"`` (any motion: an LP), ``"max_speed"`` (the
         largest CoM speed at the end of the path, the end speed left free: an

@@ -440,7 +440,7 @@ def sample_motion(problem: Any, n_samples: int | None = None, times: Any = None)
 
     Parameters
     ----------
-    problem: a :class:`problems.schema.Problem` with a motion.
+    problem: a :class:`problems.Problem` with a motion.
     n_samples: number of uniform times over the motion (default :data:`MOTION_SAMPLES`);
         the switch instants are added.
     times: [s], explicit sample times instead (sorted; switch instants added).

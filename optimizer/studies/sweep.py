@@ -108,7 +108,7 @@ JSON_UP_TO = 10_000
 _CODE_MODULES = (
     "models.contacts", "models.force_rows", "models.multicontact", "models.paths", "models.single_contact",
     "optimizer.fixed_geometry.tension", "optimizer.fixed_geometry.grid", "optimizer.fixed_geometry.programs",
-    "optimizer.studies.sweep", "problems.schema",
+    "optimizer.studies.sweep", "problems.document", "problems.build", "problems.model",
 )
 _UNITS = {"mu": "-", "mass": "kg", "gravity": "m/s^2", "normal_angle_deg": "deg", "speed": "m/s",
           "position": "m", "f_min": "N", "f_max": "N", "max_reach": "m", "tension": "N", "s": "m",
@@ -692,7 +692,7 @@ def run_sweep(
 
     Parameters
     ----------
-    problem: the problem (a :class:`problems.schema.Problem`).
+    problem: the problem (a :class:`problems.Problem`).
     spec: the axes and settings.
     out: the sweep folder (created); its ``cells.sqlite`` is the store.
     workers: processes of the local pool; 1 runs in this process.
