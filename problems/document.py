@@ -264,7 +264,7 @@ _NUMBER = WithJsonSchema({"type": "number"})
 class Doc(BaseModel):
     """A table of the document: unknown keys, NaN and inf refused; immutable once read."""
 
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True, defer_build=True)
     #: How a message names the table (``[contacts.<name>]``).
     label: ClassVar[str] = ""
 
@@ -660,5 +660,27 @@ class Document(Doc):
 
 def json_schema() -> dict[str, Any]:
     """The JSON Schema (draft 2020-12) of problem files: every table, key, type, range and unit
-    (in the descriptions), for an editor to complete and check a file with."""
-    return Document.model_json_schema()
+    (in the descriptions), for an editor to complete and check a file with.
+
+    TOML has no null: an optional key is one the file leaves out, so the schema offers no
+    ``null`` alternative and no ``null`` default; a kind's tag is an ``enum`` of one value. The rules between keys and tables (a
+    phase's contacts must exist, ...) are not in it: ``mcsynth show`` checks those.
+    """
+    return _without_null(Document.model_json_schema())
+
+
+def _without_null(node: Any) -> Any:
+    if isinstance(node, list):
+        return [_without_null(v) for v in node]
+    if not isinstance(node, dict):
+        return node
+    out = {k: _without_null(v) for k, v in node.items() if not (k == "default" and v is None)}
+    if "const" in out:  # a kind's tag: an enum of one, which older drafts (taplo's) read too
+        out["enum"] = [out.pop("const")]
+    alternatives = [a for a in out.get("anyOf", []) if a != {"type": "null"}]
+    if "anyOf" in out and len(alternatives) == 1:
+        del out["anyOf"]
+        out = {**alternatives[0], **out}
+    elif "anyOf" in out:
+        out["anyOf"] = alternatives
+    return out

@@ -62,6 +62,15 @@ def _cmd_show(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_schema(args: argparse.Namespace) -> int:
+    import json
+
+    from problems import json_schema
+
+    print(json.dumps(json_schema(), indent=2))
+    return EXIT_OK
+
+
 def _cmd_check_solution(args: argparse.Namespace) -> int:
     # loaded when the verb runs: `import optimizer.cli` stays free of numpy and casadi
     from optimizer.solution.core import Solution
@@ -232,6 +241,8 @@ def _summary(solution, report, out: str, wall: float) -> str:
 COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], int], str]] = {
     "list": (_cmd_list, "list the shipped problems, one line each"),
     "show": (_cmd_show, "validate a problem and describe it"),
+    "schema": (_cmd_schema, "print the JSON Schema of problem files, for an editor to complete and check them "
+                            "(docs/PROBLEM_FORMAT.md)"),
     "check-solution": (_cmd_check_solution, "recompute every physics invariant of a solution.json (exit 0: a "
                                             "feasible or optimal motion that checks out)"),
     "view": (_cmd_view, "open a result folder's report.html in the default browser (or print its path)"),
