@@ -663,8 +663,9 @@ def json_schema() -> dict[str, Any]:
     (in the descriptions), for an editor to complete and check a file with.
 
     TOML has no null: an optional key is one the file leaves out, so the schema offers no
-    ``null`` alternative and no ``null`` default; a kind's tag is an ``enum`` of one value. The rules between keys and tables (a
-    phase's contacts must exist, ...) are not in it: ``mcsynth show`` checks those.
+    ``null`` alternative and no ``null`` default; a kind's tag is an ``enum`` of one value.
+    The rules between keys and tables (a phase's contacts must exist, ...) are not in it:
+    ``mcsynth show`` checks those.
     """
     return _without_null(Document.model_json_schema())
 
