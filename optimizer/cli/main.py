@@ -63,6 +63,7 @@ def _cmd_show(args: argparse.Namespace) -> int:
 
 
 def _cmd_schema(args: argparse.Namespace) -> int:
+    # loaded when the verb runs: `import optimizer.cli` stays free of numpy and pydantic
     import json
 
     from problems import json_schema
