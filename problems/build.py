@@ -10,9 +10,10 @@ checked here relates tables to each other and to the path's geometry, in this or
   (round-off of 1e-9 m accepted), and ``end.s > start.s``;
 - a searched contact exists, and its box contains it or its segment passes through it
   (within 1 mm);
-- a phase names known contacts, two at different points; phases end at increasing
+- a phase names known contacts, each once, two at different points; phases end at increasing
   ``s_end`` strictly inside the motion's range (a seed only, where switch points are free);
-  a phase's apex lies inside the phase; a duration floor fits the phase under ``[motion]``;
+  a duration floor fits the phase under ``[motion]``; an apex is placed by exactly one of
+  s, x, over_contact (in a one-contact phase) and highest, inside its phase;
 - the fit reference is a CSV with columns s and speed, at least two finite rows;
 - a moment table covers what the problem asks of it (never extrapolated);
 - the NLP's node budget (:data:`~problems.document.MAX_NODES` over all phases).

@@ -9,9 +9,12 @@ with. What is checked here:
   (``allow_inf_nan=False``), unknown keys (``extra="forbid"``) and missing ones;
 - the ``kind`` of ``[path]``, ``[motion]`` and ``[moment]`` selects the keys the table takes
   (unions discriminated on ``kind``);
-- the rules inside one table (model validators): a contact's normal given once, a grasp's
-  force boxes, an apex placed once, a weighted objective's weights ...; and the ``[path]``
-  table's values, checked by building the path (``models.paths``), which the builder reuses.
+- the rules inside one table (model validators): a contact's normal given once and not zero,
+  a surface's mu and f_max > f_min, a grasp's force boxes; a phase's one or two contacts and
+  its duration floor below :data:`MAX_PHASE_DURATION_S`; a searched contact's box or segment;
+  a weighted objective's weights and a fit's reference; a motion table's and a moment
+  table's lengths, a constant moment's number; and the ``[path]`` table's values, checked by
+  building the path (``models.paths``), which the builder reuses.
 
 Rules between tables (a phase's contacts must exist, switch points increase along the path,
 a place given by x needs a path with monotone x, ...) and the reading of the fit reference
@@ -85,9 +88,9 @@ NAME_PATTERN = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,99}")
 def rule(text: str, key: str = "", stage: str = "") -> PydanticCustomError:
     """A broken rule, as a pydantic error: ``text`` is the rule's message (what follows the
     field name), ``key`` a key inside the table the validator checks (``normal`` of a
-    contact), ``stage`` empty for a rule of a value (reported in file order with the type
-    and range errors) or ``"table"`` for a rule between the keys of a table (reported after
-    every value of the document is checked, as the builder's cross-field rules are)."""
+    contact). ``stage`` is empty for a rule of one value (reported in file order with the
+    type and range errors), else the table's name for a rule between its keys (reported
+    once every value of the document is checked, as the builder's rules are)."""
     return PydanticCustomError("mcsynth_rule", "{text}", {"text": text, "key": key, "stage": stage})
 
 
@@ -384,29 +387,29 @@ class Contact(Doc):
     @model_validator(mode="after")
     def _rules(self):
         if self.given("normal") and self.given("normal_angle_deg"):
-            raise rule("gives both normal and normal_angle_deg; keep one", stage="table")
+            raise rule("gives both normal and normal_angle_deg; keep one", stage="contact")
         if self.given("normal"):
             if math.hypot(*self.normal) < 1e-12:
-                raise rule(f"must not be the zero vector, got {show(list(self.normal))}", "normal", "table")
+                raise rule(f"must not be the zero vector, got {show(list(self.normal))}", "normal", "contact")
         elif not self.given("normal_angle_deg"):
-            raise rule("is required (normal = [nx, nz] or normal_angle_deg = ...)", "normal", "table")
+            raise rule("is required (normal = [nx, nz] or normal_angle_deg = ...)", "normal", "contact")
         if self.kind == SURFACE:
             for key in ("normal_force", "tangential_force"):
                 if self.given(key):
-                    raise rule('is for kind = "grasp" only (a surface has a friction cone)', key, "table")
+                    raise rule('is for kind = "grasp" only (a surface has a friction cone)', key, "contact")
             if not self.given("mu"):
-                raise rule("is required", "mu", "table")
+                raise rule("is required", "mu", "contact")
             f_min = self.f_min if self.given("f_min") else 0.0
             if self.given("f_max") and not self.f_max > f_min:
-                raise rule(f"must be > f_min = {show(f_min)}, got {show(self.f_max)}", "f_max", "table")
+                raise rule(f"must be > f_min = {show(f_min)}, got {show(self.f_max)}", "f_max", "contact")
         else:
             for key in ("f_min", "f_max"):
                 if self.given(key):
                     raise rule('is for kind = "surface" only (a grasp bounds its force with normal_force)',
-                               key, "table")
+                               key, "contact")
             for key in ("normal_force", "tangential_force"):
                 if not self.given(key):
-                    raise rule('is required for kind = "grasp" ([lo, hi] in N)', key, "table")
+                    raise rule('is required for kind = "grasp" ([lo, hi] in N)', key, "contact")
         return self
 
 

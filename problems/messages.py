@@ -10,7 +10,11 @@ the first broken rule, in this order:
    format lists them;
 2. the rules inside a table (``problems.document``'s model validators) and a kind's keys, in
    the order the builder checks the tables: the path, the contacts, the motion, the search,
-   the phases, their apexes, the objective, the moment.
+   the phases, the objective, the moment (then, once all of these hold, the builder's rules
+   between tables, ``problems.build``).
+
+Dotted names are read both ways here: :func:`set_dotted` writes an override
+(``Problem.with_overrides``) at one, checking each step against the document's tables.
 
 The message is ``<dotted field> <rule>`` with zero-based indices (``phases[1].apex.speed
 must be >= 0, got -1``); an unknown key is said with its nearest known key, or the table it
@@ -63,7 +67,7 @@ _SYNONYMS = {
 }
 
 #: Where each table's rules come in the builder's order (after every value's rules).
-_STAGE = {"path": 1, "contacts": 2, "motion": 3, "search": 7, "phases": 8, "objective": 10, "moment": 12}
+_STAGE = {"path": 1, "contacts": 2, "motion": 3, "search": 4, "phases": 5, "objective": 6, "moment": 7}
 #: Labels of the tables that are maps of user-named entries or of terms.
 _MAP_LABELS = {"contacts": "[contacts]", "search.contacts": "[search.contacts]", "objective.weights":
                "[objective] weights"}
@@ -286,7 +290,7 @@ def _message(err: Mapping[str, Any], doc: Mapping[str, Any]) -> tuple[tuple, Pro
         field = _join(where, ctx["key"]) if ctx.get("key") else where
         out = ProblemError(field, ctx["text"])
         if ctx.get("stage"):
-            stage = (_STAGE.get(loc[0], 99) + (ctx["stage"] == "apex"),)
+            stage = (_STAGE.get(loc[0], 99),)
     elif kind == "mcsynth_path":
         out, stage = ProblemError(ctx["field"], ctx["text"]), (_STAGE["path"],)
     elif kind == "missing":

@@ -21,7 +21,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from models.errors import ProblemError
-from optimizer.cli import main
+from optimizer.cli.main import main
 from problems import list_problems, load_problem, problem_from_dict
 
 jsonschema = pytest.importorskip("jsonschema")
