@@ -20,7 +20,10 @@ Rules between tables (a phase's contacts must exist, switch points increase alon
 a place given by x needs a path with monotone x, ...) and the reading of the fit reference
 are the builder's (``problems.build``). A rule broken here is a pydantic error whose location,
 type and context ``problems.messages`` turns into the one-line message of the rule; the
-rules' own messages are carried by :class:`Rule` errors.
+rules' own messages are carried by :func:`rule` errors.
+
+Over 600 lines because it is the format in one place, table by table in the order of
+PROBLEM_FORMAT.md, each key with its unit: split, the format would read as fragments.
 """
 
 from __future__ import annotations

@@ -310,7 +310,7 @@ class Moment:
 
     def __post_init__(self) -> None:
         if self.kind == "table":
-            from scipy.interpolate import CubicSpline
+            from scipy.interpolate import CubicSpline  # imported where used: it costs start-up time
 
             object.__setattr__(self, "_spline", CubicSpline(np.asarray(self.at), np.asarray(self.value)))
 
@@ -464,7 +464,7 @@ def _px(path: Path, s: float) -> float:
 
 def _s_over(path: Path, c_x: float, lo: float, hi: float) -> float:
     """[m] s in [lo, hi] with p_x(s) = c_x (root nearest the middle), else the nearest s."""
-    from scipy.optimize import brentq, minimize_scalar
+    from scipy.optimize import brentq, minimize_scalar  # imported where used: it costs start-up time
 
     if hi <= lo:
         return lo
