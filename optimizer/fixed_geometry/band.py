@@ -32,12 +32,13 @@ solved in closed form:
 The stages run in two tiers (:mod:`optimizer.runtime.tiered`): until the process has put
 ``COMPILE_AFTER_POINTS`` points through them, step 1 by ``eliminate_tension``, step 2
 vectorised over all points (numpy) and the passes of step 3 as a plain Python loop
-(about 30 us a point); from then on as loops compiled with numba (about 0.4 us a
-point): step 1 straight from the rows for a phase whose rows keep their sides (one
-constraint at a time over all points, the divisions in SIMD lanes), steps 2 and 3
-point by point with the polygons in one compact vertex store. Both tiers do the same
-floating-point operations in the same order, so they agree to the bit. One band of a
-shipped problem costs less as Python than loading the compiled loops would.
+(about 30 us a point); from then on as loops compiled with numba (about 0.35 us a
+point): step 1 straight from the rows for a phase whose rows keep their sides, a block
+of points at a time (one constraint over the block's points per loop, so the divisions
+run in SIMD lanes), steps 2 and 3 point by point with the polygons in one compact vertex
+store. Both tiers do the same floating-point operations in the same order, so they
+agree to the bit. One band of a shipped problem costs less as Python than loading the
+compiled loops would.
 
 Start, end and apex speeds enter as bounds on b at their points; the speed cap
 of the layer (``SPEED_CAP``) bounds b everywhere, so a band that touches the cap
@@ -71,6 +72,8 @@ FORCE_TOL = 1e-9
 B_TOL = 1e-12
 
 _POLYGON, _SEGMENT, _EMPTY = 0, 1, 2
+#: Points the compiled elimination takes at a time (its temporaries stay in cache).
+_BLOCK = 256
 
 
 #: Points of band passes after which a process compiles them (see the module's notes).
@@ -217,8 +220,7 @@ def _cut(bx, by, src, n, cu, cb, c0, tol, vals):
     for k in range(n):
         v = cu * bx[src, k] + cb * by[src, k] + c0 + tol
         vals[k] = v
-        if not v >= 0.0:
-            inside = False
+        inside = inside & (v >= 0.0)
     if inside:
         return -1
     dst = 1 - src
@@ -278,76 +280,86 @@ def _stage_rows(c0, cu, cb, ct, cm, moment, lim_lo, lim_hi, cls, weight, au, ab,
     at every point: the moment folded in (``c0 + cm m``), the tension limits as two more
     rows, each row free of the tension alone, then each lower-bound row r with each
     upper-bound row q as ``(ct_r a_q + |ct_q| a_r) / (ct_r + |ct_q|)``, divided by the body
-    weight. Written into columns ``k0...`` of the transposed stage arrays (au, ab, a0)
-    (Q, N); constraints past the phase's own are the trivial ``0 u + 0 b + 1 >= 0``. The
-    same operations in the same order as the vectorised version, so the same bits, without
-    its (N, L, U) temporaries; constraint after constraint over the points, so the divisions
-    run in SIMD lanes.
+    weight, into rows ``k0...`` of the stage arrays (N, Q) (constraints past the phase's own
+    are the trivial ``0 u + 0 b + 1 >= 0``). The same operations in the same order as the
+    vectorised version, so the same bits, without its (N, L, U) temporaries.
+
+    A block of points at a time: the rows transposed into small arrays (constraint by
+    row, point by column) that stay in cache, each constraint computed over the block's
+    points in one loop (so the divisions run in SIMD lanes), then the block written out.
 
     Returns 0, or 1 where a coefficient is not finite, or 2 where a row changes the side it
     bounds the tension on (the caller then eliminates the phase by ``eliminate_tension``).
     """
     n, nr = c0.shape
     total = cls.shape[0]
-    q = au.shape[0]
-    t0 = np.empty((total, n))  # the rows transposed, the moment folded in, the limits below
-    tu = np.empty((total, n))
-    tb = np.empty((total, n))
-    tt = np.empty((total, n))
-    for i in range(n):
-        scale = 1.0 if total > nr else 0.0  # the limit rows' |ct| = 1
-        for r in range(nr):
-            t = ct[i, r]
-            if not t - t == 0.0:
-                return 2
-            scale = max(scale, abs(t))
-            t0[r, i] = c0[i, r] + cm[i, r] * moment[i]
-            tu[r, i] = cu[i, r]
-            tb[r, i] = cb[i, r]
-            tt[r, i] = t
-        thr = CT_ZERO * max(scale, 1e-300)
-        for r in range(nr):
-            t = tt[r, i]
-            if (0 if t > thr else (1 if t < -thr else 2)) != cls[r]:
-                return 2
-    for r in range(nr, total):
-        for i in range(n):
+    q = au.shape[1]
+    t0 = np.empty((total, _BLOCK))
+    tu = np.empty((total, _BLOCK))
+    tb = np.empty((total, _BLOCK))
+    tt = np.empty((total, _BLOCK))
+    ou = np.empty((q, _BLOCK))
+    ob = np.empty((q, _BLOCK))
+    o0 = np.empty((q, _BLOCK))
+    for r in range(nr, total):  # the limit rows
+        for i in range(_BLOCK):
             t0[r, i] = -lim_lo if r == nr else lim_hi
             tu[r, i] = 0.0
             tb[r, i] = 0.0
             tt[r, i] = 1.0 if r == nr else -1.0
-    col = 0
-    for r in range(total):
-        if cls[r] == 2:
-            for i in range(n):
-                au[col, k0 + i] = tu[r, i] / weight
-                ab[col, k0 + i] = tb[r, i] / weight
-                a0[col, k0 + i] = t0[r, i] / weight
-            col += 1
-    for r in range(total):
-        if cls[r] != 0:
-            continue
-        for s in range(total):
-            if cls[s] != 1:
-                continue
-            for i in range(n):
-                wr = tt[r, i]
-                wq = -tt[s, i]
-                tot = wr + wq
-                au[col, k0 + i] = ((wr * tu[s, i] + wq * tu[r, i]) / tot) / weight
-                ab[col, k0 + i] = ((wr * tb[s, i] + wq * tb[r, i]) / tot) / weight
-                a0[col, k0 + i] = ((wr * t0[s, i] + wq * t0[r, i]) / tot) / weight
-            col += 1
     finite = True
-    for j in range(col):
-        for i in range(n):
-            v = au[j, k0 + i] + ab[j, k0 + i] + a0[j, k0 + i]  # inf or NaN if any of the three is
-            finite = finite & (v - v == 0.0)
-    for j in range(col, q):
-        for i in range(n):
-            au[j, k0 + i] = 0.0
-            ab[j, k0 + i] = 0.0
-            a0[j, k0 + i] = 1.0
+    for i0 in range(0, n, _BLOCK):
+        m = min(_BLOCK, n - i0)
+        for i in range(m):
+            scale = 1.0 if total > nr else 0.0  # the limit rows' |ct| = 1
+            for r in range(nr):
+                t = ct[i0 + i, r]
+                if not t - t == 0.0:
+                    return 2
+                scale = max(scale, abs(t))
+                t0[r, i] = c0[i0 + i, r] + cm[i0 + i, r] * moment[i0 + i]
+                tu[r, i] = cu[i0 + i, r]
+                tb[r, i] = cb[i0 + i, r]
+                tt[r, i] = t
+            thr = CT_ZERO * max(scale, 1e-300)
+            for r in range(nr):
+                t = tt[r, i]
+                if (0 if t > thr else (1 if t < -thr else 2)) != cls[r]:
+                    return 2
+        col = 0
+        for r in range(total):
+            if cls[r] == 2:
+                for i in range(m):
+                    ou[col, i] = tu[r, i] / weight
+                    ob[col, i] = tb[r, i] / weight
+                    o0[col, i] = t0[r, i] / weight
+                col += 1
+        for r in range(total):
+            if cls[r] != 0:
+                continue
+            for s in range(total):
+                if cls[s] != 1:
+                    continue
+                for i in range(m):
+                    wr = tt[r, i]
+                    wq = -tt[s, i]
+                    tot = wr + wq
+                    ou[col, i] = ((wr * tu[s, i] + wq * tu[r, i]) / tot) / weight
+                    ob[col, i] = ((wr * tb[s, i] + wq * tb[r, i]) / tot) / weight
+                    o0[col, i] = ((wr * t0[s, i] + wq * t0[r, i]) / tot) / weight
+                col += 1
+        for i in range(m):
+            row = k0 + i0 + i
+            for j in range(col):
+                au[row, j] = ou[j, i]
+                ab[row, j] = ob[j, i]
+                a0[row, j] = o0[j, i]
+                v = ou[j, i] + ob[j, i] + o0[j, i]  # inf or NaN if any of the three is
+                finite = finite & (v - v == 0.0)
+            for j in range(col, q):
+                au[row, j] = 0.0
+                ab[row, j] = 0.0
+                a0[row, j] = 1.0
     return 0 if finite else 1
 
 
@@ -380,11 +392,10 @@ def _u_box(b_hi, delta, ua):
 def _polygons_flat(mode, au, ab, a0, ua, ub, b_lo, b_hi, delta, ftol, btol, cap, start, count, X):
     """:func:`_polygons` as a loop over the points, for the compiled tier: point i's vertices
     go to ``(vx, vy)[start[i] : start[i] + count[i]]``, one after the other (a compact store
-    the passes read in order), and its b range to ``X[i]`` (left NaN where empty). The
-    stage arrays come transposed, (Q, N). A
+    the passes read in order), and its b range to ``X[i]`` (left NaN where empty). A
     half-plane every vertex satisfies is skipped (clipping by it would change nothing).
     The same vertices to the bit as the vectorised version (``tests/test_band.py``)."""
-    q, n = a0.shape
+    n, q = a0.shape
     u_box = _u_box(b_hi, delta, ua)
     bx = np.empty((2, cap))  # the polygon in row src, its clip into the other
     by = np.empty((2, cap))
@@ -409,8 +420,8 @@ def _polygons_flat(mode, au, ab, a0, ua, ub, b_lo, b_hi, delta, ftol, btol, cap,
             hi = b_hi[i] + btol * (1.0 + abs(b_hi[i]))
             ok = True
             for k in range(q):
-                c = ab[k, i]
-                d = a0[k, i] + ftol
+                c = ab[i, k]
+                d = a0[i, k] + ftol
                 if c > 0.0:
                     v = -d / c
                     if v > lo:
@@ -444,9 +455,9 @@ def _polygons_flat(mode, au, ab, a0, ua, ub, b_lo, b_hi, delta, ftol, btol, cap,
         m = 4
         x_lo, x_hi, y_lo, y_hi = -u_box, u_box, b_lo[i], b_hi[i]  # the polygon's bounding box
         for k in range(q):
-            c1 = au[k, i]
-            c2 = ab[k, i]
-            c3 = a0[k, i]
+            c1 = au[i, k]
+            c2 = ab[i, k]
+            c3 = a0[i, k]
             if c1 == 0.0 and c2 == 0.0:
                 if c3 < -ftol:
                     m = 0
@@ -489,47 +500,63 @@ def _polygons_flat(mode, au, ab, a0, ua, ub, b_lo, b_hi, delta, ftol, btol, cap,
 def _passes_flat(start, count, vx, vy, X, delta, ratio, offset, btol, cap, L, K):
     """Forward reachable and backward controllable b intervals into L and K (left NaN where
     empty) from the polygons of :func:`_polygons_flat`; stage i maps (u, b) to
-    ``ratio_i b + 2 delta_i u + offset_i``. Each stage is two clips of its polygon (a clip
-    that would keep every vertex is skipped) and a min/max over the vertices left."""
+    ``ratio_i b + 2 delta_i u + offset_i``. Each stage is two clips of its polygon and a
+    min/max over the vertices left; a clip that would keep every vertex is skipped (forward,
+    where the polygon's b range X[i] lies in the strip; backward, where every vertex holds),
+    and with it the copy of the polygon out of the store."""
     n = count.shape[0]
-    bx = np.empty((2, cap))  # the polygon in row src, its clip into the other
-    by = np.empty((2, cap))
-    vals = np.empty(cap)
-    # forward
+    fx = np.empty((2, cap))  # the polygon in row src, its clip into the other (forward)
+    fy = np.empty((2, cap))
+    fv = np.empty(cap)
+    kx = np.empty((2, cap))  # the same for the backward pass
+    ky = np.empty((2, cap))
+    kv = np.empty(cap)
     L[0, 0] = X[0, 0]
     L[0, 1] = X[0, 1]
-    for i in range(n - 1):
+    K[n - 1, 0] = X[n - 1, 0]
+    K[n - 1, 1] = X[n - 1, 1]
+    for i in range(n - 1):  # forward
         if np.isnan(L[i, 0]) or np.isnan(X[i + 1, 0]):
             break
         m = count[i]
         s = start[i]
-        for j in range(m):
-            bx[0, j] = vx[s + j]
-            by[0, j] = vy[s + j]
-        src = 0
         lo_b = L[i, 0]
         hi_b = L[i, 1]
         tol = btol * (1.0 + abs(hi_b))
-        out = _cut(bx, by, src, m, 0.0, 1.0, -lo_b, tol, vals)
-        if out >= 0:
-            m = out
-            src = 1 - src
-        out = _cut(bx, by, src, m, 0.0, -1.0, hi_b, tol, vals)
-        if out >= 0:
-            m = out
-            src = 1 - src
-        if m == 0:
-            break
         r = ratio[i]
         two_d = 2.0 * delta[i]
         off = offset[i]
         # the slack only keeps degenerate sets alive; it must not add up over the stages
-        lo = r * min(max(by[src, 0], lo_b), hi_b) + two_d * bx[src, 0] + off
-        hi = lo
-        for j in range(1, m):
-            v = r * min(max(by[src, j], lo_b), hi_b) + two_d * bx[src, j] + off
-            lo = min(lo, v)
-            hi = max(hi, v)
+        # (hence the clamp of b to L[i] below)
+        if X[i, 0] - lo_b + tol >= 0.0 and -X[i, 1] + hi_b + tol >= 0.0:
+            # the polygon's b range, so every vertex, lies in the strip of L[i]: nothing to clip
+            lo = r * min(max(vy[s], lo_b), hi_b) + two_d * vx[s] + off
+            hi = lo
+            for j in range(1, m):
+                v = r * min(max(vy[s + j], lo_b), hi_b) + two_d * vx[s + j] + off
+                lo = min(lo, v)
+                hi = max(hi, v)
+        else:
+            for j in range(m):
+                fx[0, j] = vx[s + j]
+                fy[0, j] = vy[s + j]
+            src = 0
+            out = _cut(fx, fy, src, m, 0.0, 1.0, -lo_b, tol, fv)
+            if out >= 0:
+                m = out
+                src = 1 - src
+            out = _cut(fx, fy, src, m, 0.0, -1.0, hi_b, tol, fv)
+            if out >= 0:
+                m = out
+                src = 1 - src
+            if m == 0:
+                break
+            lo = r * min(max(fy[src, 0], lo_b), hi_b) + two_d * fx[src, 0] + off
+            hi = lo
+            for j in range(1, m):
+                v = r * min(max(fy[src, j], lo_b), hi_b) + two_d * fx[src, j] + off
+                lo = min(lo, v)
+                hi = max(hi, v)
         lo = max(lo, X[i + 1, 0])
         hi = min(hi, X[i + 1, 1])
         if lo > hi + btol * (1.0 + abs(hi)):
@@ -538,35 +565,46 @@ def _passes_flat(start, count, vx, vy, X, delta, ratio, offset, btol, cap, L, K)
             lo = hi
         L[i + 1, 0] = lo
         L[i + 1, 1] = hi
-    # backward
-    K[n - 1, 0] = X[n - 1, 0]
-    K[n - 1, 1] = X[n - 1, 1]
-    for i in range(n - 2, -1, -1):
+    for i in range(n - 2, -1, -1):  # backward
         if np.isnan(K[i + 1, 0]) or count[i] == 0:
             break
         m = count[i]
         s = start[i]
-        for j in range(m):
-            bx[0, j] = vx[s + j]
-            by[0, j] = vy[s + j]
-        src = 0
         two_d = 2.0 * delta[i]
+        rho = ratio[i]
         tol = btol * (1.0 + abs(K[i + 1, 1]))
-        out = _cut(bx, by, src, m, two_d, ratio[i], offset[i] - K[i + 1, 0], tol, vals)
+        below = offset[i] - K[i + 1, 0]
+        above = K[i + 1, 1] - offset[i]
+        inside = True
+        for j in range(m):
+            x = vx[s + j]
+            y = vy[s + j]
+            if not (two_d * x + rho * y + below + tol >= 0.0 and -two_d * x + -rho * y + above + tol >= 0.0):
+                inside = False
+                break
+        if inside:  # every vertex steps into K[i + 1]: the whole polygon, its b range X[i]
+            K[i, 0] = X[i, 0]
+            K[i, 1] = X[i, 1]
+            continue
+        for j in range(m):
+            kx[0, j] = vx[s + j]
+            ky[0, j] = vy[s + j]
+        src = 0
+        out = _cut(kx, ky, src, m, two_d, ratio[i], offset[i] - K[i + 1, 0], tol, kv)
         if out >= 0:
             m = out
             src = 1 - src
-        out = _cut(bx, by, src, m, -two_d, -ratio[i], K[i + 1, 1] - offset[i], tol, vals)
+        out = _cut(kx, ky, src, m, -two_d, -ratio[i], K[i + 1, 1] - offset[i], tol, kv)
         if out >= 0:
             m = out
             src = 1 - src
         if m == 0:
             break
-        lo = by[src, 0]
-        hi = by[src, 0]
+        lo = ky[src, 0]
+        hi = ky[src, 0]
         for j in range(1, m):
-            lo = min(lo, by[src, j])
-            hi = max(hi, by[src, j])
+            lo = min(lo, ky[src, j])
+            hi = max(hi, ky[src, j])
         K[i, 0] = max(lo, X[i, 0])
         K[i, 1] = min(hi, X[i, 1])
 
@@ -574,7 +612,7 @@ def _passes_flat(start, count, vx, vy, X, delta, ratio, offset, btol, cap, L, K)
 def _reach(mode, au, ab, a0, ua, ub, b_lo, b_hi, delta, ratio, offset, ftol, btol):
     """(X, L, K) of :func:`reachability` in the compiled tier: :func:`_polygons_flat`, then
     :func:`_passes_flat`, in one call."""
-    q, n = a0.shape
+    n, q = a0.shape
     cap = 2 * (q + 4) + 4
     X = np.full((n, 2), np.nan)
     L = np.full((n, 2), np.nan)
@@ -668,8 +706,7 @@ def stages_from_rows(
     # (the same arithmetic as eliminate_tension's, scaled); any other phase, and every phase
     # as Python, by eliminate_tension. _stage_rows takes the sides at the first point and
     # checks them at every other: where one changes, the phase goes to eliminate_tension and
-    # the stack is made again. The stage arrays are kept transposed, (Q, N): a constraint's
-    # values over the grid are contiguous; Stages holds their (N, Q) views.
+    # the stack is made again.
     plan: list[tuple[np.ndarray, int] | EliminatedRows] = []
     for r, m in zip(rows, moments, strict=True):
         cls = _first_classes(kernels, r, limits) if kernels.compiled else None
@@ -679,7 +716,7 @@ def stages_from_rows(
     lim_lo, lim_hi = (0.0, 0.0) if limits is None else (float(limits[0]), float(limits[1]))
     while True:
         q = max((e[1] if isinstance(e, tuple) else e.a0.shape[1] for e in plan), default=0)
-        au, ab, a0 = np.empty((q, n)), np.empty((q, n)), np.empty((q, n))
+        au, ab, a0 = np.empty((n, q)), np.empty((n, q)), np.empty((n, q))
         ua, ub = np.zeros(n), np.zeros(n)
         mode = np.zeros(n, dtype=np.int8)
         finite, k, again = True, 0, False
@@ -695,10 +732,10 @@ def stages_from_rows(
                 k += n_i
                 continue
             q_i = e.a0.shape[1]
-            au[:q_i, k : k + n_i], ab[:q_i, k : k + n_i], a0[:q_i, k : k + n_i] = e.au.T, e.ab.T, e.a0.T
-            au[q_i:, k : k + n_i] = 0.0  # 0 u + 0 b + 1 >= 0 beyond the phase's own constraints
-            ab[q_i:, k : k + n_i] = 0.0
-            a0[q_i:, k : k + n_i] = 1.0
+            au[k : k + n_i, :q_i], ab[k : k + n_i, :q_i], a0[k : k + n_i, :q_i] = e.au, e.ab, e.a0
+            au[k : k + n_i, q_i:] = 0.0  # 0 u + 0 b + 1 >= 0 beyond the phase's own constraints
+            ab[k : k + n_i, q_i:] = 0.0
+            a0[k : k + n_i, q_i:] = 1.0
             if e.single:
                 mode[k : k + n_i] = _SEGMENT
                 ua[k : k + n_i] = e.ua
@@ -707,7 +744,6 @@ def stages_from_rows(
             k += n_i
         if not again:
             break
-    au, ab, a0 = au.T, ab.T, a0.T
     if blocked is not None:
         mode[np.asarray(blocked, bool)] = _EMPTY
     if not finite:
@@ -748,8 +784,8 @@ def reachability(stages: Stages, delta: np.ndarray, ratio: np.ndarray | None = N
         raise SolverError(f"delta and ratio need shape ({n - 1},), got {delta.shape} and {ratio.shape}")
     kernels = _KERNELS.select(n)
     if kernels.compiled:
-        return kernels["_reach"](stages.mode, np.ascontiguousarray(stages.au.T), np.ascontiguousarray(stages.ab.T),
-                                 np.ascontiguousarray(stages.a0.T), stages.ua, stages.ub, stages.b_lo, stages.b_hi,
+        return kernels["_reach"](stages.mode, np.ascontiguousarray(stages.au), np.ascontiguousarray(stages.ab),
+                                 np.ascontiguousarray(stages.a0), stages.ua, stages.ub, stages.b_lo, stages.b_hi,
                                  delta, ratio, offset, FORCE_TOL, B_TOL)
     # Python: the polygons vectorised (dense arrays, then the compact store), the passes a loop
     cap = 2 * (stages.a0.shape[1] + 4) + 4

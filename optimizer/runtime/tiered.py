@@ -57,6 +57,7 @@ class TieredKernels:
         self.budget = int(budget)
         self.work = 0
         self._compiled: dict[str, Any] | None = None
+        self._compiled_set: KernelSet | None = None  # handed out again on every compiled call
         self._forced: bool | None = None
 
     @property
@@ -74,7 +75,9 @@ class TieredKernels:
         use_compiled = self._forced if self._forced is not None else (
             self._compiled is not None or self.work > self.budget)
         if use_compiled:
-            return KernelSet(self._compile(), compiled=True)
+            if self._compiled_set is None:
+                self._compiled_set = KernelSet(self._compile(), compiled=True)
+            return self._compiled_set
         return KernelSet({name: self._namespace[name] for name in self._names}, compiled=False)
 
     def record(self, work: int) -> None:
