@@ -1,6 +1,6 @@
 """The feasible band (optimizer.fixed_geometry.band) against TOPP-RA on the same constraints.
 
-Run: /work/venv/bin/python benchmarks/bench_band.py [--repeat 5]
+Run: python benchmarks/bench_band.py [--repeat 5] [--old-rev REV] [--sizes 100,1000,10000]
 
 A one-phase two-contact stance (the body wedged between a board and a rung,
 rising on an arc from rest). Both codes get the same per-point constraints in
@@ -8,12 +8,14 @@ rising on an arc from rest). Both codes get the same per-point constraints in
 optimizer.fixed_geometry.tension.eliminate_tension), the speed cap as bounds on b, and the
 same collocation discretisation (b_{i+1} = b_i + 2 delta u_i). TOPP-RA
 (`toppra`, seidel solver wrapper, its fastest) computes the controllable and
-the reachable sets; ours computes the same two sets (stage polygons, vectorised,
-and two passes, compiled: the band's passes run as Python in a process that has
-not yet passed optimizer.fixed_geometry.band.COMPILE_AFTER_POINTS points through them, and the
-"python passes" column times that tier). Timings are medians over --repeat runs,
-after one warm-up run (numba loads the compiled passes on first use; that time is
-printed apart). The band's
+the reachable sets; ours computes the same two sets (elimination, stage polygons and
+two passes, compiled; the "python tier" column times one call of the tier a process
+runs before it has put optimizer.fixed_geometry.band.COMPILE_AFTER_POINTS points
+through the band). Timings are CPU time per call (time.process_time: the machine is
+shared), the median of --repeat rounds in which the band, the band of git revision
+--old-rev (imported beside this tree's, its sets asserted equal to the bit) and
+TOPP-RA take turns; a round of the band is the mean of as many calls as fill 5 ms.
+numba loads the compiled kernels on first use; that time is printed apart. The band's
 numbers include the elimination of the tension from the ForceRows; TOPP-RA's
 exclude it (its constraint object returns the precomputed arrays).
 
