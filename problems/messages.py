@@ -327,10 +327,12 @@ def _message(err: Mapping[str, Any], doc: Mapping[str, Any]) -> tuple[tuple, Pro
         # The table's unknown keys come first ([path]), or those before its kind, in file order.
         unknown = [k for k in table if k not in keys]
         before = list(table).index("kind") if "kind" in table and loc[0] != "path" else len(table)
-        if loc[0] != "path":  # [motion], [moment]: the values before the kind, in file order
+        if loc[0] != "path":  # [motion], [moment]: the keys before the kind, in file order
             for key in list(table)[:before]:
                 owner = next((t for t, (m, _) in variants.items() if key in m.model_fields), None)
-                value_error = _value_error(loc, key, owner, variants, doc) if owner else None
+                if owner is None:
+                    break  # an unknown key: reported below
+                value_error = _value_error(loc, key, owner, variants, doc)
                 if value_error is not None:
                     return value_error
         place = _Place(loc + ("kind",), doc)

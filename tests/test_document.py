@@ -176,3 +176,15 @@ def test_a_rule_inside_a_table_comes_before_the_rules_between_tables(leap_doc):
     with pytest.raises(ProblemError, match=r"^phases\[0\].contacts names unknown contact nowhere \(known: board, "
                                            r"rung2, rung3\)$"):
         problem_from_dict(doc)
+
+
+def test_a_table_without_its_kind_reports_its_keys_in_file_order(leap_doc):
+    # [moment] without kind: each key is checked, in file order, before the kind is missed
+    cases = [({"a": 1.0, "at": [0.0, "x"]}, r"^unknown key moment.a \(did you mean at\?\)$"),
+             ({"at": [0.0, "x"], "a": 1.0}, r'^moment.at\[1\] must be a number, got "x"$'),
+             ({"at": [0.0, 1.0], "value": [0.0, 1.0]}, r"^moment.kind is required$"),
+             ({"kind": "tabel", "at": [0.0, "x"]}, r'^moment.kind must be one of constant, table, got "tabel" '
+                                                   r"\(did you mean table\?\)$")]
+    for moment, message in cases:
+        with pytest.raises(ProblemError, match=message):
+            problem_from_dict({**leap_doc, "moment": moment})
