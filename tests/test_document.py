@@ -188,3 +188,45 @@ def test_a_table_without_its_kind_reports_its_keys_in_file_order(leap_doc):
     for moment, message in cases:
         with pytest.raises(ProblemError, match=message):
             problem_from_dict({**leap_doc, "moment": moment})
+
+
+def _leaves(node, path=()):
+    yield path
+    if isinstance(node, dict):
+        for k, v in node.items():
+            yield from _leaves(v, (*path, k))
+    elif isinstance(node, list):
+        for i, v in enumerate(node):
+            yield from _leaves(v, (*path, i))
+
+
+TOML_VALUES = st.recursive(
+    st.one_of(st.floats(width=64), st.integers(-10**7, 10**7), st.booleans(), st.text(max_size=4)),
+    lambda inner: st.one_of(st.lists(inner, max_size=3), st.dictionaries(st.sampled_from(["a", "kind", "s", "x"]),
+                                                                         inner, max_size=2)),
+    max_leaves=4)
+
+
+@functools.cache
+def _shipped_docs():
+    return [tomllib.loads(path.read_text()) for path in SHIPPED]
+
+
+@settings(max_examples=300)
+@given(data=st.data())
+def test_any_broken_value_is_one_line_in_the_formats_words(data):
+    """A random key of a random shipped problem set to a random TOML value (NaN, inf, tables,
+    arrays of anything): the problem loads, or the one rule it breaks is one line that names a
+    field in the format's words, never pydantic's own ("Input should be ...")."""
+    doc = copy.deepcopy(data.draw(st.sampled_from(_shipped_docs())))
+    path = data.draw(st.sampled_from([p for p in _leaves(doc) if p]))
+    node = doc
+    for step in path[:-1]:
+        node = node[step]
+    node[path[-1]] = data.draw(TOML_VALUES)
+    try:
+        problem_from_dict(doc)
+    except ProblemError as exc:
+        message = str(exc)
+        assert "\n" not in message and "Input should" not in message and "Field required" not in message
+        assert exc.field and (message.startswith(exc.field) or message.startswith("unknown key"))
