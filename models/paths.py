@@ -364,6 +364,17 @@ class Path(abc.ABC):
         """``p''(s)`` [m/unit of s^2], (2,) or (N, 2); see :meth:`evaluate`."""
         return self.evaluate(s)[2]
 
+    def sdot_from_speed(self, s: Any, speed: Any) -> Any:
+        """The path speed ``s_dot = |v| / |p'(s)|`` [unit of s / s] that moves the CoM at
+        ``speed`` |v| [m/s] at ``s`` (SPEC section 3: ``v = p'(s) s_dot``); ``s`` and
+        ``speed`` scalars (a float back) or broadcastable arrays.
+
+        At a polyline vertex ``p'`` is the outgoing segment's (as :meth:`evaluate`).
+        """
+        dp = np.asarray(self.evaluate(s)[1], dtype=float)
+        out = np.asarray(speed, dtype=float) / np.hypot(dp[..., 0], dp[..., 1])
+        return float(out) if out.ndim == 0 else out
+
     def symbolic(self, s: Any) -> tuple[Any, Any, Any]:
         """p, p', p'' as CasADi 2x1 expressions of a scalar ``s`` (SX, MX or DM).
 

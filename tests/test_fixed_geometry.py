@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from builders import wedge_dict
 
-from models.errors import SolverError
+from models.errors import CornerRuleError, SolverError
 from optimizer.fixed_geometry.band import band_on_grid
 from optimizer.fixed_geometry.programs import build_grid, max_margin, solve_fixed_geometry
 from optimizer.fixed_geometry.tension import sample_motion
@@ -198,7 +198,7 @@ def test_corner_rule_on_a_polyline():
     assert imp["speed_after"] / imp["speed_before"] == pytest.approx(t_in[0] / t_out[0], rel=1e-9)
     assert imp["impulse"][1] == pytest.approx(70.0 * (smp.zd[j + 1] - smp.zd[j]))
     d["path"]["corner_rule"] = "leg_impulse"
-    with pytest.raises(SolverError, match="leg_impulse needs one active contact"):
+    with pytest.raises(CornerRuleError, match=r"corner rule leg_impulse at vertex 1 .* needs one active contact, got 2"):
         build_grid(problem_from_dict(d), 100)
 
 

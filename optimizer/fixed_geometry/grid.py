@@ -26,9 +26,11 @@ from typing import Any
 
 import numpy as np
 
+from models.corners import corner_ratio
 from models.errors import SolverError
 from models.force_rows import ForceRows, phase_rows
-from models.paths import Polyline
+from models.moment import moment_about_com, needs_time
+from models.paths import Corner, Polyline
 
 logger = logging.getLogger(__name__)
 
@@ -67,6 +69,7 @@ class CornerJump:
     rule: the corner rule.
     speed_ratio: s_dot+ / s_dot- (> 0).
     t_in, t_out: (2,) unit tangents before and after.
+    corner: the path's corner (its vertex index, for the reported impulse).
     """
 
     stage: int
@@ -75,6 +78,7 @@ class CornerJump:
     speed_ratio: float
     t_in: np.ndarray
     t_out: np.ndarray
+    corner: Corner | None = None
 
 
 @dataclass(frozen=True)
@@ -264,17 +268,13 @@ def _off_corner(problem: Any, s: float) -> float:
 
 
 def _moment_on_s(problem: Any, s: np.ndarray) -> np.ndarray:
-    mo = problem.moment
-    if mo is None:
-        return np.zeros_like(s)
-    if mo.kind == "constant":
-        return np.full_like(s, float(mo.value))
-    if mo.over != "s":
+    """m_y [N m] at ``s`` [m]; a table over time is refused (the grid has no times)."""
+    if needs_time(problem.moment):
         raise SolverError(
             "the fixed-geometry layer takes a moment given over s only (moment.over = \"t\" needs the NLP, "
             "docs/physics.md)"
         )
-    return np.asarray(mo.value_at(s), dtype=float)
+    return moment_about_com(problem.moment, s)
 
 
 def _stage_maps(problem: Any, contacts: Sequence[Any], s: np.ndarray, rows: ForceRows,
@@ -311,41 +311,6 @@ def _stage_maps(problem: Any, contacts: Sequence[Any], s: np.ndarray, rows: Forc
     out[j, 0] = 1.0 + h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
     out[j, 1] = h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
     return out
-
-
-def _corner_ratio(rule: str, corner: Any, contacts: Sequence[Any]) -> float:
-    """s_dot+ / s_dot- across a polyline corner under ``rule`` (SPEC section 10.3)."""
-    t_in, t_out = corner.t_in, corner.t_out
-    where = f"corner at s = {corner.s:.4g} m (vertex {corner.index})"
-    if rule in ("keep_xdot", "keep_zdot"):
-        k = 0 if rule == "keep_xdot" else 1
-        if abs(t_out[k]) < 1e-9:
-            raise SolverError(f"{rule} cannot cross the {where}: the outgoing segment has no {'xz'[k]} motion")
-        ratio = t_in[k] / t_out[k]
-    elif rule == "leg_impulse":
-        if len(contacts) != 1:
-            raise SolverError(f"leg_impulse needs one active contact at the {where}, got {len(contacts)}")
-        r = corner.vertex - contacts[0].position
-        den = r[0] * t_out[1] - r[1] * t_out[0]
-        if abs(den) < 1e-9 * np.linalg.norm(r):
-            raise SolverError(f"leg_impulse cannot cross the {where}: the leg is along the outgoing segment")
-        ratio = (r[0] * t_in[1] - r[1] * t_in[0]) / den
-    else:
-        raise SolverError(f"the {where} needs a corner rule (path.corner_rule)")
-    if not ratio > 0:
-        raise SolverError(f"{rule} would reverse the motion at the {where} (speed ratio {ratio:.3g})")
-    if rule == "leg_impulse":
-        # The impulse (per unit of incoming speed) must push along the leg and lie in the cone.
-        c = contacts[0]
-        impulse = ratio * t_out - t_in
-        if np.linalg.norm(impulse) > 1e-12:
-            margins = c.margins(impulse / np.linalg.norm(impulse) * 1e3)
-            if margins.min() < -1e-6:
-                raise SolverError(
-                    f"leg_impulse at the {where}: the impulse leaves the force set of {c.name} "
-                    f"({c.row_names[int(np.argmin(margins))]})"
-                )
-    return float(ratio)
 
 
 def build_grid(
@@ -465,8 +430,8 @@ def _grid(problem: Any, switches: list[float], grid_points: int | None, speed_ca
             pos = int(np.searchsorted(order, k, side="left"))
             if corner is not None:
                 dp[pos] = corner.t_in
-                jumps.append(CornerJump(offset + pos, corner.s, rule, _corner_ratio(rule, corner, contacts),
-                                        corner.t_in.copy(), corner.t_out.copy()))
+                jumps.append(CornerJump(offset + pos, corner.s, rule, corner_ratio(rule, corner, contacts),
+                                        corner.t_in.copy(), corner.t_out.copy(), corner))
             else:
                 ddp[pos] = np.asarray(path.evaluate(max(v - 1e-9, a))[2], float)
         n_i = s_i.shape[0]

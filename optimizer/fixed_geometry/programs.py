@@ -52,6 +52,7 @@ from typing import Any
 
 import numpy as np
 
+from models.corners import corner_impulse
 from models.errors import SolverError
 from models.force_rows import ForceRows, phase_rows
 from optimizer.fixed_geometry.band import band_on_grid
@@ -524,15 +525,12 @@ def _transitions(grid: FixedGrid, samples: Samples) -> list[dict[str, Any]]:
 
 
 def _corner_impulses(grid: FixedGrid, samples: Samples) -> list[dict[str, Any]]:
-    out = []
     mass = grid.problem.body.mass
-    for c in grid.corners:
-        j = c.stage
-        v0 = np.array([samples.xd[j], samples.zd[j]])
-        v1 = np.array([samples.xd[j + 1], samples.zd[j + 1]])
-        out.append({"s": c.s, "rule": c.rule, "speed_before": float(np.linalg.norm(v0)),
-                    "speed_after": float(np.linalg.norm(v1)), "impulse": (mass * (v1 - v0)).tolist()})
-    return out
+    return [
+        corner_impulse(c.corner, c.rule, mass, (samples.xd[c.stage], samples.zd[c.stage]),
+                       (samples.xd[c.stage + 1], samples.zd[c.stage + 1]), t=float(samples.t[c.stage + 1]))
+        for c in grid.corners
+    ]
 
 
 def _describe_soft(prog: _Program, k: int, short: float) -> str:

@@ -42,6 +42,7 @@ import numpy as np
 from models.contacts import Contact
 from models.errors import SolverError
 from models.force_rows import ForceRows, phase_rows
+from models.moment import moment_about_com
 
 logger = logging.getLogger(__name__)
 
@@ -467,15 +468,8 @@ def sample_motion(problem: Any, n_samples: int | None = None, times: Any = None)
     s, sdot, sddot = (np.asarray(v, float).reshape(-1) for v in motion.s_of_t(tt))
     s = np.clip(s, 0.0, float(problem.path.s_max))
     p, dp, ddp = (np.asarray(v, float).reshape(-1, 2) for v in problem.path.evaluate(s))
-    moment = _motion_moment(problem, tt, s)
+    moment = np.asarray(moment_about_com(problem.moment, s, tt), dtype=float).reshape(-1)
     return MotionSamples(tt, s, sdot, sddot, phase, p, dp, ddp, moment)
-
-
-def _motion_moment(problem: Any, t: np.ndarray, s: np.ndarray) -> np.ndarray:
-    mo = problem.moment
-    if mo is None:
-        return np.zeros_like(t)
-    return np.asarray(mo.value_at(t if mo.over == "t" else s), dtype=float).reshape(-1)
 
 
 def _one_contact_margins(contact: Contact, ms: MotionSamples, idx: np.ndarray, mass: float, gravity: float):

@@ -38,8 +38,10 @@ import casadi as ca
 import numpy as np
 
 from models.contacts import Contact
+from models.corners import corner_ratio
 from models.errors import McsynthError, SolverError
 from models.force_rows import phase_rows
+from models.moment import moment_about_com
 from models.paths import Corner, CubicSpline, Polyline, RoundedPolyline
 from models.single_contact import attack_denominator, path_acceleration
 
@@ -116,19 +118,6 @@ def moved_contacts(problem, positions: dict[str, np.ndarray]) -> dict[str, Conta
         pos = positions.get(name)
         out[name] = c if pos is None else c.with_position(np.asarray(pos, dtype=float))
     return out
-
-
-def moment_values(problem, s: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """m_y [N m], (N,), of the problem at path parameters ``s`` [m] and times ``t`` [s]."""
-    m = problem.moment
-    if m is None:
-        return np.zeros(np.shape(s))
-    if m.kind == "constant":
-        return np.full(np.shape(s), float(m.value))
-    x = s if m.over == "s" else t
-    lo, hi = float(m.at[0]), float(m.at[-1])
-    # The NLP's iterates and guesses may sit a hair outside the table; value_at refuses that.
-    return np.asarray(m.value_at(np.clip(x, lo, hi)), dtype=float)
 
 
 def trajectory_from_solution(problem, solution) -> Trajectory:
@@ -216,11 +205,6 @@ def _on_fixed_switches(problem, traj: Trajectory) -> Trajectory:
         tension=merged["tension"][order], phase=merged_phase[order], positions=dict(traj.positions),
         source=f"{traj.source} on the problem's switch points",
     )
-
-
-def _speed_to_sdot(problem, s: float, speed: float) -> float:
-    dp = np.asarray(problem.path.evaluate(float(s))[1], dtype=float)
-    return float(speed) / float(np.hypot(*dp))
 
 
 def _guess_apex_s(problem, k: int) -> float | None:
@@ -325,7 +309,7 @@ def fill_guess_physics(problem, traj: Trajectory) -> None:
     contacts = moved_contacts(problem, traj.positions)
     mass, gravity = problem.body.mass, problem.body.gravity
     p, dp, ddp = (np.atleast_2d(a) for a in problem.path.evaluate(np.clip(traj.s, 0.0, problem.path.s_max)))
-    m_y = moment_values(problem, traj.s, traj.t)
+    m_y = moment_about_com(problem.moment, traj.s, traj.t, clip=True)
     b = traj.sdot**2
     lo, hi = tension_bounds(problem)
     tension = np.full(traj.t.shape, np.nan)
@@ -451,7 +435,7 @@ def one_contact_curve(problem, k: int, grid: np.ndarray, s_from: float, b_from: 
     ua = np.zeros(len(grid))
     ub = np.zeros(len(grid))
     m = problem.moment
-    m_y = moment_values(problem, grid, np.zeros(len(grid))) if (m is not None and m.over == "s") else 0.0 * grid
+    m_y = moment_about_com(m, grid, clip=True) if (m is not None and m.over == "s") else 0.0 * grid
     if ok.any():
         rows = phase_rows(p[ok], dp[ok], ddp[ok], [contact], problem.body.mass, problem.body.gravity)
         a, b, c = rows.u_single
@@ -533,7 +517,7 @@ def cold_trajectory(problem) -> Trajectory:
     anchors: list[tuple[float, float]] = []
 
     def add(s: float, speed: float | None) -> None:
-        anchors.append((float(s), _speed_to_sdot(problem, s, nominal if speed is None else speed) ** 2))
+        anchors.append((float(s), problem.path.sdot_from_speed(s, nominal if speed is None else speed) ** 2))
 
     add(s0, problem.start.speed)
     for k, phase in enumerate(problem.phases):
@@ -546,7 +530,7 @@ def cold_trajectory(problem) -> Trajectory:
     for a, b in zip(anchors[:-1], anchors[1:], strict=True):
         if a[1] <= 0 and b[1] <= 0 and b[0] > a[0]:
             mid = 0.5 * (a[0] + b[0])
-            lifted.append((mid, _speed_to_sdot(problem, mid, nominal) ** 2))
+            lifted.append((mid, problem.path.sdot_from_speed(mid, nominal) ** 2))
         lifted.append(b)
     s_anchor = np.array([a[0] for a in lifted])
     b_anchor = np.array([a[1] for a in lifted])
@@ -559,7 +543,7 @@ def cold_trajectory(problem) -> Trajectory:
     curves: dict[int, np.ndarray] = {}
     for k, phase in enumerate(problem.phases):
         if len(phase.contacts) == 1 and apex_s[k] is not None and s0 <= apex_s[k] <= s1:
-            b_apex = _speed_to_sdot(problem, apex_s[k], phase.apex.speed) ** 2
+            b_apex = problem.path.sdot_from_speed(apex_s[k], phase.apex.speed) ** 2
             if b_apex > 0:
                 curves[k] = one_contact_curve(problem, k, grid, apex_s[k], b_apex)
     if problem.search.switch_points:
@@ -1050,43 +1034,6 @@ def _link_corner(before: Stage, piece: Piece, breaks: list[Cut]) -> Corner | Non
     return None
 
 
-def corner_ratio(rule: str, corner: Corner, contact_position: np.ndarray | None) -> float:
-    """sdot_after / sdot_before across a polyline corner under a corner rule (SPEC section 10.3).
-
-    ``keep_xdot``: t_in,x / t_out,x; ``keep_zdot``: t_in,z / t_out,z; ``leg_impulse``
-    (an impulse along the leg r = p - c): (r x t_in) / (r x t_out).
-
-    Raises
-    ------
-    SolverError: the rule divides by zero or reverses sdot at this corner.
-    """
-    if rule == "keep_xdot":
-        num, den, what = corner.t_in[0], corner.t_out[0], "the outgoing segment is vertical"
-    elif rule == "keep_zdot":
-        num, den, what = corner.t_in[1], corner.t_out[1], "the outgoing segment is horizontal"
-    elif rule == "leg_impulse":
-        if contact_position is None:
-            raise SolverError(
-                f"corner rule leg_impulse at vertex {corner.index} (s = {corner.s:.6g}) needs exactly one "
-                "active contact; this corner is crossed with two"
-            )
-        r = corner.vertex - np.asarray(contact_position, dtype=float)
-        num = r[1] * corner.t_in[0] - r[0] * corner.t_in[1]
-        den = r[1] * corner.t_out[0] - r[0] * corner.t_out[1]
-        what = "the outgoing segment runs along the leg"
-    else:
-        raise SolverError(f"unknown corner rule {rule!r}")
-    if abs(den) <= 1e-9:
-        raise SolverError(f"corner rule {rule} at vertex {corner.index} (s = {corner.s:.6g}) divides by zero: {what}")
-    ratio = num / den
-    if not ratio > 0:
-        raise SolverError(
-            f"corner rule {rule} at vertex {corner.index} (s = {corner.s:.6g}) would reverse the motion "
-            f"(sdot after / before = {ratio:.3g}); use kind = \"rounded\" or another rule"
-        )
-    return float(ratio)
-
-
 def _check_corner_rules(problem, layout: Layout) -> None:
     path = problem.path
     if not isinstance(path, Polyline):
@@ -1095,11 +1042,7 @@ def _check_corner_rules(problem, layout: Layout) -> None:
         if corner is None:
             continue
         stage = layout.stages[i]
-        pos = None
-        if len(stage.contacts) == 1:
-            c = problem.contacts[stage.contacts[0]]
-            pos = c.position
-        corner_ratio(path.corner_rule, corner, pos)
+        corner_ratio(path.corner_rule, corner, [problem.contacts[name] for name in stage.contacts], check_cone=False)
 
 
 @dataclass
@@ -1161,7 +1104,7 @@ def closed_form_u(problem, stage, s, sdot, t, contacts, mass, gravity, fallback)
     """u of a one-contact stage from the closed form (SPEC section 4), else ``fallback``."""
     p, dp, ddp = stage_geometry(problem, stage, s)
     c = contacts[stage.contacts[0]]
-    m_y = moment_values(problem, s, t)
+    m_y = moment_about_com(problem.moment, s, t, clip=True)
     try:
         u = path_acceleration(p, dp, ddp, np.asarray(sdot) ** 2, c, mass, gravity, m_y, s=s)
     except McsynthError:

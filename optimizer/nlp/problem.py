@@ -70,7 +70,9 @@ import casadi as ca
 import numpy as np
 
 from models.contacts import GRASP, Contact
+from models.corners import corner_impulse, corner_ratio, corner_terms
 from models.errors import McsynthError, SolverError
+from models.moment import moment_about_com
 from models.multicontact import planar_reaction_forces
 from models.paths import Polyline
 from models.single_contact import (
@@ -86,10 +88,8 @@ from optimizer.nlp.layout import (
     Trajectory,
     closed_form_u,
     cold_trajectory,
-    corner_ratio,
     hs_midpoints,
     make_layout,
-    moment_values,
     motion_trajectory,
     moved_contacts,
     stage_geometry,
@@ -418,34 +418,6 @@ class _Registry:
 # ---------------------------------------------------------------------------
 
 
-def _piecewise_cubic(breaks: np.ndarray, coeffs: np.ndarray, x: Any) -> Any:
-    """A scipy CubicSpline's piecewise polynomial as a CasADi expression of ``x``.
-
-    Same numbers as the spline (pieces in ``coeffs`` (4, K), highest power first);
-    the end pieces extrapolate.
-    """
-    def piece(k: int) -> Any:
-        d = x - float(breaks[k])
-        c3, c2, c1, c0 = (float(coeffs[j, k]) for j in range(4))
-        return ((c3 * d + c2) * d + c1) * d + c0
-
-    expr = piece(coeffs.shape[1] - 1)
-    for k in range(coeffs.shape[1] - 2, -1, -1):
-        expr = ca.if_else(x < float(breaks[k + 1]), piece(k), expr)
-    return expr
-
-
-def _moment_expr(problem, s: Any, t: Any) -> Any:
-    """m_y [N m] as a CasADi expression of s or t (the problem's ``[moment]``)."""
-    m = problem.moment
-    if m is None:
-        return 0.0
-    if m.kind == "constant":
-        return float(m.value)
-    spline = m._spline
-    return _piecewise_cubic(np.asarray(spline.x), np.asarray(spline.c), s if m.over == "s" else t)
-
-
 def _stage_path(problem, stage: Stage):
     """CasADi p, p', p'' of the stage's piece of path, as a function of a scalar s."""
     return lambda s: stage.piece.symbolic(problem.path, s)
@@ -517,7 +489,7 @@ def _node_function(problem, stage: Stage, uses_fit: bool, reference: Any,
     p, dp, ddp = _stage_path(problem, stage)(s)
     b = v * v
     acc = com_acceleration(dp, ddp, u, b)
-    m_y = _moment_expr(problem, s, t)
+    m_y = moment_about_com(problem.moment, s, t)
     rows: list[_RowInfo] = []
     g: list[Any] = []
     if len(contacts) == 2:
@@ -1288,16 +1260,10 @@ def _links(problem, layout: Layout, symbols, stage_blocks, positions, reg: _Regi
             reg.con(f"{name}.sdot", "link", sb.sdot[0] - sa.sdot[-1], 0.0, 0.0, "1/s", 1.0, [0], **meta)
             continue
         t_in, t_out = corner.t_in, corner.t_out
-        if rule == "keep_xdot":
-            expr = sb.sdot[0] * float(t_out[0]) - sa.sdot[-1] * float(t_in[0])
-        elif rule == "keep_zdot":
-            expr = sb.sdot[0] * float(t_out[1]) - sa.sdot[-1] * float(t_in[1])
-        else:
-            c = positions[a.contacts[0]]
-            rx, rz = float(corner.vertex[0]) - c[0], float(corner.vertex[1]) - c[1]
-            cross_in = rz * float(t_in[0]) - rx * float(t_in[1])
-            cross_out = rz * float(t_out[0]) - rx * float(t_out[1])
-            expr = sb.sdot[0] * cross_out - sa.sdot[-1] * cross_in
+        # s_dot+ den = s_dot- num (SPEC 10.3), the contact where the search places it
+        num, den = corner_terms(rule, corner, positions[a.contacts[0]] if rule == "leg_impulse" else None)
+        expr = sb.sdot[0] * den - sa.sdot[-1] * num
+        if rule == "leg_impulse":
             # The impulse along the leg must push and lie in the contact's cone (SPEC 10.3).
             contact: Contact = problem.contacts[a.contacts[0]]
             if contact.kind != GRASP:
@@ -1309,7 +1275,8 @@ def _links(problem, layout: Layout, symbols, stage_blocks, positions, reg: _Regi
                     reg.con(f"corner{corner.index}.impulse.{contact.name}.{row_name}", "impulse",
                             float(G[r, 0]) * impulse[0] + float(G[r, 1]) * impulse[1], -math.inf, 0.0,
                             "N s", 1.0, [0], contact=contact.name, row=row_name, **meta)
-        corner_ratio(rule, corner, problem.contacts[a.contacts[0]].position if len(a.contacts) == 1 else None)
+        # the rule itself is refused here; the impulse rows above hold it in the cone
+        corner_ratio(rule, corner, [problem.contacts[n] for n in a.contacts], check_cone=False)
         reg.con(f"{name}.sdot.{rule}", "link", expr, 0.0, 0.0, "1/s", 1.0, [0], **meta)
 
 
@@ -1441,7 +1408,7 @@ def _evaluate(built: BuiltNlp, x: np.ndarray) -> _Evaluation:
         worst = max(worst, float(shortfall.max(initial=0.0)))
         items.extend((si, int(interval[i]), name, row, short) for i, name, row, short in found)
         if layout.prescribed and len(stage.contacts) == 1:
-            given = moment_values(problem, pts.s, pts.t)
+            given = moment_about_com(problem.moment, pts.s, pts.t, clip=True)
             miss = np.abs(pts.moment - given)
             if miss.size and float(miss.max()) > moment_miss:
                 j = int(np.argmax(miss))
@@ -1521,23 +1488,12 @@ def _transitions(built: BuiltNlp, ev: _Evaluation) -> list[dict[str, Any]]:
 
 
 def _corner_impulses(built: BuiltNlp, ev: _Evaluation) -> list[dict[str, Any]]:
-    mass = built.problem.body.mass
-    out = []
-    for j, corner in enumerate(built.layout.corners):
-        if corner is None:
-            continue
-        v_before = ev.nodes[j].velocity[-1]
-        v_after = ev.nodes[j + 1].velocity[0]
-        out.append({
-            "s": float(corner.s),
-            "t": float(ev.nodes[j + 1].t[0]),
-            "vertex": int(corner.index),
-            "rule": built.problem.path.corner_rule,
-            "speed_before": float(np.hypot(*v_before)),
-            "speed_after": float(np.hypot(*v_after)),
-            "impulse": [float(v) for v in mass * (v_after - v_before)],
-        })
-    return out
+    problem = built.problem
+    return [
+        corner_impulse(corner, problem.path.corner_rule, problem.body.mass, ev.nodes[j].velocity[-1],
+                       ev.nodes[j + 1].velocity[0], t=float(ev.nodes[j + 1].t[0]))
+        for j, corner in enumerate(built.layout.corners) if corner is not None
+    ]
 
 
 def _start_scale(built: BuiltNlp, traj: Trajectory) -> float:

@@ -25,13 +25,13 @@ import numpy as np
 
 from models.contacts import Contact
 from models.force_rows import phase_rows
+from models.moment import moment_about_com
 from models.multicontact import planar_reaction_forces
 from models.single_contact import com_acceleration, cross_y, reaction_force
 from optimizer.nlp.layout import (
     Stage,
     best_tension,
     closed_form_u,
-    moment_values,
     stage_geometry,
     tension_bounds,
 )
@@ -89,7 +89,7 @@ def evaluate(problem, stage: Stage, contacts: dict[str, Contact], t, s, sdot, u,
     t, s, sdot, u = (np.asarray(a, dtype=float).reshape(-1) for a in (t, s, sdot, u))
     tension = np.asarray(tension, dtype=float).reshape(-1)
     p, dp, ddp = stage_geometry(problem, stage, s)
-    moment = moment_values(problem, s, t)
+    moment = moment_about_com(problem.moment, s, t, clip=True)
     cs = [contacts[name] for name in stage.contacts]
     if len(cs) == 1 and not prescribed:
         u = closed_form_u(problem, stage, s, sdot, t, contacts, mass, gravity, u)

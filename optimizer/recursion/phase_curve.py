@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from models.errors import McsynthError, SingularConfigurationError
+from models.errors import AccelerationUnavailable, McsynthError, SingularConfigurationError
 from optimizer.runtime.tiered import TieredKernels
 
 
@@ -38,11 +38,6 @@ class Stop(enum.StrEnum):
     SINGULAR = "singular"
     STEP_BUDGET = "step_budget"
     INFEASIBLE = "infeasible"  # the acceleration rule found no feasible value
-
-
-class AccelerationUnavailable(McsynthError):
-    """Raised by an acceleration callback when no admissible u exists at a state
-    (e.g. no (u, tension) pair keeps the forces in their cones)."""
 
 
 @dataclass

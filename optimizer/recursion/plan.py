@@ -44,15 +44,25 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from models.contacts import Contact
-from models.errors import McsynthError, SingularConfigurationError, SolverError
+from models.corners import corner_ratio
+from models.errors import (
+    AccelerationUnavailable,
+    CornerRuleError,
+    McsynthError,
+    NoTransitionError,
+    PlanningError,
+    SingularConfigurationError,
+    SolverError,
+)
 from models.force_rows import TERMS, phase_rows
+from models.moment import moment_about_com, needs_time
 from models.multicontact import planar_reaction_forces
 from models.paths import Polyline
 from models.single_contact import ATTACK_TOL, acceleration_terms, attack_denominator, path_acceleration
 from optimizer.fixed_geometry.band import reachability, stages_from_rows
 from optimizer.fixed_geometry.tension import tension_interval, u_interval
-from optimizer.recursion.phase_curve import AccelerationUnavailable, PhaseCurve, Stop, integrate, integrate_table
-from optimizer.recursion.transitions import NoTransitionError, Transition, exact_crossings, find_transition
+from optimizer.recursion.phase_curve import PhaseCurve, Stop, integrate, integrate_table
+from optimizer.recursion.transitions import Transition, exact_crossings, find_transition
 from optimizer.search import dead_places
 from optimizer.solution.core import Samples, Solution, Status
 from problems import Problem
@@ -62,11 +72,6 @@ log = logging.getLogger(__name__)
 #: the pre-corner sample sits this far [m of s] before the vertex, on the incoming
 #: segment, so that it carries the incoming velocity direction (same t as the post-corner one)
 CORNER_NUDGE = 1e-12
-
-
-class PlanningError(McsynthError):
-    """The baseline cannot produce a motion (no transition, a corner rule that does not
-    apply, a curve that stops before its horizon)."""
 
 
 @dataclass
@@ -99,28 +104,30 @@ class RecursionPlan:
 
 
 def _moment_function(problem: Problem) -> Callable[[float], float]:
-    """m_y [N m] as a function of s; a moment given over time needs absolute time, which the
+    """m_y [N m] as a function of s (:func:`models.moment.moment_about_com`), with its
+    ``vectorized`` form; a moment given over time needs absolute time, which the
     apex-anchored curves of the baseline do not have until the plan is assembled."""
     m = problem.moment
+    if needs_time(m):
+        raise SolverError(
+            "the recursion baseline takes moments as a constant or a table over s; "
+            "moment.over = \"t\" needs the NLP (--solver nlp)"
+        )
     if m is None or m.kind == "constant":
-        value = 0.0 if m is None else float(m.value)
+        value = float(moment_about_com(m, 0.0))
 
-        def constant(s: float) -> float:
+        def constant(s: float) -> float:  # the integrator's inner loop: no lookup per step
             return value
 
-        constant.vectorized = lambda s: np.full(np.shape(s), value)
+        constant.vectorized = lambda s: moment_about_com(m, s)
         return constant
-    if m.over == "s":
-        def table(s: float) -> float:
-            return float(m.value_at(s))
 
-        # one spline call for many knots (the tabulated stepper, the samples): see _moment_values
-        table.vectorized = lambda s: np.asarray(m.value_at(s), float)
-        return table
-    raise SolverError(
-        "the recursion baseline takes moments as a constant or a table over s; "
-        "moment.over = \"t\" needs the NLP (--solver nlp)"
-    )
+    def table(s: float) -> float:
+        return float(moment_about_com(m, s))
+
+    # one spline call for many knots (the tabulated stepper, the samples): see _moment_values
+    table.vectorized = lambda s: moment_about_com(m, np.asarray(s, float))
+    return table
 
 
 def _moment_values(moment: Callable[[float], float], s: np.ndarray) -> np.ndarray:
@@ -348,48 +355,6 @@ def speed_cap(
 # --------------------------------------------------------------------------- corners
 
 
-def corner_ratio(problem: Problem, corner, contact: Contact) -> float:
-    """s_dot after / s_dot before a polyline corner by the problem's corner rule (SPEC 10.3).
-
-    Raises PlanningError where the rule would reverse the motion, divide by zero, or (for
-    leg_impulse) need an impulse that pulls or leaves the cone.
-    """
-    rule = problem.path.corner_rule
-    t_in, t_out = np.asarray(corner.t_in), np.asarray(corner.t_out)
-    where = f"corner at vertex {corner.index} (s = {corner.s:.4f})"
-    if rule == "keep_xdot":
-        num, den = t_in[0], t_out[0]
-        if abs(den) < 1e-9 or abs(num) < 1e-9:
-            raise PlanningError(f"corner_rule keep_xdot cannot cross the {where}: a vertical segment there")
-    elif rule == "keep_zdot":
-        num, den = t_in[1], t_out[1]
-        if abs(den) < 1e-9 or abs(num) < 1e-9:
-            raise PlanningError(f"corner_rule keep_zdot cannot cross the {where}: a horizontal segment there")
-    elif rule == "leg_impulse":
-        r = np.asarray(corner.vertex) - contact.position
-        num = r[0] * t_in[1] - r[1] * t_in[0]
-        den = r[0] * t_out[1] - r[1] * t_out[0]
-        if abs(den) < 1e-9 * np.linalg.norm(r):
-            raise PlanningError(f"corner_rule leg_impulse cannot cross the {where}: the leg is along the path")
-    else:
-        raise PlanningError(f"path.corner_rule must be set to cross the {where}")
-    ratio = float(num / den)
-    if ratio <= 0:
-        raise PlanningError(f"corner_rule {rule} reverses the motion at the {where}")
-    if rule == "leg_impulse":
-        impulse = ratio * t_out - t_in  # per unit of M s_dot_before
-        G, _ = contact.rows()
-        # a cone is scale-free: test the impulse's direction only (f_min, f_max bound forces, not
-        # an impulse; a grasp's box does not bound one either)
-        homogeneous = -(impulse @ G.T)
-        cone_rows = [i for i, n in enumerate(contact.row_names) if n.startswith(("unilateral", "friction"))]
-        if any(homogeneous[i] < -1e-12 for i in cone_rows):
-            raise PlanningError(
-                f"corner_rule leg_impulse at the {where} needs an impulse outside the cone of {contact.name}"
-            )
-    return ratio
-
-
 def _integrate_across_corners(
     problem: Problem, accel, s0: float, sdot0: float, eps: float, lo: float, hi: float,
     contact: Contact | None, label: str, table: AccelerationTable | None = None,
@@ -423,7 +388,7 @@ def _integrate_across_corners(
             break
         if contact is None:
             raise PlanningError(f"{label}: a polyline corner inside a two-contact phase is not supported")
-        ratio = corner_ratio(problem, target, contact)
+        ratio = corner_ratio(path.corner_rule, target, [contact])
         before = curve.sdot[-1]
         after = before * ratio if forward else before / ratio
         s, sd = target.s, after
@@ -628,10 +593,6 @@ def _failed(problem: Problem, message: str, wall: float) -> Solution:
 # --------------------------------------------------------------------------- walking
 
 
-def _speed_to_sdot(problem: Problem, s: float, speed: float) -> float:
-    return speed / float(np.linalg.norm(problem.path.tangent(s)))
-
-
 #: a transition closer than this [m of s] to a polyline corner is moved just before it
 CORNER_SNAP = 1e-9
 #: how far before the corner it then lies [m of s]
@@ -676,7 +637,7 @@ def plan_walking(problem: Problem, epsilon: float | None = None, tabulated: bool
         accel = single_contact_rule(problem, contact, moment)
         rules.append(accel)
         s_apex = apex_s[k]
-        sdot_apex = _speed_to_sdot(problem, s_apex, problem.phases[k].apex.speed)
+        sdot_apex = problem.path.sdot_from_speed(s_apex, problem.phases[k].apex.speed)
         lo = apex_s[k - 1] if k > 0 else lo_all
         hi = apex_s[k + 1] if k + 1 < n else hi_all
         label = problem.phases[k].name
@@ -744,7 +705,7 @@ def _flight_search(problem: Problem, accel, seed: float, s_apex: float, apex_sdo
     path = problem.path
 
     def miss(v: float) -> float:
-        sdot0 = _speed_to_sdot(problem, seed, v)
+        sdot0 = problem.path.sdot_from_speed(seed, v)
         c = integrate(accel, seed, sdot0, eps, (0.0, s_apex), problem.baseline.max_steps)
         if c.stop == Stop.HORIZON and c.s[-1] >= s_apex - 1e-9:
             return c.sdot[-1] ** 2 - apex_sdot**2
@@ -881,9 +842,9 @@ def plan_leap_at(problem: Problem, seed: float, epsilon: float | None = None,
                     f"s = {x:.4f}, where the path is along the leg of {flight_c[0].name} (angle of attack "
                     f"zero): no one-contact curve joins them; move baseline.flight_seed_s past {x:.4f}"
                 )
-        apex_sdot = _speed_to_sdot(problem, s_apex, flight_phase.apex.speed)
+        apex_sdot = problem.path.sdot_from_speed(s_apex, flight_phase.apex.speed)
         v = _flight_search(problem, flight_accel, seed, s_apex, apex_sdot, eps)
-        seeds = [(seed, _speed_to_sdot(problem, seed, v))]
+        seeds = [(seed, problem.path.sdot_from_speed(seed, v))]
     else:
         seeds = None  # taken on the takeoff curve below
     # the flight lives between the points around the seed where its leg is along the path
@@ -1011,16 +972,10 @@ def plan_prescribed(problem: Problem, epsilon: float | None = None) -> Recursion
     started = time.perf_counter()
     eps = epsilon or problem.baseline.epsilon
     motion, path, mass, g = problem.motion, problem.path, problem.body.mass, problem.body.gravity
-    m = problem.moment
     n = max(int(round(motion.duration / eps)), 2) + 1
     t = np.linspace(motion.t_start, motion.t_stop, n)
     s, sdot, sddot = motion.s_of_t(t)
-    if m is None:
-        moment = np.zeros(n)
-    elif m.kind == "constant":
-        moment = np.full(n, float(m.value))
-    else:
-        moment = m.value_at(t if m.over == "t" else s)
+    moment = moment_about_com(problem.moment, s, t)
     phase = np.zeros(n, int)
     ends = [ph.t_end for ph in problem.phases[:-1]]
     for k, t_end in enumerate(ends):
@@ -1112,5 +1067,5 @@ def plan(problem: Problem, epsilon: float | None = None, rule: str | None = None
         if kind == "prescribed":
             return plan_prescribed(problem, epsilon)
         return plan_leap(problem, epsilon, rule)
-    except (NoTransitionError, PlanningError, SingularConfigurationError) as exc:
+    except (NoTransitionError, PlanningError, CornerRuleError, SingularConfigurationError) as exc:
         return RecursionPlan(_failed(problem, str(exc), time.perf_counter() - started), [], [])

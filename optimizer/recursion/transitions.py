@@ -23,18 +23,9 @@ import numpy as np
 from numpy.polynomial import polynomial as P
 from numpy.polynomial import polyutils as pu
 
-from models.errors import McsynthError
+from models.errors import NoTransitionError
 
 POLYFIT_DEGREE = 5
-
-
-class NoTransitionError(McsynthError):
-    """Two neighbouring phase curves do not cross: the plan fails there."""
-
-    def __init__(self, message: str, gap: float, at_s: float) -> None:
-        super().__init__(message)
-        self.gap = gap
-        self.at_s = at_s
 
 
 @dataclass(frozen=True)

@@ -44,7 +44,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from models.contacts import GRASP, Contact
-from models.errors import McsynthError, ProblemError, SolverError
+from models.errors import McsynthError, MomentConvergenceError, ProblemError, SolverError
+from models.moment import moment_about_com, needs_time
 from models.multicontact import planar_reaction_forces
 from models.segments import (
     HangingRule,
@@ -74,22 +75,6 @@ log = logging.getLogger(__name__)
 
 #: [m] spacing of the s grid on which a moment profile is tabulated for the planner
 GRID_STEP = 0.005
-
-
-class MomentConvergenceError(SolverError):
-    """The App. A recursion did not converge (or could not go on: a plan failed).
-
-    Attributes
-    ----------
-    changes: [N m], the largest change of the moment profile at each iteration so far.
-    """
-
-    def __init__(self, message: str, changes: Sequence[float]) -> None:
-        super().__init__(message)
-        self.changes = list(changes)
-
-    def __reduce__(self):  # raised in a worker process, re-raised here whole
-        return type(self), (str(self), self.changes)
 
 
 # --------------------------------------------------------------------------- problems with and without moments
@@ -126,16 +111,10 @@ class MomentProfile:
     def of_problem(cls, problem: Problem, step: float = GRID_STEP) -> MomentProfile:
         """The problem's own ``[moment]`` on the grid (zeros without one); a table over t is refused."""
         grid = _grid(problem, step)
-        m = problem.moment
-        if m is None:
-            return cls(grid, np.zeros_like(grid))
-        if m.kind == "constant":
-            return cls(grid, np.full_like(grid, float(m.value)))
-        if m.over != "s":
+        if needs_time(problem.moment):
             raise SolverError("moment.over = \"t\" cannot seed the App. A recursion of the baseline planner, "
                               "which takes moments over s; give the guess over s")
-        lo, hi = m.at[0], m.at[-1]
-        return cls(grid, np.asarray(m.value_at(np.clip(grid, lo, hi)), float))
+        return cls(grid, moment_about_com(problem.moment, grid, clip=True))
 
     def table(self) -> dict[str, Any]:
         """The ``[moment]`` table of PROBLEM_FORMAT.md holding this profile."""
