@@ -198,7 +198,7 @@ def test_corner_rule_on_a_polyline():
     assert imp["speed_after"] / imp["speed_before"] == pytest.approx(t_in[0] / t_out[0], rel=1e-9)
     assert imp["impulse"][1] == pytest.approx(70.0 * (smp.zd[j + 1] - smp.zd[j]))
     d["path"]["corner_rule"] = "leg_impulse"
-    with pytest.raises(CornerRuleError, match=r"corner rule leg_impulse at vertex 1 .* needs one active contact, got 2"):
+    with pytest.raises(CornerRuleError, match=r"leg_impulse at vertex 1 .* needs one active contact, got 2"):
         build_grid(problem_from_dict(d), 100)
 
 

@@ -723,3 +723,26 @@ def test_direct_construction_validates_too() -> None:
     with pytest.raises(PathError, match="integer n >= 2"):
         PATHS["arc"].sample(1)
     assert issubclass(ProblemError, McsynthError) and issubclass(PathError, McsynthError)
+
+
+# --------------------------------------------------------------------------- speed to s-dot (SPEC section 3)
+
+
+def test_sdot_from_speed_on_a_straight_line_is_the_speed():
+    # s is arc length on a polyline: |p'| = 1, so s-dot = |v|
+    line = Polyline(np.array([[0.0, 1.0], [0.3, 1.4]]))
+    assert line.sdot_from_speed(0.2, 1.7) == pytest.approx(1.7, rel=1e-15)
+    assert isinstance(line.sdot_from_speed(0.2, 1.7), float)
+
+
+def test_sdot_from_speed_divides_by_the_parameter_speed_of_a_sinusoid():
+    # s = x - a: p' = (1, A k cos(k x + phi)), so s-dot = |v| / sqrt(1 + (A k cos(k x + phi))^2)
+    wave = Sinusoid((0.0, 2.0), 1.0, 0.05, 0.8, 30.0)
+    s = np.array([0.0, 0.37, 1.1, 2.0])
+    k, phi = 2.0 * math.pi / 0.8, math.radians(30.0)
+    want = 1.2 / np.sqrt(1.0 + (0.05 * k * np.cos(k * s + phi)) ** 2)
+    np.testing.assert_allclose(wave.sdot_from_speed(s, 1.2), want, rtol=1e-14)
+    # |v| = |p'| s-dot back again
+    dp = wave.tangent(s)
+    np.testing.assert_allclose(np.hypot(dp[:, 0], dp[:, 1]) * wave.sdot_from_speed(s, 1.2), 1.2, rtol=1e-14)
+

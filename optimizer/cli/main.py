@@ -3,6 +3,7 @@
 Every verb here works end to end; bad input reaches the user as one line on
 stderr with exit status 2 and no traceback; a solution whose physics check
 fails, or that is no usable motion (infeasible, failed), exits with status 1.
+An error ending a verb exits with its class's ``exit_status`` (models/errors.py).
 A Ctrl-C stops any verb within about a second, with one line and status 130
 (optimizer/runtime/interrupt.py); a closed output pipe is one line and status 141.
 """
@@ -23,14 +24,14 @@ import threading  # noqa: E402
 import time  # noqa: E402
 from collections.abc import Callable, Sequence  # noqa: E402
 
-from models.errors import McsynthError, ProblemError  # noqa: E402
+from models.errors import BAD_INPUT, FAILED, McsynthError, ProblemError  # noqa: E402
 from optimizer.cli.arguments import _float_list, _positive, _positive_int, add_figure_arguments  # noqa: E402
 
 log = logging.getLogger("mcsynth")
 
 EXIT_OK = 0
-EXIT_CHECK_FAILED = 1
-EXIT_BAD_INPUT = 2
+EXIT_CHECK_FAILED = FAILED  # a physics check or a solver failed on valid input
+EXIT_BAD_INPUT = BAD_INPUT
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, as a shell reports a command stopped by Ctrl-C
 EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE
 
@@ -354,9 +355,9 @@ def _run(argv: list[str]) -> int:
         status = handler(args)
         sys.stdout.flush()  # a closed pipe is seen here, not while the interpreter exits
         return status
-    except McsynthError as exc:
+    except McsynthError as exc:  # one line; the error's class says bad input (2) or a failure (1)
         print(f"mcsynth: error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return exc.exit_status
 
 
 def _interrupted(command: bool) -> int:

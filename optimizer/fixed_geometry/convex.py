@@ -529,8 +529,8 @@ class ConvexProgram:
         sol = self._solver.solve()
         raw = str(sol.status).split(".")[-1]
         wall = time.perf_counter() - started
-        text = raw.lower()
-        if text in ("solved", "almostsolved"):
+        status = clarabel_status(sol.status)
+        if status == Status.OPTIMAL:
             x = np.asarray(sol.x, float)
             e = x[self.e0:]
             scale = self.weight**2 if self.objective == "effort" else 1.0
@@ -540,14 +540,23 @@ class ConvexProgram:
             moving = d > 0
             duration = float(np.sum(2.0 * d[moving] / np.maximum(y[:-1] + y[1:], 1e-300)[moving]))
             return ConvexResult(Status.OPTIMAL, value, x[: self.y0], duration, raw, int(sol.iterations), wall)
-        if "infeasible" in text and "dual" not in text:
-            status = Status.INFEASIBLE
-        elif "maxiter" in text:
-            status = Status.MAX_ITERATIONS
-        else:
-            status = Status.FAILED
         return ConvexResult(status, math.nan, None, math.nan, raw, int(sol.iterations), wall)
 
 
-__all__ = ["CONVEX_OBJECTIVES", "ConvexProgram", "ConvexResult", "one_contact_entry_bound", "phase_durations",
-           "problem_floors", "solve_with_floors", "speed_caps", "structure_of"]
+def clarabel_status(code: Any) -> Status:
+    """Our :class:`Status` of a ``clarabel.SolverStatus`` (read by its enum, not its text):
+    Solved and AlmostSolved (solved to Clarabel's reduced tolerances) are OPTIMAL, a primal
+    infeasibility certificate (or almost one) INFEASIBLE, the iteration and time limits
+    MAX_ITERATIONS and TIME_LIMIT, anything else (dual infeasible, numerical error,
+    insufficient progress) FAILED."""
+    import clarabel
+
+    S = clarabel.SolverStatus
+    table = {S.Solved: Status.OPTIMAL, S.AlmostSolved: Status.OPTIMAL, S.PrimalInfeasible: Status.INFEASIBLE,
+             S.AlmostPrimalInfeasible: Status.INFEASIBLE, S.MaxIterations: Status.MAX_ITERATIONS,
+             S.MaxTime: Status.TIME_LIMIT}
+    return table.get(code, Status.FAILED)
+
+
+__all__ = ["CONVEX_OBJECTIVES", "ConvexProgram", "ConvexResult", "clarabel_status", "one_contact_entry_bound",
+           "phase_durations", "problem_floors", "solve_with_floors", "speed_caps", "structure_of"]

@@ -56,7 +56,7 @@ from models.corners import corner_impulse
 from models.errors import SolverError
 from models.force_rows import ForceRows, phase_rows
 from optimizer.fixed_geometry.band import band_on_grid
-from optimizer.fixed_geometry.convex import problem_floors, solve_with_floors
+from optimizer.fixed_geometry.convex import clarabel_status, problem_floors, solve_with_floors
 from optimizer.fixed_geometry.grid import DEFAULT_POINTS_PER_PHASE, SPEED_CAP, FixedGrid, build_grid
 from optimizer.fixed_geometry.tension import TENSION_LOWER, TENSION_UPPER, sample_motion, tension_interval, u_interval
 from optimizer.solution.core import Samples, Solution, Status
@@ -305,27 +305,27 @@ class BackendResult:
     wall_time: float
 
 
-def _map_status(backend: str, raw: str) -> Status:
-    text = raw.lower().replace("_", " ")
+def _backend_status(backend: str, sol: Any) -> tuple[Status, str]:
+    """Our :class:`Status` of a qpsolvers ``Solution`` and the backend's own status text.
+
+    Read from ``sol.found`` (qpsolvers: the backend says solved) and the backend's status
+    enum (Clarabel's ``SolverStatus`` in ``extras["status"]``, OSQP's ``info.status_val``),
+    not from text. A solve to reduced tolerances (Clarabel's AlmostSolved, OSQP's solved
+    inaccurate) is OPTIMAL too: the answer is re-checked whatever the backend says.
+    """
+    extras = sol.extras or {}
     if backend == "clarabel":
-        if text in ("solved", "almostsolved", "almost solved") or text.endswith("solverstatus.solved"):
-            return Status.OPTIMAL
-        if "infeasible" in text and "dual" not in text:
-            return Status.INFEASIBLE
-        if "maxiter" in text or "max iter" in text:
-            return Status.MAX_ITERATIONS
-        if "maxtime" in text or "time" in text:
-            return Status.TIME_LIMIT
-        return Status.FAILED
-    if text in ("solved", "solved inaccurate"):
-        return Status.OPTIMAL
-    if "primal infeasible" in text:
-        return Status.INFEASIBLE
-    if "maximum iterations" in text:
-        return Status.MAX_ITERATIONS
-    if "time limit" in text:
-        return Status.TIME_LIMIT
-    return Status.FAILED
+        code = extras.get("status")
+        raw = "unknown" if code is None else str(code).split(".")[-1]
+        return (Status.OPTIMAL if sol.found else clarabel_status(code)), raw
+    from osqp import SolverStatus as S
+
+    info = extras.get("info")
+    raw = str(getattr(info, "status", "unknown")) if info is not None else "unknown"
+    table = {S.OSQP_SOLVED: Status.OPTIMAL, S.OSQP_SOLVED_INACCURATE: Status.OPTIMAL,
+             S.OSQP_PRIMAL_INFEASIBLE: Status.INFEASIBLE, S.OSQP_PRIMAL_INFEASIBLE_INACCURATE: Status.INFEASIBLE,
+             S.OSQP_MAX_ITER_REACHED: Status.MAX_ITERATIONS, S.OSQP_TIME_LIMIT_REACHED: Status.TIME_LIMIT}
+    return (Status.OPTIMAL if sol.found else table.get(getattr(info, "status_val", None), Status.FAILED)), raw
 
 
 def _run_backend(
@@ -363,13 +363,7 @@ def _run_backend(
     except Exception as exc:  # a backend's own exception must not leak (STYLE.md)
         raise SolverError(f"{backend} failed: {exc}") from exc
     wall = time.perf_counter() - start
-    extras = sol.extras or {}
-    if backend == "clarabel":
-        raw = str(extras.get("status", "unknown")).split(".")[-1]
-    else:
-        info = extras.get("info")
-        raw = str(getattr(info, "status", "unknown")) if info is not None else "unknown"
-    status = _map_status(backend, raw)
+    status, raw = _backend_status(backend, sol)
     x = None if sol.x is None else np.asarray(sol.x, float)
     if x is not None and not np.all(np.isfinite(x)):
         x, status = None, Status.FAILED if status == Status.OPTIMAL else status

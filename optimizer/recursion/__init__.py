@@ -18,14 +18,14 @@ from optimizer._faces import lazy_exports
 #: name -> the module it comes from
 _EXPORTS = {
     "RecursionPlan": "optimizer.recursion.plan",
-    "PlanningError": "optimizer.recursion.plan",
+    "PlanningError": "models.errors",
     "plan_walking": "optimizer.recursion.plan",
     "plan_leap": "optimizer.recursion.plan",
     "plan_prescribed": "optimizer.recursion.plan",
     "PhaseCurve": "optimizer.recursion.phase_curve",
     "integrate": "optimizer.recursion.phase_curve",
     "Transition": "optimizer.recursion.transitions",
-    "NoTransitionError": "optimizer.recursion.transitions",
+    "NoTransitionError": "models.errors",
     "find_transition": "optimizer.recursion.transitions",
 }
 

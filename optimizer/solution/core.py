@@ -71,9 +71,7 @@ _FEASIBILITY_INVARIANTS = ("cone", "reach", "tension_limits", "dense.cone")
 
 
 def _format_error(field_name: str, rule: str) -> SolutionFormatError:
-    err = SolutionFormatError(f"{field_name} {rule}" if field_name else rule)
-    err.field = field_name  # type: ignore[attr-defined]
-    return err
+    return SolutionFormatError(field_name, rule)
 
 
 def _fmt(value: float) -> str:

@@ -1192,7 +1192,7 @@ def _run(args: argparse.Namespace, problem: Problem, out: str, kind: str, pool: 
                                   args.epsilon, spin_only=True, apex_scan=apex_scan, pool=pool)
         except MomentConvergenceError as exc:
             print(f"mcsynth: {exc}", file=sys.stderr)
-            return 1
+            return exc.exit_status
         summary = study.summary()
         for name in WALKING_FIGURES:  # drawn by the pool's workers (or here, where it has none)
             writers[name] = lambda path, name=name: pool.run(name, draw_walking_figure, study, name, str(path))
