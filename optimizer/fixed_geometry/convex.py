@@ -549,7 +549,7 @@ def clarabel_status(code: Any) -> Status:
     infeasibility certificate (or almost one) INFEASIBLE, the iteration and time limits
     MAX_ITERATIONS and TIME_LIMIT, anything else (dual infeasible, numerical error,
     insufficient progress) FAILED."""
-    import clarabel
+    import clarabel  # the solver's library, loaded by the solve whose status this reads
 
     S = clarabel.SolverStatus
     table = {S.Solved: Status.OPTIMAL, S.AlmostSolved: Status.OPTIMAL, S.PrimalInfeasible: Status.INFEASIBLE,

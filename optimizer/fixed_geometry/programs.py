@@ -318,7 +318,7 @@ def _backend_status(backend: str, sol: Any) -> tuple[Status, str]:
         code = extras.get("status")
         raw = "unknown" if code is None else str(code).split(".")[-1]
         return (Status.OPTIMAL if sol.found else clarabel_status(code)), raw
-    from osqp import SolverStatus as S
+    from osqp import SolverStatus as S  # the backend's library, loaded by the solve whose status this reads
 
     info = extras.get("info")
     raw = str(getattr(info, "status", "unknown")) if info is not None else "unknown"

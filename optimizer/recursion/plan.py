@@ -44,7 +44,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from models.contacts import Contact
-from models.corners import corner_ratio
+from models.corners import corner_impulse, corner_ratio
 from models.errors import (
     AccelerationUnavailable,
     CornerRuleError,
@@ -457,14 +457,8 @@ def _samples(
                 s_eval[hits[0]] = c.s - CORNER_NUDGE
                 dt_ = t[hits[1]] - t[hits[0]]
                 if abs(dt_) < 1e-12:
-                    v_in = np.asarray(c.t_in) * sd[hits[0]]
-                    v_out = np.asarray(c.t_out) * sd[hits[1]]
-                    impulses.append({
-                        "s": float(c.s), "vertex": int(c.index),
-                        "speed_before": float(np.linalg.norm(v_in)), "speed_after": float(np.linalg.norm(v_out)),
-                        "impulse": [float(v) for v in mass * (v_out - v_in)],
-                        "rule": path.corner_rule,
-                    })
+                    impulses.append(corner_impulse(c, path.corner_rule, mass, np.asarray(c.t_in) * sd[hits[0]],
+                                                   np.asarray(c.t_out) * sd[hits[1]], t=float(t0 + t[hits[1]])))
         s_eval = np.clip(s_eval, 0.0, path.s_max)
         u = np.empty_like(s)
         tension = np.full_like(s, np.nan)
