@@ -3,9 +3,9 @@
 Every error a user can meet derives from :class:`McsynthError` and is defined here. The
 CLI prints its message as one line and exits with the class's :attr:`~McsynthError.exit_status`:
 2 for bad input (a problem or solution file, an option, a place to write), 1 for a physics
-or solver failure on valid input (a plan that cannot be made, singular dynamics, an
-iteration that does not converge). Backend exceptions (CasADi, qpsolvers, OSQP) are
-wrapped in :class:`SolverError` so that no third-party type leaks through the API.
+or solver failure on valid input (a plan that cannot be made, an iteration that does not
+converge). Backend exceptions (CasADi, qpsolvers, OSQP) are wrapped in :class:`SolverError`
+so that no third-party type leaks through the API.
 
 Errors about one field of a document (:class:`ProblemError`, :class:`SolutionFormatError`)
 derive from :class:`FieldError`, which carries the dotted ``field`` and the ``rule`` it
@@ -89,9 +89,12 @@ class OutputError(McsynthError):
 class SingularConfigurationError(McsynthError):
     """The dynamics are singular at a configuration: angle of attack zero
     (SPEC section 4), CoM collinear with two contacts in the 3-D Multi-Contact
-    Matrix, or coincident contacts (SPEC section 6)."""
+    Matrix, or coincident contacts (SPEC section 6).
 
-    exit_status = FAILED
+    Exit status 2: the planners turn a singular point met along a motion into a failed
+    answer (status "failed", exit 1 through the answer); what reaches the command as this
+    error is a problem that cannot be set up, such as two contacts of a phase in one place.
+    """
 
 
 class CornerRuleError(SolverError):

@@ -48,9 +48,8 @@ def test_an_error_raised_in_a_worker_comes_back_whole(err):
 def test_each_class_says_its_exit_status():
     # 2: the input cannot be run as given; 1: valid input, the physics or a solver failed
     bad_input = {"McsynthError", "FieldError", "ProblemError", "SolutionFormatError", "PathError", "SolverError",
-                 "OutputError", "CornerRuleError"}
-    failed = {"SingularConfigurationError", "PlanningError", "NoTransitionError", "AccelerationUnavailable",
-              "MomentConvergenceError"}
+                 "OutputError", "CornerRuleError", "SingularConfigurationError"}
+    failed = {"PlanningError", "NoTransitionError", "AccelerationUnavailable", "MomentConvergenceError"}
     classes = {name: obj for name, obj in vars(errors).items()
                if isinstance(obj, type) and issubclass(obj, BaseException)}
     assert set(classes) == bad_input | failed
