@@ -6,7 +6,7 @@ apex speeds (the file's values moved by the offsets below, all within the +/- 5 
 and the apex-speed bounds), and writes the CoM speed along the path (columns s [m],
 speed [m/s]) from the dense samples of that solution. Solving ``stairs`` with
 ``[objective] kind = "fit"`` from the file's values must then recover TRUE_X and
-TRUE_SPEED (tests/test_nlp.py checks it, and that this file is up to date).
+TRUE_SPEED (tests/optimizer/nlp/test_nlp.py checks it, and that this file is up to date).
 
 Run by hand:  python benchmarks/make_stairs_reference.py
 """

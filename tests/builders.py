@@ -1,4 +1,8 @@
-"""Problems the tests build in code (imported by the test modules; pytest puts tests/ on the path).
+"""Problems the tests build in code, and the repository root the tests read shipped files from.
+
+The test modules import this as ``builders`` wherever they sit in the tree: pyproject.toml's
+``pythonpath = ["tests"]`` puts this folder on the path (the test folders have no ``__init__.py``,
+so each test file is imported by its basename, and basenames are unique across the tree).
 
 The wedge: a body between a sloped board and a ladder rung on an arc below the two, the
 two-contact stance of the swing and of the leap's takeoff, small enough to solve in
@@ -11,6 +15,8 @@ import copy
 import pathlib
 
 from problems import problem_from_dict
+
+REPO = pathlib.Path(__file__).resolve().parents[1]
 
 WEDGE_STANCE = {
     "name": "wedge",

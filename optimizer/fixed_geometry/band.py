@@ -394,7 +394,7 @@ def _polygons_flat(mode, au, ab, a0, ua, ub, b_lo, b_hi, delta, ftol, btol, cap,
     go to ``(vx, vy)[start[i] : start[i] + count[i]]``, one after the other (a compact store
     the passes read in order), and its b range to ``X[i]`` (left NaN where empty). A
     half-plane every vertex satisfies is skipped (clipping by it would change nothing).
-    The same vertices to the bit as the vectorised version (``tests/test_band.py``)."""
+    The same vertices to the bit as the vectorised version (``tests/optimizer/fixed_geometry/test_band.py``)."""
     n, q = a0.shape
     u_box = _u_box(b_hi, delta, ua)
     bx = np.empty((2, cap))  # the polygon in row src, its clip into the other

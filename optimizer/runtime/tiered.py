@@ -12,8 +12,8 @@ Python; a sweep or a fine grid steps millions.
 So a :class:`TieredKernels` runs its kernels as plain Python until the process has
 put ``budget`` units of work (points, steps) through them, then compiles them once
 and runs compiled from then on. The same source runs in both tiers, so the answers
-agree to round-off (``tests/test_band.py`` and ``tests/test_phase_curve.py`` check
-that); only the speed differs.
+agree to round-off (``tests/optimizer/fixed_geometry/test_band.py`` and
+``tests/optimizer/recursion/test_phase_curve.py`` check that); only the speed differs.
 """
 
 from __future__ import annotations

@@ -7,17 +7,15 @@ import json
 import re
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
+from builders import REPO as ROOT
 
 import optimizer
 import problems
 from models.errors import McsynthError, ProblemError, SolverError
 from optimizer.cli.main import build_parser, solver_options
 from optimizer.solution.core import Solution, Status
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def readme_python() -> str:

@@ -3,6 +3,7 @@
 
 import numpy as np
 import pytest
+from builders import REPO
 
 from optimizer.fixed_geometry.convex import solve_with_floors
 from optimizer.fixed_geometry.programs import build_grid
@@ -54,11 +55,10 @@ def test_the_coarse_screen_finds_the_best_cell_of_the_full_grid(leap):
     the first and third variants of bench_leap_variants.py (seed 11), whose best cells lie
     elsewhere (s = 0.327, 0.327 m and 0.1325, 0.135 m)."""
     import importlib.util
-    import pathlib
 
     from problems.schema import problem_from_dict
 
-    path = pathlib.Path(__file__).resolve().parents[1] / "benchmarks" / "bench_leap_variants.py"
+    path = REPO / "benchmarks" / "bench_leap_variants.py"
     spec = importlib.util.spec_from_file_location("bench_leap_variants", path)
     bench = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(bench)

@@ -6,11 +6,10 @@ import sys
 from pathlib import Path
 
 import pytest
+from builders import REPO as ROOT
 
 from optimizer.cli.main import main
 from optimizer.io.output import MARKER
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def run(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:

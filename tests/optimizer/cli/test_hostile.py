@@ -14,8 +14,8 @@ import sys
 from pathlib import Path
 
 import pytest
+from builders import REPO as ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 LEAP = (ROOT / "problems" / "leap.toml").read_text()
 
 

@@ -11,12 +11,13 @@ import re
 
 import numpy as np
 import pytest
+from builders import REPO
 
 from optimizer.cli.main import main
 from optimizer.studies.sweep_store import read_cells
 from problems import load_problem
 
-ARC_LINE = pathlib.Path(__file__).resolve().parent.parent / "problems" / "arc_line.toml"
+ARC_LINE = REPO / "problems" / "arc_line.toml"
 
 
 def refused(capsys, argv: list[str], out: pathlib.Path, pattern: str, status: int = 2) -> str:
@@ -146,7 +147,7 @@ def test_ctrl_c_stops_the_pool_in_one_line_and_the_rerun_resumes(tmp_path):
     import time
 
     out = tmp_path / "out"
-    root = pathlib.Path(__file__).resolve().parent.parent
+    root = REPO
     argv = [sys.executable, "-m", "optimizer.cli", "sweep", "swing", "--tension", "0:1000:0.0001", "--workers", "2",
             "--out", str(out), "--no-progress"]
     # a shell's background job ignores SIGINT, and so would the sweep, inheriting it: restore it

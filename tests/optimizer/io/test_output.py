@@ -5,10 +5,10 @@ from __future__ import annotations
 import json
 import os
 import socket
-from pathlib import Path
 
 import numpy as np
 import pytest
+from builders import REPO as ROOT
 from matplotlib.image import imread
 from PIL import Image
 
@@ -21,7 +21,6 @@ from optimizer.recursion.plan import plan
 from optimizer.solution.core import Solution
 from problems import load_problem
 
-ROOT = Path(__file__).resolve().parents[1]
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 

@@ -50,9 +50,10 @@ def lip_duration(v0: float, height: float, x0: float, x1: float) -> float:
 def reference_generator():
     """benchmarks/make_stairs_reference.py as a module (it holds the fit's true values)."""
     import importlib.util
-    import pathlib
 
-    script = pathlib.Path(__file__).resolve().parents[1] / "benchmarks" / "make_stairs_reference.py"
+    from builders import REPO
+
+    script = REPO / "benchmarks" / "make_stairs_reference.py"
     spec = importlib.util.spec_from_file_location("make_stairs_reference", script)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)

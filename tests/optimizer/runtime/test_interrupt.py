@@ -81,9 +81,9 @@ def test_children_started_in_the_window_ignore_ctrl_c_and_the_parent_still_gets_
     to act on), and the parent's own handling is untouched: a Ctrl-C then still reaches it.
     (The parent used to ignore SIGINT while it spawned, and lost a Ctrl-C that came then.)"""
     import subprocess
-    from pathlib import Path
 
-    root = Path(__file__).resolve().parents[1]
+    from builders import REPO as root
+
     script = tmp_path / "window.py"
     script.write_text(_WINDOW)
     done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120,
