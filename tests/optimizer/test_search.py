@@ -56,7 +56,7 @@ def test_the_coarse_screen_finds_the_best_cell_of_the_full_grid(leap):
     elsewhere (s = 0.327, 0.327 m and 0.1325, 0.135 m)."""
     import importlib.util
 
-    from problems.schema import problem_from_dict
+    from problems import problem_from_dict
 
     path = REPO / "benchmarks" / "bench_leap_variants.py"
     spec = importlib.util.spec_from_file_location("bench_leap_variants", path)
