@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import ast
 import pickle
-from pathlib import Path
 
 import pytest
+from builders import REPO as ROOT
 
 import models.errors as errors
 from models.errors import (
@@ -20,8 +20,6 @@ from models.errors import (
     ProblemError,
     SolutionFormatError,
 )
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_a_field_error_formats_its_one_line_from_the_field_and_the_rule():
