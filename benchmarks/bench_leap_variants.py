@@ -13,7 +13,8 @@ ranges (friction 0.35-0.5, tilt 40-48 deg, mass 100-120 kg, rungs moved 8-12 cm)
 Solvers: ``nlp`` (``mcsynth solve``: the search, then the NLP from its best cells),
 ``nlp-alone`` (``--no-search``: the NLP from the recursion baseline or its own guess, as
 before issue 11), ``recursion`` and ``qp``. Each run is a forked child process killed at
-``--timeout`` s; the row records status, objective, duration, wall time and whether the
+``--timeout`` s; the row records status, objective, duration, wall and CPU time (the child's
+and its children's: on a shared machine the wall time says little) and whether the
 answer passes ``check()``, and for ``nlp`` the search's cells and best cell.
 """
 
@@ -73,6 +74,7 @@ def _child(raw: dict, solver: str, queue) -> None:
     from models.errors import McsynthError
 
     started = time.perf_counter()
+    before = os.times()
     try:
         problem = problem_from_dict(raw)
         name = "nlp" if solver == "nlp-alone" else solver
@@ -90,6 +92,9 @@ def _child(raw: dict, solver: str, queue) -> None:
     except McsynthError as exc:
         row = {"status": "error", "message": str(exc).splitlines()[0][:160]}
     row["wall"] = time.perf_counter() - started
+    after = os.times()  # this process and the children it waited for (the search's halves, the baseline)
+    row["cpu"] = sum(getattr(after, k) - getattr(before, k)
+                     for k in ("user", "system", "children_user", "children_system"))
     queue.put(row)
 
 
@@ -139,7 +144,7 @@ def main() -> None:
                 text += f" {obj:.4g}"
             if res.get("duration") is not None:
                 text += f", {res['duration']:.2f} s"
-            text += f" [{res['wall']:.1f} s]"
+            text += f" [{res['wall']:.1f} s" + (f", {res['cpu']:.1f} s CPU]" if "cpu" in res else "]")
             if res.get("check") is False:
                 text += " CHECK FAILED"
             if res.get("search"):
@@ -166,10 +171,13 @@ def summarise(rows: list[dict], solvers: list[str]) -> None:
               and r[solver].get("check")]
         walls = [r[solver]["wall"] for r in rows if solver in r]
         over = sum(w > 10 for w in walls)
+        cpus = [r[solver]["cpu"] for r in rows if "cpu" in r.get(solver, {})]
         false_inf = sum(1 for r in has_cell if r.get(solver, {}).get("status") == "infeasible")
         print(f"{solver:10s}: answered {len(ok)}/{len(rows)}; among those with a feasible cell "
               f"{sum(1 for r in has_cell if r in ok)}/{len(has_cell)}; false infeasible {false_inf}; "
-              f"runs over 10 s {over}; wall median {np.median(walls):.2f} s, max {max(walls):.1f} s")
+              f"runs over 10 s {over}; wall median {np.median(walls):.2f} s, max {max(walls):.1f} s"
+              + (f"; CPU median {np.median(cpus):.2f} s, max {max(cpus):.1f} s, over 10 s {sum(c > 10 for c in cpus)}"
+                 if cpus else ""))
     if "nlp" in solvers:
         ratios = [r["nlp"]["objective"] / r["nlp"]["search"]["best_value"] for r in has_cell
                   if r["nlp"].get("objective") and r["nlp"]["search"].get("best_value")]
