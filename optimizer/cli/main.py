@@ -232,7 +232,8 @@ def _summary(solution, report, out: str, wall: float) -> str:
         if best is not None:
             text += f", best {best:.6g} at s = " + ", ".join(f"{v:.4f}" for v in found["best_cell"]["switch_s"])
         if found.get("nlp_improvement") is not None:
-            text += f"; NLP {100 * found['nlp_improvement']:+.2f} % from it"
+            gain = found["nlp_improvement"]  # (best cell - NLP answer) / best cell
+            text += f"; NLP {100 * abs(gain):.2f} % {'below' if gain >= 0 else 'above'} it"
         text += f" ({found['wall_time_s']:.2f} s)"
         lines.append(text)
     lines.append(f"  check      {'passed' if report.passed else 'FAILED: ' + ', '.join(report.failed)}")
