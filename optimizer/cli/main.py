@@ -321,11 +321,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     from optimizer.runtime import interrupt
 
     in_main_thread = threading.current_thread() is threading.main_thread()
-    previous = interrupt.install() if in_main_thread else None
-    if argv is None:  # the command itself: a Ctrl-C stops it within a second or so, whatever runs
-        interrupt.start_watchdog()
+    previous = signal.getsignal(signal.SIGINT) if in_main_thread else None
     seen = interrupt.count()
-    try:
+    try:  # from the handler's first instant on: a Ctrl-C anywhere below is one line
+        if in_main_thread:
+            interrupt.install()
+        if argv is None:  # the command itself: a Ctrl-C stops it within a second or so, whatever runs
+            interrupt.start_watchdog()
         return _run(list(sys.argv[1:] if argv is None else argv))
     except SystemExit:  # argparse: usage errors and --help
         raise
