@@ -1,13 +1,16 @@
 """``mcsynth moments`` as a user runs it, this tree against an older revision, in one run.
 
     python benchmarks/bench_moments.py --old-rev REV [--runs 3] [--problems stairs brachiation]
+    python benchmarks/bench_moments.py --record FILE [--problems ...]   # every number written, to FILE
+    python benchmarks/bench_moments.py --check FILE [--problems ...]    # this tree's numbers against FILE
 
 Each run is a fresh process (``python -m optimizer.cli moments P --out <empty folder>``),
 the old code (``git archive REV`` into a temporary folder) and this tree taking turns, so
 that both see the same load. Printed per problem and code: the median wall time [s], the
 median CPU time of the process and its children [s], and the ratio old / new of the
-wall medians. The summary.json files of the two are compared too (the largest relative
-difference of the transitions, durations and velocity changes).
+wall medians. Every number the two write (summary.json and the solution.json files, timings
+left out) is compared too: the largest difference relative to the largest magnitude of the
+same array (or of the number itself), and where it is.
 """
 
 from __future__ import annotations
@@ -33,6 +36,50 @@ def extract(rev: str) -> Path:
     return dest
 
 
+#: keys whose numbers are timings of the run, not answers
+TIMING_KEYS = {"wall_time_s", "time_s", "solve_time_s"}
+
+
+def numbers(folder: Path) -> dict[str, list[float]]:
+    """Every number of every JSON file a run wrote, as flat lists keyed by file and JSON path."""
+    out: dict[str, list[float]] = {}
+
+    def walk(value, key: str) -> None:
+        if isinstance(value, dict):
+            for k, v in value.items():
+                if k not in TIMING_KEYS:
+                    walk(v, f"{key}.{k}")
+        elif isinstance(value, list):
+            if value and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+                out[key] = [float(v) for v in value]
+            else:
+                for i, v in enumerate(value):
+                    walk(v, f"{key}[{i}]")
+        elif isinstance(value, (int, float)) and not isinstance(value, bool):
+            out[key] = [float(value)]
+
+    for path in sorted(folder.glob("*.json")):
+        walk(json.loads(path.read_text()), path.name)
+    return out
+
+
+def difference(a: dict[str, list[float]], b: dict[str, list[float]]) -> tuple[float, str]:
+    """(largest scaled difference, where) between two :func:`numbers`; inf where the keys or lengths differ."""
+    if a.keys() != b.keys():
+        return float("inf"), f"keys differ: {sorted(a.keys() ^ b.keys())[:5]}"
+    worst, where = 0.0, ""
+    for key in a:
+        x, y = a[key], b[key]
+        if len(x) != len(y):
+            return float("inf"), f"{key}: {len(x)} against {len(y)} numbers"
+        scale = max(max((abs(v) for v in x), default=0.0), 1e-300)
+        for i, (u, v) in enumerate(zip(x, y, strict=True)):
+            d = abs(u - v) / scale
+            if d > worst:
+                worst, where = d, f"{key}[{i}] ({u!r} against {v!r})"
+    return worst, where
+
+
 def run_once(tree: Path, problem: str) -> tuple[float, float, dict]:
     out = Path(tempfile.mkdtemp(prefix="mcsynth-moments-")) / "out"
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -42,42 +89,47 @@ def run_once(tree: Path, problem: str) -> tuple[float, float, dict]:
     wall = time.perf_counter() - start
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    return wall, cpu, json.loads((out / "summary.json").read_text())
-
-
-def physics_difference(a: dict, b: dict) -> float:
-    """Largest relative difference of the well-conditioned answers of two summaries."""
-    worst = 0.0
-    pairs = [(a["velocity_change"][k], b["velocity_change"][k]) for k in ("max_abs", "rms")]
-    for key in ("point_mass", "with_moments"):
-        pairs.append((a[key]["duration_s"], b[key]["duration_s"]))
-        for x, y in zip(a[key]["transitions"], b[key]["transitions"], strict=True):
-            pairs += [(x["s"], y["s"]), (x["speed"], y["speed"])]
-    for x, y in pairs:
-        worst = max(worst, abs(x - y) / max(abs(x), 1e-300))
-    return worst
+    return wall, cpu, numbers(out)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--old-rev", required=True)
+    ap.add_argument("--old-rev")
+    ap.add_argument("--record", type=Path, help="write every number this tree's runs write to this file")
+    ap.add_argument("--check", type=Path, help="compare this tree's numbers with a --record file")
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--problems", nargs="+", default=["stairs", "brachiation"])
     args = ap.parse_args()
+    if args.record or args.check:
+        recorded = json.loads(args.check.read_text()) if args.check else {}
+        runs = {}
+        for problem in args.problems:
+            _, _, runs[problem] = run_once(ROOT, problem)
+            if args.check:
+                worst, where = difference(recorded[problem], runs[problem])
+                print(f"{problem}: {sum(map(len, runs[problem].values()))} numbers, largest difference "
+                      f"{worst:.3g} (relative to each array's largest magnitude) at {where or '-'}")
+        if args.record:
+            args.record.write_text(json.dumps(runs))
+            print(f"recorded {args.record}")
+        return
+    if not args.old_rev:
+        ap.error("--old-rev, --record or --check is needed")
     old = extract(args.old_rev)
     print(f"load average at start: {os.getloadavg()}")
     for problem in args.problems:
         times: dict[str, list[tuple[float, float]]] = {"old": [], "new": []}
-        summaries = {}
+        written = {}
         for _ in range(args.runs):
             for label, tree in (("old", old), ("new", ROOT)):
-                wall, cpu, summary = run_once(tree, problem)
+                wall, cpu, found = run_once(tree, problem)
                 times[label].append((wall, cpu))
-                summaries[label] = summary
+                written[label] = found
+        worst, where = difference(written["old"], written["new"])
         med = {k: (statistics.median(w for w, _ in v), statistics.median(c for _, c in v)) for k, v in times.items()}
         print(f"{problem}: old {med['old'][0]:.2f} s wall ({med['old'][1]:.2f} s CPU), new {med['new'][0]:.2f} s "
-              f"wall ({med['new'][1]:.2f} s CPU): {med['old'][0] / med['new'][0]:.2f}x; answers differ by "
-              f"{physics_difference(summaries['old'], summaries['new']):.2g} (relative)")
+              f"wall ({med['new'][1]:.2f} s CPU): {med['old'][0] / med['new'][0]:.2f}x wall, "
+              f"{med['old'][1] / med['new'][1]:.2f}x CPU; answers differ by at most {worst:.3g} at {where or '-'}")
     print(f"load average at end: {os.getloadavg()}")
 
 
