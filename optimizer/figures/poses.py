@@ -1,13 +1,19 @@
-"""Poses of the segment model along a plan: the pose rule that fits its contacts.
+"""Poses of the segment model along a whole plan: the pose rule that fits its contacts.
 
 A plan gives the CoM path and the contacts, not the limbs. :class:`PosePlan` reads what a
 pose rule needs (each phase's contacts, where the solver put them, and a CoM height to
 tell contacts below the CoM from those above); :func:`make_rule` builds the rule that fits
-(:class:`models.segments.StanceRule` for feet on surfaces below the CoM, one a phase for
-walking or two for a wedged stance; :class:`models.segments.HangingRule` for hands on holds
+(:class:`models.poses.StanceRule` for feet on surfaces below the CoM, one a phase for
+walking or two for a wedged stance; :class:`models.poses.HangingRule` for hands on holds
 above it); :func:`solution_poses` places the body at every sample of a solved plan (the
 animation and the report page draw it). :mod:`optimizer.studies.moments` computes the moment about
 the CoM from the same poses (thesis App. A).
+
+How this differs from :mod:`models.poses`: that module holds the rules themselves, the
+inverse kinematics that places a body at given path parameters of one phase from a
+:class:`models.poses.PhaseLayout` (the mathematics). This one knows problems and
+solutions: which contact each phase holds, which leg or hand takes it, where the free
+limb comes from and goes to, the attitude over the samples, and the samples themselves.
 
 Light on purpose: the figure workers import it beside matplotlib, not the planners.
 """
@@ -20,18 +26,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from models.body import SegmentChain, human_hanger, human_walker
 from models.contacts import GRASP, Contact
 from models.errors import McsynthError, SolverError
 from models.paths import path_from_dict
-from models.segments import (
-    HangingRule,
-    PhaseLayout,
-    SegmentChain,
-    StanceRule,
-    follow_attitude,
-    human_hanger,
-    human_walker,
-)
+from models.poses import HangingRule, PhaseLayout, StanceRule, follow_attitude
 
 if TYPE_CHECKING:
     from optimizer.solution.core import Solution
@@ -243,7 +242,7 @@ def attitude_of(rule: HangingRule, states: MotionStates) -> tuple[np.ndarray, np
     """The body attitude [rad], its rate [rad/s] and acceleration [rad/s^2] along a motion (N,) each.
 
     Each sample's target is its phase's hang line; the attitude follows it as the critically
-    damped pendulum of :class:`models.segments.HangingRule`, starting on the line with its rate.
+    damped pendulum of :class:`models.poses.HangingRule`, starting on the line with its rate.
     """
     target = np.empty(len(states.s))
     for k in np.unique(states.phase):

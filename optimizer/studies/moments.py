@@ -6,7 +6,7 @@ circle by iterating:
 
 1. plan with a guessed moment profile (zero, or the problem's own ``[moment]``);
 2. derive the segment motion from the planned CoM motion and the contacts by a pose
-   rule (:class:`models.segments.StanceRule` for walking, :class:`HangingRule` for
+   rule (:class:`models.poses.StanceRule` for walking, :class:`HangingRule` for
    brachiation);
 3. recompute the moment from the segments (the full form of SPEC section 10.7);
 4. replan with it, until the moment fed in and the moment computed agree.
@@ -43,15 +43,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from models.body import SegmentChain
 from models.contacts import GRASP, Contact
 from models.errors import McsynthError, MomentConvergenceError, ProblemError, SolverError
 from models.moment import moment_about_com, needs_time
 from models.multicontact import planar_reaction_forces
-from models.segments import (
-    HangingRule,
-    SegmentChain,
-    StanceRule,
-)
+from models.poses import HangingRule, StanceRule
 from optimizer.figures.drawing import DEFAULT_WORKERS, FigurePool, spawn_is_safe
 from optimizer.figures.poses import (
     DEFAULT_HEIGHT,

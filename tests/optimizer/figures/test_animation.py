@@ -13,7 +13,7 @@ from matplotlib.path import Path as PolygonPath
 from PIL import Image
 
 from models.contacts import Contact
-from models.segments import limb_span
+from models.poses import limb_span
 from optimizer.figures.animation import END_HOLD, MAX_FRAMES, Motion, write_animation
 from optimizer.figures.poses import solution_poses
 from optimizer.recursion.plan import plan

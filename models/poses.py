@@ -1,0 +1,451 @@
+"""Placing the segment model on a plan's contacts: the pose rules of thesis App. A (inverse kinematics).
+
+A plan gives the CoM path and the contacts, not the limbs. A pose rule turns the planned
+CoM position p(s) [m] and the contacts of the phase into the angles theta [rad] of a
+:class:`models.body.SegmentChain` (angle convention of :mod:`models.body`, SPEC section 2):
+
+- a two-link limb (thigh and shank, upper arm and forearm; lengths u, l [m]) reaches from
+  its base b to a target t by the law of cosines: with the span ``r = limb_span(|t - b|)``,
+  ``theta_upper = angle(t - b) + bend * acos((u^2 + r^2 - l^2) / (2 u r))`` and the lower
+  link from the middle joint to ``b + r d(angle(t - b))`` (:func:`two_link`). The span
+  follows the distance up to ``REACH_SOFT (u + l)`` and saturates smoothly (tanh, C2) to
+  ``REACH_HARD (u + l)`` beyond, so a target out of reach is pointed at and missed by
+  ``|t - b| - r`` [m] (the shortfall), with bounded joint rates;
+- the free foot or hand moves between its holds as the quintic :func:`smoothstep` of the
+  phase's progress in s, so it is at rest at both ends;
+- the root (hip or shoulder) is placed so that the chain's whole-body CoM is the planned
+  CoM, by the fixed-point iteration ``root <- root + (p - (root + c(theta(root))))``
+  with ``c`` the CoM offset of the chain: ``placement_iterations`` rounds from a guess
+  with the limbs straight, then the limbs once more (:meth:`_Rule._place`);
+- the hanging body's attitude follows its hang line as a critically damped pendulum
+  (:func:`follow_attitude`).
+
+:class:`StanceRule` (walking, feet below the CoM) and :class:`HangingRule` (brachiation,
+hands on holds above it) document their rules. Inside a phase the angles are smooth
+functions of s (and of the attitude), so their time derivatives follow from the plan's
+(s, s_dot, s_ddot) by the chain rule (:mod:`optimizer.studies.moments` does this).
+
+This module places a body at given path parameters of one phase, from a
+:class:`PhaseLayout` per phase. :mod:`optimizer.figures.poses` is its caller for whole plans: it
+reads a problem or a solved plan (which contacts, which leg or hand, where the free limb
+comes from), builds the layouts and the rule, and poses the body at every sample of a
+solution for the figures; :mod:`optimizer.studies.moments` differentiates the poses for the
+moment about the CoM.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from models.body import SegmentChain, angle_of, direction
+from models.errors import McsynthError, ProblemError
+
+# --------------------------------------------------------------------------- limb kinematics
+
+
+#: A limb stretches straight up to REACH_SOFT of its length; beyond, its span saturates
+#: smoothly towards REACH_HARD (a tanh), so the joint angles stay C2 and bounded in rate
+#: where the target is out of reach (the limb then points at it and falls short).
+REACH_SOFT = 0.90
+REACH_HARD = 0.98
+
+
+def smoothstep(x: Any) -> np.ndarray:
+    """Quintic smoothstep ``10x^3 - 15x^4 + 6x^5`` on [0, 1], clamped outside: C2, zero slope and
+    curvature at both ends."""
+    u = np.clip(np.asarray(x, dtype=float), 0.0, 1.0)
+    return u * u * u * (10.0 + u * (-15.0 + 6.0 * u))
+
+
+def limb_span(distance: Any, length: float) -> np.ndarray:
+    """The span [m] a two-link limb of total ``length`` [m] takes towards a target ``distance`` [m] away.
+
+    Equal to the distance up to ``REACH_SOFT * length``, then saturating smoothly (C2) to
+    ``REACH_HARD * length``; never below 2 % of the length.
+    """
+    r = np.asarray(distance, dtype=float)
+    r1, r2 = REACH_SOFT * length, REACH_HARD * length
+    over = np.maximum(r - r1, 0.0)
+    span = np.where(r > r1, r1 + (r2 - r1) * np.tanh(over / (r2 - r1)), r)
+    return np.maximum(span, 0.02 * length)
+
+
+def two_link(base: Any, target: Any, upper: float, lower: float, bend: float) -> tuple[np.ndarray, np.ndarray,
+                                                                                        np.ndarray]:
+    """Angles of a two-link limb from ``base`` towards ``target`` (law of cosines).
+
+    Parameters
+    ----------
+    base, target: [m], (N, 2) or (2,).
+    upper, lower: [m], the two link lengths (> 0).
+    bend: +1 puts the middle joint clockwise (as drawn) of the line from base to target,
+        -1 anticlockwise. For a leg pointing down, -1 bends the knee towards +x.
+
+    Returns
+    -------
+    theta_upper, theta_lower [rad], (N,) each, and the shortfall [m], (N,): how far the limb's
+    end stops short of the target (zero within reach, see :func:`limb_span`).
+    """
+    b = np.atleast_2d(np.asarray(base, float))
+    t = np.atleast_2d(np.asarray(target, float))
+    v = t - b
+    dist = np.hypot(v[:, 0], v[:, 1])
+    if np.any(dist <= 0):
+        k = int(np.argmax(dist <= 0))
+        raise McsynthError(f"two_link: target on the limb's base at sample {k}")
+    span = limb_span(dist, upper + lower)
+    span = np.maximum(span, abs(upper - lower) + 1e-6 * (upper + lower))
+    psi = np.arctan2(-v[:, 1], v[:, 0])  # angle_of(v): dist > 0 is checked above
+    cos_alpha = np.clip((upper * upper + span * span - lower * lower) / (2.0 * upper * span), -1.0, 1.0)
+    alpha = np.arccos(cos_alpha)
+    th_upper = psi + bend * alpha
+    # end - joint, with end = b + span direction(psi) and joint = b + upper direction(th_upper)
+    reach = span[:, None] * direction(psi)
+    reach -= upper * direction(th_upper)
+    th_lower = angle_of(reach)
+    return th_upper, th_lower, dist - span
+
+
+@dataclass(frozen=True)
+class Pose:
+    """Segment angles of a chain placed so that its CoM is the planned CoM.
+
+    Attributes
+    ----------
+    theta: [rad], (N, S), segment angles.
+    root: [m], (N, 2), the chain's root point (hip or shoulder).
+    com_error: [m], (N,), |chain CoM - planned CoM| after placement.
+    shortfall: limb name -> [m], (N,), how far each limb's end misses its target.
+    """
+
+    theta: np.ndarray
+    root: np.ndarray
+    com_error: np.ndarray
+    shortfall: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+# --------------------------------------------------------------------------- pose rules
+
+
+@dataclass(frozen=True)
+class PhaseLayout:
+    """What a pose rule needs to know about one phase of a plan.
+
+    Attributes
+    ----------
+    s_start, s_end: [m], the phase's span along the path.
+    supports: [m], (K, 2), K = 1 or 2, the contact positions the body rests on or hangs from.
+    previous: [m], (2,), where the free foot or hand comes from (one support only).
+    next: [m], (2,), where it goes (one support only).
+    limb: 0 where limbs "a" support (a leg, or arm a on the first support), 1 for limbs "b".
+    apex_s: [m] or None, the phase's apex (kept for reference; the rules do not need it).
+    """
+
+    s_start: float
+    s_end: float
+    supports: np.ndarray
+    previous: np.ndarray | None = None
+    next: np.ndarray | None = None
+    limb: int = 0
+    apex_s: float | None = None
+
+
+def _path_points(path: Any, s: Any) -> np.ndarray:
+    s_arr = np.clip(np.atleast_1d(np.asarray(s, dtype=float)), 0.0, path.s_max)
+    p, _, _ = path.evaluate(s_arr)
+    return np.asarray(p, float).reshape(-1, 2)
+
+
+class _Rule:
+    """Shared placement loop: angles from a root guess, then the root moved by the CoM miss."""
+
+    needed: tuple[str, ...] = ()
+    placement_iterations = 10
+
+    def __init__(self, chain: SegmentChain, path: Any, layouts: Sequence[PhaseLayout]) -> None:
+        for name in self.needed:
+            chain.index(name)
+        if not layouts:
+            raise ProblemError("layouts", "must describe at least one phase")
+        self.chain = chain
+        self.path = path
+        self.layouts = tuple(layouts)
+        self.idx = {name: chain.index(name) for name in self.needed}
+
+    def _layout(self, k: int) -> PhaseLayout:
+        if not 0 <= k < len(self.layouts):
+            raise ProblemError("phase", f"index {k} outside the {len(self.layouts)} phases of the layout")
+        return self.layouts[k]
+
+    #: True where the pose takes a body attitude [rad] as an input besides s (see HangingRule)
+    uses_attitude = False
+
+    def angles(self, s: Any, k: int, attitude: Any = None) -> np.ndarray:
+        """Segment angles [rad], (N, S), at path parameters s [m] (N,) in phase k."""
+        return self.pose(s, k, attitude).theta
+
+    def pose(self, s: Any, k: int, attitude: Any = None) -> Pose:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def _place(self, com: np.ndarray, root0: np.ndarray, limbs) -> Pose:
+        """Fixed-point placement: root <- root + (planned CoM - chain CoM)."""
+        root = root0.copy()
+        for _ in range(self.placement_iterations):
+            theta, short = limbs(root)
+            root = root + (com - (root + self.chain._com_offset(theta)))
+        theta, short = limbs(root)
+        err = np.hypot(*(root + self.chain._com_offset(theta) - com).T)
+        if not np.all(np.isfinite(theta)):
+            k = int(np.argmax(~np.isfinite(theta).all(axis=1)))
+            raise McsynthError(f"pose rule: non-finite segment angles at sample {k}")
+        return Pose(theta, root, err, short)
+
+
+class StanceRule(_Rule):
+    """Walking pose rule (App. A, for :func:`human_walker`), one foot contact per phase, or two.
+
+    - The trunk is upright and the arms hang still (the thesis's walking subject moved
+      them little, App. A).
+    - The stance leg (``a`` in even phases, ``b`` in odd ones, as ``PhaseLayout.limb``
+      says) runs from the hip to its foothold, the swing leg from the hip to a swing-foot
+      point that moves from the previous foothold to the next one as
+      ``smoothstep((s - s_start)/(s_end - s_start))``, lifted by ``lift`` [m] times
+      ``sin(pi w)``. Knees bend forward (towards the direction of travel). So each foot is
+      at rest at both ends of its swing and the angles are C2 across a step change.
+    - A phase with two supports (a wedge between a ladder and a board) plants leg ``a`` on
+      the first and leg ``b`` on the second.
+    - The hip is placed so that the chain's CoM is the planned CoM (:class:`Pose`); a leg
+      that cannot reach (the point-foot plan's long legs at step changes) points at its
+      foothold and falls short by ``Pose.shortfall``.
+
+    Parameters
+    ----------
+    chain: a :func:`human_walker` chain (needs its segment names).
+    path: the CoM path (``evaluate(s)``).
+    layouts: one :class:`PhaseLayout` per phase.
+    forward: +1 where travel is towards +x, -1 towards -x.
+    lift: [m], swing-foot clearance at mid-swing.
+    """
+
+    needed = ("trunk", "thigh_a", "shank_a", "thigh_b", "shank_b", "arm_a", "arm_b")
+
+    def __init__(self, chain: SegmentChain, path: Any, layouts: Sequence[PhaseLayout], forward: float = 1.0,
+                 lift: float = 0.05) -> None:
+        super().__init__(chain, path, layouts)
+        for k, lay in enumerate(self.layouts):
+            if len(lay.supports) == 2:
+                continue
+            if len(lay.supports) != 1 or lay.previous is None or lay.next is None:
+                raise ProblemError(f"layouts[{k}]", "a stance phase needs one support and previous/next footholds, "
+                                                    "or two supports")
+        self.forward = 1.0 if forward >= 0 else -1.0
+        self.lift = float(lift)
+        c = chain.segments
+        self.thigh, self.shank = c[self.idx["thigh_a"]].length, c[self.idx["shank_a"]].length
+
+    def swing_target(self, s: Any, k: int) -> np.ndarray:
+        """[m], (N, 2), where the swing foot is at path parameters s [m] in phase k."""
+        lay = self._layout(k)
+        s_arr = np.atleast_1d(np.asarray(s, float))
+        w = smoothstep((s_arr - lay.s_start) / max(lay.s_end - lay.s_start, 1e-12))
+        point = lay.previous[None, :] + w[:, None] * (lay.next - lay.previous)[None, :]
+        point[:, 1] += self.lift * np.sin(np.pi * w)
+        return point
+
+    def pose(self, s: Any, k: int, attitude: Any = None) -> Pose:
+        """The walking pose at path parameters s [m] (N,) in phase k (``attitude`` is not used)."""
+        lay = self._layout(k)
+        s_arr = np.atleast_1d(np.asarray(s, float))
+        com = _path_points(self.path, s_arr)
+        n = len(s_arr)
+        stance = np.broadcast_to(lay.supports[0], (n, 2))
+        if len(lay.supports) == 2:
+            feet = {"a": stance, "b": np.broadcast_to(lay.supports[1], (n, 2))}
+        else:
+            swing = self.swing_target(s_arr, k)
+            feet = {"a": stance, "b": swing} if lay.limb == 0 else {"a": swing, "b": stance}
+        ix = self.idx
+        bend = -self.forward  # knee forward for a leg pointing down
+
+        def limbs(hip: np.ndarray):
+            theta = np.empty((n, len(self.chain)))
+            theta[:, ix["trunk"]] = -0.5 * np.pi
+            theta[:, ix["arm_a"]] = theta[:, ix["arm_b"]] = 0.5 * np.pi
+            short = {}
+            for side in ("a", "b"):
+                th_u, th_l, gap = two_link(hip, feet[side], self.thigh, self.shank, bend)
+                theta[:, ix[f"thigh_{side}"]], theta[:, ix[f"shank_{side}"]] = th_u, th_l
+                short[f"leg_{side}"] = gap
+            return theta, short
+
+        standing = np.zeros(len(self.chain))
+        standing[[ix["thigh_a"], ix["shank_a"], ix["thigh_b"], ix["shank_b"], ix["arm_a"], ix["arm_b"]]] = 0.5 * np.pi
+        standing[ix["trunk"]] = -0.5 * np.pi
+        root0 = com - self.chain.com_offset(standing)[None, :]
+        return self._place(com, root0, limbs)
+
+
+
+
+def follow_attitude(t: Any, target: Any, omega: float, theta0: float | None = None,
+                    rate0: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A critically damped follower of a target angle: ``theta'' = omega^2 (target - theta) - 2 omega theta'``.
+
+    Integrated exactly on the sample times with the target linear between samples. Two
+    samples at one time (a hand switch) let the target jump: the angle and its rate stay
+    continuous and only the acceleration jumps.
+
+    Parameters
+    ----------
+    t: [s], (N,), non-decreasing sample times.
+    target: [rad], (N,), the angle to follow.
+    omega: [rad/s], > 0, natural frequency.
+    theta0: [rad], start angle (default the first target); rate0: [rad/s], start rate.
+
+    Returns
+    -------
+    theta [rad], theta_dot [rad/s], theta_ddot [rad/s^2], each (N,).
+    """
+    tt = np.asarray(t, dtype=float).reshape(-1)
+    phi = np.asarray(target, dtype=float).reshape(-1)
+    if tt.shape != phi.shape or len(tt) == 0:
+        raise McsynthError("follow_attitude: t and target must be two arrays (N,) of one length N >= 1")
+    if not (math.isfinite(omega) and omega > 0):
+        raise McsynthError(f"follow_attitude: omega must be a finite number > 0 [rad/s], got {omega}")
+    dt = np.diff(tt)
+    if np.any(dt < 0) or not np.all(np.isfinite(tt)) or not np.all(np.isfinite(phi)):
+        k = int(np.argmax(np.concatenate([[False], dt < 0]) | ~np.isfinite(tt) | ~np.isfinite(phi)))
+        raise McsynthError(f"follow_attitude: times must be finite and non-decreasing, targets finite (sample {k})")
+    n = len(tt)
+    theta = np.empty(n)
+    rate = np.empty(n)
+    theta[0] = phi[0] if theta0 is None else float(theta0)
+    rate[0] = float(rate0)
+    for i in range(n - 1):
+        h = dt[i]
+        if h <= 0:
+            theta[i + 1], rate[i + 1] = theta[i], rate[i]
+            continue
+        r = (phi[i + 1] - phi[i]) / h
+        # particular solution phi0 + r tau - 2 r / omega, plus (a + b tau) exp(-omega tau)
+        a = theta[i] - phi[i] + 2.0 * r / omega
+        b = rate[i] - r + omega * a
+        decay = math.exp(-omega * h)
+        theta[i + 1] = phi[i] + r * h - 2.0 * r / omega + (a + b * h) * decay
+        rate[i + 1] = r + (b - omega * (a + b * h)) * decay
+    accel = omega * omega * (phi - theta) - 2.0 * omega * rate
+    return theta, rate, accel
+
+
+class HangingRule(_Rule):
+    """Brachiation pose rule (App. B-C, for :func:`human_hanger`): hands on holds above the CoM.
+
+    - The body below the shoulders (trunk, thighs, shanks) is straight, at the *attitude*
+      angle, an input of :meth:`pose`. Its passive hang line (:meth:`hang_line`) is the
+      line from the hold to the CoM with one hand (App. B), from the holds' midpoint with
+      two (App. C). A body pinned at a hand lies on that line; but at a hand switch the
+      line jumps to the new hold, and a body cannot turn instantly. So the attitude
+      follows the hang line as a critically damped pendulum at the natural frequency of
+      the body below the shoulders swinging about the shoulder
+      (:attr:`attitude_frequency`, :func:`follow_attitude`): passive hanging, with
+      the muscles damping the body's own oscillation.
+    - The holding arm runs from the shoulder to its hold, the free arm to a point that
+      moves from the previous hold to the next as ``smoothstep`` of the phase's progress
+      in s, arriving at rest on the hold it takes over at the switch; both hands start
+      and end on the first and last hold. With two holds each arm keeps its own (arm
+      ``a`` the phase's first contact). Arm ``a`` bends its elbow anticlockwise of the
+      shoulder-to-hand line, arm ``b`` clockwise. An arm that cannot reach points at its
+      hold and falls short (``Pose.shortfall``).
+    - The shoulder is placed so that the chain's CoM is the planned CoM.
+
+    Parameters
+    ----------
+    chain: a :func:`human_hanger` chain.
+    path: the CoM path.
+    layouts: one :class:`PhaseLayout` per phase.
+    gravity: [m/s^2], for the attitude's natural frequency.
+    """
+
+    needed = ("trunk", "thighs", "shanks", "upper_arm_a", "forearm_a", "upper_arm_b", "forearm_b")
+    uses_attitude = True
+
+    def __init__(self, chain: SegmentChain, path: Any, layouts: Sequence[PhaseLayout],
+                 gravity: float = 9.81) -> None:
+        super().__init__(chain, path, layouts)
+        for k, lay in enumerate(self.layouts):
+            if len(lay.supports) not in (1, 2):
+                raise ProblemError(f"layouts[{k}]", "a hanging phase needs one or two holds")
+        c = chain.segments
+        self.upper = c[self.idx["upper_arm_a"]].length
+        self.fore = c[self.idx["forearm_a"]].length
+        # the straight body below the shoulders as a pendulum about the shoulder
+        lever = 0.0
+        moment_of_inertia = 0.0
+        mass = 0.0
+        offset = 0.0
+        for name in ("trunk", "thighs", "shanks"):
+            seg = c[self.idx[name]]
+            d = offset + seg.com * seg.length
+            mass += seg.mass
+            lever += seg.mass * d
+            moment_of_inertia += seg.inertia + seg.mass * d * d
+            offset += seg.length
+        if not (moment_of_inertia > 0 and lever > 0):
+            raise ProblemError("segments", "the body below the shoulders needs mass to hang")
+        self.attitude_frequency = math.sqrt(gravity * lever / moment_of_inertia)
+
+    def hang_line(self, s: Any, k: int) -> np.ndarray:
+        """Angle [rad], (N,), of the passive hang line at s [m] in phase k (hold or holds' midpoint to CoM)."""
+        lay = self._layout(k)
+        pivot = lay.supports.mean(axis=0)
+        s_arr = np.atleast_1d(np.asarray(s, float))
+        return angle_of(_path_points(self.path, s_arr) - pivot[None, :])
+
+    def grips(self, s: Any, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """[m], (N, 2) each: where hands a and b are at s [m] in phase k."""
+        lay = self._layout(k)
+        s_arr = np.atleast_1d(np.asarray(s, float))
+        n = len(s_arr)
+        if len(lay.supports) == 2:
+            return np.broadcast_to(lay.supports[0], (n, 2)), np.broadcast_to(lay.supports[1], (n, 2))
+        hold = lay.supports[0]
+        start = hold if lay.previous is None else lay.previous
+        end = hold if lay.next is None else lay.next
+        w = smoothstep((s_arr - lay.s_start) / max(lay.s_end - lay.s_start, 1e-12))
+        free = start[None, :] + w[:, None] * (end - start)[None, :]
+        held = np.broadcast_to(hold, (n, 2))
+        return (held, free) if lay.limb == 0 else (free, held)
+
+    def pose(self, s: Any, k: int, attitude: Any = None) -> Pose:
+        """The hanging pose at s [m] (N,) in phase k with the body at ``attitude`` [rad] (N,)
+        (default: on the hang line)."""
+        s_arr = np.atleast_1d(np.asarray(s, float))
+        com = _path_points(self.path, s_arr)
+        n = len(s_arr)
+        body = self.hang_line(s_arr, k) if attitude is None else np.broadcast_to(
+            np.asarray(attitude, float).reshape(-1), (n,))
+        grip_a, grip_b = self.grips(s_arr, k)
+        ix = self.idx
+
+        def limbs(shoulder: np.ndarray):
+            theta = np.empty((n, len(self.chain)))
+            theta[:, ix["trunk"]] = theta[:, ix["thighs"]] = theta[:, ix["shanks"]] = body
+            short = {}
+            for side, grip, bend in (("a", grip_a, -1.0), ("b", grip_b, 1.0)):
+                th_u, th_l, gap = two_link(shoulder, grip, self.upper, self.fore, bend)
+                theta[:, ix[f"upper_arm_{side}"]], theta[:, ix[f"forearm_{side}"]] = th_u, th_l
+                short[f"arm_{side}"] = gap
+            return theta, short
+
+        # first guess: arms straight up along the body line
+        guess = np.empty((n, len(self.chain)))
+        guess[:, ix["trunk"]] = guess[:, ix["thighs"]] = guess[:, ix["shanks"]] = body
+        for name in ("upper_arm_a", "forearm_a", "upper_arm_b", "forearm_b"):
+            guess[:, ix[name]] = body + np.pi
+        root0 = com - self.chain.com_offset(guess)
+        return self._place(com, root0, limbs)
