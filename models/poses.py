@@ -42,7 +42,7 @@ from typing import Any
 
 import numpy as np
 
-from models.body import SegmentChain, angle_of, direction
+from models.body import SegmentChain, angle_of
 from models.errors import McsynthError, ProblemError
 
 # --------------------------------------------------------------------------- limb kinematics
@@ -70,8 +70,13 @@ def limb_span(distance: Any, length: float) -> np.ndarray:
     """
     r = np.asarray(distance, dtype=float)
     r1, r2 = REACH_SOFT * length, REACH_HARD * length
-    over = np.maximum(r - r1, 0.0)
-    span = np.where(r > r1, r1 + (r2 - r1) * np.tanh(over / (r2 - r1)), r)
+    far = r > r1
+    if np.ndim(r) == 0:
+        span = r1 + (r2 - r1) * np.tanh((r - r1) / (r2 - r1)) if far else r
+    else:
+        span = r.copy()
+        if far.any():  # the saturation where it applies: the same numbers, a tanh per far target only
+            span[far] = r1 + (r2 - r1) * np.tanh((r[far] - r1) / (r2 - r1))
     return np.maximum(span, 0.02 * length)
 
 
@@ -91,8 +96,15 @@ def two_link(base: Any, target: Any, upper: float, lower: float, bend: float) ->
     theta_upper, theta_lower [rad], (N,) each, and the shortfall [m], (N,): how far the limb's
     end stops short of the target (zero within reach, see :func:`limb_span`).
     """
-    b = np.atleast_2d(np.asarray(base, float))
-    t = np.atleast_2d(np.asarray(target, float))
+    th_upper, th_lower, gap, _, _ = _two_link(np.atleast_2d(np.asarray(base, float)),
+                                              np.atleast_2d(np.asarray(target, float)), upper, lower, bend)
+    return th_upper, th_lower, gap
+
+
+def _two_link(b: np.ndarray, t: np.ndarray, upper: float, lower: float, bend: float
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`two_link` of (N, 2) arrays, with ``cos`` and ``sin`` of the upper angle besides
+    (the placement's CoM sum reuses them)."""
     v = t - b
     dist = np.hypot(v[:, 0], v[:, 1])
     if np.any(dist <= 0):
@@ -102,13 +114,35 @@ def two_link(base: Any, target: Any, upper: float, lower: float, bend: float) ->
     span = np.maximum(span, abs(upper - lower) + 1e-6 * (upper + lower))
     psi = np.arctan2(-v[:, 1], v[:, 0])  # angle_of(v): dist > 0 is checked above
     cos_alpha = np.clip((upper * upper + span * span - lower * lower) / (2.0 * upper * span), -1.0, 1.0)
-    alpha = np.arccos(cos_alpha)
-    th_upper = psi + bend * alpha
-    # end - joint, with end = b + span direction(psi) and joint = b + upper direction(th_upper)
-    reach = span[:, None] * direction(psi)
-    reach -= upper * direction(th_upper)
-    th_lower = angle_of(reach)
-    return th_upper, th_lower, dist - span
+    th_upper = psi + bend * np.arccos(cos_alpha)
+    # end - joint, with end = b + span d(psi) and joint = b + upper d(th_upper), d = (cos, -sin)
+    cos_u, sin_u = np.cos(th_upper), np.sin(th_upper)
+    reach_x = span * np.cos(psi) - upper * cos_u
+    reach_z = span * -np.sin(psi) - upper * -sin_u
+    bad = ((reach_x == 0.0) & (reach_z == 0.0)) | ~np.isfinite(reach_x) | ~np.isfinite(reach_z)
+    if bad.any():
+        raise McsynthError(f"two_link: the limb folds onto its base or is not finite at sample {int(np.argmax(bad))}")
+    th_lower = np.arctan2(-reach_z, reach_x)  # angle_of(reach)
+    return th_upper, th_lower, dist - span, cos_u, sin_u
+
+
+@dataclass(frozen=True)
+class Limb:
+    """A two-link limb of a pose rule: its segments, its target and the way its middle joint bends.
+
+    Attributes
+    ----------
+    name: the limb's name in ``Pose.shortfall`` (``"leg_a"``, ``"arm_b"``, ...).
+    upper, lower: the indices of its two segments in the chain.
+    target: [m], (N, 2), where its end goes at each sample.
+    bend: as in :func:`two_link`.
+    """
+
+    name: str
+    upper: int
+    lower: int
+    target: np.ndarray
+    bend: float
 
 
 @dataclass(frozen=True)
@@ -192,14 +226,43 @@ class _Rule:
     def pose(self, s: Any, k: int, attitude: Any = None) -> Pose:  # pragma: no cover - interface
         raise NotImplementedError
 
-    def _place(self, com: np.ndarray, root0: np.ndarray, limbs) -> Pose:
-        """Fixed-point placement: root <- root + (planned CoM - chain CoM)."""
+    def _place(self, com: np.ndarray, root0: np.ndarray, fixed: dict[int, Any], limbs: Sequence[Limb]) -> Pose:
+        """Fixed-point placement: root <- root + (planned CoM - chain CoM), ``placement_iterations`` times.
+
+        ``fixed``: segment index -> its angle [rad] (a number, or (N,)) that does not depend on
+        the root; ``limbs``: the two-link limbs from the root to their targets. The chain CoM
+        is ``root + sum_j mean_j (cos theta_j, -sin theta_j)``; the cosines and sines of the
+        fixed segments are taken once, those of a limb's upper link come with its angle, so a
+        round costs ten transcendental functions a limb. The numbers are those of evaluating
+        every angle and the whole sum afresh each round (the same operations on the same
+        values), only fewer of them.
+        """
+        chain = self.chain
+        n = len(com)
+        theta = np.empty((n, len(chain)))
+        cos_t = np.empty_like(theta)
+        sin_t = np.empty_like(theta)
+        for j, value in fixed.items():
+            theta[:, j] = value
+            cos_t[:, j] = np.cos(theta[:, j])
+            sin_t[:, j] = np.sin(theta[:, j])
+        lengths = chain.lengths
         root = root0.copy()
-        for _ in range(self.placement_iterations):
-            theta, short = limbs(root)
-            root = root + (com - (root + self.chain._com_offset(theta)))
-        theta, short = limbs(root)
-        err = np.hypot(*(root + self.chain._com_offset(theta) - com).T)
+        offset = np.empty((n, 2))
+        for round_ in range(self.placement_iterations + 1):
+            short = {}
+            for limb in limbs:
+                th_u, th_l, gap, cos_u, sin_u = _two_link(root, limb.target, lengths[limb.upper], lengths[limb.lower],
+                                                          limb.bend)
+                theta[:, limb.upper], theta[:, limb.lower] = th_u, th_l
+                cos_t[:, limb.upper], sin_t[:, limb.upper] = cos_u, sin_u
+                cos_t[:, limb.lower], sin_t[:, limb.lower] = np.cos(th_l), np.sin(th_l)
+                short[limb.name] = gap
+            np.matmul(cos_t, chain._mean, out=offset[:, 0])  # SegmentChain._com_offset, term by term
+            np.matmul(sin_t, -chain._mean, out=offset[:, 1])
+            if round_ < self.placement_iterations:
+                root = root + (com - (root + offset))
+        err = np.hypot(*(root + offset - com).T)
         if not np.all(np.isfinite(theta)):
             k = int(np.argmax(~np.isfinite(theta).all(axis=1)))
             raise McsynthError(f"pose rule: non-finite segment angles at sample {k}")
@@ -245,8 +308,6 @@ class StanceRule(_Rule):
                                                     "or two supports")
         self.forward = 1.0 if forward >= 0 else -1.0
         self.lift = float(lift)
-        c = chain.segments
-        self.thigh, self.shank = c[self.idx["thigh_a"]].length, c[self.idx["shank_a"]].length
 
     def swing_target(self, s: Any, k: int) -> np.ndarray:
         """[m], (N, 2), where the swing foot is at path parameters s [m] in phase k."""
@@ -271,23 +332,13 @@ class StanceRule(_Rule):
             feet = {"a": stance, "b": swing} if lay.limb == 0 else {"a": swing, "b": stance}
         ix = self.idx
         bend = -self.forward  # knee forward for a leg pointing down
-
-        def limbs(hip: np.ndarray):
-            theta = np.empty((n, len(self.chain)))
-            theta[:, ix["trunk"]] = -0.5 * np.pi
-            theta[:, ix["arm_a"]] = theta[:, ix["arm_b"]] = 0.5 * np.pi
-            short = {}
-            for side in ("a", "b"):
-                th_u, th_l, gap = two_link(hip, feet[side], self.thigh, self.shank, bend)
-                theta[:, ix[f"thigh_{side}"]], theta[:, ix[f"shank_{side}"]] = th_u, th_l
-                short[f"leg_{side}"] = gap
-            return theta, short
-
+        fixed = {ix["trunk"]: -0.5 * np.pi, ix["arm_a"]: 0.5 * np.pi, ix["arm_b"]: 0.5 * np.pi}
+        limbs = [Limb(f"leg_{side}", ix[f"thigh_{side}"], ix[f"shank_{side}"], feet[side], bend) for side in "ab"]
         standing = np.zeros(len(self.chain))
         standing[[ix["thigh_a"], ix["shank_a"], ix["thigh_b"], ix["shank_b"], ix["arm_a"], ix["arm_b"]]] = 0.5 * np.pi
         standing[ix["trunk"]] = -0.5 * np.pi
         root0 = com - self.chain.com_offset(standing)[None, :]
-        return self._place(com, root0, limbs)
+        return self._place(com, root0, fixed, limbs)
 
 
 
@@ -381,8 +432,6 @@ class HangingRule(_Rule):
             if len(lay.supports) not in (1, 2):
                 raise ProblemError(f"layouts[{k}]", "a hanging phase needs one or two holds")
         c = chain.segments
-        self.upper = c[self.idx["upper_arm_a"]].length
-        self.fore = c[self.idx["forearm_a"]].length
         # the straight body below the shoulders as a pendulum about the shoulder
         lever = 0.0
         moment_of_inertia = 0.0
@@ -431,16 +480,9 @@ class HangingRule(_Rule):
             np.asarray(attitude, float).reshape(-1), (n,))
         grip_a, grip_b = self.grips(s_arr, k)
         ix = self.idx
-
-        def limbs(shoulder: np.ndarray):
-            theta = np.empty((n, len(self.chain)))
-            theta[:, ix["trunk"]] = theta[:, ix["thighs"]] = theta[:, ix["shanks"]] = body
-            short = {}
-            for side, grip, bend in (("a", grip_a, -1.0), ("b", grip_b, 1.0)):
-                th_u, th_l, gap = two_link(shoulder, grip, self.upper, self.fore, bend)
-                theta[:, ix[f"upper_arm_{side}"]], theta[:, ix[f"forearm_{side}"]] = th_u, th_l
-                short[f"arm_{side}"] = gap
-            return theta, short
+        fixed = {ix["trunk"]: body, ix["thighs"]: body, ix["shanks"]: body}
+        limbs = [Limb("arm_a", ix["upper_arm_a"], ix["forearm_a"], grip_a, -1.0),
+                 Limb("arm_b", ix["upper_arm_b"], ix["forearm_b"], grip_b, 1.0)]
 
         # first guess: arms straight up along the body line
         guess = np.empty((n, len(self.chain)))
@@ -448,4 +490,4 @@ class HangingRule(_Rule):
         for name in ("upper_arm_a", "forearm_a", "upper_arm_b", "forearm_b"):
             guess[:, ix[name]] = body + np.pi
         root0 = com - self.chain.com_offset(guess)
-        return self._place(com, root0, limbs)
+        return self._place(com, root0, fixed, limbs)

@@ -4,6 +4,8 @@ the attitude follower (thesis App. A-C)."""
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from models.body import Segment, SegmentChain, angle_of, direction, human_hanger, human_walker
 from models.errors import McsynthError, ProblemError
@@ -118,6 +120,94 @@ def test_hanging_rule_hangs_on_the_hold_line():
     assert grip == pytest.approx(np.tile(hold, (5, 1)), abs=1e-9)  # within reach: the hand is on the hold
     # the body's own pendulum about the shoulder: sqrt(g m l / I) of trunk, thighs and shanks
     assert 3.0 < rule.attitude_frequency < 6.0
+
+
+# --------------------------------------------------------------------------- the placement's arithmetic
+
+
+def _reference_two_link(b, t, upper, lower, bend):
+    """The two-link limb as the placement computed it before its round was made cheaper
+    (commit 99e601c): every cosine and sine afresh, the tanh of every target."""
+    v = t - b
+    dist = np.hypot(v[:, 0], v[:, 1])
+    r1, r2 = REACH_SOFT * (upper + lower), REACH_HARD * (upper + lower)
+    span = np.where(dist > r1, r1 + (r2 - r1) * np.tanh(np.maximum(dist - r1, 0.0) / (r2 - r1)), dist)
+    span = np.maximum(np.maximum(span, 0.02 * (upper + lower)), abs(upper - lower) + 1e-6 * (upper + lower))
+    psi = np.arctan2(-v[:, 1], v[:, 0])
+    th_u = psi + bend * np.arccos(np.clip((upper * upper + span * span - lower * lower) / (2.0 * upper * span),
+                                          -1.0, 1.0))
+    reach = span[:, None] * direction(psi)
+    reach -= upper * direction(th_u)
+    return th_u, angle_of(reach), dist - span
+
+
+def _reference_place(rule, com, root0, fixed, limbs):
+    chain = rule.chain
+
+    def evaluate(root):
+        theta = np.empty((len(com), len(chain)))
+        short = {}
+        for j, value in fixed.items():
+            theta[:, j] = value
+        for limb in limbs:
+            th_u, th_l, gap = _reference_two_link(root, limb.target, chain.lengths[limb.upper],
+                                                  chain.lengths[limb.lower], limb.bend)
+            theta[:, limb.upper], theta[:, limb.lower], short[limb.name] = th_u, th_l, gap
+        return theta, short
+
+    root = root0.copy()
+    for _ in range(rule.placement_iterations):
+        theta, _ = evaluate(root)
+        root = root + (com - (root + chain.com_offset(theta)))
+    theta, short = evaluate(root)
+    return theta, root, short, np.hypot(*(root + chain.com_offset(theta) - com).T)
+
+
+def _assert_same_placement(rule, s, attitude=None):
+    seen = []
+    place = rule._place
+    rule._place = lambda *args: seen.append(args) or place(*args)
+    pose = rule.pose(s, 0, attitude)
+    theta, root, short, err = _reference_place(rule, *seen[0])
+    # the same operations on the same numbers: the same bits, so that the moment's second
+    # differences (which magnify the last bit of an angle 1e8 times) do not move either
+    assert np.array_equal(pose.theta, theta) and np.array_equal(pose.root, root)
+    assert np.array_equal(pose.com_error, err)
+    assert pose.shortfall.keys() == short.keys()
+    assert all(np.array_equal(pose.shortfall[k], short[k]) for k in short)
+
+
+coordinate = st.floats(-0.6, 0.6)
+
+
+@settings(max_examples=30, deadline=None)
+@given(height=st.floats(0.55, 1.1), foot=coordinate, back=coordinate, ahead=coordinate, lift=st.floats(0.0, 0.2),
+       slope=st.floats(-0.4, 0.4), limb=st.integers(0, 1), wedge=st.booleans())
+def test_stance_placement_gives_the_numbers_of_the_plain_placement(height, foot, back, ahead, lift, slope, limb,
+                                                                    wedge):
+    # CoM heights from a deep crouch to out of reach: the saturated span (tanh) is exercised too
+    path = Polyline([[-0.5, height], [0.5, height + slope]])
+    if wedge:
+        layout = PhaseLayout(0.0, path.s_max, np.array([[foot, 0.0], [back, 0.3]]))
+    else:
+        layout = PhaseLayout(0.0, path.s_max, np.array([[foot, 0.0]]), np.array([back, 0.0]),
+                             np.array([ahead, 0.05]), limb)
+    rule = StanceRule(human_walker(M, H), path, [layout], forward=1.0 if ahead >= back else -1.0, lift=lift)
+    _assert_same_placement(rule, np.linspace(0.0, path.s_max, 23))
+
+
+@settings(max_examples=30, deadline=None)
+@given(height=st.floats(0.7, 1.6), hold=coordinate, other=coordinate, tilt=st.floats(-0.8, 0.8),
+       limb=st.integers(0, 1), two=st.booleans())
+def test_hanging_placement_gives_the_numbers_of_the_plain_placement(height, hold, other, tilt, limb, two):
+    path = Polyline([[-0.5, height], [0.5, height]])
+    holds = np.array([[hold, 2.1], [other, 2.1]])
+    layout = PhaseLayout(0.0, path.s_max, holds) if two else PhaseLayout(0.0, path.s_max, holds[:1], holds[1],
+                                                                         None, limb)
+    rule = HangingRule(human_hanger(M, H), path, [layout])
+    s = np.linspace(0.0, path.s_max, 19)
+    _assert_same_placement(rule, s)
+    _assert_same_placement(rule, s, rule.hang_line(s, 0) + tilt)
 
 
 # --------------------------------------------------------------------------- bad input
