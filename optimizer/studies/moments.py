@@ -34,7 +34,9 @@ import copy
 import json
 import logging
 import math
+import shutil
 import sys
+import tempfile
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -550,25 +552,27 @@ class WalkingStudy:
 
 def walking_study(problem: Problem, height: float = DEFAULT_HEIGHT, tolerance: float = 0.05,
                   max_iterations: int = 30, relaxation: float = 1.0, epsilon: float | None = None,
-                  spin_only: bool = True, apex_scan: bool = False, pool: FigurePool | None = None
-                  ) -> WalkingStudy:
+                  spin_only: bool = True, apex_scan: bool = False, pool: FigurePool | None = None,
+                  ready: Callable[[WalkingStudy], object] | None = None) -> WalkingStudy:
     """Plan a walking-type problem as a point mass and with moments by the App. A recursion; compare.
 
     ``spin_only`` also runs the recursion with Eq. A.1 moments (as the thesis computed
-    them); ``apex_scan`` adds :func:`apex_speed_study`. With a ``pool``, the Eq. A.1
-    recursion and the two apex-speed scans (independent of the rest) run in its worker
-    processes while this one plans the point mass and the full recursion: the same
-    computations, the same answers.
+    them); ``apex_scan`` adds :func:`apex_speed_study`, whose scan with moments starts from
+    the full recursion (its first trial, at the given apex speeds). With a ``pool``, the
+    Eq. A.1 recursion and the point-mass scan (independent of the rest) run in its worker
+    processes while this one plans the point mass, the full recursion and the scan with
+    moments: the same computations, the same answers. ``ready`` is called with the study
+    (its ``apex`` still None) once the recursions are done and before the apex-speed scan,
+    which the figures do not show: the command draws them meanwhile.
     """
     recursion = (height, tolerance, max_iterations, relaxation, epsilon)
-    spin_job = apex_jobs = None
+    spin_job = point_mass_scan = None
     if pool is not None:  # longest first: the first worker to be ready takes it
-        if apex_scan:
-            apex_jobs = {label: pool.run(f"apex scan ({label})", apex_scan_of, problem, label, *recursion)
-                         for label in ("with_moments", "point_mass")}
         if spin_only:
             spin_job = pool.run("Eq. A.1 recursion", iterate_moments, problem, height, None, tolerance,
                                 max_iterations, relaxation, epsilon, GRID_STEP, "spin")
+        if apex_scan:
+            point_mass_scan = pool.run("apex scan (point_mass)", apex_scan_of, problem, "point_mass", *recursion)
     point_mass = plan(without_moment(problem), epsilon)
     if point_mass.solution.status == Status.FAILED:
         log.warning("the point-mass plan of %s failed: %s", problem.name, point_mass.solution.message)
@@ -581,16 +585,19 @@ def walking_study(problem: Problem, height: float = DEFAULT_HEIGHT, tolerance: f
             iterate_moments(problem, height, None, tolerance, max_iterations, relaxation, epsilon, form="spin")
         if point_mass.solution.status != Status.FAILED:
             spin_change = velocity_change(point_mass.solution, spin.plan.solution)
-    apex = None
-    if apex_jobs is not None:
-        apex = _apex_summary(problem, {label: job.result() for label, job in apex_jobs.items()})
-    elif apex_scan:
-        apex = apex_speed_study(problem, height=height, tolerance=tolerance, max_iterations=max_iterations,
-                                relaxation=relaxation, epsilon=epsilon)
     if change is None:
         change = {"s": np.zeros(0), "difference": np.zeros(0), "reference_speed": np.zeros(0),
                   "max_abs": float("nan"), "max_relative": float("nan"), "rms": float("nan"), "s_at_max": None}
-    return WalkingStudy(problem, point_mass, iteration, spin, change, spin_change, apex, height)
+    study = WalkingStudy(problem, point_mass, iteration, spin, change, spin_change, None, height)
+    if ready is not None:
+        ready(study)
+    if point_mass_scan is not None:  # the scan with moments starts from the full recursion, here
+        with_moments = apex_scan_of(problem, "with_moments", *recursion, known=iteration)
+        study.apex = _apex_summary(problem, {"point_mass": point_mass_scan.result(), "with_moments": with_moments})
+    elif apex_scan:
+        study.apex = apex_speed_study(problem, height=height, tolerance=tolerance, max_iterations=max_iterations,
+                                      relaxation=relaxation, epsilon=epsilon, known=iteration)
+    return study
 
 
 # --------------------------------------------------------------------------- least apex speeds (App. B)
@@ -634,10 +641,15 @@ def _lowest(ok: Callable[[float], bool], step: float, lo: float, hi: float, reso
 
 def apex_scan_of(problem: Problem, label: str, height: float = DEFAULT_HEIGHT, tolerance: float = 0.05,
                  max_iterations: int = 30, relaxation: float = 1.0, epsilon: float | None = None,
-                 step: float = 0.05, lowest: float = 0.3, highest: float = 2.0, resolution: float = 0.005
-                 ) -> tuple[float | None, float | None]:
+                 step: float = 0.05, lowest: float = 0.3, highest: float = 2.0, resolution: float = 0.005,
+                 known: MomentIteration | None = None) -> tuple[float | None, float | None]:
     """One scan of :func:`apex_speed_study`: ``label`` "point_mass" or "with_moments";
-    returns (lowest scale found to work, highest found to fail)."""
+    returns (lowest scale found to work, highest found to fail).
+
+    ``known``: the App. A recursion of ``problem`` as given (scale 1, no seed) with the same
+    settings, where it has been run already; the scan with moments takes it as its first
+    trial instead of running it again (the same problem, so the same answer).
+    """
     if label == "point_mass":
         point_mass = without_moment(problem)
 
@@ -647,6 +659,9 @@ def apex_scan_of(problem: Problem, label: str, height: float = DEFAULT_HEIGHT, t
         seed: dict[str, MomentProfile | None] = {"profile": None}
 
         def ok(scale: float) -> bool:
+            if scale == 1.0 and seed["profile"] is None and known is not None:
+                seed["profile"] = known.profile
+                return True
             try:
                 it = iterate_moments(_scaled_apexes(problem, scale), height, seed["profile"], tolerance,
                                      max_iterations, relaxation, epsilon)
@@ -674,8 +689,8 @@ def _apex_summary(problem: Problem, scans: dict[str, tuple[float | None, float |
 
 def apex_speed_study(problem: Problem, height: float = DEFAULT_HEIGHT, step: float = 0.05, lowest: float = 0.3,
                      highest: float = 2.0, resolution: float = 0.005, tolerance: float = 0.05,
-                     max_iterations: int = 30, relaxation: float = 1.0, epsilon: float | None = None
-                     ) -> dict[str, Any]:
+                     max_iterations: int = 30, relaxation: float = 1.0, epsilon: float | None = None,
+                     known: MomentIteration | None = None) -> dict[str, Any]:
     """The least apex speeds that still give a plan, as a point mass and with moments (App. B).
 
     Every apex speed of the file is multiplied by one scale; a scale "works" where the
@@ -683,7 +698,8 @@ def apex_speed_study(problem: Problem, height: float = DEFAULT_HEIGHT, step: flo
     between them). The scale is scanned down from 1 in ``step`` and refined by bisection to
     ``resolution``. With moments each trial runs the App. A recursion, seeded with the
     profile of the last scale that worked (continuation): a trial whose seeded plan fails
-    counts as failing.
+    counts as failing. ``known``: the recursion at the given speeds, if run already
+    (:func:`apex_scan_of`).
 
     Returns
     -------
@@ -692,7 +708,8 @@ def apex_speed_study(problem: Problem, height: float = DEFAULT_HEIGHT, step: flo
     ``lowest``); and ``needs_larger_without_moments`` (point-mass scale_min > with-moments one).
     """
     scans = {label: apex_scan_of(problem, label, height, tolerance, max_iterations, relaxation, epsilon,
-                                 step, lowest, highest, resolution) for label in ("point_mass", "with_moments")}
+                                 step, lowest, highest, resolution, known if label == "with_moments" else None)
+             for label in ("point_mass", "with_moments")}
     return _apex_summary(problem, scans, step, resolution)
 
 
@@ -1174,11 +1191,52 @@ def run(args: argparse.Namespace) -> int:
     check_out(out)  # before any planning
     kind = planner_kind(problem)
     # worker processes for the studies that do not wait for each other, then the figures
-    with FigurePool(DEFAULT_WORKERS if spawn_is_safe() and kind == "walking" else 0) as pool:
-        return _run(args, problem, out, kind, pool, write_folder)
+    figures = _EarlyFigures()
+    try:
+        with FigurePool(DEFAULT_WORKERS if spawn_is_safe() and kind == "walking" else 0) as pool:
+            figures.pool = pool
+            return _run(args, problem, out, kind, pool, write_folder, figures)
+    finally:  # the pool has stopped: no worker writes a draft any more
+        figures.discard()
 
 
-def _run(args: argparse.Namespace, problem: Problem, out: str, kind: str, pool: FigurePool, write_folder) -> int:
+class _EarlyFigures:
+    """The walking figures, drawn as soon as the study's recursions are done (by the pool's
+    workers while the apex-speed scan runs; at the time of writing where the pool has no
+    workers) into a private folder, and moved into the result folder by their writers."""
+
+    def __init__(self) -> None:
+        self.pool: FigurePool | None = None
+        self.drafts: Path | None = None
+        self.pending: dict[str, Any] = {}
+
+    def draw(self, study: WalkingStudy) -> None:
+        self.drafts = Path(tempfile.mkdtemp(prefix="mcsynth-moments-figures-"))
+        for name in WALKING_FIGURES:
+            self.pending[name] = self.pool.run(name, draw_walking_figure, study, name, str(self.drafts / name))
+
+    def writers(self) -> dict[str, Callable[[Path], object]]:
+        return {name: lambda path, name=name: _Placed(self, name, path) for name in self.pending}
+
+    def discard(self) -> None:
+        """Remove the drafts folder (empty after a run that wrote its result)."""
+        if self.drafts is not None:
+            shutil.rmtree(self.drafts, ignore_errors=True)
+
+
+class _Placed:
+    """A drafted figure's move into the result folder, once it is drawn (for ``write_folder``)."""
+
+    def __init__(self, figures: _EarlyFigures, name: str, path: Path) -> None:
+        self.figures, self.name, self.path = figures, name, path
+
+    def result(self) -> None:
+        self.figures.pending[self.name].result()
+        shutil.move(self.figures.drafts / self.name, self.path)
+
+
+def _run(args: argparse.Namespace, problem: Problem, out: str, kind: str, pool: FigurePool, write_folder,
+         figures: _EarlyFigures) -> int:
     writers: dict[str, Callable[[Path], None]] = {}
     lines = []
     if kind == "walking":
@@ -1186,13 +1244,12 @@ def _run(args: argparse.Namespace, problem: Problem, out: str, kind: str, pool: 
         apex_scan = hanging if args.apex_scan is None else args.apex_scan
         try:
             study = walking_study(problem, args.height, args.tolerance, args.max_iterations, args.relaxation,
-                                  args.epsilon, spin_only=True, apex_scan=apex_scan, pool=pool)
+                                  args.epsilon, spin_only=True, apex_scan=apex_scan, pool=pool, ready=figures.draw)
         except MomentConvergenceError as exc:
             print(f"mcsynth: {exc}", file=sys.stderr)
             return exc.exit_status
         summary = study.summary()
-        for name in WALKING_FIGURES:  # drawn by the pool's workers (or here, where it has none)
-            writers[name] = lambda path, name=name: pool.run(name, draw_walking_figure, study, name, str(path))
+        writers.update(figures.writers())
         writers["point_mass_solution.json"] = study.point_mass.solution.write
         writers["with_moments_solution.json"] = study.iteration.plan.solution.write
         rec, ch = summary["recursion"], summary["velocity_change"]

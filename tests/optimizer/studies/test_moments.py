@@ -300,8 +300,10 @@ def test_walking_study_gives_the_same_answers_with_its_recursions_in_a_worker(st
     from optimizer.figures.drawing import FigurePool
 
     problem, point_mass, full, spin = stairs_runs
+    ready = []  # the command draws the figures from here on
     with FigurePool(workers=1) as pool:
-        study = walking_study(problem, pool=pool)
+        study = walking_study(problem, pool=pool, ready=ready.append)
+    assert ready == [study] and study.apex is None
     assert study.spin_only.changes == spin.changes  # made in the worker: the same numbers, bit for bit
     assert np.array_equal(study.spin_only.trace.moment, spin.trace.moment)
     assert study.iteration.changes == full.changes
@@ -365,6 +367,27 @@ def test_least_apex_speeds_with_and_without_moments():
     with pytest.raises(MomentConvergenceError, match="plan of iteration"):
         iterate_moments(_scaled_apexes(problem, 0.77))
     assert iterate_moments(_scaled_apexes(problem, 0.85)).final_change <= 0.05
+
+
+def test_the_scan_with_moments_takes_the_full_recursion_as_its_first_trial(brachiation_runs, monkeypatch):
+    import optimizer.studies.moments as moments
+
+    problem, _, full = brachiation_runs
+    # the first trial (the file's speeds times 1, no seed) is the full recursion, bit for bit ...
+    again = iterate_moments(_scaled_apexes(problem, 1.0))
+    assert again.changes == full.changes and np.array_equal(again.profile.value, full.profile.value)
+    # ... so a scan handed that recursion does not run it again and seeds the next trial with it
+    seen = []
+    real = moments.iterate_moments
+
+    def spy(trial, height, seed, *args):
+        seen.append((trial.phases[0].apex.speed / problem.phases[0].apex.speed, seed))
+        return real(trial, height, seed, *args)
+
+    monkeypatch.setattr(moments, "iterate_moments", spy)
+    assert moments.apex_scan_of(problem, "with_moments", step=0.1, lowest=0.9, resolution=0.1,
+                                known=full) == (pytest.approx(0.9), None)
+    assert len(seen) == 1 and seen[0][0] == pytest.approx(0.9) and seen[0][1] is full.profile
 
 
 def test_lowest_scale_search():
@@ -435,9 +458,18 @@ def test_moments_command_writes_the_two_hand_study(tmp_path, capsys):
     assert "feasible constant tensions with moments" in capsys.readouterr().out
 
 
-def test_moments_command_writes_the_brachiation_study(tmp_path):
+def test_moments_command_writes_the_brachiation_study(tmp_path, monkeypatch):
+    import tempfile
+
+    drafts = tmp_path / "temp"  # where the figures are drawn before they move into the result
+    drafts.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(drafts))
     out = tmp_path / "one_hand"
     assert run(_args("brachiation", "--out", str(out), "--no-apex-scan")) == 0
+    assert not any(drafts.iterdir())
+    # a recursion that does not converge writes nothing and leaves no drafts
+    assert run(_args("brachiation", "--out", str(tmp_path / "short"), "--no-apex-scan", "--max-iterations", "1")) == 1
+    assert not (tmp_path / "short").exists() and not any(drafts.iterdir())
     summary = json.loads((out / "summary.json").read_text())
     assert summary["recursion"]["final_change_Nm"] <= 0.05
     assert summary["velocity_change"]["max_abs"] == pytest.approx(0.25, abs=0.04)
