@@ -329,10 +329,7 @@ class SegmentChain:
         if not th.shape == w.shape == a.shape:
             raise McsynthError(f"SegmentChain.motion: theta {th.shape}, theta_dot {w.shape} and theta_ddot "
                                f"{a.shape} must have one shape")
-        d = direction(th)
-        dp = np.stack([-np.sin(th), -np.cos(th)], axis=-1)
-        vel = dp * w[..., None]
-        acc = dp * a[..., None] - d * (w * w)[..., None]
+        d, vel, acc = self._axes(th, w, a)
         return ChainMotion(
             rel_position=np.einsum("ij,njk->nik", self._rel, d),
             rel_velocity=np.einsum("ij,njk->nik", self._rel, vel),
@@ -341,6 +338,15 @@ class SegmentChain:
             com_velocity=np.einsum("j,njk->nk", self._mean, vel),
             com_acceleration=np.einsum("j,njk->nk", self._mean, acc),
         )
+
+    @staticmethod
+    def _axes(th: np.ndarray, w: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The segment axes d_j (N, S, 2) and their first and second time derivatives."""
+        d = direction(th)
+        dp = np.stack([-np.sin(th), -np.cos(th)], axis=-1)
+        vel = dp * w[..., None]
+        acc = dp * a[..., None] - d * (w * w)[..., None]
+        return d, vel, acc
 
     def angular_momentum(self, theta: Any, theta_dot: Any) -> np.ndarray:
         """Angular momentum about the whole-body CoM [kg m^2/s], (N,) (or a float).
@@ -365,6 +371,29 @@ class SegmentChain:
         if single:
             return np.asarray(spin[0]), np.asarray(orbital[0])
         return spin, orbital
+
+    def moment_terms(self, theta: Any, theta_dot: Any, theta_ddot: Any) -> tuple[np.ndarray, np.ndarray,
+                                                                                   np.ndarray]:
+        """(spin part, orbital part) of m_y [N m] and the angular momentum H_y [kg m^2/s], (N,) each,
+        for angles (N, S) [rad] with their rates and accelerations.
+
+        The numbers of :meth:`moment_parts` and :meth:`angular_momentum`, from one pass over the
+        segments' relative motion.
+        """
+        th, _ = self._angles(theta)
+        w, _ = self._angles(theta_dot, "theta_dot")
+        a, _ = self._angles(theta_ddot, "theta_ddot")
+        if not th.shape == w.shape == a.shape:
+            raise McsynthError(f"SegmentChain.moment_terms: theta {th.shape}, theta_dot {w.shape} and theta_ddot "
+                               f"{a.shape} must have one shape")
+        d, vel, acc = self._axes(th, w, a)
+        position = np.einsum("ij,njk->nik", self._rel, d)
+        velocity = np.einsum("ij,njk->nik", self._rel, vel)
+        acceleration = np.einsum("ij,njk->nik", self._rel, acc)
+        spin = a @ self.inertias
+        orbital = np.einsum("i,ni->n", self.masses, _cross(position, acceleration))
+        momentum = w @ self.inertias + np.einsum("i,ni->n", self.masses, _cross(position, velocity))
+        return spin, orbital, momentum
 
     def moment(self, theta: Any, theta_dot: Any, theta_ddot: Any) -> np.ndarray:
         """Rate of change of angular momentum about the whole-body CoM, m_y [N m] (SPEC 10.7).

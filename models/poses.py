@@ -372,25 +372,25 @@ def follow_attitude(t: Any, target: Any, omega: float, theta0: float | None = No
     if np.any(dt < 0) or not np.all(np.isfinite(tt)) or not np.all(np.isfinite(phi)):
         k = int(np.argmax(np.concatenate([[False], dt < 0]) | ~np.isfinite(tt) | ~np.isfinite(phi)))
         raise McsynthError(f"follow_attitude: times must be finite and non-decreasing, targets finite (sample {k})")
-    n = len(tt)
-    theta = np.empty(n)
-    rate = np.empty(n)
-    theta[0] = phi[0] if theta0 is None else float(theta0)
-    rate[0] = float(rate0)
-    for i in range(n - 1):
-        h = dt[i]
+    theta = [phi[0] if theta0 is None else float(theta0)]
+    rate = [float(rate0)]
+    # a step of length h > 0 with the target's slope r over it: the particular solution
+    # phi0 + r tau - 2 r / omega, plus (a + b tau) exp(-omega tau) matching the start
+    slope = np.where(dt > 0, np.diff(phi) / np.where(dt > 0, dt, 1.0), 0.0)
+    decays = np.exp(-omega * dt)
+    for h, p0, r, decay in zip(dt.tolist(), phi[:-1].tolist(), slope.tolist(), decays.tolist(), strict=True):
+        th, w = theta[-1], rate[-1]
         if h <= 0:
-            theta[i + 1], rate[i + 1] = theta[i], rate[i]
+            theta.append(th)
+            rate.append(w)
             continue
-        r = (phi[i + 1] - phi[i]) / h
-        # particular solution phi0 + r tau - 2 r / omega, plus (a + b tau) exp(-omega tau)
-        a = theta[i] - phi[i] + 2.0 * r / omega
-        b = rate[i] - r + omega * a
-        decay = math.exp(-omega * h)
-        theta[i + 1] = phi[i] + r * h - 2.0 * r / omega + (a + b * h) * decay
-        rate[i + 1] = r + (b - omega * (a + b * h)) * decay
-    accel = omega * omega * (phi - theta) - 2.0 * omega * rate
-    return theta, rate, accel
+        a = th - p0 + 2.0 * r / omega
+        b = w - r + omega * a
+        theta.append(p0 + r * h - 2.0 * r / omega + (a + b * h) * decay)
+        rate.append(r + (b - omega * (a + b * h)) * decay)
+    theta_arr, rate_arr = np.array(theta), np.array(rate)
+    accel = omega * omega * (phi - theta_arr) - 2.0 * omega * rate_arr
+    return theta_arr, rate_arr, accel
 
 
 class HangingRule(_Rule):

@@ -321,7 +321,7 @@ def moment_trace(problem: Problem, states: MotionStates, rule: StanceRule | Hang
         com_error[idx] = pose.com_error.reshape(m, 3, len(att_offsets))[rows, base, jb]
         for name, gap in pose.shortfall.items():
             shortfall.setdefault(name, np.zeros(n))[idx] = gap.reshape(m, 3, len(att_offsets))[rows, base, jb]
-    spin, orbital = chain.moment_parts(theta, theta_dot, theta_ddot)
+    spin, orbital, momentum = chain.moment_terms(theta, theta_dot, theta_ddot)
     moment = spin + orbital
     bad = ~np.isfinite(moment)
     if bad.any():
@@ -329,7 +329,7 @@ def moment_trace(problem: Problem, states: MotionStates, rule: StanceRule | Hang
         raise McsynthError(f"moment_trace: non-finite moment at sample {i} (s = {states.s[i]:.4f}, "
                            f"phase {int(states.phase[i])})")
     return MomentTrace(states, theta, theta_dot, theta_ddot, moment, spin,
-                       chain.angular_momentum(theta, theta_dot), com_error, shortfall, chain.names)
+                       momentum, com_error, shortfall, chain.names)
 
 
 def trace_of_plan(problem: Problem, solution: Solution, height: float = DEFAULT_HEIGHT) -> MomentTrace:

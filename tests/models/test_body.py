@@ -145,6 +145,20 @@ def test_moment_is_the_time_derivative_of_the_angular_momentum(theta, rate, acce
 
 
 @settings(max_examples=25, deadline=None)
+@given(theta=st.lists(angles, min_size=1, max_size=6), rate=rates, accel=rates)
+def test_moment_terms_are_the_moment_parts_and_the_angular_momentum(theta, rate, accel):
+    # one pass for the three, the numbers of the separate methods to the bit
+    chain = human_walker(M, H)
+    th = np.asarray(theta, float)
+    w = np.tile(np.asarray(rate, float), (len(th), 1)) * np.linspace(0.5, 1.5, len(th))[:, None]
+    a = np.tile(np.asarray(accel, float), (len(th), 1))
+    spin, orbital, momentum = chain.moment_terms(th, w, a)
+    spin_ref, orbital_ref = chain.moment_parts(th, w, a)
+    assert np.array_equal(spin, spin_ref) and np.array_equal(orbital, orbital_ref)
+    assert np.array_equal(momentum, chain.angular_momentum(th, w))
+
+
+@settings(max_examples=25, deadline=None)
 @given(theta=angles, shift=st.tuples(st.floats(-5, 5), st.floats(-5, 5)))
 def test_com_is_the_mass_weighted_mean_and_moves_with_the_root(theta, shift):
     chain = human_walker(M, H)

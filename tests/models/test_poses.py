@@ -2,6 +2,8 @@
 the attitude follower (thesis App. A-C)."""
 
 
+import math
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -70,6 +72,37 @@ def test_follow_attitude_lags_a_ramp_by_two_over_omega():
     theta, rate, _ = follow_attitude(t, r * t, w)
     assert theta[-1] == pytest.approx(r * t[-1] - 2 * r / w, abs=1e-9)
     assert rate[-1] == pytest.approx(r, abs=1e-9)
+
+
+def _reference_follow_attitude(t, target, omega, theta0, rate0):
+    """The follower's loop as it was written before its steps were prepared as arrays (99e601c)."""
+    theta, rate = np.empty(len(t)), np.empty(len(t))
+    theta[0], rate[0] = theta0, rate0
+    for i in range(len(t) - 1):
+        h = t[i + 1] - t[i]
+        if h <= 0:
+            theta[i + 1], rate[i + 1] = theta[i], rate[i]
+            continue
+        r = (target[i + 1] - target[i]) / h
+        a = theta[i] - target[i] + 2.0 * r / omega
+        b = rate[i] - r + omega * a
+        decay = math.exp(-omega * h)
+        theta[i + 1] = target[i] + r * h - 2.0 * r / omega + (a + b * h) * decay
+        rate[i + 1] = r + (b - omega * (a + b * h)) * decay
+    return theta, rate, omega * omega * (target - theta) - 2.0 * omega * rate
+
+
+@settings(max_examples=40, deadline=None)
+@given(steps=st.lists(st.tuples(st.sampled_from([0.0, 1e-3, 0.01, 0.2]), st.floats(-3.0, 3.0)), min_size=1,
+                      max_size=40),
+       omega=st.floats(0.5, 20.0), theta0=st.floats(-2.0, 2.0), rate0=st.floats(-5.0, 5.0))
+def test_follow_attitude_gives_the_numbers_of_its_plain_loop(steps, omega, theta0, rate0):
+    # steps of zero length (a hand switch: the target jumps) among ordinary ones
+    t = np.cumsum([0.0] + [h for h, _ in steps])
+    target = np.array([0.0] + [v for _, v in steps])
+    got = follow_attitude(t, target, omega, theta0, rate0)
+    for x, y in zip(got, _reference_follow_attitude(t, target, omega, theta0, rate0), strict=True):
+        assert np.array_equal(x, y)
 
 
 def _walk_layouts():
