@@ -3,12 +3,18 @@
     python benchmarks/bench_moments.py --old-rev REV [--runs 3] [--problems stairs brachiation]
     python benchmarks/bench_moments.py --record FILE [--problems ...]   # every number written, to FILE
     python benchmarks/bench_moments.py --check FILE [--problems ...]    # this tree's numbers against FILE
+    python benchmarks/bench_moments.py --old-rev REV --traces [--runs 5]  # one moment trace, both trees
+    python benchmarks/bench_moments.py --profile [--problems ...]       # CPU-time profile, one process
 
 Each run is a fresh process (``python -m optimizer.cli moments P --out <empty folder>``),
 the old code (``git archive REV`` into a temporary folder) and this tree taking turns, so
 that both see the same load. Printed per problem and code: the median wall time [s], the
 median CPU time of the process and its children [s], and the ratio old / new of the
-wall medians. Every number the two write (summary.json and the solution.json files, timings
+wall medians. ``--traces`` times one moment trace instead (the segment poses and the moment
+at every sample of the point-mass plan, ``moment_trace``), as the median CPU time of 5 in a
+fresh process per tree and turn. ``--profile`` runs the command in this process (no workers:
+their figures are drawn here) under cProfile with a CPU-time timer and prints its top lines.
+Every number the two write (summary.json and the solution.json files, timings
 left out) is compared too: the largest difference relative to the largest magnitude of the
 same array (or of the number itself), and where it is.
 """
@@ -80,6 +86,36 @@ def difference(a: dict[str, list[float]], b: dict[str, list[float]]) -> tuple[fl
     return worst, where
 
 
+#: One moment trace of a problem's point-mass plan, timed in the tree on sys.path (either layout).
+TRACE_SNIPPET = """
+import statistics, sys, time
+from problems import load_problem
+try:
+    from optimizer.recursion.plan import plan
+    from optimizer.studies import moments
+    from optimizer.figures import poses
+except ImportError:  # the tree before the package move
+    from optimizer.recursion import plan
+    from optimizer import moments, poses
+problem = load_problem(sys.argv[1])
+states = poses.plan_states(problem, plan(problem).solution)
+rule = poses.make_rule(problem, states.phase_spans(len(problem.phases)))
+moments.moment_trace(problem, states, rule)
+times = []
+for _ in range(5):
+    start = time.process_time()
+    moments.moment_trace(problem, states, rule)
+    times.append(time.process_time() - start)
+print(statistics.median(times))
+"""
+
+
+def trace_once(tree: Path, problem: str) -> float:
+    done = subprocess.run([sys.executable, "-c", TRACE_SNIPPET, problem], cwd=tree, check=True, capture_output=True,
+                          text=True, env={**os.environ, "PYTHONPATH": str(tree)})
+    return float(done.stdout.strip().splitlines()[-1])
+
+
 def run_once(tree: Path, problem: str) -> tuple[float, float, dict]:
     out = Path(tempfile.mkdtemp(prefix="mcsynth-moments-")) / "out"
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -99,7 +135,23 @@ def main() -> None:
     ap.add_argument("--check", type=Path, help="compare this tree's numbers with a --record file")
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--problems", nargs="+", default=["stairs", "brachiation"])
+    ap.add_argument("--traces", action="store_true", help="time one moment trace per tree instead of the command")
+    ap.add_argument("--profile", action="store_true", help="CPU-time profile of the command in this process")
     args = ap.parse_args()
+    if args.profile:
+        import cProfile
+        import pstats
+
+        sys.path.insert(0, str(ROOT))
+        from optimizer.cli.main import main as command
+
+        for problem in args.problems:
+            profiler = cProfile.Profile(time.process_time)
+            out = Path(tempfile.mkdtemp(prefix="mcsynth-moments-")) / "out"
+            profiler.runcall(command, ["moments", problem, "--out", str(out)])
+            print(f"{problem}: load average {os.getloadavg()}")
+            pstats.Stats(profiler).sort_stats("cumulative").print_stats(30)
+        return
     if args.record or args.check:
         recorded = json.loads(args.check.read_text()) if args.check else {}
         runs = {}
@@ -117,6 +169,17 @@ def main() -> None:
         ap.error("--old-rev, --record or --check is needed")
     old = extract(args.old_rev)
     print(f"load average at start: {os.getloadavg()}")
+    if args.traces:
+        for problem in args.problems:
+            runs: dict[str, list[float]] = {"old": [], "new": []}
+            for _ in range(args.runs):
+                for label, tree in (("old", old), ("new", ROOT)):
+                    runs[label].append(trace_once(tree, problem))
+            med = {k: statistics.median(v) for k, v in runs.items()}
+            print(f"{problem}: moment trace {1e3 * med['old']:.1f} ms CPU old, {1e3 * med['new']:.1f} ms new: "
+                  f"{med['old'] / med['new']:.2f}x (medians of {args.runs} processes each)")
+        print(f"load average at end: {os.getloadavg()}")
+        return
     for problem in args.problems:
         times: dict[str, list[tuple[float, float]]] = {"old": [], "new": []}
         written = {}
