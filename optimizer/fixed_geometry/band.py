@@ -83,45 +83,11 @@ COMPILE_AFTER_POINTS = 20_000
 # the per-point polygons (vectorised) and the passes (a kernel, Python or compiled)
 
 
-def _clip(xs, ys, n, cu, cb, c0, tol, ox, oy):
-    """Keep the part of polygon (xs, ys)[:n] where cu x + cb y + c0 >= -tol; return its size."""
-    if n == 0:
-        return 0
-    cap = ox.shape[0]
-    m = 0
-    px = xs[n - 1]
-    py = ys[n - 1]
-    pv = cu * px + cb * py + c0 + tol
-    for k in range(n):
-        qx = xs[k]
-        qy = ys[k]
-        qv = cu * qx + cb * qy + c0 + tol
-        if qv >= 0.0:
-            if pv < 0.0 and m < cap:
-                w = pv / (pv - qv)
-                ox[m] = px + w * (qx - px)
-                oy[m] = py + w * (qy - py)
-                m += 1
-            if m < cap:
-                ox[m] = qx
-                oy[m] = qy
-                m += 1
-        elif pv >= 0.0 and m < cap:
-            w = pv / (pv - qv)
-            ox[m] = px + w * (qx - px)
-            oy[m] = py + w * (qy - py)
-            m += 1
-        px = qx
-        py = qy
-        pv = qv
-    return m
-
-
 def _clip_all(x, y, m, cu, cb, c0, tol, cap):
-    """:func:`_clip` of every polygon at once: row i of (x, y)[:, :m[i]] by the half-plane
+    """:func:`_cut` of every polygon at once: row i of (x, y)[:, :m[i]] by the half-plane
     ``cu[i] x + cb[i] y + c0[i] >= -tol``; rows with ``cu = cb = 0`` or m = 0 are left alone.
 
-    Same arithmetic, vertex order and capacity ``cap`` as :func:`_clip` (Sutherland-Hodgman),
+    Same arithmetic, vertex order and capacity ``cap`` as :func:`_cut` (Sutherland-Hodgman),
     so the two agree to the last bit. The arrays are only as wide as the largest polygon.
     """
     n, width = x.shape
@@ -209,11 +175,12 @@ def _polygons(mode, au, ab, a0, ua, ub, b_lo, b_hi, u_box, ftol, btol, cap):
 
 
 def _cut(bx, by, src, n, cu, cb, c0, tol, vals):
-    """:func:`_clip` of the polygon in row ``src`` of the buffers (bx, by) (2, cap) into the
-    other row, evaluating the half-plane at every vertex first (into ``vals``): -1 where
-    every vertex holds (the clip would return the polygon as it is, so the caller keeps it),
-    else the size of the clipped polygon. The same values, tests and vertices as
-    :func:`_clip`, so the same bits."""
+    """Keep the part of the polygon in row ``src`` of the buffers (bx, by) (2, cap) where
+    ``cu x + cb y + c0 >= -tol`` (Sutherland-Hodgman: each edge p -> q keeps q where q holds,
+    and adds the crossing point where p and q lie on different sides), into the other row.
+    The half-plane is evaluated at every vertex first (into ``vals``): -1 where every vertex
+    holds (the clip would return the polygon as it is, so the caller keeps it), else the
+    size of the clipped polygon (at most ``cap`` vertices)."""
     if n == 0:
         return 0
     inside = True
