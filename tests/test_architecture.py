@@ -104,6 +104,7 @@ def test_the_cycle_finder_finds_a_cycle_and_only_one():
     assert find_cycle({"a": {"b", "c"}, "b": {"c"}, "c": set()}) is None
 
 
+@pytest.mark.slow
 def test_imports_are_read_inside_functions_too():
     graph = import_graph()
     # optimizer.api imports the registry only inside solve() (so that the face stays light)
@@ -116,6 +117,7 @@ def test_no_import_cycle():
 
 
 @pytest.mark.parametrize("package", PACKAGES)
+@pytest.mark.slow
 def test_layers_import_only_downwards(package):
     graph = import_graph()
     upward = sorted(f"{name} imports {target}" for name, targets in graph.items() if name.split(".")[0] == package
@@ -145,6 +147,7 @@ def uncommented_local_imports(path: Path) -> list[str]:
     return found
 
 
+@pytest.mark.slow
 def test_function_local_imports_say_why():
     """Imports inside functions only for slow or optional dependencies (matplotlib, pyarrow,
     Dask, numba, the solvers a verb does not run), each saying so; the rest at the top."""

@@ -69,6 +69,7 @@ def test_the_command_exits_with_the_errors_status(monkeypatch, capsys):
         assert capsys.readouterr().err == f"mcsynth: error: {err}\n"
 
 
+@pytest.mark.slow
 def test_every_exception_class_of_the_project_lives_in_models_errors():
     homes = {}
     for package in ("models", "problems", "optimizer"):

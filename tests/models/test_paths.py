@@ -504,6 +504,7 @@ def test_closest_s_of_points_on_the_path(kind: str) -> None:
 @given(fraction=st.floats(0.05, 0.95), offset=st.floats(-0.01, 0.01))
 # near-corner fractions are assumed away, which can reject most draws on the short polyline
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@pytest.mark.slow
 def test_closest_s_of_a_point_moved_along_the_normal(kind: str, fraction: float, offset: float) -> None:
     path = PATHS[kind]
     s = fraction * path.s_max

@@ -24,6 +24,7 @@ def readme_python() -> str:
     return blocks[0]
 
 
+@pytest.mark.slow
 def test_the_readme_block_solves_the_leap_as_the_command_does(tmp_path, monkeypatch, capsys):
     code = readme_python()
     assert len(code.strip().splitlines()) <= 5
@@ -158,6 +159,7 @@ def test_load_is_load_problem_with_its_one_line_errors(tmp_path):
         problems.load(bad)
 
 
+@pytest.mark.slow
 def test_importing_the_command_line_loads_no_solver():
     """The face is lazy: ``import optimizer.cli`` (each figure worker's ``optimizer`` too)
     pulls in neither CasADi nor the solvers; ``optimizer.solve`` loads the registry, not the

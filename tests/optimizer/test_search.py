@@ -33,6 +33,7 @@ def test_the_search_applies_to_free_leaps_only(leap):
     assert {tuple(p["board"]) for p in places[1:]} == {(-0.05, 0.35), (0.05, 0.35), (-0.05, 0.55), (0.05, 0.55)}
 
 
+@pytest.mark.slow
 def test_search_of_the_leap_finds_the_flight_after_the_singular_point(leap, found):
     summary = found.summary()
     assert summary["cells_feasible"] > 10
@@ -49,6 +50,7 @@ def test_search_of_the_leap_finds_the_flight_after_the_singular_point(leap, foun
     assert len(m["switch_s"]) == len(m["value"]) and min(v for v in m["value"] if v is not None) == found.best["value"]
 
 
+@pytest.mark.slow
 def test_the_coarse_screen_finds_the_best_cell_of_the_full_grid(leap):
     """Screening the grid at 10 points a phase and solving only its best cells again at 30
     ends at the same best cell, to the bit, as solving every cell at 30: on the leap and on
@@ -78,6 +80,7 @@ def test_the_coarse_screen_finds_the_best_cell_of_the_full_grid(leap):
     assert len(bests) == 3
 
 
+@pytest.mark.slow
 def test_the_screen_leaves_out_only_cells_without_a_motion(leap):
     # property: a cell the feasibility map rules out has no motion on a finer cell grid either
     fmap = feasibility_map(leap, np.linspace(leap.s_start, leap.s_stop, 316))
@@ -100,6 +103,7 @@ def nlp(problem, **options):
     return optimizer.solve(problem, "nlp", optimizer.NlpOptions.from_problem(problem, **options))
 
 
+@pytest.mark.slow
 def test_solve_polishes_the_best_cell_and_records_the_search(leap, tmp_path):
     from optimizer.figures.names import figure_names
     from optimizer.figures.plots import search_map
@@ -121,6 +125,7 @@ def test_solve_polishes_the_best_cell_and_records_the_search(leap, tmp_path):
     assert "search.png" not in figure_names(nlp(leap, search=False))
 
 
+@pytest.mark.slow
 def test_a_slippery_board_is_infeasible_and_names_the_board(leap):
     slippery = leap.with_overrides({"contacts.board.mu": 0.05})
     sol = nlp(slippery)
@@ -161,6 +166,7 @@ NLP_ALONE_FAILS = {
 }
 
 
+@pytest.mark.slow
 def test_a_leap_the_nlp_alone_gets_wrong_is_solved_from_the_search(leap):
     import copy
 
@@ -180,6 +186,7 @@ def test_a_leap_the_nlp_alone_gets_wrong_is_solved_from_the_search(leap):
     assert sol.objective["value"] <= rec["best_value"] * 1.005
 
 
+@pytest.mark.slow
 def test_the_search_on_a_dask_cluster_and_a_pool_gives_the_cells_of_this_process(leap, found):
     distributed = pytest.importorskip("distributed")
 

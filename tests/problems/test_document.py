@@ -121,6 +121,7 @@ def _leap_and_validator():
 
 @settings(max_examples=150)
 @given(field=st.sampled_from(FIELDS), value=SCALARS)
+@pytest.mark.slow
 def test_the_schema_accepts_what_the_loader_accepts(field, value):
     """Over random values of the leap's keys: the loader accepting a file implies the schema
     accepts it; the schema refusing one implies the loader refuses it (the schema holds no
@@ -214,6 +215,7 @@ def _shipped_docs():
 
 @settings(max_examples=300)
 @given(data=st.data())
+@pytest.mark.slow
 def test_any_broken_value_is_one_line_in_the_formats_words(data):
     """A random key of a random shipped problem set to a random TOML value (NaN, inf, tables,
     arrays of anything): the problem loads, or the one rule it breaks is one line that names a

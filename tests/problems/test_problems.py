@@ -930,6 +930,7 @@ def _straight_segment_curves(problem: Problem, i: int, x: np.ndarray) -> np.ndar
     return out
 
 
+@pytest.mark.slow
 def test_stairs_seven_steps_in_about_six_and_a_half_seconds():
     problem = load_problem("stairs")
     assert len(problem.contacts) == 7 and len(problem.phases) == 7

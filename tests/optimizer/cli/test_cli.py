@@ -40,6 +40,7 @@ def test_bad_problem_is_one_line_exit_2_no_traceback(tmp_path):
     assert "Traceback" not in res.stderr and res.stdout == ""
 
 
+@pytest.mark.slow
 def test_bad_problem_to_solve_writes_nothing(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text((ROOT / "problems" / "leap.toml").read_text().replace("mass = 70.0", "mass = -70.0", 1))
@@ -49,6 +50,7 @@ def test_bad_problem_to_solve_writes_nothing(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.slow
 def test_unknown_problem_and_bad_option_are_clear():
     res = run("show", "no_such_problem")
     assert res.returncode == 2 and res.stderr.count("\n") == 1 and "no_such_problem" in res.stderr
@@ -56,6 +58,7 @@ def test_unknown_problem_and_bad_option_are_clear():
     assert res.returncode == 2 and "--epsilon" in res.stderr and "Traceback" not in res.stderr
 
 
+@pytest.mark.slow
 def test_solve_writes_a_checked_result_folder(tmp_path):
     out = tmp_path / "stairs"
     res = run("solve", "stairs", "--solver", "recursion", "--out", str(out))
@@ -68,6 +71,7 @@ def test_solve_writes_a_checked_result_folder(tmp_path):
     assert main(["check-solution", str(out / "solution.json")]) == 0
 
 
+@pytest.mark.slow
 def test_no_figures_writes_the_solution_alone_and_speed_sets_the_animation(tmp_path):
     from PIL import Image
 
@@ -91,6 +95,7 @@ def test_no_figures_writes_the_solution_alone_and_speed_sets_the_animation(tmp_p
     assert res.returncode == 2 and "--speed" in res.stderr
 
 
+@pytest.mark.slow
 def test_view_opens_the_page_or_prints_its_path(tmp_path):
     import os
 
@@ -121,6 +126,7 @@ def test_view_opens_the_page_or_prints_its_path(tmp_path):
     assert done.returncode == 2 and done.stderr.count("\n") == 1 and "report.html" in done.stderr
 
 
+@pytest.mark.slow
 def test_check_solution_fails_on_a_corrupted_file(tmp_path, capsys):
     out = tmp_path / "arc"
     assert main(["solve", "arc_line", "--solver", "recursion", "--out", str(out)]) == 0

@@ -71,26 +71,31 @@ def home(tmp_path: Path) -> Path:
     ["moments", "brachiation_two_hand"],
     ["sweep", "swing", "--tension", "400:500:50", "--workers", "1"],
 ])
+@pytest.mark.slow
 def test_a_users_folder_is_never_replaced(home, verb):
     refused(*verb, "--out", "precious", cwd=home, match="precious holds files mcsynth did not write")
 
 
 @pytest.mark.parametrize("target", ["notes.txt", "precious/thesis.txt"])
+@pytest.mark.slow
 def test_a_file_is_never_turned_into_a_folder(home, target):
     refused("solve", "leap", "--solver", "recursion", "--out", target, cwd=home, match="is a file")
 
 
 @pytest.mark.parametrize("verb", [["solve", "leap", "--solver", "recursion"],
                                   ["sweep", "swing", "--tension", "400:500:50", "--workers", "1"]])
+@pytest.mark.slow
 def test_out_under_a_file_is_one_line(home, verb):
     refused(*verb, "--out", "notes.txt/x", cwd=home, match="is a file, not a folder")
 
 
 @pytest.mark.parametrize("target", [".", "..", "./", "precious/.."])
+@pytest.mark.slow
 def test_out_the_current_folder_or_above_is_refused(home, target):
     refused("solve", "leap", "--solver", "recursion", "--out", target, cwd=home, match="current folder")
 
 
+@pytest.mark.slow
 def test_the_default_result_folder_is_not_replaced_when_it_is_the_users(home):
     mine = home / "results" / "leap" / "recursion"
     mine.mkdir(parents=True)
@@ -98,12 +103,14 @@ def test_the_default_result_folder_is_not_replaced_when_it_is_the_users(home):
     refused("solve", "leap", "--solver", "recursion", cwd=home, match="did not write")
 
 
+@pytest.mark.slow
 def test_a_symbolic_link_is_not_replaced(home):
     (home / "link").symlink_to(home / "precious")
     refused("solve", "leap", "--solver", "recursion", "--out", "link", cwd=home, match="symbolic link")
 
 
 @pytest.mark.skipif(not Path("/proc/self").exists(), reason="needs /proc")
+@pytest.mark.slow
 def test_an_unwritable_out_is_refused_before_solving(home):
     refused("solve", "leap", "--solver", "recursion", "--out", "/proc/mcsynth/out", cwd=home,
             match="cannot write in /proc")
@@ -120,6 +127,7 @@ def test_a_read_only_parent_is_refused_before_solving(home):
 
 
 @pytest.mark.parametrize("name", ["../../evil", "a/b", "..", ".hidden", "", "-rf"])
+@pytest.mark.slow
 def test_a_problem_name_that_is_not_a_folder_name_is_refused(home, name):
     problem = home / "evil.toml"
     problem.write_text(LEAP.replace('name = "leap"', f'name = "{name}"', 1))
@@ -128,6 +136,7 @@ def test_a_problem_name_that_is_not_a_folder_name_is_refused(home, name):
     refused("show", "evil.toml", cwd=home, match="name ")
 
 
+@pytest.mark.slow
 def test_our_own_result_folder_is_replaced(home):
     """The other side of the rule: a folder mcsynth wrote is replaced by the next run."""
     for _ in range(2):
@@ -172,6 +181,7 @@ def _interrupt(args: list[str], cwd: Path, after: str | float) -> tuple[subproce
 STOP_BOUND_S = 15.0
 
 
+@pytest.mark.slow
 def test_ctrl_c_during_ipopt_stops_without_a_second_attempt(home):
     """IPOPT ends a Ctrl-C as NonIpopt_Exception_Thrown; the solve used to run again with
     IPOPT's defaults, write its result and exit 0."""
@@ -187,6 +197,7 @@ def test_ctrl_c_during_ipopt_stops_without_a_second_attempt(home):
 
 
 @pytest.mark.parametrize("delay", [0.15, 0.4, 1.0, 2.5])
+@pytest.mark.slow
 def test_ctrl_c_at_any_moment_is_one_line_and_writes_nothing(home, delay):
     """Early start-up (imports), the figure workers starting, the recursion baseline, the
     NLP's build: exit 130 (or killed by the signal before Python handles it), one line at
@@ -199,6 +210,7 @@ def test_ctrl_c_at_any_moment_is_one_line_and_writes_nothing(home, delay):
     assert snapshot(home) == before
 
 
+@pytest.mark.slow
 def test_ctrl_c_while_the_figures_are_drawn_leaves_no_staging_folder(home):
     before = snapshot(home)
     res, stopped, after = _interrupt(["-v", "solve", "leap", "--solver", "recursion", "--out", "o"], home,
@@ -218,6 +230,7 @@ def test_ctrl_c_while_the_figures_are_drawn_leaves_no_staging_folder(home):
 
 @pytest.mark.parametrize("verb", [["list"], ["show", "stairs"], ["solve", "leap", "--solver", "recursion",
                                                                  "--out", "o"]])
+@pytest.mark.slow
 def test_a_closed_output_pipe_is_one_line(home, verb):
     """``mcsynth show stairs | head -2``: the reader goes away before the output is written."""
     env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
@@ -236,6 +249,7 @@ def test_a_closed_output_pipe_is_one_line(home, verb):
     ("min_duration = 0.15", "min_duration = 1000", "phases[1].min_duration must be < 120 s"),
     ("max_steps = 200000", "max_steps = 1000000000", "baseline.max_steps must be <= 5000000"),
 ])
+@pytest.mark.slow
 def test_sizes_no_machine_can_hold_are_refused_by_show(home, old, new, match):
     text = LEAP if old in LEAP else LEAP + "\n[solver]\nnodes_per_phase = 100\n"
     assert old in text
@@ -252,6 +266,7 @@ def test_a_floor_longer_than_a_prescribed_phase_is_refused(home):
     refused("show", "slow.toml", cwd=home, match="phases[0].min_duration must be <= the phase's duration")
 
 
+@pytest.mark.slow
 def test_nodes_on_the_command_line_have_the_same_budget(home):
     refused("solve", "leap", "--nodes", "9000", "--out", "o", cwd=home, match="--nodes must be <= 6666")
 
@@ -259,6 +274,7 @@ def test_nodes_on_the_command_line_have_the_same_budget(home):
 @pytest.mark.parametrize("solvers, match", [(",", "--solvers must name at least one solver"),
                                             ("recursion,recursion", "--solvers names a solver twice"),
                                             ("recursion,magic", "unknown solver 'magic'")])
+@pytest.mark.slow
 def test_compare_needs_real_solvers(home, solvers, match):
     refused("compare", "leap", "--solvers", solvers, "--out", "o", cwd=home, match=match)
 
@@ -277,10 +293,12 @@ ARC_LINE = (ROOT / "problems" / "arc_line.toml").read_text()
     (["leap", "--epsilon", "0.002"], "--epsilon is an option of --solver recursion"),
     (["swing", "--solver", "qp", "--switch-s", "1.0"], "--switch-s does not apply: swing is a prescribed motion"),
 ])
+@pytest.mark.slow
 def test_an_option_the_solver_does_not_read_is_refused(home, args, match):
     refused("solve", *args, "--out", "o", cwd=home, match=match)
 
 
+@pytest.mark.slow
 def test_switch_points_fixed_by_the_file_are_not_silently_kept(home):
     fixed = ARC_LINE.replace("switch_points = true", "switch_points = false", 1)
     first = fixed.index("[[phases]]")
@@ -291,6 +309,7 @@ def test_switch_points_fixed_by_the_file_are_not_silently_kept(home):
             match="--switch-s does not apply: arc_line fixes its switch points")
 
 
+@pytest.mark.slow
 def test_moments_suggests_the_segment_model_only_where_it_works(home):
     err = refused("moments", "swing", "--out", "o", cwd=home, match="add a [moment] table")
     assert "--moment-source segments" not in err and 'moment_source = "segments"' not in err
@@ -304,18 +323,20 @@ def test_moments_errors_have_one_prefix(home):
     assert err == "mcsynth: error: --epsilon must be a finite number > 0, got -1.0\n"
 
 
+@pytest.mark.slow
 def test_check_solution_has_one_rule_for_every_solver(home):
     """An infeasible answer is no motion to use: exit 1 from every solver (recursion and qp
     used to exit 0, the NLP 1); a usable one that checks out exits 0."""
     (home / "slip.toml").write_text(ARC_LINE.replace("mu = 0.7", "mu = 0.05"))
     for solver in ("recursion", "qp", "nlp"):
-        solved = cli("solve", "slip.toml", "--solver", solver, "--out", solver, cwd=home)
+        # the figures are no part of the rule: --no-figures spares drawing them four times
+        solved = cli("solve", "slip.toml", "--solver", solver, "--out", solver, "--no-figures", cwd=home)
         assert solved.returncode == 1 and f"arc_line / {solver}: infeasible" in solved.stdout, solved.stderr
         res = cli("check-solution", f"{solver}/solution.json", cwd=home)
         assert res.returncode == 1, res.stdout
         assert f"not a usable motion: the {solver} solver's answer is infeasible" in res.stdout
         assert res.stderr == ""
-    assert cli("solve", "arc_line", "--solver", "recursion", "--out", "good", cwd=home).returncode == 0
+    assert cli("solve", "arc_line", "--solver", "recursion", "--out", "good", "--no-figures", cwd=home).returncode == 0
     assert cli("check-solution", "good/solution.json", cwd=home).returncode == 0
 
 
@@ -324,6 +345,7 @@ def test_check_solution_has_one_rule_for_every_solver(home):
 
 @pytest.mark.parametrize("verb", [["solve", "leap", "--solver", "recursion"], ["compare", "leap"],
                                   ["moments", "stairs"], ["sweep", "swing", "--tension", "400:500:50"]])
+@pytest.mark.slow
 def test_an_empty_out_is_refused_not_taken_for_the_default(home, verb):
     """``--out ""`` (an unset shell variable) used to write the default results/ folder."""
     refused(*verb, "--out", "", cwd=home, match="--out")
@@ -331,10 +353,12 @@ def test_an_empty_out_is_refused_not_taken_for_the_default(home, verb):
 
 @pytest.mark.parametrize("target, match", [("/dev/null", "is not a regular file"), ("precious/", "is a folder"),
                                            ("nothing/here.toml", "does not exist")])
+@pytest.mark.slow
 def test_a_problem_path_that_is_no_file_is_named_for_what_it_is(home, target, match):
     refused("show", target, cwd=home, match=match)
 
 
 @pytest.mark.parametrize("target", ["precious", "notes.txt", "/dev/null"])
+@pytest.mark.slow
 def test_check_solution_of_something_else_is_one_line(home, target):
     refused("check-solution", target, cwd=home)

@@ -59,10 +59,11 @@ def test_tension_only_where_a_phase_has_two_contacts(capsys, tmp_path):
     refused(capsys, ["swing"], out, r"--tension is required: a phase of swing has two contacts")
 
 
+@pytest.mark.slow
 def test_a_one_contact_walk_sweeps_without_tension_or_switch_points(capsys, tmp_path):
     """As ``solve --solver qp`` does: switch points from the recursion baseline, no tension."""
     from optimizer.fixed_geometry.programs import BASELINE_SWITCH_WINDOW, max_margin
-    from optimizer.solvers import _baseline_switch_points
+    from optimizer.solvers import baseline_switch_points
 
     rc = main(["sweep", "arc_line", "--param", "contacts.foot2.mu=0.5:0.7:0.1", "--workers", "1",
                "--out", str(tmp_path / "s"), "--no-progress"])
@@ -70,7 +71,7 @@ def test_a_one_contact_walk_sweeps_without_tension_or_switch_points(capsys, tmp_
     cells = read_cells(tmp_path / "s")
     assert cells["tension"].tolist() == [0.0, 0.0, 0.0]
     problem = load_problem("arc_line").with_overrides({"contacts.foot2.mu": 0.7})
-    switch = _baseline_switch_points(problem)
+    switch = baseline_switch_points(problem)
     margin, _, _ = max_margin(problem, 0.0, None, switch, switch_window=BASELINE_SWITCH_WINDOW)
     assert cells["margin_N"][-1] == pytest.approx(margin, abs=1e-9)
     assert cells["feasible"][-1] and margin > 0  # solve arc_line --solver qp: feasible too
@@ -136,6 +137,7 @@ def test_a_dask_cluster_without_workers_times_out_and_keeps_the_store(capsys, tm
     assert not (out / "cells.csv").exists()
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_the_pool_in_one_line_and_the_rerun_resumes(tmp_path):
     """SIGINT to the whole process group (a terminal's Ctrl-C): the driver ends its workers
     instead of waiting for them, none prints a traceback, what was committed stays."""

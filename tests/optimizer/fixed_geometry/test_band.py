@@ -39,6 +39,7 @@ def b_of(sol):
     return np.hypot(sol.samples.xd, sol.samples.zd) ** 2
 
 
+@pytest.mark.slow
 def test_band_contains_every_lp_solution(leap, leap_grid, leap_band):
     free_end = build_grid(leap.with_overrides({"end": {}}), 3000, switch_s=SWITCH)
     band_free = band_on_grid(free_end)
@@ -52,6 +53,7 @@ def test_band_contains_every_lp_solution(leap, leap_grid, leap_band):
         assert all(inside), (objective, np.flatnonzero(~np.array(inside))[:5])
 
 
+@pytest.mark.slow
 def test_band_top_at_the_end_is_the_largest_final_speed(leap):
     free = leap.with_overrides({"end": {}})
     for n in (1500, 3000):
@@ -64,6 +66,7 @@ def test_band_top_at_the_end_is_the_largest_final_speed(leap):
         assert band.speed_lo[-1] < 0.05
 
 
+@pytest.mark.slow
 def test_states_just_outside_the_band_are_infeasible(leap):
     """Fix b at one point just above the band: the LP has no solution; just inside: it has."""
     grid = build_grid(leap, 1500, switch_s=SWITCH)
@@ -87,6 +90,7 @@ def test_states_just_outside_the_band_are_infeasible(leap):
             assert lp_feasible(dataclasses.replace(grid, b_lo=b_lo, b_hi=b_hi)) == ok, (j, factor)
 
 
+@pytest.mark.slow
 def test_band_contains_the_recursion_baseline(leap):
     """The baseline's own switch points fix the geometry; its states lie in the band up to its O(eps)."""
     from optimizer.recursion.plan import plan

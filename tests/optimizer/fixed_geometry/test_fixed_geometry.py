@@ -63,6 +63,7 @@ def test_feasible_answer_is_rechecked_and_complete(leap, leap_feasible):
     assert again.samples == sol.samples and again.status == sol.status
 
 
+@pytest.mark.slow
 def test_path_effort_value_is_the_sum_along_s(leap):
     sol = solve_fixed_geometry(leap, "path_effort", switch_s=SWITCH)
     assert sol.status == Status.OPTIMAL, sol.message
@@ -80,6 +81,7 @@ def test_path_effort_value_is_the_sum_along_s(leap):
     assert sol.objective["value"] <= other * (1 + 1e-9)
 
 
+@pytest.mark.slow
 def test_max_speed_converges_at_first_order(leap):
     free = leap.with_overrides({"end": {}})
     speeds = []
@@ -93,6 +95,7 @@ def test_max_speed_converges_at_first_order(leap):
     assert abs(speeds[-1] - 1.3) < 0.01
 
 
+@pytest.mark.slow
 def test_lp_and_nlp_agree_on_feasibility_and_largest_final_speed(leap):
     """SPEC section 8: the layers' efforts differ; feasibility and the largest final speed must agree."""
     nlp = pytest.importorskip("optimizer.nlp.problem")
@@ -111,6 +114,7 @@ def test_lp_and_nlp_agree_on_feasibility_and_largest_final_speed(leap):
     assert nlp.solve_problem(above, budget).status not in (Status.OPTIMAL, Status.FEASIBLE)
 
 
+@pytest.mark.slow
 def test_infeasible_answer_names_constraint_contact_and_sample(leap):
     slippery = leap.with_overrides({"contacts.rung2.mu": 0.2})
     sol = solve_fixed_geometry(slippery, "feasibility", switch_s=SWITCH)
@@ -162,6 +166,7 @@ def test_one_phase_wedge_every_objective(wedge):
     assert np.hypot(feas.samples.xd[-1], feas.samples.zd[-1]) <= top + 1e-6
 
 
+@pytest.mark.slow
 def test_osqp_backend_is_rechecked(wedge):
     sol = solve_fixed_geometry(wedge, "path_effort", grid_points=300, backend="osqp")
     ref = solve_fixed_geometry(wedge, "path_effort", grid_points=300, backend="clarabel")
@@ -293,6 +298,7 @@ def _fixed_apex(name: str):
 
 
 @pytest.mark.parametrize("name", ["arc_line", "brachiation"])
+@pytest.mark.slow
 def test_fixed_apex_walk_agrees_with_the_converged_recursion(name):
     """Two one-contact phases with fixed apex speeds fix both phase curves: the switch lies where
     they cross. The qp settles the baseline's estimate onto its own (fourth-order) curves, and its

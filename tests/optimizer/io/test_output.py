@@ -34,6 +34,7 @@ def _leftovers(parent) -> list[str]:
     return sorted(p.name for p in parent.iterdir() if p.name.startswith("."))
 
 
+@pytest.mark.slow
 def test_in_process_result_folder_is_complete(tmp_path, arc_line):
     problem, solution = arc_line
     out = write_result(tmp_path / "r", solution, standard_figures(solution, tension_limits=problem.limits.tension),
@@ -59,6 +60,7 @@ def test_a_failing_figure_leaves_the_old_result_untouched(tmp_path, arc_line):
     assert _leftovers(tmp_path) == []
 
 
+@pytest.mark.slow
 def test_pool_draws_the_same_figures_as_this_process(tmp_path, arc_line):
     problem, solution = arc_line
     here = write_result(tmp_path / "here", solution, standard_figures(solution, tension_limits=problem.limits.tension))
@@ -107,6 +109,7 @@ def test_a_pending_figure_that_fails_writes_nothing(tmp_path, arc_line):
     assert _leftovers(tmp_path) == []
 
 
+@pytest.mark.slow
 def test_figures_are_drawn_here_when_the_workers_are_gone(tmp_path, arc_line):
     problem, solution = arc_line
     with FigurePool(workers=1) as pool:
@@ -115,6 +118,7 @@ def test_figures_are_drawn_here_when_the_workers_are_gone(tmp_path, arc_line):
     assert sorted(p.name for p in out.iterdir()) == sorted([MARKER, "solution.json", *figure_names(solution)])
 
 
+@pytest.mark.slow
 def test_figures_are_drawn_here_when_a_worker_dies(tmp_path, arc_line):
     problem, solution = arc_line
     with FigurePool(workers=1) as pool:
@@ -138,6 +142,7 @@ def test_a_result_reads_like_any_file_the_user_writes(tmp_path, arc_line):
     assert (out / "note.md").stat().st_mode & 0o777 == 0o644
 
 
+@pytest.mark.slow
 def test_the_command_draws_in_workers_and_an_unguarded_script_runs_once(tmp_path):
     """Spawned workers import the parent's __main__: the mcsynth command is guarded and uses
     them; a script calling main() without a guard must not run again in a worker."""
@@ -157,6 +162,7 @@ def test_the_command_draws_in_workers_and_an_unguarded_script_runs_once(tmp_path
     assert (tmp_path / "lib" / "phase_portrait.png").exists()
 
 
+@pytest.mark.slow
 def test_every_figure_is_drawn_when_all_workers_die_with_figures_queued(tmp_path, arc_line):
     problem, solution = arc_line
     with FigurePool(workers=2) as pool:
@@ -180,6 +186,7 @@ for i in range(writes):
 """
 
 
+@pytest.mark.slow
 def test_concurrent_writers_end_with_one_whole_result(tmp_path):
     """Four processes writing one folder at once (issue 10: the swap raced and raised
     FileNotFoundError; here 200 writes each make the race certain): every write succeeds
@@ -201,6 +208,7 @@ def test_concurrent_writers_end_with_one_whole_result(tmp_path):
     assert sorted(p.name for p in target.parent.iterdir()) == ["r"]
 
 
+@pytest.mark.slow
 def test_a_hard_killed_write_leaves_a_staging_folder_the_next_write_removes(tmp_path, arc_line):
     import signal
     import subprocess

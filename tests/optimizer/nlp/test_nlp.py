@@ -134,6 +134,7 @@ def test_walking_transition_matches_the_recursion_baseline():
 # ---------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_walking_effort_converges_at_second_order_as_nodes_double():
     # arc_line's motion is fixed by its apexes, so the effort integral converges like the
     # trapezoidal rule: each doubling divides the change by about 4
@@ -156,6 +157,7 @@ def test_leap_objective_converges_as_nodes_double(leap):
     assert steps[1] < 2e-3 * values[-1]
 
 
+@pytest.mark.slow
 def test_two_transcriptions_agree_on_the_leap(leap, leap_solution):
     hs = solve_problem(leap, NlpOptions.from_problem(leap, transcription="hermite_simpson", nodes_per_phase=50))
     assert hs.status is Status.OPTIMAL
@@ -169,6 +171,7 @@ def test_two_transcriptions_agree_on_the_leap(leap, leap_solution):
 
 
 @pytest.mark.parametrize("name", [row[0] for row in list_problems()])
+@pytest.mark.slow
 def test_every_shipped_problem_solves_and_passes_its_check_with_the_dense_recheck(name):
     problem = load_problem(name)
     sol = solve_problem(problem)
@@ -208,6 +211,7 @@ def test_a_minimum_flight_duration_is_honoured(leap):
         build_nlp(leap, NlpOptions.from_problem(leap, min_phase_duration={"fligth": 0.1}))
 
 
+@pytest.mark.slow
 def test_polyline_corners_follow_the_corner_rule():
     problem = load_problem("stairs")
     sol = solve_problem(problem, NlpOptions.from_problem(problem, nodes_per_phase=30))
@@ -220,6 +224,7 @@ def test_polyline_corners_follow_the_corner_rule():
         assert imp["s"] == pytest.approx(corner.s)
 
 
+@pytest.mark.slow
 def test_the_fit_recovers_known_footholds_and_apex_speeds(tmp_path):
     # the reference is made from known footholds and speeds (benchmarks/make_stairs_reference.py);
     # starting from the file's (perturbed) ones, the fit moves them back (thesis section 3.2.2)
@@ -238,6 +243,7 @@ def test_the_fit_recovers_known_footholds_and_apex_speeds(tmp_path):
         assert sol.metrics["apex"][phase.name]["speed"] == pytest.approx(phase.apex.speed + dv, abs=5e-3)
 
 
+@pytest.mark.slow
 def test_the_shipped_reference_is_what_its_generator_makes():
     module = reference_generator()
     shipped = load_problem("stairs").source.parent / "stairs_reference.csv"
@@ -272,6 +278,7 @@ def test_built_nlp_names_its_blocks_and_their_sizes_add_up(leap):
 
 
 @pytest.mark.parametrize("name", ["leap", "stairs", "swing", "brachiation"])
+@pytest.mark.slow
 def test_nothing_but_finite_numbers_reach_ipopt(name):
     problem = load_problem(name)
     built = build_nlp(problem, NlpOptions.from_problem(problem, nodes_per_phase=20))
@@ -296,6 +303,7 @@ def test_warm_start_from_its_own_answer_converges_at_once(leap):
     assert again.solve["iterations"] < 0.5 * first.solve["iterations"]
 
 
+@pytest.mark.slow
 def test_warm_start_from_the_recursion_baseline(leap):
     recursion = pytest.importorskip("optimizer.recursion.plan")
     base = recursion.plan(leap).solution
@@ -321,6 +329,7 @@ def test_sx_and_mx_graphs_solve_the_same_nlp(leap):
 # ---------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_too_little_friction_is_infeasible_and_names_the_contact(leap):
     sol = solve_problem(leap.with_overrides({"contacts.board.mu": 0.1}),
                         NlpOptions.from_problem(leap, nodes_per_phase=40))
@@ -330,6 +339,7 @@ def test_too_little_friction_is_infeasible_and_names_the_contact(leap):
     assert not sol.check().passed or sol.check().not_counted  # cones are not counted on an infeasible answer
 
 
+@pytest.mark.slow
 def test_a_warm_start_that_switches_elsewhere_starts_a_fixed_switch_problem(leap):
     """The recursion plan switches at 0.34 and 0.42 m; a leap with its switches fixed at 0.05
     and 0.15 m takes the plan's motion with its phases moved to them."""
@@ -346,6 +356,7 @@ def test_a_warm_start_that_switches_elsewhere_starts_a_fixed_switch_problem(leap
     assert from_plan.check(dense=True).passed
 
 
+@pytest.mark.slow
 def test_a_flight_that_cannot_fit_between_fixed_switches_is_answered_infeasible(leap):
     """The flight must last 0.15 s (leap.toml) but gets 4 mm of path at the top of the ladder:
     IPOPT must find that out within its budget, not spend the wall-time limit on it (as the
@@ -360,6 +371,7 @@ def test_a_flight_that_cannot_fit_between_fixed_switches_is_answered_infeasible(
     assert sol.solve["iterations"] == sum(a["iterations"] for a in sol.solve["attempts"])
 
 
+@pytest.mark.slow
 def test_a_solved_fast_attempt_is_the_only_one_and_the_defaults_remain_selectable(leap):
     options = NlpOptions.from_problem(leap, nodes_per_phase=40)
     fast = solve_problem(leap, options)
@@ -501,6 +513,7 @@ def test_a_switch_on_a_corner_is_well_posed(capfd):
     assert "CasADi" not in out + err and "Ipopt" not in out + err and "overconstrained" not in out + err
 
 
+@pytest.mark.slow
 def test_exploring_the_corners_of_a_zigzag_walk_stops_early(monkeypatch):
     """On a zigzag walk of five footholds every switch lies on a corner, and each corner's
     other side gains a few parts in a million: the exploration keeps the first such move

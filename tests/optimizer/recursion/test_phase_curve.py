@@ -149,6 +149,7 @@ def test_no_intersection_reports_gap():
 
 
 @pytest.mark.parametrize("compiled", [False, True], ids=["python tier", "compiled tier"])
+@pytest.mark.slow
 def test_table_stepper_matches_python_loop(compiled):
     from optimizer.recursion.phase_curve import _KERNELS, integrate_table
 

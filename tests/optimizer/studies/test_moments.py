@@ -226,6 +226,7 @@ def brachiation_runs():
     return problem, plan(problem).solution, iterate_moments(problem)
 
 
+@pytest.mark.slow
 def test_app_a_converges_on_stairs_with_a_moderate_velocity_change(stairs_runs):
     problem, point_mass, full, spin = stairs_runs
     assert full.final_change <= full.tolerance
@@ -289,6 +290,7 @@ def _assert_pinned(name, point_mass, full, spin=None):
         assert spin.iterations == pin["iterations"][1]
 
 
+@pytest.mark.slow
 def test_app_a_answers_stay_those_of_the_code_before_it_was_made_faster(stairs_runs, brachiation_runs):
     _, stairs_pm, stairs_full, stairs_spin = stairs_runs
     _assert_pinned("stairs", stairs_pm, stairs_full, stairs_spin)
@@ -296,6 +298,7 @@ def test_app_a_answers_stay_those_of_the_code_before_it_was_made_faster(stairs_r
     _assert_pinned("brachiation", brachiation_pm, brachiation_full)
 
 
+@pytest.mark.slow
 def test_walking_study_gives_the_same_answers_with_its_recursions_in_a_worker(stairs_runs):
     from optimizer.figures.drawing import FigurePool
 
@@ -356,6 +359,7 @@ def test_moment_is_the_rate_of_the_angular_momentum_along_a_motion(brachiation_r
     assert np.median(np.abs(rate - mid)[smooth]) < 0.02
 
 
+@pytest.mark.slow
 def test_least_apex_speeds_with_and_without_moments():
     # App. B asked whether the point mass needs larger apex speeds than the body with moments.
     # As a point mass the file's speeds can drop to 74 % (1.19 m/s at the first hold) ...
@@ -447,6 +451,7 @@ def _args(*argv):
     return parser.parse_args(list(argv))
 
 
+@pytest.mark.slow
 def test_moments_command_writes_the_two_hand_study(tmp_path, capsys):
     out = tmp_path / "two_hand"
     assert run(_args("brachiation_two_hand", "--out", str(out))) == 0
@@ -458,6 +463,7 @@ def test_moments_command_writes_the_two_hand_study(tmp_path, capsys):
     assert "feasible constant tensions with moments" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_moments_command_writes_the_brachiation_study(tmp_path, monkeypatch):
     import tempfile
 

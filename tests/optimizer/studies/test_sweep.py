@@ -173,6 +173,7 @@ def test_cells_match_the_closed_form_intervals(swing, tmp_path):
         assert (tmp_path / name).stat().st_size > 1000
 
 
+@pytest.mark.slow
 def test_rerun_after_an_interrupted_driver_computes_only_missing_cells(swing, tmp_path):
     spec = SweepSpec(Axis("tension", 0.0, 790.0, 10.0), (Axis("contacts.rung.mu", 0.6, 1.0, 0.1),), samples=101)
     stop = InterruptAfter(2)
@@ -199,6 +200,7 @@ def test_a_killed_pool_worker_loses_no_cell(swing, tmp_path, monkeypatch):
     assert_same_cells(pooled, serial)
 
 
+@pytest.mark.slow
 def test_dask_cluster_gives_the_local_cells_and_survives_a_killed_worker(swing, tmp_path, monkeypatch):
     distributed = pytest.importorskip("distributed")
     spec = SweepSpec(Axis("tension", 0.0, 790.0, 10.0), (Axis("contacts.board.mu", 0.5, 1.0, 0.1),), samples=101)
