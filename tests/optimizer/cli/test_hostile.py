@@ -139,8 +139,8 @@ def test_a_problem_name_that_is_not_a_folder_name_is_refused(home, name):
 @pytest.mark.slow
 def test_our_own_result_folder_is_replaced(home):
     """The other side of the rule: a folder mcsynth wrote is replaced by the next run."""
-    for _ in range(2):
-        res = cli("solve", "leap", "--solver", "recursion", "--out", "mine", cwd=home)
+    for _ in range(2):  # (the figures are no part of the rule)
+        res = cli("solve", "leap", "--solver", "recursion", "--out", "mine", "--no-figures", cwd=home)
         assert res.returncode == 0, res.stderr
     assert (home / "mine" / "solution.json").is_file()
     assert (home / "precious" / "thesis.txt").read_text() == "thesis\n"
