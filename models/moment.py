@@ -25,6 +25,9 @@ import numpy as np
 from models.errors import SolverError
 from models.single_contact import is_symbolic
 
+#: The kinds of a ``[moment]`` (PROBLEM_FORMAT.md).
+MOMENT_KINDS = ("constant", "table")
+
 
 def needs_time(moment: Any) -> bool:
     """Whether the moment is a table over time, so that a lookup needs t [s] (a constant,
@@ -33,11 +36,13 @@ def needs_time(moment: Any) -> bool:
 
 
 @lru_cache(maxsize=64)
-def _spline_pieces(at: tuple[float, ...], value: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray]:
-    from scipy.interpolate import CubicSpline
+def table_spline(at: tuple[float, ...], value: tuple[float, ...]) -> Any:
+    """The spline of a ``[moment]`` table: scipy's C2 ``CubicSpline`` (not-a-knot ends)
+    through ``(at_k, value_k)``, the one the problem's ``value_at`` evaluates and
+    :func:`moment_about_com` writes as a CasADi expression (one per table: cached)."""
+    from scipy.interpolate import CubicSpline  # imported where used: scipy costs a problem load time
 
-    spline = CubicSpline(np.asarray(at, float), np.asarray(value, float))
-    return np.asarray(spline.x, float), np.asarray(spline.c, float)
+    return CubicSpline(np.asarray(at, float), np.asarray(value, float))
 
 
 def _piecewise_cubic(breaks: np.ndarray, coeffs: np.ndarray, x: Any) -> Any:
@@ -85,8 +90,8 @@ def moment_about_com(moment: Any, s: Any, t: Any = None, *, clip: bool = False) 
         x = t if moment.over == "t" else s
         if x is None:
             raise SolverError("the moment is a table over t: its lookup needs times")
-        breaks, coeffs = _spline_pieces(tuple(moment.at), tuple(moment.value))
-        return _piecewise_cubic(breaks, coeffs, x)
+        spline = table_spline(tuple(moment.at), tuple(moment.value))
+        return _piecewise_cubic(np.asarray(spline.x), np.asarray(spline.c), x)
     if moment is None:
         return np.zeros(np.shape(s))
     if moment.kind == "constant":
@@ -99,4 +104,4 @@ def moment_about_com(moment: Any, s: Any, t: Any = None, *, clip: bool = False) 
     return np.asarray(moment.value_at(x), dtype=float)
 
 
-__all__ = ["moment_about_com", "needs_time"]
+__all__ = ["MOMENT_KINDS", "moment_about_com", "needs_time", "table_spline"]

@@ -50,9 +50,9 @@ from pydantic_core import PydanticCustomError
 
 from models.contacts import GRASP, SURFACE
 from models.errors import McsynthError, ProblemError
-from models.paths import Path, path_from_dict
+from models.moment import MOMENT_KINDS
+from models.paths import CORNER_RULES, PATH_KINDS, Path, path_from_dict
 
-PATH_KINDS = ("polyline", "rounded", "arc", "sinusoid", "spline")
 PATH_KEYS_BY_KIND: dict[str, tuple[str, ...]] = {
     "polyline": ("points", "corner_rule"),
     "rounded": ("points", "corner_radius"),
@@ -60,14 +60,12 @@ PATH_KEYS_BY_KIND: dict[str, tuple[str, ...]] = {
     "sinusoid": ("x_range", "z0", "amplitude", "wavelength", "phase_deg"),
     "spline": ("points",),
 }
-CORNER_RULES = ("keep_xdot", "keep_zdot", "leg_impulse")
 OBJECTIVE_KINDS = ("effort", "tension", "acceleration", "time", "fit", "weighted")
 OBJECTIVE_TERMS = ("effort", "tension", "acceleration", "time", "fit")
 TRANSCRIPTIONS = ("trapezoidal", "hermite_simpson")
 TWO_CONTACT_RULES = ("fastest", "least_effort")
 MOTION_KINDS = ("oscillation", "table")
 MOTION_KEYS_BY_KIND = {"oscillation": ("center_s", "amplitude", "period", "cycles"), "table": ("t", "s")}
-MOMENT_KINDS = ("constant", "table")
 APEX_PLACES = ("s", "x", "over_contact", "highest")
 #: [s] the longest phase the optimizer plans (its bound on a stage's duration): no maneuver
 #: mcsynth plans lasts minutes, and a floor above it could never be met.

@@ -79,9 +79,7 @@ _MAP_LABELS = {"contacts": "[contacts]", "search.contacts": "[search.contacts]",
 def named_error(field_name: str, message: str) -> ProblemError:
     """A ProblemError whose one-line message does not start with the field name
     (``unknown key ...``) but which still records the field for callers."""
-    err = ProblemError("", message)
-    err.field = field_name
-    return err
+    return ProblemError(field_name, message, lead=False)
 
 
 def _suggest(word: str, known: Sequence[str]) -> str | None:

@@ -19,6 +19,7 @@ import numpy as np
 
 from models.contacts import Contact
 from models.errors import ProblemError
+from models.moment import table_spline
 from models.paths import Path
 from problems.document import g6 as _g
 
@@ -310,9 +311,7 @@ class Moment:
 
     def __post_init__(self) -> None:
         if self.kind == "table":
-            from scipy.interpolate import CubicSpline  # imported where used: it costs start-up time
-
-            object.__setattr__(self, "_spline", CubicSpline(np.asarray(self.at), np.asarray(self.value)))
+            object.__setattr__(self, "_spline", table_spline(tuple(self.at), tuple(self.value)))
 
     def value_at(self, x: Any) -> np.ndarray:
         """m_y [N*m] at ``x`` ([s] or [m] according to ``over``), shaped like ``x``.

@@ -893,11 +893,7 @@ def tension_study(problem: Problem, tensions: Sequence[float] = (-100.0, -250.0,
             raise SolverError(f"{problem.name} has no [moment]: " + (
                 "use --moment-source segments (the segment model's moments)" if trace is not None
                 else f"add a [moment] table (docs/PROBLEM_FORMAT.md); the segment model cannot give one: {no_rule}"))
-        m = problem.moment
-        if m.kind == "constant":
-            moment = np.full(len(states.t), float(m.value))
-        else:
-            moment = np.asarray(m.value_at(states.t if m.over == "t" else states.s), float)
+        moment = moment_about_com(problem.moment, states.s, states.t)
         with_problem = problem
     else:
         moment = trace.moment
