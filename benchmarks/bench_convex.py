@@ -89,8 +89,8 @@ def search_times(repeat: int = 5) -> None:
         cpu = statistics.median(c for _, c in got[name])
         s = found[name].summary()
         print(f"search of the leap, {name}: {wall:.2f} s wall, {cpu:.2f} s CPU ({cpu / base:.2f} of the full grid's); "
-              f"{s['cells_solved']} cells at full resolution, {s['cells_on_screen']} on the screen, "
-              f"{s['cells_feasible']} feasible, best {s['best_value']:.10g} at {s['best_cell']['switch_s']}")
+              f"{s.cells_solved} cells at full resolution, {s.cells_on_screen} on the screen, "
+              f"{s.cells_feasible} feasible, best {s.best_value:.10g} at {list(s.best_cell.switch_s)}")
 
 
 def agreement(count: int) -> None:
@@ -116,7 +116,7 @@ def agreement(count: int) -> None:
         b = solve_on_grid(build_grid(problem, 1200), "effort", with_band=False)
         if not (a.is_feasible_status and b.is_feasible_status):
             continue
-        n, va, vb = nlp.objective["value"], a.objective["value"], b.objective["value"]
+        n, va, vb = nlp.objective.value, a.objective.value, b.objective.value
         print(f"| {done} | {over['phases[0].s_end']:.4f}, {over['phases[1].s_end']:.4f} | {n:.1f} | {va:.1f} | "
               f"{100 * (va / n - 1):+.3f} % | {vb:.1f} | {100 * (vb / n - 1):+.3f} % |", flush=True)
         done += 1

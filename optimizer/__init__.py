@@ -31,14 +31,14 @@ from optimizer._faces import lazy_exports
 if TYPE_CHECKING:
     from optimizer.api import solve
     from optimizer.nlp.problem import NlpOptions
-    from optimizer.solution.core import CheckReport, Solution, Status
+    from optimizer.solution import CheckReport, Solution, Status
     from optimizer.solvers import SOLVERS, QpOptions, RecursionOptions, Solver
 
 #: name -> the module it comes from
 _EXPORTS = {
     "solve": "optimizer.api",
-    "Solution": "optimizer.solution.core", "Status": "optimizer.solution.core",
-    "CheckReport": "optimizer.solution.core",
+    "Solution": "optimizer.solution", "Status": "optimizer.solution",
+    "CheckReport": "optimizer.solution",
     "SOLVERS": "optimizer.solvers", "Solver": "optimizer.solvers",
     "RecursionOptions": "optimizer.solvers", "QpOptions": "optimizer.solvers",
     "NlpOptions": "optimizer.nlp.problem",

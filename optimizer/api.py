@@ -6,7 +6,7 @@
 
 :func:`solve` takes the solver from :data:`optimizer.solvers.SOLVERS`, its options from
 the problem file where none are given (``<Options>.from_problem``), and re-checks the
-answer once (:meth:`~optimizer.solution.core.Solution.check`): a "feasible" or "optimal"
+answer once (:meth:`~optimizer.solution.Solution.check`): a "feasible" or "optimal"
 answer that fails its physics check comes back "failed", naming the invariant, and
 ``solution.report`` holds the check; the answer then gets the feasible band of its own
 geometry (SPEC section 8), as solution.json carries it. :func:`solve_output` keeps what a result folder
@@ -22,7 +22,7 @@ import numpy as np
 
 from models.errors import SolverError
 from optimizer.figures.page import check_table
-from optimizer.solution.core import Solution
+from optimizer.solution import Solution
 from optimizer.solvers import SolveOutput, attach_band, get_solver, verify
 from problems import Problem
 

@@ -55,7 +55,7 @@ import numpy as np
 from models.errors import McsynthError, SingularConfigurationError, SolverError
 from models.force_rows import phase_rows
 from models.single_contact import attack_denominator
-from optimizer.solution.core import Status
+from optimizer.solution import SearchCell, SearchMap, SearchRecord, Status
 from problems import problem_from_dict
 
 logger = logging.getLogger(__name__)
@@ -608,38 +608,30 @@ class SearchResult:
     def ranked(self) -> list[dict[str, Any]]:
         return sorted(self.feasible, key=lambda c: c["value"])
 
-    def summary(self) -> dict[str, Any]:
+    def summary(self) -> SearchRecord:
         """The search's record in ``solution.json``'s ``solve`` block (SOLUTION_SCHEMA.md)."""
         solved = [c for c in self.cells if c["status"] in ("feasible", "infeasible")]
-        out: dict[str, Any] = {
-            "objective": self.objective,
-            "cells_tried": len(self.cells),
-            "cells_solved": len(solved),
-            "cells_screened": sum(c["status"] == "screened" for c in self.cells),
-            "cells_feasible": len(self.feasible),
-            "nodes_per_phase": self.nodes_per_phase,
-            "screen_nodes_per_phase": self.screen_nodes,
-            "cells_on_screen": sum("screen_value" in c for c in self.cells),
-            "wall_time_s": self.wall_time,
-            "best_value": None if self.best is None else self.best["value"],
-            "best_cell": None if self.best is None else {"switch_s": self.best["switch_s"],
-                                                         "position": self.best["position"]},
-        }
-        # The map of the best placement: every cell over the switch places (for the figure).
+        best, found_map = None, None
         if self.best is not None:
+            best = SearchCell(tuple(self.best["switch_s"]), {k: tuple(v) for k, v in self.best["position"].items()})
+            # The map of the best placement: every cell over the switch places (for the figure).
             pos = self.best["position"]
             same = [c for c in self.cells if c["position"] == pos]
-            out["map"] = {
-                "position": pos,
-                "switch_s": [c["switch_s"] for c in same],
-                "value": [c["value"] if c["status"] == "feasible" else None for c in same],
-                "stage": [c["stage"] for c in same],
-            }
+            screen = None
             if self.screen_nodes:
                 # the screen's value where it is all there is (a cell solved again has its own)
-                out["map"]["screen_value"] = [c.get("screen_value") if c["status"] == "screened" else None
-                                              for c in same]
-        return out
+                screen = tuple(c.get("screen_value") if c["status"] == "screened" else None for c in same)
+            found_map = SearchMap(position={k: tuple(v) for k, v in pos.items()},
+                                  switch_s=tuple(tuple(c["switch_s"]) for c in same),
+                                  value=tuple(c["value"] if c["status"] == "feasible" else None for c in same),
+                                  stage=tuple(c["stage"] for c in same), screen_value=screen)
+        return SearchRecord(
+            objective=self.objective, cells_tried=len(self.cells), cells_solved=len(solved),
+            cells_screened=sum(c["status"] == "screened" for c in self.cells), cells_feasible=len(self.feasible),
+            nodes_per_phase=self.nodes_per_phase, screen_nodes_per_phase=self.screen_nodes,
+            cells_on_screen=sum("screen_value" in c for c in self.cells), wall_time_s=self.wall_time,
+            best_value=None if self.best is None else self.best["value"], best_cell=best, map=found_map,
+        )
 
 
 def _key(position: dict[str, list[float]], sw: Sequence[float]) -> str:

@@ -7,7 +7,7 @@ returning a :class:`SolveOutput`. :data:`SOLVERS` holds them by name, in order o
 preference; a script may register its own beside them.
 
 A solver does not decide whether its answer counts: :func:`optimizer.solve` re-checks it
-once (:meth:`~optimizer.solution.core.Solution.check`) and reports a "feasible" or "optimal"
+once (:meth:`~optimizer.solution.Solution.check`) and reports a "feasible" or "optimal"
 answer that fails its own physics check as "failed", naming the invariant.
 """
 
@@ -17,13 +17,13 @@ import logging
 import math
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from models.errors import SolverError
-from optimizer.solution.core import CheckReport, Solution, Status
+from optimizer.solution import CheckReport, Failure, Solution, Start, Status
 from problems import Problem
 
 if TYPE_CHECKING:
@@ -194,7 +194,7 @@ def baseline_switch_points(problem: Problem) -> list[float]:
             "the qp solver needs fixed switch points; this problem frees them and the recursion baseline, "
             f"which would supply them, found none ({baseline.message}); give --switch-s"
         )
-    return [float(tr["s"]) for tr in baseline.transitions]
+    return [float(tr.s) for tr in baseline.transitions]
 
 
 _baseline_switch_points = baseline_switch_points  # the sweep's name for it
@@ -260,7 +260,7 @@ class QpSolver:
         solution = solve_fixed_geometry(geometry, objective=objective, grid_points=options.grid_points,
                                         switch_s=switch_s if free else None, switch_window=window)
         if found is not None:
-            solution.solve["search"] = found.summary()
+            solution.solve = solution.solve.with_(search=found.summary())
         return SolveOutput(solution)
 
 
@@ -286,7 +286,7 @@ class NlpSolver:
         check_node_budget(options.nodes_per_phase, len(problem.phases), "nodes_per_phase")
         if warm_start is not None:
             solution = solve_problem(problem, options, warm_start=warm_start)
-            solution.solve["warm_start_from"] = "given"
+            solution.solve = solution.solve.with_(warm_start_from="given")
             return SolveOutput(solution)
         source = options.start
         if source == "recursion" and _wants_search(problem, options):
@@ -307,7 +307,7 @@ class NlpSolver:
             if not warm.is_feasible_status:
                 raise SolverError(f"the qp warm start is not feasible: {warm.message}")
         solution = solve_problem(problem, options, warm_start=warm)
-        solution.solve["warm_start_from"] = source if warm is not None else "none"
+        solution.solve = solution.solve.with_(warm_start_from=source if warm is not None else "none")
         return SolveOutput(solution, baseline=overlay)
 
 
@@ -389,7 +389,7 @@ def _search_and_polish(problem: Problem, options: NlpOptions, baseline: Callable
         if time.perf_counter() - started > options.max_wall_time:
             break
         if k >= always and best is not None and (
-                found.best is None or best.objective["value"] <= found.best["value"] * (1 + SEARCH_ACCEPT)
+                found.best is None or best.objective.value <= found.best["value"] * (1 + SEARCH_ACCEPT)
                 or time.perf_counter() - started > SEARCH_POLISH_BUDGET):
             break
         warm = None
@@ -404,31 +404,30 @@ def _search_and_polish(problem: Problem, options: NlpOptions, baseline: Callable
         try:
             sol = solve_problem(problem, capped, warm_start=warm)
         except McsynthError as exc:
-            tried.append({"start": label, "status": "error", "message": str(exc).splitlines()[0]})
+            tried.append(Start(label, "error", message=str(exc).splitlines()[0]))
             continue
         last = sol
-        tried.append({"start": label, "status": sol.status.value,
-                      "objective": sol.objective.get("value") if sol.objective else None,
-                      "wall_time_s": sol.solve.get("wall_time_s")})
-        if sol.is_feasible_status and (best is None or sol.objective["value"] < best.objective["value"]):
+        tried.append(Start(label, sol.status.value, objective=None if sol.objective is None else sol.objective.value,
+                           wall_time_s=sol.solve.wall_time_s))
+        if sol.is_feasible_status and (best is None or sol.objective.value < best.objective.value):
             best = sol
-            best.solve["warm_start_from"] = label
-    record["starts"] = tried
+            best.solve = best.solve.with_(warm_start_from=label)
+    record = replace(record, starts=tuple(tried))
     if best is not None:
         if found.best is not None:
-            record["nlp_improvement"] = (found.best["value"] - best.objective["value"]) / found.best["value"]
-        best.solve["search"] = record
+            record = replace(record, nlp_improvement=(found.best["value"] - best.objective.value) / found.best["value"])
+        best.solve = best.solve.with_(search=record)
         return best
     for k, cell in enumerate(distinct):  # the NLP answered from no start: every cell's own motion
         start_of(k, cell)
     if cell_answers:
-        answer = min(cell_answers, key=lambda s: s.objective["value"])
+        answer = min(cell_answers, key=lambda s: s.objective.value)
         answer.status = Status.FEASIBLE
         answer.message = (f"feasible: the search's best cell ({describe_cell(found.best)}), "
-                          f"{problem.objective.kind} {answer.objective['value']:.6g} "
-                          f"{answer.objective.get('unit', '')}, not proven optimal: the NLP found no answer from "
+                          f"{problem.objective.kind} {answer.objective.value:.6g} "
+                          f"{answer.objective.unit or ''}, not proven optimal: the NLP found no answer from "
                           f"any start ({'; '.join(t['start'] + ': ' + t['status'] for t in tried)})")
-        answer.solve["search"] = record
+        answer.solve = answer.solve.with_(search=record)
         return answer
     if found.best is not None:
         # feasible cells, yet neither the NLP nor the finer grid of the start answered
@@ -438,16 +437,16 @@ def _search_and_polish(problem: Problem, options: NlpOptions, baseline: Callable
             answer.status = Status.FEASIBLE
             answer.message = (f"feasible: the search's best cell ({describe_cell(cell)}) on its own grid, not "
                               "proven optimal: the NLP found no answer from any start")
-            answer.solve["search"] = record
+            answer.solve = answer.solve.with_(search=record)
             return answer
     cell, why = closest_cell(problem, found)
     solution = last if last is not None else cell_solution(problem, cell, found.nodes_per_phase)
     if found.best is None:
         solution.status = Status.INFEASIBLE
         where = f"closest cell {describe_cell(cell)}: {why}" if cell is not None else why
-        solution.message = (f"infeasible: no cell of the search ({record['cells_tried']} cells) holds and the NLP "
+        solution.message = (f"infeasible: no cell of the search ({record.cells_tried} cells) holds and the NLP "
                             f"fails from every start; {where}")
-    solution.solve["search"] = record
+    solution.solve = solution.solve.with_(search=record)
     return solution
 
 
@@ -506,7 +505,7 @@ def attach_band(problem: Problem, solution: Solution) -> None:
         geometry = problem.with_overrides(overrides) if overrides else problem
         free = problem.search.switch_points
         solution.band = feasible_band(geometry, grid_points=BAND_POINTS_PER_PHASE * len(problem.phases),
-                                      switch_s=[t["s"] for t in solution.transitions] if free else None)
+                                      switch_s=[t.s for t in solution.transitions] if free else None)
     except McsynthError as exc:
         log.info("no feasible band for the phase portrait: %s", exc)
 
@@ -522,4 +521,6 @@ def verify(solution: Solution) -> CheckReport:
             f"physics check: {worst.message if worst else ', '.join(report.failed)}"
         )
         solution.status = Status.FAILED
+        if worst is not None:
+            solution.failure = Failure.from_violation(worst)
     return report

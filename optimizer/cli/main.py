@@ -75,7 +75,7 @@ def _cmd_schema(args: argparse.Namespace) -> int:
 
 def _cmd_check_solution(args: argparse.Namespace) -> int:
     # loaded when the verb runs: `import optimizer.cli` stays free of numpy and casadi
-    from optimizer.solution.core import Solution
+    from optimizer.solution import Solution
 
     solution = Solution.read(args.file)
     report = solution.check(dense=args.dense)
@@ -203,38 +203,38 @@ def _progress(args: argparse.Namespace, text: str) -> None:
 
 def _summary(solution, report, out: str, wall: float) -> str:
     lines = [f"{solution.problem} / {solution.solver}: {solution.status.value}", f"  {solution.message}"]
-    if solution.objective:
-        lines.append(f"  objective  {solution.objective['name']} = {solution.objective['value']:.6g}")
-    if "duration_s" in solution.metrics:
-        lines.append(f"  duration   {solution.metrics['duration_s']:.3f} s")
+    if solution.objective is not None:
+        lines.append(f"  objective  {solution.objective.name} = {solution.objective.value:.6g}")
+    if solution.metrics.duration_s is not None:
+        lines.append(f"  duration   {solution.metrics.duration_s:.3f} s")
     for tr in solution.transitions:
-        poly = tr.get("polyfit")
-        extra = f" (polyfit s = {poly['s']:.4f}, {poly['speed']:.3f} m/s)" if poly else ""
-        lines.append(f"  transition {tr['from']} -> {tr['to']} at s = {tr['s']:.4f} m, {tr['speed']:.3f} m/s{extra}")
+        poly = tr.polyfit
+        extra = f" (polyfit s = {poly.s:.4f}, {poly.speed:.3f} m/s)" if poly else ""
+        lines.append(f"  transition {tr.from_phase} -> {tr.to_phase} at s = {tr.s:.4f} m, {tr.speed:.3f} m/s{extra}")
     if solution.corner_impulses:
         lines.append(f"  corners    {len(solution.corner_impulses)} crossed with rule "
                      f"{solution.corner_impulses[0].get('rule')}")
-    it = solution.solve.get("iterations")
-    solve_time = solution.solve.get("wall_time_s")
+    it = solution.solve.iterations
+    solve_time = solution.solve.wall_time_s
     lines.append("  solve      " + ", ".join(
         x for x in (f"{it} iterations" if it is not None else "", f"{solve_time:.3f} s" if solve_time else "") if x
     ))
-    attempts = solution.solve.get("attempts") or []
+    attempts = solution.solve.attempts or ()
     if len(attempts) > 1:
         lines.append("  attempts   " + "; ".join(
             f"{a['settings']} IPOPT settings: {a['return_status']} after {a['iterations']} iterations"
             for a in attempts))
-    found = solution.solve.get("search")
-    if found:
-        best = found.get("best_value")
-        text = (f"  search     {found['cells_tried']} cells ({found['cells_screened']} screened out), "
-                f"{found['cells_feasible']} feasible")
-        if best is not None:
-            text += f", best {best:.6g} at s = " + ", ".join(f"{v:.4f}" for v in found["best_cell"]["switch_s"])
-        if found.get("nlp_improvement") is not None:
-            gain = found["nlp_improvement"]  # (best cell - NLP answer) / best cell
+    found = solution.solve.search
+    if found is not None:
+        best = found.best_value
+        text = (f"  search     {found.cells_tried} cells ({found.cells_screened} screened out), "
+                f"{found.cells_feasible} feasible")
+        if best is not None and found.best_cell is not None:
+            text += f", best {best:.6g} at s = " + ", ".join(f"{v:.4f}" for v in found.best_cell.switch_s)
+        if found.nlp_improvement is not None:
+            gain = found.nlp_improvement  # (best cell - NLP answer) / best cell
             text += f"; NLP {100 * abs(gain):.2f} % {'below' if gain >= 0 else 'above'} it"
-        text += f" ({found['wall_time_s']:.2f} s)"
+        text += f" ({found.wall_time_s:.2f} s)"
         lines.append(text)
     lines.append(f"  check      {'passed' if report.passed else 'FAILED: ' + ', '.join(report.failed)}")
     lines.append(f"  wall time  {wall:.2f} s to the answer; writing {out}/")

@@ -37,7 +37,7 @@ from models.contacts import Contact
 from models.errors import McsynthError
 from models.paths import path_from_dict
 from optimizer.figures.poses import DEFAULT_HEIGHT, solution_poses
-from optimizer.solution.core import Solution
+from optimizer.solution import Solution
 
 log = logging.getLogger(__name__)
 
@@ -285,7 +285,7 @@ def write_animation(path: str | Path, solution: Solution, speed: float = 1.0, fp
         m = motion.phase == k
         ap.plot(motion.s[m], motion.speed[m], color=colours[k % len(colours)], lw=1.5, label=name)
     for tr in solution.transitions:
-        ap.plot(tr["s"], tr["speed"], "o", mfc="none", mec="k", ms=6)
+        ap.plot(tr.s, tr.speed, "o", mfc="none", mec="k", ms=6)
     ap.set_xlabel("path parameter s [m]")
     ap.set_ylabel("CoM speed along the path [m/s]")
     ap.set_title("phase portrait", fontsize=9)

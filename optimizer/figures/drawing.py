@@ -31,7 +31,7 @@ from optimizer.figures.names import figure_names
 from optimizer.runtime.interrupt import at_forced_exit, ignore_in_this_process, ignored_by_children
 
 if TYPE_CHECKING:  # the pool starts before the solver's modules are imported
-    from optimizer.solution.core import Solution
+    from optimizer.solution import Solution
 
 log = logging.getLogger(__name__)
 

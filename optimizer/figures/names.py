@@ -11,7 +11,7 @@ import shutil
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from optimizer.solution.core import Solution
+    from optimizer.solution import Solution
 
 
 def animation_name() -> str:
@@ -28,6 +28,6 @@ def figure_names(solution: Solution) -> list[str]:
     names = [animation_name(), "phase_portrait.png", "path.png", "forces.png", "trajectories.png"]
     if np.isfinite(np.asarray(solution.samples.tension, float)).any():
         names.append("tension.png")
-    if (solution.solve or {}).get("search", {}).get("map"):
+    if solution.solve.search is not None and solution.solve.search.map is not None:
         names.append("search.png")
     return names + ["report.html"]

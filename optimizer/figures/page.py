@@ -39,7 +39,7 @@ import numpy as np
 
 from models.paths import path_from_dict
 from optimizer.figures.animation import Motion
-from optimizer.solution.core import CheckReport, Solution
+from optimizer.solution import CheckReport, Solution
 
 #: Most samples a page carries per solution (a recursion at 1 ms steps has thousands).
 MAX_SAMPLES = 1500
@@ -116,7 +116,7 @@ def run_data(solution: Solution, label: str, tension_limits: Sequence[float] | N
         "phase_contacts": [list(ph["contacts"]) for ph in solution.phases],
         "tension": _round(smp.tension[idx]) if np.isfinite(smp.tension).any() else None,
         "tension_limits": list(tension_limits) if tension_limits is not None else None,
-        "transitions": [{"from": tr["from"], "to": tr["to"], "s": tr["s"], "speed": tr["speed"]}
+        "transitions": [{"from": tr.from_phase, "to": tr.to_phase, "s": tr.s, "speed": tr.speed}
                         for tr in solution.transitions],
         "body": None, "body_note": motion.body_note, "weight": solution.mass * solution.gravity,
     }
@@ -142,14 +142,14 @@ def _summary_html(solution: Solution, check: dict[str, Any] | None) -> str:
     e = html.escape
     rows = [("status", f'<span class="status {e(solution.status.value)}">{e(solution.status.value)}</span>'),
             ("message", e(solution.message))]
-    if solution.objective:
-        rows.append(("objective", f"{e(str(solution.objective['name']))} = {solution.objective['value']:.6g}"))
+    if solution.objective is not None:
+        rows.append(("objective", f"{e(solution.objective.name)} = {solution.objective.value:.6g}"))
     if len(solution.samples.t):
         rows.append(("duration", f"{solution.samples.t[-1] - solution.samples.t[0]:.3f} s"))
     for tr in solution.transitions:
-        rows.append(("transition", f"{e(tr['from'])} &rarr; {e(tr['to'])} at s = {tr['s']:.4f} m, "
-                                   f"{tr['speed']:.3f} m/s"))
-    it, wall = solution.solve.get("iterations"), solution.solve.get("wall_time_s")
+        rows.append(("transition", f"{e(tr.from_phase)} &rarr; {e(tr.to_phase)} at s = {tr.s:.4f} m, "
+                                   f"{tr.speed:.3f} m/s"))
+    it, wall = solution.solve.iterations, solution.solve.wall_time_s
     solve = ", ".join(x for x in (f"{it} iterations" if it is not None else "",
                                   f"{wall:.3f} s" if wall else "") if x)
     if solve:

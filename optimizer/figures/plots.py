@@ -23,7 +23,7 @@ from models.paths import path_from_dict  # noqa: E402
 from optimizer.figures.animation import band_has_width, signed_speed, write_animation  # noqa: E402
 from optimizer.figures.names import figure_names  # noqa: E402
 from optimizer.figures.page import write_page  # noqa: E402
-from optimizer.solution.core import Solution  # noqa: E402
+from optimizer.solution import Solution  # noqa: E402
 
 _COLOURS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
 
@@ -76,9 +76,9 @@ def phase_portrait(
                 ax.plot(smp.s[m], speed[m], style, color=_COLOURS[k % len(_COLOURS)],
                         label=f"{label}: {ph['name']}")
         for tr in sol.transitions:
-            ax.plot(tr["s"], tr["speed"], "o", mfc="none", mec="k", ms=8)
-            if tr.get("polyfit"):
-                ax.plot(tr["polyfit"]["s"], tr["polyfit"]["speed"], "x", color="k", ms=6)
+            ax.plot(tr.s, tr.speed, "o", mfc="none", mec="k", ms=8)
+            if tr.polyfit is not None:
+                ax.plot(tr.polyfit.s, tr.polyfit.speed, "x", color="k", ms=6)
     ax.set_xlabel("path parameter s [m]")
     ax.set_ylabel("CoM speed along the path [m/s]")
     ax.set_title(f"{solutions[0].problem}: phase portrait (o exact transition, x polyfit)")
@@ -200,26 +200,26 @@ def trajectories(path: Path, solutions: Sequence[Solution], labels: Sequence[str
 
 
 def search_map(path: Path, sol: Solution) -> None:
-    """The search's cells (``solve["search"]["map"]``): the objective over the switch places.
+    """The search's cells (``solve.search.map``): the objective over the switch places.
 
     Two switch places: a heat map over (s1, s2), the grid's cells as squares and the
     refinement's as dots in the same colours, cells without a motion blank; one: the
     objective against s1. The answer's own switch places are marked.
     """
-    found = sol.solve["search"]
-    m = found["map"]
-    sw = np.asarray(m["switch_s"], float)
-    val = np.array([np.nan if v is None else v for v in m["value"]], float)
-    stage = np.asarray(m.get("stage", ["grid"] * len(val)))
+    found = sol.solve.search
+    m = found.map
+    sw = np.asarray(m.switch_s, float)
+    val = np.array([np.nan if v is None else v for v in m.value], float)
+    stage = np.asarray(m.stage)
     # the grid's cells the screen left out: their values at its coarser resolution
-    screen = np.array([np.nan if v is None else v for v in m.get("screen_value", [None] * len(val))], float)
+    screen = np.array([np.nan if v is None else v for v in (m.screen_value or (None,) * len(val))], float)
     screen[np.isfinite(val) | (stage != "grid")] = np.nan
-    unit = "N^2 s" if found.get("objective") == "effort" else "s"
+    unit = "N^2 s" if found.objective == "effort" else "s"
     names = [ph["name"] for ph in sol.phases]
-    answer = [tr["s"] for tr in sol.transitions]
+    answer = [tr.s for tr in sol.transitions]
     ok = np.isfinite(val)
-    title = (f"{sol.problem}: search over the switch places ({found['cells_feasible']} of "
-             f"{found['cells_tried']} cells feasible; blank: no motion)")
+    title = (f"{sol.problem}: search over the switch places ({found.cells_feasible} of "
+             f"{found.cells_tried} cells feasible; blank: no motion)")
     if sw.shape[1] == 2:
         fig, axes = plt.subplots(1, 2, figsize=(13, 5.6))
         lo, hi = (float(np.nanmin(val)), float(np.nanpercentile(val, 95))) if ok.any() else (0.0, 1.0)
@@ -231,19 +231,19 @@ def search_map(path: Path, sol: Solution) -> None:
             if coarse.any():
                 ax.scatter(sw[coarse, 0], sw[coarse, 1], c=screen[coarse], cmap="viridis", vmin=lo, vmax=hi,
                            marker="s", s=40 if k == 0 else 120, alpha=0.35, edgecolors="none",
-                           label=f"cell of the screen ({found.get('screen_nodes_per_phase')} points a phase)")
+                           label=f"cell of the screen ({found.screen_nodes_per_phase} points a phase)")
             sc = ax.scatter(sw[grid, 0], sw[grid, 1], c=val[grid], cmap="viridis", vmin=lo, vmax=hi, marker="s",
                             s=40 if k == 0 else 120, edgecolors="none", label="cell of the grid")
             if fine.any():
                 ax.scatter(sw[fine, 0], sw[fine, 1], c=val[fine], cmap="viridis", vmin=lo, vmax=hi, marker="o",
                            s=10 if k == 0 else 30, edgecolors="k", linewidths=0.3,
                            label="cell of the refinement / another placement")
-            if found.get("best_cell"):
-                ax.plot(*found["best_cell"]["switch_s"], marker="+", ms=16, mew=2, color="tab:red", ls="none",
-                        label=f"best cell ({found['best_value']:.6g} {unit})")
+            if found.best_cell is not None:
+                ax.plot(*found.best_cell.switch_s, marker="+", ms=16, mew=2, color="tab:red", ls="none",
+                        label=f"best cell ({found.best_value:.6g} {unit})")
             if len(answer) == 2:
                 ax.plot(*answer, marker="*", ms=14, color="tab:orange", mec="k", ls="none",
-                        label=f"{sol.solver} answer ({sol.objective['value']:.6g} {unit})")
+                        label=f"{sol.solver} answer ({sol.objective.value:.6g} {unit})")
             ax.set_xlabel(f"s1 [m] ({names[0]} -> {names[1]})")
             ax.set_ylabel(f"s2 [m] ({names[1]} -> {names[2]})")
             ax.grid(alpha=0.3)
@@ -251,13 +251,13 @@ def search_map(path: Path, sol: Solution) -> None:
         axes[0].set_xlim(*span)
         axes[0].set_ylim(*span)
         axes[0].set_title("every switch place (s1 < s2)", fontsize=10)
-        if found.get("best_cell"):
-            b1, b2 = found["best_cell"]["switch_s"]
+        if found.best_cell is not None:
+            b1, b2 = found.best_cell.switch_s
             axes[1].set_xlim(b1 - 0.03, b1 + 0.03)
             axes[1].set_ylim(b2 - 0.03, b2 + 0.03)
         axes[1].set_title("within 3 cm of the best cell", fontsize=10)
         axes[1].legend(fontsize=8, loc="best")
-        fig.colorbar(sc, ax=axes, label=f"{found.get('objective', 'objective')} of the cell [{unit}]")
+        fig.colorbar(sc, ax=axes, label=f"{found.objective} of the cell [{unit}]")
         fig.suptitle(title, fontsize=11)
         fig.savefig(path, dpi=100)
         plt.close(fig)
@@ -268,7 +268,7 @@ def search_map(path: Path, sol: Solution) -> None:
     if answer:
         ax.axvline(answer[0], color="tab:orange", label=f"{sol.solver} answer")
     ax.set_xlabel(f"s1 [m] ({names[0]} -> {names[1]})")
-    ax.set_ylabel(f"{found.get('objective', 'objective')} [{unit}]")
+    ax.set_ylabel(f"{found.objective} [{unit}]")
     ax.set_title(title, fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="best")

@@ -33,7 +33,7 @@ from models.paths import path_from_dict
 from models.poses import HangingRule, PhaseLayout, StanceRule, follow_attitude
 
 if TYPE_CHECKING:
-    from optimizer.solution.core import Solution
+    from optimizer.solution import Solution
     from problems import Problem
 
 #: [m] default body height of the segment model: an adult of the shipped problems' 70 kg

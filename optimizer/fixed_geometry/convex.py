@@ -58,7 +58,7 @@ import numpy as np
 
 from models.errors import SolverError
 from optimizer.fixed_geometry.grid import FixedGrid
-from optimizer.solution.core import Status
+from optimizer.solution import Status
 
 #: What a convex program can minimise, and the unit of its value.
 CONVEX_OBJECTIVES = {"effort": "N^2 s", "time": "s"}

@@ -59,7 +59,7 @@ from optimizer.fixed_geometry.band import band_on_grid
 from optimizer.fixed_geometry.convex import clarabel_status, problem_floors, solve_with_floors
 from optimizer.fixed_geometry.grid import DEFAULT_POINTS_PER_PHASE, SPEED_CAP, FixedGrid, build_grid
 from optimizer.fixed_geometry.tension import TENSION_LOWER, TENSION_UPPER, sample_motion, tension_interval, u_interval
-from optimizer.solution.core import Samples, Solution, Status
+from optimizer.solution import Failure, Metrics, Objective, Samples, Solution, SolveInfo, Status, Transition
 
 logger = logging.getLogger(__name__)
 
@@ -507,14 +507,14 @@ def _interval_block(grid: FixedGrid, u: np.ndarray, b: np.ndarray, t: np.ndarray
     return {"t": t.tolist(), "lo": fin(lo), "hi": fin(hi), "binding_lo": blo, "binding_hi": bhi}
 
 
-def _transitions(grid: FixedGrid, samples: Samples) -> list[dict[str, Any]]:
+def _transitions(grid: FixedGrid, samples: Samples) -> list[Transition]:
     out = []
     speed = np.hypot(samples.xd, samples.zd)
     names = [ph.name for ph in grid.problem.phases]
     for j in range(grid.n - 1):
         if grid.phase[j + 1] != grid.phase[j]:
-            out.append({"from": names[grid.phase[j]], "to": names[grid.phase[j + 1]], "s": float(grid.s[j]),
-                        "speed": float(speed[j]), "method": "fixed"})
+            out.append(Transition(names[grid.phase[j]], names[grid.phase[j + 1]], s=float(grid.s[j]),
+                                  speed=float(speed[j]), method="fixed"))
     return out
 
 
@@ -527,16 +527,19 @@ def _corner_impulses(grid: FixedGrid, samples: Samples) -> list[dict[str, Any]]:
     ]
 
 
-def _describe_soft(prog: _Program, k: int, short: float) -> str:
+def _describe_soft(prog: _Program, k: int, short: float) -> tuple[str, Failure]:
+    """The sentence naming soft row ``k`` short by ``short`` [N], and the failure it records."""
     grid = prog.grid
     name = str(prog.soft_name[k])
     j = int(prog.soft_sample[k])
+    contact: str | None = None
     if ":" in name and not name.startswith("tension:"):
         contact, row = name.split(":", 1)
         what = f"{row} of {contact}"
     else:
-        what = name
-    return f"{what} at {grid.where(j)} short by {short:.4g} N"
+        row = what = name
+    failure = Failure(row, contact, j, grid.problem.phases[int(grid.phase[j])].name, short)
+    return f"{what} at {grid.where(j)} short by {short:.4g} N", failure
 
 
 def _fixed_speeds(grid: FixedGrid) -> list[str]:
@@ -551,22 +554,25 @@ def _fixed_speeds(grid: FixedGrid) -> list[str]:
     return out
 
 
-def _reach_failure(grid: FixedGrid) -> str | None:
+def _reach_failure(grid: FixedGrid) -> tuple[str, Failure] | None:
+    """Where the fixed path leaves a contact's reach: the sentence and the failure; None where it does not."""
     if grid.reach_margin is None:
         return None
     j = int(np.argmin(grid.reach_margin))
     if grid.reach_margin[j] >= -1e-6:
         return None
     c = grid.problem.contacts[str(grid.reach_contact[j])]
+    failure = Failure("reach", c.name, j, grid.problem.phases[int(grid.phase[j])].name, float(-grid.reach_margin[j]))
     return (f"reach of {c.name} at {grid.where(j)} exceeded by {-grid.reach_margin[j]:.4g} m "
-            f"(max_reach {c.max_reach:g} m)")
+            f"(max_reach {c.max_reach:g} m)"), failure
 
 
-def _elastic(prog: _Program, backend: str) -> tuple[np.ndarray | None, float, str]:
+def _elastic(prog: _Program, backend: str) -> tuple[np.ndarray | None, float, str, Failure | None]:
     """Least total relaxation of the soft rows; the largest slack names what cannot hold.
 
     Returns the motion (None where the elastic LP did not solve), the largest
-    slack [N] and the sentence naming its row and sample.
+    slack [N], the sentence naming its row and sample, and that failure (None where the
+    elastic LP did not solve).
     """
     m = prog.G_soft.shape[0]
     nx = prog.nx
@@ -580,7 +586,7 @@ def _elastic(prog: _Program, backend: str) -> tuple[np.ndarray | None, float, st
     q = np.concatenate([np.zeros(nx), np.ones(m)])
     res = _run_backend(backend, None, q, G, h, A, prog.beq)
     if res.x is None or res.status != Status.OPTIMAL:
-        return None, math.nan, f"the elastic LP did not solve either ({res.raw})"
+        return None, math.nan, f"the elastic LP did not solve either ({res.raw})", None
     # Among the least relaxations, the smoothest motion (an LP vertex jerks at every point).
     total = float(res.x[nx:].sum())
     keep = sp.csr_matrix(np.concatenate([np.zeros(nx), np.ones(m)]).reshape(1, -1))
@@ -592,7 +598,7 @@ def _elastic(prog: _Program, backend: str) -> tuple[np.ndarray | None, float, st
     slack = res.x[nx:]
     k = int(np.argmax(slack))
     short = float(slack[k]) * prog.weight
-    return res.x[:nx], short, _describe_soft(prog, k, short)
+    return res.x[:nx], short, *_describe_soft(prog, k, short)
 
 
 def solve_fixed_geometry(
@@ -668,14 +674,14 @@ def solve_fixed_geometry(
             grid = build_grid(problem, factor * per_phase * len(problem.phases), switch_s,
                               switch_window=switch_window)
             sol = solve_on_grid(grid, objective, backend, with_band)
-    sol.solve["wall_time_s"] = time.perf_counter() - start
+    sol.solve = sol.solve.with_(wall_time_s=time.perf_counter() - start)
     if switch_s is not None and switch_window > 0.0:
-        sol.solve["switch_s_given"] = [float(v) for v in switch_s]
+        sol.solve = sol.solve.with_(switch_s_given=[float(v) for v in switch_s])
     return sol
 
 
 def _kinematics_failed(sol: Solution) -> bool:
-    return sol.status == Status.FAILED and "(kinematics)" in sol.message
+    return sol.status == Status.FAILED and sol.failure is not None and sol.failure.constraint == "kinematics"
 
 
 def solve_on_grid(
@@ -735,12 +741,12 @@ def solve_on_grid(
                 sol = _accept(prog, res, objective)
     if sol is None:
         sol = _not_found(prog, res)
-    sol.solve = {
-        "backend": res.backend, "iterations": None, "wall_time_s": time.perf_counter() - start,
-        "backend_time_s": sum(r.wall_time for r in tried), "converged": res.status == Status.OPTIMAL,
-        "backend_status": res.raw, "grid_points": grid.n, "objective": objective,
-        "switch_s": list(grid.switch_s),
-    }
+    sol.solve = SolveInfo(
+        backend=res.backend, iterations=None, wall_time_s=time.perf_counter() - start,
+        converged=res.status == Status.OPTIMAL,
+        details={"backend_time_s": sum(r.wall_time for r in tried), "backend_status": res.raw,
+                 "grid_points": grid.n, "objective": objective, "switch_s": list(grid.switch_s)},
+    )
     if with_band:
         sol.band = band_on_grid(grid).to_dict()
     return sol
@@ -768,14 +774,14 @@ def _solve_cone(prog: _Program, objective: str, with_band: bool, start: float) -
     backend = BackendResult(res.x, None, res.status, res.raw, "clarabel-socp", res.solve_time)
     if res.status == Status.OPTIMAL:
         sol = _accept(prog, backend, objective)
-        sol.objective["unit"] = "N^2 s" if objective == "effort" else "s"
+        sol.objective = dataclasses.replace(sol.objective, unit="N^2 s" if objective == "effort" else "s")
         if sol.is_feasible_status:
-            value = sol.objective["value"]
+            value = sol.objective.value
             what = f"effort {value:.6g} N^2 s" if objective == "effort" else f"duration {value:.6g} s"
             how_found = ("the only motion the fixed speeds allow, found by the time program" if only_motion
                          else "second-order cone program")
             sol.message = (f"{sol.status.value}: {what} ({how_found}), "
-                           f"duration {sol.metrics['duration_s']:.4g} s")
+                           f"duration {sol.metrics.duration_s:.4g} s")
     elif how == "restricted":
         names = ", ".join(f"{k} >= {v:g} s" for k, v in floors.items())
         sol = _solution_shell(grid.problem, None, Status.FAILED,
@@ -784,14 +790,12 @@ def _solve_cone(prog: _Program, objective: str, with_band: bool, start: float) -
                               "may still be met by a motion they exclude (the NLP takes the exact floor)")
     else:
         sol = _not_found(prog, backend)
-    sol.solve = {
-        "backend": "clarabel-socp", "iterations": res.iterations, "wall_time_s": time.perf_counter() - start,
-        "converged": res.status == Status.OPTIMAL, "backend_status": res.raw, "grid_points": grid.n,
-        "objective": objective, "switch_s": list(grid.switch_s),
-        "program_value": res.value if res.status == Status.OPTIMAL else None,
-    }
+    details = {"backend_status": res.raw, "grid_points": grid.n, "objective": objective,
+               "switch_s": list(grid.switch_s), "program_value": res.value if res.status == Status.OPTIMAL else None}
     if floors:
-        sol.solve["min_duration"] = {"floors": floors, "restriction": how}
+        details["min_duration"] = {"floors": floors, "restriction": how}
+    sol.solve = SolveInfo(backend="clarabel-socp", iterations=res.iterations, wall_time_s=time.perf_counter() - start,
+                          converged=res.status == Status.OPTIMAL, details=details)
     if with_band:
         sol.band = band_on_grid(grid).to_dict()
     return sol
@@ -831,7 +835,7 @@ def lp_feasible(grid: FixedGrid, backend: str = "clarabel") -> bool:
         return True
     if res.status == Status.INFEASIBLE:
         return False
-    _, short, _ = _elastic(prog, backend)
+    _, short, _, _ = _elastic(prog, backend)
     return bool(short <= FORCE_TOLERANCE * prog.weight)
 
 
@@ -861,17 +865,19 @@ def _accept(prog: _Program, res: BackendResult, objective: str) -> Solution:
     reach = _reach_failure(grid)
     kw = dict(
         transitions=_transitions(grid, samples), corner_impulses=_corner_impulses(grid, samples),
-        objective={"name": objective, "value": value}, tension_interval=_interval_block(grid, u, b, t),
+        objective=Objective(objective, value), tension_interval=_interval_block(grid, u, b, t),
     )
     if reach is not None:
-        sol = _solution_shell(problem, samples, Status.INFEASIBLE, f"infeasible: {reach}", **kw)
+        sol = _solution_shell(problem, samples, Status.INFEASIBLE, f"infeasible: {reach[0]}", **kw)
+        sol.failure = reach[1]
     else:
         sol = _solution_shell(problem, samples, status, f"{status.value}: {what}, duration {duration:.4g} s", **kw)
     report = sol.check()
-    sol.metrics = {"max_cone_violation_N": report.residuals["cone"],
-                   "max_balance_residual_N": report.residuals["balance_force"], "duration_s": duration}
+    sol.metrics = Metrics(max_cone_violation_N=report.residuals["cone"],
+                          max_balance_residual_N=report.residuals["balance_force"], duration_s=duration)
     if reach is None and not report.passed:
         sol.status = Status.FAILED
+        sol.failure = Failure.from_violation(report.worst)
         hint = " (the grid is too coarse for the dynamics there: raise grid_points)" if (
             report.worst.invariant == "kinematics") else ""
         sol.message = (f"the {res.backend} answer fails its residual check ({report.worst.invariant}): "
@@ -883,7 +889,7 @@ def _not_found(prog: _Program, res: BackendResult) -> Solution:
     """No answer from the backend: an elastic LP tells infeasible from a numerical failure."""
     problem = prog.grid.problem
     if res.status in (Status.INFEASIBLE, Status.FAILED):
-        x, short, what = _elastic(prog, "clarabel")
+        x, short, what, failure = _elastic(prog, "clarabel")
         tol = FORCE_TOLERANCE * prog.weight
         if x is not None and short > tol:
             samples = None
@@ -896,9 +902,11 @@ def _not_found(prog: _Program, res: BackendResult) -> Solution:
                 samples = None
             reach = _reach_failure(prog.grid)
             if reach is not None:
-                what = f"{reach}; and {what}"
-            return _solution_shell(problem, samples, Status.INFEASIBLE,
-                                   f"infeasible: {what} (closest motion, elastic LP)", **kw)
+                what, failure = f"{reach[0]}; and {what}", reach[1]
+            sol = _solution_shell(problem, samples, Status.INFEASIBLE,
+                                  f"infeasible: {what} (closest motion, elastic LP)", **kw)
+            sol.failure = failure
+            return sol
         if x is not None:
             return _solution_shell(problem, None, Status.FAILED,
                                    f"failed: {res.backend} stopped with status {res.raw}, yet an elastic LP "
@@ -912,7 +920,7 @@ def _not_found(prog: _Program, res: BackendResult) -> Solution:
             fixed_at[[j for j, _ in grid.apex_pins]] = True
             free = dataclasses.replace(grid, b_lo=np.where(fixed_at, 0.0, grid.b_lo),
                                        b_hi=np.where(fixed_at, SPEED_CAP**2 / grid.speed_scale**2, grid.b_hi))
-            x, short, what = _elastic(_assemble(free), "clarabel")
+            x, short, what, _ = _elastic(_assemble(free), "clarabel")
             tail = (f"even without them: {what}" if x is not None and short > FORCE_TOLERANCE * prog.weight
                     else "without them a motion exists")
             return _solution_shell(problem, None, Status.INFEASIBLE,
@@ -976,7 +984,7 @@ def max_margin(
     delta = float(res.x[-1]) * prog.weight
     reach = _reach_failure(grid)
     if reach is not None:
-        return delta, reach.split(" exceeded")[0], Status.INFEASIBLE
+        return delta, reach[0].split(" exceeded")[0], Status.INFEASIBLE
     z = res.z[: m + len(h_extra)] if res.z is not None else np.zeros(m + len(h_extra))
     k = int(np.argmax(z))
     if k < m:
@@ -1054,19 +1062,21 @@ def _solve_motion(problem: Any, objective: str, n_samples: int | None, backend: 
     else:
         status = Status.FEASIBLE if objective == "feasibility" else Status.OPTIMAL
         message = f"{status.value}: tension inside its closed-form interval at every sample ({used})"
-    sol = _solution_shell(problem, samples, status, message, objective={"name": objective, "value": value},
+    unit = "N^2 s" if objective in ("effort", "tension") else None
+    sol = _solution_shell(problem, samples, status, message, objective=Objective(objective, value, unit),
                           tension_interval=interval)
-    if objective in ("effort", "tension"):
-        sol.objective["unit"] = "N^2 s"
+    if empty.any():
+        sol.failure = Failure("tension", ",".join(problem.phases[int(ms.phase[j])].contacts), j, ph)
     report = sol.check()
     if status != Status.INFEASIBLE and not report.passed:
         sol.status = Status.FAILED if report.worst.invariant not in ("cone", "reach") else Status.INFEASIBLE
         sol.message = f"{sol.status.value}: {report.worst.message}"
-    sol.metrics = {"max_cone_violation_N": report.residuals["cone"],
-                   "max_balance_residual_N": report.residuals["balance_force"],
-                   "duration_s": float(ms.t[-1] - ms.t[0])}
-    sol.solve = {"backend": used, "iterations": None, "wall_time_s": time.perf_counter() - start,
-                 "converged": True, "grid_points": int(k), "objective": objective}
+        sol.failure = Failure.from_violation(report.worst)
+    sol.metrics = Metrics(max_cone_violation_N=report.residuals["cone"],
+                          max_balance_residual_N=report.residuals["balance_force"],
+                          duration_s=float(ms.t[-1] - ms.t[0]))
+    sol.solve = SolveInfo(backend=used, iterations=None, wall_time_s=time.perf_counter() - start, converged=True,
+                          details={"grid_points": int(k), "objective": objective})
     return sol
 
 

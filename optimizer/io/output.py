@@ -45,7 +45,7 @@ from optimizer.io.files import make_plain
 from optimizer.runtime import interrupt
 
 if TYPE_CHECKING:
-    from optimizer.solution.core import Solution
+    from optimizer.solution import Solution
 
 try:  # POSIX; elsewhere concurrent writers are not serialised
     import fcntl

@@ -121,7 +121,7 @@ def moved_contacts(problem, positions: dict[str, np.ndarray]) -> dict[str, Conta
 
 
 def trajectory_from_solution(problem, solution) -> Trajectory:
-    """A :class:`Trajectory` from any solver's :class:`~optimizer.solution.core.Solution`.
+    """A :class:`Trajectory` from any solver's :class:`~optimizer.solution.Solution`.
 
     ``sdot = p' . v / |p'|^2`` and ``u = p' . (a - p'' sdot^2) / |p'|^2`` are recovered
     from the CoM velocity and acceleration (SPEC section 3), so the samples of any

@@ -109,7 +109,7 @@ from optimizer.nlp.result import (
     worst_constraints,
 )
 from optimizer.runtime.interrupt import raised_after
-from optimizer.solution.core import Samples, Solution, Status
+from optimizer.solution import Failure, Metrics, Objective, Samples, Solution, SolveInfo, Start, Status, Transition
 from problems import MAX_PHASE_DURATION_S
 
 logger = logging.getLogger(__name__)
@@ -921,7 +921,7 @@ def build_nlp(problem, options: NlpOptions | None = None, *, guide=None) -> Buil
     ----------
     problem: a :class:`problems.Problem`.
     options: :class:`NlpOptions` (default: the problem's ``[solver]`` table).
-    guide: optional :class:`~optimizer.solution.core.Solution` (e.g. the recursion baseline)
+    guide: optional :class:`~optimizer.solution.Solution` (e.g. the recursion baseline)
         that places the stages: which polyline corners each phase crosses and the sign of
         each one-contact angle of attack. Default: the NLP's cold guess.
 
@@ -1467,7 +1467,7 @@ def _phase_table(built: BuiltNlp, ev: _Evaluation) -> list[dict[str, Any]]:
     return table
 
 
-def _transitions(built: BuiltNlp, ev: _Evaluation) -> list[dict[str, Any]]:
+def _transitions(built: BuiltNlp, ev: _Evaluation) -> list[Transition]:
     problem, layout = built.problem, built.layout
     out = []
     for j in range(len(layout.stages) - 1):
@@ -1475,15 +1475,10 @@ def _transitions(built: BuiltNlp, ev: _Evaluation) -> list[dict[str, Any]]:
         if a.phase == b.phase:
             continue
         pa, pb = ev.nodes[j], ev.nodes[j + 1]
-        out.append({
-            "from": problem.phases[a.phase].name,
-            "to": problem.phases[b.phase].name,
-            "s": float(pb.s[0]),
-            "t": float(pb.t[0]),
-            "speed": float(np.hypot(*pa.velocity[-1])),
-            "speed_after": float(np.hypot(*pb.velocity[0])),
-            "method": "nlp",
-        })
+        out.append(Transition(
+            problem.phases[a.phase].name, problem.phases[b.phase].name, s=float(pb.s[0]), t=float(pb.t[0]),
+            speed=float(np.hypot(*pa.velocity[-1])), speed_after=float(np.hypot(*pb.velocity[0])), method="nlp",
+        ))
     return out
 
 
@@ -1645,30 +1640,26 @@ def solve_nlp(built: BuiltNlp, warm_start: Solution | None = None) -> Solution:
         metrics["moment_mismatch_Nm"] = ev.moment_miss
     if built._reference_data is not None:
         metrics["fit_rms_speed_error_m_s"] = _fit_rms(built, samples)
-    solve = {
-        "backend": "ipopt",
-        "return_status": ipopt_name,
-        "iterations": iterations,
-        "wall_time_s": solve_wall,  # replaced by the whole solve's time once checked
-        "ipopt_wall_time_s": ipopt_wall,
-        "build_time_s": built.build_time_s,
-        "converged": status in (Status.OPTIMAL, Status.FEASIBLE),
-        "transcription": options.transcription,
-        "nodes_per_phase": options.nodes_per_phase,
-        "graph": options.graph,
-        "warm_start": traj.source if warm_start is not None or layout.prescribed else f"{traj.source} (built-in)",
-        "n_variables": built.n_variables,
-        "n_constraints": built.n_constraints,
-    }
-    if attempts:
-        solve["attempts"] = attempts
+    solve = SolveInfo(
+        backend="ipopt",
+        return_status=ipopt_name,
+        iterations=iterations,
+        wall_time_s=solve_wall,  # replaced by the whole solve's time once checked
+        ipopt_wall_time_s=ipopt_wall,
+        build_time_s=built.build_time_s,
+        converged=status in (Status.OPTIMAL, Status.FEASIBLE),
+        warm_start=traj.source if warm_start is not None or layout.prescribed else f"{traj.source} (built-in)",
+        attempts=tuple(attempts) if attempts else None,
+        details={"transcription": options.transcription, "nodes_per_phase": options.nodes_per_phase,
+                 "graph": options.graph, "n_variables": built.n_variables, "n_constraints": built.n_constraints},
+    )
     message = _message(built, status, ipopt_name, iterations, value, duration, ev, g, rounds)
     solution = Solution.for_problem(
         problem, "nlp", status, message, _phase_table(built, ev), samples, contacts=ev.contacts,
         transitions=_transitions(built, ev),
         corner_impulses=_corner_impulses(built, ev),
-        objective={"name": obj.kind, "value": float(value), "unit": _objective_unit(problem)},
-        metrics=metrics,
+        objective=Objective(obj.kind, float(value), _objective_unit(problem)),
+        metrics=Metrics(**metrics),
         solve=solve,
         dense=dense,
     )
@@ -1681,8 +1672,9 @@ def solve_nlp(built: BuiltNlp, warm_start: Solution | None = None) -> Solution:
             worst = report.worst.message if report.worst is not None else "an invariant"
             solution.status = Status.FAILED
             solution.message = f"IPOPT reported {ipopt_name}, but the answer fails its own check: {worst}"
-            solution.solve["converged"] = False
-    solution.solve["wall_time_s"] = time.perf_counter() - solve_started
+            solution.failure = None if report.worst is None else Failure.from_violation(report.worst)
+            solution.solve = solution.solve.with_(converged=False)
+    solution.solve = solution.solve.with_(wall_time_s=time.perf_counter() - solve_started)
     return solution
 
 
@@ -1750,8 +1742,8 @@ def _pinned_switches(built: BuiltNlp, solution: Solution) -> list[tuple[int, flo
         a, b = layout.stages[j], layout.stages[j + 1]
         if a.phase == b.phase:
             continue
-        t_switch = next(tr for tr in solution.transitions if tr["from"] == problem.phases[a.phase].name)
-        s = float(t_switch["s"])
+        t_switch = next(tr for tr in solution.transitions if tr.from_phase == problem.phases[a.phase].name)
+        s = float(t_switch.s)
         if a.piece.index != b.piece.index:
             out.append((a.phase, a.piece.end, "both"))
         elif abs(s - a.piece.end) <= tol and a.piece.end < problem.s_stop - tol:
@@ -1846,8 +1838,8 @@ def _explore(problem, options: NlpOptions, built: BuiltNlp, solution: Solution) 
                 except McsynthError as exc:
                     logger.info("moving switch %s across s = %.4g failed: %s", problem.phases[k].name, s_break, exc)
                     continue
-                old = best.objective["value"]
-                new = candidate.objective["value"] if candidate.is_feasible_status else math.inf
+                old = best.objective.value
+                new = candidate.objective.value if candidate.is_feasible_status else math.inf
                 if new < old - 1e-9 * abs(old):
                     logger.info("switch %s moved across s = %.4g: %s %.6g -> %.6g", problem.phases[k].name, s_break,
                                 problem.objective.kind, old, new)
@@ -1858,7 +1850,7 @@ def _explore(problem, options: NlpOptions, built: BuiltNlp, solution: Solution) 
                 continue
             break
     if best is not solution:
-        best.solve["explored_from"] = solution.objective["value"]
+        best.solve = best.solve.with_(explored_from=solution.objective.value)
     return best
 
 
@@ -1910,15 +1902,13 @@ def solve_problem(problem, options: NlpOptions | None = None, warm_start: Soluti
     if options.multistart and warm_start is not None and problem.motion is None:
         other_built = build_nlp(problem, options)
         other = solve_nlp(other_built, None)
-        starts = [
-            {"start": s.solve["warm_start"], "status": s.status.value, "objective": s.objective["value"]}
-            for s in (solution, other)
-        ]
+        starts = tuple(Start(s.solve.warm_start, s.status.value, objective=s.objective.value)
+                       for s in (solution, other))
         if other.is_feasible_status and (
-            not solution.is_feasible_status or other.objective["value"] < solution.objective["value"]
+            not solution.is_feasible_status or other.objective.value < solution.objective.value
         ):
             solution, built = other, other_built
-        solution.solve["starts"] = starts
+        solution.solve = solution.solve.with_(starts=starts)
     if options.explore_breaks and solution.is_feasible_status:
         solution = _explore(problem, options, built, solution)
     return solution

@@ -35,7 +35,7 @@ from optimizer.nlp.layout import (
     stage_geometry,
     tension_bounds,
 )
-from optimizer.solution.core import Samples
+from optimizer.solution import Samples
 
 
 @dataclass

@@ -64,7 +64,8 @@ from optimizer.fixed_geometry.tension import tension_interval, u_interval
 from optimizer.recursion.phase_curve import PhaseCurve, Stop, integrate, integrate_table
 from optimizer.recursion.transitions import Transition, exact_crossings, find_transition
 from optimizer.search import dead_places
-from optimizer.solution.core import Samples, Solution, Status
+from optimizer.solution import Failure, Metrics, Polyfit, Samples, Solution, SolveInfo, Status
+from optimizer.solution import Transition as PhaseSwitch
 from problems import Problem
 
 log = logging.getLogger(__name__)
@@ -497,11 +498,11 @@ def _samples(
     return samples, phases, impulses
 
 
-def _first_violation(problem: Problem, samples: Samples, phases: list[dict]) -> str | None:
+def _first_violation(problem: Problem, samples: Samples, phases: list[dict]) -> tuple[str, Failure] | None:
     """The first sample whose force leaves its set, whose tension leaves its limits, or whose
-    leg overreaches, as one sentence."""
+    leg overreaches: one sentence, and the failure it records."""
     tol = 1e-6 * problem.body.mass * problem.body.gravity
-    first: tuple[int, str] | None = None
+    first: tuple[int, str, Failure] | None = None
     com = np.column_stack([samples.x, samples.z])
     limits = problem.limits.tension
     for k_phase in range(len(problem.phases)):
@@ -518,7 +519,9 @@ def _first_violation(problem: Problem, samples: Samples, phases: list[dict]) -> 
                         f"sample {i} (phase {phases[k_phase]['name']}, t = {samples.t[i]:.3f} s, "
                         f"s = {samples.s[i]:.4f})")
                 if first is None or i < first[0]:
-                    first = (int(i), text)
+                    pair = ",".join(problem.phases[k_phase].contacts)
+                    first = (int(i), text, Failure("tension_limits", pair, int(i), phases[k_phase]["name"],
+                                                   float(abs(f[over[0]] - bound))))
         for c in problem.phase_contacts(k_phase):
             margins = c.margins(samples.forces[c.name][idx])
             bad = np.nonzero(margins.min(axis=1) < -tol)[0]
@@ -528,7 +531,8 @@ def _first_violation(problem: Problem, samples: Samples, phases: list[dict]) -> 
                 text = (f"{c.row_names[r]} of {c.name} violated at sample {i} (phase {phases[k_phase]['name']}, "
                         f"t = {samples.t[i]:.3f} s, s = {samples.s[i]:.4f}), short by {-margins[bad[0], r]:.1f} N")
                 if first is None or i < first[0]:
-                    first = (int(i), text)
+                    first = (int(i), text, Failure(c.row_names[r], c.name, int(i), phases[k_phase]["name"],
+                                                   float(-margins[bad[0], r])))
             reach = c.reach_margin(com[idx])
             bad = np.nonzero(reach < -1e-9)[0]
             if len(bad):
@@ -536,40 +540,42 @@ def _first_violation(problem: Problem, samples: Samples, phases: list[dict]) -> 
                 text = (f"reach of {c.name} exceeded at sample {i} (phase {phases[k_phase]['name']}, "
                         f"t = {samples.t[i]:.3f} s) by {-reach[bad[0]]:.3f} m")
                 if first is None or i < first[0]:
-                    first = (int(i), text)
-    return None if first is None else first[1]
+                    first = (int(i), text, Failure("reach", c.name, int(i), phases[k_phase]["name"],
+                                                   float(-reach[bad[0]])))
+    return None if first is None else (first[1], first[2])
 
 
 def _solution(
-    problem: Problem, samples: Samples, phases: list[dict], transitions: list[dict], impulses: list[dict],
+    problem: Problem, samples: Samples, phases: list[dict], transitions: list[PhaseSwitch], impulses: list[dict],
     wall: float, epsilon: float, extra: dict,
 ) -> Solution:
     violation = _first_violation(problem, samples, phases)
     status = Status.INFEASIBLE if violation else Status.FEASIBLE
     count = f"{len(phases)} phase" + ("s" if len(phases) != 1 else "")
     crossed = {0: "no transition", 1: "one transition"}.get(len(transitions), f"{len(transitions)} transitions")
-    message = violation or f"planned {count} with {crossed}; every reaction force lies in its set at every sample"
+    message = violation[0] if violation else (
+        f"planned {count} with {crossed}; every reaction force lies in its set at every sample")
     duration = float(samples.t[-1] - samples.t[0])
-    return Solution.for_problem(
+    solution = Solution.for_problem(
         problem, "recursion", status, message, phases, samples,
         transitions=transitions,
         corner_impulses=impulses,
         objective=None,
-        metrics={"duration_s": duration, "epsilon_s": epsilon},
-        solve={"backend": "recursion", "iterations": None, "wall_time_s": wall, "converged": status == Status.FEASIBLE},
+        metrics=Metrics(duration_s=duration, epsilon_s=epsilon),
+        solve=SolveInfo(backend="recursion", iterations=None, wall_time_s=wall, converged=status == Status.FEASIBLE),
         extra={"baseline": extra},
     )
+    solution.failure = violation[1] if violation else None
+    return solution
 
 
-def _transition_dict(problem: Problem, a: str, b: str, tr: Transition) -> dict:
+def _transition_record(problem: Problem, a: str, b: str, tr: Transition) -> PhaseSwitch:
+    """The solution's record of a crossing ``tr`` from phase ``a`` to ``b`` (speeds in [m/s])."""
     norm = lambda s: float(np.linalg.norm(problem.path.tangent(s)))  # noqa: E731
-    d = {"from": a, "to": b, "s": tr.s, "speed": tr.sdot * norm(tr.s), "method": "exact"}
+    polyfit = None
     if tr.polyfit_s is not None and 0 <= tr.polyfit_s <= problem.path.s_max:
-        d["polyfit"] = {"s": tr.polyfit_s, "speed": tr.polyfit_sdot * norm(tr.polyfit_s),
-                        "poor": tr.polyfit_poor}
-    else:
-        d["polyfit"] = None
-    return d
+        polyfit = Polyfit(tr.polyfit_s, tr.polyfit_sdot * norm(tr.polyfit_s), tr.polyfit_poor)
+    return PhaseSwitch(a, b, s=tr.s, speed=tr.sdot * norm(tr.s), method="exact", polyfit=polyfit)
 
 
 def _failed(problem: Problem, message: str, wall: float) -> Solution:
@@ -580,8 +586,8 @@ def _failed(problem: Problem, message: str, wall: float) -> Solution:
         forces={n: np.zeros((0, 2)) for n in problem.contacts},
     )
     phases = [{"name": ph.name, "contacts": list(ph.contacts), "t0": 0.0, "t1": 0.0} for ph in problem.phases]
-    return Solution.for_problem(problem, "recursion", Status.FAILED, message, phases, samples, metrics={},
-                                solve={"backend": "recursion", "wall_time_s": wall, "converged": False})
+    return Solution.for_problem(problem, "recursion", Status.FAILED, message, phases, samples, metrics=Metrics(),
+                                solve=SolveInfo(backend="recursion", wall_time_s=wall, converged=False))
 
 
 # --------------------------------------------------------------------------- walking
@@ -650,7 +656,7 @@ def plan_walking(problem: Problem, epsilon: float | None = None, tabulated: bool
     bounds.append((curves[-1].s[-1], (curves[-1].s[-1], curves[-1].sdot[-1])))
     slices = [_slice(curves[k], bounds[k][0], bounds[k + 1][0], bounds[k][1], bounds[k + 1][1]) for k in range(n)]
     samples, phases, impulses = _samples(problem, slices, rules, moment)
-    trs = [_transition_dict(problem, problem.phases[k].name, problem.phases[k + 1].name, tr)
+    trs = [_transition_record(problem, problem.phases[k].name, problem.phases[k + 1].name, tr)
            for k, tr in enumerate(transitions)]
     extra = {"planner": "walking", "curve_stops": {c.label: c.stops for c in curves}}
     sol = _solution(problem, samples, phases, trs, impulses, time.perf_counter() - started, eps, extra)
@@ -792,7 +798,7 @@ def plan_leap(problem: Problem, epsilon: float | None = None, rule: str | None =
             error = error or exc
             continue
         if result.solution.is_feasible_status:
-            result.solution.solve["flight_seeds_tried"] = seeds[: seeds.index(seed) + 1]
+            result.solution.solve = result.solution.solve.with_(flight_seeds_tried=seeds[: seeds.index(seed) + 1])
             return result
         first = first or result
     if first is not None:
@@ -935,7 +941,7 @@ def plan_leap_at(problem: Problem, seed: float, epsilon: float | None = None,
             "the landing curve after it"
         )
     samples, phases, impulses, transitions, flight, (seed_s, seed_sdot) = chosen or first_plan
-    trs = [_transition_dict(problem, names[k], names[k + 1], tr) for k, tr in enumerate(transitions)]
+    trs = [_transition_record(problem, names[k], names[k + 1], tr) for k, tr in enumerate(transitions)]
     seed_speed = seed_sdot * float(np.linalg.norm(path.tangent(seed_s)))
     extra = {
         "planner": "leap", "two_contact_rule": rule, "flight_seed_s": seed_s, "flight_seed_speed": seed_speed,
@@ -1024,7 +1030,8 @@ def plan_prescribed(problem: Problem, epsilon: float | None = None) -> Recursion
         i = int(np.argmax(empty))
         ph = problem.phases[int(phase[i])].name
         sol.status = Status.INFEASIBLE
-        sol.solve["converged"] = False
+        sol.solve = sol.solve.with_(converged=False)
+        sol.failure = Failure("tension", ",".join(problem.phases[int(phase[i])].contacts), i, ph)
         sol.message = (
             f"no tension keeps the forces in their sets at sample {i} (phase {ph}, t = {t[i]:.3f} s, "
             f"s = {s[i]:.4f}): {blo[i]} needs at least {lo[i]:.1f} N, {bhi[i]} allows at most {hi[i]:.1f} N"

@@ -1,9 +1,17 @@
 """The one result type of every solver (SOLUTION_SCHEMA.md, SPEC section 12).
 
-- :mod:`optimizer.solution.core`: :class:`Solution` (path, contacts, samples, transitions,
-  objective, solve info; ``solution.json`` read and written), its :class:`Status` and the
-  physics re-check every answer passes, :class:`CheckReport` (balance, cones, tension,
-  kinematics), with :class:`Samples` and :class:`Violation`.
+- :mod:`optimizer.solution.record`: :class:`Solution` (path, contacts, phases, samples and
+  the blocks below; ``solution.json`` read and written) and its :class:`Status`;
+- :mod:`optimizer.solution.blocks`: the typed blocks: :class:`Transition` (:class:`Polyfit`),
+  :class:`Objective`, :class:`Metrics`, :class:`SolveInfo` with the :class:`SearchRecord`
+  (:class:`SearchCell`, :class:`SearchMap`, :class:`Start`), :class:`Limits`, and the
+  :class:`Failure` that names the constraint, contact and sample that broke;
+- :mod:`optimizer.solution.samples`: :class:`Samples`, the time-ordered nodes of a motion;
+- :mod:`optimizer.solution.check`: the physics re-check every answer passes,
+  :class:`CheckReport` (balance, cones, reach, tension, kinematics, phases, path) and its
+  :class:`Violation` s, with the tolerances and :data:`INVARIANTS`;
+- :mod:`optimizer.solution.jsonform`: the file's JSON form (conversion, layout, reading
+  checks, whole-or-nothing writes).
 
 The names below are imported on first use (:mod:`optimizer._faces`).
 """
@@ -14,11 +22,26 @@ from optimizer._faces import lazy_exports
 
 #: name -> the module it comes from
 _EXPORTS = {
-    "Solution": "optimizer.solution.core",
-    "Status": "optimizer.solution.core",
-    "CheckReport": "optimizer.solution.core",
-    "Samples": "optimizer.solution.core",
-    "Violation": "optimizer.solution.core",
+    "Solution": "optimizer.solution.record",
+    "Status": "optimizer.solution.record",
+    "Samples": "optimizer.solution.samples",
+    "CheckReport": "optimizer.solution.check",
+    "Violation": "optimizer.solution.check",
+    "INVARIANTS": "optimizer.solution.check",
+    "DENSE_INVARIANTS": "optimizer.solution.check",
+    "Transition": "optimizer.solution.blocks",
+    "Polyfit": "optimizer.solution.blocks",
+    "Objective": "optimizer.solution.blocks",
+    "Metrics": "optimizer.solution.blocks",
+    "SolveInfo": "optimizer.solution.blocks",
+    "SearchRecord": "optimizer.solution.blocks",
+    "SearchCell": "optimizer.solution.blocks",
+    "SearchMap": "optimizer.solution.blocks",
+    "Start": "optimizer.solution.blocks",
+    "Limits": "optimizer.solution.blocks",
+    "Failure": "optimizer.solution.blocks",
+    "SCHEMA": "optimizer.solution.jsonform",
+    "SOLUTION_FILE": "optimizer.solution.jsonform",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -25,7 +25,7 @@ from optimizer.cli.arguments import add_figure_arguments
 from optimizer.figures.page import write_comparison_page
 from optimizer.figures.plots import phase_portrait, standard_figures
 from optimizer.io.output import check_out, fill_result, mark, staged
-from optimizer.solution.core import Solution
+from optimizer.solution import Solution
 from optimizer.solvers import SOLVERS, get_solver
 from problems import Problem, load_problem
 
@@ -64,13 +64,13 @@ def summary_row(name: str, sol: Solution, passed: bool, wall: float) -> dict:
         "status": sol.status.value,
         "check_passed": passed,
         "message": sol.message,
-        "objective": sol.objective,
+        "objective": None if sol.objective is None else sol.objective.to_dict(),
         "effort_N2s": effort_integral(sol),
         "duration_s": float(sol.samples.t[-1] - sol.samples.t[0]) if len(sol.samples.t) else None,
-        "transitions": [{"from": t["from"], "to": t["to"], "s": t["s"], "speed": t["speed"]}
+        "transitions": [{"from": t.from_phase, "to": t.to_phase, "s": t.s, "speed": t.speed}
                         for t in sol.transitions],
         "worst_cone_margin": worst_cone_margin(sol) if len(sol.samples.t) else None,
-        "solve_time_s": sol.solve.get("wall_time_s"),
+        "solve_time_s": sol.solve.wall_time_s,
         "wall_time_s": wall,
     }
 

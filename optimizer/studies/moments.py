@@ -64,7 +64,7 @@ from optimizer.figures.poses import (
 )
 from optimizer.io.output import check_out, write_folder
 from optimizer.recursion.plan import RecursionPlan, plan, planner_kind
-from optimizer.solution.core import Solution, Status
+from optimizer.solution import Solution, Status
 from problems import Problem, load_problem, problem_from_dict
 
 if TYPE_CHECKING:
@@ -519,7 +519,7 @@ class WalkingStudy:
         pm, wm = self.point_mass.solution, it.plan.solution
 
         def transitions(sol: Solution) -> list[dict[str, float]]:
-            return [{"from": x["from"], "to": x["to"], "s": x["s"], "speed": x["speed"]} for x in sol.transitions]
+            return [{"from": x.from_phase, "to": x.to_phase, "s": x.s, "speed": x.speed} for x in sol.transitions]
 
         out: dict[str, Any] = {
             "problem": self.problem.name, "study": "walking", "pose_rule": rule_kind(self.problem),
@@ -531,9 +531,9 @@ class WalkingStudy:
                        "spin_peak_abs_Nm": float(np.max(np.abs(tr.spin))),
                        "orbital_peak_abs_Nm": float(np.max(np.abs(tr.orbital)))},
             "velocity_change": {k: self.change[k] for k in ("max_abs", "max_relative", "rms", "s_at_max")},
-            "point_mass": {"status": pm.status.value, "duration_s": pm.metrics.get("duration_s"),
+            "point_mass": {"status": pm.status.value, "duration_s": pm.metrics.duration_s,
                            "transitions": transitions(pm)},
-            "with_moments": {"status": wm.status.value, "duration_s": wm.metrics.get("duration_s"),
+            "with_moments": {"status": wm.status.value, "duration_s": wm.metrics.duration_s,
                              "transitions": transitions(wm)},
             "pose": {"com_error_max_m": float(tr.com_error.max()),
                      "shortfall_max_m": {k: float(v.max()) for k, v in tr.shortfall.items()}},
@@ -977,7 +977,7 @@ def walking_figures(study: WalkingStudy) -> dict[str, Callable[[Path], None]]:
             x = problem.path.position(np.clip(s, 0, problem.path.s_max))[:, 0]
             ax.plot(x, v, style, label=label)
             for trn in sol.transitions:
-                ax.plot(problem.path.position(trn["s"])[0], trn["speed"], "o", mfc="none", mec="k", ms=6)
+                ax.plot(problem.path.position(trn.s)[0], trn.speed, "o", mfc="none", mec="k", ms=6)
         if study.spin_only is not None:
             s, v = speed_along_path(study.spin_only.plan.solution)
             ax.plot(problem.path.position(np.clip(s, 0, problem.path.s_max))[:, 0], v, ":",

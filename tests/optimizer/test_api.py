@@ -15,7 +15,7 @@ import optimizer
 import problems
 from models.errors import McsynthError, ProblemError, SolverError
 from optimizer.cli.main import build_parser, solver_options
-from optimizer.solution.core import Solution, Status
+from optimizer.solution import Solution, Status
 
 
 def readme_python() -> str:

@@ -8,7 +8,7 @@ from builders import REPO
 from optimizer.fixed_geometry.convex import solve_with_floors
 from optimizer.fixed_geometry.programs import build_grid
 from optimizer.search import SearchOptions, applies, contact_positions, feasibility_map, search
-from optimizer.solution.core import Status
+from optimizer.solution import Status
 from problems import load_problem
 
 
@@ -36,18 +36,18 @@ def test_the_search_applies_to_free_leaps_only(leap):
 @pytest.mark.slow
 def test_search_of_the_leap_finds_the_flight_after_the_singular_point(leap, found):
     summary = found.summary()
-    assert summary["cells_feasible"] > 10
-    assert summary["cells_tried"] == summary["cells_screened"] + summary["cells_solved"]
+    assert summary.cells_feasible > 10
+    assert summary.cells_tried == summary.cells_screened + summary.cells_solved
     # the grid's 30 cells on the screen at 10 points a phase, its best again at 30
-    assert summary["screen_nodes_per_phase"] == 10 and summary["cells_on_screen"] == 30
+    assert summary.screen_nodes_per_phase == 10 and summary.cells_on_screen == 30
     s1, s2 = found.best["switch_s"]
     # the board alone carries the CoM only after its leg lies along the path (s = 0.310)
     assert 0.30 < s1 < 0.33 and 0.38 < s2 < 0.43
     # every feasible cell's flight lasts at least its floor (the exact one-contact bound)
     assert all(c["phase_durations"][1] >= 0.15 * (1 - 1e-6) for c in found.feasible)
     # the map: as many values as cells at the best placement, blank where infeasible
-    m = summary["map"]
-    assert len(m["switch_s"]) == len(m["value"]) and min(v for v in m["value"] if v is not None) == found.best["value"]
+    m = summary.map
+    assert len(m.switch_s) == len(m.value) and min(v for v in m.value if v is not None) == found.best["value"]
 
 
 @pytest.mark.slow

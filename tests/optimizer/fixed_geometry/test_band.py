@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from models.errors import SolverError
 from optimizer.fixed_geometry.band import band_on_grid, feasible_band, phase_band
 from optimizer.fixed_geometry.programs import build_grid, lp_feasible, solve_on_grid
-from optimizer.solution.core import Status
+from optimizer.solution import Status
 from problems import load_problem, problem_from_dict
 
 SWITCH = [0.34, 0.42]

@@ -5,7 +5,7 @@ import pytest
 
 from optimizer.fixed_geometry.convex import ConvexProgram, phase_durations, speed_caps, structure_of
 from optimizer.fixed_geometry.programs import build_grid, solve_fixed_geometry, solve_on_grid
-from optimizer.solution.core import Status
+from optimizer.solution import Status
 from problems import load_problem
 
 PINNED = {"search.switch_points": False, "phases[0].s_end": 0.33, "phases[1].s_end": 0.42,

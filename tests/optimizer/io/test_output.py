@@ -18,7 +18,7 @@ from optimizer.figures.names import figure_names
 from optimizer.figures.plots import standard_figures
 from optimizer.io.output import MARKER, check_out, write_result
 from optimizer.recursion.plan import plan
-from optimizer.solution.core import Solution
+from optimizer.solution import Solution
 from problems import load_problem
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -219,7 +219,7 @@ def test_a_hard_killed_write_leaves_a_staging_folder_the_next_write_removes(tmp_
     source = solution.write(tmp_path / "source.json")
     target = tmp_path / "out" / "r"
     script = ("import sys, time\nfrom optimizer.io.output import write_result\n"
-              "from optimizer.solution.core import Solution\n"
+              "from optimizer.solution import Solution\n"
               "def slow(path):\n    print('staging', flush=True)\n    time.sleep(60)\n"
               "write_result(sys.argv[2], Solution.read(sys.argv[1]), {'slow.png': slow})\n")
     proc = subprocess.Popen([sys.executable, "-c", script, str(source), str(target)], stdout=subprocess.PIPE,

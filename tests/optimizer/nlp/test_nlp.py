@@ -12,7 +12,7 @@ import pytest
 from models.errors import SolverError
 from optimizer.nlp.layout import cold_trajectory, trajectory_from_solution
 from optimizer.nlp.problem import NlpOptions, build_nlp, solve_nlp, solve_problem
-from optimizer.solution.core import Status
+from optimizer.solution import Status
 from problems import list_problems, load_problem, problem_from_dict
 
 G = 9.81

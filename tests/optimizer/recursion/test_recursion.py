@@ -7,7 +7,7 @@ import pytest
 
 from optimizer.recursion.phase_curve import integrate
 from optimizer.recursion.plan import plan, single_contact_rule
-from optimizer.solution.core import Status
+from optimizer.solution import Status
 from problems import load_problem, problem_from_dict
 
 G = 9.81
@@ -172,7 +172,7 @@ def test_prescribed_swing_over_its_tension_limit_is_infeasible(tmp_path):
     import json
 
     from optimizer.cli.main import main
-    from optimizer.solution.core import Solution
+    from optimizer.solution import Solution
 
     problem = load_problem("swing").with_overrides({"limits.tension": [0.0, 200.0]})
     sol = plan(problem).solution

@@ -1,4 +1,4 @@
-"""Tests of optimizer/solution/core.py: the Solution type, its JSON form and check().
+"""Tests of optimizer/solution/ (the face): the Solution type, its JSON form and check().
 
 Two hand-built solutions are valid by construction: a linear inverted pendulum
 on a straight path (closed form, SPEC section 4) and a static two-contact
@@ -21,7 +21,7 @@ from hypothesis import strategies as st
 from models.contacts import Contact, unit_normal
 from models.errors import SolutionFormatError
 from models.paths import CircularArc, Polyline
-from optimizer.solution.core import (
+from optimizer.solution import (
     INVARIANTS,
     CheckReport,
     Samples,

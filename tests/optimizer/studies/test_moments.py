@@ -13,7 +13,7 @@ from models.force_rows import phase_rows
 from models.multicontact import planar_reaction_forces
 from optimizer.fixed_geometry.tension import tension_interval
 from optimizer.recursion.plan import plan
-from optimizer.solution.core import Status
+from optimizer.solution import Status
 from optimizer.studies.moments import (
     MomentConvergenceError,
     MomentProfile,
