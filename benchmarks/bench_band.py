@@ -213,8 +213,8 @@ def backends() -> None:
                 sol = solve_fixed_geometry(leap, objective, grid_points=n, backend=backend,
                                            switch_s=(0.34, 0.42), with_band=False)
                 wall = time.perf_counter() - t
-                print(f"  {backend:<9} {objective:<12} {sol.solve['grid_points']:>6} -> {sol.status.value:<15}"
-                      f" {wall:7.2f} s  ({sol.solve['backend_status']})")
+                print(f"  {backend:<9} {objective:<12} {sol.solve.detail('grid_points'):>6} -> {sol.status.value:<15}"
+                      f" {wall:7.2f} s  ({sol.solve.detail('backend_status')})")
 
 
 if __name__ == "__main__":

@@ -82,13 +82,13 @@ def _child(raw: dict, solver: str, queue) -> None:
             {"search": False} if solver == "nlp-alone" else {}))
         sol = optimizer.solve(problem, name, options)
         report = sol.report
-        row = {"status": sol.status.value, "objective": (sol.objective or {}).get("value"),
-               "duration": sol.metrics.get("duration_s"), "check": bool(report.passed),
+        row = {"status": sol.status.value, "objective": None if sol.objective is None else sol.objective.value,
+               "duration": sol.metrics.duration_s, "check": bool(report.passed),
                "message": sol.message[:160]}
-        found = sol.solve.get("search")
-        if found:
-            row["search"] = {k: found.get(k) for k in ("cells_tried", "cells_feasible", "best_value", "wall_time_s",
-                                                       "nlp_improvement")}
+        found = sol.solve.search
+        if found is not None:
+            row["search"] = {k: getattr(found, k) for k in ("cells_tried", "cells_feasible", "best_value",
+                                                            "wall_time_s", "nlp_improvement")}
     except McsynthError as exc:
         row = {"status": "error", "message": str(exc).splitlines()[0][:160]}
     row["wall"] = time.perf_counter() - started

@@ -57,7 +57,7 @@ def time_config(problem, nodes: int, graph: str, warm, runs: int) -> dict:
     first = None
     for k in range(runs + 1):
         sol = solve_nlp(built, warm)
-        entry = (sol.solve["wall_time_s"], sol.solve["iterations"], sol.solve["ipopt_wall_time_s"])
+        entry = (sol.solve.wall_time_s, sol.solve.iterations, sol.solve.ipopt_wall_time_s)
         if k == 0:
             first = entry
         else:
@@ -66,7 +66,7 @@ def time_config(problem, nodes: int, graph: str, warm, runs: int) -> dict:
     previous = sol
     for _ in range(runs):
         again = solve_nlp(built, previous)
-        own.append((again.solve["wall_time_s"], again.solve["iterations"]))
+        own.append((again.solve.wall_time_s, again.solve.iterations))
         previous = again
     return {
         "nodes": nodes, "graph": graph, "start": "recursion" if warm is not None else "cold",
@@ -75,8 +75,8 @@ def time_config(problem, nodes: int, graph: str, warm, runs: int) -> dict:
         "solve_s": _median([s[0] for s in solves]), "ipopt_s": _median([s[2] for s in solves]),
         "it": int(_median([s[1] for s in solves])),
         "own_s": _median([o[0] for o in own]), "own_it": int(_median([o[1] for o in own])),
-        "objective": sol.objective["value"], "status": sol.status.value,
-        "rounds": sol.metrics["refinement_rounds"],
+        "objective": sol.objective.value, "status": sol.status.value,
+        "rounds": sol.metrics.refinement_rounds,
     }
 
 
@@ -104,8 +104,8 @@ def brute_force(problem, nodes: int, warm=None) -> tuple[float, tuple[float, flo
             count += 1
             sol = solve_problem(fixed, NlpOptions.from_problem(fixed, nodes_per_phase=nodes, max_wall_time=30.0),
                                 warm_start=warm)
-            if sol.is_feasible_status and sol.objective["value"] < best:
-                best, place = sol.objective["value"], (float(s1), float(s2))
+            if sol.is_feasible_status and sol.objective.value < best:
+                best, place = sol.objective.value, (float(s1), float(s2))
     return best, place, count, time.perf_counter() - started
 
 
@@ -228,9 +228,9 @@ def main(argv=None) -> int:
         for label, sol in (("free switch points, recursion warm start (mcsynth solve leap)", default),
                            ("free switch points, built-in guess", free),
                            ("free switch points, recursion warm start + multistart", multi)):
-            cmp = "no worse than" if sol.objective["value"] <= best * (1 + 1e-9) else "WORSE than"
-            print(f"  {label}: {sol.objective['value']:.1f} N^2 s ({cmp} the brute force), switches at "
-                  + ", ".join(f"{t['s']:.4f}" for t in sol.transitions))
+            cmp = "no worse than" if sol.objective.value <= best * (1 + 1e-9) else "WORSE than"
+            print(f"  {label}: {sol.objective.value:.1f} N^2 s ({cmp} the brute force), switches at "
+                  + ", ".join(f"{t.s:.4f}" for t in sol.transitions))
 
     if args.e2e:
         label, times = end_to_end(max(3, args.runs))

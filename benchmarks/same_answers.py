@@ -33,13 +33,16 @@ def answer(problem, solver: str) -> dict:
     else:
         sol = solve(problem, solver)
         passed = sol.report.passed
+    # the blocks' JSON form: the same on the typed records (issue 13) and the dicts before them
+    data = sol.to_dict()
+    objective, search = data["objective"], data["solve"].get("search") or {}
     return {
         "status": sol.status.value,
         "check_passed": bool(passed),
-        "objective": sol.objective.get("value") if sol.objective else None,
-        "duration_s": sol.metrics.get("duration_s"),
-        "transitions": [float(t["s"]) for t in sol.transitions],
-        "starts": [s.get("start") for s in (sol.solve.get("search") or {}).get("starts", [])],
+        "objective": objective.get("value") if objective else None,
+        "duration_s": data["metrics"].get("duration_s"),
+        "transitions": [float(t["s"]) for t in data["transitions"]],
+        "starts": [s.get("start") for s in search.get("starts", [])],
     }
 
 

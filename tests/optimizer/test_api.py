@@ -35,9 +35,9 @@ def test_the_readme_block_solves_the_leap_as_the_command_does(tmp_path, monkeypa
     assert solution.status == Status.OPTIMAL and solution.found, solution.message
     assert solution.report.passed and solution.check(dense=True).passed
     # the minimum effort of benchmarks/README.md, and what the block printed
-    assert solution.objective["value"] == pytest.approx(381914.0, rel=2e-3)
+    assert solution.objective.value == pytest.approx(381914.0, rel=2e-3)
     status, value, passed = capsys.readouterr().out.split()
-    assert (status, float(value), passed) == ("optimal", solution.objective["value"], "True")
+    assert (status, float(value), passed) == ("optimal", solution.objective.value, "True")
     written = Solution.read(tmp_path / "leap_solution.json")
     assert written == solution and written.band is not None  # the band, as `mcsynth solve` writes it
 
@@ -119,9 +119,9 @@ def test_the_nlp_starts_from_a_given_solution():
     problem = problems.load("brachiation_two_hand")
     baseline = optimizer.solve(problem, "recursion")
     sol = optimizer.solve(problem, "nlp", warm_start=baseline)
-    assert sol.found and sol.solve["warm_start_from"] == "given"
+    assert sol.found and sol.solve.warm_start_from == "given"
     alone = optimizer.solve(problem, "nlp")
-    assert sol.objective["value"] == pytest.approx(alone.objective["value"], rel=1e-6)
+    assert sol.objective.value == pytest.approx(alone.objective.value, rel=1e-6)
 
 
 def test_every_registered_solver_keeps_the_protocol():

@@ -76,7 +76,7 @@ def test_the_coarse_screen_finds_the_best_cell_of_the_full_grid(leap):
         assert screened.best["position"] == full.best["position"]
         assert screened.best["value"] == full.best["value"]
         # fewer cone programs at full resolution
-        assert screened.summary()["cells_solved"] < full.summary()["cells_solved"]
+        assert screened.summary().cells_solved < full.summary().cells_solved
     assert len(bests) == 3
 
 
@@ -111,13 +111,13 @@ def test_solve_polishes_the_best_cell_and_records_the_search(leap, tmp_path):
     sol = nlp(leap)
     assert sol.status == Status.OPTIMAL, sol.message
     assert sol.check().passed
-    rec = sol.solve["search"]
-    assert rec["cells_feasible"] > 0 and rec["best_value"] is not None
-    assert sol.solve["warm_start_from"].startswith("search cell")
+    rec = sol.solve.search
+    assert rec.cells_feasible > 0 and rec.best_value is not None
+    assert sol.solve.warm_start_from.startswith("search cell")
     # the NLP frees what the cells fix: it is no worse than the best cell (within the grids' difference)
-    assert sol.objective["value"] <= rec["best_value"] * 1.005
-    assert rec["nlp_improvement"] == pytest.approx(1 - sol.objective["value"] / rec["best_value"])
-    assert sol.objective["value"] == pytest.approx(381914.0, rel=2e-3)  # benchmarks/README.md
+    assert sol.objective.value <= rec.best_value * 1.005
+    assert rec.nlp_improvement == pytest.approx(1 - sol.objective.value / rec.best_value)
+    assert sol.objective.value == pytest.approx(381914.0, rel=2e-3)  # benchmarks/README.md
     # the heat map of the cells is one of the solve's figures, and is written
     assert "search.png" in figure_names(sol)
     search_map(tmp_path / "search.png", sol)
@@ -131,7 +131,7 @@ def test_a_slippery_board_is_infeasible_and_names_the_board(leap):
     sol = nlp(slippery)
     assert sol.status == Status.INFEASIBLE, sol.message
     assert "board" in sol.message and "closest cell" in sol.message
-    assert sol.solve["search"]["cells_feasible"] == 0
+    assert sol.solve.search.cells_feasible == 0
 
 
 def test_the_recursion_seeds_its_own_flight(leap):
@@ -148,9 +148,9 @@ def test_the_recursion_seeds_its_own_flight(leap):
     assert seeds and 0.31 < seeds[0] < 0.5
     sol = plan(unseeded).solution
     assert sol.is_feasible_status, sol.message
-    s1, s2 = (tr["s"] for tr in sol.transitions)
+    s1, s2 = (tr.s for tr in sol.transitions)
     given = plan(leap).solution  # flight_seed_s = 0.34 in the file: an override
-    g1, g2 = (tr["s"] for tr in given.transitions)
+    g1, g2 = (tr.s for tr in given.transitions)
     assert abs(s1 - g1) < 0.02 and abs(s2 - g2) < 0.02  # another seed, another greedy takeoff
 
 
@@ -181,9 +181,9 @@ def test_a_leap_the_nlp_alone_gets_wrong_is_solved_from_the_search(leap):
     sol = nlp(problem)
     assert sol.status == Status.OPTIMAL, sol.message
     assert sol.check().passed
-    rec = sol.solve["search"]
-    assert rec["cells_feasible"] > 0
-    assert sol.objective["value"] <= rec["best_value"] * 1.005
+    rec = sol.solve.search
+    assert rec.cells_feasible > 0
+    assert sol.objective.value <= rec.best_value * 1.005
 
 
 @pytest.mark.slow

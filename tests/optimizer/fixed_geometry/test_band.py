@@ -61,7 +61,7 @@ def test_band_top_at_the_end_is_the_largest_final_speed(leap):
         band = band_on_grid(grid)
         sol = solve_on_grid(grid, "max_speed", with_band=False)
         assert sol.status == Status.OPTIMAL
-        assert band.speed_hi[-1] == pytest.approx(sol.objective["value"], rel=1e-6)
+        assert band.speed_hi[-1] == pytest.approx(sol.objective.value, rel=1e-6)
         # the end speed is free: the band's bottom at the end is (nearly) rest
         assert band.speed_lo[-1] < 0.05
 
@@ -97,7 +97,7 @@ def test_band_contains_the_recursion_baseline(leap):
 
     rec = plan(leap).solution
     assert rec.status == Status.FEASIBLE
-    switch = [tr["s"] for tr in rec.transitions]
+    switch = [tr.s for tr in rec.transitions]
     grid = build_grid(leap, 3000, switch_s=switch)
     band = band_on_grid(grid)
     b = b_of(rec)

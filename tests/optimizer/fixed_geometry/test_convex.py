@@ -29,11 +29,11 @@ def test_effort_is_the_integral_over_time_and_second_order(pinned):
         sol = solve_on_grid(build_grid(pinned, 3 * n), "effort", with_band=False)
         assert sol.status == Status.OPTIMAL, sol.message
         assert sol.check().passed
-        assert sol.objective["unit"] == "N^2 s"
+        assert sol.objective.unit == "N^2 s"
         # the value is the trapezoid in time of the returned samples, and the program's own value
-        assert sol.objective["value"] == pytest.approx(time_effort(sol), rel=1e-9)
-        assert sol.objective["value"] == pytest.approx(sol.solve["program_value"], rel=1e-4)
-        values.append(sol.objective["value"])
+        assert sol.objective.value == pytest.approx(time_effort(sol), rel=1e-9)
+        assert sol.objective.value == pytest.approx(sol.solve.detail("program_value"), rel=1e-4)
+        values.append(sol.objective.value)
     # halving the spacing shrinks the error about four times (trapezoidal dynamics)
     ratio = (values[1] - values[0]) / (values[2] - values[1])
     assert 2.5 < ratio < 6.0, values
@@ -45,8 +45,8 @@ def test_convex_effort_agrees_with_the_nlp_on_pinned_switches(pinned):
     nlp = solve_problem(pinned, NlpOptions.from_problem(pinned, nodes_per_phase=60))
     cone = solve_on_grid(build_grid(pinned, 3 * 60), "effort", with_band=False)
     assert nlp.status == Status.OPTIMAL and cone.status == Status.OPTIMAL, (nlp.message, cone.message)
-    assert cone.objective["value"] == pytest.approx(nlp.objective["value"], rel=5e-3)
-    assert cone.metrics["duration_s"] == pytest.approx(nlp.metrics["duration_s"], rel=5e-3)
+    assert cone.objective.value == pytest.approx(nlp.objective.value, rel=5e-3)
+    assert cone.metrics.duration_s == pytest.approx(nlp.metrics.duration_s, rel=5e-3)
 
 
 def test_least_time_is_no_longer_than_least_effort_and_data_updates_match(pinned):
@@ -80,20 +80,20 @@ def test_floors_are_met_exactly_on_one_contact_and_by_restriction_on_two(pinned)
     grid = build_grid(pinned.with_overrides({"phases[1].min_duration": 0.15}), 240)
     sol = solve_on_grid(grid, "effort", with_band=False)
     assert sol.status == Status.OPTIMAL, sol.message
-    assert sol.solve["min_duration"]["restriction"] == "exact"
+    assert sol.solve.detail("min_duration")["restriction"] == "exact"
     assert 0.15 <= phase_time(sol, 1) < 0.15 * (1 + 1e-4)  # met, and tight
-    assert free.objective["value"] < sol.objective["value"] < 1.02 * free.objective["value"]
+    assert free.objective.value < sol.objective.value < 1.02 * free.objective.value
     # the tangent-plane restriction of the same floor is no better than the exact bound
     b_free = np.hypot(free.samples.xd, free.samples.zd) ** 2  # |p'| = 1 on the rounded path
     res = ConvexProgram(build_grid(pinned, 240), "effort", {"flight": 0.15}, reference_b=b_free).solve()
     assert res.status == Status.OPTIMAL
-    assert res.value >= sol.solve["program_value"] * (1 - 1e-6)
+    assert res.value >= sol.solve.detail("program_value") * (1 - 1e-6)
     # two contacts: a floor 20 % above the free takeoff, by the tangent plane (or the speed cap)
     floor = 1.2 * phase_time(free, 0)
     grid = build_grid(pinned.with_overrides({"phases[0].min_duration": floor}), 240)
     slow = solve_on_grid(grid, "effort", with_band=False)
     assert slow.status == Status.OPTIMAL, slow.message
-    assert slow.solve["min_duration"]["restriction"] in ("tangent", "cap")
+    assert slow.solve.detail("min_duration")["restriction"] in ("tangent", "cap")
     assert floor * (1 - 1e-6) <= phase_time(slow, 0) < 1.05 * floor
     cap = speed_caps(grid, {"takeoff": floor})
     assert np.all(np.isfinite(cap[grid.slices[0]])) and np.all(np.isinf(cap[grid.slices[1]]))
@@ -105,6 +105,6 @@ def test_floors_are_met_exactly_on_one_contact_and_by_restriction_on_two(pinned)
 def test_qp_effort_of_a_fixed_leap_is_a_physical_duration(pinned):
     sol = solve_fixed_geometry(pinned, "effort", grid_points=300, with_band=False)
     assert sol.status == Status.OPTIMAL, sol.message
-    assert 0.5 < sol.metrics["duration_s"] < 2.0
+    assert 0.5 < sol.metrics.duration_s < 2.0
     path = solve_fixed_geometry(pinned, "path_effort", grid_points=1500, with_band=False)
-    assert path.metrics["duration_s"] > 10 * sol.metrics["duration_s"]  # the integral over s creeps
+    assert path.metrics.duration_s > 10 * sol.metrics.duration_s  # the integral over s creeps

@@ -46,7 +46,7 @@ def test_feasible_answer_is_rechecked_and_complete(leap, leap_feasible):
     smp = sol.samples
     assert smp.s[0] == 0.0 and smp.s[-1] == pytest.approx(leap.path.s_max)
     assert np.hypot(smp.xd[0], smp.zd[0]) == 0.0 and np.hypot(smp.xd[-1], smp.zd[-1]) == pytest.approx(0.0)
-    assert [tr["s"] for tr in sol.transitions] == pytest.approx(SWITCH)
+    assert [tr.s for tr in sol.transitions] == pytest.approx(SWITCH)
     assert [p["name"] for p in sol.phases] == ["takeoff", "flight", "landing"]
     assert sol.phases[0]["t1"] == sol.phases[1]["t0"] > 0
     # every two-contact sample's tension lies in its closed-form interval
@@ -57,7 +57,7 @@ def test_feasible_answer_is_rechecked_and_complete(leap, leap_feasible):
             continue
         assert lo - 1e-6 <= t <= hi + 1e-6, k
     assert len(sol.band["s"]) == len(smp.s)
-    assert sol.metrics["duration_s"] == pytest.approx(smp.t[-1])
+    assert sol.metrics.duration_s == pytest.approx(smp.t[-1])
     # the JSON round trip keeps the answer (a warm start for the NLP reads it back)
     again = type(sol).from_dict(sol.to_dict())
     assert again.samples == sol.samples and again.status == sol.status
@@ -73,12 +73,12 @@ def test_path_effort_value_is_the_sum_along_s(leap):
         m = smp.phase == k
         f2 = sum(np.sum(f[m] ** 2, axis=1) for f in smp.forces.values())
         total += float(np.sum(0.5 * (f2[1:] + f2[:-1]) * np.diff(smp.s[m])))
-    assert sol.objective["value"] == pytest.approx(total, rel=1e-9)
+    assert sol.objective.value == pytest.approx(total, rel=1e-9)
     feas = solve_fixed_geometry(leap, "feasibility", switch_s=SWITCH, with_band=False)
     f2 = sum(np.sum(f**2, axis=1) for f in feas.samples.forces.values())
     other = sum(float(np.sum(0.5 * (f2[m][1:] + f2[m][:-1]) * np.diff(feas.samples.s[m])))
                 for m in (feas.samples.phase == k for k in range(3)))
-    assert sol.objective["value"] <= other * (1 + 1e-9)
+    assert sol.objective.value <= other * (1 + 1e-9)
 
 
 @pytest.mark.slow
@@ -87,7 +87,7 @@ def test_max_speed_converges_at_first_order(leap):
     speeds = []
     for n in (750, 1500, 3000):
         sol = solve_fixed_geometry(free, "max_speed", grid_points=n, switch_s=SWITCH, with_band=False)
-        speeds.append(sol.objective["value"])
+        speeds.append(sol.objective.value)
     d1, d2 = speeds[1] - speeds[0], speeds[2] - speeds[1]
     assert d1 > 0 and d2 > 0
     assert d1 / d2 == pytest.approx(2.0, rel=0.15)
@@ -103,7 +103,7 @@ def test_lp_and_nlp_agree_on_feasibility_and_largest_final_speed(leap):
                                  "phases[0].s_end": SWITCH[0], "phases[1].s_end": SWITCH[1]})
     lp = solve_fixed_geometry(fixed.with_overrides({"end": {}}), "max_speed")
     assert lp.status == Status.OPTIMAL
-    v_max = lp.objective["value"]
+    v_max = lp.objective.value
     below = fixed.with_overrides({"end": {"speed": round(0.97 * v_max, 4)}})
     above = fixed.with_overrides({"end": {"speed": round(1.06 * v_max, 4)}})
     assert solve_fixed_geometry(below, "feasibility").status == Status.FEASIBLE
@@ -121,6 +121,11 @@ def test_infeasible_answer_names_constraint_contact_and_sample(leap):
     assert sol.status == Status.INFEASIBLE
     assert "of rung2 at sample" in sol.message and "short by" in sol.message
     assert "phase takeoff" in sol.message
+    # the same, typed: the row, contact, sample and phase that broke, and by how much [N]
+    failure = sol.failure
+    assert failure.constraint in ("friction+", "friction-") and failure.contact == "rung2"
+    assert failure.phase == "takeoff" and f"sample {failure.sample} " in sol.message
+    assert failure.value > 1e-6 * slippery.body.mass * slippery.body.gravity
     report = sol.check()
     assert report.passed  # cones are not counted on an infeasible answer; the rest holds
     assert report.violation("cone") is not None and report.violation("cone").contact == "rung2"
@@ -132,6 +137,7 @@ def test_reach_limit_makes_it_infeasible(leap):
     sol = solve_fixed_geometry(short_legs, "feasibility", grid_points=600, switch_s=SWITCH)
     assert sol.status == Status.INFEASIBLE
     assert "reach of board" in sol.message and "max_reach 0.95 m" in sol.message
+    assert (sol.failure.constraint, sol.failure.contact) == ("reach", "board") and sol.failure.value > 1e-6
 
 
 def test_bad_requests(leap, wedge):
@@ -162,7 +168,7 @@ def test_one_phase_wedge_every_objective(wedge):
         assert sol.is_feasible_status, sol.message
         assert sol.check().passed
     top = band_on_grid(build_grid(wedge, 1000)).speed_hi[-1]
-    assert fast.objective["value"] == pytest.approx(top, rel=1e-6)
+    assert fast.objective.value == pytest.approx(top, rel=1e-6)
     assert np.hypot(feas.samples.xd[-1], feas.samples.zd[-1]) <= top + 1e-6
 
 
@@ -170,7 +176,7 @@ def test_one_phase_wedge_every_objective(wedge):
 def test_osqp_backend_is_rechecked(wedge):
     sol = solve_fixed_geometry(wedge, "path_effort", grid_points=300, backend="osqp")
     ref = solve_fixed_geometry(wedge, "path_effort", grid_points=300, backend="clarabel")
-    assert sol.solve["backend"] == "osqp"
+    assert sol.solve.backend == "osqp"
     # whatever OSQP reports, a found answer passed the check or was downgraded to failed
     assert sol.status in (Status.OPTIMAL, Status.FAILED, Status.MAX_ITERATIONS)
     if sol.status == Status.OPTIMAL:
@@ -178,7 +184,7 @@ def test_osqp_backend_is_rechecked(wedge):
     elif sol.status == Status.FAILED:
         assert "fails its residual check" in sol.message
     if sol.objective is not None:
-        assert sol.objective["value"] == pytest.approx(ref.objective["value"], rel=1e-3)
+        assert sol.objective.value == pytest.approx(ref.objective.value, rel=1e-3)
 
 
 def test_corner_rule_on_a_polyline():
@@ -246,7 +252,7 @@ def test_prescribed_motion_tension_profiles():
     # the QP beats the middle of the intervals on its own objective
     f2 = sum(np.sum(f**2, axis=1) for f in feas.samples.forces.values())
     mid_effort = float(np.sum(0.5 * (f2[1:] + f2[:-1]) * np.diff(feas.samples.t)))
-    assert rough.objective["value"] < mid_effort
+    assert rough.objective.value < mid_effort
     least = solve_fixed_geometry(problem, "tension", grid_points=201)
     assert least.status == Status.OPTIMAL and least.check().passed
     # least tension effort: the tension sits on the lower end of its interval wherever that is > 0
@@ -308,7 +314,7 @@ def test_fixed_apex_walk_agrees_with_the_converged_recursion(name):
 
     problem = _fixed_apex(name) if name == "brachiation" else load_problem(name)
     coarse = plan(problem).solution
-    switch = [tr["s"] for tr in coarse.transitions]
+    switch = [tr.s for tr in coarse.transitions]
     sol = solve_fixed_geometry(problem, "feasibility", switch_s=switch, switch_window=BASELINE_SWITCH_WINDOW,
                                with_band=False)
     assert sol.status == Status.FEASIBLE, sol.message
@@ -320,11 +326,11 @@ def test_fixed_apex_walk_agrees_with_the_converged_recursion(name):
         assert speed[j] == pytest.approx(ph.apex.speed, rel=2e-6)
     fine = plan(problem, epsilon=1e-4).solution
     for tq, tc, tf in zip(sol.transitions, coarse.transitions, fine.transitions, strict=True):
-        err_coarse, err_fine = abs(tc["speed"] - tq["speed"]), abs(tf["speed"] - tq["speed"])
-        assert err_fine < 3e-4 * tq["speed"]
+        err_coarse, err_fine = abs(tc.speed - tq.speed), abs(tf.speed - tq.speed)
+        assert err_fine < 3e-4 * tq.speed
         assert 5.0 < err_coarse / err_fine < 20.0  # first order in epsilon, toward the qp's value
-        assert tq["s"] == pytest.approx(tf["s"], abs=5e-5)
-    assert sol.metrics["duration_s"] == pytest.approx(fine.metrics["duration_s"], rel=1e-3)
+        assert tq.s == pytest.approx(tf.s, abs=5e-5)
+    assert sol.metrics.duration_s == pytest.approx(fine.metrics.duration_s, rel=1e-3)
 
 
 def test_fixed_apex_speeds_with_a_wrong_switch_are_infeasible_and_say_so():
@@ -392,5 +398,5 @@ def test_qp_effort_on_a_walk_with_fixed_apex_speeds_is_the_only_motion():
     nlp = solve(problem, "nlp")
     assert qp.status.value == "optimal" and qp.report.passed, qp.message
     assert "the only motion" in qp.message
-    assert qp.objective["value"] == pytest.approx(nlp.objective["value"], rel=1e-3)
-    assert qp.transitions[0]["s"] == pytest.approx(nlp.transitions[0]["s"], abs=1e-4)
+    assert qp.objective.value == pytest.approx(nlp.objective.value, rel=1e-3)
+    assert qp.transitions[0].s == pytest.approx(nlp.transitions[0].s, abs=1e-4)

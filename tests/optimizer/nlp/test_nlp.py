@@ -83,7 +83,7 @@ def test_inverted_pendulum_duration_converges_to_the_closed_form_at_the_transcri
     for nodes in (20, 40, 80):
         sol = solve_problem(problem_from_dict(lip_problem(1.0, nodes=nodes, transcription=transcription)))
         assert sol.status is Status.OPTIMAL
-        errors.append(abs(sol.metrics["duration_s"] - exact))
+        errors.append(abs(sol.metrics.duration_s - exact))
     ratios = np.array(errors[:-1]) / np.array(errors[1:])
     # halving h divides the error by 2^order (within 15 %)
     assert np.all(np.abs(np.log2(ratios) - order) < 0.25), (errors, ratios)
@@ -110,7 +110,7 @@ def test_prescribed_tensions_match_the_fixed_geometry_qp():
     qp = fixed_geometry.solve_fixed_geometry(problem, objective="effort", backend="clarabel")
     nlp = solve_problem(problem, NlpOptions.from_problem(problem, nodes_per_phase=200))
     assert nlp.status is Status.OPTIMAL and qp.is_feasible_status
-    assert nlp.objective["value"] == pytest.approx(qp.objective["value"], rel=2e-4)
+    assert nlp.objective.value == pytest.approx(qp.objective.value, rel=2e-4)
     qp_tension = np.interp(nlp.samples.t, qp.samples.t, qp.samples.tension)
     assert np.max(np.abs(qp_tension - nlp.samples.tension)) < 1.0  # [N]
 
@@ -124,9 +124,9 @@ def test_walking_transition_matches_the_recursion_baseline():
     sol = solve_problem(problem)
     assert sol.status is Status.OPTIMAL and base.is_feasible_status
     (ours,), (theirs,) = sol.transitions, base.transitions
-    assert ours["s"] == pytest.approx(theirs["s"], abs=2e-3)
-    assert ours["speed"] == pytest.approx(theirs["speed"], abs=5e-3)
-    assert sol.metrics["duration_s"] == pytest.approx(base.metrics["duration_s"], rel=5e-3)
+    assert ours.s == pytest.approx(theirs.s, abs=2e-3)
+    assert ours.speed == pytest.approx(theirs.speed, abs=5e-3)
+    assert sol.metrics.duration_s == pytest.approx(base.metrics.duration_s, rel=5e-3)
 
 
 # ---------------------------------------------------------------------------
@@ -139,7 +139,7 @@ def test_walking_effort_converges_at_second_order_as_nodes_double():
     # arc_line's motion is fixed by its apexes, so the effort integral converges like the
     # trapezoidal rule: each doubling divides the change by about 4
     problem = load_problem("arc_line")
-    values = [solve_problem(problem, NlpOptions.from_problem(problem, nodes_per_phase=n)).objective["value"]
+    values = [solve_problem(problem, NlpOptions.from_problem(problem, nodes_per_phase=n)).objective.value
               for n in (20, 40, 80, 160)]
     steps = np.abs(np.diff(values))
     orders = np.log2(steps[:-1] / steps[1:])
@@ -150,7 +150,7 @@ def test_walking_effort_converges_at_second_order_as_nodes_double():
 @pytest.mark.slow
 def test_leap_objective_converges_as_nodes_double(leap):
     # active force-set rows (rung 2 unloads before the switch) make it first order
-    values = [solve_problem(leap, NlpOptions.from_problem(leap, nodes_per_phase=n)).objective["value"]
+    values = [solve_problem(leap, NlpOptions.from_problem(leap, nodes_per_phase=n)).objective.value
               for n in (50, 100, 200)]
     steps = np.abs(np.diff(values))
     assert steps[1] < 0.7 * steps[0], values
@@ -162,7 +162,7 @@ def test_two_transcriptions_agree_on_the_leap(leap, leap_solution):
     hs = solve_problem(leap, NlpOptions.from_problem(leap, transcription="hermite_simpson", nodes_per_phase=50))
     assert hs.status is Status.OPTIMAL
     assert hs.check(dense=True).passed
-    assert hs.objective["value"] == pytest.approx(leap_solution.objective["value"], rel=3e-3)
+    assert hs.objective.value == pytest.approx(leap_solution.objective.value, rel=3e-3)
 
 
 # ---------------------------------------------------------------------------
@@ -179,14 +179,14 @@ def test_every_shipped_problem_solves_and_passes_its_check_with_the_dense_rechec
     report = sol.check(dense=True)
     assert report.passed, report.summary()
     assert sol.dense is not None and len(sol.dense) > len(sol.samples)
-    assert sol.metrics["dense_max_cone_violation_N"] <= 1e-6 * MASS * G
-    assert sol.solve["iterations"] > 0 or problem.motion is not None
-    assert sol.solve["build_time_s"] > 0 and sol.solve["wall_time_s"] > 0
+    assert sol.metrics.dense_max_cone_violation_N <= 1e-6 * MASS * G
+    assert sol.solve.iterations > 0 or problem.motion is not None
+    assert sol.solve.build_time_s > 0 and sol.solve.wall_time_s > 0
 
 
 def test_the_leap_answer_uses_its_freedoms(leap, leap_solution):
     sol = leap_solution
-    names = [t["from"] for t in sol.transitions]
+    names = [t.from_phase for t in sol.transitions]
     assert names == ["takeoff", "flight"]
     board = sol.contacts["board"]["position"]
     (x0, z0), (x1, z1) = leap.search.contacts["board"].position_box
@@ -198,7 +198,7 @@ def test_the_leap_answer_uses_its_freedoms(leap, leap_solution):
     # the objective reported is the integral of sum |f|^2 over the samples' time
     f2 = sum(np.sum(f**2, axis=1) for f in sol.samples.forces.values())
     dt = np.diff(sol.samples.t)
-    assert sol.objective["value"] == pytest.approx(np.sum(0.5 * (f2[1:] + f2[:-1]) * dt), rel=1e-8)
+    assert sol.objective.value == pytest.approx(np.sum(0.5 * (f2[1:] + f2[:-1]) * dt), rel=1e-8)
 
 
 def test_a_minimum_flight_duration_is_honoured(leap):
@@ -235,12 +235,12 @@ def test_the_fit_recovers_known_footholds_and_apex_speeds(tmp_path):
     fit = base.with_overrides({"objective.kind": "fit", "objective.reference": str(shipped)})
     sol = solve_problem(fit, NlpOptions.from_problem(fit, nodes_per_phase=40))
     assert sol.status is Status.OPTIMAL, sol.message
-    assert sol.metrics["fit_rms_speed_error_m_s"] < 5e-3
+    assert sol.metrics.fit_rms_speed_error_m_s < 5e-3
     for k, (dx, dv) in enumerate(zip(offsets_x, offsets_v, strict=True)):
         phase = base.phases[k]
         name = phase.contacts[0]
         assert sol.contacts[name]["position"][0] == pytest.approx(base.contacts[name].position[0] + dx, abs=1e-3)
-        assert sol.metrics["apex"][phase.name]["speed"] == pytest.approx(phase.apex.speed + dv, abs=5e-3)
+        assert sol.metrics.apex[phase.name]["speed"] == pytest.approx(phase.apex.speed + dv, abs=5e-3)
 
 
 @pytest.mark.slow
@@ -299,8 +299,8 @@ def test_warm_start_from_its_own_answer_converges_at_once(leap):
     first = solve_nlp(built)
     again = solve_nlp(built, first)
     assert first.status is Status.OPTIMAL and again.status is Status.OPTIMAL
-    assert again.objective["value"] == pytest.approx(first.objective["value"], rel=1e-7)
-    assert again.solve["iterations"] < 0.5 * first.solve["iterations"]
+    assert again.objective.value == pytest.approx(first.objective.value, rel=1e-7)
+    assert again.solve.iterations < 0.5 * first.solve.iterations
 
 
 @pytest.mark.slow
@@ -309,9 +309,9 @@ def test_warm_start_from_the_recursion_baseline(leap):
     base = recursion.plan(leap).solution
     sol = solve_problem(leap, NlpOptions.from_problem(leap, nodes_per_phase=40, multistart=True), base)
     assert sol.status is Status.OPTIMAL
-    starts = {s["start"].split(" ")[0]: s for s in sol.solve["starts"]}
+    starts = {s.start.split(" ")[0]: s for s in sol.solve.starts}
     assert set(starts) == {"recursion", "cold"}
-    assert sol.objective["value"] == pytest.approx(min(s["objective"] for s in starts.values()), rel=1e-12)
+    assert sol.objective.value == pytest.approx(min(s.objective for s in starts.values()), rel=1e-12)
     traj = trajectory_from_solution(leap, base)
     assert np.all(np.diff(traj.t) >= 0) and traj.source == "recursion"
 
@@ -320,8 +320,8 @@ def test_sx_and_mx_graphs_solve_the_same_nlp(leap):
     opts = NlpOptions.from_problem(leap, nodes_per_phase=20, dense_rounds=0)
     sx = solve_nlp(build_nlp(leap, opts))
     mx = solve_nlp(build_nlp(leap, opts.replace(graph="mx")))
-    assert sx.objective["value"] == pytest.approx(mx.objective["value"], rel=1e-7)
-    assert sx.solve["iterations"] == mx.solve["iterations"]
+    assert sx.objective.value == pytest.approx(mx.objective.value, rel=1e-7)
+    assert sx.solve.iterations == mx.solve.iterations
 
 
 # ---------------------------------------------------------------------------
@@ -351,8 +351,8 @@ def test_a_warm_start_that_switches_elsewhere_starts_a_fixed_switch_problem(leap
     from_plan = solve_problem(fixed, options, warm_start=warm)
     own = solve_problem(fixed, options)
     assert from_plan.status is Status.OPTIMAL and own.status is Status.OPTIMAL, from_plan.message
-    assert [round(t["s"], 9) for t in from_plan.transitions] == [0.05, 0.15]
-    assert from_plan.objective["value"] == pytest.approx(own.objective["value"], rel=2e-3)
+    assert [round(t.s, 9) for t in from_plan.transitions] == [0.05, 0.15]
+    assert from_plan.objective.value == pytest.approx(own.objective.value, rel=2e-3)
     assert from_plan.check(dense=True).passed
 
 
@@ -365,10 +365,10 @@ def test_a_flight_that_cannot_fit_between_fixed_switches_is_answered_infeasible(
     sol = solve_problem(fixed, NlpOptions.from_problem(fixed, nodes_per_phase=100, max_wall_time=30.0))
     assert sol.status is Status.INFEASIBLE, sol.message
     # the fast first attempt stalls here (its CPU-time cap ends it); IPOPT's defaults then answer
-    settings = [a["settings"] for a in sol.solve["attempts"]]
+    settings = [a["settings"] for a in sol.solve.attempts]
     assert settings == ["fast", "default"]
-    assert sol.solve["attempts"][0]["return_status"] == "Maximum_CpuTime_Exceeded"
-    assert sol.solve["iterations"] == sum(a["iterations"] for a in sol.solve["attempts"])
+    assert sol.solve.attempts[0]["return_status"] == "Maximum_CpuTime_Exceeded"
+    assert sol.solve.iterations == sum(a["iterations"] for a in sol.solve.attempts)
 
 
 @pytest.mark.slow
@@ -376,18 +376,18 @@ def test_a_solved_fast_attempt_is_the_only_one_and_the_defaults_remain_selectabl
     options = NlpOptions.from_problem(leap, nodes_per_phase=40)
     fast = solve_problem(leap, options)
     assert fast.status is Status.OPTIMAL
-    assert [a["settings"] for a in fast.solve["attempts"]] == ["fast"]
+    assert [a["settings"] for a in fast.solve.attempts] == ["fast"]
     plain = solve_problem(leap, options.replace(fast_first=False))
-    assert plain.status is Status.OPTIMAL and "attempts" not in plain.solve
-    assert plain.objective["value"] == pytest.approx(fast.objective["value"], rel=1e-6)
+    assert plain.status is Status.OPTIMAL and plain.solve.attempts is None
+    assert plain.objective.value == pytest.approx(fast.objective.value, rel=1e-6)
     chosen = solve_problem(leap, options.replace(ipopt={"mu_oracle": "quality-function"}))
-    assert "attempts" not in chosen.solve  # the user's own barrier settings are kept as given
+    assert chosen.solve.attempts is None  # the user's own barrier settings are kept as given
 
 
 def test_one_iteration_is_not_converged_and_never_optimal(leap):
     sol = solve_problem(leap, NlpOptions.from_problem(leap, max_iterations=1, nodes_per_phase=20))
     assert sol.status is Status.MAX_ITERATIONS
-    assert sol.solve["iterations"] == 1 and not sol.solve["converged"]
+    assert sol.solve.iterations == 1 and not sol.solve.converged
     assert "Maximum_Iterations_Exceeded" in sol.message
 
 
@@ -490,7 +490,7 @@ def test_a_switch_on_a_corner_is_well_posed(capfd):
     problem = problem_from_dict(zigzag_problem())
     corners = [c.s for c in problem.path.corners()]
     baseline = plan(problem, epsilon=1e-4).solution
-    assert [tr["s"] for tr in baseline.transitions] == pytest.approx(corners, abs=1e-6)
+    assert [tr.s for tr in baseline.transitions] == pytest.approx(corners, abs=1e-6)
     options = NlpOptions.from_problem(problem)
     built = build_nlp(problem, options, guide=baseline)
     free = int(np.sum(built.lbx < built.ubx))
@@ -501,14 +501,14 @@ def test_a_switch_on_a_corner_is_well_posed(capfd):
     assert sol.status == Status.OPTIMAL, sol.message
     assert sol.check(dense=True).passed
     for tr, tb, c in zip(sol.transitions, baseline.transitions, corners, strict=True):
-        assert tr["s"] == pytest.approx(c, abs=1e-5)
-        assert tr["speed"] == pytest.approx(tb["speed"], rel=2e-3)
+        assert tr.s == pytest.approx(c, abs=1e-5)
+        assert tr.speed == pytest.approx(tb.speed, rel=2e-3)
     # the other side of each corner is as good a place for the switch
     other_built = _build_on(problem, options, _flipped_guide(problem, built))
     assert [st.phase for st in other_built.layout.stages if st.sliver] == [0, 1]  # the earlier ones end after
     other = solve_nlp(other_built, None)
     assert other.status == Status.OPTIMAL, other.message
-    assert other.objective["value"] == pytest.approx(sol.objective["value"], rel=1e-6)
+    assert other.objective.value == pytest.approx(sol.objective.value, rel=1e-6)
     out, err = capfd.readouterr()
     assert "CasADi" not in out + err and "Ipopt" not in out + err and "overconstrained" not in out + err
 
@@ -533,8 +533,8 @@ def test_exploring_the_corners_of_a_zigzag_walk_stops_early(monkeypatch):
     monkeypatch.setattr(nlp, "_build_on", lambda *a, **k: builds.append(1) or real(*a, **k))
     sol = nlp.solve_problem(problem)
     assert sol.status == Status.OPTIMAL and sol.check(dense=True).passed
-    first = sol.solve["explored_from"]
-    gain = (first - sol.objective["value"]) / first
+    first = sol.solve.detail("explored_from")
+    gain = (first - sol.objective.value) / first
     assert 0 < gain < nlp.EXPLORE_GAIN  # moved once, by less than the threshold: stopped
     assert len(builds) == 2  # the NLP's own build, one try that gains: no more (eleven builds before)
     # without the threshold it goes on and finds almost nothing more
@@ -542,7 +542,7 @@ def test_exploring_the_corners_of_a_zigzag_walk_stops_early(monkeypatch):
     builds.clear()
     longer = nlp.solve_problem(problem)
     assert len(builds) == 1 + nlp.EXPLORE_TRIES_PER_SWITCH * (n - 1)  # the budget ends it
-    assert longer.objective["value"] == pytest.approx(sol.objective["value"], rel=1e-5)
+    assert longer.objective.value == pytest.approx(sol.objective.value, rel=1e-5)
 
 
 def test_a_sliver_duration_relaxed_below_zero_reads_as_zero():

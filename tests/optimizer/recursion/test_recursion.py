@@ -7,7 +7,7 @@ import pytest
 
 from optimizer.recursion.phase_curve import integrate
 from optimizer.recursion.plan import plan, single_contact_rule
-from optimizer.solution import Status
+from optimizer.solution import Limits, Status
 from problems import load_problem, problem_from_dict
 
 G = 9.81
@@ -96,10 +96,10 @@ def test_arc_line_transition():
     sol = plan(problem).solution
     assert sol.status == Status.FEASIBLE
     (tr,) = sol.transitions
-    x = problem.path.position(tr["s"])[0]
+    x = problem.path.position(tr.s)[0]
     assert x == pytest.approx(0.186, abs=0.005)
-    assert tr["speed"] == pytest.approx(0.839, abs=0.01)
-    assert tr["polyfit"]["s"] == pytest.approx(tr["s"], abs=2e-3)
+    assert tr.speed == pytest.approx(0.839, abs=0.01)
+    assert tr.polyfit.s == pytest.approx(tr.s, abs=2e-3)
     assert sol.check().passed
     assert sol.message.startswith("planned 2 phases with one transition; ")
 
@@ -117,7 +117,7 @@ def test_stairs_plan_is_feasible_with_corner_impulses():
 def test_leap_plan_forces_in_cones():
     sol = plan(load_problem("leap")).solution
     assert sol.status == Status.FEASIBLE
-    assert [t["from"] for t in sol.transitions] == ["takeoff", "flight"]
+    assert [t.from_phase for t in sol.transitions] == ["takeoff", "flight"]
     report = sol.check()
     assert report.passed
     assert report.residuals["cone"] <= report.tolerances["cone"]
@@ -179,7 +179,7 @@ def test_prescribed_swing_over_its_tension_limit_is_infeasible(tmp_path):
     assert sol.status == Status.INFEASIBLE
     assert sol.message.startswith("no tension keeps the forces in their sets at sample 0 (phase wedged, ")
     assert "tension:upper allows at most 200.0 N" in sol.message
-    assert sol.limits == {"tension": [0.0, 200.0]}
+    assert sol.limits == Limits((0.0, 200.0))
     report = sol.check()
     assert "tension_limits" in report.not_counted and report.residuals["tension_limits"] > 100.0
     path = sol.write(tmp_path / "solution.json")

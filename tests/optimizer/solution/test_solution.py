@@ -9,6 +9,7 @@ invariant, contact and sample, on each kind of corruption.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -24,9 +25,19 @@ from models.paths import CircularArc, Polyline
 from optimizer.solution import (
     INVARIANTS,
     CheckReport,
+    Limits,
+    Metrics,
+    Objective,
+    Polyfit,
     Samples,
+    SearchCell,
+    SearchMap,
+    SearchRecord,
     Solution,
+    SolveInfo,
+    Start,
     Status,
+    Transition,
 )
 
 MASS = 70.0  # [kg]
@@ -545,7 +556,7 @@ def test_round_trip_preserves_everything():
     rich = Solution.from_dict(rich_solution().to_dict())
     assert rich.extra == {"notes": {"seed": 3, "tags": ["a", "b"]}, "git": "abc123"}
     assert rich.samples.extra == {"speed": [0.0] * 11}
-    assert rich.solve["iterations"] == 37 and rich.status is Status.OPTIMAL
+    assert rich.solve.iterations == 37 and rich.status is Status.OPTIMAL
 
 
 def test_nan_tension_becomes_null_and_back():
@@ -692,3 +703,126 @@ def test_construction_refuses_bad_samples():
         )
     assert lip_solution(status="failed").is_feasible_status is False
     assert lip_solution(status="feasible").is_feasible_status is True
+
+
+# ---------------------------------------------------------------------------
+# typed blocks: each record's JSON form reads back to the same record
+
+_finite = st.floats(-1e6, 1e6, allow_nan=False, allow_infinity=False)
+_name = st.text("abcdefgh_", min_size=1, max_size=8)
+_optional = st.one_of(st.none(), _finite)
+_plain_json = st.recursive(st.one_of(st.none(), st.booleans(), st.integers(-1000, 1000), _finite, _name),
+                           lambda inner: st.one_of(st.lists(inner, max_size=3),
+                                                   st.dictionaries(_name, inner, max_size=3)), max_leaves=6)
+
+
+def _unknown_keys(known):
+    """Further keys a newer writer might add: any JSON value, under names the block does not know."""
+    return st.dictionaries(_name.filter(lambda k: k not in known), _plain_json, max_size=3)
+
+
+_transitions = st.builds(
+    Transition, from_phase=_name, to_phase=_name, s=_finite, speed=_finite,
+    method=st.sampled_from(["exact", "fixed", "nlp"]), t=_optional, speed_after=_optional,
+    polyfit=st.one_of(st.none(), st.builds(Polyfit, _finite, _finite, st.booleans())),
+    extra=_unknown_keys(Transition._KEYS),
+)
+_objectives = st.builds(Objective, _name, _finite, st.one_of(st.none(), st.sampled_from(["N^2 s", "s"])),
+                        _unknown_keys(("name", "value", "unit")))
+_metrics = st.builds(Metrics, max_cone_violation_N=_optional, duration_s=_optional, epsilon_s=_optional,
+                     refinement_rounds=st.one_of(st.none(), st.integers(0, 9)),
+                     objective_terms=st.one_of(st.none(), st.dictionaries(_name, _finite, max_size=3)),
+                     details=_unknown_keys({f.name for f in dataclasses.fields(Metrics)}))
+_starts = st.lists(st.one_of(
+    st.builds(Start, _name, st.sampled_from(["optimal", "infeasible"]), objective=_finite, wall_time_s=_optional),
+    st.builds(Start, _name, st.just("error"), message=_name)), max_size=3).map(tuple)
+_pair = st.tuples(_finite, _finite)
+_search = st.builds(
+    SearchRecord, objective=st.sampled_from(["effort", "time"]), cells_tried=st.integers(0, 99),
+    cells_solved=st.integers(0, 99), cells_screened=st.integers(0, 99), cells_feasible=st.integers(0, 99),
+    nodes_per_phase=st.integers(1, 99), wall_time_s=_finite, best_value=_optional,
+    best_cell=st.one_of(st.none(), st.builds(SearchCell, st.lists(_finite, max_size=3).map(tuple),
+                                             st.dictionaries(_name, _pair, max_size=2))),
+    map=st.one_of(st.none(), st.integers(0, 4).flatmap(lambda n: st.builds(
+        SearchMap, st.dictionaries(_name, _pair, max_size=2), st.lists(_pair, min_size=n, max_size=n).map(tuple),
+        st.lists(_optional, min_size=n, max_size=n).map(tuple),
+        st.lists(st.sampled_from(["grid", "refine"]), min_size=n, max_size=n).map(tuple)))),
+    starts=st.one_of(st.none(), _starts), nlp_improvement=_optional,
+)
+_solve_infos = st.builds(
+    SolveInfo, backend=st.sampled_from(["ipopt", "recursion", "clarabel-socp"]),
+    iterations=st.one_of(st.none(), st.integers(0, 999)), wall_time_s=_optional, converged=st.booleans(),
+    return_status=st.one_of(st.none(), _name), warm_start_from=st.one_of(st.none(), _name),
+    attempts=st.one_of(st.none(), st.lists(st.dictionaries(_name, _plain_json, max_size=2), max_size=2).map(tuple)),
+    starts=st.one_of(st.none(), _starts), search=st.one_of(st.none(), _search),
+    # a backend's figures, schema-known (program_value may be null) or not
+    details=st.dictionaries(
+        st.sampled_from(["grid_points", "program_value", "switch_s", "min_duration"])
+        | _name.filter(lambda k: k not in {f.name for f in dataclasses.fields(SolveInfo)}), _plain_json, max_size=4),
+)
+_limits = st.builds(Limits, st.one_of(st.none(), _pair.map(sorted).map(tuple)))
+
+
+@settings(max_examples=60, deadline=None)
+@given(block=st.one_of(_transitions, _objectives, _metrics, _solve_infos, _search, _limits))
+def test_every_block_reads_back_from_its_json_form(block):
+    text = json.dumps(block.to_dict(), allow_nan=False)
+    back = type(block).from_dict(json.loads(text))
+    assert back == block
+    assert json.dumps(back.to_dict()) == text  # the same keys in the same order
+
+
+def test_the_solve_block_writes_the_schema_order_whatever_the_order_given():
+    info = SolveInfo(backend="clarabel-socp", iterations=24, wall_time_s=0.5, converged=True,
+                     search=SearchRecord("effort", 3, 2, 1, 2, 30, 0.1),
+                     details={"min_duration": {"floors": {"flight": 0.15}}, "grid_points": 90})
+    assert list(info.to_dict()) == ["backend", "iterations", "wall_time_s", "converged", "grid_points",
+                                    "min_duration", "search"]
+    assert SolveInfo().to_dict() == {}  # a hand-made solution's empty block stays empty
+    later = info.with_(warm_start_from="recursion", switch_s_given=[0.3])
+    assert later.warm_start_from == "recursion" and later.detail("switch_s_given") == [0.3]
+    assert info.warm_start_from is None  # records are frozen: with_ makes a copy
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        info.backend = "osqp"
+
+
+@settings(max_examples=25, deadline=None)
+@given(transitions=st.lists(_transitions, max_size=3), objective=st.one_of(st.none(), _objectives),
+       metrics=_metrics, solve=_solve_infos)
+def test_a_solution_with_any_blocks_round_trips_through_its_file(tmp_path_factory, transitions, objective,
+                                                                  metrics, solve):
+    sol = stance_solution()
+    sol.transitions, sol.objective, sol.metrics, sol.solve = transitions, objective, metrics, solve
+    target = sol.write(tmp_path_factory.mktemp("blocks") / "solution.json")
+    back = Solution.read(target)
+    assert back == sol
+    assert (back.transitions, back.objective, back.metrics, back.solve) == (transitions, objective, metrics, solve)
+    again = back.write(target.with_name("again.json"))
+    assert again.read_bytes() == target.read_bytes()
+
+
+def test_a_block_given_in_its_json_form_is_read_naming_the_field():
+    sol = stance_solution()
+    sol.transitions = [{"from": "a", "to": "b", "s": 0.3, "speed": 1.1, "method": "fixed"}]
+    assert sol.transitions == [Transition("a", "b", 0.3, 1.1, "fixed")]
+    with pytest.raises(SolutionFormatError, match=r"transitions\[0\]\.speed is missing"):
+        sol.transitions = [{"from": "a", "to": "b", "s": 0.3}]
+    with pytest.raises(SolutionFormatError, match=r"solve\.search\.cells_tried must be a number"):
+        sol.solve = {"backend": "qp", "search": {"objective": "effort", "cells_tried": "many"}}
+    with pytest.raises(SolutionFormatError, match=r"limits\.tension must have lo <= hi"):
+        sol.limits = {"tension": [5.0, 1.0]}
+    with pytest.raises(SolutionFormatError, match="objective must be an object or null"):
+        sol.objective = 3.0
+
+
+@pytest.mark.parametrize("name", [n for n, _, _ in __import__("problems").list_problems()])
+def test_every_shipped_baseline_answer_round_trips_byte_for_byte(tmp_path, name):
+    """The recursion's answer of each shipped problem: written, read, equal, written again the same."""
+    from optimizer.recursion.plan import plan
+    from problems import load_problem
+
+    sol = plan(load_problem(name)).solution
+    first = sol.write(tmp_path / "solution.json")
+    back = Solution.read(first)
+    assert back == sol and back.transitions == sol.transitions and back.solve == sol.solve
+    assert back.write(tmp_path / "again.json").read_bytes() == first.read_bytes()

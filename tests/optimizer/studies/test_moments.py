@@ -55,7 +55,7 @@ def test_zero_moment_profile_reproduces_the_point_mass_plan_exactly():
     zero = plan(MomentProfile.zeros(problem).apply(problem)).solution
     assert zero.status == point_mass.status == Status.FEASIBLE
     _states_equal(point_mass, zero)
-    assert [t["s"] for t in zero.transitions] == [t["s"] for t in point_mass.transitions]
+    assert [t.s for t in zero.transitions] == [t.s for t in point_mass.transitions]
 
 
 def test_zero_moment_table_reproduces_the_point_mass_forces_of_a_prescribed_motion():
@@ -275,9 +275,9 @@ PINNED = {
 def _assert_pinned(name, point_mass, full, spin=None):
     pin = PINNED[name]
     sol = full.plan.solution
-    got = [(t["s"], t["speed"]) for t in sol.transitions]
+    got = [(t.s, t.speed) for t in sol.transitions]
     assert np.allclose(got, pin["transitions"], rtol=1e-9, atol=0.0)
-    assert sol.metrics["duration_s"] == pytest.approx(pin["duration"], rel=1e-9)
+    assert sol.metrics.duration_s == pytest.approx(pin["duration"], rel=1e-9)
     change = velocity_change(point_mass, sol)
     assert (change["max_abs"], change["rms"]) == pytest.approx(pin["change"], rel=1e-9)
     # the moment itself comes from second differences of the pose over 1e-4 m of s: a change in
@@ -325,7 +325,7 @@ def test_app_a_on_brachiation_changes_the_speeds_much_more_than_in_walking(stair
     assert swinging["max_relative"] > 1.5 * walking["max_relative"]
     # the hand switches come slower with the moments
     for a, b in zip(point_mass.transitions, full.plan.solution.transitions, strict=True):
-        assert b["speed"] < a["speed"] - 0.1
+        assert b.speed < a.speed - 0.1
 
 
 def test_moment_is_the_rate_of_the_angular_momentum_along_a_motion(brachiation_runs):
