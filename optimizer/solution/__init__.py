@@ -7,9 +7,10 @@
   (:class:`SearchCell`, :class:`SearchMap`, :class:`Start`), :class:`Limits`, and the
   :class:`Failure` that names the constraint, contact and sample that broke;
 - :mod:`optimizer.solution.samples`: :class:`Samples`, the time-ordered nodes of a motion;
-- :mod:`optimizer.solution.check`: the physics re-check every answer passes,
-  :class:`CheckReport` (balance, cones, reach, tension, kinematics, phases, path) and its
-  :class:`Violation` s, with the tolerances and :data:`INVARIANTS`;
+- :mod:`optimizer.solution.check`: the physics re-check every answer passes (balance,
+  cones, reach, tension, kinematics, phases, path), its tolerances and :data:`INVARIANTS`;
+- :mod:`optimizer.solution.report`: what the check finds, :class:`CheckReport` and its
+  :class:`Violation` s;
 - :mod:`optimizer.solution.jsonform`: the file's JSON form (conversion, layout, reading
   checks, whole-or-nothing writes).
 
@@ -25,8 +26,8 @@ _EXPORTS = {
     "Solution": "optimizer.solution.record",
     "Status": "optimizer.solution.record",
     "Samples": "optimizer.solution.samples",
-    "CheckReport": "optimizer.solution.check",
-    "Violation": "optimizer.solution.check",
+    "CheckReport": "optimizer.solution.report",
+    "Violation": "optimizer.solution.report",
     "INVARIANTS": "optimizer.solution.check",
     "DENSE_INVARIANTS": "optimizer.solution.check",
     "Transition": "optimizer.solution.blocks",

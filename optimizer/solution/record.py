@@ -31,7 +31,7 @@ from models.errors import PathError, ProblemError
 from models.paths import Path as ComPath
 from models.paths import path_from_dict
 from optimizer.solution.blocks import Failure, Limits, Metrics, Objective, SolveInfo, Transition
-from optimizer.solution.check import TIME_TOLERANCE, CheckReport, check_solution
+from optimizer.solution.check import TIME_TOLERANCE, check_solution
 from optimizer.solution.jsonform import (
     SCHEMA,
     SOLUTION_FILE,
@@ -45,6 +45,7 @@ from optimizer.solution.jsonform import (
     require,
     write_text_whole,
 )
+from optimizer.solution.report import CheckReport
 from optimizer.solution.samples import Samples
 
 
