@@ -9,7 +9,10 @@ code answers) into FOLDER/NAME/S/ (``--record``), or into a temporary folder and
 each file with the recorded one byte for byte. Masked before comparing, and only these:
 the wall-clock fields (``wall_time_s``, ``ipopt_wall_time_s``, ``build_time_s``,
 ``backend_time_s``: their numbers differ from run to run) and the checkout's own folder
-in ``problem_file``. Exit status 1 on any other difference, naming the file and its first
+in ``problem_file``. A flat object is laid out on one line where it fits in 100 characters,
+so a wall-clock time of a different length can move a line break: where only that differs
+(the data with the times set to 0, laid out again, is the same), the file is reported as the
+same but for that. Exit status 1 on any other difference, naming the file and its first
 differing lines.
 
 The NLP's IPOPT runs have wall-time budgets (its "fast" settings first, then the
@@ -21,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import difflib
+import json
 import re
 import subprocess
 import sys
@@ -53,6 +57,22 @@ def masked(text: str) -> str:
     return text
 
 
+def relaid(path: Path) -> str:
+    """The file's data with every wall-clock time set to 0, laid out again as solution.json is."""
+    from optimizer.solution.jsonform import dumps
+
+    def zero(value):
+        if isinstance(value, dict):
+            return {k: 0.0 if k in TIMING_FIELDS and isinstance(v, float) else zero(v) for k, v in value.items()}
+        if isinstance(value, list):
+            return [zero(v) for v in value]
+        return value
+
+    data = zero(json.loads(path.read_text()))
+    data["problem_file"] = masked(json.dumps({"problem_file": data.get("problem_file")}))
+    return dumps(data)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("folder", type=Path)
@@ -81,6 +101,10 @@ def main() -> int:
                 a, b = masked(want.read_text()), masked(got.read_text())
                 if a == b:
                     print(f"{key}: the same bytes ({len(b)} characters; wall-clock times masked)")
+                    continue
+                if relaid(want) == relaid(got):
+                    print(f"{key}: the same bytes but for the line breaks of an object holding a wall-clock "
+                          "time (its number's length decides whether the object fits on one line)")
                     continue
                 bad += 1
                 diff = [line for line in difflib.unified_diff(a.splitlines(), b.splitlines(), lineterm="", n=0)

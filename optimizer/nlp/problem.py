@@ -222,7 +222,7 @@ class NlpOptions:
         the break, and keeps any improvement (see :func:`solve_problem`).
     fast_first: solve first with :data:`FAST_IPOPT` under a short CPU-time cap, and
         again from the same start with IPOPT's default barrier settings if that attempt
-        does not end in an answer (``solve["attempts"]`` lists both). Off where ``ipopt``
+        does not end in an answer (``solve.attempts`` lists both). Off where ``ipopt``
         sets any of those options itself.
     start: where :func:`optimizer.solve` given no warm start takes the initial guess from:
         ``"recursion"`` (the search over switch places and placements where it applies,
@@ -1534,7 +1534,7 @@ def solve_nlp(built: BuiltNlp, warm_start: Solution | None = None) -> Solution:
     -------
     A Solution with solver "nlp": status mapped from IPOPT; on success the samples at
     the nodes (and Hermite-Simpson midpoints), the dense re-check in ``dense`` with its
-    worst cone violation in ``metrics["dense_max_cone_violation_N"]``; on failure a
+    worst cone violation in ``metrics.dense_max_cone_violation_N``; on failure a
     message naming the worst constraints of the last iterate by kind, contact, phase and
     node. ``solve`` holds IPOPT's status, iterations, and the build and solve wall times.
 
@@ -1877,7 +1877,7 @@ def solve_problem(problem, options: NlpOptions | None = None, warm_start: Soluti
     The stages are placed on the warm start (else on the built-in guess). With
     ``options.multistart`` and a warm start, the NLP is also built and solved from the
     built-in guess, and the better of the two feasible answers is kept (its
-    ``solve["starts"]`` lists both). With ``options.explore_breaks`` (default), every
+    ``solve.starts`` lists both). With ``options.explore_breaks`` (default), every
     free phase switch that the answer leaves on a break of the path, where the layout
     pins it, is tried on the other side of the break (stages placed again on the answer,
     with a sliver of it given to the other phase), and any improvement is kept.
