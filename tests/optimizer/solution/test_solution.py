@@ -740,13 +740,17 @@ _pair = st.tuples(_finite, _finite)
 _search = st.builds(
     SearchRecord, objective=st.sampled_from(["effort", "time"]), cells_tried=st.integers(0, 99),
     cells_solved=st.integers(0, 99), cells_screened=st.integers(0, 99), cells_feasible=st.integers(0, 99),
-    nodes_per_phase=st.integers(1, 99), wall_time_s=_finite, best_value=_optional,
+    nodes_per_phase=st.integers(1, 99), wall_time_s=_finite,
+    screen_nodes_per_phase=st.one_of(st.none(), st.integers(0, 20)), cells_on_screen=st.one_of(st.none(),
+                                                                                           st.integers(0, 99)),
+    best_value=_optional,
     best_cell=st.one_of(st.none(), st.builds(SearchCell, st.lists(_finite, max_size=3).map(tuple),
                                              st.dictionaries(_name, _pair, max_size=2))),
     map=st.one_of(st.none(), st.integers(0, 4).flatmap(lambda n: st.builds(
         SearchMap, st.dictionaries(_name, _pair, max_size=2), st.lists(_pair, min_size=n, max_size=n).map(tuple),
         st.lists(_optional, min_size=n, max_size=n).map(tuple),
-        st.lists(st.sampled_from(["grid", "refine"]), min_size=n, max_size=n).map(tuple)))),
+        st.lists(st.sampled_from(["grid", "refine"]), min_size=n, max_size=n).map(tuple),
+        st.one_of(st.none(), st.lists(_optional, min_size=n, max_size=n).map(tuple))))),
     starts=st.one_of(st.none(), _starts), nlp_improvement=_optional,
 )
 _solve_infos = st.builds(
