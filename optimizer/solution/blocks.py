@@ -432,7 +432,7 @@ SOLVE_KEY_ORDER = (
     "backend", "return_status", "iterations", "wall_time_s", "ipopt_wall_time_s", "build_time_s",
     "backend_time_s", "converged", "backend_status", "transcription", "nodes_per_phase", "graph",
     "warm_start", "n_variables", "n_constraints", "attempts", "grid_points", "objective", "switch_s",
-    "program_value", "min_duration", "switch_s_given", "flight_seeds_tried", "explored_from", "starts",
+    "program_value", "min_duration", "switch_s_given", "flight_seeds_tried", "starts", "explored_from",
     "warm_start_from", "search",
 )
 
