@@ -354,18 +354,18 @@ def test_tension_outside_the_embedded_limits_is_named():
     """limits.tension is an invariant of the check (SOLUTION_SCHEMA.md): a feasible answer whose
     tension leaves it fails, naming sample and contacts; an infeasible one reports it uncounted."""
     sol = stance_solution(tension=np.linspace(450.0, 550.0, 11))
-    sol.limits = {"tension": [0.0, 520.0]}
+    sol.limits = Limits((0.0, 520.0))
     report = sol.check()
     assert report.failed == ["tension_limits"]
     v = report.violation("tension_limits")
     assert (v.sample, v.contact) == (10, "foot,board") and v.value == pytest.approx(30.0, rel=1e-9)
     assert "is 550.0 N, above its upper limit 520.0 N (limits.tension) by 30 N" in v.message
-    sol.limits = {"tension": [460.0, 600.0]}
+    sol.limits = Limits((460.0, 600.0))
     assert sol.check().violation("tension_limits").sample == 0  # 450 N, below 460 N
-    sol.limits = {"tension": None}
+    sol.limits = Limits(None)
     assert sol.check().passed
     infeasible = stance_solution(tension=600.0, status="infeasible")
-    infeasible.limits = {"tension": [0.0, 520.0]}
+    infeasible.limits = Limits((0.0, 520.0))
     report = infeasible.check()
     assert report.passed and "tension_limits" in report.not_counted
     assert report.residuals["tension_limits"] == pytest.approx(80.0)
