@@ -46,6 +46,7 @@ _said = threading.Lock()
 _announced = False
 _real_stderr = None  # sys.stderr while raised_after() holds back what is written there
 _stderr_fd: int | None = None  # a copy of descriptor 2 as the command started
+_spawned: set[int] = set()  # the processes ignored_by_children launched (stopped by exit_now)
 
 
 def _on_sigint(signum, frame) -> None:
@@ -128,7 +129,9 @@ def ignored_by_children() -> Iterator[None]:
         try:
             for fd in inheritable:
                 os.set_inheritable(fd, True)
-            return os.posix_spawn(path, list(args), os.environ, setsigmask=mask)
+            pid = os.posix_spawn(path, list(args), os.environ, setsigmask=mask)
+            _spawned.add(pid)
+            return pid
         finally:
             for fd, was in inheritable.items():
                 os.set_inheritable(fd, was)
@@ -243,7 +246,24 @@ def exit_now() -> None:
     for stream in (sys.stdout, sys.stderr):
         with contextlib.suppress(BaseException):
             stream.flush()
+    _stop_children()
     os._exit(EXIT_INTERRUPTED)
+
+
+def _stop_children() -> None:
+    """Kill the workers this process launched that still run: one still starting would
+    otherwise find its parent gone in the middle of the start-up handshake and print a
+    traceback of its own (EOFError) after the one line. Only a process whose parent is this
+    one is killed, so a number the system has since given to another process is left alone."""
+    me = os.getpid()
+    for pid in list(_spawned):
+        try:
+            with open(f"/proc/{pid}/stat", "rb") as f:
+                parent = int(f.read().rsplit(b")", 1)[1].split()[1])
+            if parent == me:
+                os.kill(pid, signal.SIGKILL)
+        except (OSError, ValueError, IndexError):  # gone already, or no /proc here
+            pass
 
 
 def ignore_in_this_process() -> None:

@@ -89,3 +89,54 @@ def test_children_started_in_the_window_ignore_ctrl_c_and_the_parent_still_gets_
     done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120,
                           env={**os.environ, "PYTHONPATH": str(root)})
     assert done.stdout.split() == ["delivered", "True"], done.stderr
+
+
+_STOPPED = """
+import multiprocessing, sys, time
+from optimizer.runtime import interrupt
+
+
+if __name__ == "__main__":
+    with interrupt.ignored_by_children():
+        worker = multiprocessing.get_context("spawn").Process(target=time.sleep, args=(60,))
+        worker.start()
+    print(worker.pid, flush=True)
+    interrupt.exit_now()
+"""
+
+
+def _running(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as f:
+            return f.read().rsplit(b")", 1)[1].split()[0] not in (b"Z", b"X")
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="reads /proc")
+def test_an_interrupted_command_leaves_no_worker_running(tmp_path):
+    """exit_now kills the workers the command launched, so none of them outlives it (nor,
+    still starting, prints a traceback when it finds its parent gone)."""
+    import contextlib
+    import subprocess
+    import time
+
+    from builders import REPO as root
+
+    script = tmp_path / "stopped.py"
+    script.write_text(_STOPPED)
+    # the worker would inherit the pipes: read the parent's line, then wait for the parent alone
+    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                            text=True, env={**os.environ, "PYTHONPATH": str(root)})
+    pid = int(proc.stdout.readline())
+    try:
+        assert proc.wait(timeout=120) == interrupt.EXIT_INTERRUPTED
+        for _ in range(100):  # SIGKILL is delivered asynchronously
+            if not _running(pid):
+                break
+            time.sleep(0.05)
+        assert not _running(pid)
+    finally:
+        proc.stdout.close()
+        with contextlib.suppress(OSError):
+            os.kill(pid, signal.SIGKILL)
