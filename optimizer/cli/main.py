@@ -250,17 +250,16 @@ COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], int], str]] = {
                                             "feasible or optimal motion that checks out)"),
     "view": (_cmd_view, "open a result folder's report.html in the default browser (or print its path)"),
     "solve": (_cmd_solve, "solve a problem and write solution.json and figures"),
-    "moments": (lambda args: _module_verb("optimizer.studies.moments", args),
+    "moments": (lambda args: _module_verb("optimizer.cli.moments", args),
                 "plan with and without moments about the CoM (thesis App. A-C) and compare"),
-    "sweep": (lambda args: _module_verb("optimizer.studies.sweep", args),
+    "sweep": (lambda args: _module_verb("optimizer.cli.sweep", args),
               "feasibility maps over tension and any numeric problem field"),
-    "compare": (lambda args: _module_verb("optimizer.studies.compare", args),
+    "compare": (lambda args: _module_verb("optimizer.cli.compare", args),
                 "run several solvers on one problem and tabulate their answers side by side"),
 }
 
 #: verbs whose parser and handler live in their own module (configure_parser, run)
-MODULE_VERBS = {"moments": "optimizer.studies.moments", "sweep": "optimizer.studies.sweep",
-                "compare": "optimizer.studies.compare"}
+MODULE_VERBS = {"moments": "optimizer.cli.moments", "sweep": "optimizer.cli.sweep", "compare": "optimizer.cli.compare"}
 
 
 def _module_verb(module: str, args: argparse.Namespace) -> int:

@@ -5,7 +5,11 @@
   :mod:`optimizer.studies.sweep_store` (:func:`read_cells`).
 - :mod:`optimizer.studies.moments`: moments about the CoM, thesis App. A-C
   (:func:`iterate_moments`, :func:`walking_study`, :func:`tension_study`).
-- :mod:`optimizer.studies.compare`: one problem through several solvers, side by side.
+- :mod:`optimizer.studies.compare`: one problem through several solvers, side by side
+  (:func:`compare`, in the module of the same name).
+
+Plain functions and dataclasses: the command line that drives them (arguments, messages,
+exit statuses) is :mod:`optimizer.cli`.
 
 The names below are imported on first use (:mod:`optimizer._faces`).
 """

@@ -11,7 +11,6 @@ points, the worst cone margins and the solve times.
 
 from __future__ import annotations
 
-import argparse
 import json
 import time
 from pathlib import Path
@@ -19,15 +18,12 @@ from pathlib import Path
 import numpy as np
 
 from models.contacts import Contact
-from models.errors import ProblemError
 from optimizer.api import figure_arguments, solve_output
-from optimizer.cli.arguments import add_figure_arguments
 from optimizer.figures.page import write_comparison_page
 from optimizer.figures.plots import phase_portrait, standard_figures
-from optimizer.io.output import check_out, fill_result, mark, staged
+from optimizer.io.output import fill_result, mark, staged
 from optimizer.solution import Solution
-from optimizer.solvers import SOLVERS, get_solver
-from problems import Problem, load_problem
+from problems import Problem
 
 
 def effort_integral(sol: Solution) -> float | None:
@@ -91,18 +87,17 @@ def markdown(problem: Problem, rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def compare(problem: Problem, solvers: list[str], out: Path, args: argparse.Namespace) -> list[dict]:
+def compare(problem: Problem, solvers: list[str], out: Path, figures: bool = True, speed: float = 1.0) -> list[dict]:
     """Solve with each solver (the problem file's settings), then write ``out`` whole: a
     result folder per solver, as ``mcsynth solve`` writes it, and ``comparison/`` (nothing
-    is written if any solver or figure fails)."""
+    is written if any solver or figure fails). ``figures`` False: the JSON and the table
+    only; ``speed``: the animations' playback speed (a multiple of real time)."""
     rows, outputs = [], []
     for name in solvers:
         started = time.perf_counter()
         output = solve_output(problem, name)
         rows.append(summary_row(name, output.solution, output.solution.report.passed, time.perf_counter() - started))
         outputs.append(output)
-    figures = getattr(args, "figures", True)
-    speed = getattr(args, "speed", 1.0)
     solutions = [o.solution for o in outputs]
     with_samples = [(s, n) for s, n in zip(solutions, solvers, strict=True) if len(s.samples.t)]
     with staged(out, "compare") as staging:
@@ -128,30 +123,3 @@ def compare(problem: Problem, solvers: list[str], out: Path, args: argparse.Name
     return rows
 
 
-def configure_parser(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("problem", help="a shipped problem name (see `mcsynth list`) or a TOML path")
-    parser.add_argument("--solvers", default=None, metavar="A,B",
-                        help="solvers to compare (default: recursion and the NLP where it exists, else qp)")
-    parser.add_argument("--out", help="folder (default results/<problem>/compare)")
-    add_figure_arguments(parser)
-
-
-def run(args: argparse.Namespace) -> int:
-    problem = load_problem(args.problem)
-    if args.solvers is not None:
-        solvers = [s.strip() for s in args.solvers.split(",") if s.strip()]
-        if not solvers:
-            raise ProblemError("--solvers", f"must name at least one solver (available: {', '.join(SOLVERS)}), "
-                                            f"got {args.solvers!r}")
-        for s in solvers:
-            get_solver(s)
-        if len(set(solvers)) != len(solvers):
-            raise ProblemError("--solvers", f"names a solver twice, got {args.solvers!r}")
-    else:
-        solvers = ["recursion", "nlp" if "nlp" in SOLVERS else "qp"]
-    out = Path(args.out) if args.out is not None else Path(f"results/{problem.name}/compare")
-    check_out(out)  # before any solving
-    rows = compare(problem, solvers, out, args)
-    print(markdown(problem, rows).rstrip())
-    print(f"\nwritten to {out}/")
-    return 0 if all(r["check_passed"] for r in rows) else 1

@@ -11,6 +11,7 @@ from models.contacts import Contact
 from models.errors import SolverError
 from models.force_rows import phase_rows
 from models.multicontact import planar_reaction_forces
+from optimizer.cli.moments import configure_parser, run
 from optimizer.fixed_geometry.tension import tension_interval
 from optimizer.recursion.plan import plan
 from optimizer.solution import Status
@@ -21,12 +22,10 @@ from optimizer.studies.moments import (
     _lowest,
     _scaled_apexes,
     cell_averages,
-    configure_parser,
     iterate_moments,
     make_rule,
     moment_trace,
     plan_states,
-    run,
     tension_study,
     trace_of_plan,
     velocity_change,
@@ -484,7 +483,7 @@ def test_moments_command_writes_the_brachiation_study(tmp_path, monkeypatch):
 
 
 def test_the_least_apex_speed_scale_prints_to_three_digits():
-    from optimizer.studies.moments import _scale
+    from optimizer.cli.moments import _scale
 
     assert _scale(0.7437499999999998) == "0.744" and _scale(0.8031249999999999) == "0.803"
     assert _scale(None) == "none found"

@@ -14,6 +14,7 @@ import pytest
 from builders import wedge_dict
 
 from models.errors import ProblemError
+from optimizer.cli.sweep import configure_parser, run
 from optimizer.fixed_geometry.tension import motion_tension_interval
 from optimizer.studies.sweep import (
     DB_FILE,
@@ -22,13 +23,11 @@ from optimizer.studies.sweep import (
     SweepSpec,
     Task,
     code_version,
-    configure_parser,
     evaluate_task,
     group_key,
     parse_param,
     parse_range,
     problem_hash,
-    run,
     run_sweep,
     unit_of,
 )

@@ -1,0 +1,174 @@
+"""``mcsynth moments``: its arguments, the study that fits the problem, the lines it prints.
+
+The studies themselves (the App. A recursion, the velocity change, the constant-tension
+study, their figures) are :mod:`optimizer.studies.moments`; this module reads the command
+line, runs the one that fits the problem and writes its folder whole.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import shutil
+import sys
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from models.errors import MomentConvergenceError, ProblemError, SolverError
+from optimizer.figures.drawing import DEFAULT_WORKERS, FigurePool, spawn_is_safe
+from optimizer.figures.poses import DEFAULT_HEIGHT, rule_kind
+from optimizer.io.output import check_out, write_folder
+from optimizer.recursion.plan import planner_kind
+from optimizer.studies.moments import (
+    WALKING_FIGURES,
+    WalkingStudy,
+    _jsonable,
+    draw_walking_figure,
+    tension_figures,
+    tension_study,
+    walking_study,
+)
+from problems import Problem, load_problem
+
+
+def _scale(value: float | None) -> str:
+    return "none found" if value is None else f"{value:.3f}"
+
+
+def configure_parser(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``mcsynth moments PROBLEM [--out DIR]``."""
+    parser.add_argument("problem", help="a shipped problem name (see `mcsynth list`) or a TOML path")
+    parser.add_argument("--out", help="result folder (default results/<problem>/moments)")
+    parser.add_argument("--height", type=float, default=DEFAULT_HEIGHT,
+                        help=f"[m] body height of the segment model (default {DEFAULT_HEIGHT})")
+    parser.add_argument("--epsilon", type=float, help="[s] recursion time step (overrides [baseline])")
+    parser.add_argument("--tolerance", type=float, default=0.05, help="[N m] App. A convergence threshold")
+    parser.add_argument("--max-iterations", type=int, default=30, help="App. A iterations at most")
+    parser.add_argument("--relaxation", type=float, default=1.0, help="App. A under-relaxation in (0, 1]")
+    parser.add_argument("--tensions", type=float, nargs="+", default=[-100.0, -250.0, -400.0],
+                        help="[N] constant tensions of a prescribed two-contact study")
+    parser.add_argument("--moment-source", choices=["problem", "segments"],
+                        help="moments of a prescribed study: the file's [moment] or the segment model")
+    parser.add_argument("--apex-scan", action=argparse.BooleanOptionalAction, default=None,
+                        help="least apex speeds with and without moments (default: on for brachiation)")
+
+
+def run(args: argparse.Namespace) -> int:
+    """``mcsynth moments``: run the with/without-moments study that fits the problem; write figures and JSON.
+
+    Walking-type problems (walking, one-hand brachiation) get the App. A recursion and the
+    velocity change; prescribed two-contact motions (two-hand brachiation) the
+    constant-tension study. Returns 0, or 1 where the recursion does not converge (the
+    reason goes to stderr); bad input raises :class:`McsynthError` for the CLI to report.
+    """
+    for label, value in (("--epsilon", args.epsilon), ("--height", args.height), ("--tolerance", args.tolerance)):
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise ProblemError(label, f"must be a finite number > 0, got {value}")
+    problem = load_problem(args.problem)
+    out = args.out if args.out is not None else f"results/{problem.name}/moments"
+    check_out(out)  # before any planning
+    kind = planner_kind(problem)
+    # worker processes for the studies that do not wait for each other, then the figures
+    figures = _EarlyFigures()
+    try:
+        with FigurePool(DEFAULT_WORKERS if spawn_is_safe() and kind == "walking" else 0) as pool:
+            figures.pool = pool
+            return _run(args, problem, out, kind, pool, write_folder, figures)
+    finally:  # the pool has stopped: no worker writes a draft any more
+        figures.discard()
+
+
+class _EarlyFigures:
+    """The walking figures, drawn as soon as the study's recursions are done (by the pool's
+    workers while the apex-speed scan runs; at the time of writing where the pool has no
+    workers) into a private folder, and moved into the result folder by their writers."""
+
+    def __init__(self) -> None:
+        self.pool: FigurePool | None = None
+        self.drafts: Path | None = None
+        self.pending: dict[str, Any] = {}
+
+    def draw(self, study: WalkingStudy) -> None:
+        self.drafts = Path(tempfile.mkdtemp(prefix="mcsynth-moments-figures-"))
+        for name in WALKING_FIGURES:
+            self.pending[name] = self.pool.run(name, draw_walking_figure, study, name, str(self.drafts / name))
+
+    def writers(self) -> dict[str, Callable[[Path], object]]:
+        return {name: lambda path, name=name: _Placed(self, name, path) for name in self.pending}
+
+    def discard(self) -> None:
+        """Remove the drafts folder (empty after a run that wrote its result)."""
+        if self.drafts is not None:
+            shutil.rmtree(self.drafts, ignore_errors=True)
+
+
+class _Placed:
+    """A drafted figure's move into the result folder, once it is drawn (for ``write_folder``)."""
+
+    def __init__(self, figures: _EarlyFigures, name: str, path: Path) -> None:
+        self.figures, self.name, self.path = figures, name, path
+
+    def result(self) -> None:
+        self.figures.pending[self.name].result()
+        shutil.move(self.figures.drafts / self.name, self.path)
+
+
+def _run(args: argparse.Namespace, problem: Problem, out: str, kind: str, pool: FigurePool, write_folder,
+         figures: _EarlyFigures) -> int:
+    writers: dict[str, Callable[[Path], None]] = {}
+    lines = []
+    if kind == "walking":
+        hanging = rule_kind(problem) == "hanging"
+        apex_scan = hanging if args.apex_scan is None else args.apex_scan
+        try:
+            study = walking_study(problem, args.height, args.tolerance, args.max_iterations, args.relaxation,
+                                  args.epsilon, spin_only=True, apex_scan=apex_scan, pool=pool, ready=figures.draw)
+        except MomentConvergenceError as exc:
+            print(f"mcsynth: {exc}", file=sys.stderr)
+            return exc.exit_status
+        summary = study.summary()
+        writers.update(figures.writers())
+        writers["point_mass_solution.json"] = study.point_mass.solution.write
+        writers["with_moments_solution.json"] = study.iteration.plan.solution.write
+        rec, ch = summary["recursion"], summary["velocity_change"]
+        lines += [
+            f"{problem.name}: App. A recursion converged in {rec['iterations']} iterations "
+            f"(final change {rec['final_change_Nm']:.3g} N m)",
+            f"  moment peak {summary['moment']['peak_abs_Nm']:.1f} N m (Eq. A.1 spin part "
+            f"{summary['moment']['spin_peak_abs_Nm']:.1f} N m)",
+            f"  velocity change max {ch['max_abs']:.4f} m/s ({100 * ch['max_relative']:.1f} %), "
+            f"rms {ch['rms']:.4f} m/s",
+        ]
+        if "spin_only" in summary:
+            sc = summary["spin_only"]["velocity_change"]
+            lines.append(f"  with Eq. A.1 moments only: max {sc['max_abs']:.4f} m/s ({100 * sc['max_relative']:.1f} %)")
+        if study.apex is not None:
+            a = study.apex
+            larger = "a larger" if a["needs_larger_without_moments"] else "no larger"
+            lines.append(f"  least apex-speed scale: point mass {_scale(a['point_mass']['scale_min'])}, with moments "
+                         f"{_scale(a['with_moments']['scale_min'])} (the point mass needs {larger} scale)")
+    elif kind == "prescribed":
+        study_t = tension_study(problem, args.tensions, args.moment_source, args.height, args.epsilon)
+        summary = study_t.summary()
+        writers.update(tension_figures(study_t))
+        lines.append(f"{problem.name}: constant tensions with moments ({study_t.moment_source}, peak "
+                     f"{summary['moment_peak_abs_Nm']:.1f} N m) and without")
+        for label, (lo, hi) in summary["constant_tension_range_N"].items():
+            lines.append(f"  feasible constant tensions {label} moments: [{lo:.1f}, {hi:.1f}] N")
+        for row in summary["tensions"]:
+            w, wo = row["with"], row["without"]
+            lines.append(f"  f_t = {row['tension_N']:g} N: with {'feasible' if w['feasible'] else 'infeasible'}, "
+                         f"without {'feasible' if wo['feasible'] else 'infeasible'}; largest force change "
+                         f"{max(row['largest_force_change_N'].values()):.1f} N")
+    else:
+        raise SolverError(f"mcsynth moments studies walking-type and prescribed problems; {problem.name} is a "
+                          f"{kind} problem")
+    text = json.dumps(_jsonable(summary), indent=2) + "\n"
+    writers["summary.json"] = lambda path: path.write_text(text)
+    write_folder(out, writers, verb="moments")
+    lines.append(f"  written to {out}/")
+    print("\n".join(lines))
+    return 0
