@@ -5,7 +5,7 @@ Run: /work/venv/bin/python benchmarks/bench_sweep.py [--problem swing] [--lp-cel
 1. A 10^4-cell tension sweep of a prescribed motion (the shipped swing, 401
    samples), evaluated by closed-form intervals: every margin of the motion is
    a line in the tension, one lower envelope answers every cell
-   (optimizer.studies.sweep.evaluate_task, timed alone: no store, no files).
+   (optimizer.studies.sweep_cells.evaluate_task, timed alone: no store, no files).
 2. The same cells by one LP per cell (Clarabel through qpsolvers): per sample
    a tension variable held at the cell's value, maximise the worst margin delta
    subject to every row >= delta. Run on --lp-cells cells and extrapolated to
@@ -30,7 +30,9 @@ import qpsolvers
 import scipy.sparse as sp
 
 from optimizer.fixed_geometry.tension import motion_lines
-from optimizer.studies.sweep import Axis, Part, SweepSpec, Task, evaluate_task, run_sweep
+from optimizer.studies.sweep import run_sweep
+from optimizer.studies.sweep_cells import Part, Task, evaluate_task
+from optimizer.studies.sweep_spec import Axis, SweepSpec
 from problems import load_problem
 
 

@@ -14,7 +14,7 @@ Run from the repository root:
    10^7 tension values, and a 10^7-cell map (tension x contacts.board.mu,
    3126 x 3001). The old code runs only up to ``--max-old-cells`` (its memory
    grows about 2 GB per million cells).
-2. The core alone for the same shapes: :func:`optimizer.studies.sweep.evaluate_task`
+2. The core alone for the same shapes: :func:`optimizer.studies.sweep_cells.evaluate_task`
    on one process, no store, no files (cells/s of one core).
 3. ``--dask``: a LocalCluster of 1 and 2 single-threaded worker processes
    running (a) the leap with one LP per cell and (b) the closed-form swing map,
@@ -135,7 +135,8 @@ def dask_workers(args: argparse.Namespace) -> None:
     sys.path.insert(0, str(ROOT))
     import distributed
 
-    from optimizer.studies.sweep import Axis, SweepSpec, run_sweep
+    from optimizer.studies.sweep import run_sweep
+    from optimizer.studies.sweep_spec import Axis, SweepSpec
     from problems import load_problem
 
     leap, swing = load_problem("leap"), load_problem("swing")
@@ -174,7 +175,8 @@ def dask_workers(args: argparse.Namespace) -> None:
                 print(f"| {label} | {workers} | {res.total:,} | {wall:.2f} | {res.total / wall:,.1f} |", flush=True)
     import numpy as np
 
-    from optimizer.studies.sweep import LP_CHUNK, Part, Task, _Committer, evaluate_task
+    from optimizer.studies.sweep import LP_CHUNK, _Committer
+    from optimizer.studies.sweep_cells import Part, Task, evaluate_task
     from optimizer.studies.sweep_store import CellBatch, CellStore
 
     class NoBar:

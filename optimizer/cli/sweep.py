@@ -1,4 +1,4 @@
-"""``mcsynth sweep``: its arguments, the :class:`~optimizer.studies.sweep.SweepSpec` they
+"""``mcsynth sweep``: its arguments, the :class:`~optimizer.studies.sweep_spec.SweepSpec` they
 give, and the summary it prints (the sweep itself: :mod:`optimizer.studies.sweep`)."""
 
 from __future__ import annotations
@@ -11,17 +11,8 @@ from typing import Any
 
 from models.errors import ProblemError
 from optimizer.io.output import check_out
-from optimizer.studies.sweep import (
-    JSON_UP_TO,
-    PARQUET_ABOVE,
-    Axis,
-    SweepSpec,
-    has_tension,
-    parse_param,
-    parse_range,
-    read_profile,
-    run_sweep,
-)
+from optimizer.studies.sweep import JSON_UP_TO, PARQUET_ABOVE, has_tension, run_sweep
+from optimizer.studies.sweep_spec import Axis, SweepSpec, parse_param, parse_range, read_profile
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:

@@ -1,8 +1,9 @@
 """Studies built on the solvers: many solves, compared or swept.
 
 - :mod:`optimizer.studies.sweep`: feasibility maps over tension and problem fields
-  (:class:`SweepSpec`, :class:`Axis`, :func:`run_sweep`); its cells in
-  :mod:`optimizer.studies.sweep_store` (:func:`read_cells`).
+  (:func:`run_sweep`): what is swept in :mod:`optimizer.studies.sweep_spec` (:class:`SweepSpec`,
+  :class:`Axis`), how a cell is keyed and evaluated in :mod:`optimizer.studies.sweep_cells`,
+  the cells kept and exported by :mod:`optimizer.studies.sweep_store` (:func:`read_cells`).
 - :mod:`optimizer.studies.moments`: moments about the CoM, thesis App. A-C
   (:func:`iterate_moments`, :func:`walking_study`, :func:`tension_study`).
 - :mod:`optimizer.studies.compare`: one problem through several solvers, side by side
@@ -20,8 +21,8 @@ from optimizer._faces import lazy_exports
 
 #: name -> the module it comes from
 _EXPORTS = {
-    "SweepSpec": "optimizer.studies.sweep",
-    "Axis": "optimizer.studies.sweep",
+    "SweepSpec": "optimizer.studies.sweep_spec",
+    "Axis": "optimizer.studies.sweep_spec",
     "run_sweep": "optimizer.studies.sweep",
     "SweepResult": "optimizer.studies.sweep",
     "read_cells": "optimizer.studies.sweep_store",

@@ -262,7 +262,8 @@ def test_the_comparison_page_overlays_its_solvers(browser, tmp_path):
 
 @pytest.mark.slow
 def test_the_sweep_map_shows_each_cells_margin_and_binding_on_hover(browser, tmp_path):
-    from optimizer.studies.sweep import Axis, SweepSpec, run_sweep
+    from optimizer.studies.sweep import run_sweep
+    from optimizer.studies.sweep_spec import Axis, SweepSpec
     from optimizer.studies.sweep_store import read_cells
 
     swing = load_problem("swing")

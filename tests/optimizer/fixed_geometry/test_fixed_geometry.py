@@ -375,7 +375,7 @@ def test_sweep_over_an_apex_speed_is_feasible_where_the_curves_cross():
     """A sweep cell of a problem that frees its switch points settles the given estimate onto the
     crossing: every apex speed of the line step gives a finite margin (the qp used to say
     'backend PrimalInfeasible' on every cell, the file's own value included)."""
-    from optimizer.studies.sweep import apply_params
+    from optimizer.studies.sweep_spec import apply_params
 
     problem = load_problem("arc_line")
     for v in (0.1, 0.45, 1.0):

@@ -16,21 +16,9 @@ from builders import wedge_dict
 from models.errors import ProblemError
 from optimizer.cli.sweep import configure_parser, run
 from optimizer.fixed_geometry.tension import motion_tension_interval
-from optimizer.studies.sweep import (
-    DB_FILE,
-    Axis,
-    Part,
-    SweepSpec,
-    Task,
-    code_version,
-    evaluate_task,
-    group_key,
-    parse_param,
-    parse_range,
-    problem_hash,
-    run_sweep,
-    unit_of,
-)
+from optimizer.studies.sweep import DB_FILE, run_sweep, unit_of
+from optimizer.studies.sweep_cells import Part, Task, code_version, evaluate_task, group_key, problem_hash
+from optimizer.studies.sweep_spec import Axis, SweepSpec, parse_param, parse_range
 from problems import load_problem, problem_from_dict
 
 SWING = wedge_dict(
