@@ -32,12 +32,13 @@ from optimizer.studies.sweep_store import CellBatch
 
 #: Modules whose source defines the "code version" of a cell, by import name. Each is imported
 #: (a module that moved or vanished fails loudly instead of hashing as absent) and hashed by its
-#: text alone, so moving a module without changing it keeps every cell key.
+#: text alone, so moving a module without changing it keeps every cell key. The planning and
+#: export of :mod:`optimizer.studies.sweep` decide which cells are asked for, not their values.
 _CODE_MODULES = (
     "models.contacts", "models.force_rows", "models.multicontact", "models.paths", "models.single_contact",
     "optimizer.fixed_geometry.tension", "optimizer.fixed_geometry.grid", "optimizer.fixed_geometry.programs",
-    "optimizer.studies.sweep", "optimizer.studies.sweep_spec", "optimizer.studies.sweep_cells",
-    "problems.document", "problems.build", "problems.model",
+    "optimizer.studies.sweep_spec", "optimizer.studies.sweep_cells", "problems.document", "problems.build",
+    "problems.model",
 )
 
 
