@@ -566,55 +566,52 @@ class _StageSymbols:
     blocks: dict[str, VariableBlock]
 
 
+@dataclass(frozen=True, eq=False)
 class BuiltNlp:
-    """A built collocation NLP, ready to solve many times (see the module docstring).
+    """A built collocation NLP, ready to solve many times (see the module docstring): a
+    frozen record of what :func:`build_nlp` made. What changes from solve to solve (the
+    IPOPT instances made on demand, the objective's scale, the last answer to restart
+    from) is its :class:`IpoptRun`, ``ipopt``.
 
     Attributes
     ----------
     problem, options: what it was built from.
-    layout: the stages (:class:`optimizer.nlp.layout.Layout`).
+    layout: the stages (:class:`optimizer.nlp.layout.Layout`); cuts: where the guide was cut.
+    guide: the trajectory the layout was placed on (the default starting point).
     variables: the decision vector's named blocks, in order.
     constraints: the constraint vector's named blocks, in order.
     n_variables, n_constraints: sizes.
+    lbx, ubx, lbg, ubg: the bounds, scaled.
+    objective_scale, objective_kind: the objective's size at a typical motion, and its kind.
     build_time_s: [s] wall time of :func:`build_nlp`.
-    guide: the trajectory the layout was placed on (the default starting point).
+    ipopt: the run state (None where the NLP has no variable).
     """
 
-    def __init__(self) -> None:  # filled by build_nlp
-        self.problem = None
-        self.options: NlpOptions | None = None
-        self.layout: Layout | None = None
-        self.cuts: list = []
-        self.variables: list[VariableBlock] = []
-        self.constraints: list[ConstraintBlock] = []
-        self.n_variables = 0
-        self.n_constraints = 0
-        self.build_time_s = 0.0
-        self.guide: Trajectory | None = None
-        self.lbx = np.zeros(0)
-        self.ubx = np.zeros(0)
-        self.lbg = np.zeros(0)
-        self.ubg = np.zeros(0)
-        self.objective_scale = 1.0
-        self.objective_kind = "effort"
-        self._solver: ca.Function | None = None
-        self._solver_warm: ca.Function | None = None
-        self._warm_pending: Future | None = None
-        self._solver_default: ca.Function | None = None  # IPOPT's defaults, for a failed fast attempt
-        self._fast_cap = 0.0  # [s] CPU-time cap of the fast first attempt; 0: no fast attempt
-        self._scale = 1.0
-        self._objective_fn: ca.Function | None = None
-        # The last answer of this NLP, to restart from it with its multipliers and back-offs.
-        self._last: tuple[Solution, dict[str, Any], np.ndarray] | None = None
-        self._nlp: dict[str, Any] = {}
-        self._ipopt_options: dict[str, Any] = {}
-        self._terms: ca.Function | None = None
-        self._stage_blocks: list[dict[str, VariableBlock]] = []
-        self._contact_blocks: dict[str, VariableBlock] = {}
-        self._apex_blocks: dict[int, VariableBlock] = {}
-        self._reference_data: tuple[np.ndarray, np.ndarray] | None = None
-        self._reference_fn: Any = None
-        self._fixed_windows: np.ndarray | None = None
+    problem: Any
+    options: NlpOptions
+    layout: Layout
+    cuts: list
+    guide: Trajectory
+    variables: list[VariableBlock]
+    constraints: list[ConstraintBlock]
+    n_variables: int
+    n_constraints: int
+    lbx: np.ndarray
+    ubx: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+    objective_scale: float
+    objective_kind: str
+    ipopt: IpoptRun | None
+    _objective_fn: ca.Function
+    _terms: ca.Function
+    _g_fn: ca.Function
+    _stage_blocks: list[dict[str, VariableBlock]]
+    _contact_blocks: dict[str, VariableBlock]
+    _apex_blocks: dict[int, VariableBlock]
+    _reference_data: tuple[np.ndarray, np.ndarray] | None = None
+    _reference_fn: Any = None
+    build_time_s: float = 0.0
 
     # -- inspection --------------------------------------------------------
 
@@ -738,29 +735,63 @@ class BuiltNlp:
         if "tension_mid" in blocks:
             x[blocks["tension_mid"].slice] = start.tension_mid / weight
 
-    # -- running -----------------------------------------------------------
+    def terms(self, x: np.ndarray) -> dict[str, float]:
+        """Objective terms (SI units) at a decision vector ``x``: effort, tension,
+        acceleration, time, fit and tension_rate."""
+        values = np.asarray(self._terms(x), dtype=float).reshape(-1)
+        # tension_rate: int (df_t/dt)^2 dt [N^2/s]
+        names = ("effort", "tension", "acceleration", "time", "fit", "tension_rate")
+        return {n: float(v) for n, v in zip(names, values, strict=True)}
 
-    def _warm_solver(self) -> ca.Function:
+
+class IpoptRun:
+    """The IPOPT side of a :class:`BuiltNlp`: its instances and what one solve leaves for the next.
+
+    ``solver`` is the first instance, made by :func:`build_nlp` (with :data:`FAST_IPOPT` under
+    a cap of ``fast_cap`` seconds of CPU time where ``NlpOptions.fast_first``; 0: no fast attempt). A
+    second instance for restarts at a converged answer (:meth:`warm_solver`) is made on a
+    thread beside the first solve, one with IPOPT's default barrier settings
+    (:meth:`default_solver`) when a fast attempt fails; both share the first's derivative
+    functions. ``scale`` divides the objective (its size at the start of the current solve);
+    ``last`` is the last answer ``(solution, result, ubg)``, to restart from it with its
+    multipliers and back-offs.
+    """
+
+    def __init__(self, nlp: dict[str, Any], ipopt_options: dict[str, Any], options: NlpOptions, solver: ca.Function,
+                 fast_cap: float, lbx: np.ndarray, ubx: np.ndarray, lbg: np.ndarray) -> None:
+        self._nlp = nlp
+        self._ipopt_options = ipopt_options
+        self._options = options
+        self.solver = solver
+        self.fast_cap = fast_cap
+        self.lbx, self.ubx, self.lbg = lbx, ubx, lbg
+        self._warm: ca.Function | None = None
+        self._pending: Future | None = None
+        self._default: ca.Function | None = None
+        self.scale = 1.0
+        self.last: tuple[Solution, dict[str, Any], np.ndarray] | None = None
+
+    def warm_solver(self) -> ca.Function:
         """A second IPOPT instance tuned to restart at a converged answer (see
-        :meth:`_prepare_warm_solver`; made here if no one has started it)."""
-        if self._solver_warm is None and self._warm_pending is not None:
+        :meth:`prepare_warm_solver`; made here if no one has started it)."""
+        if self._warm is None and self._pending is not None:
             try:
-                self._solver_warm = self._warm_pending.result()
+                self._warm = self._pending.result()
             except (RuntimeError, SolverError) as exc:  # made again below, where its error is raised
                 logger.info("the warm-restart IPOPT instance made beside the solve failed: %s", exc)
-            self._warm_pending = None
-        if self._solver_warm is None:
-            self._solver_warm = self._make_warm_solver()
-        return self._solver_warm
+            self._pending = None
+        if self._warm is None:
+            self._warm = self._make_warm_solver()
+        return self._warm
 
-    def _prepare_warm_solver(self) -> None:
+    def prepare_warm_solver(self) -> None:
         """Start making the warm-restart instance on a thread while IPOPT runs its first solve.
 
         CasADi lets go of Python's lock inside IPOPT and inside ``nlpsol``, so on two cores
         the instance (about 0.1 s to make) is ready when the refinement round wants it, at
         no cost to the wall time of the solve.
         """
-        if self._solver is None or self._solver_warm is not None or self._warm_pending is not None:
+        if self.solver is None or self._warm is not None or self._pending is not None:
             return
         future: Future = Future()
 
@@ -771,58 +802,58 @@ class BuiltNlp:
                 future.set_exception(exc)
 
         threading.Thread(target=make, name="mcsynth-warm-ipopt", daemon=True).start()
-        self._warm_pending = future
+        self._pending = future
 
     def _sibling_solver(self, name: str, ipopt: dict[str, Any]) -> ca.Function:
         """Another IPOPT instance of this NLP with the options ``ipopt``, sharing the first
         instance's gradient, constraint Jacobian and Lagrangian Hessian functions (no second
         symbolic differentiation of the graph, so it costs a fraction of the first)."""
-        shared = {option: self._solver.get_function(fn) for option, fn in
+        shared = {option: self.solver.get_function(fn) for option, fn in
                   (("grad_f", "nlp_grad_f"), ("jac_g", "nlp_jac_g"), ("hess_lag", "nlp_hess_l"))
-                  if self._solver.has_function(fn)}
+                  if self.solver.has_function(fn)}
         # Made on a thread beside a solve: nothing is captured here (a window of this thread
         # could outlast the solve and swallow what the command prints next); making an
         # instance prints nothing, its solves are captured in _run.
         return ca.nlpsol(name, "ipopt", self._nlp,
-                         {"ipopt": ipopt, "print_time": self.options.verbose, "error_on_fail": False, **shared})
+                         {"ipopt": ipopt, "print_time": self._options.verbose, "error_on_fail": False, **shared})
 
-    def _default_solver(self) -> ca.Function:
+    def default_solver(self) -> ca.Function:
         """An instance with the barrier settings of IPOPT's defaults (no :data:`FAST_IPOPT`)
         and the full wall-time budget."""
-        if self._solver_default is None:
-            self._solver_default = self._sibling_solver("nlp_default", dict(self._ipopt_options))
-        return self._solver_default
+        if self._default is None:
+            self._default = self._sibling_solver("nlp_default", dict(self._ipopt_options))
+        return self._default
 
     def _make_warm_solver(self) -> ca.Function:
         """The warm-restart instance: the NLP's options plus warm-start ones."""
         ipopt = dict(self._ipopt_options)
         ipopt.update({
             "warm_start_init_point": "yes",
-            "mu_init": max(1e-9, 0.1 * self.options.tolerance),
+            "mu_init": max(1e-9, 0.1 * self._options.tolerance),
             "warm_start_bound_push": 1e-9,
             "warm_start_bound_frac": 1e-9,
             "warm_start_slack_bound_push": 1e-9,
             "warm_start_slack_bound_frac": 1e-9,
             "warm_start_mult_bound_push": 1e-9,
         })
-        ipopt.update(self.options.ipopt)
+        ipopt.update(self._options.ipopt)
         return self._sibling_solver("nlp_warm", ipopt)
 
-    def _run(self, x0: np.ndarray, ubg: np.ndarray, lam_x0=None, lam_g0=None, default: bool = False,
+    def run(self, x0: np.ndarray, ubg: np.ndarray, lam_x0=None, lam_g0=None, default: bool = False,
              ) -> dict[str, Any]:
         """One IPOPT run; with multipliers, a restart at a converged answer on the
-        warm-start instance (:meth:`_warm_solver`); with ``default``, on the instance with
-        IPOPT's default barrier settings (:meth:`_default_solver`)."""
+        warm-start instance (:meth:`warm_solver`); with ``default``, on the instance with
+        IPOPT's default barrier settings (:meth:`default_solver`)."""
         args = {"x0": x0, "lbx": self.lbx, "ubx": self.ubx, "lbg": self.lbg, "ubg": ubg,
-                "p": 1.0 / self._scale}
-        solver = self._default_solver() if default else self._solver
+                "p": 1.0 / self.scale}
+        solver = self.default_solver() if default else self.solver
         if lam_x0 is not None:
             args["lam_x0"], args["lam_g0"] = lam_x0, lam_g0
-            solver = self._warm_solver()
+            solver = self.warm_solver()
         started = time.perf_counter()
         try:
             # IPOPT ends a Ctrl-C as NonIpopt_Exception_Thrown: raised_after stops, never a retry
-            with captured(enabled=not self.options.verbose), raised_after():
+            with captured(enabled=not self._options.verbose), raised_after():
                 result = solver(**args)
         except RuntimeError as exc:
             raise SolverError(f"IPOPT could not run: {' '.join(str(exc).split())[:300]}") from exc
@@ -838,14 +869,6 @@ class BuiltNlp:
             "iterations": int(stats.get("iter_count", 0)),
             "wall": wall,
         }
-
-    def terms(self, x: np.ndarray) -> dict[str, float]:
-        """Objective terms (SI units) at a decision vector ``x``: effort, tension,
-        acceleration, time, fit and tension_rate."""
-        values = np.asarray(self._terms(x), dtype=float).reshape(-1)
-        # tension_rate: int (df_t/dt)^2 dt [N^2/s]
-        names = ("effort", "tension", "acceleration", "time", "fit", "tension_rate")
-        return {n: float(v) for n, v in zip(names, values, strict=True)}
 
 
 def _span(values: np.ndarray, upper: bool = False) -> str:
@@ -951,25 +974,23 @@ def build_nlp(problem, options: NlpOptions | None = None, *, guide=None) -> Buil
         traj = trajectory_from_solution(problem, guide)
     else:
         traj = cold_trajectory(problem)
-    built = _build_on(problem, options, traj)
-    built.build_time_s = time.perf_counter() - started
+    built = dataclasses.replace(_build_on(problem, options, traj), build_time_s=time.perf_counter() - started)
     logger.info("built NLP of %s: %d variables, %d constraints in %.3f s",
                 problem.name, built.n_variables, built.n_constraints, built.build_time_s)
     return built
 
 
-def _assemble(built: BuiltNlp) -> None:
-    problem, options, layout = built.problem, built.options, built.layout
+def _assemble(problem, options: NlpOptions, layout: Layout) -> dict[str, Any]:
+    """The fields of a :class:`BuiltNlp` for ``layout`` (all but what it was built from)."""
     mass, gravity = problem.body.mass, problem.body.gravity
     weight = mass * gravity
     hs = options.transcription == "hermite_simpson"
     prescribed = layout.prescribed
     reg = _Registry()
     uses_fit = problem.objective.weights.get("fit", 0.0) > 0
-    reference = None
+    reference = reference_data = None
     if uses_fit:
-        reference, built._reference_data = _reference_function(problem)
-        built._reference_fn = reference
+        reference, reference_data = _reference_function(problem)
     lo_t, hi_t = (problem.limits.tension if problem.limits.tension is not None else (-math.inf, math.inf))
     s_lo, s_hi = problem.s_start, problem.s_stop
 
@@ -1113,7 +1134,7 @@ def _assemble(built: BuiltNlp) -> None:
         h = T / (n - 1)
         grid = ca.DM(np.linspace(0.0, 1.0, n))
         t_nodes = t_stage0 + T * grid
-        ref_range = ((float(built._reference_data[0][0]), float(built._reference_data[0][-1]))
+        ref_range = ((float(reference_data[0][0]), float(reference_data[0][-1]))
                      if uses_fit else (0.0, 0.0))
         reach = tuple(name for name in stage.contacts if problem.contacts[name].max_reach is not None
                       and not _reach_never_binds(problem, stage, name))
@@ -1192,27 +1213,29 @@ def _assemble(built: BuiltNlp) -> None:
     objective = sum(wt * terms[kind] for kind, wt in weights.items() if wt > 0)
     if problem.objective.tension_rate_weight > 0:
         objective = objective + problem.objective.tension_rate_weight * weight**2 * terms["tension_rate"]
-    built.objective_scale = _objective_scale(problem, float(layout.windows[-1][1] - layout.windows[0][0]))
-    built.objective_kind = problem.objective.kind
     g_all = ca.vertcat(*reg.g) if reg.g else (ca.SX(0, 1) if options.graph == "sx" else ca.MX(0, 1))
     # The objective is divided by its size at the starting point (a parameter, set per solve).
     inverse_scale = sym("inverse_scale")
     f_raw = objective + 0.0 * ca.sum1(w) if reg.nx else objective
-    built._objective_fn = ca.Function("objective", [w], [f_raw])
     f_scaled = f_raw * inverse_scale
-    built.variables, built.constraints = reg.vars, reg.cons
-    built.n_variables, built.n_constraints = reg.nx, reg.ng
-    built.lbx, built.ubx = lbx, ubx
-    built.lbg = np.concatenate([b.lower for b in reg.cons]) if reg.cons else np.zeros(0)
-    built.ubg = np.concatenate([b.upper for b in reg.cons]) if reg.cons else np.zeros(0)
-    built._stage_blocks, built._contact_blocks, built._apex_blocks = stage_blocks, contact_blocks, apex_blocks
+    lbg = np.concatenate([b.lower for b in reg.cons]) if reg.cons else np.zeros(0)
     term_vec = ca.vertcat(*[terms[k] + 0.0 * ca.sum1(w) if reg.nx else terms[k]
                             for k in ("effort", "tension", "acceleration", "time", "fit", "tension_rate")])
-    built._terms = ca.Function("terms", [w], [term_vec])
+    fields = {
+        "variables": reg.vars, "constraints": reg.cons, "n_variables": reg.nx, "n_constraints": reg.ng,
+        "lbx": lbx, "ubx": ubx, "lbg": lbg,
+        "ubg": np.concatenate([b.upper for b in reg.cons]) if reg.cons else np.zeros(0),
+        "objective_scale": _objective_scale(problem, float(layout.windows[-1][1] - layout.windows[0][0])),
+        "objective_kind": problem.objective.kind,
+        "_objective_fn": ca.Function("objective", [w], [f_raw]),
+        "_terms": ca.Function("terms", [w], [term_vec]),
+        "_g_fn": ca.Function("g", [w], [g_all]),
+        "_stage_blocks": stage_blocks, "_contact_blocks": contact_blocks, "_apex_blocks": apex_blocks,
+        "_reference_data": reference_data, "_reference_fn": reference,
+        "ipopt": None,
+    }
     if reg.nx == 0:
-        built._solver = None
-        built._g_fn = ca.Function("g", [w], [g_all])
-        return
+        return fields
     ipopt = {
         "tol": options.tolerance,
         "max_iter": options.max_iterations,
@@ -1229,21 +1252,21 @@ def _assemble(built: BuiltNlp) -> None:
         "acceptable_constr_viol_tol": 1e-6,
     }
     ipopt.update(options.ipopt)
-    built._nlp = {"x": w, "f": f_scaled, "g": g_all, "p": inverse_scale}
-    built._ipopt_options = ipopt
+    nlp = {"x": w, "f": f_scaled, "g": g_all, "p": inverse_scale}
     first = dict(ipopt)
-    built._fast_cap = 0.0
+    fast_cap = 0.0
     if options.fast_first and not set(FAST_IPOPT) & set(options.ipopt):
-        built._fast_cap = max(FAST_WALL_MIN, FAST_WALL_PER_VARIABLE * reg.nx)
+        fast_cap = max(FAST_WALL_MIN, FAST_WALL_PER_VARIABLE * reg.nx)
         first.update(FAST_IPOPT)
-        first["max_cpu_time"] = min(float(options.ipopt.get("max_cpu_time", math.inf)), built._fast_cap)
+        first["max_cpu_time"] = min(float(options.ipopt.get("max_cpu_time", math.inf)), fast_cap)
     opts = {"ipopt": first, "print_time": options.verbose, "error_on_fail": False}
     try:
         with captured(enabled=not options.verbose):
-            built._solver = ca.nlpsol("nlp", "ipopt", built._nlp, opts)
+            solver = ca.nlpsol("nlp", "ipopt", nlp, opts)
     except RuntimeError as exc:
         raise SolverError(f"IPOPT refused the NLP or its options: {' '.join(str(exc).split())[:300]}") from exc
-    built._g_fn = ca.Function("g", [w], [g_all])
+    fields["ipopt"] = IpoptRun(nlp, ipopt, options, solver, fast_cap, lbx, ubx, lbg)
+    return fields
 
 
 def _links(problem, layout: Layout, symbols, stage_blocks, positions, reg: _Registry, fixed, mass) -> None:
@@ -1549,16 +1572,19 @@ def solve_nlp(built: BuiltNlp, warm_start: Solution | None = None) -> Solution:
     else:
         traj = trajectory_from_solution(problem, warm_start)
     solve_started = time.perf_counter()
-    previous = built._last if (built._last is not None and warm_start is built._last[0]) else None
+    run = built.ipopt
+    previous = run.last if (run is not None and run.last is not None and warm_start is run.last[0]) else None
     if previous is None:
         x0 = built.initial_point(traj)
-        built._scale = _start_scale(built, traj)
+        scale = _start_scale(built, traj)
+        if run is not None:
+            run.scale = scale
         ubg = built.ubg.copy()
     else:
         x0, ubg = previous[1]["x"], previous[2].copy()
     iterations, rounds, ipopt_wall = 0, 0, 0.0
     attempts: list[dict[str, Any]] = []
-    if built._solver is None:
+    if run is None:
         x = x0
         g = np.asarray(built._g_fn(x), dtype=float).reshape(-1) if built.n_constraints else np.zeros(0)
         ipopt_name = "no free variables (evaluated)"
@@ -1567,19 +1593,19 @@ def solve_nlp(built: BuiltNlp, warm_start: Solution | None = None) -> Solution:
         ev = _evaluate(built, x)
     else:
         if previous is None:
-            built._prepare_warm_solver()
-            result = built._run(x0, ubg)
-            if built._fast_cap > 0.0:
+            run.prepare_warm_solver()
+            result = run.run(x0, ubg)
+            if run.fast_cap > 0.0:
                 attempts.append(_attempt("fast", result))
                 if _retry_with_defaults(built, result):
                     logger.info("fast IPOPT attempt ended %s after %d iterations; solving again with IPOPT's "
                                 "default barrier settings", result["status"], result["iterations"])
                     iterations += result["iterations"]
                     ipopt_wall += result["wall"]
-                    result = built._run(x0, ubg, default=True)
+                    result = run.run(x0, ubg, default=True)
                     attempts.append(_attempt("default", result))
         else:
-            result = built._run(x0, ubg, previous[1]["lam_x"], previous[1]["lam_g"])
+            result = run.run(x0, ubg, previous[1]["lam_x"], previous[1]["lam_g"])
         iterations += result["iterations"]
         ipopt_wall += result["wall"]
         status = _ipopt_status(result["status"], result["g"], built)
@@ -1588,7 +1614,7 @@ def solve_nlp(built: BuiltNlp, warm_start: Solution | None = None) -> Solution:
         while (status in (Status.OPTIMAL, Status.FEASIBLE) and ev.dense_worst > tolerance
                and rounds < options.dense_rounds and _backoff(built, ubg, ev.dense_items, weight)):
             rounds += 1
-            again = built._run(result["x"], ubg, result["lam_x"], result["lam_g"])
+            again = run.run(result["x"], ubg, result["lam_x"], result["lam_g"])
             iterations += again["iterations"]
             ipopt_wall += again["wall"]
             again_status = _ipopt_status(again["status"], again["g"], built)
@@ -1663,8 +1689,8 @@ def solve_nlp(built: BuiltNlp, warm_start: Solution | None = None) -> Solution:
         solve=solve,
         dense=dense,
     )
-    if built._solver is not None:
-        built._last = (solution, result, ubg)
+    if run is not None:
+        run.last = (solution, result, ubg)
     if solution.is_feasible_status:
         # the one check of this answer: optimizer.solve hands it on rather than checking again
         report = solution.check(dense=dense is not None)
@@ -1859,16 +1885,14 @@ def _build_on(problem, options: NlpOptions, guide: Trajectory) -> BuiltNlp:
     started = time.perf_counter()
     layout, cuts = make_layout(problem, guide, options.nodes_per_phase)
     _check_clearance(problem, layout)
-    built = BuiltNlp()
-    built.problem, built.options, built.layout, built.cuts, built.guide = problem, options, layout, cuts, guide
     try:
-        _assemble(built)
+        fields = _assemble(problem, options, layout)
     except SolverError:
         raise
     except (RuntimeError, NotImplementedError) as exc:
         raise SolverError(f"building the NLP failed: {' '.join(str(exc).split())[:300]}") from exc
-    built.build_time_s = time.perf_counter() - started
-    return built
+    return BuiltNlp(problem=problem, options=options, layout=layout, cuts=cuts, guide=guide,
+                    build_time_s=time.perf_counter() - started, **fields)
 
 
 def solve_problem(problem, options: NlpOptions | None = None, warm_start: Solution | None = None) -> Solution:
