@@ -21,7 +21,6 @@ from typing import Any
 import numpy as np
 
 from models.errors import SolverError
-from optimizer.figures.page import check_table
 from optimizer.solution import Solution
 from optimizer.solvers import SolveOutput, attach_band, get_solver, verify
 from problems import Problem
@@ -74,5 +73,7 @@ def solve(problem: Problem, solver: str = "nlp", options: Any = None, warm_start
 def figure_arguments(problem: Problem, output: SolveOutput, speed: float = 1.0) -> dict[str, Any]:
     """The keyword arguments of :func:`optimizer.figures.plots.standard_figures` (and of
     :meth:`optimizer.figures.drawing.FigurePool.figures`) for one answer of :func:`solve_output`."""
+    from optimizer.figures.page import check_table  # the page and the animation load only where figures are drawn
+
     return {"baseline": output.baseline, "tension_limits": problem.limits.tension, "curves": output.curves,
             "animation_speed": speed, "check": check_table(output.solution.report)}
