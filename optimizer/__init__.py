@@ -30,7 +30,7 @@ from optimizer._faces import lazy_exports
 
 if TYPE_CHECKING:
     from optimizer.api import solve
-    from optimizer.nlp.problem import NlpOptions
+    from optimizer.nlp.options import NlpOptions
     from optimizer.solution import CheckReport, Solution, Status
     from optimizer.solvers import SOLVERS, QpOptions, RecursionOptions, Solver
 
@@ -41,7 +41,7 @@ _EXPORTS = {
     "CheckReport": "optimizer.solution",
     "SOLVERS": "optimizer.solvers", "Solver": "optimizer.solvers",
     "RecursionOptions": "optimizer.solvers", "QpOptions": "optimizer.solvers",
-    "NlpOptions": "optimizer.nlp.problem",
+    "NlpOptions": "optimizer.nlp.options",
 }
 
 __all__ = ["SOLVERS", "CheckReport", "NlpOptions", "QpOptions", "RecursionOptions", "Solution", "Solver", "Status",

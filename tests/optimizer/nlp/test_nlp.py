@@ -484,7 +484,8 @@ def test_a_switch_on_a_corner_is_well_posed(capfd):
     beside its corner (a sliver stage), so the NLP is not overconstrained, solves from the
     baseline at the first build, agrees with the recursion, and nothing of CasADi's or IPOPT's
     reaches the process's stdout or stderr."""
-    from optimizer.nlp.problem import _build_on, _flipped_guide
+    from optimizer.nlp.build import _build_on
+    from optimizer.nlp.problem import _flipped_guide
     from optimizer.recursion.plan import plan
 
     problem = problem_from_dict(zigzag_problem())
@@ -519,6 +520,7 @@ def test_exploring_the_corners_of_a_zigzag_walk_stops_early(monkeypatch):
     other side gains a few parts in a million: the exploration keeps the first such move
     but stops there (EXPLORE_GAIN), where it used to try every corner again and again
     (ten builds); the answer is the same to 1e-5."""
+    import optimizer.nlp.build as build
     import optimizer.nlp.problem as nlp
 
     raw = zigzag_problem()
@@ -529,8 +531,14 @@ def test_exploring_the_corners_of_a_zigzag_walk_stops_early(monkeypatch):
                      for i in range(n)]
     problem = problem_from_dict(raw)
     builds = []
-    real = nlp._build_on
-    monkeypatch.setattr(nlp, "_build_on", lambda *a, **k: builds.append(1) or real(*a, **k))
+    real = build._build_on
+
+    def counted(*a, **k):
+        builds.append(1)
+        return real(*a, **k)
+
+    monkeypatch.setattr(build, "_build_on", counted)  # build_nlp's own build
+    monkeypatch.setattr(nlp, "_build_on", counted)  # the exploration's builds
     sol = nlp.solve_problem(problem)
     assert sol.status == Status.OPTIMAL and sol.check(dense=True).passed
     first = sol.solve.detail("explored_from")
@@ -548,7 +556,7 @@ def test_exploring_the_corners_of_a_zigzag_walk_stops_early(monkeypatch):
 def test_a_sliver_duration_relaxed_below_zero_reads_as_zero():
     """IPOPT relaxes bounds by about 1e-8: a sliver stage's duration (bounded by 1e-9 s) may come
     back a few nanoseconds negative, which would run time backwards between its samples."""
-    from optimizer.nlp.problem import _stage_values
+    from optimizer.nlp.evaluate import _stage_values
     from optimizer.recursion.plan import plan
 
     problem = problem_from_dict(zigzag_problem())

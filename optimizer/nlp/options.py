@@ -1,0 +1,228 @@
+"""The options of the collocation NLP and the constants of its program (SPEC section 9).
+
+:class:`NlpOptions` is frozen, one per solve: the transcription, nodes per phase, the graph
+(SX or MX), IPOPT's tolerance and budgets, the starts tried and the refinement rounds;
+:meth:`NlpOptions.from_problem` reads the problem file's ``[solver]`` table, a keyword
+overrides one field. Below them, the bounds and tolerances every stage of the program
+shares (durations, speeds, clearances, the dense re-check) and the IPOPT settings of a
+fast first attempt.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from models.errors import SolverError
+from problems import MAX_PHASE_DURATION_S
+
+TRANSCRIPTIONS = ("trapezoidal", "hermite_simpson")
+
+
+#: where optimizer.solve takes the NLP's initial guess from (NlpOptions.start)
+STARTS = ("recursion", "qp", "none")
+
+
+GRAPHS = ("sx", "mx")
+
+
+OBJECTIVE_UNITS = {
+    "effort": "N^2 s",
+    "tension": "N^2 s",
+    "acceleration": "m^2/s^3",
+    "time": "s",
+    "fit": "m^3/s^2",
+}
+
+
+#: [s] bounds of every stage's duration: a stage may shrink to almost nothing where a
+#: free switch point wants it to, and no maneuver of this tool lasts minutes.
+DURATION_MIN = 1e-3
+
+
+DURATION_MAX = MAX_PHASE_DURATION_S
+
+
+#: [s] least duration of a sliver stage (between a free switch and a corner on it,
+#: :class:`optimizer.nlp.layout.Stage`): at walking speeds a switch within a nanometre of
+#: the corner, where the phase curves cross on the corner itself (IPOPT's bound relaxation
+#: may take it a little below zero; the samples read it as zero, see _stage_values).
+SLIVER_DURATION_MIN = 1e-9
+
+
+#: [m/s per unit s] upper bound of sdot: far above any human or robot CoM speed.
+SDOT_MAX = 50.0
+
+
+#: [m] least distance between a free contact's reachable positions and the path, or
+#: between the two contacts of a stage; below it the dynamics are singular.
+MIN_CLEARANCE = 1e-3
+
+
+#: [m] room below ``max_reach`` that a stage's farthest reach must leave for its reach rows
+#: to be left out of the NLP as never binding (:func:`_reach_never_binds`).
+REACH_SCREEN_MARGIN = 1e-3
+
+
+#: Dense re-check tolerance, per unit body weight (the schema's 1e-6 M g, with room).
+DENSE_TOLERANCE_PER_WEIGHT = 0.5e-6
+
+
+#: Largest back-off [N] per unit body weight added to a row in one refinement round.
+MAX_BACKOFF_PER_WEIGHT = 0.05
+
+
+#: IPOPT settings of the first attempt of a solve (``NlpOptions.fast_first``): the probing
+#: barrier oracle (the default quality-function oracle solves the KKT system several
+#: times an iteration) and MUMPS without its own scaling of the (already scaled) KKT
+#: system. On the shipped problems: the same or fewer iterations, 20-30 % less time. On
+#: hard problems (an infeasible fixed-switch leap) they can stall, hence the cap below
+#: and the fallback to IPOPT's defaults.
+FAST_IPOPT = {"mu_oracle": "probing", "mumps_scaling": 0, "mumps_permuting_scaling": 0}
+
+
+#: [s] cap of the first attempt, in CPU time (IPOPT's max_cpu_time: the same attempt ends
+#: the same way on a busy machine, where a wall-time cap cut off solves that were going
+#: well and solved them again with the defaults): this much, or 1 ms per variable if more.
+FAST_WALL_MIN = 1.0
+
+
+FAST_WALL_PER_VARIABLE = 1e-3
+
+
+def _bad(name: str, rule: str, value: Any) -> SolverError:
+    return SolverError(f"solver option {name} {rule}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class NlpOptions:
+    """Settings of the NLP: the problem's ``[solver]`` table plus tool settings.
+
+    Parameters
+    ----------
+    transcription: ``"trapezoidal"`` or ``"hermite_simpson"``.
+    nodes_per_phase: collocation nodes per phase (>= 2); a phase cut into stages
+        shares them (one more per cut).
+    tolerance: IPOPT ``tol`` (> 0) on the scaled NLP.
+    max_iterations: IPOPT ``max_iter`` (>= 1), over all refinement rounds.
+    max_wall_time: [s] IPOPT ``max_wall_time`` (> 0) of each IPOPT run.
+    graph: ``"sx"`` (expression graph expanded to scalars: fast) or ``"mx"``.
+    verbose: let IPOPT print its log.
+    attack_margin: [-] least |sin(angle of attack)| in one-contact stages, in (0, 1).
+    dense_per_interval: sub-samples per collocation interval in the dense re-check.
+    dense_rounds: refinement rounds: after a solve whose dense re-check finds a cone
+        violated between nodes, the rows at those nodes are tightened by the
+        violation and the NLP is solved again from its answer (0 disables).
+    ipopt: further IPOPT options, passed as given (e.g. ``{"mu_strategy": "adaptive"}``).
+    min_phase_duration: phase name -> [s] least duration of that phase (default none:
+        every stage may shrink to :data:`DURATION_MIN`; a minimum-effort leap then
+        shortens its one-contact flight to almost nothing, since two contacts share the
+        load).
+    multistart: :func:`solve_problem` given a warm start also solves from the built-in
+        guess and keeps the better optimum (local optima differ where a phase switch can
+        sit on either side of an infeasible stretch, as in the leap).
+    explore_breaks: :func:`solve_problem` tries moving every free phase switch that ends
+        up on a break of the path (where the stage layout pins it) to the other side of
+        the break, and keeps any improvement (see :func:`solve_problem`).
+    fast_first: solve first with :data:`FAST_IPOPT` under a short CPU-time cap, and
+        again from the same start with IPOPT's default barrier settings if that attempt
+        does not end in an answer (``solve.attempts`` lists both). Off where ``ipopt``
+        sets any of those options itself.
+    start: where :func:`optimizer.solve` given no warm start takes the initial guess from:
+        ``"recursion"`` (the search over switch places and placements where it applies,
+        else the recursion baseline), ``"qp"`` (the fixed-geometry feasibility LP) or
+        ``"none"`` (the built-in guess).
+    search: with ``start="recursion"``, run the search (:mod:`optimizer.search`) where it applies.
+    scheduler: a Dask scheduler address (or ``distributed.Client``) for the search's cells;
+        None: a local process pool.
+    """
+
+    transcription: str = "trapezoidal"
+    nodes_per_phase: int = 100
+    tolerance: float = 1e-8
+    max_iterations: int = 3000
+    max_wall_time: float = 60.0
+    graph: str = "sx"
+    verbose: bool = False
+    attack_margin: float = 0.02
+    dense_per_interval: int = 4
+    dense_rounds: int = 3
+    ipopt: Mapping[str, Any] = field(default_factory=dict)
+    min_phase_duration: Mapping[str, float] = field(default_factory=dict)
+    multistart: bool = False
+    explore_breaks: bool = True
+    fast_first: bool = True
+    start: str = "recursion"
+    search: bool = True
+    scheduler: Any = None
+
+    def __post_init__(self) -> None:
+        if self.transcription not in TRANSCRIPTIONS:
+            raise _bad("transcription", f"must be one of {', '.join(TRANSCRIPTIONS)}", self.transcription)
+        integers = (("nodes_per_phase", 2), ("max_iterations", 1), ("dense_per_interval", 1), ("dense_rounds", 0))
+        for name, low in integers:
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+                raise _bad(name, f"must be an integer >= {low}", value)
+            object.__setattr__(self, name, int(value))
+        for name in ("tolerance", "max_wall_time"):
+            value = getattr(self, name)
+            number = not isinstance(value, bool) and isinstance(value, (int, float))
+            if not (number and math.isfinite(value) and value > 0):
+                raise _bad(name, "must be a finite number > 0", value)
+            object.__setattr__(self, name, float(value))
+        a = self.attack_margin
+        if isinstance(a, bool) or not isinstance(a, (int, float)) or not 0.0 < a < 1.0:
+            raise _bad("attack_margin", "must lie strictly between 0 and 1", a)
+        if self.graph not in GRAPHS:
+            raise _bad("graph", f"must be one of {', '.join(GRAPHS)}", self.graph)
+        if not isinstance(self.verbose, bool):
+            raise _bad("verbose", "must be true or false", self.verbose)
+        if not isinstance(self.ipopt, Mapping) or not all(isinstance(k, str) for k in self.ipopt):
+            raise _bad("ipopt", "must map IPOPT option names to values", self.ipopt)
+        object.__setattr__(self, "ipopt", dict(self.ipopt))
+        if not isinstance(self.min_phase_duration, Mapping):
+            raise _bad("min_phase_duration", "must map phase names to durations [s]", self.min_phase_duration)
+        for name, value in self.min_phase_duration.items():
+            ok = not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)
+            if not (isinstance(name, str) and ok and 0 <= value < DURATION_MAX):
+                raise _bad(f"min_phase_duration[{name!r}]", f"must be a duration in [0, {DURATION_MAX:g}) s", value)
+        object.__setattr__(self, "min_phase_duration", {k: float(v) for k, v in self.min_phase_duration.items()})
+        if self.start not in STARTS:
+            raise _bad("start", f"must be one of {', '.join(STARTS)}", self.start)
+        for name in ("multistart", "explore_breaks", "fast_first", "search"):
+            if not isinstance(getattr(self, name), bool):
+                raise _bad(name, "must be true or false", getattr(self, name))
+
+    @classmethod
+    def from_problem(cls, problem, **overrides: Any) -> NlpOptions:
+        """The problem's ``[solver]`` settings with ``overrides`` (None values ignored).
+
+        Raises :class:`SolverError` for an unknown option name or a bad value.
+        """
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(overrides) - names)
+        if unknown:
+            raise SolverError(f"unknown solver option {unknown[0]} (known: {', '.join(sorted(names))})")
+        solver = problem.solver
+        values: dict[str, Any] = {
+            "transcription": solver.transcription,
+            "nodes_per_phase": solver.nodes_per_phase,
+            "tolerance": solver.tolerance,
+            "max_iterations": solver.max_iterations,
+            "max_wall_time": solver.max_wall_time,
+        }
+        floors = {ph.name: ph.min_duration for ph in problem.phases if getattr(ph, "min_duration", None)}
+        if floors:
+            values["min_phase_duration"] = floors
+        values.update({k: v for k, v in overrides.items() if v is not None})
+        return cls(**values)
+
+    def replace(self, **changes: Any) -> NlpOptions:
+        """A copy with some settings changed (validated again)."""
+        return dataclasses.replace(self, **changes)
