@@ -163,10 +163,10 @@ def test_load_is_load_problem_with_its_one_line_errors(tmp_path):
 def test_importing_the_command_line_loads_no_solver():
     """The face is lazy: ``import optimizer.cli`` (each figure worker's ``optimizer`` too)
     pulls in neither CasADi nor the solvers; ``optimizer.solve`` loads the registry, not the
-    NLP, which ``optimizer.NlpOptions`` does."""
+    NLP; ``optimizer.NlpOptions`` loads the NLP's options, still not the program."""
     code = ("import sys, optimizer.cli, optimizer.cli.main, optimizer; assert 'casadi' not in sys.modules; "
             "assert 'optimizer.solvers' not in sys.modules; optimizer.solve; "
             "assert 'optimizer.api' in sys.modules and 'optimizer.nlp.problem' not in sys.modules; "
             "optimizer.NlpOptions; "
-            "assert 'optimizer.nlp.problem' in sys.modules")
+            "assert 'optimizer.nlp.options' in sys.modules and 'optimizer.nlp.problem' not in sys.modules")
     subprocess.run([sys.executable, "-c", code], cwd=ROOT, check=True)
