@@ -323,13 +323,7 @@ class SegmentChain:
         ----------
         theta: [rad], (S,) or (N, S); theta_dot: [rad/s], same; theta_ddot: [rad/s^2], same.
         """
-        th, _ = self._angles(theta)
-        w, _ = self._angles(theta_dot, "theta_dot")
-        a, _ = self._angles(theta_ddot, "theta_ddot")
-        if not th.shape == w.shape == a.shape:
-            raise McsynthError(f"SegmentChain.motion: theta {th.shape}, theta_dot {w.shape} and theta_ddot "
-                               f"{a.shape} must have one shape")
-        d, vel, acc = self._axes(th, w, a)
+        _, _, _, d, vel, acc = self._checked_axes("motion", theta, theta_dot, theta_ddot)
         return ChainMotion(
             rel_position=np.einsum("ij,njk->nik", self._rel, d),
             rel_velocity=np.einsum("ij,njk->nik", self._rel, vel),
@@ -338,6 +332,16 @@ class SegmentChain:
             com_velocity=np.einsum("j,njk->nk", self._mean, vel),
             com_acceleration=np.einsum("j,njk->nk", self._mean, acc),
         )
+
+    def _checked_axes(self, caller: str, theta: Any, theta_dot: Any, theta_ddot: Any) -> tuple[np.ndarray, ...]:
+        """Checked angles, rates and accelerations (N, S) of one shape, then :meth:`_axes` of them."""
+        th, _ = self._angles(theta)
+        w, _ = self._angles(theta_dot, "theta_dot")
+        a, _ = self._angles(theta_ddot, "theta_ddot")
+        if not th.shape == w.shape == a.shape:
+            raise McsynthError(f"SegmentChain.{caller}: theta {th.shape}, theta_dot {w.shape} and theta_ddot "
+                               f"{a.shape} must have one shape")
+        return (th, w, a, *self._axes(th, w, a))
 
     @staticmethod
     def _axes(th: np.ndarray, w: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -380,13 +384,7 @@ class SegmentChain:
         The numbers of :meth:`moment_parts` and :meth:`angular_momentum`, from one pass over the
         segments' relative motion.
         """
-        th, _ = self._angles(theta)
-        w, _ = self._angles(theta_dot, "theta_dot")
-        a, _ = self._angles(theta_ddot, "theta_ddot")
-        if not th.shape == w.shape == a.shape:
-            raise McsynthError(f"SegmentChain.moment_terms: theta {th.shape}, theta_dot {w.shape} and theta_ddot "
-                               f"{a.shape} must have one shape")
-        d, vel, acc = self._axes(th, w, a)
+        _, w, a, d, vel, acc = self._checked_axes("moment_terms", theta, theta_dot, theta_ddot)
         position = np.einsum("ij,njk->nik", self._rel, d)
         velocity = np.einsum("ij,njk->nik", self._rel, vel)
         acceleration = np.einsum("ij,njk->nik", self._rel, acc)
