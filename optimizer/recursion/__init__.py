@@ -1,8 +1,10 @@
 """The thesis's recursion baseline: phase curves integrated and joined (SPEC section 5).
 
 - :mod:`optimizer.recursion.plan`: the planners (``plan``, :func:`plan_walking`,
-  :func:`plan_leap`, :func:`plan_prescribed`) and their :class:`RecursionPlan`; the
-  single- and two-contact acceleration rules.
+  :func:`plan_leap`, :func:`plan_prescribed`) and their :class:`RecursionPlan`.
+- :mod:`optimizer.recursion.rules`: what the integrator asks at each state (the moment
+  along the path, the single- and two-contact acceleration rules, speed caps).
+- :mod:`optimizer.recursion.assembly`: curves cut, joined, sampled and checked into a Solution.
 - :mod:`optimizer.recursion.phase_curve`: integration of s_ddot = u(s, s_dot) into a
   :class:`PhaseCurve` (thesis Eqs. 2.22-2.23).
 - :mod:`optimizer.recursion.transitions`: where neighbouring phase curves meet

@@ -30,23 +30,23 @@ Two planners, chosen by the shape of the problem:
 Every sample's reaction forces are recomputed from the chosen motion, and the
 plan is "feasible" only if every force lies in its set at every sample; else it
 is "infeasible" naming the first violation (contact, row, sample, margin).
+
+The rules the integrator asks at each state (the moment along the path, the one- and
+two-contact accelerations, speed caps) are :mod:`optimizer.recursion.rules`; the curves
+are cut, joined, sampled and checked into a Solution in :mod:`optimizer.recursion.assembly`.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import logging
-import math
 import time
-from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from models.contacts import Contact
-from models.corners import corner_impulse, corner_ratio
+from models.corners import corner_ratio
 from models.errors import (
-    AccelerationUnavailable,
     CornerRuleError,
     McsynthError,
     NoTransitionError,
@@ -54,39 +54,39 @@ from models.errors import (
     SingularConfigurationError,
     SolverError,
 )
-from models.force_rows import TERMS, phase_rows
-from models.moment import moment_about_com, needs_time
-from models.multicontact import planar_reaction_forces
+from models.force_rows import phase_rows
+from models.moment import moment_about_com
 from models.paths import Polyline
-from models.single_contact import ATTACK_TOL, acceleration_terms, attack_denominator, path_acceleration
-from optimizer.fixed_geometry.band import reachability, stages_from_rows
-from optimizer.fixed_geometry.tension import tension_interval, u_interval
+from models.single_contact import attack_denominator
+from optimizer.fixed_geometry.tension import tension_interval
+from optimizer.recursion.assembly import (
+    CORNER_NUDGE,
+    Curve,
+    _failed,
+    _first_violation,
+    _join,
+    _merge,
+    _samples,
+    _slice,
+    _solution,
+    _transition_record,
+)
 from optimizer.recursion.phase_curve import PhaseCurve, Stop, integrate, integrate_table
+from optimizer.recursion.rules import (
+    AccelerationTable,
+    RowTable,
+    _moment_function,
+    single_contact_rule,
+    single_contact_table,
+    speed_cap,
+    two_contact_rule,
+)
 from optimizer.recursion.transitions import Transition, exact_crossings, find_transition
 from optimizer.search import dead_places
-from optimizer.solution import Failure, Metrics, Polyfit, Samples, Solution, SolveInfo, Status
-from optimizer.solution import Transition as PhaseSwitch
+from optimizer.solution import Failure, Samples, Solution, Status
 from problems import Problem
 
 log = logging.getLogger(__name__)
-
-#: the pre-corner sample sits this far [m of s] before the vertex, on the incoming
-#: segment, so that it carries the incoming velocity direction (same t as the post-corner one)
-CORNER_NUDGE = 1e-12
-
-
-@dataclass
-class Curve:
-    """A phase curve in time order, possibly with corner jumps (two samples at one corner)."""
-
-    label: str
-    t: np.ndarray
-    s: np.ndarray
-    sdot: np.ndarray
-    stops: list[str] = field(default_factory=list)
-
-    def speed(self, problem: Problem) -> np.ndarray:
-        return np.linalg.norm(problem.path.tangent(np.clip(self.s, 0, problem.path.s_max)), axis=-1) * self.sdot
 
 
 @dataclass
@@ -99,258 +99,6 @@ class RecursionPlan:
 
     def curve_dicts(self, problem: Problem) -> list[dict]:
         return [{"label": c.label, "s": c.s, "speed": c.speed(problem)} for c in self.curves]
-
-
-# --------------------------------------------------------------------------- moments
-
-
-def _moment_function(problem: Problem) -> Callable[[float], float]:
-    """m_y [N m] as a function of s (:func:`models.moment.moment_about_com`), with its
-    ``vectorized`` form; a moment given over time needs absolute time, which the
-    apex-anchored curves of the baseline do not have until the plan is assembled."""
-    m = problem.moment
-    if needs_time(m):
-        raise SolverError(
-            "the recursion baseline takes moments as a constant or a table over s; "
-            "moment.over = \"t\" needs the NLP (--solver nlp)"
-        )
-    if m is None or m.kind == "constant":
-        value = float(moment_about_com(m, 0.0))
-
-        def constant(s: float) -> float:  # the integrator's inner loop: no lookup per step
-            return value
-
-        constant.vectorized = lambda s: moment_about_com(m, s)
-        return constant
-
-    def table(s: float) -> float:
-        return float(moment_about_com(m, s))
-
-    # one spline call for many knots (the tabulated stepper, the samples): see _moment_values
-    table.vectorized = lambda s: moment_about_com(m, np.asarray(s, float))
-    return table
-
-
-def _moment_values(moment: Callable[[float], float], s: np.ndarray) -> np.ndarray:
-    """m_y [N m] at many s at once: one call where the moment function offers it, else one per point."""
-    vectorized = getattr(moment, "vectorized", None)
-    if vectorized is not None:
-        return np.asarray(vectorized(np.asarray(s, float)), float).reshape(np.shape(s))
-    return np.array([moment(x) for x in np.asarray(s, float)], float).reshape(np.shape(s))
-
-
-# --------------------------------------------------------------------------- accelerations
-
-
-def single_contact_rule(problem: Problem, contact: Contact, moment: Callable[[float], float]):
-    """u(s, s_dot) of the closed form of SPEC section 4 on the problem's path."""
-    path, mass, g = problem.path, problem.body.mass, problem.body.gravity
-
-    def accel(s: float, sdot: float) -> float:
-        p, dp, ddp = path.evaluate(min(max(s, 0.0), path.s_max))
-        return float(path_acceleration(p, dp, ddp, sdot * sdot, contact, mass, g, moment(s), s=s))
-
-    def denominator(s: float) -> float:
-        p, dp, _ = path.evaluate(min(max(s, 0.0), path.s_max))
-        return float(attack_denominator(p, dp, contact))
-
-    accel.denominator = denominator  # lets the integrator see a step across a singular point
-    return accel
-
-
-@dataclass(frozen=True)
-class AccelerationTable:
-    """u = (n0 + n1 b)/d of one contact tabulated on knots (for the tabulated stepper)."""
-
-    knots: np.ndarray
-    n0: np.ndarray
-    n1: np.ndarray
-    d: np.ndarray
-    d_min: np.ndarray
-
-
-def single_contact_table(problem: Problem, contact: Contact, moment: Callable[[float], float],
-                         lo: float, hi: float, points: int = 4001) -> AccelerationTable:
-    """Tabulate the closed form of SPEC section 4 over [lo, hi] for :func:`integrate_table`.
-
-    Knots sit on both sides of every break of the path (polyline vertices, blend ends), so
-    that linear interpolation never mixes two pieces; between breaks n0, n1 and d are linear
-    on polylines (exact) and smooth elsewhere (second-order error, about 1e-8 relative here).
-    """
-    path, mass, g = problem.path, problem.body.mass, problem.body.gravity
-    breaks = [b for b in path.breakpoints() if lo < b < hi]
-    gap = 1e-9
-    knots = np.unique(np.concatenate([np.linspace(lo, hi, points), [b - gap for b in breaks], breaks]))
-    p, dp, ddp = path.evaluate(knots)
-    mom = _moment_values(moment, knots)
-    n0, n1, d = (np.asarray(v, float) * np.ones(len(knots)) for v in
-                 acceleration_terms(p, dp, ddp, contact, mass, g, mom))
-    scale = np.linalg.norm(contact.position - p, axis=1) * np.linalg.norm(dp, axis=1)
-    return AccelerationTable(knots, n0, n1, d, ATTACK_TOL * scale)
-
-
-def pick_tension(rows, u, b, moment, bounds, rule: str) -> np.ndarray:
-    """The tension [N] at each point for a chosen motion (u, b): the middle of its feasible
-    interval (``fastest``), or the value in it that minimises the summed squared forces
-    (``least_effort``; they are quadratic in f_t). Where the interval has closed (round-off at
-    the fastest u) its middle is taken all the same; the physics check judges the result."""
-    u, b, moment = (np.broadcast_to(np.asarray(v, float), (rows.c0.shape[0],)) for v in (u, b, moment))
-    lo, hi, _, _ = tension_interval(rows, u, b, moment, bounds)
-    finite = np.isfinite(lo) & np.isfinite(hi)
-    middle = np.where(finite, 0.5 * (lo + hi), np.where(np.isfinite(lo), lo, np.where(np.isfinite(hi), hi, 0.0)))
-    if rule == "fastest":
-        return middle
-    f = rows.force
-    quad = sum(np.sum(f[c.name]["ct"] ** 2, axis=1) for c in rows.contacts)
-    lin = sum(np.sum((f[c.name]["c0"] + f[c.name]["cu"] * u[:, None] + f[c.name]["cb"] * b[:, None]
-                      + f[c.name]["cm"] * moment[:, None]) * f[c.name]["ct"], axis=1) for c in rows.contacts)
-    best = np.where(quad > 0, -lin / np.where(quad > 0, quad, 1.0), middle)
-    return np.where(lo <= hi, np.clip(best, np.minimum(lo, hi), np.maximum(lo, hi)), middle)
-
-
-@dataclass(frozen=True)
-class RowTable:
-    """A two-contact phase's force rows tabulated on knots, read by linear interpolation.
-
-    Knots sit on both sides of every break of the path. The integrator's steps read it (a
-    table look-up instead of building the rows at every step); the samples of the plan get
-    their tensions from the exact rows again (:func:`pick_tension`), and the physics check
-    judges the forces from those. Every array of the rows is packed into one (K, W) table, so
-    a look-up is one interpolation of one row of it.
-    """
-
-    knots: np.ndarray
-    rows: object  # ForceRows on the knots
-    packed: np.ndarray  # (K, W): the rows' arrays side by side, in the order of ``fields``
-    fields: tuple  # ((owner, key, start, stop, shape), ...): where each array sits in a packed row
-
-    @classmethod
-    def build(cls, problem: Problem, contacts, lo: float, hi: float, points: int = 16001) -> RowTable:
-        path = problem.path
-        breaks = [x for x in path.breakpoints() if lo < x < hi]
-        knots = np.unique(np.concatenate([np.linspace(lo, hi, points), [x - 1e-9 for x in breaks], breaks]))
-        p, dp, ddp = path.evaluate(knots)
-        rows = phase_rows(p, dp, ddp, contacts, problem.body.mass, problem.body.gravity, s=knots)
-        arrays = [(None, term, getattr(rows, term)) for term in TERMS]
-        arrays += [(name, term, arr) for name, terms in rows.force.items() for term, arr in terms.items()]
-        fields, start = [], 0
-        for owner, key, arr in arrays:
-            width = int(np.prod(arr.shape[1:]))
-            fields.append((owner, key, start, start + width, (1, *arr.shape[1:])))
-            start += width
-        packed = np.concatenate([arr.reshape(len(knots), -1) for _, _, arr in arrays], axis=1)
-        return cls(knots, rows, packed, tuple(fields))
-
-    def at(self, s: float):
-        """ForceRows of one point (shape (1, R)) interpolated at s (the reach margin is the
-        knot's below s)."""
-        k = int(np.clip(np.searchsorted(self.knots, s, side="right") - 1, 0, len(self.knots) - 2))
-        w = (s - self.knots[k]) / (self.knots[k + 1] - self.knots[k])
-        lo, hi = self.packed[k], self.packed[k + 1]
-        row = lo + w * (hi - lo)
-        terms: dict = {}
-        force: dict = {}
-        for owner, key, start, stop, shape in self.fields:
-            value = row[start:stop].reshape(shape)
-            (terms if owner is None else force.setdefault(owner, {}))[key] = value
-        return dataclasses.replace(self.rows, **terms, force=force, reach_margin=self.rows.reach_margin[k][None])
-
-
-def two_contact_rule(
-    problem: Problem, contacts: tuple[Contact, Contact], moment: Callable[[float], float],
-    forward: bool, rule: str, cap: SpeedCap | None = None, epsilon: float = 0.0,
-    table: RowTable | None = None,
-):
-    """The path acceleration u(s, s_dot) a two-contact phase takes by its rule.
-
-    ``fastest``: u_fast, the feasible u farthest in the direction of travel; ``least_effort``:
-    halfway from u_slow, the feasible u nearest zero, to u_fast. With a ``cap``
-    (:func:`speed_cap`), u is also limited so that the state after the next step of
-    ``epsilon`` [s] stays below it. With a ``table`` the rows are read from it. The tension
-    that goes with u is chosen on the samples of the plan, from the exact rows
-    (:func:`pick_tension`); the returned function carries the rule as ``.rule``.
-    """
-    path, mass, g = problem.path, problem.body.mass, problem.body.gravity
-    bounds = problem.limits.tension
-
-    def rows_at(s: float):
-        if table is not None:
-            return table.at(s)
-        p, dp, ddp = path.evaluate(min(max(s, 0.0), path.s_max))
-        return phase_rows(p[None], dp[None], ddp[None], contacts, mass, g, s=np.array([s]))
-
-    def accel(s: float, sdot: float) -> float:
-        rows = rows_at(s)
-        b, m = sdot * sdot, moment(s)
-        u_lo, u_hi, bind_lo, bind_hi = u_interval(rows, b, m, bounds)
-        names = " and ".join(c.name for c in contacts)
-        if u_lo > u_hi:
-            raise AccelerationUnavailable(
-                f"no (acceleration, tension) pair keeps {names} inside their force sets at s = {s:.4f} "
-                f"({bind_lo} against {bind_hi})"
-            )
-        u_fast = u_hi if forward else u_lo
-        if not math.isfinite(u_fast):
-            raise AccelerationUnavailable(
-                f"the fastest acceleration at s = {s:.4f} is unbounded (set [limits] tension)"
-            )
-        u_slow = min(max(0.0, u_lo), u_hi)
-        u = u_fast if rule == "fastest" else 0.5 * (u_slow + u_fast)
-        if cap is not None and epsilon != 0.0:
-            # (s_dot + u eps)^2 <= cap(s + s_dot eps): the speed after one step stays controllable
-            limit = math.sqrt(max(cap(s + sdot * epsilon), 0.0))
-            u_cap = (limit - sdot) / epsilon
-            u = min(u, u_cap) if forward else max(u, u_cap)
-        # stay a little inside the binding rows: rounding, and the table's interpolation
-        # (the samples' forces come from the exact rows), must not put a force outside its set
-        u -= math.copysign(1e-5 * max(1.0, abs(u_hi - u_lo)), 1.0 if forward else -1.0)
-        return min(max(u, u_lo), u_hi)
-
-    accel.rule = rule
-    return accel
-
-
-# --------------------------------------------------------------------------- speed caps
-
-
-@dataclass(frozen=True)
-class SpeedCap:
-    """Largest b = s_dot^2 on a grid from which a two-contact phase can go on to its horizon."""
-
-    s: np.ndarray
-    b_max: np.ndarray
-
-    def __call__(self, s: float) -> float:
-        # the smaller of the two grid values around s: conservative between stages
-        i = int(np.clip(np.searchsorted(self.s, s) - 1, 0, len(self.s) - 2))
-        return float(min(self.b_max[i], self.b_max[i + 1]))
-
-
-def speed_cap(
-    problem: Problem, contacts: tuple[Contact, Contact], moment: Callable[[float], float],
-    anchor: float, horizon: float, points: int = 1201, b_ceiling: float = 100.0, safety: float = 0.95,
-) -> SpeedCap:
-    """The controllable (or, integrating backward, reachable) speed bound of a two-contact phase.
-
-    On a grid between the anchor and the horizon, the largest b = s_dot^2 at each point from
-    which some sequence of feasible (u, f_t) carries the state to the horizon (any speed there),
-    moving along b_{i+1} = b_i + 2 u_i ds: the controllable sets of the fixed-geometry band
-    (:func:`optimizer.fixed_geometry.band.reachability`, SPEC section 8) for a forward phase, the reachable
-    sets from the horizon for a phase integrated backward. A phase that stays below this
-    bound can always go on; one that rises above it must leave its force sets before the
-    horizon (the fastest greedy choice does exactly that on a tight bend). The bound is scaled
-    by ``safety`` < 1: the stages hold u over a grid step, the integrator does not.
-    """
-    path, mass, g = problem.path, problem.body.mass, problem.body.gravity
-    forward = horizon > anchor
-    grid = np.linspace(min(anchor, horizon), max(anchor, horizon), points)
-    p, dp, ddp = path.evaluate(grid)
-    rows = phase_rows(p, dp, ddp, contacts, mass, g, s=grid)
-    stages = stages_from_rows([rows], [_moment_values(moment, grid)], np.zeros(points),
-                              np.full(points, b_ceiling), mass * g, problem.limits.tension)
-    _, reach, control = reachability(stages, np.diff(grid))
-    bound = (control if forward else reach)[:, 1]
-    return SpeedCap(grid, safety * np.where(np.isfinite(bound), bound, -1.0))
 
 
 # --------------------------------------------------------------------------- corners
@@ -394,200 +142,6 @@ def _integrate_across_corners(
         after = before * ratio if forward else before / ratio
         s, sd = target.s, after
     return pieces
-
-
-def _join(pieces: list[PhaseCurve], label: str) -> Curve:
-    """Concatenate integration pieces (in integration order) into one time-ordered curve."""
-    t, s, sd = [], [], []
-    offset = 0.0
-    for piece in pieces:
-        t.append(piece.t + offset)
-        s.append(piece.s)
-        sd.append(piece.sdot)
-        offset += piece.t[-1]
-    t, s, sd = np.concatenate(t), np.concatenate(s), np.concatenate(sd)
-    if pieces[0].epsilon < 0:
-        t, s, sd = t[::-1], s[::-1], sd[::-1]
-    return Curve(label, t, s, sd, stops=[p.stop.value + ": " + p.message for p in pieces])
-
-
-def _merge(backward: Curve, forward: Curve, label: str) -> Curve:
-    """A backward curve (ending at the anchor) and a forward one (starting there) as one curve."""
-    t = np.concatenate([backward.t, forward.t[1:]])
-    return Curve(
-        label, t, np.concatenate([backward.s, forward.s[1:]]), np.concatenate([backward.sdot, forward.sdot[1:]]),
-        stops=backward.stops + forward.stops,
-    )
-
-
-# --------------------------------------------------------------------------- assembly
-
-
-def _slice(curve: Curve, s_a: float, s_b: float, state_a: tuple[float, float], state_b: tuple[float, float]):
-    """(t, s, sdot) of the curve between s_a and s_b, endpoints set to the transition states."""
-    inside = (curve.s > s_a + 1e-12) & (curve.s < s_b - 1e-12)
-    s_mono, order = np.unique(curve.s, return_index=True)
-    t_a = float(np.interp(s_a, s_mono, curve.t[order]))
-    t_b = float(np.interp(s_b, s_mono, curve.t[order]))
-    t = np.concatenate([[t_a], curve.t[inside], [t_b]])
-    s = np.concatenate([[s_a], curve.s[inside], [s_b]])
-    sd = np.concatenate([[state_a[1]], curve.sdot[inside], [state_b[1]]])
-    return t - t_a, s, sd
-
-
-def _samples(
-    problem: Problem, phase_slices: list[tuple[np.ndarray, np.ndarray, np.ndarray]],
-    choosers: list, moment: Callable[[float], float],
-) -> tuple[Samples, list[dict], list[dict]]:
-    """Samples of the assembled plan; u and forces recomputed at every sample."""
-    path, mass, g = problem.path, problem.body.mass, problem.body.gravity
-    names = list(problem.contacts)
-    T, S, SD, U, PH, TEN, MOM = [], [], [], [], [], [], []
-    F = {n: [] for n in names}
-    phases, impulses = [], []
-    t0 = 0.0
-    corners = path.corners() if isinstance(path, Polyline) else []
-    for k, ((t, s, sd), choose) in enumerate(zip(phase_slices, choosers, strict=True)):
-        ph = problem.phases[k]
-        contacts = problem.phase_contacts(k)
-        # samples sitting on a corner vertex twice: the first carries the incoming segment
-        s_eval = s.copy()
-        for c in corners:
-            hits = np.nonzero(np.abs(s - c.s) < 1e-10)[0]
-            if len(hits) == 2:
-                s_eval[hits[0]] = c.s - CORNER_NUDGE
-                dt_ = t[hits[1]] - t[hits[0]]
-                if abs(dt_) < 1e-12:
-                    impulses.append(corner_impulse(c, path.corner_rule, mass, np.asarray(c.t_in) * sd[hits[0]],
-                                                   np.asarray(c.t_out) * sd[hits[1]], t=float(t0 + t[hits[1]])))
-        s_eval = np.clip(s_eval, 0.0, path.s_max)
-        u = np.empty_like(s)
-        tension = np.full_like(s, np.nan)
-        mom = _moment_values(moment, s_eval)
-        p, dp, ddp = path.evaluate(s_eval)
-        if len(contacts) == 1:
-            u = np.asarray(path_acceleration(p, dp, ddp, sd * sd, contacts[0], mass, g, mom, s=s_eval), float)
-        else:
-            for i in range(len(s)):
-                u[i] = choose(s_eval[i], sd[i])
-            exact = phase_rows(p, dp, ddp, contacts, mass, g, s=s_eval)
-            tension = pick_tension(exact, u, sd * sd, mom, problem.limits.tension, getattr(choose, "rule", "fastest"))
-        acc = dp * u[:, None] + ddp * (sd * sd)[:, None]
-        for n in names:
-            F[n].append(np.zeros((len(s), 2)))
-        if len(contacts) == 1:
-            F[contacts[0].name][-1] = mass * (acc + np.array([0.0, g]))
-        else:
-            f1, f2 = planar_reaction_forces(contacts[0], contacts[1], p, mass, g, acc, mom, tension)
-            F[contacts[0].name][-1] = np.asarray(f1)
-            F[contacts[1].name][-1] = np.asarray(f2)
-        T.append(t + t0)
-        S.append(s_eval)
-        SD.append(sd)
-        U.append(u)
-        PH.append(np.full(len(s), k))
-        TEN.append(tension)
-        MOM.append(mom)
-        phases.append({"name": ph.name, "contacts": list(ph.contacts), "t0": float(t0), "t1": float(t0 + t[-1])})
-        t0 += t[-1]
-    cat = np.concatenate
-    samples = Samples.from_path_motion(
-        path, cat(T), cat(S), cat(SD), cat(U), cat(PH), {n: cat(v) for n, v in F.items()},
-        tension=cat(TEN), moment=cat(MOM),
-    )
-    return samples, phases, impulses
-
-
-def _first_violation(problem: Problem, samples: Samples, phases: list[dict]) -> tuple[str, Failure] | None:
-    """The first sample whose force leaves its set, whose tension leaves its limits, or whose
-    leg overreaches: one sentence, and the failure it records."""
-    tol = 1e-6 * problem.body.mass * problem.body.gravity
-    first: tuple[int, str, Failure] | None = None
-    com = np.column_stack([samples.x, samples.z])
-    limits = problem.limits.tension
-    for k_phase in range(len(problem.phases)):
-        idx = np.nonzero(samples.phase == k_phase)[0]
-        if len(idx) == 0:
-            continue
-        if limits is not None and len(problem.phases[k_phase].contacts) == 2:
-            f = samples.tension[idx]
-            over = np.nonzero(np.isfinite(f) & ((f > limits[1] + tol) | (f < limits[0] - tol)))[0]
-            if len(over):
-                i = idx[over[0]]
-                which, bound = ("upper", limits[1]) if f[over[0]] > limits[1] else ("lower", limits[0])
-                text = (f"tension {f[over[0]]:.1f} N beyond its {which} limit {bound:.1f} N (limits.tension) at "
-                        f"sample {i} (phase {phases[k_phase]['name']}, t = {samples.t[i]:.3f} s, "
-                        f"s = {samples.s[i]:.4f})")
-                if first is None or i < first[0]:
-                    pair = ",".join(problem.phases[k_phase].contacts)
-                    first = (int(i), text, Failure("tension_limits", pair, int(i), phases[k_phase]["name"],
-                                                   float(abs(f[over[0]] - bound))))
-        for c in problem.phase_contacts(k_phase):
-            margins = c.margins(samples.forces[c.name][idx])
-            bad = np.nonzero(margins.min(axis=1) < -tol)[0]
-            if len(bad):
-                i = idx[bad[0]]
-                r = int(np.argmin(margins[bad[0]]))
-                text = (f"{c.row_names[r]} of {c.name} violated at sample {i} (phase {phases[k_phase]['name']}, "
-                        f"t = {samples.t[i]:.3f} s, s = {samples.s[i]:.4f}), short by {-margins[bad[0], r]:.1f} N")
-                if first is None or i < first[0]:
-                    first = (int(i), text, Failure(c.row_names[r], c.name, int(i), phases[k_phase]["name"],
-                                                   float(-margins[bad[0], r])))
-            reach = c.reach_margin(com[idx])
-            bad = np.nonzero(reach < -1e-9)[0]
-            if len(bad):
-                i = idx[bad[0]]
-                text = (f"reach of {c.name} exceeded at sample {i} (phase {phases[k_phase]['name']}, "
-                        f"t = {samples.t[i]:.3f} s) by {-reach[bad[0]]:.3f} m")
-                if first is None or i < first[0]:
-                    first = (int(i), text, Failure("reach", c.name, int(i), phases[k_phase]["name"],
-                                                   float(-reach[bad[0]])))
-    return None if first is None else (first[1], first[2])
-
-
-def _solution(
-    problem: Problem, samples: Samples, phases: list[dict], transitions: list[PhaseSwitch], impulses: list[dict],
-    wall: float, epsilon: float, extra: dict,
-) -> Solution:
-    violation = _first_violation(problem, samples, phases)
-    status = Status.INFEASIBLE if violation else Status.FEASIBLE
-    count = f"{len(phases)} phase" + ("s" if len(phases) != 1 else "")
-    crossed = {0: "no transition", 1: "one transition"}.get(len(transitions), f"{len(transitions)} transitions")
-    message = violation[0] if violation else (
-        f"planned {count} with {crossed}; every reaction force lies in its set at every sample")
-    duration = float(samples.t[-1] - samples.t[0])
-    solution = Solution.for_problem(
-        problem, "recursion", status, message, phases, samples,
-        transitions=transitions,
-        corner_impulses=impulses,
-        objective=None,
-        metrics=Metrics(duration_s=duration, epsilon_s=epsilon),
-        solve=SolveInfo(backend="recursion", iterations=None, wall_time_s=wall, converged=status == Status.FEASIBLE),
-        extra={"baseline": extra},
-    )
-    solution.failure = violation[1] if violation else None
-    return solution
-
-
-def _transition_record(problem: Problem, a: str, b: str, tr: Transition) -> PhaseSwitch:
-    """The solution's record of a crossing ``tr`` from phase ``a`` to ``b`` (speeds in [m/s])."""
-    norm = lambda s: float(np.linalg.norm(problem.path.tangent(s)))  # noqa: E731
-    polyfit = None
-    if tr.polyfit_s is not None and 0 <= tr.polyfit_s <= problem.path.s_max:
-        polyfit = Polyfit(tr.polyfit_s, tr.polyfit_sdot * norm(tr.polyfit_s), tr.polyfit_poor)
-    return PhaseSwitch(a, b, s=tr.s, speed=tr.sdot * norm(tr.s), method="exact", polyfit=polyfit)
-
-
-def _failed(problem: Problem, message: str, wall: float) -> Solution:
-    empty = np.zeros(0)
-    samples = Samples(
-        t=empty, s=empty, x=empty, z=empty, xd=empty, zd=empty, xdd=empty, zdd=empty,
-        phase=np.zeros(0, int), moment=empty, tension=empty,
-        forces={n: np.zeros((0, 2)) for n in problem.contacts},
-    )
-    phases = [{"name": ph.name, "contacts": list(ph.contacts), "t0": 0.0, "t1": 0.0} for ph in problem.phases]
-    return Solution.for_problem(problem, "recursion", Status.FAILED, message, phases, samples, metrics=Metrics(),
-                                solve=SolveInfo(backend="recursion", wall_time_s=wall, converged=False))
 
 
 # --------------------------------------------------------------------------- walking

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from optimizer.recursion.phase_curve import integrate
-from optimizer.recursion.plan import plan, single_contact_rule
+from optimizer.recursion.plan import plan
+from optimizer.recursion.rules import single_contact_rule
 from optimizer.solution import Limits, Status
 from problems import load_problem, problem_from_dict
 
