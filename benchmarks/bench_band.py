@@ -21,7 +21,7 @@ exclude it (its constraint object returns the precomputed arrays).
 
 With --backends it also times the fixed-geometry LP and QP on the leap (fixed
 switch points 0.34 and 0.42 m) with Clarabel and with OSQP at 10^3 and 10^4
-grid points: the measurement behind optimizer.fixed_geometry.programs.DEFAULT_BACKEND.
+grid points: the measurement behind optimizer.fixed_geometry.backends.DEFAULT_BACKEND.
 """
 
 from __future__ import annotations

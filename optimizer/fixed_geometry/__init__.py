@@ -3,7 +3,10 @@
 - :mod:`optimizer.fixed_geometry.grid`: s discretised along the path (:class:`FixedGrid`,
   :func:`build_grid`), read by every program below.
 - :mod:`optimizer.fixed_geometry.programs`: the LP/QP over the grid (:func:`solve_fixed_geometry`,
-  :func:`solve_on_grid`, :func:`lp_feasible`, :func:`max_margin`).
+  :func:`solve_on_grid`, :func:`lp_feasible`, :func:`max_margin`); its rows and answer read
+  back in :mod:`optimizer.fixed_geometry.lp`, its qpsolvers backends in
+  :mod:`optimizer.fixed_geometry.backends`, a prescribed motion's tension QP in
+  :mod:`optimizer.fixed_geometry.motion`.
 - :mod:`optimizer.fixed_geometry.convex`: exact effort and time as second-order cone
   programs (:class:`ConvexProgram`).
 - :mod:`optimizer.fixed_geometry.band`: the feasible phase-plane band (:func:`feasible_band`).

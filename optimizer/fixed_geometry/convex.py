@@ -79,7 +79,7 @@ class ConvexResult:
     status: OPTIMAL (Clarabel solved), INFEASIBLE (primal infeasible certificate), or
         MAX_ITERATIONS / FAILED.
     value: the objective [N^2 s] or [s] (NaN unless OPTIMAL), roughness left out.
-    x: the layer's vector (u, b, tau) (see :class:`optimizer.fixed_geometry.programs._Program`), or None.
+    x: the layer's vector (u, b, tau) (see :class:`optimizer.fixed_geometry.lp._Program`), or None.
     duration: [s] the motion's duration from its speeds (NaN unless OPTIMAL).
     raw: Clarabel's status text.
     iterations: Clarabel's iterations.

@@ -37,6 +37,7 @@ from optimizer.studies.sweep_store import CellBatch
 _CODE_MODULES = (
     "models.contacts", "models.force_rows", "models.multicontact", "models.paths", "models.single_contact",
     "optimizer.fixed_geometry.tension", "optimizer.fixed_geometry.grid", "optimizer.fixed_geometry.programs",
+    "optimizer.fixed_geometry.lp", "optimizer.fixed_geometry.backends",
     "optimizer.studies.sweep_spec", "optimizer.studies.sweep_cells", "problems.document", "problems.build",
     "problems.model",
 )
