@@ -29,7 +29,7 @@ import numpy as np
 import qpsolvers
 import scipy.sparse as sp
 
-from optimizer.fixed_geometry.tension import motion_lines
+from optimizer.fixed_geometry.motion import motion_lines
 from optimizer.studies.sweep import run_sweep
 from optimizer.studies.sweep_cells import Part, Task, evaluate_task
 from optimizer.studies.sweep_spec import Axis, SweepSpec

@@ -481,7 +481,7 @@ def attach_band(problem: Problem, solution: Solution) -> None:
         if solution.tension_interval is None:
             # a solver's modules load when it runs: optimizer.solve imports none it does not use
             from models.errors import McsynthError
-            from optimizer.fixed_geometry.tension import motion_tension_interval
+            from optimizer.fixed_geometry.motion import motion_tension_interval
 
             try:
                 ti = motion_tension_interval(problem, times=np.unique(solution.samples.t))

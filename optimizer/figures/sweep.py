@@ -251,7 +251,7 @@ class MarginMap:
 
 def tension_band(out: pathlib.Path, problem: Any, samples: int) -> list[pathlib.Path]:
     """The feasible tension over time of the (unswept) motion: tension_interval.json and its plot."""
-    from optimizer.fixed_geometry.tension import motion_tension_interval  # the models (casadi): one figure's need
+    from optimizer.fixed_geometry.motion import motion_tension_interval  # the models (casadi): one figure's need
 
     plt = _pyplot()
     ti = motion_tension_interval(problem, samples)

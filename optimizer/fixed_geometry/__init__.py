@@ -5,13 +5,15 @@
 - :mod:`optimizer.fixed_geometry.programs`: the LP/QP over the grid (:func:`solve_fixed_geometry`,
   :func:`solve_on_grid`, :func:`lp_feasible`, :func:`max_margin`); its rows and answer read
   back in :mod:`optimizer.fixed_geometry.lp`, its qpsolvers backends in
-  :mod:`optimizer.fixed_geometry.backends`, a prescribed motion's tension QP in
-  :mod:`optimizer.fixed_geometry.motion`.
+  :mod:`optimizer.fixed_geometry.backends`.
 - :mod:`optimizer.fixed_geometry.convex`: exact effort and time as second-order cone
   programs (:class:`ConvexProgram`).
 - :mod:`optimizer.fixed_geometry.band`: the feasible phase-plane band (:func:`feasible_band`).
 - :mod:`optimizer.fixed_geometry.tension`: closed-form tension and acceleration intervals
   (:func:`tension_interval`, :func:`eliminate_tension`).
+- :mod:`optimizer.fixed_geometry.motion`: a prescribed motion, only the tensions free: its
+  tension interval over time, its margins as lines in a tension scale (the sweeps' engine),
+  its tension QP.
 
 The names below are imported on first use (:mod:`optimizer._faces`).
 """

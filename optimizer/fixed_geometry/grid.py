@@ -348,7 +348,7 @@ def build_grid(
     if problem.motion is not None:
         raise SolverError(
             f"problem {problem.name} prescribes its motion ([motion]): the grid in s needs a free, monotone "
-            "motion; use optimizer.fixed_geometry.tension.motion_tension_interval"
+            "motion; use optimizer.fixed_geometry.motion.motion_tension_interval"
         )
     switches = [_off_corner(problem, v) for v in _switch_points(problem, switch_s)]
     grid = _grid(problem, switches, grid_points, speed_cap, phase_points)

@@ -13,8 +13,8 @@ How a cell is evaluated:
 * a prescribed motion (``[motion]``: the swing, brachiation): every margin of
   the motion is affine in the tension (constant, or a profile scaled by the
   swept value), so one lower envelope of lines answers every tension value of
-  a parameter combination at once (:func:`optimizer.fixed_geometry.tension.motion_lines`,
-  :func:`optimizer.fixed_geometry.tension.lower_envelope`): about a microsecond a cell;
+  a parameter combination at once (:func:`optimizer.fixed_geometry.motion.motion_lines`,
+  :func:`optimizer.fixed_geometry.motion.lower_envelope`): about a microsecond a cell;
 * a free motion with fixed switch points: the fixed-geometry LP with the
   tension held at the cell's value, maximising the worst margin
   (:func:`optimizer.fixed_geometry.programs.max_margin`): milliseconds a cell.

@@ -7,7 +7,7 @@ text of every module a cell's value depends on). :func:`evaluate_task` answers a
 where it runs (this process, a pool worker or a Dask worker, which import it by name):
 
 * a prescribed motion: one lower envelope of the margin lines answers every tension value
-  of a part at once (:func:`optimizer.fixed_geometry.tension.motion_lines`);
+  of a part at once (:func:`optimizer.fixed_geometry.motion.motion_lines`);
 * a free motion with fixed switch points: the fixed-geometry LP with the tension held at
   the cell's value, maximising the worst margin (:func:`optimizer.fixed_geometry.programs.max_margin`).
 """
@@ -37,7 +37,7 @@ from optimizer.studies.sweep_store import CellBatch
 _CODE_MODULES = (
     "models.contacts", "models.force_rows", "models.multicontact", "models.paths", "models.single_contact",
     "optimizer.fixed_geometry.tension", "optimizer.fixed_geometry.grid", "optimizer.fixed_geometry.programs",
-    "optimizer.fixed_geometry.lp", "optimizer.fixed_geometry.backends",
+    "optimizer.fixed_geometry.lp", "optimizer.fixed_geometry.backends", "optimizer.fixed_geometry.motion",
     "optimizer.studies.sweep_spec", "optimizer.studies.sweep_cells", "problems.document", "problems.build",
     "problems.model",
 )
@@ -126,7 +126,7 @@ def _base_problem(task: Task) -> Any:
 def _motion_lines(problem: Any, part: Part, task: Task) -> Any:
     """The margin lines of a parameter combination (kept for the next task of the same one)."""
     # the models and programs (casadi, 0.4 s) load where cells are evaluated, not to parse arguments
-    from optimizer.fixed_geometry.tension import motion_lines
+    from optimizer.fixed_geometry.motion import motion_lines
 
     lines = _LINES.get(part.key)
     if lines is None:
@@ -143,7 +143,7 @@ def _motion_lines(problem: Any, part: Part, task: Task) -> Any:
 
 def _closed_form(problem: Any, part: Part, task: Task, tol: float) -> CellBatch:
     # the models and programs (casadi, 0.4 s) load where cells are evaluated, not to parse arguments
-    from optimizer.fixed_geometry.tension import lower_envelope
+    from optimizer.fixed_geometry.motion import lower_envelope
 
     lines = _motion_lines(problem, part, task)
     margin, line = lower_envelope(lines.intercept, lines.slope, part.tensions)

@@ -11,8 +11,8 @@ from builders import wedge_dict
 
 from models.errors import CornerRuleError, SolverError
 from optimizer.fixed_geometry.band import band_on_grid
+from optimizer.fixed_geometry.motion import sample_motion
 from optimizer.fixed_geometry.programs import build_grid, max_margin, solve_fixed_geometry
-from optimizer.fixed_geometry.tension import sample_motion
 from optimizer.solution import Status
 from problems import load_problem, problem_from_dict
 

@@ -16,16 +16,8 @@ from models.contacts import Contact
 from models.errors import SolverError
 from models.force_rows import phase_rows
 from models.multicontact import planar_reaction_forces
-from optimizer.fixed_geometry.tension import (
-    TENSION_LOWER,
-    eliminate_tension,
-    lower_envelope,
-    motion_lines,
-    motion_tension_interval,
-    sample_motion,
-    tension_interval,
-    u_interval,
-)
+from optimizer.fixed_geometry.motion import lower_envelope, motion_lines, motion_tension_interval, sample_motion
+from optimizer.fixed_geometry.tension import TENSION_LOWER, eliminate_tension, tension_interval, u_interval
 from problems import problem_from_dict
 
 MASS, G = 70.0, 9.81

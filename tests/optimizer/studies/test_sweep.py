@@ -15,7 +15,7 @@ from builders import wedge_dict
 
 from models.errors import ProblemError
 from optimizer.cli.sweep import configure_parser, run
-from optimizer.fixed_geometry.tension import motion_tension_interval
+from optimizer.fixed_geometry.motion import motion_tension_interval
 from optimizer.studies.sweep import DB_FILE, run_sweep, unit_of
 from optimizer.studies.sweep_cells import Part, Task, code_version, evaluate_task, group_key, problem_hash
 from optimizer.studies.sweep_spec import Axis, SweepSpec, parse_param, parse_range
@@ -259,7 +259,7 @@ def test_shipped_swing_and_two_hand_brachiation():
     """The thesis's trial values: 400-500 N in the swing; -100, -250, -400 N with two hands (App. C)."""
     swing = load_problem("swing")
     two = load_problem("brachiation_two_hand")
-    from optimizer.fixed_geometry.tension import lower_envelope, motion_lines
+    from optimizer.fixed_geometry.motion import lower_envelope, motion_lines
 
     lines = motion_lines(swing)
     margin, _ = lower_envelope(lines.intercept, lines.slope, np.arange(0.0, 1001.0, 1.0))
