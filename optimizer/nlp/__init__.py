@@ -13,6 +13,8 @@
   states, the back-off of a row short between nodes).
 - :mod:`optimizer.nlp.layout`: the stages (fixed contacts, one smooth path piece) and the
   starting points.
+- :mod:`optimizer.nlp.trajectory`: motions sampled in time that guide the layout (warm
+  starts, prescribed motions, the cold guess).
 - :mod:`optimizer.nlp.result`: from a decision vector to a checked Solution.
 - :mod:`optimizer.nlp.native_output`: what CasADi and IPOPT print, caught into our logger.
 

@@ -33,15 +33,7 @@ from optimizer.nlp.expressions import (
     _reference_function,
     _stage_path,
 )
-from optimizer.nlp.layout import (
-    Layout,
-    Trajectory,
-    cold_trajectory,
-    make_layout,
-    motion_trajectory,
-    stage_geometry,
-    trajectory_from_solution,
-)
+from optimizer.nlp.layout import Layout, make_layout, stage_geometry
 from optimizer.nlp.native_output import captured
 from optimizer.nlp.options import (
     DURATION_MAX,
@@ -55,6 +47,7 @@ from optimizer.nlp.options import (
     NlpOptions,
 )
 from optimizer.nlp.program import BuiltNlp, IpoptRun, _StageSymbols
+from optimizer.nlp.trajectory import Trajectory, cold_trajectory, motion_trajectory, trajectory_from_solution
 
 logger = logging.getLogger(__name__)
 

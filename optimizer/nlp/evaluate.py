@@ -15,10 +15,11 @@ import numpy as np
 
 from models.contacts import Contact
 from models.moment import moment_about_com
-from optimizer.nlp.layout import hs_midpoints, moved_contacts
+from optimizer.nlp.layout import hs_midpoints
 from optimizer.nlp.options import MAX_BACKOFF_PER_WEIGHT
 from optimizer.nlp.program import BuiltNlp
 from optimizer.nlp.result import Points, StageValues, cone_violations, dense_states, evaluate, node_points
+from optimizer.nlp.trajectory import moved_contacts
 
 
 def _positions(built: BuiltNlp, x: np.ndarray) -> dict[str, np.ndarray]:

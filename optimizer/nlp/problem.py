@@ -67,10 +67,6 @@ from models.corners import corner_impulse
 from models.errors import McsynthError
 from optimizer.nlp.build import _build_on, _objective_scale, build_nlp
 from optimizer.nlp.evaluate import _backoff, _evaluate, _Evaluation
-from optimizer.nlp.layout import (
-    Trajectory,
-    trajectory_from_solution,
-)
 from optimizer.nlp.options import DENSE_TOLERANCE_PER_WEIGHT, OBJECTIVE_UNITS, NlpOptions
 from optimizer.nlp.program import BuiltNlp
 from optimizer.nlp.result import (
@@ -79,6 +75,7 @@ from optimizer.nlp.result import (
     describe_point,
     worst_constraints,
 )
+from optimizer.nlp.trajectory import Trajectory, trajectory_from_solution
 from optimizer.solution import Failure, Metrics, Objective, Samples, Solution, SolveInfo, Start, Status, Transition
 
 logger = logging.getLogger(__name__)

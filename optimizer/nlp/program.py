@@ -23,19 +23,10 @@ import numpy as np
 
 from models.errors import SolverError
 from optimizer.nlp.blocks import ConstraintBlock, VariableBlock
-from optimizer.nlp.layout import (
-    Layout,
-    Stage,
-    StageStart,
-    Trajectory,
-    closed_form_u,
-    hs_midpoints,
-    moved_contacts,
-    stage_geometry,
-    stage_starts,
-)
+from optimizer.nlp.layout import Layout, Stage, StageStart, closed_form_u, hs_midpoints, stage_geometry, stage_starts
 from optimizer.nlp.native_output import captured
 from optimizer.nlp.options import DURATION_MIN, OBJECTIVE_UNITS, SLIVER_DURATION_MIN, NlpOptions
+from optimizer.nlp.trajectory import Trajectory, moved_contacts
 from optimizer.runtime.interrupt import raised_after
 from optimizer.solution import Solution
 

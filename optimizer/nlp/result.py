@@ -28,13 +28,8 @@ from models.force_rows import phase_rows
 from models.moment import moment_about_com
 from models.multicontact import planar_reaction_forces
 from models.single_contact import com_acceleration, cross_y, reaction_force
-from optimizer.nlp.layout import (
-    Stage,
-    best_tension,
-    closed_form_u,
-    stage_geometry,
-    tension_bounds,
-)
+from optimizer.nlp.layout import Stage, closed_form_u, stage_geometry
+from optimizer.nlp.trajectory import best_tension, tension_bounds
 from optimizer.solution import Samples
 
 

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from models.errors import SolverError
-from optimizer.nlp.layout import cold_trajectory, trajectory_from_solution
 from optimizer.nlp.problem import NlpOptions, build_nlp, solve_nlp, solve_problem
+from optimizer.nlp.trajectory import cold_trajectory, trajectory_from_solution
 from optimizer.solution import Status
 from problems import list_problems, load_problem, problem_from_dict
 
