@@ -3,6 +3,7 @@
     python benchmarks/bench_moments.py --old-rev REV [--runs 3] [--problems stairs brachiation]
     python benchmarks/bench_moments.py --record FILE [--problems ...]   # every number written, to FILE
     python benchmarks/bench_moments.py --check FILE [--problems ...]    # this tree's numbers against FILE
+    python benchmarks/bench_moments.py --check FILE --perturb           # the same, the CoM nudged by 1 ulp
     python benchmarks/bench_moments.py --old-rev REV --traces [--runs 5]  # one moment trace, both trees
     python benchmarks/bench_moments.py --profile [--problems ...]       # CPU-time profile, one process
 
@@ -16,7 +17,13 @@ fresh process per tree and turn. ``--profile`` runs the command in this process 
 their figures are drawn here) under cProfile with a CPU-time timer and prints its top lines.
 Every number the two write (summary.json and the solution.json files, timings
 left out) is compared too: the largest difference relative to the largest magnitude of the
-same array (or of the number itself), and where it is.
+same array (or of the number itself), and where it is, for the answers and for the numbers
+at the method's noise floor apart (:data:`NOISE_FLOOR`).
+
+``--perturb`` runs the command (in this process's interpreter, without figure workers)
+with the planned CoM that the pose rules place the body on nudged by one unit in the last
+place (``p (1 + 2^-52)``): the old code against itself so perturbed measures the noise floor
+of the moment's second differences, against which a change of the arithmetic is judged.
 """
 
 from __future__ import annotations
@@ -24,6 +31,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import resource
 import statistics
 import subprocess
@@ -69,12 +77,23 @@ def numbers(folder: Path) -> dict[str, list[float]]:
     return out
 
 
-def difference(a: dict[str, list[float]], b: dict[str, list[float]]) -> tuple[float, str]:
-    """(largest scaled difference, where) between two :func:`numbers`; inf where the keys or lengths differ."""
+#: Numbers written that sit at the noise floor of the moment's second differences (the pose
+#: over 1e-4 m of s magnifies the last bit of an angle 1e8 times): peaks of the sampled
+#: moment, differences of two nearly equal profiles (the recursion's changes), the
+#: transitions' polynomial-fit diagnostics, the placement's rounding-level CoM error.
+#: Everything else written is an answer (transitions, durations, velocity changes, the
+#: converged profiles and the plans made with them, the apex speeds).
+NOISE_FLOOR = re.compile(r"summary\.json\.(moment\.|segment_model\.(peak|spin_peak)|pose\.com_error"
+                         r"|(recursion|spin_only)\.(changes_Nm|final_change_Nm))|\.polyfit\.")
+
+
+def difference(a: dict[str, list[float]], b: dict[str, list[float]], keys=None) -> tuple[float, str]:
+    """(largest scaled difference, where) between two :func:`numbers` over ``keys`` (default all);
+    inf where the keys or lengths differ."""
     if a.keys() != b.keys():
         return float("inf"), f"keys differ: {sorted(a.keys() ^ b.keys())[:5]}"
     worst, where = 0.0, ""
-    for key in a:
+    for key in a if keys is None else keys:
         x, y = a[key], b[key]
         if len(x) != len(y):
             return float("inf"), f"{key}: {len(x)} against {len(y)} numbers"
@@ -84,6 +103,42 @@ def difference(a: dict[str, list[float]], b: dict[str, list[float]]) -> tuple[fl
             if d > worst:
                 worst, where = d, f"{key}[{i}] ({u!r} against {v!r})"
     return worst, where
+
+
+def compared(a: dict[str, list[float]], b: dict[str, list[float]]) -> str:
+    """The answers' and the noise-floor numbers' largest differences, one line each, and the
+    noise-floor keys that moved."""
+    if a.keys() != b.keys():
+        return difference(a, b)[1]
+    noise = [k for k in a if NOISE_FLOOR.search(k)]
+    answers = [k for k in a if not NOISE_FLOOR.search(k)]
+    groups = (("answers of the summary", [k for k in answers if k.startswith("summary.json")]),
+              ("converged moment profiles (samples.moment)", [k for k in answers if k.endswith("samples.moment")]),
+              ("the rest of the plans (samples, transitions)",
+               [k for k in answers if not k.startswith("summary.json") and not k.endswith("samples.moment")]),
+              ("noise-floor numbers", noise))
+    lines = []
+    for label, keys in groups:
+        worst, where = difference(a, b, keys)
+        lines.append(f"  {label}: {sum(len(a[k]) for k in keys)} numbers, largest difference {worst:.3g} "
+                     f"at {where or '-'}")
+    for key in noise:
+        worst, _ = difference(a, b, [key])
+        if worst > 0:
+            lines.append(f"    {key}: {worst:.3g}")
+    return "\n".join(lines)
+
+
+#: The command with the planned CoM of the pose rules nudged by one unit in the last place.
+PERTURB_SNIPPET = """
+import sys
+import numpy as np
+import models.poses as poses
+plain = poses._path_points
+poses._path_points = lambda path, s: plain(path, s) * (1.0 + np.finfo(float).eps)
+from optimizer.cli.main import main
+sys.exit(main(sys.argv[1:]))
+"""
 
 
 #: One moment trace of a problem's point-mass plan, timed in the tree on sys.path (either layout).
@@ -116,11 +171,12 @@ def trace_once(tree: Path, problem: str) -> float:
     return float(done.stdout.strip().splitlines()[-1])
 
 
-def run_once(tree: Path, problem: str) -> tuple[float, float, dict]:
+def run_once(tree: Path, problem: str, perturb: bool = False) -> tuple[float, float, dict]:
     out = Path(tempfile.mkdtemp(prefix="mcsynth-moments-")) / "out"
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "optimizer.cli", "moments", problem, "--out", str(out)], cwd=tree,
+    command = ["-c", PERTURB_SNIPPET] if perturb else ["-m", "optimizer.cli"]
+    subprocess.run([sys.executable, *command, "moments", problem, "--out", str(out)], cwd=tree,
                    check=True, capture_output=True, env={**os.environ, "PYTHONPATH": str(tree)})
     wall = time.perf_counter() - start
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -137,6 +193,8 @@ def main() -> None:
     ap.add_argument("--problems", nargs="+", default=["stairs", "brachiation"])
     ap.add_argument("--traces", action="store_true", help="time one moment trace per tree instead of the command")
     ap.add_argument("--profile", action="store_true", help="CPU-time profile of the command in this process")
+    ap.add_argument("--perturb", action="store_true",
+                    help="with --record/--check: the pose rules' planned CoM nudged by one ulp (the noise floor)")
     args = ap.parse_args()
     if args.profile:
         import cProfile
@@ -156,11 +214,11 @@ def main() -> None:
         recorded = json.loads(args.check.read_text()) if args.check else {}
         runs = {}
         for problem in args.problems:
-            _, _, runs[problem] = run_once(ROOT, problem)
+            _, _, runs[problem] = run_once(ROOT, problem, args.perturb)
             if args.check:
-                worst, where = difference(recorded[problem], runs[problem])
-                print(f"{problem}: {sum(map(len, runs[problem].values()))} numbers, largest difference "
-                      f"{worst:.3g} (relative to each array's largest magnitude) at {where or '-'}")
+                print(f"{problem}: differences relative to each array's largest magnitude"
+                      f"{' (CoM nudged by 1 ulp)' if args.perturb else ''}")
+                print(compared(recorded[problem], runs[problem]))
         if args.record:
             args.record.write_text(json.dumps(runs))
             print(f"recorded {args.record}")
@@ -188,11 +246,11 @@ def main() -> None:
                 wall, cpu, found = run_once(tree, problem)
                 times[label].append((wall, cpu))
                 written[label] = found
-        worst, where = difference(written["old"], written["new"])
         med = {k: (statistics.median(w for w, _ in v), statistics.median(c for _, c in v)) for k, v in times.items()}
         print(f"{problem}: old {med['old'][0]:.2f} s wall ({med['old'][1]:.2f} s CPU), new {med['new'][0]:.2f} s "
               f"wall ({med['new'][1]:.2f} s CPU): {med['old'][0] / med['new'][0]:.2f}x wall, "
-              f"{med['old'][1] / med['new'][1]:.2f}x CPU; answers differ by at most {worst:.3g} at {where or '-'}")
+              f"{med['old'][1] / med['new'][1]:.2f}x CPU")
+        print(compared(written["old"], written["new"]))
     print(f"load average at end: {os.getloadavg()}")
 
 

@@ -126,6 +126,41 @@ def _two_link(b: np.ndarray, t: np.ndarray, upper: float, lower: float, bend: fl
     return th_upper, th_lower, dist - span, cos_u, sin_u
 
 
+def _two_link_directions(b: np.ndarray, t: np.ndarray, upper: float, lower: float, bend: float
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The cosines and sines of the two angles of :func:`two_link`, (N,) each, without the angles.
+
+    The same limb by algebra instead of angles: the direction to the target is
+    ``(cos psi, -sin psi) = (t - b) / |t - b|``; with ``cos alpha`` from the law of cosines and
+    ``sin alpha = sqrt(1 - cos^2 alpha)`` (alpha in [0, pi]), the upper link's angle
+    ``psi + bend alpha`` has ``cos = cos psi cos alpha - bend sin psi sin alpha`` and
+    ``sin = sin psi cos alpha + bend cos psi sin alpha``; the lower link's direction is that of
+    ``end - joint``, normalised. Three square roots a point instead of eight transcendental
+    functions; equal to the cosines and sines of :func:`_two_link`'s angles up to rounding.
+    Returns (cos upper, sin upper, cos lower, sin lower).
+    """
+    vx, vz = t[:, 0] - b[:, 0], t[:, 1] - b[:, 1]
+    dist = np.hypot(vx, vz)
+    if np.any(dist <= 0):
+        k = int(np.argmax(dist <= 0))
+        raise McsynthError(f"two_link: target on the limb's base at sample {k}")
+    span = limb_span(dist, upper + lower)
+    span = np.maximum(span, abs(upper - lower) + 1e-6 * (upper + lower))
+    cos_psi, sin_psi = vx / dist, -vz / dist
+    cos_alpha = np.clip((upper * upper + span * span - lower * lower) / (2.0 * upper * span), -1.0, 1.0)
+    sin_bend = bend * np.sqrt((1.0 - cos_alpha) * (1.0 + cos_alpha))  # sin(bend alpha)
+    cos_u = cos_psi * cos_alpha - sin_psi * sin_bend
+    sin_u = sin_psi * cos_alpha + cos_psi * sin_bend
+    # end - joint, with end = b + span d(psi) and joint = b + upper d(th_upper), d = (cos, -sin)
+    reach_x = span * cos_psi - upper * cos_u
+    reach_z = upper * sin_u - span * sin_psi
+    length = np.hypot(reach_x, reach_z)
+    bad = ~(length > 0) | ~np.isfinite(length)
+    if bad.any():
+        raise McsynthError(f"two_link: the limb folds onto its base or is not finite at sample {int(np.argmax(bad))}")
+    return cos_u, sin_u, reach_x / length, -reach_z / length
+
+
 @dataclass(frozen=True)
 class Limb:
     """A two-link limb of a pose rule: its segments, its target and the way its middle joint bends.
@@ -231,11 +266,11 @@ class _Rule:
 
         ``fixed``: segment index -> its angle [rad] (a number, or (N,)) that does not depend on
         the root; ``limbs``: the two-link limbs from the root to their targets. The chain CoM
-        is ``root + sum_j mean_j (cos theta_j, -sin theta_j)``; the cosines and sines of the
-        fixed segments are taken once, those of a limb's upper link come with its angle, so a
-        round costs ten transcendental functions a limb. The numbers are those of evaluating
-        every angle and the whole sum afresh each round (the same operations on the same
-        values), only fewer of them.
+        is ``root + sum_j mean_j (cos theta_j, -sin theta_j)``. The rounds need only the
+        cosines and sines: those of the fixed segments are taken once, a limb's from
+        :func:`_two_link_directions` (square roots, no angle); the angles themselves come
+        from :func:`_two_link` once, at the placed root. The same mathematics as taking every
+        angle afresh each round; the numbers agree to rounding (a few 1e-16 rad).
         """
         chain = self.chain
         n = len(com)
@@ -249,19 +284,24 @@ class _Rule:
         lengths = chain.lengths
         root = root0.copy()
         offset = np.empty((n, 2))
-        for round_ in range(self.placement_iterations + 1):
-            short = {}
+        for _ in range(self.placement_iterations):
             for limb in limbs:
-                th_u, th_l, gap, cos_u, sin_u = _two_link(root, limb.target, lengths[limb.upper], lengths[limb.lower],
-                                                          limb.bend)
-                theta[:, limb.upper], theta[:, limb.lower] = th_u, th_l
-                cos_t[:, limb.upper], sin_t[:, limb.upper] = cos_u, sin_u
-                cos_t[:, limb.lower], sin_t[:, limb.lower] = np.cos(th_l), np.sin(th_l)
-                short[limb.name] = gap
+                (cos_t[:, limb.upper], sin_t[:, limb.upper], cos_t[:, limb.lower],
+                 sin_t[:, limb.lower]) = _two_link_directions(root, limb.target, lengths[limb.upper],
+                                                              lengths[limb.lower], limb.bend)
             np.matmul(cos_t, chain._mean, out=offset[:, 0])  # SegmentChain._com_offset, term by term
             np.matmul(sin_t, -chain._mean, out=offset[:, 1])
-            if round_ < self.placement_iterations:
-                root = root + (com - (root + offset))
+            root = root + (com - (root + offset))
+        short = {}
+        for limb in limbs:
+            th_u, th_l, gap, cos_u, sin_u = _two_link(root, limb.target, lengths[limb.upper], lengths[limb.lower],
+                                                      limb.bend)
+            theta[:, limb.upper], theta[:, limb.lower] = th_u, th_l
+            cos_t[:, limb.upper], sin_t[:, limb.upper] = cos_u, sin_u
+            cos_t[:, limb.lower], sin_t[:, limb.lower] = np.cos(th_l), np.sin(th_l)
+            short[limb.name] = gap
+        np.matmul(cos_t, chain._mean, out=offset[:, 0])
+        np.matmul(sin_t, -chain._mean, out=offset[:, 1])
         err = np.hypot(*(root + offset - com).T)
         if not np.all(np.isfinite(theta)):
             k = int(np.argmax(~np.isfinite(theta).all(axis=1)))

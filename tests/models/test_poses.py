@@ -159,8 +159,8 @@ def test_hanging_rule_hangs_on_the_hold_line():
 
 
 def _reference_two_link(b, t, upper, lower, bend):
-    """The two-link limb as the placement computed it before its round was made cheaper
-    (commit 99e601c): every cosine and sine afresh, the tanh of every target."""
+    """The two-link limb as the placement computed it before its rounds were made cheaper
+    (commit 99e601c): every angle, its cosine and sine afresh, the tanh of every target."""
     v = t - b
     dist = np.hypot(v[:, 0], v[:, 1])
     r1, r2 = REACH_SOFT * (upper + lower), REACH_HARD * (upper + lower)
@@ -202,12 +202,13 @@ def _assert_same_placement(rule, s, attitude=None):
     rule._place = lambda *args: seen.append(args) or place(*args)
     pose = rule.pose(s, 0, attitude)
     theta, root, short, err = _reference_place(rule, *seen[0])
-    # the same operations on the same numbers: the same bits, so that the moment's second
-    # differences (which magnify the last bit of an angle 1e8 times) do not move either
-    assert np.array_equal(pose.theta, theta) and np.array_equal(pose.root, root)
-    assert np.array_equal(pose.com_error, err)
+    # the same fixed point, its rounds by algebra instead of angles: the same numbers up to
+    # rounding (the placement's own rounding moves an angle by a few 1e-16 rad)
+    assert np.max(np.abs(pose.theta - theta)) <= 1e-13
+    assert np.max(np.abs(pose.root - root)) <= 1e-13
+    assert np.max(np.abs(pose.com_error - err)) <= 1e-13
     assert pose.shortfall.keys() == short.keys()
-    assert all(np.array_equal(pose.shortfall[k], short[k]) for k in short)
+    assert all(np.max(np.abs(pose.shortfall[k] - short[k])) <= 1e-13 for k in short)
 
 
 coordinate = st.floats(-0.6, 0.6)
