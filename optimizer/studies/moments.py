@@ -30,6 +30,7 @@ that fits the problem and writes its figures and a JSON summary.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import logging
 import math
 import time
@@ -59,7 +60,7 @@ from optimizer.figures.poses import (
 )
 from optimizer.recursion.plan import RecursionPlan, plan, planner_kind
 from optimizer.solution import Solution, Status
-from problems import Problem, problem_from_dict
+from problems import Moment, Problem, problem_from_dict
 
 if TYPE_CHECKING:
     from optimizer.figures.drawing import FigurePool
@@ -115,8 +116,22 @@ class MomentProfile:
                 "value": [float(v) for v in self.value]}
 
     def apply(self, problem: Problem) -> Problem:
-        """The problem with this profile as its ``[moment]``."""
-        return problem.with_overrides({"moment": self.table()})
+        """The problem with this profile as its ``[moment]``.
+
+        Where the profile is a table the builder would take as it is (a walking-type problem,
+        knots strictly increasing over the whole path, the values finite: the profiles the
+        App. A recursion makes on :func:`_grid`), the frozen problem is copied with the new
+        :class:`problems.Moment` (the same knots and values, so the same spline) instead of
+        validating the whole document again (:meth:`Problem.with_overrides`, some 5 ms, once
+        an iteration); any other profile goes through the builder and its rules.
+        """
+        table = self.table()
+        s_max = float(problem.path.s_max)
+        if (problem.motion is None and self.s[0] <= 0.0 and self.s[-1] >= s_max
+                and bool(np.all(np.diff(self.s) > 0))):
+            moment = Moment("table", "s", tuple(table["at"]), tuple(table["value"]))
+            return dataclasses.replace(problem, moment=moment, raw={**problem.raw, "moment": table})
+        return problem.with_overrides({"moment": table})
 
 
 def _grid(problem: Problem, step: float) -> np.ndarray:
@@ -925,8 +940,24 @@ def _plt():
     return plt
 
 
+def _figure(rows: int = 1, cols: int = 1, size: tuple[float, float] = (7.0, 4.5), suptitle: bool = False,
+            **kwargs):
+    """A figure of ``rows`` x ``cols`` axes with margins fixed in inches (room for the tick
+    labels, the axis labels, a title and a ``suptitle``): drawn once, where ``tight_layout``
+    drew every text twice to measure it (a third of a figure's time)."""
+    plt = _plt()
+    width, height = size
+    left, right, bottom, top = 0.9, 0.25, 0.55, 0.45 + (0.4 if suptitle else 0.0)
+    gap_x, gap_y = 1.0, (0.45 if kwargs.get("sharex") else 0.85)
+    axes_w = (width - left - right - gap_x * (cols - 1)) / cols
+    axes_h = (height - bottom - top - gap_y * (rows - 1)) / rows
+    fig, axes = plt.subplots(rows, cols, figsize=size, **kwargs)
+    fig.subplots_adjust(left=left / width, right=1 - right / width, bottom=bottom / height, top=1 - top / height,
+                        wspace=gap_x / axes_w, hspace=gap_y / axes_h)
+    return fig, axes
+
+
 def _save(fig, path: Path) -> None:
-    fig.tight_layout()
     fig.savefig(path, dpi=110)
     _plt().close(fig)
 
@@ -939,17 +970,19 @@ def _draw_contacts(ax, problem: Problem) -> None:
 
 def _draw_poses(ax, trace: MomentTrace, rule_chain: SegmentChain, count: int, problem: Problem) -> None:
     """Stick figures of the segment model at ``count`` instants, placed on the planned CoM."""
+    from matplotlib.collections import LineCollection
+
     st = trace.states
     picks = np.unique(np.linspace(0, len(st.t) - 1, count).round().astype(int))
-    p = problem.path.position(np.clip(st.s[picks], 0, problem.path.s_max))
-    for j, i in enumerate(picks):
-        theta = trace.theta[i]
-        root = p[j] - rule_chain.com_offset(theta)
-        starts, ends = rule_chain.joint_points(theta, root)
-        colour = _plt().cm.viridis(j / max(len(picks) - 1, 1))
-        for a, b in zip(starts, ends, strict=True):
-            ax.plot([a[0], b[0]], [a[1], b[1]], "-", color=colour, lw=1.2, alpha=0.8)
-        ax.plot(*p[j], "o", color=colour, ms=3)
+    p = problem.path.position(np.clip(st.s[picks], 0, problem.path.s_max)).reshape(-1, 2)
+    theta = trace.theta[picks]
+    starts, ends = rule_chain.joint_points(theta, p - rule_chain.com_offset(theta))  # (P, S, 2) each
+    colours = _plt().cm.viridis(np.arange(len(picks)) / max(len(picks) - 1, 1))
+    segments = np.stack([starts, ends], axis=2).reshape(-1, 2, 2)  # one line per segment and pose
+    ax.add_collection(LineCollection(segments, colors=np.repeat(colours, len(rule_chain), axis=0), linewidths=1.2,
+                                     alpha=0.8))
+    ax.scatter(p[:, 0], p[:, 1], c=colours, s=9, zorder=3)
+    ax.autoscale_view()
 
 
 WALKING_FIGURES = ("moments_overview.png", "state_space.png", "velocity_difference.png", "moment_profile.png",
@@ -959,22 +992,22 @@ WALKING_FIGURES = ("moments_overview.png", "state_space.png", "velocity_differen
 def walking_figures(study: WalkingStudy) -> dict[str, Callable[[Path], None]]:
     """Figure writers of a walking study (the thesis's Figs. A.1 and B.2, and diagnostics),
     named as :data:`WALKING_FIGURES`."""
-    plt = _plt()
     problem, it = study.problem, study.iteration
     pm, wm = study.point_mass.solution, it.plan.solution
     tr = it.trace
     chain = make_rule(problem, tr.states.phase_spans(len(problem.phases)), study.height).chain
 
     def state_space(ax) -> None:
-        for sol, label, style in ((pm, "point mass", "--"), (wm, "with moments (App. A)", "-")):
+        for sol, label, style, colour in ((pm, "point mass", "--", "C0"), (wm, "with moments (App. A)", "-", "C3")):
             s, v = speed_along_path(sol)
             x = problem.path.position(np.clip(s, 0, problem.path.s_max))[:, 0]
-            ax.plot(x, v, style, label=label)
-            for trn in sol.transitions:
-                ax.plot(problem.path.position(trn.s)[0], trn.speed, "o", mfc="none", mec="k", ms=6)
+            ax.plot(x, v, style, color=colour, label=label)
+            if sol.transitions:
+                at = problem.path.position(np.array([trn.s for trn in sol.transitions])).reshape(-1, 2)
+                ax.plot(at[:, 0], [trn.speed for trn in sol.transitions], "o", mfc="none", mec="k", ms=6)
         if study.spin_only is not None:
             s, v = speed_along_path(study.spin_only.plan.solution)
-            ax.plot(problem.path.position(np.clip(s, 0, problem.path.s_max))[:, 0], v, ":",
+            ax.plot(problem.path.position(np.clip(s, 0, problem.path.s_max))[:, 0], v, ":", color="C6",
                     label="with Eq. A.1 moments (spin only)")
         ax.set_xlabel("CoM x [m]")
         ax.set_ylabel("CoM speed [m/s]")
@@ -1017,7 +1050,7 @@ def walking_figures(study: WalkingStudy) -> dict[str, Callable[[Path], None]]:
         ax.grid(alpha=0.3)
 
     def overview(path: Path) -> None:
-        fig, axes = plt.subplots(2, 2, figsize=(11, 8))
+        fig, axes = _figure(2, 2, (11, 8), suptitle=True)
         path_panel(axes[0, 0])
         moment_panel(axes[0, 1])
         state_space(axes[1, 0])
@@ -1027,14 +1060,14 @@ def walking_figures(study: WalkingStudy) -> dict[str, Callable[[Path], None]]:
 
     def single(panel: Callable, size=(7, 4.5)) -> Callable[[Path], None]:
         def write(path: Path) -> None:
-            fig, ax = plt.subplots(figsize=size)
+            fig, ax = _figure(size=size)
             panel(ax)
             ax.set_title(f"{problem.name}: {ax.get_title()}")
             _save(fig, path)
         return write
 
     def convergence(path: Path) -> None:
-        fig, ax = plt.subplots(figsize=(6, 4))
+        fig, ax = _figure(size=(6, 4))
         ax.semilogy(range(1, len(it.changes) + 1), it.changes, "o-", label="full form")
         if study.spin_only is not None:
             ax.semilogy(range(1, len(study.spin_only.changes) + 1), study.spin_only.changes, "s--",
@@ -1065,7 +1098,6 @@ def draw_walking_figure(study: WalkingStudy, name: str, path: str) -> str:
 
 def tension_figures(study: TensionStudy, reference: float | None = None) -> dict[str, Callable[[Path], None]]:
     """Figure writers of a constant-tension study (the thesis's Figs. C.2 and C.3)."""
-    plt = _plt()
     problem = study.problem
     names = [c.name for c in problem.phase_contacts(0)]
     t = study.states.t
@@ -1083,7 +1115,7 @@ def tension_figures(study: TensionStudy, reference: float | None = None) -> dict
                     ax.axhline(b * vec[axis], color="0.4", lw=0.7, ls=":")
 
     def grid_of_forces(path: Path, series: list[tuple[str, dict[str, np.ndarray], str]], title: str) -> None:
-        fig, axes = plt.subplots(2, 2, figsize=(10, 6.5), sharex=True)
+        fig, axes = _figure(2, 2, (10, 6.5), suptitle=True, sharex=True)
         for col, name in enumerate(names):
             contact = problem.contacts[name]
             for row, axis in enumerate((0, 1)):
@@ -1110,7 +1142,7 @@ def tension_figures(study: TensionStudy, reference: float | None = None) -> dict
                        f"{problem.name}: reaction forces with moments at constant tensions (dotted: grasp limits)")
 
     def moment_profile(path: Path) -> None:
-        fig, ax = plt.subplots(figsize=(7, 4))
+        fig, ax = _figure(size=(7, 4))
         ax.plot(t, study.moment, label=f"used ({study.moment_source})")
         if study.segment_trace is not None and study.moment_source != "segments":
             ax.plot(t, study.segment_trace.moment, "--", label="segment model (hanging rule)")
