@@ -80,6 +80,19 @@ def limb_span(distance: Any, length: float) -> np.ndarray:
     return np.maximum(span, 0.02 * length)
 
 
+def _span(dist: np.ndarray, upper: float, lower: float) -> np.ndarray:
+    """:func:`limb_span` of distances (N,) for the links ``upper``, ``lower`` [m], held besides
+    above ``|upper - lower|`` (the law of cosines needs a triangle): both floors in one pass."""
+    length = upper + lower
+    r1, r2 = REACH_SOFT * length, REACH_HARD * length
+    floor = max(0.02 * length, abs(upper - lower) + 1e-6 * length)
+    span = np.maximum(dist, floor)
+    far = dist > r1
+    if far.any():  # the saturation where it applies: a tanh per far target only
+        span[far] = np.maximum(r1 + (r2 - r1) * np.tanh((dist[far] - r1) / (r2 - r1)), floor)
+    return span
+
+
 def two_link(base: Any, target: Any, upper: float, lower: float, bend: float) -> tuple[np.ndarray, np.ndarray,
                                                                                         np.ndarray]:
     """Angles of a two-link limb from ``base`` towards ``target`` (law of cosines).
@@ -110,8 +123,7 @@ def _two_link(b: np.ndarray, t: np.ndarray, upper: float, lower: float, bend: fl
     if np.any(dist <= 0):
         k = int(np.argmax(dist <= 0))
         raise McsynthError(f"two_link: target on the limb's base at sample {k}")
-    span = limb_span(dist, upper + lower)
-    span = np.maximum(span, abs(upper - lower) + 1e-6 * (upper + lower))
+    span = _span(dist, upper, lower)
     psi = np.arctan2(-v[:, 1], v[:, 0])  # angle_of(v): dist > 0 is checked above
     cos_alpha = np.clip((upper * upper + span * span - lower * lower) / (2.0 * upper * span), -1.0, 1.0)
     th_upper = psi + bend * np.arccos(cos_alpha)
@@ -144,8 +156,7 @@ def _two_link_directions(b: np.ndarray, t: np.ndarray, upper: float, lower: floa
     if np.any(dist <= 0):
         k = int(np.argmax(dist <= 0))
         raise McsynthError(f"two_link: target on the limb's base at sample {k}")
-    span = limb_span(dist, upper + lower)
-    span = np.maximum(span, abs(upper - lower) + 1e-6 * (upper + lower))
+    span = _span(dist, upper, lower)
     cos_psi, sin_psi = vx / dist, -vz / dist
     cos_alpha = np.clip((upper * upper + span * span - lower * lower) / (2.0 * upper * span), -1.0, 1.0)
     sin_bend = bend * np.sqrt((1.0 - cos_alpha) * (1.0 + cos_alpha))  # sin(bend alpha)
@@ -412,22 +423,26 @@ def follow_attitude(t: Any, target: Any, omega: float, theta0: float | None = No
     if np.any(dt < 0) or not np.all(np.isfinite(tt)) or not np.all(np.isfinite(phi)):
         k = int(np.argmax(np.concatenate([[False], dt < 0]) | ~np.isfinite(tt) | ~np.isfinite(phi)))
         raise McsynthError(f"follow_attitude: times must be finite and non-decreasing, targets finite (sample {k})")
-    theta = [phi[0] if theta0 is None else float(theta0)]
-    rate = [float(rate0)]
+    th = float(phi[0]) if theta0 is None else float(theta0)
+    w = float(rate0)
+    theta, rate = [th], [w]
     # a step of length h > 0 with the target's slope r over it: the particular solution
-    # phi0 + r tau - 2 r / omega, plus (a + b tau) exp(-omega tau) matching the start
+    # phi0 + r tau - 2 r / omega, plus (a + b tau) exp(-omega tau) matching the start; what
+    # does not depend on the step's start is taken for all steps at once (the same operations)
     slope = np.where(dt > 0, np.diff(phi) / np.where(dt > 0, dt, 1.0), 0.0)
+    lag = 2.0 * slope / omega
+    particular = phi[:-1] + slope * dt - lag  # at the step's end
     decays = np.exp(-omega * dt)
-    for h, p0, r, decay in zip(dt.tolist(), phi[:-1].tolist(), slope.tolist(), decays.tolist(), strict=True):
-        th, w = theta[-1], rate[-1]
-        if h <= 0:
-            theta.append(th)
-            rate.append(w)
-            continue
-        a = th - p0 + 2.0 * r / omega
-        b = w - r + omega * a
-        theta.append(p0 + r * h - 2.0 * r / omega + (a + b * h) * decay)
-        rate.append(r + (b - omega * (a + b * h)) * decay)
+    for h, p0, r, r_lag, end, decay in zip(dt.tolist(), phi[:-1].tolist(), slope.tolist(), lag.tolist(),
+                                           particular.tolist(), decays.tolist(), strict=True):
+        if h > 0:
+            a = th - p0 + r_lag
+            b = w - r + omega * a
+            ab = a + b * h
+            th = end + ab * decay
+            w = r + (b - omega * ab) * decay
+        theta.append(th)
+        rate.append(w)
     theta_arr, rate_arr = np.array(theta), np.array(rate)
     accel = omega * omega * (phi - theta_arr) - 2.0 * omega * rate_arr
     return theta_arr, rate_arr, accel
