@@ -970,7 +970,7 @@ def _draw_contacts(ax, problem: Problem) -> None:
 
 def _draw_poses(ax, trace: MomentTrace, rule_chain: SegmentChain, count: int, problem: Problem) -> None:
     """Stick figures of the segment model at ``count`` instants, placed on the planned CoM."""
-    from matplotlib.collections import LineCollection
+    from matplotlib.collections import LineCollection  # matplotlib: imported by the figures only
 
     st = trace.states
     picks = np.unique(np.linspace(0, len(st.t) - 1, count).round().astype(int))
