@@ -35,7 +35,8 @@ from optimizer.studies.sweep_store import CellBatch
 #: text alone, so moving a module without changing it keeps every cell key. The planning and
 #: export of :mod:`optimizer.studies.sweep` decide which cells are asked for, not their values.
 _CODE_MODULES = (
-    "models.contacts", "models.force_rows", "models.multicontact", "models.paths", "models.single_contact",
+    "models.contacts", "models.force_rows", "models.multicontact", "models.paths.base", "models.paths.polylines",
+    "models.paths.curves", "models.paths.build", "models.single_contact",
     "optimizer.fixed_geometry.tension", "optimizer.fixed_geometry.grid", "optimizer.fixed_geometry.programs",
     "optimizer.fixed_geometry.lp", "optimizer.fixed_geometry.backends", "optimizer.fixed_geometry.motion",
     "optimizer.studies.sweep_spec", "optimizer.studies.sweep_cells", "problems.document", "problems.build",

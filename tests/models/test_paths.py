@@ -1,4 +1,4 @@
-"""Tests of models/paths.py (SPEC section 3): the five CoM path kinds."""
+"""Tests of models/paths/ (SPEC section 3): the five CoM path kinds."""
 
 from __future__ import annotations
 
