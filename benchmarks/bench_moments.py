@@ -147,8 +147,11 @@ import statistics, sys, time
 from problems import load_problem
 try:
     from optimizer.recursion.plan import plan
-    from optimizer.studies import moments
     from optimizer.figures import poses
+    try:
+        from optimizer.studies import segment_moments as moments
+    except ImportError:  # the tree before optimizer/studies/moments.py was split
+        from optimizer.studies import moments
 except ImportError:  # the tree before the package move
     from optimizer.recursion import plan
     from optimizer import moments, poses

@@ -1,8 +1,9 @@
 """``mcsynth moments``: its arguments, the study that fits the problem, the lines it prints.
 
-The studies themselves (the App. A recursion, the velocity change, the constant-tension
-study, their figures) are :mod:`optimizer.studies.moments`; this module reads the command
-line, runs the one that fits the problem and writes its folder whole.
+The studies themselves are :mod:`optimizer.studies.moments` (the App. A recursion, the
+velocity change, the apex speeds) and :mod:`optimizer.studies.constant_tension`, their
+figures :mod:`optimizer.figures.moments`; this module reads the command line, runs the one
+that fits the problem and writes its folder whole.
 """
 
 from __future__ import annotations
@@ -19,18 +20,12 @@ from typing import Any
 
 from models.errors import MomentConvergenceError, ProblemError, SolverError
 from optimizer.figures.drawing import DEFAULT_WORKERS, FigurePool, spawn_is_safe
+from optimizer.figures.moments import WALKING_FIGURES, draw_walking_figure, tension_figures
 from optimizer.figures.poses import DEFAULT_HEIGHT, rule_kind
 from optimizer.io.output import check_out, write_folder
 from optimizer.recursion.plan import planner_kind
-from optimizer.studies.moments import (
-    WALKING_FIGURES,
-    WalkingStudy,
-    _jsonable,
-    draw_walking_figure,
-    tension_figures,
-    tension_study,
-    walking_study,
-)
+from optimizer.studies.constant_tension import tension_study
+from optimizer.studies.moments import WalkingStudy, _jsonable, walking_study
 from problems import Problem, load_problem
 
 

@@ -8,6 +8,7 @@
   styles of ``page_assets/``.
 - :mod:`optimizer.figures.sweep`: a sweep's figures, drawn from streamed cells.
 - :mod:`optimizer.figures.poses`: poses of the segment model along a plan.
+- :mod:`optimizer.figures.moments`: the figures of ``mcsynth moments`` (thesis App. A-C).
 
 The names below are imported on first use (:mod:`optimizer._faces`).
 """

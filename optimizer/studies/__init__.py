@@ -4,8 +4,10 @@
   (:func:`run_sweep`): what is swept in :mod:`optimizer.studies.sweep_spec` (:class:`SweepSpec`,
   :class:`Axis`), how a cell is keyed and evaluated in :mod:`optimizer.studies.sweep_cells`,
   the cells kept and exported by :mod:`optimizer.studies.sweep_store` (:func:`read_cells`).
-- :mod:`optimizer.studies.moments`: moments about the CoM, thesis App. A-C
-  (:func:`iterate_moments`, :func:`walking_study`, :func:`tension_study`).
+- :mod:`optimizer.studies.moments`: moments about the CoM, thesis App. A-B
+  (:func:`iterate_moments`, :func:`walking_study`), on the profiles and segment moments of
+  :mod:`optimizer.studies.segment_moments` (:class:`MomentProfile`); App. C's constant
+  tensions in :mod:`optimizer.studies.constant_tension` (:func:`tension_study`).
 - :mod:`optimizer.studies.compare`: one problem through several solvers, side by side
   (:func:`compare`, in the module of the same name).
 
@@ -29,8 +31,8 @@ _EXPORTS = {
     "CellStore": "optimizer.studies.sweep_store",
     "iterate_moments": "optimizer.studies.moments",
     "walking_study": "optimizer.studies.moments",
-    "tension_study": "optimizer.studies.moments",
-    "MomentProfile": "optimizer.studies.moments",
+    "tension_study": "optimizer.studies.constant_tension",
+    "MomentProfile": "optimizer.studies.segment_moments",
 }
 
 __all__ = sorted(_EXPORTS)

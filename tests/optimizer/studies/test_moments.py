@@ -1,4 +1,4 @@
-"""Moments about the CoM (optimizer/studies/moments.py): closed forms, the App. A recursion, App. B-C studies."""
+"""Moments about the CoM (optimizer/studies/moments.py and its neighbours): closed forms, App. A, App. B-C."""
 
 import argparse
 import json
@@ -8,28 +8,21 @@ import numpy as np
 import pytest
 
 from models.contacts import Contact
-from models.errors import SolverError
+from models.errors import MomentConvergenceError, SolverError
 from models.force_rows import phase_rows
 from models.multicontact import planar_reaction_forces
 from optimizer.cli.moments import configure_parser, run
+from optimizer.figures.poses import MotionStates, make_rule, plan_states
 from optimizer.fixed_geometry.tension import tension_interval
 from optimizer.recursion.plan import plan
 from optimizer.solution import Status
-from optimizer.studies.moments import (
-    MomentConvergenceError,
+from optimizer.studies.constant_tension import tension_study
+from optimizer.studies.moments import _lowest, _scaled_apexes, iterate_moments, velocity_change, walking_study
+from optimizer.studies.segment_moments import (
     MomentProfile,
-    MotionStates,
-    _lowest,
-    _scaled_apexes,
     cell_averages,
-    iterate_moments,
-    make_rule,
     moment_trace,
-    plan_states,
-    tension_study,
     trace_of_plan,
-    velocity_change,
-    walking_study,
     without_moment,
 )
 from problems import load_problem, problem_from_dict
