@@ -6,6 +6,7 @@
     python benchmarks/bench_moments.py --check FILE --perturb           # the same, the CoM nudged by 1 ulp
     python benchmarks/bench_moments.py --old-rev REV --traces [--runs 5]  # one moment trace, both trees
     python benchmarks/bench_moments.py --profile [--problems ...]       # CPU-time profile, one process
+    python benchmarks/bench_moments.py --stages [--problems ...]        # CPU time of each stage, one process
 
 Each run is a fresh process (``python -m optimizer.cli moments P --out <empty folder>``),
 the old code (``git archive REV`` into a temporary folder) and this tree taking turns, so
@@ -19,6 +20,11 @@ Every number the two write (summary.json and the solution.json files, timings
 left out) is compared too: the largest difference relative to the largest magnitude of the
 same array (or of the number itself), and where it is, for the answers and for the numbers
 at the method's noise floor apart (:data:`NOISE_FLOOR`).
+
+``--stages`` runs the command in a fresh process of this tree (no workers) with its stages
+wrapped by timers (:data:`STAGES_SNIPPET`): the CPU time of the imports, of the recursion
+plans, the moment traces and their pose placements, the figures and their ``savefig``, the
+problem rebuilt with each moment profile; without the profiler's overhead on small calls.
 
 ``--perturb`` runs the command (in this process's interpreter, without figure workers)
 with the planned CoM that the pose rules place the body on nudged by one unit in the last
@@ -168,6 +174,55 @@ print(statistics.median(times))
 """
 
 
+#: The command in one process (no workers), its stages timed by wrapping the functions that make them.
+STAGES_SNIPPET = """
+import collections, functools, sys, tempfile, time
+from pathlib import Path
+start = time.process_time()
+import models.poses as poses
+import optimizer.cli.moments as cli
+import optimizer.figures.moments as figures
+import optimizer.studies.moments as moments
+import optimizer.studies.segment_moments as segment_moments
+import problems
+from optimizer.cli.main import main
+imports = time.process_time() - start
+spent, calls = collections.defaultdict(float), collections.Counter()
+labels = []
+
+def timed(owner, name, label):
+    real = getattr(owner, name)
+    labels.append(label)
+
+    @functools.wraps(real)
+    def wrapper(*args, **kwargs):
+        begin = time.process_time()
+        try:
+            return real(*args, **kwargs)
+        finally:
+            spent[label] += time.process_time() - begin
+            calls[label] += 1
+    setattr(owner, name, wrapper)
+
+timed(moments, "plan", "recursion plans")
+timed(segment_moments, "moment_trace", "moment traces")
+timed(poses._Rule, "_place", "  of which pose placements")
+timed(cli, "draw_walking_figure", "walking figures")
+timed(figures, "_save", "  of which savefig")
+timed(segment_moments.MomentProfile, "apply", "problem with a moment profile")
+timed(problems.Problem, "with_overrides", "Problem.with_overrides")
+out = Path(tempfile.mkdtemp()) / "out"
+begin = time.process_time()
+main(["moments", sys.argv[1], "--out", str(out)])
+total = time.process_time() - begin
+print(f"imports {imports:.2f} s CPU, the command {total:.2f} s CPU (matplotlib's import among them)")
+for label in labels:
+    print(f"  {label:32s} {spent[label]:6.2f} s  {calls[label]:4d} calls")
+rest = total - sum(spent[label] for label in labels if not label.startswith(" "))
+print(f"  {'the rest (matplotlib, writing, ...)':32s} {rest:6.2f} s")
+"""
+
+
 def trace_once(tree: Path, problem: str) -> float:
     done = subprocess.run([sys.executable, "-c", TRACE_SNIPPET, problem], cwd=tree, check=True, capture_output=True,
                           text=True, env={**os.environ, "PYTHONPATH": str(tree)})
@@ -196,6 +251,7 @@ def main() -> None:
     ap.add_argument("--problems", nargs="+", default=["stairs", "brachiation"])
     ap.add_argument("--traces", action="store_true", help="time one moment trace per tree instead of the command")
     ap.add_argument("--profile", action="store_true", help="CPU-time profile of the command in this process")
+    ap.add_argument("--stages", action="store_true", help="CPU time of the command's stages, one process")
     ap.add_argument("--perturb", action="store_true",
                     help="with --record/--check: the pose rules' planned CoM nudged by one ulp (the noise floor)")
     args = ap.parse_args()
@@ -212,6 +268,14 @@ def main() -> None:
             profiler.runcall(command, ["moments", problem, "--out", str(out)])
             print(f"{problem}: load average {os.getloadavg()}")
             pstats.Stats(profiler).sort_stats("cumulative").print_stats(30)
+        return
+    if args.stages:
+        for problem in args.problems:
+            done = subprocess.run([sys.executable, "-c", STAGES_SNIPPET, problem], cwd=ROOT, check=True,
+                                  capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
+            print(f"{problem} (load average {os.getloadavg()[0]:.1f}):")
+            lines = done.stdout.splitlines()
+            print("\n".join(lines[next(i for i, line in enumerate(lines) if line.startswith("imports")):]))
         return
     if args.record or args.check:
         recorded = json.loads(args.check.read_text()) if args.check else {}
