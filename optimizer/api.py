@@ -27,9 +27,13 @@ from problems import Problem
 
 
 def solve_output(problem: Problem, solver: str = "nlp", options: Any = None,
-                 warm_start: Solution | None = None) -> SolveOutput:
+                 warm_start: Solution | None = None, band: bool = True) -> SolveOutput:
     """:func:`solve`, keeping what a result folder draws beside the answer: the baseline to
-    overlay, phase curves (the problem's fit reference among them) and extra files."""
+    overlay, phase curves (the problem's fit reference among them) and extra files.
+
+    ``band`` False leaves the feasible band to the caller (:func:`optimizer.solvers.attach_band`):
+    ``mcsynth solve`` prints its summary first (the leap's band at 300 points a phase takes
+    about 0.1 s)."""
     if not isinstance(problem, Problem):
         raise SolverError(f"solve takes a Problem (problems.load(name or path) reads one), got "
                           f"{type(problem).__name__}")
@@ -41,7 +45,8 @@ def solve_output(problem: Problem, solver: str = "nlp", options: Any = None,
         raise SolverError(f"the {solver} solver takes {kind.__name__}, got {type(options).__name__}")
     output = entry.solve(problem, options, warm_start)
     verify(output.solution)
-    attach_band(problem, output.solution)
+    if band:
+        attach_band(problem, output.solution)
     if problem.objective.reference is not None:  # the fit's target, for the phase portrait
         ref = np.loadtxt(problem.objective.reference, delimiter=",", skiprows=1, ndmin=2)
         output.curves = [*output.curves, {"label": "fit reference", "s": ref[:, 0], "speed": ref[:, 1]}]

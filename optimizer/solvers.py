@@ -291,9 +291,9 @@ class NlpSolver:
         source = options.start
         if source == "recursion" and _wants_search(problem, options):
             # the baseline (a fallback start, and the figures' overlay) is planned on a
-            # second core while the search runs here
-            with Background(_recursion_baseline, problem) as later:
-                solution = _search_and_polish(problem, options, later.result)
+            # second core once the search, whose cells take both, is done
+            with Background(_recursion_baseline, problem, deferred=True) as later:
+                solution = _search_and_polish(problem, options, later.result, later.start)
                 baseline = later.result()
             overlay = baseline if baseline is not None and len(baseline.samples.t) else None
             return SolveOutput(solution, baseline=overlay)
@@ -339,14 +339,15 @@ def _distinct_cells(found, count: int = 2) -> list[dict]:
     return picked
 
 
-def _search_and_polish(problem: Problem, options: NlpOptions, baseline: Callable[[], Solution | None]) -> Solution:
+def _search_and_polish(problem: Problem, options: NlpOptions, baseline: Callable[[], Solution | None],
+                       searched: Callable[[], None] = lambda: None) -> Solution:
     """The search over switch places and placements, then the NLP from its best cell, and
     from the recursion baseline, the next cell and its own guess in turn until an answer is
     within SEARCH_ACCEPT of the best cell (issue 11): the best answer that passes
     its check; the best cell where the NLP finds none; infeasible only where no cell is
     feasible and the NLP fails from every start, naming the closest cell and what breaks.
     ``baseline()`` gives the recursion baseline (None where there is none): asked for only
-    where that start is tried."""
+    where that start is tried; ``searched()`` is called when the search is done."""
     # a solver's modules load when it runs: optimizer.solve imports none it does not use
     from models.errors import McsynthError
     from optimizer.nlp.problem import solve_problem
@@ -354,6 +355,7 @@ def _search_and_polish(problem: Problem, options: NlpOptions, baseline: Callable
 
     started = time.perf_counter()
     found = search(problem, _search_options(options))
+    searched()
     record = found.summary()
     cell_answers: list[Solution] = []
     made: dict[int, Solution | None] = {}

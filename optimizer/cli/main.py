@@ -121,7 +121,7 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     with FigurePool(DEFAULT_WORKERS if spawn_is_safe() and args.figures else 0) as pool:
         from optimizer.api import figure_arguments, solve_output
         from optimizer.io.output import check_out, write_result
-        from optimizer.solvers import default_solver
+        from optimizer.solvers import attach_band, default_solver
         from problems import load_problem
 
         problem = load_problem(args.problem)
@@ -130,13 +130,14 @@ def _cmd_solve(args: argparse.Namespace) -> int:
         out = args.out if args.out is not None else f"results/{problem.name}/{solver_name}"
         check_out(out)  # before any solving: a folder that is not ours is never replaced
         _progress(args, f"solving {problem.name} with {solver_name} ...")
-        output = solve_output(problem, solver_name, options)
+        output = solve_output(problem, solver_name, options, band=False)
         solution, report = output.solution, output.solution.report
+        # the answer is known: say it now, then add its band and draw the figures (the
+        # folder still appears whole, once they are done, or not at all)
+        print(_summary(solution, report, out, time.perf_counter() - started), flush=True)
+        attach_band(problem, solution)
         figures = pool.figures(solution, **figure_arguments(problem, output, args.speed)) if (
             len(solution.samples.t) and args.figures) else {}
-        # the answer is known: say it now, while the figures are drawn (the folder still
-        # appears whole, once they are done, or not at all)
-        print(_summary(solution, report, out, time.perf_counter() - started), flush=True)
         _progress(args, f"writing {out} ...")
         write_result(out, solution, figures, extra_files=output.files)
     print(f"  written    {out}/ ({time.perf_counter() - started:.2f} s in all)")

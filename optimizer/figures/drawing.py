@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from optimizer.figures.names import figure_names
+from optimizer.runtime.executor import at_low_priority
 from optimizer.runtime.interrupt import at_forced_exit, ignore_in_this_process, ignored_by_children
 
 if TYPE_CHECKING:  # the pool starts before the solver's modules are imported
@@ -41,14 +42,19 @@ DEFAULT_WORKERS = 2
 
 
 def _warm() -> int:
-    """Import the plotting stack (run once in each worker, while the solver works)."""
+    """Import the plotting stack (run once in each worker, while the solver works), at a
+    low priority: on two cores the solver's processes come first, the import takes what
+    they leave (the figures themselves are drawn at the normal priority, once asked for)."""
+    at_low_priority(_import_plotting)
+    return os.getpid()
+
+
+def _import_plotting() -> None:
     # matplotlib and the solution's modules: what this module keeps out of the parent's start
     import optimizer.figures.animation  # noqa: F401
     import optimizer.figures.page  # noqa: F401
     import optimizer.figures.plots  # noqa: F401
     import optimizer.figures.poses  # noqa: F401  (the stick figure's pose rules)
-
-    return os.getpid()
 
 
 def _draw(name: str, path: str, solution: Solution, baseline: Solution | None,

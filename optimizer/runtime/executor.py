@@ -26,6 +26,9 @@ import concurrent.futures as cf
 import contextlib
 import logging
 import multiprocessing
+import os
+import sys
+import threading
 import time
 from collections import deque
 from collections.abc import Callable, Hashable, Iterable
@@ -111,23 +114,37 @@ class Background:
     a child that dies, or a system without fork, gives the call run here instead. Ctrl-C is
     the parent's: the child ignores SIGINT and :meth:`cancel` (or leaving a ``with`` block
     on an error) ends it at once.
+
+    ``deferred``: the fork waits for :meth:`start` (or the first :meth:`result`), so that
+    the child starts only once the core it would share is free (the leap's recursion
+    baseline: after the search, whose cells take both cores, while the NLP takes one).
     """
 
-    def __init__(self, fn: Callable[..., Any], *args: Any) -> None:
+    def __init__(self, fn: Callable[..., Any], *args: Any, deferred: bool = False) -> None:
         self._fn, self._args = fn, args
         self._proc = self._conn = None
         self._done: tuple[bool, Any] | None = None
+        self._started = False
+        if not deferred:
+            self.start()
+
+    def start(self) -> None:
+        """Fork the child now (once; a no-op where it runs already or has answered)."""
+        if self._started:
+            return
+        self._started = True
         if "fork" not in multiprocessing.get_all_start_methods():
             return
         ctx = multiprocessing.get_context("fork")
         self._conn, child = ctx.Pipe(duplex=False)
-        self._proc = ctx.Process(target=_background_child, args=(child, fn, args), daemon=True)
+        self._proc = ctx.Process(target=_background_child, args=(child, self._fn, self._args), daemon=True)
         self._proc.start()
         child.close()
 
     def result(self) -> Any:
         """The call's return value (waited for once, then kept)."""
         if self._done is None:
+            self._started = True  # never started: the call runs here, no fork to wait for
             if self._proc is None:
                 self._done = (True, self._fn(*self._args))
             else:
@@ -146,6 +163,7 @@ class Background:
         return value
 
     def cancel(self) -> None:
+        self._started = True  # a deferred call cancelled before it started never starts
         if self._proc is not None:
             self._stop()
 
@@ -177,6 +195,40 @@ def _background_child(conn: Any, fn: Callable[..., Any], args: tuple) -> None:
         logger.info("the background answer could not be sent: %s", exc)
     finally:
         conn.close()
+
+
+def at_low_priority(fn: Callable[..., Any], *args: Any, nice: int = 10) -> Any:
+    """``fn(*args)`` in a thread of this process whose scheduling priority is lowered by
+    ``nice`` (Linux: a thread's own; elsewhere the call runs as it is), waited for here.
+
+    For work that may as well use a core no one else wants (a figure worker importing the
+    plotting stack while the solver computes): the thread gives way to every process of
+    normal priority, and the rest of this process keeps its own priority (a thread's nice
+    value cannot be raised back without privileges, so the work gets a thread of its own).
+    An exception in the call is raised here.
+    """
+    if not sys.platform.startswith("linux") or not hasattr(os, "setpriority"):
+        return fn(*args)
+    out: list[Any] = []
+
+    def run() -> None:
+        try:
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), min(19, os.getpriority(
+                os.PRIO_PROCESS, 0) + nice))
+        except OSError as exc:  # not permitted here: the work runs at the normal priority
+            logger.info("no lower priority for %s: %s", getattr(fn, "__name__", fn), exc)
+        try:
+            out.append((True, fn(*args)))
+        except BaseException as exc:  # noqa: BLE001 - raised in the calling thread
+            out.append((False, exc))
+
+    thread = threading.Thread(target=run, name="low-priority", daemon=True)
+    thread.start()
+    thread.join()
+    ok, value = out[0]
+    if not ok:
+        raise value
+    return value
 
 
 def _pool(workers: int) -> cf.ProcessPoolExecutor:

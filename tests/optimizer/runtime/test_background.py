@@ -1,0 +1,73 @@
+"""One call beside the main work (optimizer/runtime/executor.py): Background and at_low_priority."""
+
+from __future__ import annotations
+
+import os
+import sys
+import threading
+
+import pytest
+
+from optimizer.runtime.executor import Background, at_low_priority
+
+
+def _pid_and_sum(values):
+    return os.getpid(), sum(values)
+
+
+def _fails():
+    raise ValueError("bad cell")
+
+
+def test_a_background_call_runs_in_another_process_and_answers_here():
+    with Background(_pid_and_sum, [1, 2, 3]) as later:
+        pid, total = later.result()
+    assert total == 6
+    assert pid != os.getpid() or "fork" not in __import__("multiprocessing").get_all_start_methods()
+    assert later.result() == (pid, 6)  # kept, not asked again
+
+
+def test_a_deferred_call_forks_only_when_started():
+    later = Background(_pid_and_sum, [4, 5], deferred=True)
+    assert later._proc is None  # nothing runs yet
+    later.start()
+    later.start()  # once
+    pid, total = later.result()
+    assert total == 9 and pid != os.getpid()
+
+
+def test_a_deferred_call_never_started_runs_here_when_asked():
+    later = Background(_pid_and_sum, [7], deferred=True)
+    assert later.result() == (os.getpid(), 7)
+    later.start()  # answered already: no fork
+    assert later._proc is None
+
+
+def test_a_cancelled_deferred_call_never_starts():
+    later = Background(_pid_and_sum, [1], deferred=True)
+    later.cancel()
+    later.start()
+    assert later._proc is None
+
+
+def test_an_error_in_the_background_is_raised_by_result():
+    with Background(_fails) as later, pytest.raises(ValueError, match="bad cell"):
+        later.result()
+
+
+def _nice_and_thread():
+    return os.getpriority(os.PRIO_PROCESS, 0), threading.get_native_id()
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="a thread's own priority is Linux's")
+def test_low_priority_work_runs_in_a_thread_of_its_own_at_a_higher_nice_value():
+    before = os.getpriority(os.PRIO_PROCESS, 0)
+    nice, tid = at_low_priority(_nice_and_thread, nice=5)
+    assert tid != threading.get_native_id()
+    assert nice == min(19, before + 5)
+    assert os.getpriority(os.PRIO_PROCESS, 0) == before  # this thread keeps its own
+
+
+def test_an_error_in_low_priority_work_is_raised_here():
+    with pytest.raises(ValueError, match="bad cell"):
+        at_low_priority(_fails)
