@@ -18,6 +18,7 @@ Every program on a fixed geometry reads this grid: the LP/QP of
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from collections.abc import Sequence
@@ -357,6 +358,107 @@ def build_grid(
     return grid
 
 
+@dataclass(frozen=True)
+class _PhasePart:
+    """One phase's share of a grid (see :func:`_phase_part`): its points and what lies on
+    them; ``jumps`` hold their stage within the phase."""
+
+    s: np.ndarray
+    p: np.ndarray
+    dp: np.ndarray
+    ddp: np.ndarray
+    rows: ForceRows
+    stage_map: np.ndarray
+    delta: np.ndarray
+    ratio: np.ndarray
+    b_lo: np.ndarray
+    b_hi: np.ndarray
+    reach_margin: np.ndarray
+    reach_contact: np.ndarray
+    jumps: tuple[CornerJump, ...]
+
+
+#: Phase parts kept for grids to come: (id(problem), phase, ends, points, speed cap) ->
+#: (problem, part). A phase's share of a grid depends on its own ends only, so the cells of
+#: a search (optimizer/search.py) that share a switch place share the phases on either side
+#: of it (the force rows are most of a grid's cost: 4.7 ms a leap cell of 30 points a phase).
+_PARTS: dict[tuple, tuple[Any, _PhasePart]] = {}
+#: Phase parts kept at most (the oldest go first).
+PHASE_PARTS_KEPT = 256
+
+
+def _phase_part(problem: Any, i: int, a: float, b: float, n_i: int, speed_cap: float, corners: list,
+                rule: str | None, curvature_breaks: list[float]) -> _PhasePart:
+    """Phase i of ``problem`` laid out on [a, b] with ``n_i`` points (kept: :data:`_PARTS`)."""
+    key = (id(problem), i, a, b, n_i, speed_cap)
+    hit = _PARTS.get(key)
+    if hit is not None and hit[0] is problem:
+        return hit[1]
+    part = _make_phase_part(problem, i, a, b, n_i, speed_cap, corners, rule, curvature_breaks)
+    _PARTS[key] = (problem, part)
+    if len(_PARTS) > PHASE_PARTS_KEPT:
+        _PARTS.pop(next(iter(_PARTS)))
+    return part
+
+
+def _make_phase_part(problem: Any, i: int, a: float, b: float, n_i: int, speed_cap: float, corners: list,
+                     rule: str | None, curvature_breaks: list[float]) -> _PhasePart:
+    path = problem.path
+    mass, gravity = problem.body.mass, problem.body.gravity
+    jumps: list[CornerJump] = []
+    s_i = np.linspace(a, b, n_i)
+    if problem.phases[i].apex is not None:
+        s_apex = problem.apex_s(i)
+        if a <= s_apex <= b:
+            k = int(np.argmin(np.abs(s_i - s_apex)))
+            if 0 < k < n_i - 1:
+                s_i[k] = s_apex
+    phase_corners = [c for c in corners if a < c.s < b]
+    phase_breaks = [v for v in curvature_breaks if a < v < b and all(abs(v - c.s) > 1e-9 for c in phase_corners)]
+    splits = sorted([(c.s, c) for c in phase_corners] + [(v, None) for v in phase_breaks], key=lambda t: t[0])
+    if splits:
+        near = np.zeros(s_i.shape, dtype=bool)
+        for v, _ in splits:
+            near |= np.abs(s_i - v) < 1e-9
+        near[[0, -1]] = False
+        s_i = np.unique(np.concatenate([s_i[~near], [v for v, _ in splits]]))
+    split_pos = [int(np.argmin(np.abs(s_i - v))) for v, _ in splits]
+    # A corner (tangent jump) or a curvature jump is taken twice at one s:
+    # first with the incoming segment's derivatives, then with the outgoing.
+    order = np.repeat(np.arange(s_i.size), [2 if k in split_pos else 1 for k in range(s_i.size)])
+    s_i = s_i[order]
+    p, dp, ddp = (np.asarray(v, float).reshape(-1, 2).copy() for v in path.evaluate(s_i))
+    contacts = problem.phase_contacts(i)
+    for (v, corner), k in zip(splits, split_pos, strict=True):
+        pos = int(np.searchsorted(order, k, side="left"))
+        if corner is not None:
+            dp[pos] = corner.t_in
+            jumps.append(CornerJump(pos, corner.s, rule, corner_ratio(rule, corner, contacts),
+                                    corner.t_in.copy(), corner.t_out.copy(), corner))
+        else:
+            ddp[pos] = np.asarray(path.evaluate(max(v - 1e-9, a))[2], float)
+    n_i = s_i.shape[0]
+    rows = phase_rows(p, dp, ddp, contacts, mass, gravity, s_i)
+    if not rows.two_contacts:
+        stage_map = _stage_maps(problem, contacts, s_i, rows, _moment_on_s(problem, s_i))
+    else:
+        stage_map = np.full((n_i - 1, 2), np.nan)
+    r = np.ones(n_i - 1)
+    for jmp in jumps:
+        if 0 <= jmp.stage < n_i - 1:
+            r[jmp.stage] = jmp.speed_ratio**2
+    scale = np.linalg.norm(dp, axis=1)
+    b_hi = (speed_cap / scale) ** 2
+    b_lo = np.minimum((SPEED_FLOOR / scale) ** 2, b_hi)
+    margins = np.column_stack([c.reach_margin(p) for c in contacts])
+    kmin = np.argmin(margins, axis=1)
+    reach_contact = np.array([contacts[k].name if np.isfinite(margins[j, k]) else "" for j, k in enumerate(kmin)],
+                             dtype=object)
+    return _PhasePart(s=s_i, p=p, dp=dp, ddp=ddp, rows=rows, stage_map=stage_map, delta=np.diff(s_i), ratio=r,
+                      b_lo=b_lo, b_hi=b_hi, reach_margin=margins[np.arange(n_i), kmin], reach_contact=reach_contact,
+                      jumps=tuple(jumps))
+
+
 def _grid(problem: Any, switches: list[float], grid_points: int | None, speed_cap: float,
           phase_points: Sequence[int] | None = None) -> FixedGrid:
     """The grid of :func:`build_grid` on checked switch points."""
@@ -386,8 +488,6 @@ def _grid(problem: Any, switches: list[float], grid_points: int | None, speed_ca
     if hasattr(path, "blends"):
         for blend in path.blends():
             curvature_breaks += [float(blend.s_start), float(blend.s_end)]
-    mass, gravity = problem.body.mass, problem.body.gravity
-
     s_parts, phase_parts, delta_parts, ratio_parts = [], [], [], []
     p_parts, dp_parts, ddp_parts = [], [], []
     rows: list[ForceRows] = []
@@ -403,71 +503,28 @@ def _grid(problem: Any, switches: list[float], grid_points: int | None, speed_ca
             n_i = max(MIN_POINTS_PER_PHASE, int(phase_points[i]))
         else:
             n_i = max(MIN_POINTS_PER_PHASE, int(round(grid_points * (b - a) / total)))
-        s_i = np.linspace(a, b, n_i)
-        if problem.phases[i].apex is not None:
-            s_apex = problem.apex_s(i)
-            if a <= s_apex <= b:
-                k = int(np.argmin(np.abs(s_i - s_apex)))
-                if 0 < k < n_i - 1:
-                    s_i[k] = s_apex
-        phase_corners = [c for c in corners if a < c.s < b]
-        phase_breaks = [v for v in curvature_breaks if a < v < b and all(abs(v - c.s) > 1e-9 for c in phase_corners)]
-        splits = sorted([(c.s, c) for c in phase_corners] + [(v, None) for v in phase_breaks], key=lambda t: t[0])
-        if splits:
-            near = np.zeros(s_i.shape, dtype=bool)
-            for v, _ in splits:
-                near |= np.abs(s_i - v) < 1e-9
-            near[[0, -1]] = False
-            s_i = np.unique(np.concatenate([s_i[~near], [v for v, _ in splits]]))
-        split_pos = [int(np.argmin(np.abs(s_i - v))) for v, _ in splits]
-        # A corner (tangent jump) or a curvature jump is taken twice at one s:
-        # first with the incoming segment's derivatives, then with the outgoing.
-        order = np.repeat(np.arange(s_i.size), [2 if k in split_pos else 1 for k in range(s_i.size)])
-        s_i = s_i[order]
-        p, dp, ddp = (np.asarray(v, float).reshape(-1, 2).copy() for v in path.evaluate(s_i))
-        contacts = problem.phase_contacts(i)
-        for (v, corner), k in zip(splits, split_pos, strict=True):
-            pos = int(np.searchsorted(order, k, side="left"))
-            if corner is not None:
-                dp[pos] = corner.t_in
-                jumps.append(CornerJump(offset + pos, corner.s, rule, corner_ratio(rule, corner, contacts),
-                                        corner.t_in.copy(), corner.t_out.copy(), corner))
-            else:
-                ddp[pos] = np.asarray(path.evaluate(max(v - 1e-9, a))[2], float)
-        n_i = s_i.shape[0]
-        rows.append(phase_rows(p, dp, ddp, contacts, mass, gravity, s_i))
-        if not rows[-1].two_contacts:
-            map_parts.append(_stage_maps(problem, contacts, s_i, rows[-1], _moment_on_s(problem, s_i)))
-        else:
-            map_parts.append(np.full((n_i - 1, 2), np.nan))
+        part = _phase_part(problem, i, a, b, n_i, speed_cap, corners, rule, curvature_breaks)
+        n_i = part.s.shape[0]
+        rows.append(part.rows)
+        map_parts.append(part.stage_map)
         if i < n_phases - 1:
             map_parts.append(np.full((1, 2), np.nan))
         slices.append(slice(offset, offset + n_i))
-        d = np.diff(s_i)
-        r = np.ones(n_i - 1)
-        for jmp in jumps:
-            if offset <= jmp.stage < offset + n_i - 1:
-                r[jmp.stage - offset] = jmp.speed_ratio**2
-        s_parts.append(s_i)
+        jumps += [dataclasses.replace(jmp, stage=offset + jmp.stage) for jmp in part.jumps]
+        s_parts.append(part.s)
         phase_parts.append(np.full(n_i, i))
-        delta_parts.append(d)
-        ratio_parts.append(r)
+        delta_parts.append(part.delta)
+        ratio_parts.append(part.ratio)
         if i < n_phases - 1:
             delta_parts.append(np.zeros(1))
             ratio_parts.append(np.ones(1))
-        p_parts.append(p)
-        dp_parts.append(dp)
-        ddp_parts.append(ddp)
-        scale = np.linalg.norm(dp, axis=1)
-        b_hi = (speed_cap / scale) ** 2
-        b_lo = np.minimum((SPEED_FLOOR / scale) ** 2, b_hi)
-        b_lo_parts.append(b_lo)
-        b_hi_parts.append(b_hi)
-        margins = np.column_stack([c.reach_margin(p) for c in contacts])
-        kmin = np.argmin(margins, axis=1)
-        reach_m.append(margins[np.arange(n_i), kmin])
-        reach_c.append(np.array([contacts[k].name if np.isfinite(margins[j, k]) else "" for j, k in
-                                 enumerate(kmin)], dtype=object))
+        p_parts.append(part.p)
+        dp_parts.append(part.dp)
+        ddp_parts.append(part.ddp)
+        b_lo_parts.append(part.b_lo)
+        b_hi_parts.append(part.b_hi)
+        reach_m.append(part.reach_margin)
+        reach_c.append(part.reach_contact)
         offset += n_i
     s = np.concatenate(s_parts)
     dp = np.concatenate(dp_parts)
