@@ -1,0 +1,37 @@
+"""The phase parts build_grid keeps (optimizer/fixed_geometry/grid.py): shared where a phase's
+ends are shared, never across problems, and the grid the same either way."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from optimizer.fixed_geometry import grid as grid_module
+from optimizer.fixed_geometry.grid import build_grid
+from problems import load_problem
+
+
+def _fields(g):
+    return (g.s, g.phase, g.delta, g.ratio, g.p, g.dp, g.ddp, g.moment, g.b_lo, g.b_hi, g.reach_margin,
+            g.stage_map, *(r.c0 for r in g.rows), *(r.cb for r in g.rows))
+
+
+def test_cells_that_share_a_switch_place_share_the_phase_beside_it_and_equal_a_fresh_grid():
+    leap = load_problem("leap")
+    a = build_grid(leap, switch_s=[0.3138, 0.4025], phase_points=[30, 30, 30])
+    b = build_grid(leap, switch_s=[0.3138, 0.4100], phase_points=[30, 30, 30])
+    assert a.rows[0] is b.rows[0]  # the takeoff ends at the same place: laid out once
+    assert a.rows[1] is not b.rows[1] and a.rows[2] is not b.rows[2]
+    grid_module._PARTS.clear()
+    fresh = build_grid(leap, switch_s=[0.3138, 0.4100], phase_points=[30, 30, 30])
+    assert fresh.rows[0] is not b.rows[0]
+    for x, y in zip(_fields(fresh), _fields(b), strict=True):
+        assert np.array_equal(x, y, equal_nan=True)
+
+
+def test_another_problem_never_gets_the_parts_of_the_first():
+    leap = load_problem("leap")
+    moved = leap.with_overrides({"contacts.board.position": [0.05, 0.55]})
+    a = build_grid(leap, switch_s=[0.3138, 0.4025], phase_points=[12, 12, 12])
+    b = build_grid(moved, switch_s=[0.3138, 0.4025], phase_points=[12, 12, 12])
+    assert not np.array_equal(a.rows[0].c0, b.rows[0].c0)  # the board elsewhere: other rows
+    assert len(grid_module._PARTS) <= grid_module.PHASE_PARTS_KEPT
