@@ -273,6 +273,52 @@ def problem_floors(problem: Any) -> dict[str, float]:
     return {ph.name: float(ph.min_duration) for ph in problem.phases if getattr(ph, "min_duration", None)}
 
 
+@dataclass(frozen=True)
+class _Csc:
+    """A compressed-column matrix in Clarabel's own layout (``data``, ``indices``, ``indptr``,
+    ``shape``): what its Python interface reads of a ``scipy.sparse.csc_matrix``, made here
+    with numpy alone. ``scipy.sparse`` costs 0.2-0.5 s to import (it loads most of numpy's
+    optional submodules), and a search or a cell's motion needs it for nothing else."""
+
+    data: np.ndarray
+    indices: np.ndarray
+    indptr: np.ndarray
+    shape: tuple[int, int]
+    #: sorted row indices within each column, no duplicates (Clarabel asks)
+    has_canonical_format: bool = True
+
+    @property
+    def nnz(self) -> int:
+        return int(self.data.size)
+
+    def to_scipy(self) -> Any:
+        """The same matrix as a ``scipy.sparse.csc_matrix`` (for a Clarabel that takes no other)."""
+        import scipy.sparse as sp  # only where this Clarabel refuses the matrix as it is (see the class)
+
+        return sp.csc_matrix((self.data, self.indices, self.indptr), shape=self.shape)
+
+
+def _csc(rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, shape: tuple[int, int]) -> _Csc:
+    """The compressed-column form of triplets, as ``scipy.sparse.csc_matrix((vals, (rows,
+    cols)))`` followed by ``sum_duplicates`` (the cone programs' triplets meet at most in
+    pairs: the same bits); an explicit zero is kept in the pattern, so that a data update of
+    the same structure fits."""
+    rows = np.asarray(rows, np.int64)
+    cols = np.asarray(cols, np.int64)
+    vals = np.asarray(vals, float)
+    order = np.lexsort((rows, cols))  # by column, then row; stable among duplicates
+    r, c, v = rows[order], cols[order], vals[order]
+    if r.size:
+        first = np.concatenate([[True], (r[1:] != r[:-1]) | (c[1:] != c[:-1])])
+        if not first.all():
+            starts = np.flatnonzero(first)
+            v = np.add.reduceat(v, starts)
+            r, c = r[starts], c[starts]
+    indptr = np.zeros(shape[1] + 1, np.int64)
+    np.cumsum(np.bincount(c, minlength=shape[1]), out=indptr[1:])
+    return _Csc(v, r, indptr, (int(shape[0]), int(shape[1])))
+
+
 class _Builder:
     """Triplets of the constraint matrix A (s = b - A x) and the cone list, row by row."""
 
@@ -325,8 +371,6 @@ class ConvexProgram:
     # -- layout -----------------------------------------------------------------
 
     def _load(self, grid: FixedGrid) -> None:
-        import scipy.sparse as sp  # 0.1 s: a grid that is only screened needs no matrices
-
         n = grid.n
         weight = grid.problem.body.mass * grid.problem.body.gravity
         t_index, y0 = grid.tension_columns()
@@ -454,11 +498,7 @@ class ConvexProgram:
                 bld.block(np.repeat(r[:, :1], 3, axis=1), w, np.full((K, 3), -1.0))
                 bld.block(np.repeat(r[:, 2:], 3, axis=1), w, np.tile([-1.0, 1.0, 1.0], (K, 1)))
             soc += [dim] * K
-        A = sp.csc_matrix((np.concatenate(bld.vv), (np.concatenate(bld.ri), np.concatenate(bld.ci))),
-                          shape=(bld.rows, nx))
-        # A zero kept in a triplet stays in the pattern of csc_matrix only if summed; make
-        # the pattern explicit so that a data update of the same structure fits it.
-        A.sum_duplicates()
+        A = _csc(np.concatenate(bld.ri), np.concatenate(bld.ci), np.concatenate(bld.vv), (bld.rows, nx))
         bvec = np.concatenate(bld.b)
         q = np.zeros(nx)
         q[e0:] = 1.0
@@ -470,8 +510,6 @@ class ConvexProgram:
 
     def _roughness(self, grid: FixedGrid, nx: int) -> Any:
         """Upper triangle of P: weight * sum ((u_{j+1} - u_j) / g)^2 / delta_j (inside a phase)."""
-        import scipy.sparse as sp  # 0.1 s: a grid that is only screened needs no matrices
-
         g = grid.problem.body.gravity
         j = np.flatnonzero((grid.delta > 0) & (grid.phase[:-1] == grid.phase[1:]))
         j = j[j + 1 < grid.n]
@@ -482,7 +520,7 @@ class ConvexProgram:
         rows = np.concatenate([np.arange(grid.n), j])
         cols = np.concatenate([np.arange(grid.n), j + 1])
         vals = np.concatenate([diag, -w])
-        return sp.csc_matrix((vals, (rows, cols)), shape=(nx, nx))
+        return _csc(rows, cols, vals, (nx, nx))
 
     # -- solving ----------------------------------------------------------------
 
@@ -495,7 +533,10 @@ class ConvexProgram:
         settings = clarabel.DefaultSettings()
         for k, v in _SETTINGS.items():
             setattr(settings, k, v)
-        return clarabel.DefaultSolver(self._P, self._q, self._A, self._b, cones, settings)
+        try:
+            return clarabel.DefaultSolver(self._P, self._q, self._A, self._b, cones, settings)
+        except (AttributeError, TypeError, ValueError):  # a Clarabel that takes scipy's matrices only
+            return clarabel.DefaultSolver(self._P.to_scipy(), self._q, self._A.to_scipy(), self._b, cones, settings)
 
     def update(self, grid: FixedGrid) -> ConvexResult:
         """Load a grid of the same structure and solve again (data update, no new setup).
