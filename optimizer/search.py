@@ -213,9 +213,20 @@ def dead_places(problem: Any, s: np.ndarray) -> list[np.ndarray]:
                     ok[j] = _some_b(rj.c0[0], rj.cb[0], tol)
                 dead |= ~ok
             else:
-                dead |= ~np.array([_some_b(rows.c0[j], rows.cb[j], tol) for j in range(s.size)])
+                dead |= ~_some_b_each(rows.c0, rows.cb, tol)
         out.append(dead)
     return out
+
+
+def _some_b_each(c0: np.ndarray, cb: np.ndarray, tol: float) -> np.ndarray:
+    """:func:`_some_b` of each point, (N,) from rows (N, R): the same comparisons at once."""
+    zero = np.abs(cb) < 1e-15
+    with np.errstate(divide="ignore", invalid="ignore"):
+        bound = (-tol - c0) / cb
+    # fmax / fmin skip a NaN bound as the scalar max / min do (a NaN is never larger)
+    lo = np.fmax.reduce(np.where(~zero & (cb > 0), bound, -np.inf), axis=1, initial=0.0)
+    hi = np.fmin.reduce(np.where(~zero & (cb <= 0), bound, np.inf), axis=1, initial=np.inf)
+    return ~np.any(zero & (c0 < -tol), axis=1) & (lo <= hi)
 
 
 def _some_b(c0: np.ndarray, cb: np.ndarray, tol: float) -> bool:

@@ -199,3 +199,15 @@ def test_the_search_on_a_dask_cluster_and_a_pool_gives_the_cells_of_this_process
                                   dashboard_address=None) as cluster, distributed.Client(cluster) as client:
         on_dask = search(leap, SearchOptions(scheduler=client))
     assert cells(on_dask) == cells(found)
+
+
+def test_the_dead_place_test_of_many_points_at_once_is_the_scalar_test_of_each():
+    from optimizer.search import _some_b, _some_b_each
+
+    rng = np.random.default_rng(5)
+    for _ in range(400):
+        n, r = int(rng.integers(1, 6)), int(rng.integers(1, 8))
+        c0, cb = rng.normal(size=(n, r)), rng.normal(size=(n, r))
+        cb[rng.random((n, r)) < 0.2] = 0.0  # rows that do not depend on b
+        c0[rng.random((n, r)) < 0.05] = np.nan
+        assert np.array_equal(_some_b_each(c0, cb, 1e-9), [_some_b(c0[j], cb[j], 1e-9) for j in range(n)])
