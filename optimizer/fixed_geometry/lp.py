@@ -45,20 +45,44 @@ class _Program:
     limits, which an elastic LP may relax; each has a sample and a name) and
     hard bounds on b. Equalities ``A x = beq``: the dynamics and, on one
     contact, the closed form of u.
+
+    The matrices are made when first read (each field holds a matrix, or the function
+    that makes it): a cone program on the grid (:mod:`optimizer.fixed_geometry.convex`)
+    reads only the grid, its answer's samples and blocks none of them, and ``scipy.sparse``
+    costs 0.2-0.5 s to import (the leap's start from its best cell needs it for nothing else).
     """
 
     grid: FixedGrid
     weight: float
     t_index: np.ndarray
     nx: int
-    G_soft: sp.csr_matrix
+    _G_soft: Any
     h_soft: np.ndarray
     soft_sample: np.ndarray
     soft_name: np.ndarray
-    G_hard: sp.csr_matrix
+    _G_hard: Any
     h_hard: np.ndarray
-    A: sp.csr_matrix
+    _A: Any
     beq: np.ndarray
+
+    def _made(self, name: str) -> Any:
+        value = getattr(self, name)
+        if callable(value):
+            value = value()
+            setattr(self, name, value)
+        return value
+
+    @property
+    def G_soft(self) -> sp.csr_matrix:  # noqa: N802 - the matrix G of G x <= h
+        return self._made("_G_soft")
+
+    @property
+    def G_hard(self) -> sp.csr_matrix:  # noqa: N802 - as G_soft
+        return self._made("_G_hard")
+
+    @property
+    def A(self) -> sp.csr_matrix:  # noqa: N802 - the matrix A of A x = beq
+        return self._made("_A")
 
     def u(self, x: np.ndarray) -> np.ndarray:
         return x[: self.grid.n]
@@ -111,10 +135,11 @@ def _assemble(grid: FixedGrid, fixed_tension: float | None = None) -> _Program:
                 smp.append(idx)
                 names.append(np.full(idx.size, name, dtype=object))
                 row += idx.size
-    G_soft = sp.csr_matrix((np.concatenate(vals), (np.concatenate(ri), np.concatenate(ci))), shape=(row, nx))
+    soft = (np.concatenate(vals), (np.concatenate(ri), np.concatenate(ci)))
+    G_soft = lambda: sp.csr_matrix(soft, shape=(row, nx))  # noqa: E731 - made when read (see _Program)
     # b bounds, hard
     jj = np.arange(n)
-    G_hard = sp.vstack([
+    G_hard = lambda: sp.vstack([  # noqa: E731 - as G_soft
         sp.csr_matrix((-np.ones(n), (jj, n + jj)), shape=(n, nx)),
         sp.csr_matrix((np.ones(n), (jj, n + jj)), shape=(n, nx)),
     ]).tocsr()
@@ -149,7 +174,8 @@ def _assemble(grid: FixedGrid, fixed_tension: float | None = None) -> _Program:
         ev.append(np.ones(idx.size))
         eb.append(np.full(idx.size, fixed_tension / weight))
         eq += idx.size
-    A = sp.csr_matrix((np.concatenate(ev), (np.concatenate(er), np.concatenate(ec))), shape=(eq, nx))
+    eqs = (np.concatenate(ev), (np.concatenate(er), np.concatenate(ec)))
+    A = lambda: sp.csr_matrix(eqs, shape=(eq, nx))  # noqa: E731 - as G_soft
     return _Program(grid, weight, t_index, nx, G_soft, np.concatenate(h), np.concatenate(smp),
                     np.concatenate(names), G_hard, h_hard, A, np.concatenate(eb))
 
