@@ -467,29 +467,26 @@ class ConvexProgram:
             w = np.column_stack([e, y0 + js, y0 + js + 1])
             if self.objective == "effort":
                 forces = list(rows.force.values())
-                m = 2 * len(forces)
+                m = 2 * len(forces)  # components of one node's forces
                 dim = 2 + 2 * m
                 scale = 2.0 * np.sqrt(grid.delta[js])
                 rhs = np.zeros((K, dim))
-                r = None
-                consts, coefs, cols = [], [], []
-                for node in (js, js + 1):
-                    kk = node - sl.start
-                    for f in forces:
-                        for comp in range(2):
-                            consts.append((f["c0"][kk, comp] + f["cm"][kk, comp] * grid.moment[node]) / weight)
-                            c = [f["cu"][kk, comp] / weight, f["cb"][kk, comp] / weight]
-                            cc = [node, n + node]
-                            if rows.two_contacts:
-                                c.append(f["ct"][kk, comp])
-                                cc.append(t_index[node])
-                            coefs.append(np.column_stack(c))
-                            cols.append(np.column_stack(cc))
-                rhs[:, 1:-1] = scale[:, None] * np.column_stack(consts)
+                # v's components in the order (node j then j + 1, force, x then z), each a
+                # column of (K, m): its constant, and its coefficients of u, b and tau
+                nodes = (js, js + 1)
+
+                terms = ("c0", "cm", "cu", "cb", "ct") if rows.two_contacts else ("c0", "cm", "cu", "cb")
+                v = {t: np.concatenate([f[t][node - sl.start] for node in nodes for f in forces], axis=1)
+                     for t in terms}
+                at = np.concatenate([np.repeat(node[:, None], m, axis=1) for node in nodes], axis=1)
+                rhs[:, 1:-1] = scale[:, None] * ((v["c0"] + v["cm"] * grid.moment[at]) / weight)
                 r = bld.rhs(rhs).reshape(K, dim)
                 bld.block(np.repeat(r[:, :1], 3, axis=1), w, np.full((K, 3), -1.0))
-                for k, (c, cc) in enumerate(zip(coefs, cols, strict=True)):
-                    bld.block(np.repeat(r[:, 1 + k:2 + k], cc.shape[1], axis=1), cc, -scale[:, None] * c)
+                inner = r[:, 1:-1]
+                bld.block(inner, at, -scale[:, None] * (v["cu"] / weight))
+                bld.block(inner, n + at, -scale[:, None] * (v["cb"] / weight))
+                if rows.two_contacts:
+                    bld.block(inner, t_index[at], -scale[:, None] * v["ct"])
                 bld.block(np.repeat(r[:, -1:], 3, axis=1), w, np.tile([-1.0, 1.0, 1.0], (K, 1)))
             else:
                 dim = 3
