@@ -199,18 +199,28 @@ def baseline_switch_points(problem: Problem) -> list[float]:
 
 _baseline_switch_points = baseline_switch_points  # the sweep's name for it
 
-#: [s] wall-time cap of each IPOPT attempt started from the search: a start that stalls
-#: gives way to the next one instead of using the problem's whole budget.
-SEARCH_ATTEMPT_WALL = 4.0
+#: [s] CPU-time cap of each IPOPT run started from the search (IPOPT's ``max_cpu_time``): a
+#: start that stalls gives way to the next one instead of using the problem's whole budget,
+#: and the same start ends the same way on a busy machine. (A wall-time cap of 4 s cut off,
+#: at load 14, every start of a leap whose polish takes 1.3 s of CPU: variant 26 of
+#: benchmarks/bench_leap_variants.py, see benchmarks/README.md.)
+SEARCH_ATTEMPT_CPU = 4.0
 #: after the first start (the best cell's), no further start is tried once the
 #: best answer is within this fraction above the best cell (cells are priced on a coarser
 #: grid than the NLP's).
 SEARCH_ACCEPT = 5e-3
 
 
-#: [s] once an answer is known and this much of the solve has passed, no further start is
-#: tried (the first, the best cell's or else the recursion's, always is).
+#: [s] once an answer is known and this much CPU time of this process has gone into the
+#: solve, no further start is tried (the first, the best cell's or else the next, always is).
 SEARCH_POLISH_BUDGET = 8.0
+
+#: [s] how long the answer waits for the recursion baseline (the figures' overlay, planned on
+#: a second core from the end of the search, while the NLP polishes) once the polish no
+#: longer needs it as a start: a plan still running then is stopped and the answer goes
+#: without an overlay (variant 26 of the leap variants tries 60 flight seeds, 11 s of CPU,
+#: for no plan; the shipped leap's plan takes 0.3 s).
+BASELINE_WAIT = 2.0
 
 
 def _search_options(options: QpOptions | NlpOptions):
@@ -291,10 +301,14 @@ class NlpSolver:
         source = options.start
         if source == "recursion" and _wants_search(problem, options):
             # the baseline (a fallback start, and the figures' overlay) is planned on a
-            # second core once the search, whose cells take both, is done
+            # second core once the search, whose cells take both, is done; an overlay not
+            # ready soon after the answer is dropped (leaving the block stops its process)
             with Background(_recursion_baseline, problem, deferred=True) as later:
                 solution = _search_and_polish(problem, options, later.result, later.start)
-                baseline = later.result()
+                baseline = later.result() if later.ready(BASELINE_WAIT) else None
+                if baseline is None:
+                    log.info("recursion baseline not planned %.1f s after the answer: drawn without it",
+                             BASELINE_WAIT)
             overlay = baseline if baseline is not None and len(baseline.samples.t) else None
             return SolveOutput(solution, baseline=overlay)
         baseline = _recursion_baseline(problem)
@@ -342,18 +356,20 @@ def _distinct_cells(found, count: int = 2) -> list[dict]:
 def _search_and_polish(problem: Problem, options: NlpOptions, baseline: Callable[[], Solution | None],
                        searched: Callable[[], None] = lambda: None) -> Solution:
     """The search over switch places and placements, then the NLP from its best cell, and
-    from the recursion baseline, the next cell and its own guess in turn until an answer is
+    from the next cell, the recursion baseline and its own guess in turn until an answer is
     within SEARCH_ACCEPT of the best cell (issue 11): the best answer that passes
     its check; the best cell where the NLP finds none; infeasible only where no cell is
     feasible and the NLP fails from every start, naming the closest cell and what breaks.
+    Each IPOPT run of a start is capped at SEARCH_ATTEMPT_CPU of CPU time.
     ``baseline()`` gives the recursion baseline (None where there is none): asked for only
-    where that start is tried; ``searched()`` is called when the search is done."""
+    where that start is tried (it may still be planning: the cells, ready at once, go
+    first); ``searched()`` is called when the search is done."""
     # a solver's modules load when it runs: optimizer.solve imports none it does not use
     from models.errors import McsynthError
     from optimizer.nlp.problem import solve_problem
     from optimizer.search import cell_solution, closest_cell, describe_cell, search
 
-    started = time.perf_counter()
+    started, cpu_started = time.perf_counter(), time.process_time()
     found = search(problem, _search_options(options))
     searched()
     record = found.summary()
@@ -377,13 +393,14 @@ def _search_and_polish(problem: Problem, options: NlpOptions, baseline: Callable
 
     distinct = _distinct_cells(found)
     cells = [(f"search cell {describe_cell(cell)}", k) for k, cell in enumerate(distinct)]
-    # the best cell always; the recursion start (the NLP's start before the search), the
-    # next cell and the NLP's own guess only until an answer near the best cell is known
-    # (each start is an NLP build and solve, 0.4 s on the leap; a cell's motion, 0.05 s)
-    starts: list[tuple[str, int | None]] = cells[:1] + [("recursion", None)]
+    # the best cell always; the next cell, the recursion start (the NLP's start before the
+    # search) and the NLP's own guess only until an answer near the best cell is known
+    # (each start is an NLP build and solve, 0.4 s on the leap; a cell's motion, 0.05 s; the
+    # recursion baseline may still be planning, 11 s of CPU on a leap it finds no plan for)
+    starts: list[tuple[str, int | None]] = [*cells, ("recursion", None), ("the NLP's own guess", None)]
     always = 1
-    starts += cells[1:] + [("the NLP's own guess", None)]
-    capped = options.replace(max_wall_time=min(options.max_wall_time, SEARCH_ATTEMPT_WALL), multistart=False)
+    cpu_cap = min(float(options.ipopt.get("max_cpu_time", math.inf)), SEARCH_ATTEMPT_CPU)
+    capped = options.replace(ipopt={**options.ipopt, "max_cpu_time": cpu_cap}, multistart=False)
     best: Solution | None = None
     last: Solution | None = None
     tried = []
@@ -392,7 +409,7 @@ def _search_and_polish(problem: Problem, options: NlpOptions, baseline: Callable
             break
         if k >= always and best is not None and (
                 found.best is None or best.objective.value <= found.best["value"] * (1 + SEARCH_ACCEPT)
-                or time.perf_counter() - started > SEARCH_POLISH_BUDGET):
+                or time.process_time() - cpu_started > SEARCH_POLISH_BUDGET):
             break
         warm = None
         if label == "recursion":

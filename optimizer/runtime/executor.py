@@ -162,6 +162,16 @@ class Background:
             raise value
         return value
 
+    def ready(self, timeout: float = 0.0) -> bool:
+        """Whether the answer is in (:meth:`result` returns at once), waiting up to ``timeout`` s
+        for a running child. False for a call no child runs (deferred and not started, or no
+        fork here): :meth:`result` would run it in this process."""
+        if self._done is not None:
+            return True
+        if self._proc is None:
+            return False
+        return bool(self._conn.poll(max(timeout, 0.0)))
+
     def cancel(self) -> None:
         self._started = True  # a deferred call cancelled before it started never starts
         if self._proc is not None:

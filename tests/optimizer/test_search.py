@@ -186,6 +186,87 @@ def test_a_leap_the_nlp_alone_gets_wrong_is_solved_from_the_search(leap):
     assert sol.objective.value <= rec.best_value * 1.005
 
 
+#: Variant 26 of benchmarks/bench_leap_variants.py (seed 11), rounded: the best cells put the
+#: board at a corner of its box, and rung 2 carries nothing on the takeoff's last piece of path
+#: (both its friction rows bind), so the takeoff's end and the flight are the same motion and
+#: the switch slides along a valley flat but for the grids' error: IPOPT polishes the best
+#: cell in about 60 iterations (1.3 s of CPU), where a wall-time cap of 4 s a start cut off
+#: every start at load 14 and the solve answered "feasible" (the best cell's own motion).
+FLAT_SWITCH = {
+    "body.mass": 85.2157, "contacts.board.position": [-0.0127, 0.4264], "contacts.board.normal_angle_deg": 27.5833,
+    "contacts.board.mu": 0.6718, "contacts.rung2.position": [0.8853, 0.3552], "contacts.rung2.mu": 0.8451,
+    "contacts.rung3.position": [0.8674, 0.5913], "contacts.rung3.mu": 0.5659, "limits.tension": [-1888.4846, 1888.4846],
+    "path.points": [[0.4395, 0.9872], [0.4097, 1.1696], [0.4784, 1.3501], [0.6366, 1.3195]],
+    "path.corner_radius": 0.0566, "search.contacts.board.position_box": [[-0.0627, 0.3264], [0.0373, 0.5264]],
+}
+
+
+@pytest.mark.slow
+def test_a_leap_whose_switch_slides_on_a_flat_valley_is_polished_from_its_best_cell(leap):
+    import copy
+
+    from problems import problem_from_dict
+
+    raw = copy.deepcopy(leap.with_overrides(FLAT_SWITCH).raw)
+    raw.pop("baseline")
+    raw["phases"][1].pop("min_duration")
+    problem = problem_from_dict(raw)
+    sol = nlp(problem)
+    assert sol.status == Status.OPTIMAL, sol.message
+    assert sol.check().passed
+    rec = sol.solve.search
+    (lo_x, _), (_, hi_z) = FLAT_SWITCH["search.contacts.board.position_box"]
+    assert rec.best_cell.position["board"] == pytest.approx((lo_x, hi_z))  # a corner of the box
+    # the first start, the best cell's, answers within its CPU cap; no other is tried
+    first = rec.starts[0]
+    assert first.start.startswith("search cell") and first.status == "optimal"
+    assert len(rec.starts) == 1 and sol.solve.warm_start_from == first.start
+    assert sol.objective.value <= rec.best_value * 1.005
+    assert sol.objective.value == pytest.approx(547732, rel=1e-3)  # benchmarks/README.md
+    # the physics of the flat valley: rung 2 pushes nothing in the last centimetre before the flight
+    s1 = sol.transitions[0].s
+    samples = sol.samples
+    near = (samples.s > s1 - 0.005) & (samples.s < s1) & (samples.t < sol.transitions[0].t)
+    assert near.any()
+    assert np.abs(samples.forces["rung2"][near]).max() < 1e-3 * problem.body.mass * problem.body.gravity
+
+
+@pytest.mark.slow
+def test_a_start_that_fails_gives_way_to_the_next_cell_before_the_recursion(leap, found, monkeypatch):
+    """The polish's starts (optimizer/solvers.py): each IPOPT run capped in CPU time, not wall
+    time; after a failed first start the next cell (ready at once) before the recursion
+    baseline (which may still be planning), and the baseline not waited for once a start answers."""
+    import optimizer.nlp.problem as nlp_problem
+    import optimizer.search as search_module
+    from optimizer.nlp.options import NlpOptions
+    from optimizer.solvers import SEARCH_ATTEMPT_CPU, _search_and_polish
+
+    real = nlp_problem.solve_problem
+    calls = []
+
+    def solve_problem(problem, options, warm_start=None):
+        calls.append((options, warm_start))
+        sol = real(problem, options, warm_start=warm_start)
+        if len(calls) == 1:  # the first start runs out of its cap
+            sol.status = Status.TIME_LIMIT
+        return sol
+
+    def baseline():
+        raise AssertionError("the recursion baseline was asked for although a cell answered")
+
+    monkeypatch.setattr(nlp_problem, "solve_problem", solve_problem)
+    monkeypatch.setattr(search_module, "search", lambda problem, options=None: found)
+    options = NlpOptions.from_problem(leap)
+    sol = _search_and_polish(leap, options, baseline)
+    assert [c[0].ipopt["max_cpu_time"] for c in calls] == [SEARCH_ATTEMPT_CPU] * 2
+    assert all(c[0].max_wall_time == options.max_wall_time for c in calls)  # the problem's own budget
+    starts = sol.solve.search.starts
+    assert [s.status for s in starts] == ["time_limit", "optimal"]
+    assert all(s.start.startswith("search cell") for s in starts)
+    assert sol.status == Status.OPTIMAL and sol.solve.warm_start_from == starts[1].start
+    assert sol.objective.value <= found.best["value"] * 1.005
+
+
 @pytest.mark.slow
 def test_the_search_on_a_dask_cluster_and_a_pool_gives_the_cells_of_this_process(leap, found):
     distributed = pytest.importorskip("distributed")

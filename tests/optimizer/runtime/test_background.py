@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import sys
 import threading
+import time
 
 import pytest
 
@@ -53,6 +54,32 @@ def test_a_cancelled_deferred_call_never_starts():
 def test_an_error_in_the_background_is_raised_by_result():
     with Background(_fails) as later, pytest.raises(ValueError, match="bad cell"):
         later.result()
+
+
+def _sleep_pid(seconds):
+    time.sleep(seconds)
+    return os.getpid()
+
+
+@pytest.mark.skipif("fork" not in __import__("multiprocessing").get_all_start_methods(), reason="no fork")
+def test_ready_waits_for_a_running_child_and_not_for_a_call_never_forked():
+    with Background(_sleep_pid, 0.3) as later:
+        assert not later.ready()  # still sleeping
+        assert later.ready(timeout=20.0)
+        assert later.result() != os.getpid()
+        assert later.ready()  # kept
+    deferred = Background(_sleep_pid, 0.0, deferred=True)
+    assert not deferred.ready(timeout=0.1)  # no child: result() would run it here
+    deferred.cancel()
+
+
+@pytest.mark.skipif("fork" not in __import__("multiprocessing").get_all_start_methods(), reason="no fork")
+def test_cancel_stops_a_call_still_running():
+    later = Background(_sleep_pid, 60.0)
+    proc = later._proc
+    started = time.perf_counter()
+    later.cancel()
+    assert time.perf_counter() - started < 30.0 and not proc.is_alive()
 
 
 def _nice_and_thread():
