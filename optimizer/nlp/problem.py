@@ -74,6 +74,7 @@ from optimizer.nlp.result import (
     cone_violations,
     describe_point,
     worst_constraints,
+    worst_failure,
 )
 from optimizer.nlp.trajectory import Trajectory, trajectory_from_solution
 from optimizer.solution import Failure, Metrics, Objective, Samples, Solution, SolveInfo, Start, Status, Transition
@@ -349,6 +350,10 @@ def solve_nlp(built: BuiltNlp, warm_start: Solution | None = None) -> Solution:
     )
     if run is not None:
         run.last = (solution, result, ubg)
+    if status == Status.INFEASIBLE:
+        # what broke: the worst constraint at the last iterate, as the message names it first
+        solution.failure = worst_failure(built.constraints, g, layout.stages, [len(p.t) for p in ev.nodes],
+                                         options.transcription == "hermite_simpson")
     if solution.is_feasible_status:
         # the one check of this answer: optimizer.solve hands it on rather than checking again
         report = solution.check(dense=dense is not None)

@@ -30,7 +30,7 @@ from models.multicontact import planar_reaction_forces
 from models.single_contact import com_acceleration, cross_y, reaction_force
 from optimizer.nlp.layout import Stage, closed_form_u, stage_geometry
 from optimizer.nlp.trajectory import best_tension, tension_bounds
-from optimizer.solution import Samples
+from optimizer.solution import Failure, Samples
 
 
 @dataclass
@@ -243,6 +243,22 @@ def _point_text(stage_name: str | None, phase_name: str, point: float) -> str:
     return f"between nodes {lo} and {lo + 1} of {where}"
 
 
+#: Constraint kinds that name the contact whose force set breaks, in the order a message
+#: puts them among equal misses.
+FORCE_KINDS = {"cone": 0, "reach": 1, "attack": 2, "impulse": 3}
+
+
+def _block_misses(constraints, g: np.ndarray):
+    """(scaled miss, block, entry) of the worst violated entry of every violated block."""
+    for block in constraints:
+        vals = g[block.slice]
+        miss = np.maximum(np.maximum(block.lower - vals, vals - block.upper), 0.0)
+        if miss.size == 0 or not np.any(miss > 0):
+            continue
+        i = int(np.argmax(miss))
+        yield float(miss[i]), block, i
+
+
 def worst_constraints(constraints, g: np.ndarray, limit: int = 4) -> list[tuple[float, str, str | None]]:
     """The worst violated constraint of each kind: (miss relative to its scale, text, contact).
 
@@ -250,13 +266,7 @@ def worst_constraints(constraints, g: np.ndarray, limit: int = 4) -> list[tuple[
     Sorted from the worst; force-set kinds (cone, reach, attack) first among equals.
     """
     per_kind: dict[str, tuple[float, str, str | None]] = {}
-    for block in constraints:
-        vals = g[block.slice]
-        miss = np.maximum(np.maximum(block.lower - vals, vals - block.upper), 0.0)
-        if miss.size == 0 or not np.any(miss > 0):
-            continue
-        i = int(np.argmax(miss))
-        scaled = float(miss[i])
+    for scaled, block, i in _block_misses(constraints, g):
         physical = scaled * block.scale
         place = describe_point_block(block, i)
         if block.kind == "cone":
@@ -271,12 +281,37 @@ def worst_constraints(constraints, g: np.ndarray, limit: int = 4) -> list[tuple[
             text = f"{block.name} off by {physical:.4g} {block.unit} at {place}"
         if block.kind not in per_kind or scaled > per_kind[block.kind][0]:
             per_kind[block.kind] = (scaled, text, block.contact)
-    priority = {"cone": 0, "reach": 1, "attack": 2, "impulse": 3}
-    ordered = sorted(per_kind.items(), key=lambda kv: (-kv[1][0], priority.get(kv[0], 9)))
-    force_kinds = [kv for kv in ordered if kv[0] in priority]
-    others = [kv for kv in ordered if kv[0] not in priority]
+    ordered = sorted(per_kind.items(), key=lambda kv: (-kv[1][0], FORCE_KINDS.get(kv[0], 9)))
+    force_kinds = [kv for kv in ordered if kv[0] in FORCE_KINDS]
+    others = [kv for kv in ordered if kv[0] not in FORCE_KINDS]
     # The force sets name the contact that breaks: report them first whenever they break at all.
     return [v for _, v in (force_kinds + others)[:limit]]
+
+
+def worst_failure(constraints, g: np.ndarray, stages: list[Stage], points_per_stage: list[int],
+                  hs: bool) -> Failure | None:
+    """The :class:`~optimizer.solution.Failure` of the worst violated constraint, as
+    :func:`worst_constraints` puts it first (a force set where one breaks): its row ("friction+",
+    "f_max", ...; the kind for other rows: "reach", "attack", "dynamics", "link", ...), contact,
+    phase, the index of its node among the samples (``points_per_stage``: the samples each stage
+    gives, nodes and, with ``hs``, the Hermite-Simpson midpoints between them) and the miss in the
+    row's unit. None where nothing is violated."""
+    worst = None
+    for scaled, block, i in _block_misses(constraints, g):
+        key = (block.kind in FORCE_KINDS, scaled)
+        if worst is None or key > worst[0]:
+            worst = (key, block, i)
+    if worst is None:
+        return None
+    _, block, i = worst
+    sample = None
+    point = float(block.points[i]) if block.points is not None else -1.0
+    names = [st.name for st in stages]
+    if point >= 0 and block.stage in names:
+        k = names.index(block.stage)
+        sample = int(sum(points_per_stage[:k]) + (round(2 * point) if hs else math.floor(point)))
+    constraint = block.row if block.kind == "cone" and block.row else block.kind
+    return Failure(constraint, block.contact, sample, block.phase, float(worst[0][1] * block.scale))
 
 
 def describe_point_block(block, i: int) -> str:

@@ -552,7 +552,8 @@ class Failure:
 
     constraint: the rule that broke: an invariant of the check ("balance_force", "cone",
         "reach", "tension_limits", "kinematics", ...; optimizer.solution.check.INVARIANTS),
-        or a fixed-geometry program's row ("friction+", "f_max", "tension", "start speed" ...).
+        or a fixed-geometry program's or the NLP's row ("friction+", "f_max", "tension", "start
+        speed" ...; the NLP's other rows by kind: "reach", "attack", "dynamics", "link", ...).
     contact: the contact (or "c1,c2" pair) concerned; None where none is.
     sample: index of the sample (of ``samples``, or of ``dense`` where ``dense``) where
         it broke; None where no one sample is to blame.

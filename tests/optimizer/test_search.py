@@ -132,6 +132,12 @@ def test_a_slippery_board_is_infeasible_and_names_the_board(leap):
     assert sol.status == Status.INFEASIBLE, sol.message
     assert "board" in sol.message and "closest cell" in sol.message
     assert sol.solve.search.cells_feasible == 0
+    # the NLP's last iterate names the row, the contact and the sample that broke
+    failure = sol.failure
+    assert failure is not None and failure.contact == "board", failure
+    assert failure.constraint in {*slippery.contacts["board"].row_names, "reach", "attack"}
+    assert failure.value > 0 and failure.phase in {ph.name for ph in slippery.phases}
+    assert sol.samples.phase[failure.sample] == [ph.name for ph in slippery.phases].index(failure.phase)
 
 
 def test_the_recursion_seeds_its_own_flight(leap):

@@ -337,6 +337,42 @@ def test_too_little_friction_is_infeasible_and_names_the_contact(leap):
     assert "of board" in sol.message and "friction" in sol.message
     assert "node" in sol.message and "phase " in sol.message
     assert not sol.check().passed or sol.check().not_counted  # cones are not counted on an infeasible answer
+    # the failure record: the row the message names first, at a sample whose force misses it by that much
+    failure = sol.failure
+    assert failure is not None and failure.contact == "board" and failure.constraint.startswith("friction")
+    assert f"{failure.constraint} of board short by {failure.value:.4g} N" in sol.message
+    assert [ph.name for ph in leap.phases][int(sol.samples.phase[failure.sample])] == failure.phase
+
+
+@pytest.mark.parametrize("transcription", ["trapezoidal", pytest.param("hermite_simpson", marks=pytest.mark.slow)])
+def test_the_failure_record_points_at_the_sample_of_the_broken_row(leap, transcription):
+    """worst_failure maps a violated row's node (or Hermite-Simpson midpoint) to its sample."""
+    from optimizer.nlp.evaluate import _evaluate
+    from optimizer.nlp.result import build_samples, worst_failure
+
+    built = build_nlp(leap, NlpOptions.from_problem(leap, nodes_per_phase=12, transcription=transcription))
+    x = built.initial_point(built.guide)
+    ev = _evaluate(built, x)
+    samples = build_samples(leap, list(zip(built.layout.stages, ev.nodes, strict=True)), "samples")
+    sizes = [len(p.t) for p in ev.nodes]
+    hs = transcription == "hermite_simpson"
+    g = np.clip(np.asarray(built._g_fn(x), dtype=float).reshape(-1), built.lbg, built.ubg)
+    assert worst_failure(built.constraints, g, built.layout.stages, sizes, hs) is None
+    cones = [b for b in built.constraints if b.kind == "cone"]
+    for block in (cones[-1], next(b for b in cones if b.name.endswith("@mid")) if hs else cones[len(cones) // 2]):
+        i = block.size // 2
+        broken = g.copy()
+        broken[block.offset + i] = block.upper[i] + 2.0
+        # a larger miss of another kind does not hide the force set that breaks
+        dyn = next(b for b in built.constraints if b.kind == "dynamics")
+        broken[dyn.offset] = dyn.upper[0] + 50.0
+        failure = worst_failure(built.constraints, broken, built.layout.stages, sizes, hs)
+        assert (failure.constraint, failure.contact, failure.phase) == (block.row, block.contact, block.phase)
+        assert failure.value == pytest.approx(2.0 * block.scale)
+        k = [st.name for st in built.layout.stages].index(block.stage)
+        t_node = ev.nodes[k].t[int(round(2 * block.points[i])) if hs else int(block.points[i])]
+        assert samples.t[failure.sample] == t_node
+        assert int(samples.phase[failure.sample]) == built.layout.stages[k].phase
 
 
 @pytest.mark.slow
