@@ -5,8 +5,8 @@
 
 Compares each (problem, solver)'s status and check verdict exactly, its objective and duration
 to 1e-9 relative (transition points [m] to 1e-9 absolute). Exit status 1 on any difference.
-The NLP's search stops trying further starts after a wall-time budget
-(optimizer.solvers.SEARCH_POLISH_BUDGET), so a heavily loaded machine may legitimately
+The NLP's search stops trying further starts after a budget of CPU time
+(optimizer.solvers.SEARCH_POLISH_BUDGET), so a slower machine may legitimately
 try fewer starts; such a difference names the starts tried.
 """
 
