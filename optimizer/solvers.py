@@ -445,7 +445,7 @@ def _search_and_polish(problem: Problem, options: NlpOptions, baseline: Callable
         answer.message = (f"feasible: the search's best cell ({describe_cell(found.best)}), "
                           f"{problem.objective.kind} {answer.objective.value:.6g} "
                           f"{answer.objective.unit or ''}, not proven optimal: the NLP found no answer from "
-                          f"any start ({'; '.join(t['start'] + ': ' + t['status'] for t in tried)})")
+                          f"any start ({'; '.join(f'{t.start}: {t.status}' for t in tried)})")
         answer.solve = answer.solve.with_(search=record)
         return answer
     if found.best is not None:

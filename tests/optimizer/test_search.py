@@ -273,6 +273,37 @@ def test_a_start_that_fails_gives_way_to_the_next_cell_before_the_recursion(leap
     assert sol.objective.value <= found.best["value"] * 1.005
 
 
+def test_where_the_nlp_fails_from_every_start_the_best_cells_motion_is_the_answer(leap, found, monkeypatch):
+    """No start answers (each runs out of its cap): the answer is the best cell's own checked
+    motion, "feasible", naming every start tried and how it ended."""
+    import copy
+
+    import optimizer.nlp.problem as nlp_problem
+    import optimizer.search as search_module
+    from optimizer.nlp.options import NlpOptions
+    from optimizer.search import cell_solution
+    from optimizer.solvers import _search_and_polish
+
+    stalled = cell_solution(leap, found.best, found.nodes_per_phase)
+    stalled.status = Status.TIME_LIMIT
+    tried = []
+
+    def solve_problem(problem, options, warm_start=None):
+        tried.append(warm_start)
+        return copy.deepcopy(stalled)
+
+    monkeypatch.setattr(nlp_problem, "solve_problem", solve_problem)
+    monkeypatch.setattr(search_module, "search", lambda problem, options=None: found)
+    sol = _search_and_polish(leap, NlpOptions.from_problem(leap), lambda: None)  # no recursion plan
+    assert sol.status == Status.FEASIBLE and sol.check().passed
+    assert "not proven optimal" in sol.message
+    starts = sol.solve.search.starts
+    assert [s.status for s in starts] == ["time_limit"] * 3  # two cells and the NLP's own guess
+    assert tried[-1] is None and all(f"{s.start}: time_limit" in sol.message for s in starts)
+    cells = [cell_solution(leap, c, found.nodes_per_phase).objective.value for c in found.ranked()[:1]]
+    assert sol.objective.value <= min(cells) * (1 + 1e-12)
+
+
 @pytest.mark.slow
 def test_the_search_on_a_dask_cluster_and_a_pool_gives_the_cells_of_this_process(leap, found):
     distributed = pytest.importorskip("distributed")
