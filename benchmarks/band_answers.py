@@ -35,7 +35,7 @@ def shipped_cases():
             continue
         switch = None
         if problem.search.switch_points:
-            switch = [t["s"] for t in plan(problem).solution.transitions]
+            switch = [t.s for t in plan(problem).solution.transitions]
         for n in (300, 3000):
             grid = build_grid(problem, max(n, 20 * len(problem.phases)), switch)
             yield f"{name}/{n}", ("grid", grid)
