@@ -36,7 +36,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree's code, not the installed one
 
-from optimizer.fixed_geometry.band import _KERNELS, reachability, stages_from_rows
+from optimizer.fixed_geometry.band import _KERNELS, reachability, sets_from_rows, stages_from_rows
 from optimizer.fixed_geometry.programs import build_grid
 from problems import problem_from_dict
 
@@ -56,10 +56,23 @@ WEDGE = {
 CAP = 4.0  # b cap [m^2/s^2] for both codes
 
 
+def cap(n):
+    """The bounds on b: below the cap, and at rest at the start (as TOPP-RA's reachable set below)."""
+    b_hi = np.full(n, CAP)
+    b_hi[0] = 0.0
+    return b_hi
+
+
 def ours(grid, weight, limits):
-    st = stages_from_rows(grid.rows, [0.0], np.zeros(grid.n), np.full(grid.n, CAP), weight, limits)
-    st.b_hi[0] = 0.0  # start at rest, as TOPP-RA's reachable set below
-    X, L, K = reachability(st, grid.delta)
+    """The band's reachable and controllable sets, from the rows (one compiled call)."""
+    _, L, K = sets_from_rows(grid.rows, [0.0], np.zeros(grid.n), cap(grid.n), weight, grid.delta, limits)
+    return L, K
+
+
+def stages(grid, weight, limits):
+    """The band's stages (the constraints TOPP-RA gets) and, from them, its sets."""
+    st = stages_from_rows(grid.rows, [0.0], np.zeros(grid.n), cap(grid.n), weight, limits)
+    _, L, K = reachability(st, grid.delta)
     return st, L, K
 
 
@@ -120,6 +133,7 @@ def old_band(rev: str):
 
 
 def run_ours(module, grid, weight, limits):
+    """The sets of ``module`` (the band of another revision), from its stages."""
     st = module.stages_from_rows(grid.rows, [0.0], np.zeros(grid.n), np.full(grid.n, CAP), weight, limits)
     st.b_hi[0] = 0.0
     return module.reachability(st, grid.delta)
@@ -163,12 +177,14 @@ def main() -> None:
     for n in (int(v) for v in args.sizes.split(",")):
         grid = build_grid(problem, n)
         with _KERNELS.forced(True):
-            st, L, K = ours(grid, weight, limits)
+            L, K = ours(grid, weight, limits)
+            st, L_st, K_st = stages(grid, weight, limits)
         with _KERNELS.forced(False):
             t = time.process_time()
-            _, L_py, K_py = ours(grid, weight, limits)
+            L_py, K_py = ours(grid, weight, limits)
             t_py = time.process_time() - t
-        assert np.array_equal(L_py, L, equal_nan=True) and np.array_equal(K_py, K, equal_nan=True)
+        for got_l, got_k in ((L_py, K_py), (L_st, K_st)):  # the Python tier; the two calls, compiled
+            assert np.array_equal(got_l, L, equal_nan=True) and np.array_equal(got_k, K, equal_nan=True)
         if old is not None:
             with old._KERNELS.forced(True):
                 _, L_old, K_old = run_ours(old, grid, weight, limits)

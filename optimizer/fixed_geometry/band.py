@@ -241,26 +241,10 @@ def _column_classes(ct, limits, cls):
         cls[r] = 0 if t > thr else (1 if t < -thr else 2)
 
 
-def _stage_rows(c0, cu, cb, ct, cm, moment, lim_lo, lim_hi, cls, weight, au, ab, a0, k0):
-    """The uniform Fourier-Motzkin elimination of ``optimizer.fixed_geometry.tension._eliminate_uniform``
-    straight from a phase's rows, for rows that bound the tension on the side ``cls`` gives
-    at every point: the moment folded in (``c0 + cm m``), the tension limits as two more
-    rows, each row free of the tension alone, then each lower-bound row r with each
-    upper-bound row q as ``(ct_r a_q + |ct_q| a_r) / (ct_r + |ct_q|)``, divided by the body
-    weight, into rows ``k0...`` of the stage arrays (N, Q) (constraints past the phase's own
-    are the trivial ``0 u + 0 b + 1 >= 0``). The same operations in the same order as the
-    vectorised version, so the same bits, without its (N, L, U) temporaries.
-
-    A block of points at a time: the rows transposed into small arrays (constraint by
-    row, point by column) that stay in cache, each constraint computed over the block's
-    points in one loop (so the divisions run in SIMD lanes), then the block written out.
-
-    Returns 0, or 1 where a coefficient is not finite, or 2 where a row changes the side it
-    bounds the tension on (the caller then eliminates the phase by ``eliminate_tension``).
-    """
-    n, nr = c0.shape
-    total = cls.shape[0]
-    q = au.shape[1]
+def _block_buffers(total, nr, q, lim_lo, lim_hi):
+    """The temporaries of :func:`_eliminate_block`: a block's rows transposed (constraint by
+    row, point by column; the two limit rows, the same at every point, filled in here) and
+    its eliminated constraints, small enough to stay in cache."""
     t0 = np.empty((total, _BLOCK))
     tu = np.empty((total, _BLOCK))
     tb = np.empty((total, _BLOCK))
@@ -274,47 +258,81 @@ def _stage_rows(c0, cu, cb, ct, cm, moment, lim_lo, lim_hi, cls, weight, au, ab,
             tu[r, i] = 0.0
             tb[r, i] = 0.0
             tt[r, i] = 1.0 if r == nr else -1.0
+    return t0, tu, tb, tt, ou, ob, o0
+
+
+def _eliminate_block(c0, cu, cb, ct, cm, moment, i0, m, cls, weight, t0, tu, tb, tt, ou, ob, o0):
+    """The uniform Fourier-Motzkin elimination of points ``i0 ... i0 + m - 1`` into columns
+    ``0 ... m - 1`` of (ou, ob, o0) (constraint by row): the moment folded in
+    (``c0 + cm m``), each row free of the tension alone, then each lower-bound row r with
+    each upper-bound row q as ``(ct_r a_q + |ct_q| a_r) / (ct_r + |ct_q|)``, divided by the
+    body weight; each constraint over the block's points in one loop, so that the divisions
+    run in SIMD lanes. Returns the number of constraints, or -1 where a row bounds the
+    tension on another side than ``cls`` gives (or its coefficient is not finite)."""
+    nr = c0.shape[1]
+    total = cls.shape[0]
+    for i in range(m):
+        scale = 1.0 if total > nr else 0.0  # the limit rows' |ct| = 1
+        for r in range(nr):
+            t = ct[i0 + i, r]
+            if not t - t == 0.0:
+                return -1
+            scale = max(scale, abs(t))
+            t0[r, i] = c0[i0 + i, r] + cm[i0 + i, r] * moment[i0 + i]
+            tu[r, i] = cu[i0 + i, r]
+            tb[r, i] = cb[i0 + i, r]
+            tt[r, i] = t
+        thr = CT_ZERO * max(scale, 1e-300)
+        for r in range(nr):
+            t = tt[r, i]
+            if (0 if t > thr else (1 if t < -thr else 2)) != cls[r]:
+                return -1
+    col = 0
+    for r in range(total):
+        if cls[r] == 2:
+            for i in range(m):
+                ou[col, i] = tu[r, i] / weight
+                ob[col, i] = tb[r, i] / weight
+                o0[col, i] = t0[r, i] / weight
+            col += 1
+    for r in range(total):
+        if cls[r] != 0:
+            continue
+        for s in range(total):
+            if cls[s] != 1:
+                continue
+            for i in range(m):
+                wr = tt[r, i]
+                wq = -tt[s, i]
+                tot = wr + wq
+                ou[col, i] = ((wr * tu[s, i] + wq * tu[r, i]) / tot) / weight
+                ob[col, i] = ((wr * tb[s, i] + wq * tb[r, i]) / tot) / weight
+                o0[col, i] = ((wr * t0[s, i] + wq * t0[r, i]) / tot) / weight
+            col += 1
+    return col
+
+
+def _stage_rows(c0, cu, cb, ct, cm, moment, lim_lo, lim_hi, cls, weight, au, ab, a0, k0):
+    """The uniform Fourier-Motzkin elimination of ``optimizer.fixed_geometry.tension._eliminate_uniform``
+    straight from a phase's rows, for rows that bound the tension on the side ``cls`` gives
+    at every point (:func:`_eliminate_block`, the tension limits as two more rows), into
+    rows ``k0...`` of the stage arrays (N, Q) (constraints past the phase's own are the
+    trivial ``0 u + 0 b + 1 >= 0``). The same operations in the same order as the
+    vectorised version, so the same bits, without its (N, L, U) temporaries: a block of
+    points at a time, then the block written out.
+
+    Returns 0, or 1 where a coefficient is not finite, or 2 where a row changes the side it
+    bounds the tension on (the caller then eliminates the phase by ``eliminate_tension``).
+    """
+    n, nr = c0.shape
+    q = au.shape[1]
+    t0, tu, tb, tt, ou, ob, o0 = _block_buffers(cls.shape[0], nr, q, lim_lo, lim_hi)
     finite = True
     for i0 in range(0, n, _BLOCK):
         m = min(_BLOCK, n - i0)
-        for i in range(m):
-            scale = 1.0 if total > nr else 0.0  # the limit rows' |ct| = 1
-            for r in range(nr):
-                t = ct[i0 + i, r]
-                if not t - t == 0.0:
-                    return 2
-                scale = max(scale, abs(t))
-                t0[r, i] = c0[i0 + i, r] + cm[i0 + i, r] * moment[i0 + i]
-                tu[r, i] = cu[i0 + i, r]
-                tb[r, i] = cb[i0 + i, r]
-                tt[r, i] = t
-            thr = CT_ZERO * max(scale, 1e-300)
-            for r in range(nr):
-                t = tt[r, i]
-                if (0 if t > thr else (1 if t < -thr else 2)) != cls[r]:
-                    return 2
-        col = 0
-        for r in range(total):
-            if cls[r] == 2:
-                for i in range(m):
-                    ou[col, i] = tu[r, i] / weight
-                    ob[col, i] = tb[r, i] / weight
-                    o0[col, i] = t0[r, i] / weight
-                col += 1
-        for r in range(total):
-            if cls[r] != 0:
-                continue
-            for s in range(total):
-                if cls[s] != 1:
-                    continue
-                for i in range(m):
-                    wr = tt[r, i]
-                    wq = -tt[s, i]
-                    tot = wr + wq
-                    ou[col, i] = ((wr * tu[s, i] + wq * tu[r, i]) / tot) / weight
-                    ob[col, i] = ((wr * tb[s, i] + wq * tb[r, i]) / tot) / weight
-                    o0[col, i] = ((wr * t0[s, i] + wq * t0[r, i]) / tot) / weight
-                col += 1
+        col = _eliminate_block(c0, cu, cb, ct, cm, moment, i0, m, cls, weight, t0, tu, tb, tt, ou, ob, o0)
+        if col < 0:
+            return 2
         for i in range(m):
             row = k0 + i0 + i
             for j in range(col):
@@ -356,6 +374,77 @@ def _u_box(b_hi, delta, ua):
     return 2.0 * (bmax + 1.0) / (2.0 * dmin) + umax
 
 
+def _polygon(au, ab, a0, i, q, b_lo, b_hi, u_box, ftol, bx, by, vals):
+    """The feasible (u, b) polygon of point i on two contacts: the box ``|u| <= u_box``,
+    ``b_lo <= b <= b_hi`` clipped by the half-planes ``au[i, k] u + ab[i, k] b + a0[i, k]
+    >= -ftol``, k < q, in turn, ping-ponging between the two rows of (bx, by). Returns its
+    vertex count m (0 where empty) and the row it ends in. A half-plane that holds at the
+    corner of the polygon's bounding box lowest on its form is skipped (rounding keeps the
+    order of products and sums, so it holds at every vertex and the clip keeps them all)."""
+    src = 0
+    bx[0, 0] = -u_box
+    by[0, 0] = b_lo
+    bx[0, 1] = u_box
+    by[0, 1] = b_lo
+    bx[0, 2] = u_box
+    by[0, 2] = b_hi
+    bx[0, 3] = -u_box
+    by[0, 3] = b_hi
+    m = 4
+    x_lo, x_hi, y_lo, y_hi = -u_box, u_box, b_lo, b_hi  # the polygon's bounding box
+    for k in range(q):
+        c1 = au[i, k]
+        c2 = ab[i, k]
+        c3 = a0[i, k]
+        if c1 == 0.0 and c2 == 0.0:
+            if c3 < -ftol:
+                return 0, src
+            continue
+        if c1 * (x_lo if c1 > 0.0 else x_hi) + c2 * (y_lo if c2 > 0.0 else y_hi) + c3 + ftol >= 0.0:
+            continue
+        out = _cut(bx, by, src, m, c1, c2, c3, ftol, vals)
+        if out < 0:
+            continue
+        m = out
+        src = 1 - src
+        if m == 0:
+            return 0, src
+        x_lo = x_hi = bx[src, 0]
+        y_lo = y_hi = by[src, 0]
+        for j in range(1, m):
+            x_lo = min(x_lo, bx[src, j])
+            x_hi = max(x_hi, bx[src, j])
+            y_lo = min(y_lo, by[src, j])
+            y_hi = max(y_hi, by[src, j])
+    return m, src
+
+
+def _wider(v, top):
+    """The vertex store ``v`` twice as long, its first ``top`` entries kept."""
+    wider = np.empty(2 * v.shape[0])
+    wider[:top] = v[:top]
+    return wider
+
+
+def _keep(bx, by, src, m, vx, vy, top, count, X, i):
+    """Point i's polygon (row ``src`` of (bx, by), m vertices) into the vertex store from
+    ``top``, its count into ``count[i]`` and its b range into ``X[i]`` (left as it is where
+    m = 0); returns the store's new top."""
+    if m == 0:
+        return top
+    lo = by[src, 0]
+    hi = by[src, 0]
+    for j in range(m):
+        vx[top + j] = bx[src, j]
+        vy[top + j] = by[src, j]
+        lo = min(lo, by[src, j])
+        hi = max(hi, by[src, j])
+    count[i] = m
+    X[i, 0] = lo
+    X[i, 1] = hi
+    return top + m
+
+
 def _polygons_flat(mode, au, ab, a0, ua, ub, b_lo, b_hi, delta, ftol, btol, cap, start, count, X):
     """:func:`_polygons` as a loop over the points, for the compiled tier: point i's vertices
     go to ``(vx, vy)[start[i] : start[i] + count[i]]``, one after the other (a compact store
@@ -372,12 +461,8 @@ def _polygons_flat(mode, au, ab, a0, ua, ub, b_lo, b_hi, delta, ftol, btol, cap,
     top = 0
     for i in range(n):
         if top + cap > vx.shape[0]:
-            wider = np.empty(2 * vx.shape[0])
-            wider[:top] = vx[:top]
-            vx = wider
-            wider = np.empty(2 * vy.shape[0])
-            wider[:top] = vy[:top]
-            vy = wider
+            vx = _wider(vx, top)
+            vy = _wider(vy, top)
         start[i] = top
         count[i] = 0
         if mode[i] == 2 or b_lo[i] > b_hi[i]:
@@ -410,57 +495,8 @@ def _polygons_flat(mode, au, ab, a0, ua, ub, b_lo, b_hi, delta, ftol, btol, cap,
             X[i, 1] = max(lo, hi)
             top += 2
             continue
-        src = 0
-        bx[0, 0] = -u_box
-        by[0, 0] = b_lo[i]
-        bx[0, 1] = u_box
-        by[0, 1] = b_lo[i]
-        bx[0, 2] = u_box
-        by[0, 2] = b_hi[i]
-        bx[0, 3] = -u_box
-        by[0, 3] = b_hi[i]
-        m = 4
-        x_lo, x_hi, y_lo, y_hi = -u_box, u_box, b_lo[i], b_hi[i]  # the polygon's bounding box
-        for k in range(q):
-            c1 = au[i, k]
-            c2 = ab[i, k]
-            c3 = a0[i, k]
-            if c1 == 0.0 and c2 == 0.0:
-                if c3 < -ftol:
-                    m = 0
-                    break
-                continue
-            # the box's corner lowest on the half-plane's form: where it holds, every vertex
-            # does (rounding keeps the order of products and sums), and the clip keeps them all
-            if c1 * (x_lo if c1 > 0.0 else x_hi) + c2 * (y_lo if c2 > 0.0 else y_hi) + c3 + ftol >= 0.0:
-                continue
-            out = _cut(bx, by, src, m, c1, c2, c3, ftol, vals)
-            if out < 0:
-                continue
-            m = out
-            src = 1 - src
-            if m == 0:
-                break
-            x_lo = x_hi = bx[src, 0]
-            y_lo = y_hi = by[src, 0]
-            for j in range(1, m):
-                x_lo = min(x_lo, bx[src, j])
-                x_hi = max(x_hi, bx[src, j])
-                y_lo = min(y_lo, by[src, j])
-                y_hi = max(y_hi, by[src, j])
-        if m == 0:
-            continue
-        lo = by[src, 0]
-        hi = by[src, 0]
-        for j in range(m):
-            vx[top + j] = bx[src, j]
-            vy[top + j] = by[src, j]
-            lo = min(lo, by[src, j])
-            hi = max(hi, by[src, j])
-        count[i] = m
-        X[i, 0] = lo
-        X[i, 1] = hi
-        top += m
+        m, src = _polygon(au, ab, a0, i, q, b_lo[i], b_hi[i], u_box, ftol, bx, by, vals)
+        top = _keep(bx, by, src, m, vx, vy, top, count, X, i)
     return vx, vy
 
 
@@ -592,9 +628,78 @@ def _reach(mode, au, ab, a0, ua, ub, b_lo, b_hi, delta, ratio, offset, ftol, bto
     return X, L, K
 
 
-_KERNELS = TieredKernels(globals(), ("_cut", "_column_classes", "_stage_rows", "_u_box", "_polygons_flat",
-                                     "_passes_flat", "_reach"),
-                         COMPILE_AFTER_POINTS, inline=("_cut",), error_model="numpy")
+def _band_rows(c0, cu, cb, ct, cm, moment, lim_lo, lim_hi, limits, weight, blocked, b_lo, b_hi, delta, ratio,
+               offset, ftol, btol, out):
+    """:func:`stages_from_rows` of one two-contact phase, then :func:`reachability`, in one
+    compiled call: the rows eliminated a block of points at a time (:func:`_eliminate_block`),
+    each block's polygons cut straight from the block's constraints (no stage arrays), then
+    the passes. The same operations as the two calls, so the same bits. (X, L, K) into
+    ``out`` (3, N, 2), filled with NaN by the caller.
+
+    Returns 0; or, leaving ``out`` to the caller to fill again, 1 where a coefficient is not
+    finite, 2 where a row changes the side it bounds the tension on, 3 where the rows at the
+    first point leave no constraint or are not finite (the two calls then say why).
+    """
+    n, nr = c0.shape
+    total = nr + (2 if limits else 0)
+    cls = np.empty(total, dtype=np.int64)
+    _column_classes(ct, limits, cls)
+    lower = upper = free = 0
+    for r in range(total):
+        if cls[r] == 3:
+            return 3
+        lower += cls[r] == 0
+        upper += cls[r] == 1
+        free += cls[r] == 2
+    q = free + lower * upper
+    if q == 0:
+        return 3
+    t0, tu, tb, tt, ou, ob, o0 = _block_buffers(total, nr, q, lim_lo, lim_hi)
+    au, ab, a0 = ou.T, ob.T, o0.T  # point by row, as _polygon reads them
+    X = out[0]
+    L = out[1]
+    K = out[2]
+    cap = 2 * (q + 4) + 4
+    u_box = _u_box(b_hi, delta, np.zeros(1))  # no one-contact point: |ua| = 0
+    bx = np.empty((2, cap))
+    by = np.empty((2, cap))
+    vals = np.empty(cap)
+    start = np.empty(n, dtype=np.int64)
+    count = np.zeros(n, dtype=np.int64)
+    vx = np.empty(6 * n + cap)  # grows when full: most polygons have 4 vertices
+    vy = np.empty(6 * n + cap)
+    top = 0
+    for i0 in range(0, n, _BLOCK):
+        m = min(_BLOCK, n - i0)
+        col = _eliminate_block(c0, cu, cb, ct, cm, moment, i0, m, cls, weight, t0, tu, tb, tt, ou, ob, o0)
+        if col < 0:
+            return 2
+        finite = True
+        for j in range(col):
+            for i in range(m):
+                v = ou[j, i] + ob[j, i] + o0[j, i]  # inf or NaN if any of the three is
+                finite = finite & (v - v == 0.0)
+        if not finite:
+            return 1
+        for i in range(m):
+            p = i0 + i
+            if top + cap > vx.shape[0]:
+                vx = _wider(vx, top)
+                vy = _wider(vy, top)
+            start[p] = top
+            if blocked[p] or b_lo[p] > b_hi[p]:
+                continue
+            k, src = _polygon(au, ab, a0, i, col, b_lo[p], b_hi[p], u_box, ftol, bx, by, vals)
+            top = _keep(bx, by, src, k, vx, vy, top, count, X, p)
+    _passes_flat(start, count, vx, vy, X, delta, ratio, offset, btol, cap + 4, L, K)
+    return 0
+
+
+_KERNELS = TieredKernels(globals(), ("_cut", "_column_classes", "_block_buffers", "_eliminate_block", "_stage_rows",
+                                     "_u_box", "_polygon", "_wider", "_keep", "_polygons_flat", "_passes_flat",
+                                     "_reach", "_band_rows"),
+                         COMPILE_AFTER_POINTS, error_model="numpy",
+                         inline=("_cut", "_block_buffers", "_eliminate_block", "_polygon", "_keep"))
 
 
 # ---------------------------------------------------------------------------
@@ -665,7 +770,13 @@ def stages_from_rows(
     limits: [N], tension limits.
     blocked: (N,) bool, points where nothing is feasible (a reach limit broken).
     """
-    kernels = _KERNELS.select(0)
+    return _stages_from_rows(_KERNELS.select(0), rows, moments, b_lo, b_hi, weight, limits, blocked)
+
+
+def _stages_from_rows(kernels, rows: Sequence[ForceRows], moments: Sequence[Any], b_lo: np.ndarray,
+                      b_hi: np.ndarray, weight: float, limits: tuple[float, float] | None,
+                      blocked: np.ndarray | None) -> Stages:
+    """:func:`stages_from_rows` in the tier of ``kernels``."""
     weight = float(weight)
     if limits is not None and not float(limits[0]) <= float(limits[1]):
         _limit_rows(limits, 0)  # the message for limits the wrong way round
@@ -744,12 +855,24 @@ def reachability(stages: Stages, delta: np.ndarray, ratio: np.ndarray | None = N
     controllable to the last point; rows of NaN where empty.
     """
     n = stages.mode.shape[0]
+    delta, ratio, offset = _steps(n, delta, ratio, offset)
+    return _reach_stages(_KERNELS.select(n), stages, delta, ratio, offset)
+
+
+def _steps(n: int, delta: Any, ratio: Any, offset: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """delta, ratio and offset of :func:`reachability` as contiguous (n - 1,) arrays."""
     delta = np.ascontiguousarray(delta, dtype=float)
     ratio = np.ones(n - 1) if ratio is None else np.ascontiguousarray(ratio, dtype=float)
     offset = np.zeros(n - 1) if offset is None else np.ascontiguousarray(offset, dtype=float)
     if delta.shape != (n - 1,) or ratio.shape != (n - 1,) or offset.shape != (n - 1,):
         raise SolverError(f"delta and ratio need shape ({n - 1},), got {delta.shape} and {ratio.shape}")
-    kernels = _KERNELS.select(n)
+    return delta, ratio, offset
+
+
+def _reach_stages(kernels, stages: Stages, delta: np.ndarray, ratio: np.ndarray,
+                  offset: np.ndarray) -> tuple[np.ndarray, ...]:
+    """:func:`reachability` with its steps checked, in the tier of ``kernels``."""
+    n = stages.mode.shape[0]
     if kernels.compiled:
         return kernels["_reach"](stages.mode, np.ascontiguousarray(stages.au), np.ascontiguousarray(stages.ab),
                                  np.ascontiguousarray(stages.a0), stages.ua, stages.ub, stages.b_lo, stages.b_hi,
@@ -771,6 +894,46 @@ def reachability(stages: Stages, delta: np.ndarray, ratio: np.ndarray | None = N
     if n:
         kernels["_passes_flat"](start, count, vx, vy, X, delta, ratio, offset, B_TOL, cap + 4, L, K)
     return X, L, K
+
+
+def sets_from_rows(
+    rows: Sequence[ForceRows],
+    moments: Sequence[Any],
+    b_lo: np.ndarray,
+    b_hi: np.ndarray,
+    weight: float,
+    delta: np.ndarray,
+    limits: tuple[float, float] | None = None,
+    blocked: np.ndarray | None = None,
+    ratio: np.ndarray | None = None,
+    offset: np.ndarray | None = None,
+) -> tuple[np.ndarray, ...]:
+    """(X, L, K) of :func:`reachability` on the stages of :func:`stages_from_rows`, the
+    same bits, for callers that need the sets only (parameters as those two take them).
+
+    Compiled, one two-contact phase goes from its rows to the sets in one call
+    (:func:`_band_rows`), without the stage arrays; any other phase, a phase whose rows
+    change the side they bound the tension on, and the Python tier take the two calls.
+    """
+    n = sum(r.c0.shape[0] for r in rows)
+    kernels = _KERNELS.select(n)
+    if kernels.compiled and len(rows) == 1 and rows[0].two_contacts and n:
+        r = rows[0]
+        lim_lo, lim_hi = (0.0, 0.0) if limits is None else (float(limits[0]), float(limits[1]))
+        if limits is not None and not lim_lo <= lim_hi:
+            _limit_rows(limits, 0)  # the message for limits the wrong way round
+        moment = _moment_column(moments[0], n)
+        lo, hi = np.ascontiguousarray(b_lo, dtype=float), np.ascontiguousarray(b_hi, dtype=float)
+        d, rho, off = _steps(n, delta, ratio, offset)
+        shut = np.zeros(n, dtype=np.bool_) if blocked is None else np.ascontiguousarray(blocked, dtype=np.bool_)
+        if lo.shape == hi.shape == shut.shape == (n,):
+            out = np.full((3, n, 2), np.nan)
+            code = kernels["_band_rows"](r.c0, r.cu, r.cb, r.ct, r.cm, moment, lim_lo, lim_hi, limits is not None,
+                                         float(weight), shut, lo, hi, d, rho, off, FORCE_TOL, B_TOL, out)
+            if code == 0:
+                return out[0], out[1], out[2]
+    stages = _stages_from_rows(kernels, rows, moments, b_lo, b_hi, weight, limits, blocked)
+    return _reach_stages(kernels, stages, *_steps(n, delta, ratio, offset))
 
 
 # ---------------------------------------------------------------------------
@@ -835,18 +998,29 @@ def band_on_grid(grid: FixedGrid) -> Band:
     weight = grid.problem.body.mass * grid.problem.body.gravity
     moments = [grid.moment[sl] for sl in grid.slices]
     blocked = None if grid.reach_margin is None else grid.reach_margin < -1e-6
-    stages = stages_from_rows(grid.rows, moments, grid.b_lo, grid.b_hi, weight, grid.tension_limits, blocked)
-    ratio, offset = grid.ratio, None
-    if grid.stage_map is not None:
-        # The LP's exact one-contact steps b_{j+1} = phi b_j + gamma, written on the segment
-        # u = ua + ub b as ratio b + 2 delta u + offset.
-        phi, gamma = grid.stage_map[:, 0], grid.stage_map[:, 1]
-        exact = np.isfinite(phi)
-        ua, ub = stages.ua[:-1], stages.ub[:-1]
-        ratio = np.where(exact, phi - 2.0 * grid.delta * ub, grid.ratio)
-        offset = np.where(exact, gamma - 2.0 * grid.delta * ua, 0.0)
-    X, L, K = reachability(stages, grid.delta, ratio, offset)
+    if all(r.two_contacts for r in grid.rows):  # no segment: ua = ub = 0 at every point
+        ratio, offset = _grid_steps(grid, 0.0, 0.0)
+        X, L, K = sets_from_rows(grid.rows, moments, grid.b_lo, grid.b_hi, weight, grid.delta, grid.tension_limits,
+                                 blocked, ratio, offset)
+    else:
+        stages = stages_from_rows(grid.rows, moments, grid.b_lo, grid.b_hi, weight, grid.tension_limits, blocked)
+        ratio, offset = _grid_steps(grid, stages.ua[:-1], stages.ub[:-1])
+        X, L, K = reachability(stages, grid.delta, ratio, offset)
     return band_from_sets(grid.s, grid.phase, grid.speed_scale, X, L, K)
+
+
+def _grid_steps(grid: FixedGrid, ua: Any, ub: Any) -> tuple[np.ndarray, np.ndarray | None]:
+    """ratio and offset of the grid's stages (:func:`reachability`), given the one-contact
+    segments ``u = ua + ub b`` of the stages' first points."""
+    if grid.stage_map is None:
+        return grid.ratio, None
+    # The LP's exact one-contact steps b_{j+1} = phi b_j + gamma, written on the segment
+    # u = ua + ub b as ratio b + 2 delta u + offset.
+    phi, gamma = grid.stage_map[:, 0], grid.stage_map[:, 1]
+    exact = np.isfinite(phi)
+    ratio = np.where(exact, phi - 2.0 * grid.delta * ub, grid.ratio)
+    offset = np.where(exact, gamma - 2.0 * grid.delta * ua, 0.0)
+    return ratio, offset
 
 
 def phase_band(
@@ -882,8 +1056,7 @@ def phase_band(
         if given is not None:
             lo, hi = (given, given) if np.ndim(given) == 0 else given
             b_lo[j], b_hi[j] = float(lo), float(hi)
-    stages = stages_from_rows([rows], [moment], b_lo, b_hi, weight, limits)
-    X, L, K = reachability(stages, np.diff(s))
+    X, L, K = sets_from_rows([rows], [moment], b_lo, b_hi, weight, np.diff(s), limits)
     return band_from_sets(s, np.zeros(n, int), scale, X, L, K)
 
 
