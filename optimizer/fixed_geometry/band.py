@@ -174,46 +174,44 @@ def _polygons(mode, au, ab, a0, ua, ub, b_lo, b_hi, u_box, ftol, btol, cap):
     return vx, vy, nv
 
 
-def _cut(bx, by, src, n, cu, cb, c0, tol, vals):
-    """Keep the part of the polygon in row ``src`` of the buffers (bx, by) (2, cap) where
-    ``cu x + cb y + c0 >= -tol`` (Sutherland-Hodgman: each edge p -> q keeps q where q holds,
-    and adds the crossing point where p and q lie on different sides), into the other row.
-    The half-plane is evaluated at every vertex first (into ``vals``): -1 where every vertex
-    holds (the clip would return the polygon as it is, so the caller keeps it), else the
-    size of the clipped polygon (at most ``cap`` vertices)."""
+def _cut(sx, sy, s0, n, dx, dy, d0, cap, cu, cb, c0, tol, vals):
+    """Keep the part of the polygon ``(sx, sy)[s0 : s0 + n]`` where ``cu x + cb y + c0 >= -tol``
+    (Sutherland-Hodgman: each edge p -> q keeps q where q holds, and adds the crossing point
+    where p and q lie on different sides), into ``(dx, dy)[d0:]``, at most ``cap`` vertices.
+    The half-plane is evaluated at every vertex first (into ``vals``): returns -1 where
+    every vertex holds (the clip would return the polygon as it is, so the caller keeps it),
+    else the size of the clipped polygon."""
     if n == 0:
         return 0
     inside = True
     for k in range(n):
-        v = cu * bx[src, k] + cb * by[src, k] + c0 + tol
+        v = cu * sx[s0 + k] + cb * sy[s0 + k] + c0 + tol
         vals[k] = v
         inside = inside & (v >= 0.0)
     if inside:
         return -1
-    dst = 1 - src
-    cap = bx.shape[1]
     m = 0
-    px = bx[src, n - 1]
-    py = by[src, n - 1]
+    px = sx[s0 + n - 1]
+    py = sy[s0 + n - 1]
     pv = vals[n - 1]
     for k in range(n):
-        qx = bx[src, k]
-        qy = by[src, k]
+        qx = sx[s0 + k]
+        qy = sy[s0 + k]
         qv = vals[k]
         if qv >= 0.0:
             if pv < 0.0 and m < cap:
                 w = pv / (pv - qv)
-                bx[dst, m] = px + w * (qx - px)
-                by[dst, m] = py + w * (qy - py)
+                dx[d0 + m] = px + w * (qx - px)
+                dy[d0 + m] = py + w * (qy - py)
                 m += 1
             if m < cap:
-                bx[dst, m] = qx
-                by[dst, m] = qy
+                dx[d0 + m] = qx
+                dy[d0 + m] = qy
                 m += 1
         elif pv >= 0.0 and m < cap:
             w = pv / (pv - qv)
-            bx[dst, m] = px + w * (qx - px)
-            by[dst, m] = py + w * (qy - py)
+            dx[d0 + m] = px + w * (qx - px)
+            dy[d0 + m] = py + w * (qy - py)
             m += 1
         px = qx
         py = qy
@@ -377,19 +375,21 @@ def _u_box(b_hi, delta, ua):
 def _polygon(au, ab, a0, i, q, b_lo, b_hi, u_box, ftol, bx, by, vals):
     """The feasible (u, b) polygon of point i on two contacts: the box ``|u| <= u_box``,
     ``b_lo <= b <= b_hi`` clipped by the half-planes ``au[i, k] u + ab[i, k] b + a0[i, k]
-    >= -ftol``, k < q, in turn, ping-ponging between the two rows of (bx, by). Returns its
-    vertex count m (0 where empty) and the row it ends in. A half-plane that holds at the
-    corner of the polygon's bounding box lowest on its form is skipped (rounding keeps the
-    order of products and sums, so it holds at every vertex and the clip keeps them all)."""
+    >= -ftol``, k < q, in turn, ping-ponging between the two halves of (bx, by) (2 cap,).
+    Returns its vertex count m (0 where empty) and where in (bx, by) it starts (0 or cap).
+    A half-plane that holds at the corner of the polygon's bounding box lowest on its form
+    is skipped (rounding keeps the order of products and sums, so it holds at every vertex
+    and the clip keeps them all)."""
+    cap = bx.shape[0] // 2
     src = 0
-    bx[0, 0] = -u_box
-    by[0, 0] = b_lo
-    bx[0, 1] = u_box
-    by[0, 1] = b_lo
-    bx[0, 2] = u_box
-    by[0, 2] = b_hi
-    bx[0, 3] = -u_box
-    by[0, 3] = b_hi
+    bx[0] = -u_box
+    by[0] = b_lo
+    bx[1] = u_box
+    by[1] = b_lo
+    bx[2] = u_box
+    by[2] = b_hi
+    bx[3] = -u_box
+    by[3] = b_hi
     m = 4
     x_lo, x_hi, y_lo, y_hi = -u_box, u_box, b_lo, b_hi  # the polygon's bounding box
     for k in range(q):
@@ -402,20 +402,20 @@ def _polygon(au, ab, a0, i, q, b_lo, b_hi, u_box, ftol, bx, by, vals):
             continue
         if c1 * (x_lo if c1 > 0.0 else x_hi) + c2 * (y_lo if c2 > 0.0 else y_hi) + c3 + ftol >= 0.0:
             continue
-        out = _cut(bx, by, src, m, c1, c2, c3, ftol, vals)
+        out = _cut(bx, by, src, m, bx, by, cap - src, cap, c1, c2, c3, ftol, vals)
         if out < 0:
             continue
         m = out
-        src = 1 - src
+        src = cap - src
         if m == 0:
             return 0, src
-        x_lo = x_hi = bx[src, 0]
-        y_lo = y_hi = by[src, 0]
-        for j in range(1, m):
-            x_lo = min(x_lo, bx[src, j])
-            x_hi = max(x_hi, bx[src, j])
-            y_lo = min(y_lo, by[src, j])
-            y_hi = max(y_hi, by[src, j])
+        x_lo = x_hi = bx[src]
+        y_lo = y_hi = by[src]
+        for j in range(src + 1, src + m):
+            x_lo = min(x_lo, bx[j])
+            x_hi = max(x_hi, bx[j])
+            y_lo = min(y_lo, by[j])
+            y_hi = max(y_hi, by[j])
     return m, src
 
 
@@ -427,18 +427,18 @@ def _wider(v, top):
 
 
 def _keep(bx, by, src, m, vx, vy, top, count, X, i):
-    """Point i's polygon (row ``src`` of (bx, by), m vertices) into the vertex store from
+    """Point i's polygon (``(bx, by)[src : src + m]``) into the vertex store from
     ``top``, its count into ``count[i]`` and its b range into ``X[i]`` (left as it is where
     m = 0); returns the store's new top."""
     if m == 0:
         return top
-    lo = by[src, 0]
-    hi = by[src, 0]
+    lo = by[src]
+    hi = by[src]
     for j in range(m):
-        vx[top + j] = bx[src, j]
-        vy[top + j] = by[src, j]
-        lo = min(lo, by[src, j])
-        hi = max(hi, by[src, j])
+        vx[top + j] = bx[src + j]
+        vy[top + j] = by[src + j]
+        lo = min(lo, by[src + j])
+        hi = max(hi, by[src + j])
     count[i] = m
     X[i, 0] = lo
     X[i, 1] = hi
@@ -453,8 +453,8 @@ def _polygons_flat(mode, au, ab, a0, ua, ub, b_lo, b_hi, delta, ftol, btol, cap,
     The same vertices to the bit as the vectorised version (``tests/optimizer/fixed_geometry/test_band.py``)."""
     n, q = a0.shape
     u_box = _u_box(b_hi, delta, ua)
-    bx = np.empty((2, cap))  # the polygon in row src, its clip into the other
-    by = np.empty((2, cap))
+    bx = np.empty(2 * cap)  # the polygon in one half, its clip into the other
+    by = np.empty(2 * cap)
     vals = np.empty(cap)
     vx = np.empty(6 * n + cap)  # grows when full: most polygons have 4 vertices
     vy = np.empty(6 * n + cap)
@@ -504,16 +504,13 @@ def _passes_flat(start, count, vx, vy, X, delta, ratio, offset, btol, cap, L, K)
     """Forward reachable and backward controllable b intervals into L and K (left NaN where
     empty) from the polygons of :func:`_polygons_flat`; stage i maps (u, b) to
     ``ratio_i b + 2 delta_i u + offset_i``. Each stage is two clips of its polygon and a
-    min/max over the vertices left; a clip that would keep every vertex is skipped (forward,
-    where the polygon's b range X[i] lies in the strip; backward, where every vertex holds),
-    and with it the copy of the polygon out of the store."""
+    min/max over the vertices left. The clips read the polygon in the store (the first one
+    that cuts writes it into a buffer); forward, a clip is skipped where the polygon's b
+    range X[i] lies on its side of the strip of L[i] (so every vertex does)."""
     n = count.shape[0]
-    fx = np.empty((2, cap))  # the polygon in row src, its clip into the other (forward)
-    fy = np.empty((2, cap))
-    fv = np.empty(cap)
-    kx = np.empty((2, cap))  # the same for the backward pass
-    ky = np.empty((2, cap))
-    kv = np.empty(cap)
+    fx = np.empty(2 * cap)  # the clipped polygon in one half, its next clip into the other
+    fy = np.empty(2 * cap)
+    vals = np.empty(cap)
     L[0, 0] = X[0, 0]
     L[0, 1] = X[0, 1]
     K[n - 1, 0] = X[n - 1, 0]
@@ -531,33 +528,34 @@ def _passes_flat(start, count, vx, vy, X, delta, ratio, offset, btol, cap, L, K)
         off = offset[i]
         # the slack only keeps degenerate sets alive; it must not add up over the stages
         # (hence the clamp of b to L[i] below)
-        if X[i, 0] - lo_b + tol >= 0.0 and -X[i, 1] + hi_b + tol >= 0.0:
-            # the polygon's b range, so every vertex, lies in the strip of L[i]: nothing to clip
+        stored = True  # the polygon still the one in the store, from s
+        if not X[i, 0] - lo_b + tol >= 0.0:  # the clip's form at the lowest vertex
+            out = _cut(vx, vy, s, m, fx, fy, 0, cap, 0.0, 1.0, -lo_b, tol, vals)
+            if out >= 0:
+                m, s, stored = out, 0, False
+        if not -X[i, 1] + hi_b + tol >= 0.0:  # at the highest
+            if stored:
+                out = _cut(vx, vy, s, m, fx, fy, 0, cap, 0.0, -1.0, hi_b, tol, vals)
+                if out >= 0:
+                    m, s, stored = out, 0, False
+            else:
+                out = _cut(fx, fy, s, m, fx, fy, cap - s, cap, 0.0, -1.0, hi_b, tol, vals)
+                if out >= 0:
+                    m, s = out, cap - s
+        if m == 0:
+            break
+        if stored:
             lo = r * min(max(vy[s], lo_b), hi_b) + two_d * vx[s] + off
             hi = lo
-            for j in range(1, m):
-                v = r * min(max(vy[s + j], lo_b), hi_b) + two_d * vx[s + j] + off
+            for j in range(s + 1, s + m):
+                v = r * min(max(vy[j], lo_b), hi_b) + two_d * vx[j] + off
                 lo = min(lo, v)
                 hi = max(hi, v)
         else:
-            for j in range(m):
-                fx[0, j] = vx[s + j]
-                fy[0, j] = vy[s + j]
-            src = 0
-            out = _cut(fx, fy, src, m, 0.0, 1.0, -lo_b, tol, fv)
-            if out >= 0:
-                m = out
-                src = 1 - src
-            out = _cut(fx, fy, src, m, 0.0, -1.0, hi_b, tol, fv)
-            if out >= 0:
-                m = out
-                src = 1 - src
-            if m == 0:
-                break
-            lo = r * min(max(fy[src, 0], lo_b), hi_b) + two_d * fx[src, 0] + off
+            lo = r * min(max(fy[s], lo_b), hi_b) + two_d * fx[s] + off
             hi = lo
-            for j in range(1, m):
-                v = r * min(max(fy[src, j], lo_b), hi_b) + two_d * fx[src, j] + off
+            for j in range(s + 1, s + m):
+                v = r * min(max(fy[j], lo_b), hi_b) + two_d * fx[j] + off
                 lo = min(lo, v)
                 hi = max(hi, v)
         lo = max(lo, X[i + 1, 0])
@@ -576,38 +574,28 @@ def _passes_flat(start, count, vx, vy, X, delta, ratio, offset, btol, cap, L, K)
         two_d = 2.0 * delta[i]
         rho = ratio[i]
         tol = btol * (1.0 + abs(K[i + 1, 1]))
-        below = offset[i] - K[i + 1, 0]
-        above = K[i + 1, 1] - offset[i]
-        inside = True
-        for j in range(m):
-            x = vx[s + j]
-            y = vy[s + j]
-            if not (two_d * x + rho * y + below + tol >= 0.0 and -two_d * x + -rho * y + above + tol >= 0.0):
-                inside = False
-                break
-        if inside:  # every vertex steps into K[i + 1]: the whole polygon, its b range X[i]
+        out = _cut(vx, vy, s, m, fx, fy, 0, cap, two_d, rho, offset[i] - K[i + 1, 0], tol, vals)
+        stored = out < 0
+        if not stored:
+            m, s = out, 0
+            out = _cut(fx, fy, s, m, fx, fy, cap, cap, -two_d, -rho, K[i + 1, 1] - offset[i], tol, vals)
+            if out >= 0:
+                m, s = out, cap
+        else:
+            out = _cut(vx, vy, s, m, fx, fy, 0, cap, -two_d, -rho, K[i + 1, 1] - offset[i], tol, vals)
+            if out >= 0:
+                m, s, stored = out, 0, False
+        if m == 0:
+            break
+        if stored:  # every vertex steps into K[i + 1]: the whole polygon, its b range X[i]
             K[i, 0] = X[i, 0]
             K[i, 1] = X[i, 1]
             continue
-        for j in range(m):
-            kx[0, j] = vx[s + j]
-            ky[0, j] = vy[s + j]
-        src = 0
-        out = _cut(kx, ky, src, m, two_d, ratio[i], offset[i] - K[i + 1, 0], tol, kv)
-        if out >= 0:
-            m = out
-            src = 1 - src
-        out = _cut(kx, ky, src, m, -two_d, -ratio[i], K[i + 1, 1] - offset[i], tol, kv)
-        if out >= 0:
-            m = out
-            src = 1 - src
-        if m == 0:
-            break
-        lo = ky[src, 0]
-        hi = ky[src, 0]
-        for j in range(1, m):
-            lo = min(lo, ky[src, j])
-            hi = max(hi, ky[src, j])
+        lo = fy[s]
+        hi = fy[s]
+        for j in range(s + 1, s + m):
+            lo = min(lo, fy[j])
+            hi = max(hi, fy[j])
         K[i, 0] = max(lo, X[i, 0])
         K[i, 1] = min(hi, X[i, 1])
 
@@ -661,8 +649,8 @@ def _band_rows(c0, cu, cb, ct, cm, moment, lim_lo, lim_hi, limits, weight, block
     K = out[2]
     cap = 2 * (q + 4) + 4
     u_box = _u_box(b_hi, delta, np.zeros(1))  # no one-contact point: |ua| = 0
-    bx = np.empty((2, cap))
-    by = np.empty((2, cap))
+    bx = np.empty(2 * cap)
+    by = np.empty(2 * cap)
     vals = np.empty(cap)
     start = np.empty(n, dtype=np.int64)
     count = np.zeros(n, dtype=np.int64)
