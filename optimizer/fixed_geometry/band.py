@@ -183,13 +183,25 @@ def _cut(sx, sy, s0, n, dx, dy, d0, cap, cu, cb, c0, tol, vals):
     else the size of the clipped polygon."""
     if n == 0:
         return 0
-    inside = True
-    for k in range(n):
-        v = cu * sx[s0 + k] + cb * sy[s0 + k] + c0 + tol
-        vals[k] = v
-        inside = inside & (v >= 0.0)
-    if inside:
-        return -1
+    if n == 4:  # the most common polygon, four lanes at once
+        v0 = cu * sx[s0] + cb * sy[s0] + c0 + tol
+        v1 = cu * sx[s0 + 1] + cb * sy[s0 + 1] + c0 + tol
+        v2 = cu * sx[s0 + 2] + cb * sy[s0 + 2] + c0 + tol
+        v3 = cu * sx[s0 + 3] + cb * sy[s0 + 3] + c0 + tol
+        vals[0] = v0
+        vals[1] = v1
+        vals[2] = v2
+        vals[3] = v3
+        if (v0 >= 0.0) & (v1 >= 0.0) & (v2 >= 0.0) & (v3 >= 0.0):
+            return -1
+    else:
+        inside = True
+        for k in range(n):
+            v = cu * sx[s0 + k] + cb * sy[s0 + k] + c0 + tol
+            vals[k] = v
+            inside = inside & (v >= 0.0)
+        if inside:
+            return -1
     m = 0
     px = sx[s0 + n - 1]
     py = sy[s0 + n - 1]
