@@ -512,6 +512,24 @@ def _polygons_flat(mode, au, ab, a0, ua, ub, b_lo, b_hi, delta, ftol, btol, cap,
     return vx, vy
 
 
+def _image(sx, sy, s0, n, lo_b, hi_b, r, two_d, off):
+    """The least and the greatest ``r b + two_d u + off`` over the n > 0 vertices (u, b) =
+    ``(sx, sy)[s0 + j]``, b clamped to [lo_b, hi_b] (one step of the forward pass); four
+    vertices in independent lanes, reduced in the order of the vertices."""
+    lo = r * min(max(sy[s0], lo_b), hi_b) + two_d * sx[s0] + off
+    hi = lo
+    if n == 4:
+        v1 = r * min(max(sy[s0 + 1], lo_b), hi_b) + two_d * sx[s0 + 1] + off
+        v2 = r * min(max(sy[s0 + 2], lo_b), hi_b) + two_d * sx[s0 + 2] + off
+        v3 = r * min(max(sy[s0 + 3], lo_b), hi_b) + two_d * sx[s0 + 3] + off
+        return min(min(min(lo, v1), v2), v3), max(max(max(hi, v1), v2), v3)
+    for j in range(s0 + 1, s0 + n):
+        v = r * min(max(sy[j], lo_b), hi_b) + two_d * sx[j] + off
+        lo = min(lo, v)
+        hi = max(hi, v)
+    return lo, hi
+
+
 def _passes_flat(start, count, vx, vy, X, delta, ratio, offset, btol, cap, L, K):
     """Forward reachable and backward controllable b intervals into L and K (left NaN where
     empty) from the polygons of :func:`_polygons_flat`; stage i maps (u, b) to
@@ -557,19 +575,9 @@ def _passes_flat(start, count, vx, vy, X, delta, ratio, offset, btol, cap, L, K)
         if m == 0:
             break
         if stored:
-            lo = r * min(max(vy[s], lo_b), hi_b) + two_d * vx[s] + off
-            hi = lo
-            for j in range(s + 1, s + m):
-                v = r * min(max(vy[j], lo_b), hi_b) + two_d * vx[j] + off
-                lo = min(lo, v)
-                hi = max(hi, v)
+            lo, hi = _image(vx, vy, s, m, lo_b, hi_b, r, two_d, off)
         else:
-            lo = r * min(max(fy[s], lo_b), hi_b) + two_d * fx[s] + off
-            hi = lo
-            for j in range(s + 1, s + m):
-                v = r * min(max(fy[j], lo_b), hi_b) + two_d * fx[j] + off
-                lo = min(lo, v)
-                hi = max(hi, v)
+            lo, hi = _image(fx, fy, s, m, lo_b, hi_b, r, two_d, off)
         lo = max(lo, X[i + 1, 0])
         hi = min(hi, X[i + 1, 1])
         if lo > hi + btol * (1.0 + abs(hi)):
@@ -696,10 +704,10 @@ def _band_rows(c0, cu, cb, ct, cm, moment, lim_lo, lim_hi, limits, weight, block
 
 
 _KERNELS = TieredKernels(globals(), ("_cut", "_column_classes", "_block_buffers", "_eliminate_block", "_stage_rows",
-                                     "_u_box", "_polygon", "_wider", "_keep", "_polygons_flat", "_passes_flat",
-                                     "_reach", "_band_rows"),
+                                     "_u_box", "_polygon", "_wider", "_keep", "_polygons_flat", "_image",
+                                     "_passes_flat", "_reach", "_band_rows"),
                          COMPILE_AFTER_POINTS, error_model="numpy",
-                         inline=("_cut", "_block_buffers", "_eliminate_block", "_polygon", "_keep"))
+                         inline=("_cut", "_block_buffers", "_eliminate_block", "_polygon", "_keep", "_image"))
 
 
 # ---------------------------------------------------------------------------
