@@ -9,7 +9,8 @@ friction, tension limits, start speed; 200 and 2000 points); 60 sets of random s
 straight through :func:`optimizer.fixed_geometry.band.reachability` (polygons, segments and empty points
 mixed, random corner ratios and offsets). Each in both tiers of the band's kernels. The
 feasible, reachable and controllable sets are compared to 1e-12 (relative to 1 + |b|,
-NaN where NaN); exit status 1 on any difference.
+NaN where NaN); exit status 1 on any difference. The comparison also counts the cases
+whose arrays differ in any bit (the sign of a zero included).
 """
 
 from __future__ import annotations
@@ -140,9 +141,10 @@ def main() -> int:
     if set(ref) != set(got):
         print(f"cases differ: missing {sorted(set(ref) - set(got))[:5]}, new {sorted(set(got) - set(ref))[:5]}")
         bad += 1
-    worst = 0.0
+    worst, bits = 0.0, 0
     for key in sorted(set(ref) & set(got)):
         a, b = ref[key], got[key]
+        bits += a.shape != b.shape or a.tobytes() != b.tobytes()
         if a.shape != b.shape or not np.array_equal(np.isnan(a), np.isnan(b)):
             print(f"{key}: shape or NaN pattern differs")
             bad += 1
@@ -153,7 +155,7 @@ def main() -> int:
         if err > 1e-12:
             print(f"{key}: differs by {err:.3g}")
             bad += 1
-    print(f"{len(got)} cases, worst relative difference {worst:.3g}, {bad} differing")
+    print(f"{len(got)} cases, worst relative difference {worst:.3g}, {bad} differing, {bits} not equal bit for bit")
     return 1 if bad else 0
 
 

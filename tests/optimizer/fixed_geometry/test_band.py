@@ -327,3 +327,65 @@ def test_compiled_elimination_is_eliminate_tension(wedge_rows, seed, limits, fli
         fast = stages_from_rows([rand, rows], [moment, 0.0], np.zeros(2 * n), np.r_[b, b], weight, limits)
     for name in ("mode", "au", "ab", "a0", "ua", "ub"):
         np.testing.assert_array_equal(getattr(slow, name), getattr(fast, name), err_msg=name)
+
+
+def _same_bits(a: np.ndarray, b: np.ndarray) -> bool:
+    return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
+
+
+@settings(max_examples=40)
+@given(seed=st.integers(0, 2**32 - 1), limits=st.sampled_from([None, (-800.0, 900.0), (-1500.0, 1500.0)]),
+       flip=st.booleans(), scalar_moment=st.booleans(), steps=st.booleans())
+def test_sets_from_rows_are_the_sets_of_the_stages(wedge_rows, seed, limits, flip, scalar_moment, steps):
+    """The one compiled call from a phase's rows to its sets (no stage arrays) against
+    ``stages_from_rows`` then ``reachability``, in both tiers: the wedge's rows with some
+    blocked points, random speed bounds, corner ratios and offsets, and (``flip``) one row
+    changing the side it bounds the tension on, which takes the two calls; every bit equal."""
+    from optimizer.fixed_geometry.band import _KERNELS, reachability, sets_from_rows, stages_from_rows
+
+    rows, weight = wedge_rows
+    rng = np.random.default_rng(seed)
+    n = rows.c0.shape[0]
+    if flip:
+        ct = rows.ct.copy()
+        ct[n // 2 :, int(rng.integers(ct.shape[1]))] *= -1.0
+        rows = dataclasses.replace(rows, ct=ct)
+    moment = float(rng.normal(0.0, 5.0)) if scalar_moment else rng.normal(size=n) * 5.0
+    b_lo = np.where(rng.random(n) < 0.1, rng.uniform(0.0, 1.0, n), 0.0)
+    b_hi = rng.uniform(1.0, 4.0, n)
+    b_hi[0] = 0.0
+    blocked = rng.random(n) < 0.02
+    delta = np.diff(np.linspace(0.0, 0.3, n))
+    ratio = np.where(rng.random(n - 1) < 0.2, rng.uniform(0.8, 1.0, n - 1), 1.0) if steps else None
+    offset = np.where(rng.random(n - 1) < 0.2, rng.uniform(0.0, 0.05, n - 1), 0.0) if steps else None
+    args = ([rows], [moment], b_lo, b_hi, weight)
+    got = {}
+    for compiled in (False, True):
+        with _KERNELS.forced(compiled):
+            stages = stages_from_rows(*args, limits, blocked)
+            got["stages", compiled] = reachability(stages, delta, ratio, offset)
+            got["rows", compiled] = sets_from_rows(*args, delta, limits, blocked, ratio, offset)
+    ref = got["stages", False]
+    assert np.isfinite(ref[2]).any()
+    for key, sets in got.items():
+        assert all(_same_bits(a, b) for a, b in zip(ref, sets, strict=True)), key
+
+
+def test_sets_from_rows_name_a_coefficient_that_is_not_finite(wedge_rows):
+    """A row coefficient that is not finite part way: the one compiled call stops and the
+    stages say which (the same message as stages_from_rows)."""
+    from optimizer.fixed_geometry.band import _KERNELS, sets_from_rows, stages_from_rows
+
+    rows, weight = wedge_rows
+    n = rows.c0.shape[0]
+    c0 = rows.c0.copy()
+    c0[n - 3, 1] = np.inf
+    bad = dataclasses.replace(rows, c0=c0)
+    b = np.full(n, 4.0)
+    with _KERNELS.forced(True):
+        with pytest.raises(SolverError) as two_calls:
+            stages_from_rows([bad], [0.0], np.zeros(n), b, weight, (-900.0, 900.0))
+        with pytest.raises(SolverError) as one_call:
+            sets_from_rows([bad], [0.0], np.zeros(n), b, weight, np.full(n - 1, 0.01), (-900.0, 900.0))
+    assert str(one_call.value) == str(two_calls.value)
+    assert f"band stage {n - 3}" in str(one_call.value)
