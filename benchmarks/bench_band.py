@@ -157,10 +157,14 @@ def main() -> None:
     ap.add_argument("--old-rev", default=None, help="also time optimizer/band.py of this git revision, interleaved")
     ap.add_argument("--sizes", default="100,1000,10000", help="grid points, comma-separated")
     ap.add_argument("--backends", action="store_true", help="also time the LP/QP backends")
+    ap.add_argument("--profile", action="store_true", help="time the band's stages apart instead (no TOPP-RA)")
     args = ap.parse_args()
     problem = problem_from_dict(WEDGE)
     weight = problem.body.mass * problem.body.gravity
     limits = problem.limits.tension
+    if args.profile:
+        profile(problem, weight, limits, [int(v) for v in args.sizes.split(",")])
+        return
     old = old_band(args.old_rev) if args.old_rev else None
     t = time.perf_counter()
     with _KERNELS.forced(True):
@@ -214,6 +218,60 @@ def main() -> None:
         print(line + f" {dk:>13.2e} {dl:>13.2e} {1e3 * med['full']:>15.1f} {1e3 * t_py:>17.1f}")
     if args.backends:
         backends()
+
+
+def stage_calls(kernels, grid, weight, limits):
+    """Each stage of the band on ``grid`` as a call of its compiled kernel alone (on the
+    stage arrays and the polygons the stages before it leave), the one call from the rows
+    to the sets, and the whole of :func:`ours`."""
+    from optimizer.fixed_geometry import band
+
+    n, rows, lo, hi, d = grid.n, grid.rows[0], np.zeros(grid.n), cap(grid.n), grid.delta
+    st = stages_from_rows(grid.rows, [0.0], lo, hi, weight, limits)
+    cls, _ = band._first_classes(kernels, rows, limits)
+    moment, ratio, offset, shut = np.zeros(n), np.ones(n - 1), np.zeros(n - 1), np.zeros(n, bool)
+    size = 2 * (st.a0.shape[1] + 4) + 4
+    X, start, count = np.full((n, 2), np.nan), np.empty(n, np.int64), np.empty(n, np.int64)
+    poly = (st.mode, st.au, st.ab, st.a0, st.ua, st.ub, st.b_lo, st.b_hi, d, band.FORCE_TOL, band.B_TOL, size, start,
+            count, X)
+    vx, vy = kernels["_polygons_flat"](*poly)
+    L, K, out = np.full((n, 2), np.nan), np.full((n, 2), np.nan), np.full((3, n, 2), np.nan)
+    row_args = (rows.c0, rows.cu, rows.cb, rows.ct, rows.cm, moment, limits[0], limits[1])
+    return {
+        "elimination": lambda: kernels["_stage_rows"](*row_args, cls, weight, st.au, st.ab, st.a0, 0),
+        "polygons": lambda: kernels["_polygons_flat"](*poly),
+        "passes": lambda: kernels["_passes_flat"](start, count, vx, vy, X, d, ratio, offset, band.B_TOL, size + 4,
+                                                  L, K),
+        "one call": lambda: kernels["_band_rows"](*row_args, True, weight, shut, lo, hi, d, ratio, offset,
+                                                  band.FORCE_TOL, band.B_TOL, out),
+        "sets_from_rows": lambda: ours(grid, weight, limits),
+    }
+
+
+def profile(problem, weight, limits, sizes) -> None:
+    """CPU time of each stage of the band (:func:`stage_calls`, min of 15 rounds), the
+    Python around the one call, and a cProfile of calls of :func:`ours`."""
+    import cProfile
+    import pstats
+
+    print("CPU ns per grid point, min of 15 rounds; compiled tier")
+    print(f"{'points':>7} {'elimination':>12} {'polygons':>9} {'passes':>7} {'one call':>9} {'sets_from_rows':>15}"
+          f" {'fixed [us]':>11}")
+    with _KERNELS.forced(True):
+        kernels = _KERNELS.select(0)
+        for n in sizes:
+            grid = build_grid(problem, n)
+            calls = stage_calls(kernels, grid, weight, limits)
+            best = {k: min(cpu_time(f) for _ in range(15)) for k, f in calls.items()}
+            per = {k: 1e9 * v / grid.n for k, v in best.items()}
+            print(f"{grid.n:>7} {per['elimination']:>12.0f} {per['polygons']:>9.0f} {per['passes']:>7.0f}"
+                  f" {per['one call']:>9.0f} {per['sets_from_rows']:>15.0f}"
+                  f" {1e6 * (best['sets_from_rows'] - best['one call']):>11.1f}")
+        grid = build_grid(problem, sizes[min(1, len(sizes) - 1)])
+        prof = cProfile.Profile()
+        prof.runcall(lambda: [ours(grid, weight, limits) for _ in range(2000)])
+    print(f"\ncProfile of 2000 calls at {grid.n} points (sets_from_rows; the compiled call is one line):")
+    pstats.Stats(prof).sort_stats("tottime").print_stats(8)
 
 
 def backends() -> None:
