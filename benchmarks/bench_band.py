@@ -10,7 +10,7 @@ same collocation discretisation (b_{i+1} = b_i + 2 delta u_i). TOPP-RA
 (`toppra`, seidel solver wrapper, its fastest) computes the controllable and
 the reachable sets; ours computes the same two sets (elimination, stage polygons and
 two passes, compiled; the "python tier" column times one call of the tier a process
-runs before it has put optimizer.fixed_geometry.band.COMPILE_AFTER_POINTS points
+runs before it has put optimizer.fixed_geometry.band_kernels.COMPILE_AFTER_POINTS points
 through the band). Timings are CPU time per call (time.process_time: the machine is
 shared), the median of --repeat rounds in which the band, the band of git revision
 --old-rev (imported beside this tree's, its sets asserted equal to the bit) and
@@ -100,32 +100,46 @@ def toppra_sets(st, grid):
 
 
 def old_band(rev: str):
-    """optimizer/band.py as of git revision ``rev``, imported beside this tree's (its imports of
-    the modules around it pointed at where they live now)."""
-    import importlib.util
-    import subprocess
+    """The band module of git revision ``rev``, imported beside this tree's: its kernels
+    module too where it has one (optimizer/fixed_geometry/band_kernels.py), and its imports
+    of the modules around it pointed at where they live now."""
     import tempfile
-    from pathlib import Path
 
-    import optimizer.fixed_geometry.band as current
-
-    root = Path(__file__).resolve().parents[1]
-    for path in ("optimizer/fixed_geometry/band.py", "optimizer/band.py"):
-        run = subprocess.run(["git", "show", f"{rev}:{path}"], cwd=root, capture_output=True, text=True)
-        if run.returncode == 0:
-            break
-    else:
+    text = _source(rev, "optimizer/fixed_geometry/band.py", "optimizer/band.py")
+    if text is None:
         raise SystemExit(f"no band module at revision {rev}")
-    text = run.stdout
-    for name, module in (("tension", current.eliminate_tension.__module__),
-                         ("tiered", current.TieredKernels.__module__)):
-        text = text.replace(f"optimizer.{name} import", f"{module} import")
+    for old, new in (("optimizer.tension import", "optimizer.fixed_geometry.tension import"),
+                     ("optimizer.tiered import", "optimizer.runtime.tiered import")):
+        text = text.replace(old, new)
     folder = Path(tempfile.gettempdir()) / f"mcsynth_band_{rev}"
     folder.mkdir(exist_ok=True)
-    file = folder / "band_old.py"
+    kernels = _source(rev, "optimizer/fixed_geometry/band_kernels.py")
+    if kernels is not None:
+        name = _load(folder, f"band_kernels_old_{rev}", kernels).__name__
+        text = text.replace("from optimizer.fixed_geometry.band_kernels import", f"from {name} import")
+    return _load(folder, f"band_old_{rev}", text)
+
+
+def _source(rev: str, *paths: str) -> str | None:
+    """The text of the first of ``paths`` that revision ``rev`` has, or None."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[1]
+    for path in paths:
+        run = subprocess.run(["git", "show", f"{rev}:{path}"], cwd=root, capture_output=True, text=True)
+        if run.returncode == 0:
+            return run.stdout
+    return None
+
+
+def _load(folder: Path, name: str, text: str):
+    """``text`` imported as the module ``name`` (written to ``folder``, where numba caches it)."""
+    import importlib.util
+
+    file = folder / f"{name}.py"
     if not file.exists() or file.read_text() != text:
         file.write_text(text)
-    spec = importlib.util.spec_from_file_location(f"band_old_{rev}", file)
+    spec = importlib.util.spec_from_file_location(name, file)
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module  # numba's cache finds the module's globals by its name
     spec.loader.exec_module(module)
