@@ -8,7 +8,8 @@
   :mod:`optimizer.fixed_geometry.backends`.
 - :mod:`optimizer.fixed_geometry.convex`: exact effort and time as second-order cone
   programs (:class:`ConvexProgram`).
-- :mod:`optimizer.fixed_geometry.band`: the feasible phase-plane band (:func:`feasible_band`).
+- :mod:`optimizer.fixed_geometry.band`: the feasible phase-plane band (:func:`feasible_band`);
+  its inner loops, Python or compiled, in :mod:`optimizer.fixed_geometry.band_kernels`.
 - :mod:`optimizer.fixed_geometry.tension`: closed-form tension and acceleration intervals
   (:func:`tension_interval`, :func:`eliminate_tension`).
 - :mod:`optimizer.fixed_geometry.motion`: a prescribed motion, only the tensions free: its

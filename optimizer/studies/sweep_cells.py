@@ -39,6 +39,7 @@ _CODE_MODULES = (
     "models.paths.curves", "models.paths.build", "models.single_contact",
     "optimizer.fixed_geometry.tension", "optimizer.fixed_geometry.grid", "optimizer.fixed_geometry.programs",
     "optimizer.fixed_geometry.lp", "optimizer.fixed_geometry.backends", "optimizer.fixed_geometry.motion",
+    "optimizer.fixed_geometry.band", "optimizer.fixed_geometry.band_kernels",
     "optimizer.studies.sweep_spec", "optimizer.studies.sweep_cells", "problems.document", "problems.build",
     "problems.model",
 )
