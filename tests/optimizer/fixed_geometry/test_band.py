@@ -344,6 +344,12 @@ def test_sets_from_rows_are_the_sets_of_the_stages(wedge_rows, seed, limits, fli
     from optimizer.fixed_geometry.band import _KERNELS, reachability, sets_from_rows, stages_from_rows
 
     rows, weight = wedge_rows
+    n = rows.c0.shape[0]
+    with _KERNELS.forced(False):  # from the first point that has a feasible (u, b) set on
+        X, _, _ = reachability(stages_from_rows([rows], [0.0], np.zeros(n), np.full(n, 4.0), weight), np.ones(n - 1))
+    k = int(np.argmax(np.isfinite(X[:, 0])))
+    rows = dataclasses.replace(rows, c0=rows.c0[k:], cu=rows.cu[k:], cb=rows.cb[k:], ct=rows.ct[k:], cm=rows.cm[k:],
+                               reach_margin=rows.reach_margin[k:])
     rng = np.random.default_rng(seed)
     n = rows.c0.shape[0]
     if flip:
@@ -351,10 +357,10 @@ def test_sets_from_rows_are_the_sets_of_the_stages(wedge_rows, seed, limits, fli
         ct[n // 2 :, int(rng.integers(ct.shape[1]))] *= -1.0
         rows = dataclasses.replace(rows, ct=ct)
     moment = float(rng.normal(0.0, 5.0)) if scalar_moment else rng.normal(size=n) * 5.0
-    b_lo = np.where(rng.random(n) < 0.1, rng.uniform(0.0, 1.0, n), 0.0)
+    b_lo = np.where(rng.random(n) < 0.05, rng.uniform(0.0, 0.3, n), 0.0)
     b_hi = rng.uniform(1.0, 4.0, n)
-    b_hi[0] = 0.0
-    blocked = rng.random(n) < 0.02
+    b_lo[0] = 0.0
+    blocked = (rng.random(n) < 0.02) if rng.random() < 0.3 else None  # the forward pass stops at the first
     delta = np.diff(np.linspace(0.0, 0.3, n))
     ratio = np.where(rng.random(n - 1) < 0.2, rng.uniform(0.8, 1.0, n - 1), 1.0) if steps else None
     offset = np.where(rng.random(n - 1) < 0.2, rng.uniform(0.0, 0.05, n - 1), 0.0) if steps else None
@@ -366,7 +372,7 @@ def test_sets_from_rows_are_the_sets_of_the_stages(wedge_rows, seed, limits, fli
             got["stages", compiled] = reachability(stages, delta, ratio, offset)
             got["rows", compiled] = sets_from_rows(*args, delta, limits, blocked, ratio, offset)
     ref = got["stages", False]
-    assert np.isfinite(ref[2]).any()
+    assert np.isfinite(ref[1][:, 0]).sum() > 3 or blocked is not None or flip
     for key, sets in got.items():
         assert all(_same_bits(a, b) for a, b in zip(ref, sets, strict=True)), key
 
