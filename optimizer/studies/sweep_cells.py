@@ -3,7 +3,7 @@
 A cell is one combination of swept values; the cells of one parameter combination (a
 *part* of a :class:`Task`) share a group key, a hash of the problem, its parameters, the
 evaluation settings and the code version (:func:`group_key`, :func:`code_version`: the
-text of every module a cell's value depends on). :func:`evaluate_task` answers a task
+text of every module of the project). :func:`evaluate_task` answers a task
 where it runs (this process, a pool worker or a Dask worker, which import it by name):
 
 * a prescribed motion: one lower envelope of the margin lines answers every tension value
@@ -15,7 +15,6 @@ where it runs (this process, a pool worker or a Dask worker, which import it by 
 from __future__ import annotations
 
 import hashlib
-import importlib
 import json
 import math
 import pathlib
@@ -30,30 +29,29 @@ from models.errors import McsynthError
 from optimizer.studies.sweep_spec import apply_params
 from optimizer.studies.sweep_store import CellBatch
 
-#: Modules whose source defines the "code version" of a cell, by import name. Each is imported
-#: (a module that moved or vanished fails loudly instead of hashing as absent) and hashed by its
-#: text alone, so moving a module without changing it keeps every cell key. The planning and
-#: export of :mod:`optimizer.studies.sweep` decide which cells are asked for, not their values.
-_CODE_MODULES = (
-    "models.contacts", "models.force_rows", "models.multicontact", "models.paths.base", "models.paths.polylines",
-    "models.paths.curves", "models.paths.build", "models.single_contact",
-    "optimizer.fixed_geometry.tension", "optimizer.fixed_geometry.grid", "optimizer.fixed_geometry.programs",
-    "optimizer.fixed_geometry.lp", "optimizer.fixed_geometry.backends", "optimizer.fixed_geometry.motion",
-    "optimizer.fixed_geometry.band", "optimizer.fixed_geometry.band_kernels",
-    "optimizer.studies.sweep_spec", "optimizer.studies.sweep_cells", "problems.document", "problems.build",
-    "problems.model",
-)
+#: The packages whose text defines the "code version" of a cell.
+_CODE_PACKAGES = ("models", "problems", "optimizer")
 
 
-def code_version() -> str:
-    """A hash of the package version and of the source of every module a cell depends on."""
+def code_version(root: pathlib.Path | None = None) -> str:
+    """A hash of the package version and of the text of every module of the project.
+
+    Every module, not a list of those a cell's value depends on: a cell's switch points come
+    from the recursion baseline, its rows from the grid, its speed cap from the band, and
+    what those reach through imports is most of the tree. A list kept by hand fell behind
+    (it missed the recursion); hashing too much only costs recomputed cells after an edit.
+    The texts' digests are sorted before they are combined, so a module moved unchanged (a
+    rename, a file into a package) keeps every key.
+    """
     h = hashlib.sha256()
     try:
         h.update(version("mcsynth").encode())
     except Exception:  # an uninstalled tree still has its sources
         h.update(b"unversioned")
-    for name in _CODE_MODULES:
-        h.update(pathlib.Path(importlib.import_module(name).__file__).read_bytes())
+    root = root or pathlib.Path(__file__).resolve().parents[2]
+    digests = sorted(hashlib.sha256(path.read_bytes()).hexdigest()
+                     for package in _CODE_PACKAGES for path in (root / package).rglob("*.py"))
+    h.update("".join(digests).encode())
     return h.hexdigest()[:16]
 
 

@@ -7,6 +7,7 @@ import csv
 import json
 import os
 import pathlib
+import shutil
 import sqlite3
 
 import numpy as np
@@ -202,6 +203,20 @@ def test_dask_cluster_gives_the_local_cells_and_survives_a_killed_worker(swing, 
     assert_same_cells(plain, local)
     assert_same_cells(killed, local)
     assert killed.computed == 480
+
+
+def test_code_version_follows_every_module_and_not_where_it_lies(tmp_path):
+    # a cell's switch points come from the recursion baseline: an edit there must change the key
+    here = pathlib.Path(__file__).resolve().parents[3]
+    for package in ("models", "problems", "optimizer"):
+        shutil.copytree(here / package, tmp_path / package, ignore=shutil.ignore_patterns("__pycache__"))
+    assert code_version(tmp_path) == code_version(here)
+    rules = tmp_path / "optimizer" / "recursion" / "rules.py"
+    rules.write_text(rules.read_text() + "\n# an edit\n")
+    edited = code_version(tmp_path)
+    assert edited != code_version(here)
+    (tmp_path / "optimizer" / "recursion" / "rules.py").rename(tmp_path / "optimizer" / "recursion" / "moved.py")
+    assert code_version(tmp_path) == edited
 
 
 def test_keys_follow_problem_parameters_and_code(swing):
