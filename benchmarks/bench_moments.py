@@ -6,7 +6,7 @@
     python benchmarks/bench_moments.py --check FILE --perturb           # the same, the CoM nudged by 1 ulp
     python benchmarks/bench_moments.py --old-rev REV --traces [--runs 5]  # one moment trace, both trees
     python benchmarks/bench_moments.py --profile [--problems ...]       # CPU-time profile, one process
-    python benchmarks/bench_moments.py --stages [--problems ...]        # CPU time of each stage, one process
+    python benchmarks/bench_moments.py --stages [--old-rev REV]         # CPU time of each stage, one process
 
 Each run is a fresh process (``python -m optimizer.cli moments P --out <empty folder>``),
 the old code (``git archive REV`` into a temporary folder) and this tree taking turns, so
@@ -181,10 +181,13 @@ from pathlib import Path
 start = time.process_time()
 import models.poses as poses
 import optimizer.cli.moments as cli
-import optimizer.figures.moments as figures
 import optimizer.studies.moments as moments
-import optimizer.studies.segment_moments as segment_moments
 import problems
+try:
+    import optimizer.figures.moments as figures
+    import optimizer.studies.segment_moments as segment_moments
+except ImportError:  # the tree before optimizer/studies/moments.py was split
+    figures = segment_moments = moments
 from optimizer.cli.main import main
 imports = time.process_time() - start
 spent, calls = collections.defaultdict(float), collections.Counter()
@@ -270,12 +273,14 @@ def main() -> None:
             pstats.Stats(profiler).sort_stats("cumulative").print_stats(30)
         return
     if args.stages:
+        trees = [("old", extract(args.old_rev)), ("new", ROOT)] if args.old_rev else [("this tree", ROOT)]
         for problem in args.problems:
-            done = subprocess.run([sys.executable, "-c", STAGES_SNIPPET, problem], cwd=ROOT, check=True,
-                                  capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
-            print(f"{problem} (load average {os.getloadavg()[0]:.1f}):")
-            lines = done.stdout.splitlines()
-            print("\n".join(lines[next(i for i, line in enumerate(lines) if line.startswith("imports")):]))
+            for label, tree in trees:
+                done = subprocess.run([sys.executable, "-c", STAGES_SNIPPET, problem], cwd=tree, check=True,
+                                      capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(tree)})
+                print(f"{problem}, {label} (load average {os.getloadavg()[0]:.1f}):")
+                lines = done.stdout.splitlines()
+                print("\n".join(lines[next(i for i, line in enumerate(lines) if line.startswith("imports")):]))
         return
     if args.record or args.check:
         recorded = json.loads(args.check.read_text()) if args.check else {}
