@@ -3,7 +3,7 @@
     python benchmarks/bench_moments.py --old-rev REV [--runs 3] [--problems stairs brachiation]
     python benchmarks/bench_moments.py --record FILE [--problems ...]   # every number written, to FILE
     python benchmarks/bench_moments.py --check FILE [--problems ...]    # this tree's numbers against FILE
-    python benchmarks/bench_moments.py --check FILE --perturb           # the same, the CoM nudged by 1 ulp
+    python benchmarks/bench_moments.py --check FILE --perturb 1         # the same, the CoM nudged by 1 ulp
     python benchmarks/bench_moments.py --old-rev REV --traces [--runs 5]  # one moment trace, both trees
     python benchmarks/bench_moments.py --profile [--problems ...]       # CPU-time profile, one process
     python benchmarks/bench_moments.py --stages [--old-rev REV]         # CPU time of each stage, one process
@@ -26,10 +26,11 @@ wrapped by timers (:data:`STAGES_SNIPPET`): the CPU time of the imports, of the 
 plans, the moment traces and their pose placements, the figures and their ``savefig``, the
 problem rebuilt with each moment profile; without the profiler's overhead on small calls.
 
-``--perturb`` runs the command (in this process's interpreter, without figure workers)
-with the planned CoM that the pose rules place the body on nudged by one unit in the last
-place (``p (1 + 2^-52)``): the old code against itself so perturbed measures the noise floor
-of the moment's second differences, against which a change of the arithmetic is judged.
+``--perturb N`` runs the command (in this process's interpreter, without figure workers)
+with the planned CoM that the pose rules place the body on nudged by N units in the last
+place (``p (1 + N 2^-52)``, N = 1, -1, ...): the old code against itself so perturbed measures
+the noise floor of the moment's second differences, against which a change of the
+arithmetic is judged.
 """
 
 from __future__ import annotations
@@ -141,9 +142,10 @@ import sys
 import numpy as np
 import models.poses as poses
 plain = poses._path_points
-poses._path_points = lambda path, s: plain(path, s) * (1.0 + np.finfo(float).eps)
+ulps = int(sys.argv[1])
+poses._path_points = lambda path, s: plain(path, s) * (1.0 + ulps * np.finfo(float).eps)
 from optimizer.cli.main import main
-sys.exit(main(sys.argv[1:]))
+sys.exit(main(sys.argv[2:]))
 """
 
 
@@ -232,11 +234,11 @@ def trace_once(tree: Path, problem: str) -> float:
     return float(done.stdout.strip().splitlines()[-1])
 
 
-def run_once(tree: Path, problem: str, perturb: bool = False) -> tuple[float, float, dict]:
+def run_once(tree: Path, problem: str, perturb: int | None = None) -> tuple[float, float, dict]:
     out = Path(tempfile.mkdtemp(prefix="mcsynth-moments-")) / "out"
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
-    command = ["-c", PERTURB_SNIPPET] if perturb else ["-m", "optimizer.cli"]
+    command = ["-c", PERTURB_SNIPPET, str(perturb)] if perturb else ["-m", "optimizer.cli"]
     subprocess.run([sys.executable, *command, "moments", problem, "--out", str(out)], cwd=tree,
                    check=True, capture_output=True, env={**os.environ, "PYTHONPATH": str(tree)})
     wall = time.perf_counter() - start
@@ -255,8 +257,8 @@ def main() -> None:
     ap.add_argument("--traces", action="store_true", help="time one moment trace per tree instead of the command")
     ap.add_argument("--profile", action="store_true", help="CPU-time profile of the command in this process")
     ap.add_argument("--stages", action="store_true", help="CPU time of the command's stages, one process")
-    ap.add_argument("--perturb", action="store_true",
-                    help="with --record/--check: the pose rules' planned CoM nudged by one ulp (the noise floor)")
+    ap.add_argument("--perturb", type=int, metavar="ULPS",
+                    help="with --record/--check: the pose rules' planned CoM nudged by ULPS ulps (the noise floor)")
     args = ap.parse_args()
     if args.profile:
         import cProfile
@@ -289,7 +291,7 @@ def main() -> None:
             _, _, runs[problem] = run_once(ROOT, problem, args.perturb)
             if args.check:
                 print(f"{problem}: differences relative to each array's largest magnitude"
-                      f"{' (CoM nudged by 1 ulp)' if args.perturb else ''}")
+                      f"{f' (CoM nudged by {args.perturb} ulp)' if args.perturb else ''}")
                 print(compared(recorded[problem], runs[problem]))
         if args.record:
             args.record.write_text(json.dumps(runs))
