@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from models.contacts import Contact
-from models.errors import MomentConvergenceError, SolverError
+from models.errors import MomentConvergenceError, ProblemError, SolverError
 from models.force_rows import phase_rows
 from models.multicontact import planar_reaction_forces
 from optimizer.cli.moments import configure_parser, run
@@ -48,6 +48,20 @@ def test_zero_moment_profile_reproduces_the_point_mass_plan_exactly():
     assert zero.status == point_mass.status == Status.FEASIBLE
     _states_equal(point_mass, zero)
     assert [t.s for t in zero.transitions] == [t.s for t in point_mass.transitions]
+
+
+def test_a_profile_applied_is_the_problem_the_builder_makes_of_its_table():
+    problem = load_problem("brachiation")
+    zeros = MomentProfile.zeros(problem)
+    profile = MomentProfile(zeros.s, 30.0 * np.sin(2.0 * np.pi * zeros.s / zeros.s[-1]) - 5.0)
+    fast = profile.apply(problem)  # the frozen problem copied with the new Moment
+    built = problem.with_overrides({"moment": profile.table()})  # the document validated again
+    assert fast.moment == built.moment and fast.raw == built.raw
+    assert np.array_equal(fast.moment.value_at(zeros.s), built.moment.value_at(zeros.s))
+    _states_equal(plan(fast).solution, plan(built).solution)
+    # a table the builder has to judge goes to it: one that stops short of the path's end
+    with pytest.raises(ProblemError, match="moment.at"):
+        MomentProfile(zeros.s[:20], profile.value[:20]).apply(problem)
 
 
 def test_zero_moment_table_reproduces_the_point_mass_forces_of_a_prescribed_motion():
