@@ -1,0 +1,96 @@
+"""CPU time of each step of `mcsynth solve leap`, in one process, for this tree and another in turns.
+
+The steps as ``mcsynth solve`` runs them (optimizer/solvers.py): the imports, the search with
+every cell in this process (``workers=1``: the CPU of the cells, not their split over two
+cores), the best cell's motion (the NLP's start), the NLP built and solved from it, the
+check and the band. Each run is a fresh process; with ``--old-rev REV`` the code of REV
+(``git archive``) runs in turns with this tree. Prints each run and the medians, and how
+many scipy modules the run loaded. CPU time (``time.process_time``), so that a shared
+machine's load matters less than to wall times; the load average is printed.
+
+Run by hand:  python benchmarks/bench_leap_steps.py [--old-rev REV] [--runs 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+#: The steps, timed in a fresh process of the tree given as its first argument.
+CHILD = r'''
+import sys, time, os, dataclasses
+tree = sys.argv[1]
+sys.path.insert(0, tree)
+os.chdir(tree)
+start = time.process_time()
+marks = []
+import numpy as np
+import optimizer.solvers as S
+from problems import load_problem
+from optimizer.nlp.problem import solve_problem, NlpOptions
+from optimizer.search import search, cell_solution
+marks.append(("imports", time.process_time()))
+p = load_problem("leap")
+opts = NlpOptions.from_problem(p)
+found = search(p, dataclasses.replace(S._search_options(opts), workers=1))
+marks.append(("search", time.process_time()))
+warm = cell_solution(p, found.best, found.nodes_per_phase)
+marks.append(("start", time.process_time()))
+capped = opts.replace(max_wall_time=min(opts.max_wall_time, S.SEARCH_ATTEMPT_WALL), multistart=False)
+sol = solve_problem(p, capped, warm_start=warm)
+marks.append(("nlp", time.process_time()))
+S.verify(sol)
+S.attach_band(p, sol)
+marks.append(("check+band", time.process_time()))
+prev = start
+for name, t in marks:
+    print(name, t - prev)
+    prev = t
+print("scipy_modules", sum(m.split(".")[0] == "scipy" for m in sys.modules))
+print("objective", repr(sol.objective.value))
+print("best_cell", found.best["switch_s"], repr(found.best["value"]))
+'''
+
+
+def run(tree: str) -> dict[str, str]:
+    done = subprocess.run([sys.executable, "-c", CHILD, tree], capture_output=True, text=True, check=True,
+                          env={**os.environ, "PYTHONPATH": tree})
+    return dict(line.split(" ", 1) for line in done.stdout.splitlines())
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--old-rev", help="also time the code of this git revision, in turns")
+    parser.add_argument("--runs", type=int, default=3)
+    args = parser.parse_args(argv)
+    root = str(Path(__file__).resolve().parents[1])
+    trees = [("this tree", root)]
+    if args.old_rev:
+        old = tempfile.mkdtemp(prefix="mcsynth-steps-")
+        archive = subprocess.run(["git", "-C", root, "archive", args.old_rev], capture_output=True, check=True).stdout
+        subprocess.run(["tar", "-x", "-C", old], input=archive, check=True)
+        trees.insert(0, (args.old_rev, old))
+        for _, tree in trees:  # byte-compiled once, left out
+            run(tree)
+    print(f"load average at start {os.getloadavg()[0]:.2f}")
+    got: dict[str, list[dict[str, str]]] = {label: [] for label, _ in trees}
+    for k in range(args.runs):
+        for label, tree in trees if k % 2 == 0 else trees[::-1]:
+            got[label].append(run(tree))
+            print(label, {key: (f"{float(v):.3f}" if key not in ("objective", "best_cell", "scipy_modules") else v)
+                          for key, v in got[label][-1].items()})
+    for label, rows in got.items():
+        steps = [k for k in rows[0] if k not in ("objective", "best_cell", "scipy_modules")]
+        med = ", ".join(f"{k} {statistics.median(float(r[k]) for r in rows):.3f} s" for k in steps)
+        print(f"{label}: CPU medians of {len(rows)}: {med}; scipy modules {rows[0]['scipy_modules']}")
+    print(f"load average at end {os.getloadavg()[0]:.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
