@@ -184,6 +184,8 @@ def one_contact_entry_bound(grid: FixedGrid, name: str, least: float) -> tuple[i
     lo, hi = 0.0, hi_b
     for _ in range(60):
         mid = 0.5 * (lo + hi)
+        if mid in (lo, hi):  # the bracket is two neighbouring numbers: no step changes it
+            break
         if duration(mid) >= least:
             lo = mid
         else:
