@@ -383,8 +383,11 @@ class _PhasePart:
 #: a search (optimizer/search.py) that share a switch place share the phases on either side
 #: of it (the force rows are most of a grid's cost: 4.7 ms a leap cell of 30 points a phase).
 _PARTS: dict[tuple, tuple[Any, _PhasePart]] = {}
-#: Phase parts kept at most (the oldest go first).
-PHASE_PARTS_KEPT = 256
+#: Grid points of the kept parts at most, the oldest going first: a few hundred of a
+#: search's small cells, or a few phases of the default 1000 points (about 0.6 kB a point
+#: on two contacts), whatever a sweep over many problems lays out.
+PHASE_POINTS_KEPT = 20_000
+_kept_points = 0
 
 
 def _phase_part(problem: Any, i: int, a: float, b: float, n_i: int, speed_cap: float, corners: list,
@@ -395,10 +398,30 @@ def _phase_part(problem: Any, i: int, a: float, b: float, n_i: int, speed_cap: f
     if hit is not None and hit[0] is problem:
         return hit[1]
     part = _make_phase_part(problem, i, a, b, n_i, speed_cap, corners, rule, curvature_breaks)
-    _PARTS[key] = (problem, part)
-    if len(_PARTS) > PHASE_PARTS_KEPT:
-        _PARTS.pop(next(iter(_PARTS)))
+    _keep(key, problem, part)
     return part
+
+
+def forget_phase_parts() -> None:
+    """Drop every kept phase part (:data:`_PARTS`)."""
+    global _kept_points
+    _PARTS.clear()
+    _kept_points = 0
+
+
+def _keep(key: tuple, problem: Any, part: _PhasePart) -> None:
+    """Keep a part within :data:`PHASE_POINTS_KEPT` (a part larger than that is not kept)."""
+    global _kept_points
+    size = int(part.s.size)
+    if size > PHASE_POINTS_KEPT:
+        return
+    old = _PARTS.pop(key, None)
+    if old is not None:
+        _kept_points -= int(old[1].s.size)
+    while _PARTS and _kept_points + size > PHASE_POINTS_KEPT:
+        _kept_points -= int(_PARTS.pop(next(iter(_PARTS)))[1].s.size)
+    _PARTS[key] = (problem, part)
+    _kept_points += size
 
 
 def _make_phase_part(problem: Any, i: int, a: float, b: float, n_i: int, speed_cap: float, corners: list,

@@ -21,7 +21,7 @@ def test_cells_that_share_a_switch_place_share_the_phase_beside_it_and_equal_a_f
     b = build_grid(leap, switch_s=[0.3138, 0.4100], phase_points=[30, 30, 30])
     assert a.rows[0] is b.rows[0]  # the takeoff ends at the same place: laid out once
     assert a.rows[1] is not b.rows[1] and a.rows[2] is not b.rows[2]
-    grid_module._PARTS.clear()
+    grid_module.forget_phase_parts()
     fresh = build_grid(leap, switch_s=[0.3138, 0.4100], phase_points=[30, 30, 30])
     assert fresh.rows[0] is not b.rows[0]
     for x, y in zip(_fields(fresh), _fields(b), strict=True):
@@ -34,4 +34,18 @@ def test_another_problem_never_gets_the_parts_of_the_first():
     a = build_grid(leap, switch_s=[0.3138, 0.4025], phase_points=[12, 12, 12])
     b = build_grid(moved, switch_s=[0.3138, 0.4025], phase_points=[12, 12, 12])
     assert not np.array_equal(a.rows[0].c0, b.rows[0].c0)  # the board elsewhere: other rows
-    assert len(grid_module._PARTS) <= grid_module.PHASE_PARTS_KEPT
+
+
+def test_the_kept_parts_stay_within_their_budget_of_points(monkeypatch):
+    leap = load_problem("leap")
+    monkeypatch.setattr(grid_module, "PHASE_POINTS_KEPT", 200)
+    grid_module.forget_phase_parts()
+    for k in range(12):
+        build_grid(leap, switch_s=[0.30 + 0.002 * k, 0.41], phase_points=[30, 30, 30])
+    kept = sum(part.s.size for _, part in grid_module._PARTS.values())
+    assert kept == grid_module._kept_points <= 200
+    # the newest are kept: the last cell's phases are laid out once
+    last = build_grid(leap, switch_s=[0.30 + 0.002 * 11, 0.41], phase_points=[30, 30, 30])
+    assert any(part.rows is last.rows[1] for _, part in grid_module._PARTS.values())
+    build_grid(leap, switch_s=[0.31, 0.41], phase_points=[300, 300, 300])  # larger than the budget
+    assert sum(part.s.size for _, part in grid_module._PARTS.values()) <= 200
