@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from optimizer.figures.names import figure_names
-from optimizer.runtime.executor import at_low_priority
+from optimizer.runtime.executor import at_low_priority, restore_priority
 from optimizer.runtime.interrupt import at_forced_exit, ignore_in_this_process, ignored_by_children
 
 if TYPE_CHECKING:  # the pool starts before the solver's modules are imported
@@ -107,6 +107,7 @@ class FigurePool:
         self._busy: set = set()  # workers holding a figure
         self._forget: Callable[[], None] = lambda: None
         self._started: list[ProcessPoolExecutor] = []
+        self._pids: list[Future] = []
         if workers < 1:
             return
         # The processes start here, in the calling (main) thread, with SIGINT ignored: a
@@ -117,7 +118,8 @@ class FigurePool:
                 try:
                     worker = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
                                                  initializer=ignore_in_this_process)
-                    worker.submit(os.getpid)  # starts its process now; it does nothing else
+                    # starts its process now; it does nothing else (its number: see _hurry)
+                    self._pids.append(worker.submit(os.getpid))
                 except (OSError, RuntimeError) as exc:  # no processes here: the others (or this process) draw
                     log.info("no further figure worker: %s", exc)
                     break
@@ -265,6 +267,7 @@ class FigurePool:
         :func:`optimizer.figures.plots.standard_figures`), drawn by the pool's workers."""
         job = (solution, baseline, tension_limits, [dict(c) for c in curves] if curves else None, animation_speed,
                check)
+        self._hurry()
 
         def writer(name: str):
             def write(path: Path) -> PendingFigure:
@@ -279,11 +282,19 @@ class FigurePool:
 
         return {name: writer(name) for name in figure_names(solution)}
 
+    def _hurry(self) -> None:
+        """The figures are wanted: a worker still importing the plotting stack at a low
+        priority (:func:`_warm`) gets the normal one back, where the system permits."""
+        for pid in self._pids:
+            if pid.done() and not pid.cancelled() and pid.exception() is None:
+                restore_priority(pid.result())
+
     def run(self, name: str, fn: Callable, *args) -> PendingFigure:
         """``fn(*args)`` in the next free worker (``fn`` and the arguments picklable, ``fn``
         importable by name), queued behind the work asked for before; ``name`` labels it in
         the log. The call is made in this process when :meth:`PendingFigure.result` is asked
         for and no worker could take it."""
+        self._hurry()
         return PendingFigure(name, fn, args, self._submit_call(fn, args))
 
 

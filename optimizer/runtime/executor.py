@@ -241,6 +241,26 @@ def at_low_priority(fn: Callable[..., Any], *args: Any, nice: int = 10) -> Any:
     return value
 
 
+def restore_priority(pid: int) -> None:
+    """Give each thread of process ``pid`` that :func:`at_low_priority` lowered this
+    thread's priority back (Linux), once its work is wanted now (a figure worker still
+    importing when the figures are asked for). Raising a priority needs a privilege or
+    an allowance (``RLIMIT_NICE``) most systems do not give: there the threads keep theirs."""
+    if not sys.platform.startswith("linux"):
+        return
+    own = os.getpriority(os.PRIO_PROCESS, 0)
+    try:
+        tids = [int(t) for t in os.listdir(f"/proc/{pid}/task")]
+    except (OSError, ValueError):  # gone already, or no /proc here
+        return
+    for tid in tids:
+        try:
+            if os.getpriority(os.PRIO_PROCESS, tid) > own:
+                os.setpriority(os.PRIO_PROCESS, tid, own)
+        except OSError:  # ended meanwhile, or not permitted: it keeps its priority
+            pass
+
+
 def _pool(workers: int) -> cf.ProcessPoolExecutor:
     methods = multiprocessing.get_all_start_methods()
     # fork starts a worker in milliseconds with every module already imported.

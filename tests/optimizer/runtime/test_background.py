@@ -98,3 +98,31 @@ def test_low_priority_work_runs_in_a_thread_of_its_own_at_a_higher_nice_value():
 def test_an_error_in_low_priority_work_is_raised_here():
     with pytest.raises(ValueError, match="bad cell"):
         at_low_priority(_fails)
+
+
+def _lowered_then_wait(ready, release):
+    ready.set()
+    release.wait(10)
+    return os.getpriority(os.PRIO_PROCESS, 0)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux") or os.geteuid() != 0,
+                    reason="raising a priority back needs a privilege (here: root)")
+def test_a_lowered_thread_gets_its_priority_back_where_permitted():
+    from optimizer.runtime.executor import restore_priority
+
+    ready, release = threading.Event(), threading.Event()
+    out = []
+    thread = threading.Thread(target=lambda: out.append(at_low_priority(_lowered_then_wait, ready, release, nice=7)))
+    thread.start()
+    ready.wait(10)
+    restore_priority(os.getpid())
+    release.set()
+    thread.join(10)
+    assert out == [os.getpriority(os.PRIO_PROCESS, 0)]
+
+
+def test_restoring_the_priority_of_a_process_that_is_gone_does_nothing():
+    from optimizer.runtime.executor import restore_priority
+
+    restore_priority(2**22 + 12345)  # no such process
