@@ -41,7 +41,11 @@ found = search(p, dataclasses.replace(S._search_options(opts), workers=1))
 marks.append(("search", time.process_time()))
 warm = cell_solution(p, found.best, found.nodes_per_phase)
 marks.append(("start", time.process_time()))
-capped = opts.replace(max_wall_time=min(opts.max_wall_time, S.SEARCH_ATTEMPT_WALL), multistart=False)
+if hasattr(S, "SEARCH_ATTEMPT_CPU"):  # each start capped as _search_and_polish caps it, in either tree
+    cap = min(float(opts.ipopt.get("max_cpu_time", float("inf"))), S.SEARCH_ATTEMPT_CPU)
+    capped = opts.replace(ipopt={**opts.ipopt, "max_cpu_time": cap}, multistart=False)
+else:
+    capped = opts.replace(max_wall_time=min(opts.max_wall_time, S.SEARCH_ATTEMPT_WALL), multistart=False)
 sol = solve_problem(p, capped, warm_start=warm)
 marks.append(("nlp", time.process_time()))
 S.verify(sol)
