@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -176,6 +177,16 @@ def _interrupt(args: list[str], cwd: Path, after: str | float) -> tuple[subproce
     return subprocess.CompletedProcess(proc.args, proc.returncode, out, err), stopped, err.splitlines()
 
 
+def _before_the_project_ran(stderr: str) -> bool:
+    """A KeyboardInterrupt traceback from the interpreter's own start-up (site, runpy), before
+    any line of models/, problems/ or optimizer/ ran: on a loaded machine 0.15 s can end
+    there, and no program can catch a Ctrl-C before its first line."""
+    frames = re.findall(r'File "([^"]+)"', stderr)
+    ours = [f for f in frames if any(Path(f).is_relative_to(ROOT / package) for package in ("models", "problems",
+                                                                                              "optimizer"))]
+    return stderr.rstrip().endswith("KeyboardInterrupt") and not ours
+
+
 #: [s] a bound on stopping after Ctrl-C, loose enough for a loaded 2-core CI machine; the
 #: watchdog stops the process 1 s after the signal if the main thread has not
 STOP_BOUND_S = 15.0
@@ -205,7 +216,7 @@ def test_ctrl_c_at_any_moment_is_one_line_and_writes_nothing(home, delay):
     before = snapshot(home)
     res, stopped, after = _interrupt(["solve", "stairs", "--nodes", "400", "--out", "o"], home, after=delay)
     assert res.returncode in (130, -2), (res.returncode, res.stderr)
-    assert res.stderr in ("", "mcsynth: interrupted\n"), res.stderr
+    assert res.stderr in ("", "mcsynth: interrupted\n") or _before_the_project_ran(res.stderr), res.stderr
     assert stopped < STOP_BOUND_S
     assert snapshot(home) == before
 
