@@ -254,7 +254,10 @@ def switch_places(problem: Any, options: SearchOptions, dead: list[np.ndarray], 
         for k in starts:
             a = s_fine[k]
             places += list(np.arange(a, min(a + options.fine_span, hi), options.fine_step))
-    arr = np.unique(np.round(np.asarray(places, float), 9))
+    # the grid loads when a search runs: dead_places, read by the recursion, needs none of it
+    from optimizer.fixed_geometry.grid import sorted_unique
+
+    arr = sorted_unique(np.round(np.asarray(places, float), 9))
     return arr[(arr > lo + 1e-6) & (arr < hi - 1e-6)]
 
 

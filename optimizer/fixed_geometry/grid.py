@@ -159,6 +159,14 @@ class FixedGrid:
         return f"sample {j} (phase {name}, s = {self.s[j]:.4g} m)"
 
 
+def sorted_unique(values: Any) -> np.ndarray:
+    """``np.unique`` of numbers without NaN, (K,) float: sorted, each once. The same array;
+    numpy 2's ``np.unique`` asks ``numpy.ma`` whether its argument is masked, which imports
+    ``numpy.ma`` (about 40 ms of ``mcsynth solve leap``'s start, for nothing else)."""
+    a = np.sort(np.asarray(values, float).ravel())
+    return a[np.concatenate([[True], a[1:] != a[:-1]])] if a.size else a
+
+
 def _switch_points(problem: Any, switch_s: Sequence[float] | None) -> list[float]:
     n_phases = len(problem.phases)
     if problem.search.switch_points:
@@ -444,7 +452,7 @@ def _make_phase_part(problem: Any, i: int, a: float, b: float, n_i: int, speed_c
         for v, _ in splits:
             near |= np.abs(s_i - v) < 1e-9
         near[[0, -1]] = False
-        s_i = np.unique(np.concatenate([s_i[~near], [v for v, _ in splits]]))
+        s_i = sorted_unique(np.concatenate([s_i[~near], [v for v, _ in splits]]))
     split_pos = [int(np.argmin(np.abs(s_i - v))) for v, _ in splits]
     # A corner (tangent jump) or a curvature jump is taken twice at one s:
     # first with the incoming segment's derivatives, then with the outgoing.

@@ -49,3 +49,14 @@ def test_the_kept_parts_stay_within_their_budget_of_points(monkeypatch):
     assert any(part.rows is last.rows[1] for _, part in grid_module._PARTS.values())
     build_grid(leap, switch_s=[0.31, 0.41], phase_points=[300, 300, 300])  # larger than the budget
     assert sum(part.s.size for _, part in grid_module._PARTS.values()) <= 200
+
+
+def test_sorted_unique_is_numpys_unique_on_numbers():
+    from optimizer.fixed_geometry.grid import sorted_unique
+
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        values = rng.choice(rng.normal(size=7), size=int(rng.integers(0, 20)))
+        values[rng.random(values.size) < 0.2] = 0.0
+        got = sorted_unique(values)
+        assert got.dtype == np.float64 and np.array_equal(got, np.unique(values.astype(float)))
