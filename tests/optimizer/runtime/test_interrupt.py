@@ -11,6 +11,15 @@ import pytest
 from optimizer.runtime import interrupt
 
 
+@pytest.fixture(autouse=True)
+def python_handles_ctrl_c():
+    """Python's own SIGINT handler for each test, as a terminal gives it: a shell starts a
+    background job (`pytest &`) with SIGINT ignored, and Python then installs no handler."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
 def _swallowing_solver(stop: bool) -> str:
     """Like IPOPT under CasADi: catches the KeyboardInterrupt, says so on stderr, returns."""
     try:
