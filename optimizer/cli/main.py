@@ -214,7 +214,7 @@ def _summary(solution, report, out: str, wall: float) -> str:
         lines.append(f"  transition {tr.from_phase} -> {tr.to_phase} at s = {tr.s:.4f} m, {tr.speed:.3f} m/s{extra}")
     if solution.corner_impulses:
         lines.append(f"  corners    {len(solution.corner_impulses)} crossed with rule "
-                     f"{solution.corner_impulses[0].get('rule')}")
+                     f"{solution.corner_impulses[0].rule}")
     it = solution.solve.iterations
     solve_time = solution.solve.wall_time_s
     lines.append("  solve      " + ", ".join(

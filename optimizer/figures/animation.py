@@ -133,7 +133,7 @@ class Motion:
         return cls(
             t=np.asarray(smp.t, float), s=np.asarray(smp.s, float), speed=signed_speed(solution),
             x=np.asarray(smp.x, float), z=np.asarray(smp.z, float), phase=np.asarray(smp.phase, int),
-            phase_names=[ph["name"] for ph in solution.phases], contacts=solution.contact_objects(),
+            phase_names=[ph.name for ph in solution.phases], contacts=solution.contact_objects(),
             forces=forces, active={n: np.linalg.norm(f, axis=1) > 0 for n, f in forces.items()},
             segments=segments, head=head, head_radius=0.055 * height, body_note=note,
         )

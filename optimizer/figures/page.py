@@ -113,7 +113,7 @@ def run_data(solution: Solution, label: str, tension_limits: Sequence[float] | N
         "t": _round(motion.t[idx]), "s": _round(motion.s[idx]), "speed": _round(motion.speed[idx]),
         "x": _round(motion.x[idx]), "z": _round(motion.z[idx]), "phase": motion.phase[idx].tolist(),
         "phases": motion.phase_names, "contacts": contacts,
-        "phase_contacts": [list(ph["contacts"]) for ph in solution.phases],
+        "phase_contacts": [list(ph.contacts) for ph in solution.phases],
         "tension": _round(smp.tension[idx]) if np.isfinite(smp.tension).any() else None,
         "tension_limits": list(tension_limits) if tension_limits is not None else None,
         "transitions": [{"from": tr.from_phase, "to": tr.to_phase, "s": tr.s, "speed": tr.speed}

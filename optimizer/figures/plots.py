@@ -30,8 +30,8 @@ _COLOURS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
 
 def _phase_spans(ax, sol: Solution, axis: str = "t") -> None:
     for k, ph in enumerate(sol.phases):
-        if axis == "t" and ph.get("t0") is not None and ph.get("t1") is not None:
-            ax.axvspan(ph["t0"], ph["t1"], color=_COLOURS[k % len(_COLOURS)], alpha=0.06, lw=0)
+        if axis == "t":
+            ax.axvspan(ph.t0, ph.t1, color=_COLOURS[k % len(_COLOURS)], alpha=0.06, lw=0)
 
 
 def _save(fig, path: Path, **margins: float) -> None:
@@ -74,7 +74,7 @@ def phase_portrait(
             m = smp.phase == k
             if m.any():
                 ax.plot(smp.s[m], speed[m], style, color=_COLOURS[k % len(_COLOURS)],
-                        label=f"{label}: {ph['name']}")
+                        label=f"{label}: {ph.name}")
         for tr in sol.transitions:
             ax.plot(tr.s, tr.speed, "o", mfc="none", mec="k", ms=8)
             if tr.polyfit is not None:
@@ -98,7 +98,7 @@ def path_and_contacts(path: Path, sol: Solution, cone_length: float = 0.15) -> N
     smp = sol.samples
     for k, ph in enumerate(sol.phases):
         m = smp.phase == k
-        ax.plot(smp.x[m], smp.z[m], color=_COLOURS[k % len(_COLOURS)], lw=2, label=ph["name"])
+        ax.plot(smp.x[m], smp.z[m], color=_COLOURS[k % len(_COLOURS)], lw=2, label=ph.name)
     for name, d in sol.contacts.items():
         c = Contact.from_dict(name, d)
         p, n, t = c.position, c.normal, c.tangent
@@ -215,7 +215,7 @@ def search_map(path: Path, sol: Solution) -> None:
     screen = np.array([np.nan if v is None else v for v in (m.screen_value or (None,) * len(val))], float)
     screen[np.isfinite(val) | (stage != "grid")] = np.nan
     unit = "N^2 s" if found.objective == "effort" else "s"
-    names = [ph["name"] for ph in sol.phases]
+    names = [ph.name for ph in sol.phases]
     answer = [tr.s for tr in sol.transitions]
     ok = np.isfinite(val)
     title = (f"{sol.problem}: search over the switch places ({found.cells_feasible} of "

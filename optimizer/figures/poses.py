@@ -88,7 +88,7 @@ class PosePlan:
             z = smp.z[smp.phase == k]
             heights.append(float(z.mean()) if len(z) else float(np.mean(smp.z)))
         return cls(path_from_dict(solution.path),
-                   tuple(tuple(contacts[n] for n in ph["contacts"]) for ph in solution.phases),
+                   tuple(tuple(contacts[n] for n in ph.contacts) for ph in solution.phases),
                    tuple(heights), solution.mass, solution.gravity, float(np.median(smp.s)))
 
 

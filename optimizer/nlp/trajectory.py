@@ -104,7 +104,7 @@ def trajectory_from_solution(problem, solution) -> Trajectory:
     SolverError: the solution's phases are not the problem's (names, in order), or it
         has no finite samples.
     """
-    names = [str(p["name"]) for p in solution.phases]
+    names = [p.name for p in solution.phases]
     expected = [p.name for p in problem.phases]
     if names != expected:
         raise SolverError(

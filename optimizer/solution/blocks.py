@@ -3,7 +3,9 @@
 Each block is a frozen record with its unit in each field's documentation, read from and
 written to its part of solution.json (SOLUTION_SCHEMA.md) by ``from_dict`` and ``to_dict``:
 
+- :class:`Phase`: a phase as solved, its contacts and its time span;
 - :class:`Transition` (with the recursion's :class:`Polyfit`): where two phases meet;
+- :class:`CornerImpulse`: a polyline corner crossed, its speeds and impulse;
 - :class:`Objective`: what the solver minimised and its value;
 - :class:`Metrics`: figures the solver measured on its own answer;
 - :class:`SolveInfo`: how the solve ran (backend, iterations, time), with the
@@ -27,6 +29,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
+import numpy as np
+
 from optimizer.solution.jsonform import as_mapping, as_number, as_str, format_error, require
 
 
@@ -44,6 +48,44 @@ def _ordered(d: Mapping[str, Any], order: Sequence[str]) -> dict[str, Any]:
     """``d`` with the keys of ``order`` first, in that order, then the others as they come."""
     rank = {k: i for i, k in enumerate(order)}
     return dict(sorted(d.items(), key=lambda kv: rank.get(kv[0], len(order))))
+
+
+# ---------------------------------------------------------------------------
+# phases
+
+
+@dataclass(frozen=True)
+class Phase:
+    """One phase of the motion as solved: its contacts and when it holds.
+
+    name: the problem's phase name.
+    contacts: the active contacts' names, one or two; of two, the first is contact 1 of the
+        tension f_t = e12 . (f1 - f2) (SPEC section 2).
+    t0, t1: [s], when the phase begins and ends.
+    extra: further keys, kept on a round trip.
+    """
+
+    name: str
+    contacts: tuple[str, ...]
+    t0: float
+    t1: float
+    extra: Mapping[str, Any] = field(default_factory=dict)
+
+    _KEYS = ("name", "contacts", "t0", "t1")
+
+    def to_dict(self) -> dict[str, Any]:
+        d = {"name": self.name, "contacts": list(self.contacts), "t0": self.t0, "t1": self.t1}
+        return {**d, **copy.deepcopy(dict(self.extra))}
+
+    @classmethod
+    def from_dict(cls, d: Any, where: str = "phases") -> Phase:
+        d = as_mapping(d, where)
+        name = as_str(require(d, "name", where), f"{where}.name")
+        active = require(d, "contacts", where)
+        if not isinstance(active, (list, tuple)) or not all(isinstance(c, str) for c in active):
+            raise format_error(f"{where}.contacts", f"must be a list of contact names, got {active!r}")
+        return cls(name=name, contacts=tuple(active), t0=as_number(require(d, "t0", where), f"{where}.t0"),
+                   t1=as_number(require(d, "t1", where), f"{where}.t1"), extra=_rest(d, cls._KEYS))
 
 
 # ---------------------------------------------------------------------------
@@ -127,6 +169,62 @@ class Transition:
             t=_optional_number(d, "t", where),
             speed_after=_optional_number(d, "speed_after", where),
             polyfit=None if polyfit is None else Polyfit.from_dict(polyfit, f"{where}.polyfit"),
+            extra=_rest(d, cls._KEYS),
+        )
+
+
+@dataclass(frozen=True)
+class CornerImpulse:
+    """The crossing of a polyline corner, as every solver reports it (SPEC section 10.3).
+
+    s: [m], path parameter of the vertex.
+    speed_before, speed_after: [m/s], CoM speed |v| either side of the corner.
+    impulse: [N s], (J_x, J_z) = M (v+ - v-), what the contacts must give there.
+    t: [s], when the corner is crossed, where the solver gives it.
+    vertex: the vertex's index in the path's points, where given.
+    rule: the corner rule the speed carried over by (``path.corner_rule``), where given.
+    extra: further keys, kept on a round trip.
+    """
+
+    s: float
+    speed_before: float
+    speed_after: float
+    impulse: tuple[float, float]
+    t: float | None = None
+    vertex: int | None = None
+    rule: str | None = None
+    extra: Mapping[str, Any] = field(default_factory=dict)
+
+    _KEYS = ("s", "t", "vertex", "rule", "speed_before", "speed_after", "impulse")
+
+    def to_dict(self) -> dict[str, Any]:
+        d: dict[str, Any] = {"s": self.s}
+        if self.t is not None:
+            d["t"] = self.t
+        if self.vertex is not None:
+            d["vertex"] = self.vertex
+        if self.rule is not None:
+            d["rule"] = self.rule
+        d.update({"speed_before": self.speed_before, "speed_after": self.speed_after, "impulse": list(self.impulse)})
+        return {**d, **copy.deepcopy(dict(self.extra))}
+
+    @classmethod
+    def from_dict(cls, d: Any, where: str = "corner_impulses") -> CornerImpulse:
+        d = as_mapping(d, where)
+        impulse = require(d, "impulse", where)
+        if isinstance(impulse, (str, bytes, Mapping)) or not hasattr(impulse, "__len__") or len(impulse) != 2:
+            raise format_error(f"{where}.impulse", f"must be a pair [J_x, J_z], got {impulse!r}")
+        vertex = d.get("vertex")
+        if vertex is not None and (isinstance(vertex, bool) or not isinstance(vertex, (int, np.integer))):
+            raise format_error(f"{where}.vertex", f"must be an integer, got {vertex!r}")
+        return cls(
+            s=as_number(require(d, "s", where), f"{where}.s"),
+            speed_before=as_number(require(d, "speed_before", where), f"{where}.speed_before"),
+            speed_after=as_number(require(d, "speed_after", where), f"{where}.speed_after"),
+            impulse=(as_number(impulse[0], f"{where}.impulse[0]"), as_number(impulse[1], f"{where}.impulse[1]")),
+            t=_optional_number(d, "t", where),
+            vertex=None if vertex is None else int(vertex),
+            rule=as_str(d.get("rule"), f"{where}.rule", optional=True),
             extra=_rest(d, cls._KEYS),
         )
 

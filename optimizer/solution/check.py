@@ -125,8 +125,8 @@ class _Checker:
         n_phases = len(self.phases)
         phase = samples.phase
         self.valid = (phase >= 0) & (phase < n_phases)
-        self.phase_names = [str(p["name"]) for p in self.phases]
-        self.phase_contacts = [list(p["contacts"]) for p in self.phases]
+        self.phase_names = [p.name for p in self.phases]
+        self.phase_contacts = [list(p.contacts) for p in self.phases]
 
     def where(self, k: int) -> str:
         j = int(self.samples.phase[k])
@@ -360,8 +360,8 @@ class _Checker:
         )
         if n_phases:
             j = np.where(self.valid, smp.phase, 0)
-            t0 = np.array([float(p["t0"]) for p in self.phases])[j]
-            t1 = np.array([float(p["t1"]) for p in self.phases])[j]
+            t0 = np.array([p.t0 for p in self.phases])[j]
+            t1 = np.array([p.t1 for p in self.phases])[j]
             early_or_late = np.maximum.reduce([t0 - smp.t, smp.t - t1, np.zeros(len(smp))])
             outside = np.where(self.valid, early_or_late, 0.0)
             ph.offer(

@@ -30,7 +30,16 @@ from models.contacts import Contact
 from models.errors import PathError, ProblemError
 from models.paths import Path as ComPath
 from models.paths import path_from_dict
-from optimizer.solution.blocks import Failure, Limits, Metrics, Objective, SolveInfo, Transition
+from optimizer.solution.blocks import (
+    CornerImpulse,
+    Failure,
+    Limits,
+    Metrics,
+    Objective,
+    Phase,
+    SolveInfo,
+    Transition,
+)
 from optimizer.solution.check import TIME_TOLERANCE, check_solution
 from optimizer.solution.jsonform import (
     SCHEMA,
@@ -111,7 +120,9 @@ def _read_block(read: Any, name: str, optional: bool) -> Any:
 
 #: Solution field -> what reads its JSON form into its record (at construction and assignment)
 _BLOCK_READERS = {
+    "phases": _read_list(Phase, "phases"),
     "transitions": _read_list(Transition, "transitions"),
+    "corner_impulses": _read_list(CornerImpulse, "corner_impulses"),
     "objective": _read_block(Objective, "objective", optional=True),
     "metrics": _read_block(Metrics, "metrics", optional=False),
     "solve": _read_block(SolveInfo, "solve", optional=False),
@@ -135,12 +146,13 @@ class Solution:
     gravity: [m/s^2], g.
     path: the ``[path]`` table as solved (``Path.to_dict()``).
     contacts: name -> ``Contact.to_dict()``, every contact as solved.
-    phases: in time order, each ``{"name", "contacts", "t0", "t1"}`` with
-        t0, t1 [s]; the first of two contacts is contact 1 of the tension
+    phases: in time order, each a :class:`~optimizer.solution.blocks.Phase` (name, contacts,
+        t0, t1 [s]); the first of two contacts is contact 1 of the tension
         f_t = e12 . (f1 - f2) (SPEC section 2).
     samples: the nodes where the solver enforced its constraints.
     transitions: where phases meet, each a :class:`~optimizer.solution.blocks.Transition`.
-    corner_impulses: velocity jumps at polyline corners, as in the schema (plain objects).
+    corner_impulses: polyline corners crossed, each a :class:`~optimizer.solution.blocks.CornerImpulse`
+        (its speeds either side and the impulse [N s]).
     objective: what the solver minimised (:class:`~optimizer.solution.blocks.Objective`), or None.
     metrics: figures the solver measured (:class:`~optimizer.solution.blocks.Metrics`).
     solve: how the solve ran, with the search record (:class:`~optimizer.solution.blocks.SolveInfo`).
@@ -155,8 +167,9 @@ class Solution:
         that broke), where a solver or the check found it; not part of solution.json (its
         ``message`` says it in words), so None on a solution read from a file.
 
-    A block given in its JSON form (a mapping, or a list of mappings for ``transitions``),
-    at construction or by assignment, is read into its record, errors naming the field.
+    A block given in its JSON form (a mapping, or a list of mappings for ``phases``,
+    ``transitions`` and ``corner_impulses``), at construction or by assignment, is read into its record, errors
+    naming the field.
     Construction validates the structure (and raises :class:`SolutionFormatError` naming
     the field); :meth:`check` tests the physics. An optimal or feasible solution needs at
     least one sample.
@@ -171,10 +184,10 @@ class Solution:
     gravity: float
     path: dict[str, Any]
     contacts: dict[str, dict[str, Any]]
-    phases: list[dict[str, Any]]
+    phases: list[Phase]
     samples: Samples
     transitions: list[Transition] = field(default_factory=list)
-    corner_impulses: list[dict[str, Any]] = field(default_factory=list)
+    corner_impulses: list[CornerImpulse] = field(default_factory=list)
     objective: Objective | None = None
     metrics: Metrics = field(default_factory=Metrics)
     solve: SolveInfo = field(default_factory=SolveInfo)
@@ -270,20 +283,16 @@ class Solution:
         return float(lo), float(hi)
 
     def _validate_phases(self, contacts: dict[str, Contact]) -> None:
-        if not isinstance(self.phases, list):
-            raise format_error("phases", "must be a list")
+        """The rules between a phase and the rest (each phase's own fields are read by
+        :meth:`Phase.from_dict`): unique names, known and distinct contacts, time order."""
         names: set[str] = set()
         previous_t1 = -math.inf
         for j, phase in enumerate(self.phases):
             where = f"phases[{j}]"
-            phase = as_mapping(phase, where)
-            name = as_str(require(phase, "name", where), f"{where}.name")
+            name, active, t0, t1 = phase.name, list(phase.contacts), phase.t0, phase.t1
             if name in names:
                 raise format_error(f"{where}.name", f"repeats the phase name {name!r}")
             names.add(name)
-            active = require(phase, "contacts", where)
-            if not isinstance(active, list) or not all(isinstance(c, str) for c in active):
-                raise format_error(f"{where}.contacts", f"must be a list of contact names, got {active!r}")
             if len(active) > 2 or len(set(active)) != len(active):
                 raise format_error(
                     f"{where}.contacts", f"must name at most two distinct contacts, got {active}"
@@ -295,8 +304,6 @@ class Solution:
                 gap = float(np.linalg.norm(contacts[active[1]].position - contacts[active[0]].position))
                 if gap < 1e-9:
                     raise format_error(f"{where}.contacts", f"{active} coincide; the tension is undefined")
-            t0 = as_number(require(phase, "t0", where), f"{where}.t0")
-            t1 = as_number(require(phase, "t1", where), f"{where}.t1")
             if t1 < t0 - TIME_TOLERANCE:
                 raise format_error(f"{where}.t1", f"must be >= t0 = {t0}, got {t1}")
             if t0 < previous_t1 - TIME_TOLERANCE:
@@ -312,13 +319,13 @@ class Solution:
         if unknown:
             raise format_error(f"{where}.forces", f"names contacts {unknown} that are not in contacts")
         for phase in self.phases:
-            missing = [c for c in phase["contacts"] if c not in samples.forces]
+            missing = [c for c in phase.contacts if c not in samples.forces]
             if missing:
-                raise format_error(f"{where}.forces", f"lacks {missing}, active in phase {phase['name']!r}")
+                raise format_error(f"{where}.forces", f"lacks {missing}, active in phase {phase.name!r}")
         n_phases = len(self.phases)
         phase = np.asarray(samples.phase)
         known = (phase >= 0) & (phase < n_phases)
-        two_contacts = np.array([len(ph["contacts"]) == 2 for ph in self.phases], bool)
+        two_contacts = np.array([len(ph.contacts) == 2 for ph in self.phases], bool)
         two_at = np.zeros(len(phase), bool)
         two_at[known] = two_contacts[phase[known].astype(int)]
         # the samples that break a rule, in order; the loop below names the first one
@@ -328,18 +335,18 @@ class Solution:
             j = samples.phase[k]
             if not 0 <= j < n_phases:
                 raise format_error(f"{where}.phase[{k}]", f"must be in 0..{n_phases - 1}, got {j}")
-            two = len(self.phases[j]["contacts"]) == 2
+            two = len(self.phases[j].contacts) == 2
             has = math.isfinite(samples.tension[k])
             if two and not has:
                 raise format_error(
                     f"{where}.tension[{k}]",
-                    f"is null, but phase {self.phases[j]['name']!r} has two contacts",
+                    f"is null, but phase {self.phases[j].name!r} has two contacts",
                 )
             if not two and has:
                 raise format_error(
                     f"{where}.tension[{k}]",
                     "must be null where fewer than two contacts are active "
-                    f"(phase {self.phases[j]['name']!r})",
+                    f"(phase {self.phases[j].name!r})",
                 )
 
     def path_object(self) -> ComPath:
@@ -404,9 +411,9 @@ class Solution:
             "gravity": self.gravity,
             "path": self.path,
             "transitions": [t.to_dict() for t in self.transitions],
-            "corner_impulses": self.corner_impulses,
+            "corner_impulses": [c.to_dict() for c in self.corner_impulses],
             "contacts": self.contacts,
-            "phases": self.phases,
+            "phases": [p.to_dict() for p in self.phases],
             "limits": None if self.limits is None else self.limits.to_dict(),
             "samples": None,  # keeps the schema's order; filled below
             "objective": None if self.objective is None else self.objective.to_dict(),
@@ -466,10 +473,10 @@ class Solution:
             gravity=as_number(require(d, "gravity", ""), "gravity"),
             path=copy.deepcopy(as_mapping(require(d, "path", ""), "path")),
             contacts=copy.deepcopy(as_mapping(require(d, "contacts", ""), "contacts")),
-            phases=copy.deepcopy(require(d, "phases", "")),
+            phases=require(d, "phases", ""),
             samples=Samples.from_dict(require(d, "samples", ""), "samples"),
             transitions=d.get("transitions", []),
-            corner_impulses=copy.deepcopy(d.get("corner_impulses", [])),
+            corner_impulses=d.get("corner_impulses", []),
             objective=d.get("objective"),
             metrics=d.get("metrics", {}),
             solve=d.get("solve", {}),

@@ -42,7 +42,7 @@ def worst_cone_margin(sol: Solution) -> dict | None:
     worst = None
     for k, ph in enumerate(sol.phases):
         idx = np.nonzero(smp.phase == k)[0]
-        for name in ph["contacts"]:
+        for name in ph.contacts:
             c = Contact.from_dict(name, sol.contacts[name])
             m = c.margins(np.asarray(smp.forces[name])[idx])
             if m.size == 0:
@@ -50,7 +50,7 @@ def worst_cone_margin(sol: Solution) -> dict | None:
             i, r = np.unravel_index(int(np.argmin(m)), m.shape)
             if worst is None or m[i, r] < worst["margin_N"]:
                 worst = {"margin_N": float(m[i, r]), "contact": name, "row": c.row_names[r],
-                         "sample": int(idx[i]), "phase": ph["name"]}
+                         "sample": int(idx[i]), "phase": ph.name}
     return worst
 
 

@@ -65,7 +65,7 @@ def test_the_hanging_figure_holds_on_with_the_hand_of_each_phase(brachiation):
     ends = chain.joint_points(theta, root)[1]
     arm = chain.segments[chain.index("upper_arm_a")].length + chain.segments[chain.index("forearm_a")].length
     for k, ph in enumerate(brachiation.phases):
-        hold = np.asarray(brachiation.contacts[ph["contacts"][0]]["position"])
+        hold = np.asarray(brachiation.contacts[ph.contacts[0]]["position"])
         where = smp.phase == k
         hand = ends[where, chain.index("forearm_a" if k % 2 == 0 else "forearm_b")]
         _reaches_for(hand, root[where], hold, arm)

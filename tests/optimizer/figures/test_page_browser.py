@@ -122,7 +122,7 @@ def _state(solution, t: float) -> dict[str, float]:
     speed = signed_speed(solution)
     mix = {name: (1 - w) * getattr(smp, name)[i] + w * getattr(smp, name)[j] for name in ("x", "z", "s")}
     mix["speed"] = (1 - w) * speed[i] + w * speed[j]
-    mix["phase"] = solution.phases[smp.phase[j if w > 0.5 else i]]["name"]
+    mix["phase"] = solution.phases[smp.phase[j if w > 0.5 else i]].name
     return mix
 
 
@@ -207,8 +207,8 @@ def test_hovering_shows_the_numbers_of_that_sample(browser, leap):
     speed = signed_speed(solution)
     t, s, v = _numbers(text, r"t = (-?[\d.]+) s, s = (-?[\d.]+) m, speed = (-?[\d.]+) m/s")
     assert (t, s, v) == pytest.approx((smp.t[k], smp.s[k], speed[k]), abs=6e-4)
-    assert f"phase {solution.phases[smp.phase[k]]['name']}" in text
-    for name in solution.phases[smp.phase[k]]["contacts"]:
+    assert f"phase {solution.phases[smp.phase[k]].name}" in text
+    for name in solution.phases[smp.phase[k]].contacts:
         contact = Contact.from_dict(name, solution.contacts[name])
         force = np.asarray(smp.forces[name][k])
         margins = contact.margins(force)

@@ -47,8 +47,8 @@ def test_feasible_answer_is_rechecked_and_complete(leap, leap_feasible):
     assert smp.s[0] == 0.0 and smp.s[-1] == pytest.approx(leap.path.s_max)
     assert np.hypot(smp.xd[0], smp.zd[0]) == 0.0 and np.hypot(smp.xd[-1], smp.zd[-1]) == pytest.approx(0.0)
     assert [tr.s for tr in sol.transitions] == pytest.approx(SWITCH)
-    assert [p["name"] for p in sol.phases] == ["takeoff", "flight", "landing"]
-    assert sol.phases[0]["t1"] == sol.phases[1]["t0"] > 0
+    assert [p.name for p in sol.phases] == ["takeoff", "flight", "landing"]
+    assert sol.phases[0].t1 == sol.phases[1].t0 > 0
     # every two-contact sample's tension lies in its closed-form interval
     ti = sol.tension_interval
     for k, (t, lo, hi) in enumerate(zip(smp.tension, ti["lo"], ti["hi"], strict=True)):
@@ -200,14 +200,14 @@ def test_corner_rule_on_a_polyline():
     assert sol.check().passed
     (imp,) = sol.corner_impulses
     smp = sol.samples
-    j = int(np.flatnonzero(np.isclose(smp.s, imp["s"]))[0])
+    j = int(np.flatnonzero(np.isclose(smp.s, imp.s))[0])
     assert smp.t[j] == smp.t[j + 1]
     assert smp.xd[j] == pytest.approx(smp.xd[j + 1], rel=1e-9)
     assert smp.zd[j] != pytest.approx(smp.zd[j + 1], rel=1e-3)
     pts = np.array(d["path"]["points"])
     t_in, t_out = (np.diff(pts, axis=0).T / np.linalg.norm(np.diff(pts, axis=0), axis=1)).T
-    assert imp["speed_after"] / imp["speed_before"] == pytest.approx(t_in[0] / t_out[0], rel=1e-9)
-    assert imp["impulse"][1] == pytest.approx(70.0 * (smp.zd[j + 1] - smp.zd[j]))
+    assert imp.speed_after / imp.speed_before == pytest.approx(t_in[0] / t_out[0], rel=1e-9)
+    assert imp.impulse[1] == pytest.approx(70.0 * (smp.zd[j + 1] - smp.zd[j]))
     d["path"]["corner_rule"] = "leg_impulse"
     with pytest.raises(CornerRuleError, match=r"leg_impulse at vertex 1 .* needs one active contact, got 2"):
         build_grid(problem_from_dict(d), 100)

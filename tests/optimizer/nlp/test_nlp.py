@@ -204,8 +204,8 @@ def test_the_leap_answer_uses_its_freedoms(leap, leap_solution):
 def test_a_minimum_flight_duration_is_honoured(leap):
     sol = solve_problem(leap, NlpOptions.from_problem(leap, nodes_per_phase=40, min_phase_duration={"flight": 0.15}))
     assert sol.status is Status.OPTIMAL
-    flight = next(p for p in sol.phases if p["name"] == "flight")
-    assert flight["t1"] - flight["t0"] >= 0.15 - 1e-8
+    flight = next(p for p in sol.phases if p.name == "flight")
+    assert flight.t1 - flight.t0 >= 0.15 - 1e-8
     assert sol.check(dense=True).passed
     with pytest.raises(SolverError, match="min_phase_duration names phase 'fligth'"):
         build_nlp(leap, NlpOptions.from_problem(leap, min_phase_duration={"fligth": 0.1}))
@@ -220,8 +220,8 @@ def test_polyline_corners_follow_the_corner_rule():
     for imp, corner in zip(sol.corner_impulses, problem.path.corners(), strict=True):
         # keep_xdot: xd is the same on both sides, so |v| scales with |t| / |t_x|
         ratio = corner.t_in[0] / corner.t_out[0]
-        assert imp["speed_after"] / imp["speed_before"] == pytest.approx(ratio * 1.0, rel=1e-9)
-        assert imp["s"] == pytest.approx(corner.s)
+        assert imp.speed_after / imp.speed_before == pytest.approx(ratio * 1.0, rel=1e-9)
+        assert imp.s == pytest.approx(corner.s)
 
 
 @pytest.mark.slow

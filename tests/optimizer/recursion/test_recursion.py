@@ -111,7 +111,7 @@ def test_stairs_plan_is_feasible_with_corner_impulses():
     assert len(sol.transitions) == 6
     assert len(sol.corner_impulses) == 6  # one keep_xdot impulse per crossed corner
     for imp in sol.corner_impulses:
-        assert imp["impulse"][0] == pytest.approx(0.0, abs=1e-9)  # keep_xdot: x velocity kept
+        assert imp.impulse[0] == pytest.approx(0.0, abs=1e-9)  # keep_xdot: x velocity kept
     assert sol.check().passed
 
 
@@ -160,7 +160,7 @@ def test_leg_impulse_pushes_at_a_valley_and_is_refused_at_a_crest(valley):
     assert sol.status == Status.FEASIBLE and sol.check().passed
     (imp,) = sol.corner_impulses
     leg = np.array([0.0, z[1]]) - np.array([-0.1, 0.0])
-    J = np.array(imp["impulse"])
+    J = np.array(imp.impulse)
     assert abs(J[0] * leg[1] - J[1] * leg[0]) < 1e-9 * np.linalg.norm(J) * np.linalg.norm(leg)  # along the leg
     assert J @ leg > 0  # pushing
 

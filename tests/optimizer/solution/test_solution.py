@@ -25,9 +25,11 @@ from models.paths import CircularArc, Polyline
 from optimizer.solution import (
     INVARIANTS,
     CheckReport,
+    CornerImpulse,
     Limits,
     Metrics,
     Objective,
+    Phase,
     Polyfit,
     Samples,
     SearchCell,
@@ -727,6 +729,14 @@ _transitions = st.builds(
     polyfit=st.one_of(st.none(), st.builds(Polyfit, _finite, _finite, st.booleans())),
     extra=_unknown_keys(Transition._KEYS),
 )
+_phases = st.builds(Phase, name=_name, contacts=st.lists(_name, min_size=1, max_size=2).map(tuple), t0=_finite,
+                    t1=_finite, extra=_unknown_keys(Phase._KEYS))
+_corner_impulses = st.builds(
+    CornerImpulse, s=_finite, speed_before=_finite, speed_after=_finite, impulse=st.tuples(_finite, _finite),
+    t=_optional, vertex=st.one_of(st.none(), st.integers(0, 99)),
+    rule=st.one_of(st.none(), st.sampled_from(["keep_xdot", "keep_zdot", "leg_impulse"])),
+    extra=_unknown_keys(CornerImpulse._KEYS),
+)
 _objectives = st.builds(Objective, _name, _finite, st.one_of(st.none(), st.sampled_from(["N^2 s", "s"])),
                         _unknown_keys(("name", "value", "unit")))
 _metrics = st.builds(Metrics, max_cone_violation_N=_optional, duration_s=_optional, epsilon_s=_optional,
@@ -768,7 +778,7 @@ _limits = st.builds(Limits, st.one_of(st.none(), _pair.map(sorted).map(tuple)))
 
 
 @settings(max_examples=60, deadline=None)
-@given(block=st.one_of(_transitions, _objectives, _metrics, _solve_infos, _search, _limits))
+@given(block=st.one_of(_phases, _transitions, _corner_impulses, _objectives, _metrics, _solve_infos, _search, _limits))
 def test_every_block_reads_back_from_its_json_form(block):
     text = json.dumps(block.to_dict(), allow_nan=False)
     back = type(block).from_dict(json.loads(text))
@@ -811,6 +821,15 @@ def test_a_block_given_in_its_json_form_is_read_naming_the_field():
     assert sol.transitions == [Transition("a", "b", 0.3, 1.1, "fixed")]
     with pytest.raises(SolutionFormatError, match=r"transitions\[0\]\.speed is missing"):
         sol.transitions = [{"from": "a", "to": "b", "s": 0.3}]
+    sol.phases = [{"name": ph.name, "contacts": list(ph.contacts), "t0": ph.t0, "t1": ph.t1} for ph in sol.phases]
+    assert all(isinstance(ph, Phase) for ph in sol.phases)
+    with pytest.raises(SolutionFormatError, match=r"phases\[0\]\.contacts must be a list of contact names"):
+        sol.phases = [{"name": "p", "contacts": "foot", "t0": 0.0, "t1": 1.0}]
+    sol.corner_impulses = [{"s": 0.5, "t": 1.2, "vertex": 1, "rule": "keep_xdot", "speed_before": 1.0,
+                            "speed_after": 0.9, "impulse": [0.0, -7.0]}]
+    assert sol.corner_impulses == [CornerImpulse(0.5, 1.0, 0.9, (0.0, -7.0), t=1.2, vertex=1, rule="keep_xdot")]
+    with pytest.raises(SolutionFormatError, match=r"corner_impulses\[0\]\.impulse must be a pair"):
+        sol.corner_impulses = [{"s": 0.5, "speed_before": 1.0, "speed_after": 0.9, "impulse": 7.0}]
     with pytest.raises(SolutionFormatError, match=r"solve\.search\.cells_tried must be a number"):
         sol.solve = {"backend": "qp", "search": {"objective": "effort", "cells_tried": "many"}}
     with pytest.raises(SolutionFormatError, match=r"limits\.tension must have lo <= hi"):
