@@ -2,11 +2,12 @@
 
 - :mod:`optimizer.solution.record`: :class:`Solution` (path, contacts, phases, samples and
   the blocks below; ``solution.json`` read and written) and its :class:`Status`;
-- :mod:`optimizer.solution.blocks`: the typed blocks: :class:`Phase`, :class:`Transition`
-  (:class:`Polyfit`), :class:`CornerImpulse`, :class:`Objective`, :class:`Metrics`,
-  :class:`SolveInfo` with the :class:`SearchRecord` (:class:`SearchCell`, :class:`SearchMap`,
-  :class:`Start`), :class:`Limits`, and the :class:`Failure` that names the constraint,
-  contact and sample that broke;
+- :mod:`optimizer.solution.phases`: the typed blocks of the motion's course: :class:`Phase`,
+  :class:`Transition` (:class:`Polyfit`), :class:`CornerImpulse`;
+- :mod:`optimizer.solution.blocks`: the other typed blocks: :class:`Objective`,
+  :class:`Metrics`, :class:`SolveInfo` with the :class:`SearchRecord` (:class:`SearchCell`,
+  :class:`SearchMap`, :class:`Start`), :class:`Limits`, and the :class:`Failure` that names
+  the constraint, contact and sample that broke;
 - :mod:`optimizer.solution.samples`: :class:`Samples`, the time-ordered nodes of a motion;
 - :mod:`optimizer.solution.check`: the physics re-check every answer passes (balance,
   cones, reach, tension, kinematics, phases, path), its tolerances and :data:`INVARIANTS`;
@@ -31,10 +32,10 @@ _EXPORTS = {
     "Violation": "optimizer.solution.report",
     "INVARIANTS": "optimizer.solution.check",
     "DENSE_INVARIANTS": "optimizer.solution.check",
-    "Transition": "optimizer.solution.blocks",
-    "Polyfit": "optimizer.solution.blocks",
-    "CornerImpulse": "optimizer.solution.blocks",
-    "Phase": "optimizer.solution.blocks",
+    "Transition": "optimizer.solution.phases",
+    "Polyfit": "optimizer.solution.phases",
+    "CornerImpulse": "optimizer.solution.phases",
+    "Phase": "optimizer.solution.phases",
     "Objective": "optimizer.solution.blocks",
     "Metrics": "optimizer.solution.blocks",
     "SolveInfo": "optimizer.solution.blocks",

@@ -3,7 +3,8 @@
 Every solver (recursion baseline, fixed-geometry LP/QP, collocation NLP) returns a
 :class:`Solution`: the problem's path and contacts as solved, the phases, the samples (the
 nodes where the solver enforced its constraints) and the typed blocks of
-:mod:`optimizer.solution.blocks` (transitions, objective, metrics, solve info, limits).
+:mod:`optimizer.solution.phases` (phases, transitions, corners crossed) and of
+:mod:`optimizer.solution.blocks` (objective, metrics, solve info, limits).
 A solution carries enough to be checked alone: :meth:`Solution.check` recomputes every
 invariant of SOLUTION_SCHEMA.md from the samples (:mod:`optimizer.solution.check`),
 whatever the solver claimed.
@@ -30,16 +31,7 @@ from models.contacts import Contact
 from models.errors import PathError, ProblemError
 from models.paths import Path as ComPath
 from models.paths import path_from_dict
-from optimizer.solution.blocks import (
-    CornerImpulse,
-    Failure,
-    Limits,
-    Metrics,
-    Objective,
-    Phase,
-    SolveInfo,
-    Transition,
-)
+from optimizer.solution.blocks import Failure, Limits, Metrics, Objective, SolveInfo
 from optimizer.solution.check import TIME_TOLERANCE, check_solution
 from optimizer.solution.jsonform import (
     SCHEMA,
@@ -54,6 +46,7 @@ from optimizer.solution.jsonform import (
     require,
     write_text_whole,
 )
+from optimizer.solution.phases import CornerImpulse, Phase, Transition
 from optimizer.solution.report import CheckReport
 from optimizer.solution.samples import Samples
 
@@ -146,12 +139,12 @@ class Solution:
     gravity: [m/s^2], g.
     path: the ``[path]`` table as solved (``Path.to_dict()``).
     contacts: name -> ``Contact.to_dict()``, every contact as solved.
-    phases: in time order, each a :class:`~optimizer.solution.blocks.Phase` (name, contacts,
+    phases: in time order, each a :class:`~optimizer.solution.phases.Phase` (name, contacts,
         t0, t1 [s]); the first of two contacts is contact 1 of the tension
         f_t = e12 . (f1 - f2) (SPEC section 2).
     samples: the nodes where the solver enforced its constraints.
-    transitions: where phases meet, each a :class:`~optimizer.solution.blocks.Transition`.
-    corner_impulses: polyline corners crossed, each a :class:`~optimizer.solution.blocks.CornerImpulse`
+    transitions: where phases meet, each a :class:`~optimizer.solution.phases.Transition`.
+    corner_impulses: polyline corners crossed, each a :class:`~optimizer.solution.phases.CornerImpulse`
         (its speeds either side and the impulse [N s]).
     objective: what the solver minimised (:class:`~optimizer.solution.blocks.Objective`), or None.
     metrics: figures the solver measured (:class:`~optimizer.solution.blocks.Metrics`).
