@@ -15,6 +15,8 @@
 - :mod:`optimizer.fixed_geometry.motion`: a prescribed motion, only the tensions free: its
   tension interval over time, its margins as lines in a tension scale (the sweeps' engine),
   its tension QP.
+- :mod:`optimizer.fixed_geometry.screen`: where no motion can hold, before any program
+  (:func:`dead_places`, :func:`feasibility_map`): read by the search and the recursion.
 
 The names below are imported on first use (:mod:`optimizer._faces`).
 """

@@ -58,6 +58,7 @@ from models.force_rows import phase_rows
 from models.moment import moment_about_com
 from models.paths import Polyline
 from models.single_contact import attack_denominator
+from optimizer.fixed_geometry.screen import dead_places
 from optimizer.fixed_geometry.tension import tension_interval
 from optimizer.recursion.assembly import (
     CORNER_NUDGE,
@@ -82,7 +83,6 @@ from optimizer.recursion.rules import (
     two_contact_rule,
 )
 from optimizer.recursion.transitions import Transition, exact_crossings, find_transition
-from optimizer.search import dead_places
 from optimizer.solution import Failure, Samples, Solution, Status
 from problems import Problem
 
@@ -310,7 +310,7 @@ def flight_seeds(problem: Problem, step: float = 0.002) -> list[float]:
     """[m] places to seed the leap's flight where ``baseline.flight_seed_s`` is not given.
 
     The flight's contact alone can carry the CoM only on some stretches of the path (the
-    band of one contact: some speed keeps every row, :func:`optimizer.search.dead_places`);
+    band of one contact: some speed keeps every row, :func:`optimizer.fixed_geometry.screen.dead_places`);
     a seed is tried at :data:`SEED_FRACTIONS` of each stretch, the longest stretch first, at most
     :data:`MAX_SEEDS` in all.
     """

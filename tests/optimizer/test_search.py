@@ -7,7 +7,8 @@ from builders import REPO
 
 from optimizer.fixed_geometry.convex import solve_with_floors
 from optimizer.fixed_geometry.programs import build_grid
-from optimizer.search import SearchOptions, applies, contact_positions, feasibility_map, search
+from optimizer.fixed_geometry.screen import feasibility_map
+from optimizer.search import SearchOptions, applies, contact_positions, search
 from optimizer.solution import Status
 from problems import load_problem
 
@@ -320,7 +321,7 @@ def test_the_search_on_a_dask_cluster_and_a_pool_gives_the_cells_of_this_process
 
 
 def test_the_dead_place_test_of_many_points_at_once_is_the_scalar_test_of_each():
-    from optimizer.search import _some_b, _some_b_each
+    from optimizer.fixed_geometry.screen import _some_b, _some_b_each
 
     rng = np.random.default_rng(5)
     for _ in range(400):
