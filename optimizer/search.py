@@ -54,6 +54,7 @@ import numpy as np
 
 from models.errors import McsynthError, SolverError
 from optimizer.fixed_geometry.screen import FeasibilityMap, dead_places, feasibility_map, screen_cells
+from optimizer.options import Count, Positive, options_class
 from optimizer.solution import SearchCell, SearchMap, SearchRecord, Status
 from problems import problem_from_dict
 
@@ -63,7 +64,11 @@ logger = logging.getLogger(__name__)
 SEARCH_OBJECTIVES = ("effort", "time")
 
 
-@dataclass(frozen=True)
+#: [m] a spacing of the search
+Length = Positive("must be a finite number > 0 [m]")
+
+
+@options_class("search")
 class SearchOptions:
     """Settings of the search.
 
@@ -99,21 +104,21 @@ class SearchOptions:
     map_step: [m] spacing of the :class:`FeasibilityMap`.
     """
 
-    step: float = 0.01
-    fine_step: float = 0.0025
-    fine_span: float = 0.02
-    nodes_per_phase: int = 30
-    screen_nodes: int = 10
-    screen_top: int = 4
-    refine_top: int = 2
-    placement_top: int = 3
-    max_grid_cells: int = 40
-    workers: int = 2
-    pool_cells: int = 200
-    split_cells: int = 6
+    step: Length = 0.01
+    fine_step: Length = 0.0025
+    fine_span: Length = 0.02
+    nodes_per_phase: Count(2, "must be an integer >= 2") = 30
+    screen_nodes: Count(0, "must be an integer >= 0") = 10
+    screen_top: Count(1, "must be an integer >= 1") = 4
+    refine_top: Count(0, "must be an integer >= 0") = 2
+    placement_top: Count(0, "must be an integer >= 0") = 3
+    max_grid_cells: Count(1, "must be an integer >= 1") = 40
+    workers: Count(1, "must be an integer >= 1") = 2
+    pool_cells: Count(0, "must be an integer >= 0") = 200
+    split_cells: Count(0, "must be an integer >= 0") = 6
     scheduler: Any = None
-    chunk: int = 16
-    map_step: float = 0.002
+    chunk: Count(1, "must be an integer >= 1") = 16
+    map_step: Length = 0.002
 
 
 def applies(problem: Any) -> bool:

@@ -1,10 +1,10 @@
 """The solvers behind :func:`optimizer.solve`: one protocol, one options class each.
 
 A solver is an object with a ``name``, a one-line ``summary``, its ``Options`` class (a
-frozen dataclass whose ``from_problem(problem, **overrides)`` reads the problem file's
-settings, overrides given as None left alone) and ``solve(problem, options, warm_start)``
-returning a :class:`SolveOutput`. :data:`SOLVERS` holds them by name, in order of
-preference; a script may register its own beside them.
+frozen pydantic dataclass, :mod:`optimizer.options`, whose ``from_problem(problem,
+**overrides)`` reads the problem file's settings, overrides given as None left alone) and
+``solve(problem, options, warm_start)`` returning a :class:`SolveOutput`. :data:`SOLVERS`
+holds them by name, in order of preference; a script may register its own beside them.
 
 A solver does not decide whether its answer counts: :func:`optimizer.solve` re-checks it
 once (:meth:`~optimizer.solution.Solution.check`) and reports a "feasible" or "optimal"
@@ -18,11 +18,13 @@ import math
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields, replace
-from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Annotated, Any, Literal, Protocol, runtime_checkable
 
 import numpy as np
+from pydantic import StrictBool
 
 from models.errors import SolverError
+from optimizer.options import Count, Positive, Rule, options_class
 from optimizer.solution import CheckReport, Failure, Solution, Start, Status
 from problems import Problem
 
@@ -71,15 +73,11 @@ def _from_problem(cls: type, values: dict[str, Any], overrides: Mapping[str, Any
     return cls(**values)
 
 
-def _bad(cls: str, name: str, rule: str, value: Any) -> SolverError:
-    return SolverError(f"{cls} option {name} {rule}, got {value!r}")
-
-
 #: two-contact rules of the recursion (``[baseline] two_contact_rule``)
 RULES = ("fastest", "least_effort")
 
 
-@dataclass(frozen=True)
+@options_class("recursion")
 class RecursionOptions:
     """Settings of the phase-curve recursion (SPEC section 5).
 
@@ -88,16 +86,8 @@ class RecursionOptions:
         the problem's ``[baseline] two_contact_rule``.
     """
 
-    epsilon: float = 1e-3
-    rule: str = "fastest"
-
-    def __post_init__(self) -> None:
-        e = self.epsilon
-        if isinstance(e, bool) or not isinstance(e, (int, float)) or not (math.isfinite(e) and e > 0):
-            raise _bad("recursion", "epsilon", "must be a finite number > 0 [s]", e)
-        object.__setattr__(self, "epsilon", float(e))
-        if self.rule not in RULES:
-            raise _bad("recursion", "rule", f"must be one of {', '.join(RULES)}", self.rule)
+    epsilon: Positive("must be a finite number > 0 [s]") = 1e-3
+    rule: Annotated[Literal[RULES], Rule(f"must be one of {', '.join(RULES)}")] = "fastest"
 
     @classmethod
     def from_problem(cls, problem: Problem, **overrides: Any) -> RecursionOptions:
@@ -110,7 +100,7 @@ class RecursionOptions:
 QP_OBJECTIVES = ("feasibility", "max_speed", "effort", "time", "tension", "path_effort")
 
 
-@dataclass(frozen=True)
+@options_class("qp")
 class QpOptions:
     """Settings of the fixed-geometry LP / cone program (SPEC section 8).
 
@@ -126,28 +116,11 @@ class QpOptions:
         cells; None: a local process pool.
     """
 
-    objective: str = "feasibility"
-    grid_points: int | None = None
-    switch_s: tuple[float, ...] | None = None
-    search: bool = True
+    objective: Annotated[Literal[QP_OBJECTIVES], Rule(f"must be one of {', '.join(QP_OBJECTIVES)}")] = "feasibility"
+    grid_points: Annotated[Count(1, "must be a whole number >= 1") | None, Rule("must be a whole number >= 1")] = None
+    switch_s: Annotated[tuple[float, ...] | None, Rule("must be finite numbers [m]")] = None
+    search: Annotated[StrictBool, Rule("must be true or false")] = True
     scheduler: Any = None
-
-    def __post_init__(self) -> None:
-        if self.objective not in QP_OBJECTIVES:
-            raise _bad("qp", "objective", f"must be one of {', '.join(QP_OBJECTIVES)}", self.objective)
-        g = self.grid_points
-        if g is not None and (isinstance(g, bool) or not isinstance(g, (int, np.integer)) or g < 1):
-            raise _bad("qp", "grid_points", "must be a whole number >= 1", g)
-        if self.switch_s is not None:
-            try:
-                points = tuple(float(v) for v in self.switch_s)
-            except (TypeError, ValueError):
-                raise _bad("qp", "switch_s", "must be numbers [m]", self.switch_s) from None
-            if not all(math.isfinite(v) for v in points):
-                raise _bad("qp", "switch_s", "must be finite numbers [m]", self.switch_s)
-            object.__setattr__(self, "switch_s", points)
-        if not isinstance(self.search, bool):
-            raise _bad("qp", "search", "must be true or false", self.search)
 
     @classmethod
     def from_problem(cls, problem: Problem, **overrides: Any) -> QpOptions:

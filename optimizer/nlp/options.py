@@ -11,14 +11,13 @@ fast first attempt.
 from __future__ import annotations
 
 import dataclasses
-import math
-from collections.abc import Mapping
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import field
+from typing import Annotated, Any, Literal
 
-import numpy as np
+from pydantic import Field, Strict, StrictBool, StrictStr
 
 from models.errors import SolverError
+from optimizer.options import Count, Positive, Rule, options_class
 from problems import MAX_PHASE_DURATION_S
 
 TRANSCRIPTIONS = ("trapezoidal", "hermite_simpson")
@@ -95,11 +94,16 @@ FAST_WALL_MIN = 1.0
 FAST_WALL_PER_VARIABLE = 1e-3
 
 
-def _bad(name: str, rule: str, value: Any) -> SolverError:
-    return SolverError(f"solver option {name} {rule}, got {value!r}")
+Transcription = Annotated[Literal[TRANSCRIPTIONS],
+                          Rule(f"must be one of {', '.join(TRANSCRIPTIONS)}")]
+Graph = Annotated[Literal[GRAPHS], Rule(f"must be one of {', '.join(GRAPHS)}")]
+Start = Annotated[Literal[STARTS], Rule(f"must be one of {', '.join(STARTS)}")]
+Flag = Annotated[StrictBool, Rule("must be true or false")]
+#: [s] a phase's least duration (the rule's words are the mapping's, NlpOptions.min_phase_duration)
+Duration = Annotated[float, Strict(), Field(ge=0, lt=DURATION_MAX, allow_inf_nan=False)]
 
 
-@dataclass(frozen=True)
+@options_class("solver")
 class NlpOptions:
     """Settings of the NLP: the problem's ``[solver]`` table plus tool settings.
 
@@ -142,62 +146,27 @@ class NlpOptions:
         None: a local process pool.
     """
 
-    transcription: str = "trapezoidal"
-    nodes_per_phase: int = 100
-    tolerance: float = 1e-8
-    max_iterations: int = 3000
-    max_wall_time: float = 60.0
-    graph: str = "sx"
-    verbose: bool = False
-    attack_margin: float = 0.02
-    dense_per_interval: int = 4
-    dense_rounds: int = 3
-    ipopt: Mapping[str, Any] = field(default_factory=dict)
-    min_phase_duration: Mapping[str, float] = field(default_factory=dict)
-    multistart: bool = False
-    explore_breaks: bool = True
-    fast_first: bool = True
-    start: str = "recursion"
-    search: bool = True
+    transcription: Transcription = "trapezoidal"
+    nodes_per_phase: Count(2, "must be an integer >= 2") = 100
+    tolerance: Positive("must be a finite number > 0") = 1e-8
+    max_iterations: Count(1, "must be an integer >= 1") = 3000
+    max_wall_time: Positive("must be a finite number > 0") = 60.0
+    graph: Graph = "sx"
+    verbose: Flag = False
+    attack_margin: Annotated[float, Strict(), Field(gt=0, lt=1),
+                             Rule("must lie strictly between 0 and 1")] = 0.02
+    dense_per_interval: Count(1, "must be an integer >= 1") = 4
+    dense_rounds: Count(0, "must be an integer >= 0") = 3
+    ipopt: Annotated[dict[StrictStr, Any], Rule("must map IPOPT option names to values")] = field(default_factory=dict)
+    min_phase_duration: Annotated[dict[StrictStr, Duration],
+                                  Rule("must map phase names to durations [s]",
+                                       f"must be a duration in [0, {DURATION_MAX:g}) s")] = field(default_factory=dict)
+    multistart: Flag = False
+    explore_breaks: Flag = True
+    fast_first: Flag = True
+    start: Start = "recursion"
+    search: Flag = True
     scheduler: Any = None
-
-    def __post_init__(self) -> None:
-        if self.transcription not in TRANSCRIPTIONS:
-            raise _bad("transcription", f"must be one of {', '.join(TRANSCRIPTIONS)}", self.transcription)
-        integers = (("nodes_per_phase", 2), ("max_iterations", 1), ("dense_per_interval", 1), ("dense_rounds", 0))
-        for name, low in integers:
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-                raise _bad(name, f"must be an integer >= {low}", value)
-            object.__setattr__(self, name, int(value))
-        for name in ("tolerance", "max_wall_time"):
-            value = getattr(self, name)
-            number = not isinstance(value, bool) and isinstance(value, (int, float))
-            if not (number and math.isfinite(value) and value > 0):
-                raise _bad(name, "must be a finite number > 0", value)
-            object.__setattr__(self, name, float(value))
-        a = self.attack_margin
-        if isinstance(a, bool) or not isinstance(a, (int, float)) or not 0.0 < a < 1.0:
-            raise _bad("attack_margin", "must lie strictly between 0 and 1", a)
-        if self.graph not in GRAPHS:
-            raise _bad("graph", f"must be one of {', '.join(GRAPHS)}", self.graph)
-        if not isinstance(self.verbose, bool):
-            raise _bad("verbose", "must be true or false", self.verbose)
-        if not isinstance(self.ipopt, Mapping) or not all(isinstance(k, str) for k in self.ipopt):
-            raise _bad("ipopt", "must map IPOPT option names to values", self.ipopt)
-        object.__setattr__(self, "ipopt", dict(self.ipopt))
-        if not isinstance(self.min_phase_duration, Mapping):
-            raise _bad("min_phase_duration", "must map phase names to durations [s]", self.min_phase_duration)
-        for name, value in self.min_phase_duration.items():
-            ok = not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)
-            if not (isinstance(name, str) and ok and 0 <= value < DURATION_MAX):
-                raise _bad(f"min_phase_duration[{name!r}]", f"must be a duration in [0, {DURATION_MAX:g}) s", value)
-        object.__setattr__(self, "min_phase_duration", {k: float(v) for k, v in self.min_phase_duration.items()})
-        if self.start not in STARTS:
-            raise _bad("start", f"must be one of {', '.join(STARTS)}", self.start)
-        for name in ("multistart", "explore_breaks", "fast_first", "search"):
-            if not isinstance(getattr(self, name), bool):
-                raise _bad(name, "must be true or false", getattr(self, name))
 
     @classmethod
     def from_problem(cls, problem, **overrides: Any) -> NlpOptions:
