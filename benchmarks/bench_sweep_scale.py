@@ -151,7 +151,7 @@ def dask_workers(args: argparse.Namespace) -> None:
     store_rate = None
     for workers in (1, 2):
         with distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                      dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+                                      dashboard_address=":0") as cluster, distributed.Client(cluster) as client:
             warm = pathlib.Path(tempfile.mkdtemp(prefix="bench_warm_"))
             try:  # each worker imports the solvers once, before the clock starts
                 run_sweep(leap, SweepSpec(Axis("tension", 0.0, 100.0 * (2 * workers - 1), 100.0), grid_points=600,

@@ -315,7 +315,7 @@ def test_the_search_on_a_dask_cluster_and_a_pool_gives_the_cells_of_this_process
     pooled = search(leap, SearchOptions(workers=2))
     assert cells(pooled) == cells(found)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+                                  dashboard_address=":0") as cluster, distributed.Client(cluster) as client:
         on_dask = search(leap, SearchOptions(scheduler=client))
     assert cells(on_dask) == cells(found)
 

@@ -126,7 +126,7 @@ def test_a_malformed_or_unreachable_scheduler_writes_nothing(capsys, tmp_path):
 def test_a_dask_cluster_without_workers_times_out_and_keeps_the_store(capsys, tmp_path):
     distributed = pytest.importorskip("distributed")
     out = tmp_path / "out"
-    with distributed.LocalCluster(n_workers=0, processes=True, host="127.0.0.1", dashboard_address=None) as cluster:
+    with distributed.LocalCluster(n_workers=0, processes=True, host="127.0.0.1", dashboard_address=":0") as cluster:
         rc = main(["sweep", "swing", "--tension", "400:500:50", "--scheduler", cluster.scheduler_address,
                    "--dask-timeout", "1.5", "--out", str(out), "--no-progress"])
     err = capsys.readouterr().err.strip().splitlines()

@@ -195,7 +195,7 @@ def test_dask_cluster_gives_the_local_cells_and_survives_a_killed_worker(swing, 
     local = run_sweep(swing, spec, tmp_path / "local", workers=2, progress=False, plots=False, chunk=20)
     monkeypatch.setenv(KILL_MARKER, str(tmp_path / "killed"))
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+                                  dashboard_address=":0") as cluster, distributed.Client(cluster) as client:
         plain = run_sweep(swing, spec, tmp_path / "dask", scheduler=client, progress=False, plots=False, chunk=20)
         killed = run_sweep(swing, spec, tmp_path / "dask_killed", scheduler=cluster.scheduler_address,
                            progress=False, plots=False, chunk=20, evaluate=die_once)
