@@ -46,13 +46,17 @@ def _plain_int(value: Any) -> Any:
     return int(value) if isinstance(value, np.integer) else value
 
 
-def Count(low: int, rule: str) -> Any:  # noqa: N802 - a type, named as one
-    """A whole number >= ``low``: Python and numpy integers, never a bool or a float."""
+def Count(low: int, rule: str | None = None) -> Any:  # noqa: N802 - a type, named as one
+    """A whole number >= ``low``: Python and numpy integers, never a bool or a float. Its
+    rule reads "must be an integer >= low" unless ``rule`` words it otherwise."""
+    rule = rule or f"must be an integer >= {low}"
     return Annotated[int, BeforeValidator(_plain_int), Strict(), Field(ge=low), Rule(rule)]
 
 
-def Positive(rule: str) -> Any:  # noqa: N802 - a type, named as one
-    """A finite number > 0 (an int is taken as its float), never a bool."""
+def Positive(unit: str | None = None) -> Any:  # noqa: N802 - a type, named as one
+    """A finite number > 0 (an int is taken as its float), never a bool; its rule names
+    ``unit`` where one is given ("must be a finite number > 0 [m]")."""
+    rule = "must be a finite number > 0" + (f" [{unit}]" if unit else "")
     return Annotated[float, Strict(), Field(gt=0, allow_inf_nan=False), Rule(rule)]
 
 

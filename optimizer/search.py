@@ -65,7 +65,7 @@ SEARCH_OBJECTIVES = ("effort", "time")
 
 
 #: [m] a spacing of the search
-Length = Positive("must be a finite number > 0 [m]")
+Length = Positive("m")
 
 
 @options_class("search")
@@ -107,17 +107,17 @@ class SearchOptions:
     step: Length = 0.01
     fine_step: Length = 0.0025
     fine_span: Length = 0.02
-    nodes_per_phase: Count(2, "must be an integer >= 2") = 30
-    screen_nodes: Count(0, "must be an integer >= 0") = 10
-    screen_top: Count(1, "must be an integer >= 1") = 4
-    refine_top: Count(0, "must be an integer >= 0") = 2
-    placement_top: Count(0, "must be an integer >= 0") = 3
-    max_grid_cells: Count(1, "must be an integer >= 1") = 40
-    workers: Count(1, "must be an integer >= 1") = 2
-    pool_cells: Count(0, "must be an integer >= 0") = 200
-    split_cells: Count(0, "must be an integer >= 0") = 6
+    nodes_per_phase: Count(2) = 30
+    screen_nodes: Count(0) = 10
+    screen_top: Count(1) = 4
+    refine_top: Count(0) = 2
+    placement_top: Count(0) = 3
+    max_grid_cells: Count(1) = 40
+    workers: Count(1) = 2
+    pool_cells: Count(0) = 200
+    split_cells: Count(0) = 6
     scheduler: Any = None
-    chunk: Count(1, "must be an integer >= 1") = 16
+    chunk: Count(1) = 16
     map_step: Length = 0.002
 
 

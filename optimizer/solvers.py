@@ -86,7 +86,7 @@ class RecursionOptions:
         the problem's ``[baseline] two_contact_rule``.
     """
 
-    epsilon: Positive("must be a finite number > 0 [s]") = 1e-3
+    epsilon: Positive("s") = 1e-3
     rule: Annotated[Literal[RULES], Rule(f"must be one of {', '.join(RULES)}")] = "fastest"
 
     @classmethod
@@ -117,7 +117,7 @@ class QpOptions:
     """
 
     objective: Annotated[Literal[QP_OBJECTIVES], Rule(f"must be one of {', '.join(QP_OBJECTIVES)}")] = "feasibility"
-    grid_points: Annotated[Count(1, "must be a whole number >= 1") | None, Rule("must be a whole number >= 1")] = None
+    grid_points: Annotated[Count(1) | None, Rule("must be a whole number >= 1")] = None
     switch_s: Annotated[tuple[float, ...] | None, Rule("must be finite numbers [m]")] = None
     search: Annotated[StrictBool, Rule("must be true or false")] = True
     scheduler: Any = None

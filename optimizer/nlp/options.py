@@ -147,16 +147,16 @@ class NlpOptions:
     """
 
     transcription: Transcription = "trapezoidal"
-    nodes_per_phase: Count(2, "must be an integer >= 2") = 100
-    tolerance: Positive("must be a finite number > 0") = 1e-8
-    max_iterations: Count(1, "must be an integer >= 1") = 3000
-    max_wall_time: Positive("must be a finite number > 0") = 60.0
+    nodes_per_phase: Count(2) = 100
+    tolerance: Positive() = 1e-8
+    max_iterations: Count(1) = 3000
+    max_wall_time: Positive() = 60.0
     graph: Graph = "sx"
     verbose: Flag = False
     attack_margin: Annotated[float, Strict(), Field(gt=0, lt=1),
                              Rule("must lie strictly between 0 and 1")] = 0.02
-    dense_per_interval: Count(1, "must be an integer >= 1") = 4
-    dense_rounds: Count(0, "must be an integer >= 0") = 3
+    dense_per_interval: Count(1) = 4
+    dense_rounds: Count(0) = 3
     ipopt: Annotated[dict[StrictStr, Any], Rule("must map IPOPT option names to values")] = field(default_factory=dict)
     min_phase_duration: Annotated[dict[StrictStr, Duration],
                                   Rule("must map phase names to durations [s]",
