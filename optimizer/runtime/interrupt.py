@@ -129,7 +129,7 @@ def ignored_by_children() -> Iterator[None]:
         try:
             for fd in inheritable:
                 os.set_inheritable(fd, True)
-            pid = os.posix_spawn(path, list(args), os.environ, setsigmask=mask)
+            pid = os.posix_spawn(path, quiet_when_abandoned(args), os.environ, setsigmask=mask)
             _spawned.add(pid)
             return pid
         finally:
@@ -141,6 +141,25 @@ def ignored_by_children() -> Iterator[None]:
         yield
     finally:
         mp_util.spawnv_passfds = launch
+
+
+def quiet_when_abandoned(args) -> list:
+    """The command line of a spawned worker, with its start-up handshake made quiet.
+
+    A worker reads its instructions from a pipe the parent writes just after launching
+    it. A Ctrl-C that comes between the launch and that write unwinds the parent, which
+    closes the pipe: the worker then reads end-of-file and, left alone, prints an
+    ``EOFError`` traceback after the parent's one line. Nothing but a vanished parent ends
+    the handshake so, and the worker then has nothing to do: it exits with status 1 and
+    says nothing. ``args`` is ``multiprocessing``'s ``[python, ..., "-c", code, ...]``;
+    any other command line is returned as it is.
+    """
+    args = list(args)
+    if "-c" not in args[:-1]:
+        return args
+    at = args.index("-c") + 1
+    args[at] = f"try:\n    {args[at]}\nexcept EOFError:\n    raise SystemExit(1)\n"
+    return args
 
 
 @contextlib.contextmanager

@@ -149,3 +149,37 @@ def test_an_interrupted_command_leaves_no_worker_running(tmp_path):
         proc.stdout.close()
         with contextlib.suppress(OSError):
             os.kill(pid, signal.SIGKILL)
+
+
+@pytest.mark.parametrize("quiet", [False, True])
+def test_a_worker_whose_parent_abandoned_the_handshake_says_nothing(quiet):
+    """A Ctrl-C between a worker's launch and the parent's write of its instructions closes
+    the pipe under it (the case CI once caught: an EOFError traceback after the one line).
+    multiprocessing's own command line prints the traceback; ours exits 1 and says nothing."""
+    import subprocess
+    from multiprocessing import spawn
+
+    from optimizer.runtime.interrupt import quiet_when_abandoned
+
+    read, write = os.pipe()
+    os.close(write)  # the parent is gone before it wrote anything
+    try:
+        tracker_read, tracker_write = os.pipe()
+        args = spawn.get_command_line(tracker_fd=tracker_write, pipe_handle=read)
+        if quiet:
+            args = quiet_when_abandoned(args)
+        done = subprocess.run(args, pass_fds=(read, tracker_write), capture_output=True, text=True, timeout=60)
+    finally:
+        for fd in (read, tracker_read, tracker_write):
+            os.close(fd)
+    assert done.returncode == 1
+    if quiet:
+        assert done.stderr == ""
+    else:
+        assert "EOFError" in done.stderr
+
+
+def test_other_command_lines_are_left_as_they_are():
+    from optimizer.runtime.interrupt import quiet_when_abandoned
+
+    assert quiet_when_abandoned(["python", "-m", "thing", "-c"]) == ["python", "-m", "thing", "-c"]
