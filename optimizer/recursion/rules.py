@@ -30,7 +30,7 @@ from models.errors import AccelerationUnavailable, SolverError
 from models.force_rows import TERMS, phase_rows
 from models.moment import moment_about_com, needs_time
 from models.single_contact import ATTACK_TOL, acceleration_terms, attack_denominator, path_acceleration
-from optimizer.fixed_geometry.band import reachability, stages_from_rows
+from optimizer.fixed_geometry.band import sets_from_rows
 from optimizer.fixed_geometry.tension import tension_interval, u_interval
 from problems import Problem
 
@@ -260,7 +260,7 @@ def speed_cap(
     On a grid between the anchor and the horizon, the largest b = s_dot^2 at each point from
     which some sequence of feasible (u, f_t) carries the state to the horizon (any speed there),
     moving along b_{i+1} = b_i + 2 u_i ds: the controllable sets of the fixed-geometry band
-    (:func:`optimizer.fixed_geometry.band.reachability`, SPEC section 8) for a forward phase, the reachable
+    (:func:`optimizer.fixed_geometry.band.sets_from_rows`, SPEC section 8) for a forward phase, the reachable
     sets from the horizon for a phase integrated backward. A phase that stays below this
     bound can always go on; one that rises above it must leave its force sets before the
     horizon (the fastest greedy choice does exactly that on a tight bend). The bound is scaled
@@ -271,8 +271,7 @@ def speed_cap(
     grid = np.linspace(min(anchor, horizon), max(anchor, horizon), points)
     p, dp, ddp = path.evaluate(grid)
     rows = phase_rows(p, dp, ddp, contacts, mass, g, s=grid)
-    stages = stages_from_rows([rows], [_moment_values(moment, grid)], np.zeros(points),
-                              np.full(points, b_ceiling), mass * g, problem.limits.tension)
-    _, reach, control = reachability(stages, np.diff(grid))
+    _, reach, control = sets_from_rows([rows], [_moment_values(moment, grid)], np.zeros(points),
+                                       np.full(points, b_ceiling), mass * g, np.diff(grid), problem.limits.tension)
     bound = (control if forward else reach)[:, 1]
     return SpeedCap(grid, safety * np.where(np.isfinite(bound), bound, -1.0))
