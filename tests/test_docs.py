@@ -1,0 +1,76 @@
+"""The documentation, checked from its text: section citations and links resolve.
+
+The code, the problem files and the docs cite the physics reference by section number
+("docs/physics.md §6", "§10.3"). Every such number must be a heading of docs/physics.md,
+and the headings must keep the numbering the citations were written against: sections 1 to
+12 in order, the thesis's errors as 10.1 to 10.7. Relative links in the Markdown files must
+name files that exist.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+PHYSICS = ROOT / "docs" / "physics.md"
+#: text files that may cite the reference; folders starting with "." (.venv, .git) and
+#: results/ (generated) are not searched
+SUFFIXES = (".py", ".md", ".toml")
+SKIPPED = ("results",)
+
+HEADING = re.compile(r"^#{2,3} (\d+(?:\.\d+)?)\.? \S", re.MULTILINE)
+CITATION = re.compile(r"§(\d+(?:\.\d+)?)")
+LINK = re.compile(r"\]\(([^)\s#]+)(?:#[^)]*)?\)")
+
+
+def text_files() -> list[Path]:
+    found = []
+    for path in sorted(ROOT.rglob("*")):
+        parts = path.relative_to(ROOT).parts
+        if any(p.startswith(".") for p in parts) or parts[0] in SKIPPED:
+            continue
+        if path.is_file() and path.suffix in SUFFIXES:
+            found.append(path)
+    return found
+
+
+def section_numbers() -> list[str]:
+    return HEADING.findall(PHYSICS.read_text(encoding="utf-8"))
+
+
+def test_physics_sections_keep_their_numbering():
+    numbers = section_numbers()
+    top = [n for n in numbers if "." not in n]
+    assert top == [str(k) for k in range(1, 13)]
+    assert [n for n in numbers if n.startswith("10.")] == [f"10.{k}" for k in range(1, 8)]
+    assert len(numbers) == len(set(numbers)), "a section number is used twice"
+    # subsections follow their section
+    for number in numbers:
+        if "." in number:
+            parent = number.split(".")[0]
+            assert numbers.index(parent) < numbers.index(number)
+
+
+def test_every_cited_section_is_a_heading():
+    sections = set(section_numbers())
+    cited: dict[str, list[str]] = {}
+    for path in text_files():
+        for number in CITATION.findall(path.read_text(encoding="utf-8")):
+            cited.setdefault(number, []).append(str(path.relative_to(ROOT)))
+    assert cited, "no citation of docs/physics.md by section found"
+    missing = {number: sorted(set(files)) for number, files in cited.items() if number not in sections}
+    assert not missing, f"cited sections that docs/physics.md does not have: {missing}"
+
+
+def test_relative_links_in_markdown_resolve():
+    broken = []
+    for path in text_files():
+        if path.suffix != ".md":
+            continue
+        for target in LINK.findall(path.read_text(encoding="utf-8")):
+            if re.match(r"[a-z]+:", target):  # http:, https:, mailto:
+                continue
+            if not (path.parent / target).exists():
+                broken.append(f"{path.relative_to(ROOT)} -> {target}")
+    assert not broken, f"links to files that do not exist: {broken}"
