@@ -180,7 +180,7 @@ def _first_violation(problem: Problem, samples: Samples, phases: list[dict]) -> 
                 i = idx[bad[0]]
                 r = int(np.argmin(margins[bad[0]]))
                 text = (f"{c.row_names[r]} of {c.name} violated at sample {i} (phase {phases[k_phase]['name']}, "
-                        f"t = {samples.t[i]:.3f} s, s = {samples.s[i]:.4f}), short by {-margins[bad[0], r]:.1f} N")
+                        f"t = {samples.t[i]:.3f} s, s = {samples.s[i]:.4f}), short by {-margins[bad[0], r]:.3g} N")
                 if first is None or i < first[0]:
                     first = (int(i), text, Failure(c.row_names[r], c.name, int(i), phases[k_phase]["name"],
                                                    float(-margins[bad[0], r])))
@@ -189,7 +189,7 @@ def _first_violation(problem: Problem, samples: Samples, phases: list[dict]) -> 
             if len(bad):
                 i = idx[bad[0]]
                 text = (f"reach of {c.name} exceeded at sample {i} (phase {phases[k_phase]['name']}, "
-                        f"t = {samples.t[i]:.3f} s) by {-reach[bad[0]]:.3f} m")
+                        f"t = {samples.t[i]:.3f} s) by {-reach[bad[0]]:.3g} m")
                 if first is None or i < first[0]:
                     first = (int(i), text, Failure("reach", c.name, int(i), phases[k_phase]["name"],
                                                    float(-reach[bad[0]])))

@@ -1,0 +1,196 @@
+"""Seeded variants of the walks and the swings, as a user would write them: every solver on each.
+
+Run: python benchmarks/bench_families.py [--family walk,arc_line,swing,brachiation] [--count 8]
+                                         [--seed 5] [--solvers recursion,qp,nlp] [--timeout 90]
+                                         [--json rows.json]
+
+The leap has its own family (bench_leap_variants.py). Here each shipped walk and swing is
+redrawn around its own numbers (numpy's default_rng from the seed), without the tuning a
+shipped file carries (no ``[baseline]``, the walk's fit to a recorded reference replaced by
+least effort):
+
+* ``walk`` (stairs): mass 50-90 kg, each foothold moved by up to 4 cm along and 3 cm up or
+  down (its search box moved with it), every path vertex by up to 2 cm, friction 0.55-0.9,
+  the apex speeds 0.30-0.60 m/s (the search frees them in [0.2, 1.0] m/s);
+* ``arc_line``: mass 50-90 kg, the second foot 0.34-0.46 m ahead, friction 0.55-0.9, apex
+  speeds 0.45-0.75 and 0.35-0.60 m/s, the spline's points moved by up to 1 cm;
+* ``swing``: a prescribed swing: mass 50-90 kg, the board tilted 20-40 deg, friction
+  0.5-0.8 on the board, the rung moved by up to 3 cm, amplitude 0.06-0.12 m, period
+  1.3-2.0 s, tension at most 800-1500 N;
+* ``brachiation``: mass 50-90 kg, each hold moved by up to 5 cm, the path's vertices by up
+  to 1 cm (its 0.8 m corner radius leaves no room for more), apex speeds 1.3-1.9 m/s (searched in [1.0, 2.5] m/s).
+
+Each (variant, solver) runs in a forked child killed at ``--timeout`` s (the runner of
+bench_leap_variants.py). A row is flagged when a solver answers "infeasible" (or fails) while
+another solver's answer passes its check (a wrong verdict, unless the methods differ in what
+they may choose: the recursion and qp keep fixed apex speeds where the NLP may free them, so
+the flag is a lead to read, not a verdict), when an answer fails its own check, when a run
+times out or exceeds 10 s of CPU, and when a motion lasts less than 0.1 s or more than 10 s a
+phase.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from bench_leap_variants import run_one  # noqa: E402  (the same runner as the leap's family)
+
+from problems import load_problem  # noqa: E402
+
+FAMILIES = ("walk", "arc_line", "swing", "brachiation")
+SHIPPED = {"walk": "stairs", "arc_line": "arc_line", "swing": "swing", "brachiation": "brachiation"}
+SOLVERS = ("recursion", "qp", "nlp")
+
+
+def _moved(points, rng, by: float) -> list[list[float]]:
+    return [[float(x + dx), float(z + dz)] for (x, z), (dx, dz) in zip(points, rng.uniform(-by, by, (len(points), 2)),
+                                                                       strict=True)]
+
+
+def walk(raw: dict, rng: np.random.Generator) -> dict:
+    raw["body"]["mass"] = float(rng.uniform(50, 90))
+    boxes = raw["search"]["contacts"]
+    for name, contact in raw["contacts"].items():
+        dx, dz = rng.uniform(-0.04, 0.04), rng.uniform(-0.03, 0.03)
+        contact["position"] = [contact["position"][0] + dx, contact["position"][1] + dz]
+        contact["mu"] = float(rng.uniform(0.55, 0.9))
+        box = boxes[name]["position_box"]
+        boxes[name]["position_box"] = [[box[0][0] + dx, box[0][1] + dz], [box[1][0] + dx, box[1][1] + dz]]
+    raw["path"]["points"] = _moved(raw["path"]["points"], rng, 0.02)
+    for phase in raw["phases"]:
+        phase["apex"]["speed"] = float(rng.uniform(0.30, 0.60))
+    raw["objective"] = {"kind": "effort"}
+    return {"mass": raw["body"]["mass"]}
+
+
+def arc_line(raw: dict, rng: np.random.Generator) -> dict:
+    raw["body"]["mass"] = float(rng.uniform(50, 90))
+    ahead = float(rng.uniform(0.34, 0.46))
+    raw["contacts"]["foot2"]["position"] = [ahead, 0.0]
+    raw["phases"][1]["apex"]["x"] = ahead
+    for contact in raw["contacts"].values():
+        contact["mu"] = float(rng.uniform(0.55, 0.9))
+    raw["phases"][0]["apex"]["speed"] = float(rng.uniform(0.45, 0.75))
+    raw["phases"][1]["apex"]["speed"] = float(rng.uniform(0.35, 0.60))
+    raw["path"]["points"] = _moved(raw["path"]["points"], rng, 0.01)
+    return {"mass": raw["body"]["mass"], "ahead": ahead}
+
+
+def swing(raw: dict, rng: np.random.Generator) -> dict:
+    raw["body"]["mass"] = float(rng.uniform(50, 90))
+    board, rung = raw["contacts"]["board"], raw["contacts"]["rung2"]
+    board["normal_angle_deg"] = float(rng.uniform(20, 40))
+    board["mu"] = float(rng.uniform(0.5, 0.8))
+    rung["position"] = [float(v + d) for v, d in zip(rung["position"], rng.uniform(-0.03, 0.03, 2), strict=True)]
+    raw["motion"]["amplitude"] = float(rng.uniform(0.06, 0.12))
+    raw["motion"]["period"] = float(rng.uniform(1.3, 2.0))
+    raw["limits"]["tension"] = [0.0, float(rng.uniform(800, 1500))]
+    return {"mass": raw["body"]["mass"], "tilt": board["normal_angle_deg"], "mu_board": board["mu"]}
+
+
+def brachiation(raw: dict, rng: np.random.Generator) -> dict:
+    raw["body"]["mass"] = float(rng.uniform(50, 90))
+    for contact in raw["contacts"].values():
+        contact["position"] = [float(v + d) for v, d in zip(contact["position"], rng.uniform(-0.05, 0.05, 2),
+                                                            strict=True)]
+    raw["path"]["points"] = _moved(raw["path"]["points"], rng, 0.01)  # 2 cm may not fit its 0.8 m corners
+    for phase in raw["phases"]:
+        phase["apex"]["speed"] = float(rng.uniform(1.3, 1.9))
+    return {"mass": raw["body"]["mass"]}
+
+
+DRAW = {"walk": walk, "arc_line": arc_line, "swing": swing, "brachiation": brachiation}
+
+
+def variant(family: str, base_raw: dict, rng: np.random.Generator) -> tuple[dict, dict]:
+    """A raw problem dict drawn around the family's shipped problem, and what was drawn."""
+    raw = copy.deepcopy(base_raw)
+    raw.pop("baseline", None)
+    drawn = DRAW[family](raw, rng)
+    return raw, drawn
+
+
+def flags(row: dict, solvers: list[str], phases: int) -> list[str]:
+    """What in one variant's row needs reading (see the module docstring)."""
+    out = []
+    answered = [s for s in solvers if row[s].get("status") in ("optimal", "feasible") and row[s].get("check")]
+    for s in solvers:
+        res = row[s]
+        status = res.get("status")
+        if status in ("optimal", "feasible") and res.get("check") is False:
+            out.append(f"{s}: check failed")
+        if status in ("infeasible", "failed", "error") and answered:
+            out.append(f"{s}: {status} while {'/'.join(answered)} answered")
+        if status == "timeout" or status.startswith("died"):
+            out.append(f"{s}: {status}")
+        if res.get("cpu", 0.0) > 10.0:
+            out.append(f"{s}: {res['cpu']:.1f} s CPU")
+        duration = res.get("duration")
+        if duration is not None and not 0.1 * phases <= duration <= 10.0 * phases:
+            out.append(f"{s}: lasts {duration:.3g} s")
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--family", default=",".join(FAMILIES))
+    ap.add_argument("--count", type=int, default=8)
+    ap.add_argument("--seed", type=int, default=5)
+    ap.add_argument("--solvers", default=",".join(SOLVERS))
+    ap.add_argument("--timeout", type=float, default=90.0)
+    ap.add_argument("--json", default=None, help="write every row here")
+    args = ap.parse_args()
+    solvers = [s for s in args.solvers.split(",") if s]
+    families = [f for f in args.family.split(",") if f]
+    rows = []
+    for family in families:
+        base = load_problem(SHIPPED[family]).raw
+        phases = len(base["phases"]) if "motion" not in base else 1
+        rng = np.random.default_rng([args.seed, FAMILIES.index(family)])
+        print(f"\n# {args.count} {family} variants, seed {args.seed}, load {os.getloadavg()[0]:.1f}", flush=True)
+        print("| # | drawn | " + " | ".join(solvers) + " | flags |")
+        print("|---|---|" + "---|" * (len(solvers) + 1))
+        for k in range(args.count):
+            raw, drawn = variant(family, base, rng)
+            row = {"family": family, "variant": k, "drawn": drawn}
+            cells = []
+            for solver in solvers:
+                res = run_one(raw, solver, args.timeout)
+                row[solver] = res
+                text = res["status"]
+                if res.get("objective") is not None:
+                    text += f" {res['objective']:.4g}"
+                if res.get("duration") is not None:
+                    text += f", {res['duration']:.2f} s"
+                text += f" [{res.get('cpu', res['wall']):.1f} s CPU]" if "cpu" in res else f" [{res['wall']:.1f} s]"
+                cells.append(text)
+            row["flags"] = flags(row, solvers, phases)
+            rows.append(row)
+            shown = ", ".join(f"{k} {v:.3g}" for k, v in drawn.items())
+            print(f"| {k} | {shown} | " + " | ".join(cells) + f" | {'; '.join(row['flags'])} |", flush=True)
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(rows, fh, indent=1)
+    print()
+    for family in families:
+        mine = [r for r in rows if r["family"] == family]
+        summary = []
+        for s in solvers:
+            ok = sum(1 for r in mine if r[s].get("status") in ("optimal", "feasible") and r[s].get("check"))
+            summary.append(f"{s} {ok}/{len(mine)}")
+        flagged = sum(1 for r in mine if r["flags"])
+        print(f"{family}: answered and checked: {', '.join(summary)}; rows flagged {flagged}")
+
+
+if __name__ == "__main__":
+    main()
