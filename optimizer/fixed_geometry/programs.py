@@ -262,22 +262,30 @@ def _solve_cone(prog: _Program, objective: str, with_band: bool, start: float) -
     grid = prog.grid
     floors = problem_floors(grid.problem)
     res, how = solve_with_floors(grid, objective, floors)
-    only_motion = False
+    only_motion = ""  # how the one motion the dynamics leave was found, where it was
     if res.status != Status.OPTIMAL and objective == "effort" and _pinned(grid):
         # One motion is all the dynamics leave (see _pinned): the effort program has no
         # interior, and Clarabel may call it infeasible; the time program finds the motion,
         # whose effort is then the least.
         pinned, pinned_how = solve_with_floors(grid, "time", floors)
         if pinned.status == Status.OPTIMAL:
-            res, how, only_motion = pinned, pinned_how, True
+            res, how, only_motion = pinned, pinned_how, "found by the time program"
     backend = BackendResult(res.x, None, res.status, res.raw, "clarabel-socp", res.solve_time)
-    if res.status == Status.OPTIMAL:
+    if res.status != Status.OPTIMAL and not floors and _pinned(grid):
+        # Neither program has an interior to step through, and Clarabel may stop short of
+        # the motion; the elastic LP finds it where it exists, and a motion that holds every
+        # row is the answer (the recheck below still decides).
+        x, short, _, _ = _elastic(prog, "clarabel")
+        if x is not None and short <= FORCE_TOLERANCE * prog.weight:
+            backend = BackendResult(x, None, Status.OPTIMAL, res.raw, "clarabel-socp", res.solve_time)
+            only_motion = "found by an elastic LP that holds every row"
+    if backend.status == Status.OPTIMAL:
         sol = _accept(prog, backend, objective)
         sol.objective = dataclasses.replace(sol.objective, unit="N^2 s" if objective == "effort" else "s")
         if sol.is_feasible_status:
             value = sol.objective.value
             what = f"effort {value:.6g} N^2 s" if objective == "effort" else f"duration {value:.6g} s"
-            how_found = ("the only motion the fixed speeds allow, found by the time program" if only_motion
+            how_found = (f"the only motion the fixed speeds allow, {only_motion}" if only_motion
                          else "second-order cone program")
             sol.message = (f"{sol.status.value}: {what} ({how_found}), "
                            f"duration {sol.metrics.duration_s:.4g} s")

@@ -400,3 +400,30 @@ def test_qp_effort_on_a_walk_with_fixed_apex_speeds_is_the_only_motion():
     assert "the only motion" in qp.message
     assert qp.objective.value == pytest.approx(nlp.objective.value, rel=1e-3)
     assert qp.transitions[0].s == pytest.approx(nlp.transitions[0].s, abs=1e-4)
+
+
+def test_qp_answers_a_pinned_walk_where_both_cone_programs_stop_short():
+    """A redrawn arc_line (bench_families.py, arc_line variant 2, rounded): its steps are still
+    pinned by their apex speeds, but Clarabel ends both the effort and the time program
+    PrimalInfeasible, and qp used to report "failed" (9 of 10 such variants). The elastic LP
+    finds the motion with every row held: qp answers it, as the NLP does."""
+    from optimizer import solve
+    from problems import load
+
+    base = load("arc_line")
+    points = [[-0.2945, 0.93646], [-0.19562, 0.96621], [-0.10844, 0.96733], [-0.00073, 0.9703],
+              [0.10974, 0.98154], [0.20845, 0.96098], [0.29993, 0.93202], [0.39894, 0.92191],
+              [0.49144, 0.89226], [0.6062, 0.87198], [0.69706, 0.86233]]
+    raw = {**base.raw, "body": {**base.raw["body"], "mass": 56.8713}, "path": {**base.raw["path"], "points": points}}
+    raw["contacts"] = {"foot1": {**base.raw["contacts"]["foot1"], "mu": 0.61432},
+                       "foot2": {**base.raw["contacts"]["foot2"], "mu": 0.57836, "position": [0.40615, 0.0]}}
+    raw["phases"] = [{**base.raw["phases"][0], "apex": {"x": 0.0, "speed": 0.46814}},
+                     {**base.raw["phases"][1], "apex": {"x": 0.40615, "speed": 0.57361}}]
+    from problems import problem_from_dict
+
+    problem = problem_from_dict(raw)
+    qp, nlp = solve(problem, "qp"), solve(problem, "nlp")
+    assert qp.status.value == "optimal" and qp.report.passed, qp.message
+    assert nlp.status.value == "optimal" and nlp.report.passed, nlp.message
+    assert qp.objective.value == pytest.approx(nlp.objective.value, rel=1e-3)
+    assert qp.metrics.duration_s == pytest.approx(nlp.metrics.duration_s, rel=1e-3)
