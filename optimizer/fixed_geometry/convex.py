@@ -23,10 +23,23 @@ optimisation). Both are written as second-order cone programs for Clarabel's own
 
 next to the layer's linear rows: the dynamics ``b_{j+1} = rho_j b_j + delta_j (u_j + u_{j+1})``
 (db/ds = 2u by the trapezoidal rule, second order like the NLP's trapezoidal
-transcription; rho_j is a corner's jump, 1 elsewhere), the
-closed form of u on one contact, every cone row and tension limit, and bounds on b.
-Forces are in body weights W = M g and tensions in tau = f_t / W, so an effort of 1 is
-W^2 s.
+transcription; rho_j is a corner's jump, 1 elsewhere), every cone row and tension limit,
+and bounds on b. Forces are in body weights W = M g and tensions in tau = f_t / W, so an
+effort of 1 is W^2 s.
+
+The program is kept small, every step exact (the same optimum; an interior-point method's
+work per iteration grows with the rows of its KKT system, and its iterations with
+degenerate rows):
+
+* on one contact u is not a variable: the closed form u = ua + ub b + um m_y is
+  substituted into the dynamics (and the roughness), its constant moved to the right-hand
+  side, and u is recomputed from b in the answer;
+* a surface's unilateral row f.n >= 0 is left out where f_min = 0: its two friction rows
+  imply it (:attr:`models.contacts.Contact.essential_rows`);
+* b >= b_lo is written as y >= sqrt(b_lo): with y^2 <= b it holds b >= b_lo, and every
+  cone of the objective only gains from a larger y, so the least value is the same; one
+  row instead of b >= b_lo and y >= 0;
+* the effort has no quadratic term (its roughness weight is 0): P is empty.
 
 A phase's least duration (``[[phases]] min_duration``) is not convex in the motion (the
 duration is a convex function of b; a floor on it is a superlevel set). Two convex
@@ -57,6 +70,7 @@ from typing import Any
 import numpy as np
 
 from models.errors import SolverError
+from models.force_rows import ForceRows
 from optimizer.fixed_geometry.grid import FixedGrid
 from optimizer.solution import Status
 
@@ -132,6 +146,16 @@ def phase_durations(grid: FixedGrid, b: np.ndarray) -> np.ndarray:
         moving = d > 0
         out[i] = float(np.sum(2.0 * d[moving] / np.maximum(w[moving], 1e-300)))
     return out
+
+
+def _essential(rows: ForceRows) -> np.ndarray:
+    """Indices of a phase's force rows that the others do not imply (a surface's unilateral
+    row is implied by its two friction rows where f_min = 0: :attr:`Contact.essential_rows`)."""
+    keep = []
+    for c, contact in enumerate(rows.contacts):
+        own = np.flatnonzero(rows.row_contact == c)
+        keep.extend(own[list(contact.essential_rows)].tolist())
+    return np.array(sorted(keep), int)
 
 
 def _one_contact(grid: FixedGrid, name: str) -> bool:
@@ -330,6 +354,8 @@ class _Builder:
         self.vv: list[np.ndarray] = []
         self.b: list[np.ndarray] = []
         self.rows = 0
+        self._shift_rows: list[np.ndarray] = []
+        self._shift_vals: list[np.ndarray] = []
 
     def block(self, rows: np.ndarray, cols: np.ndarray, vals: np.ndarray) -> None:
         self.ri.append(np.asarray(rows, int).ravel())
@@ -343,6 +369,75 @@ class _Builder:
         self.b.append(values)
         self.rows += values.size
         return idx
+
+    def shift(self, rows: np.ndarray, values: np.ndarray) -> None:
+        """Add ``values`` to the right-hand side of rows ``rows`` (a substituted constant)."""
+        self._shift_rows.append(np.asarray(rows, int).ravel())
+        self._shift_vals.append(np.asarray(values, float).ravel())
+
+    def apply_shifts(self, bvec: np.ndarray) -> None:
+        if self._shift_rows:
+            np.add.at(bvec, np.concatenate(self._shift_rows), np.concatenate(self._shift_vals))
+
+
+class _Layout:
+    """Where a cone program keeps its unknowns: u at the two-contact points (on one contact u
+    is the closed form ``ua + ub b + um m``, substituted), then b (N), tau (one per two-contact
+    point), y (N) and e (one per stage of nonzero length)."""
+
+    def __init__(self, grid: FixedGrid, t_index: np.ndarray, stages: np.ndarray) -> None:
+        n = grid.n
+        two = t_index >= 0
+        nu = int(two.sum())
+        self.n, self.two, self.stages = n, two, stages
+        self.ucol = np.where(two, np.cumsum(two) - 1, -1)
+        self.tcol = np.where(two, t_index - 2 * n + nu + n, -1)
+        self.b0, self.y0 = nu, 2 * nu + n
+        self.e0 = self.y0 + n
+        self.nx = self.e0 + stages.size
+        # the closed form on one contact, per point (zeros on two contacts)
+        ua, ub = np.zeros(n), np.zeros(n)
+        for rows, sl in zip(grid.rows, grid.slices, strict=True):
+            if not rows.two_contacts:
+                a, bb, um = rows.u_single
+                ua[sl] = a + um * grid.moment[sl]
+                ub[sl] = bb
+        self.ua, self.ub = ua, ub
+
+    def u(self, j: np.ndarray) -> np.ndarray:
+        return self.ucol[j]
+
+    def b(self, j: np.ndarray) -> np.ndarray:
+        return self.b0 + np.asarray(j)
+
+    def t(self, j: np.ndarray) -> np.ndarray:
+        return self.tcol[j]
+
+    def y(self, j: np.ndarray) -> np.ndarray:
+        return self.y0 + np.asarray(j)
+
+    def e(self, js: np.ndarray) -> np.ndarray:
+        return self.e0 + np.searchsorted(self.stages, js)
+
+    def u_affine(self, j: np.ndarray, coef: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``coef * u_j`` as ``coefs * x[cols] + const``: u_j's own column on two contacts,
+        b_j's with ``coef * ub_j`` and the constant ``coef * ua_j`` on one."""
+        two = self.two[j]
+        cols = np.where(two, self.ucol[j], self.b0 + j)
+        return cols, np.where(two, coef, coef * self.ub[j]), np.where(two, 0.0, coef * self.ua[j])
+
+    def u_terms(self, bld: _Builder, rows: np.ndarray, j: np.ndarray, coef: np.ndarray) -> None:
+        """Add ``coef * u_j`` to rows ``rows`` of A (a one-contact constant to their right-hand side)."""
+        cols, coefs, const = self.u_affine(j, coef)
+        bld.block(rows, cols, coefs)
+        bld.shift(rows, -const)
+
+    def full_x(self, x: np.ndarray) -> np.ndarray:
+        """The answer in the layer's layout (u (N), b (N), tau): see :mod:`optimizer.fixed_geometry.lp`."""
+        b = x[self.b0:self.b0 + self.n]
+        u = self.ua + self.ub * b
+        u[self.two] = x[:self.b0]
+        return np.concatenate([u, b, x[self.b0 + self.n:self.y0]])
 
 
 class ConvexProgram:
@@ -375,16 +470,21 @@ class ConvexProgram:
     def _load(self, grid: FixedGrid) -> None:
         n = grid.n
         weight = grid.problem.body.mass * grid.problem.body.gravity
-        t_index, y0 = grid.tension_columns()
+        t_index, _ = grid.tension_columns()
         stages = np.flatnonzero(grid.delta > 0.0)
-        e0 = y0 + n
-        nx = e0 + stages.size
+        # -- the columns: u at two-contact points only (on one contact u = ua + ub b + um m
+        # is substituted: module docstring), then b, tau, y, e
+        lay = _Layout(grid, t_index, stages)
         bld = _Builder()
-        # -- equalities: dynamics, closed-form u on one contact
+        # -- equalities: the dynamics b_{j+1} - rho_j b_j - delta_j (u_j + u_{j+1}) = 0, a
+        # one-contact u replaced by its closed form (its constant moved to the right-hand side)
         k = np.arange(n - 1)
         r = bld.rhs(np.zeros(n - 1))
-        bld.block(np.concatenate([r, r, r, r]), np.concatenate([n + k + 1, n + k, k, k + 1]),
-                  np.concatenate([np.ones(n - 1), -grid.ratio, -grid.delta, -grid.delta]))
+        bld.block(np.concatenate([r, r]), lay.b(np.concatenate([k + 1, k])),
+                  np.concatenate([np.ones(n - 1), -grid.ratio]))
+        mv = grid.delta > 0  # a stage of zero length (a switch, a corner) reads no u
+        for end in (k[mv], k[mv] + 1):
+            lay.u_terms(bld, r[mv], end, -grid.delta[mv])
         n_eq = n - 1
         # -- bounds on b: the grid's, the floors' (module docstring); where b is fixed
         # (start, end, apex), b and y = sqrt(b) are equalities: a pair of opposite
@@ -408,56 +508,49 @@ class ConvexProgram:
         fixed = caps <= b_lo * (1 + 1e-12) + 1e-15
         jf = np.flatnonzero(fixed)
         r = bld.rhs(b_lo[jf])
-        bld.block(r, n + jf, np.ones(jf.size))
+        bld.block(r, lay.b(jf), np.ones(jf.size))
         r = bld.rhs(np.sqrt(b_lo[jf]))
-        bld.block(r, y0 + jf, np.ones(jf.size))
+        bld.block(r, lay.y(jf), np.ones(jf.size))
         n_eq += 2 * jf.size
-        for rows, sl in zip(grid.rows, grid.slices, strict=True):
-            if rows.two_contacts:
-                continue
-            idx = np.arange(sl.start, sl.stop)
-            ua, ub, um = rows.u_single
-            r = bld.rhs(ua + um * grid.moment[idx])
-            bld.block(np.concatenate([r, r]), np.concatenate([idx, n + idx]),
-                      np.concatenate([np.ones(idx.size), -np.asarray(ub, float)]))
-            n_eq += idx.size
-        # -- inequalities (s = b - A x >= 0)
+        # -- inequalities (s = b - A x >= 0): the force rows the others do not imply
         n_ineq = 0
         for rows, sl in zip(grid.rows, grid.slices, strict=True):
+            keep = _essential(rows)
             idx = np.arange(sl.start, sl.stop)
-            n_i, n_r = rows.c0.shape
-            base = (rows.c0 + rows.cm * grid.moment[idx][:, None]) / weight
-            r = bld.rhs(base).reshape(n_i, n_r)
+            n_r = keep.size
+            base = (rows.c0[:, keep] + rows.cm[:, keep] * grid.moment[idx][:, None]) / weight
+            r = bld.rhs(base).reshape(idx.size, n_r)
             j = np.repeat(idx[:, None], n_r, axis=1)
-            bld.block(r, j, -rows.cu / weight)
-            bld.block(r, n + j, -rows.cb / weight)
             if rows.two_contacts:
-                bld.block(r, t_index[j], -rows.ct)
-            n_ineq += n_i * n_r
+                bld.block(r, lay.u(j), -rows.cu[:, keep] / weight)
+                bld.block(r, lay.t(j), -rows.ct[:, keep])
+            bld.block(r, lay.b(j), -rows.cb[:, keep] / weight)
+            n_ineq += r.size
             if rows.two_contacts and grid.tension_limits is not None:
                 lo, hi = grid.tension_limits
                 for sign, bound in ((-1.0, -lo), (1.0, hi)):
                     r = bld.rhs(np.full(idx.size, bound / weight))
-                    bld.block(r, t_index[idx], np.full(idx.size, sign))
+                    bld.block(r, lay.t(idx), np.full(idx.size, sign))
                     n_ineq += idx.size
         if self.reference_b is not None:
             for row, cols, h in _tangent_rows(grid, rest, self.reference_b):
                 r = bld.rhs(np.array([h]))
-                bld.block(np.full(cols.size, r[0]), n + cols, row)
+                bld.block(np.full(cols.size, r[0]), lay.b(cols), row)
                 n_ineq += 1
+        # b >= b_lo as y >= sqrt(b_lo): with y^2 <= b below it holds b >= b_lo, and a larger
+        # y never hurts a cone of the objective, so (u, b, tau) may be the same; one row, not
+        # the two of b >= b_lo and y >= 0
         jj = np.flatnonzero(~fixed)
-        r = bld.rhs(-b_lo[jj])
-        bld.block(r, n + jj, -np.ones(jj.size))
+        r = bld.rhs(-np.sqrt(b_lo[jj]))
+        bld.block(r, lay.y(jj), -np.ones(jj.size))
         finite = jj[np.isfinite(caps[jj])]
         r = bld.rhs(caps[finite])
-        bld.block(r, n + finite, np.ones(finite.size))
-        r = bld.rhs(np.zeros(jj.size))  # y >= 0
-        bld.block(r, y0 + jj, -np.ones(jj.size))
-        n_ineq += 2 * jj.size + finite.size
+        bld.block(r, lay.b(finite), np.ones(finite.size))
+        n_ineq += jj.size + finite.size
         cones_lin = (n_eq, n_ineq)
         # -- y_j^2 <= b_j: (b + 1, 2 y, b - 1) in the second-order cone (b not fixed)
         r = bld.rhs(np.tile([1.0, 0.0, -1.0], jj.size)).reshape(jj.size, 3)
-        bld.block(r, np.column_stack([n + jj, y0 + jj, n + jj]), np.tile([-1.0, -2.0, -1.0], (jj.size, 1)))
+        bld.block(r, np.column_stack([lay.b(jj), lay.y(jj), lay.b(jj)]), np.tile([-1.0, -2.0, -1.0], (jj.size, 1)))
         soc: list[int] = [3] * jj.size
         # -- the stages: e_j >= |v|^2 / (y_j + y_{j+1}), phase by phase (stages in grid order)
         for ph, (rows, sl) in enumerate(zip(grid.rows, grid.slices, strict=True)):
@@ -465,8 +558,7 @@ class ConvexProgram:
             if js.size == 0:
                 continue
             K = js.size
-            e = e0 + np.searchsorted(stages, js)
-            w = np.column_stack([e, y0 + js, y0 + js + 1])
+            w = np.column_stack([lay.e(js), lay.y(js), lay.y(js + 1)])
             if self.objective == "effort":
                 forces = list(rows.force.values())
                 m = 2 * len(forces)  # components of one node's forces
@@ -476,8 +568,7 @@ class ConvexProgram:
                 # v's components in the order (node j then j + 1, force, x then z), each a
                 # column of (K, m): its constant, and its coefficients of u, b and tau
                 nodes = (js, js + 1)
-
-                terms = ("c0", "cm", "cu", "cb", "ct") if rows.two_contacts else ("c0", "cm", "cu", "cb")
+                terms = ("c0", "cm", "cu", "cb", "ct") if rows.two_contacts else ("c0", "cm", "cb")
                 v = {t: np.concatenate([f[t][node - sl.start] for node in nodes for f in forces], axis=1)
                      for t in terms}
                 at = np.concatenate([np.repeat(node[:, None], m, axis=1) for node in nodes], axis=1)
@@ -485,10 +576,10 @@ class ConvexProgram:
                 r = bld.rhs(rhs).reshape(K, dim)
                 bld.block(np.repeat(r[:, :1], 3, axis=1), w, np.full((K, 3), -1.0))
                 inner = r[:, 1:-1]
-                bld.block(inner, at, -scale[:, None] * (v["cu"] / weight))
-                bld.block(inner, n + at, -scale[:, None] * (v["cb"] / weight))
                 if rows.two_contacts:
-                    bld.block(inner, t_index[at], -scale[:, None] * v["ct"])
+                    bld.block(inner, lay.u(at), -scale[:, None] * (v["cu"] / weight))
+                    bld.block(inner, lay.t(at), -scale[:, None] * v["ct"])
+                bld.block(inner, lay.b(at), -scale[:, None] * (v["cb"] / weight))
                 bld.block(np.repeat(r[:, -1:], 3, axis=1), w, np.tile([-1.0, 1.0, 1.0], (K, 1)))
             else:
                 dim = 3
@@ -497,29 +588,40 @@ class ConvexProgram:
                 bld.block(np.repeat(r[:, :1], 3, axis=1), w, np.full((K, 3), -1.0))
                 bld.block(np.repeat(r[:, 2:], 3, axis=1), w, np.tile([-1.0, 1.0, 1.0], (K, 1)))
             soc += [dim] * K
-        A = _csc(np.concatenate(bld.ri), np.concatenate(bld.ci), np.concatenate(bld.vv), (bld.rows, nx))
+        A = _csc(np.concatenate(bld.ri), np.concatenate(bld.ci), np.concatenate(bld.vv), (bld.rows, lay.nx))
         bvec = np.concatenate(bld.b)
-        q = np.zeros(nx)
-        q[e0:] = 1.0
-        P = self._roughness(grid, nx)
-        self.grid, self.weight, self.t_index, self.nx = grid, weight, t_index, nx
-        self.y0, self.e0, self.stages = y0, e0, stages
+        bld.apply_shifts(bvec)
+        q = np.zeros(lay.nx)
+        q[lay.e0:] = 1.0
+        P = self._roughness(grid, lay, q)
+        self.grid, self.weight, self.t_index, self.nx = grid, weight, t_index, lay.nx
+        self.layout, self.stages = lay, stages
         self._A, self._b, self._q, self._P = A, bvec, q, P
         self._cones = (cones_lin, soc)
 
-    def _roughness(self, grid: FixedGrid, nx: int) -> Any:
-        """Upper triangle of P: weight * sum ((u_{j+1} - u_j) / g)^2 / delta_j (inside a phase)."""
+    def _roughness(self, grid: FixedGrid, lay: _Layout, q: np.ndarray) -> Any:
+        """Upper triangle of P: weight * sum ((u_{j+1} - u_j) / g)^2 / delta_j (inside a phase),
+        a one-contact u in its closed form (its constant's cross term added to ``q``); none
+        where the weight is 0."""
+        if ROUGHNESS_WEIGHT[self.objective] == 0.0:
+            return _csc(np.zeros(0), np.zeros(0), np.zeros(0), (lay.nx, lay.nx))
         g = grid.problem.body.gravity
         j = np.flatnonzero((grid.delta > 0) & (grid.phase[:-1] == grid.phase[1:]))
         j = j[j + 1 < grid.n]
-        w = ROUGHNESS_WEIGHT[self.objective] * 2.0 / (g * g * grid.delta[j])
-        diag = np.zeros(grid.n)
-        np.add.at(diag, j, w)
-        np.add.at(diag, j + 1, w)
-        rows = np.concatenate([np.arange(grid.n), j])
-        cols = np.concatenate([np.arange(grid.n), j + 1])
-        vals = np.concatenate([diag, -w])
-        return _csc(rows, cols, vals, (nx, nx))
+        w = ROUGHNESS_WEIGHT[self.objective] / (g * g * grid.delta[j])
+        # u_{j+1} - u_j = c + coef . x[cols], one column per end
+        ends, signs = np.concatenate([j + 1, j]), np.concatenate([np.ones(j.size), -np.ones(j.size)])
+        cols, coefs, const = lay.u_affine(ends, signs)
+        cols = cols.reshape(2, j.size).T
+        coefs = coefs.reshape(2, j.size).T
+        const = const.reshape(2, j.size).sum(axis=0)
+        # 1/2 x' P x + q' x = w (c + g . x)^2 up to a constant: P += 2 w g g', q += 2 w c g
+        ii = np.repeat(cols, 2, axis=1)
+        kk = np.tile(cols, (1, 2))
+        vals = 2.0 * w[:, None] * np.repeat(coefs, 2, axis=1) * np.tile(coefs, (1, 2))
+        upper = ii <= kk
+        np.add.at(q, cols.ravel(), (2.0 * w * const)[:, None].repeat(2, axis=1).ravel() * coefs.ravel())
+        return _csc(ii[upper], kk[upper], vals[upper], (lay.nx, lay.nx))
 
     # -- solving ----------------------------------------------------------------
 
@@ -572,14 +674,15 @@ class ConvexProgram:
         status = clarabel_status(sol.status)
         if status == Status.OPTIMAL:
             x = np.asarray(sol.x, float)
-            e = x[self.e0:]
+            e = x[self.layout.e0:]
             scale = self.weight**2 if self.objective == "effort" else 1.0
             value = float(e.sum()) * scale
-            y = np.sqrt(np.maximum(x[self.grid.n:2 * self.grid.n], 0.0))
+            full = self.layout.full_x(x)
+            y = np.sqrt(np.maximum(full[self.grid.n:2 * self.grid.n], 0.0))
             d = self.grid.delta
             moving = d > 0
             duration = float(np.sum(2.0 * d[moving] / np.maximum(y[:-1] + y[1:], 1e-300)[moving]))
-            return ConvexResult(Status.OPTIMAL, value, x[: self.y0], duration, raw, int(sol.iterations), wall)
+            return ConvexResult(Status.OPTIMAL, value, full, duration, raw, int(sol.iterations), wall)
         return ConvexResult(status, math.nan, None, math.nan, raw, int(sol.iterations), wall)
 
 
