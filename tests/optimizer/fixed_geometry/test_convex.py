@@ -108,3 +108,37 @@ def test_qp_effort_of_a_fixed_leap_is_a_physical_duration(pinned):
     assert 0.5 < sol.metrics.duration_s < 2.0
     path = solve_fixed_geometry(pinned, "path_effort", grid_points=1500, with_band=False)
     assert path.metrics.duration_s > 10 * sol.metrics.duration_s  # the integral over s creeps
+
+
+@pytest.mark.parametrize("objective", ["effort", "time"])
+def test_the_reduced_program_answers_every_row_it_leaves_out(pinned, objective):
+    """The program substitutes u on one contact, leaves out the unilateral rows the friction
+    rows imply and writes b >= b_lo as y >= sqrt(b_lo): its answer must still hold every
+    force row (the unilateral ones included), the trapezoidal dynamics and the speed floor,
+    and its value must be the effort (or duration) of that motion with y = sqrt(b)."""
+    grid = build_grid(pinned, 150)
+    res = ConvexProgram(grid, objective).solve()
+    assert res.status == Status.OPTIMAL
+    n = grid.n
+    u, b = res.x[:n], res.x[n:2 * n]
+    t_index, _ = grid.tension_columns()
+    weight = pinned.body.mass * pinned.body.gravity
+    tau = np.where(t_index >= 0, res.x[np.maximum(t_index, 0)], 0.0)
+    assert np.all(b >= grid.b_lo * (1 - 1e-9) - 1e-12)  # 0 at the ends: an equality, to its rounding
+    np.testing.assert_allclose(b[1:], grid.ratio * b[:-1] + grid.delta * (u[:-1] + u[1:]), rtol=0, atol=1e-9)
+    f2 = np.zeros(n)
+    for rows, sl in zip(grid.rows, grid.slices, strict=True):
+        m = grid.moment[sl]
+        margins = rows.margins(u[sl], b[sl], tau[sl] * weight, m)
+        assert margins.min() > -1e-6 * weight, rows.names[int(np.argmin(margins.min(axis=0)))]
+        assert any(name.endswith(":unilateral") for name in rows.names)
+        f2[sl] = sum(np.sum(f**2, axis=1) for f in rows.forces(u[sl], b[sl], tau[sl] * weight, m).values())
+    moving = grid.delta > 0
+    r = np.sqrt(np.maximum(b, 0.0))
+    w = (r[:-1] + r[1:])[moving]
+    d = grid.delta[moving]
+    if objective == "effort":
+        value = float(np.sum(d * (f2[:-1][moving] + f2[1:][moving]) / w))
+    else:
+        value = float(np.sum(2.0 * d / w))
+    assert res.value == pytest.approx(value, rel=1e-8), (res.value - value) / value
