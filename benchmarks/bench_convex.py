@@ -1,11 +1,15 @@
 """The cone programs and the search of issue 11: cell time, search time, agreement with the NLP.
 
-Run: python benchmarks/bench_convex.py [--repeat 7] [--agreement 5] [--no-search]
+Run: python benchmarks/bench_convex.py [--repeat 7] [--agreement 5] [--no-search] [--old-rev REV]
 
 1. One fixed-switch cell of the shipped leap (switches 0.3148, 0.4038 m, the flight's floor
    exact) at 300 grid points (100 a phase) and at 90 (30 a phase, the search's cells):
-   Clarabel's setup and solve, and a data update of the same structure (the switch moved
-   by 0.2 mm), medians of ``--repeat``.
+   the program's size (variables, constraints, nonzeros of A and of Clarabel's KKT matrix
+   and its factor), Clarabel's iterations, CPU time of build + setup + solve and of a data
+   update of the same structure (the switch moved by 0.2 mm) + solve, medians of
+   ``--repeat``. With ``--old-rev REV`` the cone programs of REV
+   (optimizer/fixed_geometry/convex.py there) are timed beside this tree's, in turns, on the
+   same grids, and their values compared.
 2. The whole search of the shipped leap: with and without the coarse screen, in one process
    and split over two (medians of ``--repeat``, taking turns, CPU time with the children's).
 3. With the switch points pinned and the board fixed, the convex effort against the NLP's
@@ -18,13 +22,16 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
+import sys
 import time
+from pathlib import Path
 
-import numpy as np
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree's code, not the installed one's
 
-from optimizer.fixed_geometry.convex import ConvexProgram
-from optimizer.fixed_geometry.programs import build_grid
-from problems import load_problem
+import numpy as np  # noqa: E402
+
+from optimizer.fixed_geometry.programs import build_grid  # noqa: E402
+from problems import load_problem  # noqa: E402
 
 
 def median_time(fn, repeat: int) -> float:
@@ -36,24 +43,76 @@ def median_time(fn, repeat: int) -> float:
     return statistics.median(times)
 
 
-def cells(repeat: int) -> None:
+def old_convex(rev: str):
+    """optimizer/fixed_geometry/convex.py of git revision ``rev``, imported beside this tree's."""
+    import importlib.util
+    import subprocess
+    import tempfile
+
+    root = Path(__file__).resolve().parents[1]
+    text = subprocess.run(["git", "-C", str(root), "show", f"{rev}:optimizer/fixed_geometry/convex.py"],
+                          capture_output=True, text=True, check=True).stdout
+    path = Path(tempfile.gettempdir()) / f"mcsynth_convex_{rev}.py"
+    path.write_text(text)
+    name = f"convex_old_{rev}"
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # dataclasses look their module up while it loads
+    spec.loader.exec_module(module)
+    return module
+
+
+def _size(prog) -> str:
+    """Variables, constraints, nonzeros of A, of Clarabel's KKT matrix and of its factor L."""
+    info = prog._solver.get_info().linsolver
+    return f"{prog._A.shape[1]} x {prog._A.shape[0]}, nnz(A) {prog._A.nnz}, KKT {info.nnzA}, L {info.nnzL}"
+
+
+def _cell(module, grid, moved, repeat: int) -> dict:
+    """One tree's cell: its size, first answer, and CPU of fresh solves and of data updates."""
+    prog = module.ConvexProgram(grid)
+    first = prog.solve()
+    fresh, update = [], []
+    for _ in range(repeat):
+        t = time.process_time()
+        module.ConvexProgram(grid).solve()
+        fresh.append(time.process_time() - t)
+        prog.update(moved)
+        t = time.process_time()
+        prog.update(grid)  # same structure: Clarabel's data update, no new setup
+        update.append(time.process_time() - t)
+    return {"size": _size(prog), "res": first, "fresh": statistics.median(fresh), "update": statistics.median(update)}
+
+
+def cells(repeat: int, old_rev: str | None = None) -> None:
+    from optimizer.fixed_geometry import convex
+
+    trees = [("this tree", convex)]
+    if old_rev:
+        trees.insert(0, (old_rev, old_convex(old_rev)))
     leap = load_problem("leap")
     for per in (100, 30):
         grid = build_grid(leap, switch_s=[0.3148, 0.4038], phase_points=[per] * 3)
         moved = build_grid(leap, switch_s=[0.3150, 0.4038], phase_points=[per] * 3)
-        prog = ConvexProgram(grid)
-        first = prog.solve()
-        fresh = median_time(lambda g=grid: ConvexProgram(g).solve(), repeat)
-        solve_only = []
-        update = []
-        for _ in range(repeat):
-            res = prog.update(moved)
-            update.append(res.solve_time)
-            res = prog.update(grid)
-            solve_only.append(res.solve_time)
-        print(f"cell, {grid.n} points: {first.status.value}, effort {first.value:.6g} N^2 s, {first.iterations} "
-              f"iterations; build + setup + solve {1e3 * fresh:.1f} ms; data update + solve "
-              f"{1e3 * statistics.median(update):.1f} ms (Clarabel's own time)")
+        got: dict[str, list[dict]] = {name: [] for name, _ in trees}
+        for _ in range(3):  # the trees in turns, ``repeat`` solves each a turn
+            for name, module in trees:
+                got[name].append(_cell(module, grid, moved, repeat))
+        for name, _ in trees:
+            runs = got[name]
+            res = runs[0]["res"]
+            fresh = statistics.median(r["fresh"] for r in runs)
+            update = statistics.median(r["update"] for r in runs)
+            print(f"cell, {grid.n} points, {name}: {runs[0]['size']}; {res.status.value}, effort {res.value!r} "
+                  f"N^2 s, {res.iterations} iterations; CPU build + setup + solve {1e3 * fresh:.1f} ms, data "
+                  f"update + solve {1e3 * update:.1f} ms ({1e3 * update / max(res.iterations, 1):.2f} ms an "
+                  "iteration)")
+        if old_rev:
+            a, b = got[old_rev][0]["res"], got["this tree"][0]["res"]
+            ratio = (statistics.median(r["update"] for r in got[old_rev])
+                     / statistics.median(r["update"] for r in got["this tree"]))
+            print(f"  {old_rev} / this tree: {ratio:.2f}x the CPU of a data update + solve; values differ by "
+                  f"{(b.value - a.value) / a.value:+.2e} relative")
 
 
 def _cpu() -> float:
@@ -127,9 +186,10 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=7)
     ap.add_argument("--agreement", type=int, default=5)
     ap.add_argument("--no-search", action="store_true")
+    ap.add_argument("--old-rev", default=None, help="also time the cone programs of this git revision, in turns")
     args = ap.parse_args()
     print(f"# load average {os.getloadavg()[0]:.1f}")
-    cells(args.repeat)
+    cells(args.repeat, args.old_rev)
     if not args.no_search:
         search_times(args.repeat)
     if args.agreement:
