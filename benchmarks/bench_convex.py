@@ -1,6 +1,6 @@
 """The cone programs and the search of issue 11: cell time, search time, agreement with the NLP.
 
-Run: python benchmarks/bench_convex.py [--repeat 7] [--agreement 5] [--no-search] [--old-rev REV]
+Run: python benchmarks/bench_convex.py [--repeat 7] [--agreement 5] [--no-search] [--old-rev REV] [--scaling]
 
 1. One fixed-switch cell of the shipped leap (switches 0.3148, 0.4038 m, the flight's floor
    exact) at 300 grid points (100 a phase) and at 90 (30 a phase, the search's cells):
@@ -10,6 +10,8 @@ Run: python benchmarks/bench_convex.py [--repeat 7] [--agreement 5] [--no-search
    ``--repeat``. With ``--old-rev REV`` the cone programs of REV
    (optimizer/fixed_geometry/convex.py there) are timed beside this tree's, in turns, on the
    same grids, and their values compared.
+   With ``--scaling``, Clarabel's work against the cell's size (10 to 200 points a phase):
+   KKT nonzeros, iterations, CPU an iteration.
 2. The whole search of the shipped leap: with and without the coarse screen, in one process
    and split over two (medians of ``--repeat``, taking turns, CPU time with the children's).
 3. With the switch points pinned and the board fixed, the convex effort against the NLP's
@@ -115,6 +117,32 @@ def cells(repeat: int, old_rev: str | None = None) -> None:
                   f"{(b.value - a.value) / a.value:+.2e} relative")
 
 
+def scaling(repeat: int) -> None:
+    """Clarabel's work against the cell's size: KKT nonzeros, iterations and CPU per iteration
+    of a data update + solve of the leap's cell at 10 to 200 points a phase (medians of ``repeat``)."""
+    from optimizer.fixed_geometry.convex import ConvexProgram
+
+    leap = load_problem("leap")
+    print("| points | rows + columns | KKT nonzeros | iterations | CPU a solve [ms] | an iteration [ms] "
+          "| a KKT nonzero an iteration [ns] |")
+    print("|---:|---:|---:|---:|---:|---:|---:|")
+    for per in (10, 30, 60, 100, 200):
+        grid = build_grid(leap, switch_s=[0.3148, 0.4038], phase_points=[per] * 3)
+        prog = ConvexProgram(grid)
+        res = prog.solve()
+        cpu = []
+        for _ in range(repeat):
+            t = time.process_time()
+            prog._solver.solve()  # the same data again: the solve alone
+            cpu.append(time.process_time() - t)
+        info = prog._solver.get_info().linsolver
+        rows = prog._A.shape[0] + prog._A.shape[1]
+        c = statistics.median(cpu)
+        per_it = c / res.iterations
+        print(f"| {grid.n} | {rows} | {info.nnzA} | {res.iterations} | {1e3 * c:.1f} | {1e3 * per_it:.2f} | "
+              f"{1e9 * per_it / info.nnzA:.0f} |")
+
+
 def _cpu() -> float:
     """CPU seconds of this process and its waited-for children (the search's forked halves)."""
     t = os.times()
@@ -186,10 +214,13 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=7)
     ap.add_argument("--agreement", type=int, default=5)
     ap.add_argument("--no-search", action="store_true")
+    ap.add_argument("--scaling", action="store_true", help="also Clarabel's work against the cell's size")
     ap.add_argument("--old-rev", default=None, help="also time the cone programs of this git revision, in turns")
     args = ap.parse_args()
     print(f"# load average {os.getloadavg()[0]:.1f}")
     cells(args.repeat, args.old_rev)
+    if args.scaling:
+        scaling(args.repeat)
     if not args.no_search:
         search_times(args.repeat)
     if args.agreement:
