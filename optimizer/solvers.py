@@ -242,6 +242,11 @@ class QpSolver:
             log.info("switch points from the recursion baseline: %s", switch_s)
         solution = solve_fixed_geometry(geometry, objective=objective, grid_points=options.grid_points,
                                         switch_s=switch_s if free else None, switch_window=window)
+        if window and solution.status == Status.INFEASIBLE:
+            # the verdict holds for these switch points, which the problem leaves free
+            places = ", ".join(f"{v:.4g}" for v in switch_s)
+            solution.message += (f"; at the recursion baseline's switch points s = {places} m, which qp keeps "
+                                 "(the nlp solver chooses them)")
         if found is not None:
             solution.solve = solution.solve.with_(search=found.summary())
         return SolveOutput(solution)

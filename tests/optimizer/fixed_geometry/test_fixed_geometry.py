@@ -427,3 +427,27 @@ def test_qp_answers_a_pinned_walk_where_both_cone_programs_stop_short():
     assert nlp.status.value == "optimal" and nlp.report.passed, nlp.message
     assert qp.objective.value == pytest.approx(nlp.objective.value, rel=1e-3)
     assert qp.metrics.duration_s == pytest.approx(nlp.metrics.duration_s, rel=1e-3)
+
+
+def test_qp_says_its_walk_verdict_rests_on_the_baselines_switch_points():
+    """A redrawn brachiation (bench_families.py, brachiation variant 5, its holds moved by a
+    few cm): at the recursion baseline's switch points hold2 is out of reach before the
+    switch, so qp finds no motion; the NLP, which frees the switch points, finds one. qp's
+    "infeasible" is true of those switch points only, and says so."""
+    import copy
+
+    from optimizer import solve
+    from problems import load, problem_from_dict
+
+    raw = copy.deepcopy(load("brachiation").raw)
+    raw["body"]["mass"] = 75.97
+    for name, at in {"hold1": [-0.0118, 2.1588], "hold2": [0.7363, 2.3204], "hold3": [1.5105, 2.2386]}.items():
+        raw["contacts"][name]["position"] = at
+    for phase, speed in zip(raw["phases"], (1.576, 1.679, 1.327), strict=True):
+        phase["apex"]["speed"] = speed
+    problem = problem_from_dict(raw)
+    qp, nlp = solve(problem, "qp"), solve(problem, "nlp")
+    assert nlp.status.value == "optimal" and nlp.report.passed, nlp.message
+    assert qp.status.value == "infeasible" and qp.failure.constraint == "reach" and qp.failure.contact == "hold2"
+    assert "at the recursion baseline's switch points s = " in qp.message
+    assert qp.message.endswith("which qp keeps (the nlp solver chooses them)")
