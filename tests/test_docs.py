@@ -4,11 +4,13 @@ The code, the problem files and the docs cite the physics reference by section n
 ("docs/physics.md §6", "§10.3"). Every such number must be a heading of docs/physics.md,
 and the headings must keep the numbering the citations were written against: sections 1 to
 12 in order, the thesis's errors as 10.1 to 10.7. Relative links in the Markdown files must
-name files that exist.
+name files that exist, and what docs/physics.md names in backticks (a file, a module's
+function, an option or a file key) must exist in the code it points at.
 """
 
 from __future__ import annotations
 
+import importlib
 import re
 from pathlib import Path
 
@@ -22,6 +24,8 @@ SKIPPED = ("results",)
 HEADING = re.compile(r"^#{2,3} (\d+(?:\.\d+)?)\.? \S", re.MULTILINE)
 CITATION = re.compile(r"§(\d+(?:\.\d+)?)")
 LINK = re.compile(r"\]\(([^)\s#]+)(?:#[^)]*)?\)")
+CODE = re.compile(r"`([^`]+)`")
+PACKAGES = ("models", "problems", "optimizer")
 
 
 def text_files() -> list[Path]:
@@ -74,3 +78,41 @@ def test_relative_links_in_markdown_resolve():
             if not (path.parent / target).exists():
                 broken.append(f"{path.relative_to(ROOT)} -> {target}")
     assert not broken, f"links to files that do not exist: {broken}"
+
+
+def resolves(dotted: str) -> bool:
+    """Whether ``models.x.name`` (a module, then attributes) names something that exists."""
+    parts = dotted.split(".")
+    for cut in range(len(parts), 0, -1):  # the longest importable prefix, then attributes
+        try:
+            value = importlib.import_module(".".join(parts[:cut]))
+        except ImportError:
+            continue
+        try:
+            for attribute in parts[cut:]:
+                value = getattr(value, attribute)
+        except AttributeError:
+            return False
+        return True
+    return False
+
+
+def test_names_in_the_physics_reference_exist():
+    """Files and folders by path, functions and classes by their dotted module path; every
+    other name in backticks (a function, an option, a file key, a command) must occur as a
+    word in the code or the format pages, so that a rename cannot leave the page behind."""
+    pages = ("PROBLEM_FORMAT.md", "SOLUTION_SCHEMA.md")
+    source = "\n".join(path.read_text(encoding="utf-8") for path in text_files()
+                       if path.relative_to(ROOT).parts[0] in PACKAGES or path.name in pages)
+    missing = []
+    for name in sorted(set(CODE.findall(PHYSICS.read_text(encoding="utf-8")))):
+        if "/" in name:
+            found = (ROOT / name).exists()
+        elif name.split(".")[0] in PACKAGES:
+            found = resolves(name)
+        else:
+            word = re.sub(r"^\[[^]]*\] ", "", name).split(" = ")[0].split()[-1]
+            found = re.search(rf"(?<![\w-]){re.escape(word)}(?![\w-])", source) is not None
+        if not found:
+            missing.append(name)
+    assert not missing, f"docs/physics.md names what the code does not have: {missing}"
