@@ -95,10 +95,12 @@ class SearchOptions:
         the pool's start-up and each task's re-reading of the problem cost more than the
         second process gains (the leap's 49 cells: 1.9 s in this process, 2.3 s on two
         workers; benchmarks/README.md).
-    split_cells: a stage of at least this many cells and at most ``pool_cells`` (with
-        ``workers`` > 1) gives half of them to one forked process
-        (:class:`optimizer.runtime.executor.Background`: the problem is not re-read, a fork costs
-        about 25 ms) and solves the other half here.
+    split_cells: a stage of at least this many cells (and at least 2) and at most
+        ``pool_cells`` (with ``workers`` > 1) gives half of them to the search's second
+        process and solves the other half here: a fork of this process
+        (:class:`optimizer.runtime.executor.Helper`: the problem is not re-read), made at the
+        first such stage and kept for the later ones (a fork costs about 25 ms, a stage's
+        cells sent to it and back well under 1 ms).
     scheduler: a Dask scheduler address (or ``distributed.Client``): cells go there.
     chunk: cells per task.
     map_step: [m] spacing of the :class:`FeasibilityMap`.
@@ -115,7 +117,7 @@ class SearchOptions:
     max_grid_cells: Count(1) = 40
     workers: Count(1) = 2
     pool_cells: Count(0) = 200
-    split_cells: Count(0) = 6
+    split_cells: Count(0) = 2
     scheduler: Any = None
     chunk: Count(1) = 16
     map_step: Length = 0.002
@@ -257,20 +259,46 @@ def _evaluate_all(problem: Any, tasks: Sequence[SearchTask]) -> list[dict[str, A
 
 
 def _halves(tasks: Sequence[SearchTask]) -> tuple[list[SearchTask], list[SearchTask]]:
-    """The tasks' cells in two halves of (nearly) equal size, every other cell to each."""
+    """The tasks' cells in two halves of (nearly) equal size, every other cell to each: the
+    other process's the larger by one where a task's count is odd (this one lays out the
+    stages between)."""
     mine: list[SearchTask] = []
     theirs: list[SearchTask] = []
     for task in tasks:
-        for part, start in ((mine, 0), (theirs, 1)):
+        for part, start in ((theirs, 0), (mine, 1)):
             keys = task.keys[start::2]
             if keys:
                 part.append(dataclasses.replace(task, switches=task.switches[start::2], keys=keys))
     return mine, theirs
 
 
-def _run(tasks: list[SearchTask], options: SearchOptions, problem: Any = None) -> list[dict[str, Any]]:
+class _Second:
+    """The search's second process (:class:`optimizer.runtime.executor.Helper`), forked when
+    a stage is first split and kept for the search's later stages."""
+
+    def __init__(self, problem: Any) -> None:
+        self.problem = problem
+        self.helper = None
+
+    def get(self):
+        # the programs load when a search runs: dead_places, read by the recursion, needs none
+        from optimizer.runtime.executor import Helper
+
+        if self.helper is None:
+            self.helper = Helper(_evaluate_all, self.problem)
+        return self.helper
+
+    def close(self) -> None:
+        if self.helper is not None:
+            self.helper.close()
+            self.helper = None
+
+
+def _run(tasks: list[SearchTask], options: SearchOptions, problem: Any = None,
+         second: _Second | None = None) -> list[dict[str, Any]]:
     """The cells of the tasks, on the sweeps' executor (:mod:`optimizer.runtime.executor`), or
-    on this process and a forked one (``options.split_cells``); in the tasks' order."""
+    on this process and a second one (``options.split_cells``: the search's ``second``, else a
+    fork for these tasks alone); in the tasks' order."""
     # the programs load when a search runs: dead_places, read by the recursion, needs none
     from optimizer.runtime.executor import Background, connect, run_tasks
 
@@ -293,11 +321,17 @@ def _run(tasks: list[SearchTask], options: SearchOptions, problem: Any = None) -
         count = sum(len(t.keys) for t in tasks)
         if count > options.pool_cells and len(tasks) > 1 and options.workers > 1:
             run_tasks(tasks, evaluate_cells, collect, workers=options.workers)
-        elif problem is not None and options.workers > 1 and count >= options.split_cells:
+        elif problem is not None and options.workers > 1 and count >= max(options.split_cells, 2):
             mine, theirs = _halves(tasks)
-            with Background(_evaluate_all, problem, theirs) as other:
+            if second is not None:
+                helper = second.get()
+                helper.submit(theirs)
                 cells = _evaluate_all(problem, mine)
-                cells += other.result()
+                cells += helper.result()
+            else:
+                with Background(_evaluate_all, problem, theirs) as other:
+                    cells = _evaluate_all(problem, mine)
+                    cells += other.result()
         elif problem is not None:
             cells = _evaluate_all(problem, tasks)
         else:
@@ -382,6 +416,16 @@ def search(problem: Any, options: SearchOptions | None = None,
     """
     if options is None:
         options = SearchOptions()
+    second = _Second(problem)
+    try:
+        return _search(problem, options, progress, second)
+    finally:
+        second.close()
+
+
+def _search(problem: Any, options: SearchOptions, progress: Callable[[str], None] | None,
+            second: _Second) -> SearchResult:
+    """:func:`search`, splitting its stages with ``second``."""
     if not applies(problem):
         raise SolverError(
             f"the search needs a free motion with free switch points, two or three phases and an effort or time "
@@ -460,20 +504,20 @@ def search(problem: Any, options: SearchOptions | None = None,
         pending, tasks = tasks, []
         plan(position, combos, "grid", options.screen_nodes)
         mine, tasks = tasks, pending
-        screened = _run(mine, options, problem)
+        screened = _run(mine, options, problem, second)
         held = sorted((c for c in screened if c["status"] == "feasible"), key=lambda c: c["value"])
         # the best of the screen, screen_top at a time, until one holds at full resolution
         # (a cell by a boundary of the feasible set may hold on the coarse grid only); where
         # none does, every cell of the screen
         full: dict[str, dict[str, Any]] = {}
         for k in range(0, len(held), options.screen_top):
-            part = _run(_tasks_of(position, held[k:k + options.screen_top]), options, problem)
+            part = _run(_tasks_of(position, held[k:k + options.screen_top]), options, problem, second)
             full.update((c["key"], c) for c in part)
             if any(c["status"] == "feasible" for c in part):
                 break
         else:
             rest = [c for c in screened if c["status"] == "infeasible"]
-            full.update((c["key"], c) for c in _run(_tasks_of(position, rest), options, problem))
+            full.update((c["key"], c) for c in _run(_tasks_of(position, rest), options, problem, second))
         for c in screened:
             c["screen_value"] = c["value"]
             if c["key"] in full:
@@ -504,7 +548,7 @@ def search(problem: Any, options: SearchOptions | None = None,
     coarse(positions[0])
     if progress:
         progress(f"search: {len(cells) + sum(len(t.keys) for t in tasks)} cells, {len(cells)} screened out")
-    cells += _run(tasks, options, problem)
+    cells += _run(tasks, options, problem, second)
     # B: the other placements at the best cells' switch places (or everywhere, where no
     # cell held at the first one)
     tasks = []
@@ -518,7 +562,7 @@ def search(problem: Any, options: SearchOptions | None = None,
             plan(position, [tuple(c["switch_s"]) for c in top], "placement")
         else:
             coarse(position)
-    cells += _run(tasks, options, problem)
+    cells += _run(tasks, options, problem, second)
     # C: a pattern search around the best cells: the neighbours at spacing h, moving to a
     # better one, halving h where none is better, down to fine_step / 2
     starts = ranked()[:options.refine_top]
@@ -530,7 +574,7 @@ def search(problem: Any, options: SearchOptions | None = None,
             combos = [tuple(v + h * k for v, k in zip(c["switch_s"], ks, strict=True))
                       for ks in itertools.product((-1, 0, 1), repeat=n_sw) if any(ks)]
             plan(c["position"], [sw for sw in combos if inside(sw)], "refine")
-        cells += _run(tasks, options, problem)
+        cells += _run(tasks, options, problem, second)
         best_now = ranked()[0]
         if all(best_now is not c for c in centres):
             centres = [best_now]  # moved: the same spacing around the new best

@@ -193,6 +193,101 @@ class Background:
         self.cancel()
 
 
+class Helper:
+    """A forked process that runs ``fn(*args, job)`` for one job at a time, sent to it while
+    this process does its own share (the search's second core over several stages: one
+    fork for all of them, about 25 ms each saved, and no stage too small to split).
+
+    As :class:`Background`: the arguments are the fork's own (not pickled), each job and
+    its answer are; an exception in the child is raised by :meth:`result`; a child that
+    dies, or a system without fork, gives the job run here. The child ignores SIGINT and
+    ends when this process closes its end of the pipe (:meth:`close`, leaving a ``with``
+    block, or this process's exit).
+    """
+
+    def __init__(self, fn: Callable[..., Any], *args: Any) -> None:
+        self._fn, self._args = fn, args
+        self._proc = self._conn = None
+        self._job: Any = None
+        self._pending = False
+        if "fork" in multiprocessing.get_all_start_methods():
+            ctx = multiprocessing.get_context("fork")
+            self._conn, child = ctx.Pipe(duplex=True)
+            self._proc = ctx.Process(target=_helper_child, args=(child, self._conn, fn, args), daemon=True)
+            self._proc.start()
+            child.close()
+
+    def submit(self, job: Any) -> None:
+        """Send one job (the previous one's answer must have been read)."""
+        if self._pending:
+            raise RuntimeError("Helper.submit before the previous job's result was read")
+        self._job, self._pending = job, True
+        if self._conn is not None:
+            try:
+                self._conn.send(job)
+            except (OSError, ValueError):  # the child is gone: result() runs the job here
+                self._stop()
+
+    def result(self) -> Any:
+        """The answer to the job submitted last (raised where it raised)."""
+        if not self._pending:
+            raise RuntimeError("Helper.result without a job")
+        self._pending = False
+        job, self._job = self._job, None
+        if self._conn is None:
+            return self._fn(*self._args, job)
+        try:
+            ok, value = self._conn.recv()
+        except (EOFError, OSError):  # the child died: do the work here
+            logger.info("the helper process died; running %s here", getattr(self._fn, "__name__", self._fn))
+            self._stop()
+            return self._fn(*self._args, job)
+        if not ok:
+            raise value
+        return value
+
+    def close(self) -> None:
+        """End the child (at once: a job it is running is dropped)."""
+        self._pending = False
+        self._stop()
+
+    def _stop(self) -> None:
+        proc, self._proc = self._proc, None
+        conn, self._conn = self._conn, None
+        if conn is not None:
+            conn.close()
+        if proc is not None:
+            if proc.is_alive():
+                proc.terminate()
+            proc.join()
+
+    def __enter__(self) -> Helper:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+
+def _helper_child(conn: Any, parents_end: Any, fn: Callable[..., Any], args: tuple) -> None:
+    ignore_in_this_process()
+    parents_end.close()  # so that this process sees the end of the pipe when the parent closes its own
+    while True:
+        try:
+            job = conn.recv()
+        except (EOFError, OSError):
+            break
+        try:
+            out = (True, fn(*args, job))
+        except BaseException as exc:  # noqa: BLE001 - handed to the parent, raised there
+            out = (False, exc)
+        try:
+            conn.send(out)
+        except Exception as exc:  # an answer that does not pickle: the parent sees the child end
+            logger.info("the helper's answer could not be sent: %s", exc)
+            break
+    conn.close()
+
+
 def _background_child(conn: Any, fn: Callable[..., Any], args: tuple) -> None:
     ignore_in_this_process()
     try:

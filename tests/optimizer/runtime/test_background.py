@@ -126,3 +126,89 @@ def test_restoring_the_priority_of_a_process_that_is_gone_does_nothing():
     from optimizer.runtime.executor import restore_priority
 
     restore_priority(2**22 + 12345)  # no such process
+
+
+# -- Helper: one forked process for many jobs ------------------------------------------------
+
+
+def _pid_and_scaled(factor, values):
+    if values == "fail":
+        raise ValueError("bad cell")
+    return os.getpid(), [factor * v for v in values]
+
+
+def _sleep_then_scaled(seconds, values):
+    if os.getpid() != _PARENT:
+        time.sleep(seconds)
+    return os.getpid(), values
+
+
+_PARENT = os.getpid()
+
+
+forks = pytest.mark.skipif("fork" not in __import__("multiprocessing").get_all_start_methods(), reason="no fork")
+
+
+@forks
+def test_a_helper_answers_many_jobs_from_one_process_of_its_own():
+    from optimizer.runtime.executor import Helper
+
+    with Helper(_pid_and_scaled, 3) as helper:
+        pids = set()
+        for job in ([1, 2], [], [5]):
+            helper.submit(job)
+            pid, out = helper.result()
+            pids.add(pid)
+            assert out == [3 * v for v in job]
+        proc = helper._proc
+    assert pids != {os.getpid()} and len(pids) == 1  # one fork, kept
+    assert not proc.is_alive()  # leaving the block ends it
+
+
+@forks
+def test_an_error_in_a_helper_job_is_raised_here_and_the_helper_goes_on():
+    from optimizer.runtime.executor import Helper
+
+    with Helper(_pid_and_scaled, 2) as helper:
+        helper.submit("fail")
+        with pytest.raises(ValueError, match="bad cell"):
+            helper.result()
+        helper.submit([4])
+        assert helper.result()[1] == [8]
+
+
+@forks
+def test_a_helper_that_dies_gives_its_job_to_this_process():
+    from optimizer.runtime.executor import Helper
+
+    with Helper(_pid_and_scaled, 1) as helper:
+        helper.submit([1])
+        assert helper.result()[0] != os.getpid()
+        helper._proc.terminate()  # killed between two jobs
+        helper._proc.join()
+        helper.submit([1, 2])
+        assert helper.result() == (os.getpid(), [1, 2])  # the child is gone: run here
+        helper.submit([3])
+        assert helper.result() == (os.getpid(), [3])  # and from then on
+
+
+@forks
+def test_a_helper_killed_during_a_job_gives_it_to_this_process():
+    from optimizer.runtime.executor import Helper
+
+    with Helper(_sleep_then_scaled, 0.5) as helper:
+        helper.submit([2])
+        helper._proc.terminate()
+        assert helper.result() == (os.getpid(), [2])
+
+
+def test_a_helper_job_asked_for_twice_or_never_sent_is_an_error():
+    from optimizer.runtime.executor import Helper
+
+    with Helper(_pid_and_scaled, 1) as helper:
+        with pytest.raises(RuntimeError):
+            helper.result()
+        helper.submit([1])
+        with pytest.raises(RuntimeError):
+            helper.submit([2])
+        assert helper.result()[1] == [1]
