@@ -27,13 +27,17 @@ from problems import Problem
 
 
 def solve_output(problem: Problem, solver: str = "nlp", options: Any = None,
-                 warm_start: Solution | None = None, band: bool = True) -> SolveOutput:
+                 warm_start: Solution | None = None, band: bool = True, baseline_later: bool = False,
+                 ) -> SolveOutput:
     """:func:`solve`, keeping what a result folder draws beside the answer: the baseline to
     overlay, phase curves (the problem's fit reference among them) and extra files.
 
     ``band`` False leaves the feasible band to the caller (:func:`optimizer.solvers.attach_band`):
     ``mcsynth solve`` prints its summary first (the leap's band at 300 points a phase takes
-    about 0.1 s)."""
+    about 0.1 s). ``baseline_later`` True returns without waiting for a baseline overlay still
+    being planned beside the solve (the NLP's recursion baseline): the caller asks
+    :meth:`~optimizer.solvers.SolveOutput.overlay` for it, or :meth:`~optimizer.solvers.SolveOutput.close`
+    stops it; else ``output.baseline`` holds it."""
     if not isinstance(problem, Problem):
         raise SolverError(f"solve takes a Problem (problems.load(name or path) reads one), got "
                           f"{type(problem).__name__}")
@@ -44,12 +48,18 @@ def solve_output(problem: Problem, solver: str = "nlp", options: Any = None,
     elif not isinstance(options, kind):
         raise SolverError(f"the {solver} solver takes {kind.__name__}, got {type(options).__name__}")
     output = entry.solve(problem, options, warm_start)
-    verify(output.solution)
-    if band:
-        attach_band(problem, output.solution)
-    if problem.objective.reference is not None:  # the fit's target, for the phase portrait
-        ref = np.loadtxt(problem.objective.reference, delimiter=",", skiprows=1, ndmin=2)
-        output.curves = [*output.curves, {"label": "fit reference", "s": ref[:, 0], "speed": ref[:, 1]}]
+    try:
+        verify(output.solution)
+        if band:
+            attach_band(problem, output.solution)
+        if problem.objective.reference is not None:  # the fit's target, for the phase portrait
+            ref = np.loadtxt(problem.objective.reference, delimiter=",", skiprows=1, ndmin=2)
+            output.curves = [*output.curves, {"label": "fit reference", "s": ref[:, 0], "speed": ref[:, 1]}]
+        if not baseline_later:
+            output.overlay()
+    except BaseException:
+        output.close()
+        raise
     return output
 
 
@@ -72,7 +82,9 @@ def solve(problem: Problem, solver: str = "nlp", options: Any = None, warm_start
     ``solution.message`` what happened, ``solution.report`` the physics check.
     Bad options or input raise :class:`~models.errors.McsynthError` (one line).
     """
-    return solve_output(problem, solver, options, warm_start).solution
+    output = solve_output(problem, solver, options, warm_start, baseline_later=True)
+    output.close()  # nothing to draw: a baseline still being planned is not waited for
+    return output.solution
 
 
 def figure_arguments(problem: Problem, output: SolveOutput, speed: float = 1.0) -> dict[str, Any]:
@@ -80,5 +92,5 @@ def figure_arguments(problem: Problem, output: SolveOutput, speed: float = 1.0) 
     :meth:`optimizer.figures.drawing.FigurePool.figures`) for one answer of :func:`solve_output`."""
     from optimizer.figures.page import check_table  # the page and the animation load only where figures are drawn
 
-    return {"baseline": output.baseline, "tension_limits": problem.limits.tension, "curves": output.curves,
+    return {"baseline": output.overlay(), "tension_limits": problem.limits.tension, "curves": output.curves,
             "animation_speed": speed, "check": check_table(output.solution.report)}

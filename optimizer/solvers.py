@@ -40,12 +40,38 @@ BAND_POINTS_PER_PHASE = 300
 
 @dataclass
 class SolveOutput:
-    """A solver's answer: the Solution, optional baseline to overlay, raw phase curves."""
+    """A solver's answer: the Solution, optional baseline to overlay, raw phase curves.
+
+    ``pending_baseline``: the baseline still being planned in another process
+    (:class:`optimizer.runtime.executor.Background`), where the answer did not wait for it;
+    :meth:`overlay` waits for it (at most :data:`BASELINE_WAIT`), :meth:`close` stops it.
+    """
 
     solution: Solution
     baseline: Solution | None = None
     curves: list[dict] = field(default_factory=list)
     files: dict[str, str] = field(default_factory=dict)
+    pending_baseline: Any = field(default=None, repr=False)
+
+    def overlay(self, wait: float | None = None) -> Solution | None:
+        """The baseline to draw beside the answer (None: none, or not planned ``wait`` s after
+        this call, default :data:`BASELINE_WAIT`; a plan still running then is stopped)."""
+        later, self.pending_baseline = self.pending_baseline, None
+        if later is not None:
+            try:
+                baseline = later.result() if later.ready(BASELINE_WAIT if wait is None else wait) else None
+            finally:
+                later.cancel()
+            if baseline is None:
+                log.info("recursion baseline not planned %.1f s after the answer: drawn without it", BASELINE_WAIT)
+            self.baseline = baseline if baseline is not None and len(baseline.samples.t) else None
+        return self.baseline
+
+    def close(self) -> None:
+        """Stop a baseline still being planned (nothing to draw it for)."""
+        later, self.pending_baseline = self.pending_baseline, None
+        if later is not None:
+            later.cancel()
 
 
 @runtime_checkable
@@ -188,11 +214,12 @@ SEARCH_ACCEPT = 5e-3
 #: solve, no further start is tried (the first, the best cell's or else the next, always is).
 SEARCH_POLISH_BUDGET = 8.0
 
-#: [s] how long the answer waits for the recursion baseline (the figures' overlay, planned on
-#: a second core from the end of the search, while the NLP polishes) once the polish no
-#: longer needs it as a start: a plan still running then is stopped and the answer goes
-#: without an overlay (variant 26 of the leap variants tries 60 flight seeds, 11 s of CPU,
-#: for no plan; the shipped leap's plan takes 0.3 s).
+#: [s] how long the figures wait for the recursion baseline (their overlay, planned on a
+#: second core from the end of the search, while the NLP polishes) once the answer is
+#: known (:meth:`SolveOutput.overlay`; the answer itself does not wait for it): a plan still
+#: running then is stopped and the figures go without an overlay (variant 26 of the leap
+#: variants tries 60 flight seeds, 11 s of CPU, for no plan; the shipped leap's plan takes
+#: 0.3 s).
 BASELINE_WAIT = 2.0
 
 
@@ -279,16 +306,15 @@ class NlpSolver:
         source = options.start
         if source == "recursion" and _wants_search(problem, options):
             # the baseline (a fallback start, and the figures' overlay) is planned on a
-            # second core once the search, whose cells take both, is done; an overlay not
-            # ready soon after the answer is dropped (leaving the block stops its process)
-            with Background(_recursion_baseline, problem, deferred=True) as later:
+            # second core once the search, whose cells take both, is done; the answer does
+            # not wait for it: SolveOutput.overlay does, for the figures (an error stops it)
+            later = Background(_recursion_baseline, problem, deferred=True)
+            try:
                 solution = _search_and_polish(problem, options, later.result, later.start)
-                baseline = later.result() if later.ready(BASELINE_WAIT) else None
-                if baseline is None:
-                    log.info("recursion baseline not planned %.1f s after the answer: drawn without it",
-                             BASELINE_WAIT)
-            overlay = baseline if baseline is not None and len(baseline.samples.t) else None
-            return SolveOutput(solution, baseline=overlay)
+            except BaseException:
+                later.cancel()
+                raise
+            return SolveOutput(solution, pending_baseline=later)
         baseline = _recursion_baseline(problem)
         overlay = baseline if baseline is not None and len(baseline.samples.t) else None
         warm = None

@@ -130,11 +130,13 @@ def _cmd_solve(args: argparse.Namespace) -> int:
         out = args.out if args.out is not None else f"results/{problem.name}/{solver_name}"
         check_out(out)  # before any solving: a folder that is not ours is never replaced
         _progress(args, f"solving {problem.name} with {solver_name} ...")
-        output = solve_output(problem, solver_name, options, band=False)
+        output = solve_output(problem, solver_name, options, band=False, baseline_later=True)
         solution, report = output.solution, output.solution.report
         # the answer is known: say it now, then add its band and draw the figures (the
         # folder still appears whole, once they are done, or not at all)
         print(_summary(solution, report, out, time.perf_counter() - started), flush=True)
+        if not (len(solution.samples.t) and args.figures):
+            output.close()  # the recursion overlay, if still planning, has nothing to be drawn on
         attach_band(problem, solution)
         figures = pool.figures(solution, **figure_arguments(problem, output, args.speed)) if (
             len(solution.samples.t) and args.figures) else {}

@@ -170,3 +170,33 @@ def test_importing_the_command_line_loads_no_solver():
             "optimizer.NlpOptions; "
             "assert 'optimizer.nlp.options' in sys.modules and 'optimizer.nlp.problem' not in sys.modules")
     subprocess.run([sys.executable, "-c", code], cwd=ROOT, check=True)
+
+
+def _slow_baseline(seconds: float, solution: Solution):
+    import time
+
+    time.sleep(seconds)
+    return solution
+
+
+def _an_answer() -> Solution:
+    return optimizer.solve(problems.load("leap"), "recursion")
+
+
+def test_a_baseline_still_planned_is_waited_for_only_by_the_overlay():
+    from optimizer.runtime.executor import Background
+    from optimizer.solvers import SolveOutput
+
+    answer = _an_answer()
+    assert len(answer.samples.t)
+    quick = SolveOutput(answer, pending_baseline=Background(_slow_baseline, 0.2, answer))
+    assert quick.baseline is None  # not waited for until asked
+    assert quick.overlay(wait=30.0) is not None and quick.baseline is quick.overlay()
+    assert quick.pending_baseline is None
+    late = Background(_slow_baseline, 60.0, answer)
+    slow = SolveOutput(answer, pending_baseline=late)
+    assert slow.overlay(wait=0.2) is None  # not planned in time: drawn without it, and stopped
+    assert late._proc is None
+    stopped = Background(_slow_baseline, 60.0, answer)
+    SolveOutput(answer, pending_baseline=stopped).close()
+    assert stopped._proc is None
