@@ -14,7 +14,10 @@ Measures, for the leap with free switch points and the board free in its box:
    plots) in a fresh process; with ``--old-rev REV``, this tree against the code of REV
    (``git archive``) in fresh processes taking turns, with and without figures: the time
    to the summary line (its first line on stdout), to the end, and the CPU time of the
-   process and its children (one warm-up run of each tree first, left out).
+   process and its children (one warm-up run of each tree first, left out). The runs
+   write and read byte code (``__pycache__``) as an installed command does, whatever
+   ``PYTHONDONTWRITEBYTECODE`` says (``--source`` keeps it: every module compiled afresh,
+   about 0.2 s of each start-up here).
 
 Targets (issue 4): the warm-started solve at 100 nodes per phase under 0.2 s median
 on this 2-core machine; end to end under 3 s; the free-switch objective no worse
@@ -125,14 +128,16 @@ def end_to_end(runs: int) -> tuple[str, list[float]]:
     return label, times
 
 
-def _timed_run(cmd: list[str], cwd: str) -> tuple[float, float, float]:
+def _timed_run(cmd: list[str], cwd: str, bytecode: bool = True) -> tuple[float, float, float]:
     """(seconds to the first line on stdout, to the end, CPU seconds of the process tree)."""
     import resource
 
+    env = {**os.environ, "PYTHONPATH": cwd}
+    if bytecode:
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     started = time.perf_counter()
-    proc = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env={**os.environ, "PYTHONPATH": cwd})
+    proc = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     first = proc.stdout.readline()
     to_summary = time.perf_counter() - started
     rest, err = proc.communicate()
@@ -144,7 +149,7 @@ def _timed_run(cmd: list[str], cwd: str) -> tuple[float, float, float]:
     return to_summary, wall, cpu
 
 
-def against(rev: str, runs: int) -> None:
+def against(rev: str, runs: int, bytecode: bool = True) -> None:
     """``mcsynth solve leap`` of this tree against REV's, interleaved (see the module docstring)."""
     from pathlib import Path
 
@@ -152,7 +157,7 @@ def against(rev: str, runs: int) -> None:
     old = tempfile.mkdtemp(prefix="mcsynth-old-")
     archive = subprocess.run(["git", "-C", str(root), "archive", rev], capture_output=True, check=True).stdout
     subprocess.run(["tar", "-x", "-C", old], input=archive, check=True)
-    print(f"load average at start {os.getloadavg()[0]:.2f}")
+    print(f"load average at start {os.getloadavg()[0]:.2f}; byte code {'written and read' if bytecode else 'not written'}")
     trees = (("old", old), ("new", str(root)))
     with tempfile.TemporaryDirectory() as tmp:
         for figures in ((), ("--no-figures",)):
@@ -161,7 +166,7 @@ def against(rev: str, runs: int) -> None:
                 for label, tree in trees if k % 2 == 0 else trees[::-1]:
                     cmd = [sys.executable, "-m", "optimizer.cli", "solve", "leap", *figures,
                            "--out", os.path.join(tmp, f"{label}{k}")]
-                    timing = _timed_run(cmd, tree)
+                    timing = _timed_run(cmd, tree, bytecode)
                     if k:
                         got[label].append(timing)
             what = "solve leap " + " ".join(figures)
@@ -184,9 +189,11 @@ def main(argv=None) -> int:
     parser.add_argument("--brute", action="store_true", help="brute force over fixed switch points")
     parser.add_argument("--e2e", action="store_true", help="end-to-end runs in a fresh process")
     parser.add_argument("--old-rev", help="with --e2e only: this tree against the code of this git revision")
+    parser.add_argument("--source", action="store_true",
+                        help="with --old-rev: as PYTHONDONTWRITEBYTECODE says (default: byte code written and read)")
     args = parser.parse_args(argv)
     if args.e2e and args.old_rev:
-        against(args.old_rev, args.runs)
+        against(args.old_rev, args.runs, bytecode=not args.source)
         return 0
 
     print(f"load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f}, {os.cpu_count()} cores")
