@@ -157,7 +157,8 @@ def against(rev: str, runs: int, bytecode: bool = True) -> None:
     old = tempfile.mkdtemp(prefix="mcsynth-old-")
     archive = subprocess.run(["git", "-C", str(root), "archive", rev], capture_output=True, check=True).stdout
     subprocess.run(["tar", "-x", "-C", old], input=archive, check=True)
-    print(f"load average at start {os.getloadavg()[0]:.2f}; byte code {'written and read' if bytecode else 'not written'}")
+    how = "written and read" if bytecode else "not written"
+    print(f"load average at start {os.getloadavg()[0]:.2f}; byte code {how}")
     trees = (("old", old), ("new", str(root)))
     with tempfile.TemporaryDirectory() as tmp:
         for figures in ((), ("--no-figures",)):
