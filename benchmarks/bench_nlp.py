@@ -18,6 +18,13 @@ Measures, for the leap with free switch points and the board free in its box:
    write and read byte code (``__pycache__``) as an installed command does, whatever
    ``PYTHONDONTWRITEBYTECODE`` says (``--source`` keeps it: every module compiled afresh,
    about 0.2 s of each start-up here).
+5. ``--cell``: the warm solve ``mcsynth solve leap`` makes, from the search's best cell
+   (issue 14): one NLP built on the cell's motion, solved ``--runs`` times from it after one
+   solve left out; medians of the wall and CPU time of ``solve_nlp`` (IPOPT, the dense
+   re-check, its refinement round, the Solution and its check), the CPU of its parts and the
+   IPOPT iterations of each attempt. With ``--old-rev REV``, this tree against REV's code in
+   fresh processes taking turns (``--rounds`` each, every one building its own NLP), and
+   the ratios of the medians.
 
 Targets (issue 4): the warm-started solve at 100 nodes per phase under 0.2 s median
 on this 2-core machine; end to end under 3 s; the free-switch objective no worse
@@ -25,6 +32,7 @@ than the brute force. Timings depend on the machine's load: the load average is
 printed first.
 
 Run by hand:  python benchmarks/bench_nlp.py [--runs 5] [--brute] [--e2e]
+              python benchmarks/bench_nlp.py --cell --runs 9 [--old-rev main --rounds 4]
 """
 
 from __future__ import annotations
@@ -43,6 +51,8 @@ from optimizer.nlp.problem import NlpOptions, build_nlp, solve_nlp, solve_proble
 from problems import load_problem
 
 TARGET_SOLVE_S = 0.2
+#: [s] issue 14: the warm solve from the search's best cell, 100 nodes per phase
+TARGET_CELL_S = 0.1
 TARGET_E2E_S = 3.0
 
 
@@ -182,6 +192,107 @@ def against(rev: str, runs: int, bytecode: bool = True) -> None:
     print(f"load average at end {os.getloadavg()[0]:.2f}")
 
 
+def cell_solves(runs: int) -> dict:
+    """The warm solve from the search's best cell (see the module docstring, 5.): per solve,
+    wall and CPU seconds, IPOPT iterations per attempt and CPU seconds of the parts."""
+    import optimizer.nlp.problem as nlp_problem
+    from optimizer.nlp.program import IpoptRun
+    from optimizer.search import cell_solution, search
+    from optimizer.solution import Solution
+    from optimizer.solvers import _distinct_cells, _search_options
+
+    problem = load_problem("leap")
+    options = NlpOptions.from_problem(problem)
+    found = search(problem, _search_options(options))
+    cell = _distinct_cells(found)[0]
+    warm = cell_solution(problem, cell, found.nodes_per_phase)
+    built = build_nlp(problem, options, guide=warm)
+    parts: dict[str, float] = {}
+
+    def timed(owner, name, key):
+        inner = getattr(owner, name)
+
+        def call(*args, **kwargs):
+            started = time.process_time()
+            try:
+                return inner(*args, **kwargs)
+            finally:
+                parts[key] = parts.get(key, 0.0) + time.process_time() - started
+        setattr(owner, name, call)
+        return inner
+
+    originals = [(IpoptRun, "run", timed(IpoptRun, "run", "ipopt")),
+                 (nlp_problem, "_evaluate", timed(nlp_problem, "_evaluate", "dense re-check")),
+                 (Solution, "check", timed(Solution, "check", "check"))]
+    rows = []
+    try:
+        for k in range(runs + 1):
+            parts.clear()
+            wall, cpu = time.perf_counter(), time.process_time()
+            sol = solve_nlp(built, warm)
+            wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+            if k:
+                attempts = [a["iterations"] for a in sol.solve.attempts or ()]
+                rows.append({"wall": wall, "cpu": cpu, "iterations": sol.solve.iterations,
+                             "first": attempts[0] if attempts else sol.solve.iterations,
+                             "rounds": sol.metrics.refinement_rounds, "parts": dict(parts),
+                             "objective": sol.objective.value, "status": sol.status.value})
+    finally:
+        for owner, name, inner in originals:
+            setattr(owner, name, inner)
+    return {"cell": cell["key"], "build_s": built.build_time_s, "rows": rows}
+
+
+def _cell_summary(label: str, rows: list[dict]) -> str:
+    parts = {k: _median([r["parts"].get(k, 0.0) for r in rows]) for k in rows[0]["parts"]}
+    rest = _median([r["cpu"] - sum(r["parts"].values()) for r in rows])
+    last = rows[-1]
+    return (f"{label}: wall {_median([r['wall'] for r in rows]):.3f} s, CPU {_median([r['cpu'] for r in rows]):.3f} s "
+            f"(" + ", ".join(f"{k} {v * 1e3:.1f}" for k, v in parts.items()) + f", rest {rest * 1e3:.1f} ms), "
+            f"IPOPT iterations {last['first']} + {last['iterations'] - last['first']} in {last['rounds']} "
+            f"refinement round(s), effort {last['objective']!r} N^2 s, {last['status']} "
+            f"(medians of {len(rows)})")
+
+
+def cell_against(rev: str | None, runs: int, rounds: int) -> None:
+    """The cell's warm solve here, or here against REV in fresh processes taking turns."""
+    import json
+    from pathlib import Path
+
+    print(f"load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f}, {os.cpu_count()} cores")
+    if rev is None:
+        got = cell_solves(runs)
+        print(f"search's best cell {got['cell']}, NLP built in {got['build_s']:.2f} s")
+        print(_cell_summary("this tree", got["rows"]))
+        verdict = "meets" if _median([r["cpu"] for r in got["rows"]]) < TARGET_CELL_S else "MISSES"
+        print(f"target: the warm solve < {TARGET_CELL_S} s (CPU): {verdict}")
+        return
+    root = Path(__file__).resolve().parents[1]
+    old = tempfile.mkdtemp(prefix="mcsynth-old-")
+    archive = subprocess.run(["git", "-C", str(root), "archive", rev], capture_output=True, check=True).stdout
+    subprocess.run(["tar", "-x", "-C", old], input=archive, check=True)
+    here = Path(__file__).resolve()
+    trees = (("old", old), ("new", str(root)))
+    rows: dict[str, list[dict]] = {"old": [], "new": []}
+    for k in range(rounds):
+        for label, tree in trees if k % 2 == 0 else trees[::-1]:
+            # this file's cell_solves, run on the tree's code (its cwd and PYTHONPATH come first)
+            code = (f"import json, runpy, sys; sys.argv = ['bench_nlp']; "
+                    f"ns = runpy.run_path({str(here)!r}, run_name='bench'); "
+                    f"print(json.dumps(ns['cell_solves']({runs})))")
+            done = subprocess.run([sys.executable, "-c", code], cwd=tree, capture_output=True, text=True,
+                                  env={**os.environ, "PYTHONPATH": tree})
+            if done.returncode != 0:
+                raise SystemExit(f"the cell's solves failed in {tree}:\n{done.stderr[-2000:]}")
+            rows[label].extend(json.loads(done.stdout.strip().splitlines()[-1])["rows"])
+    for label, _ in trees:
+        print(_cell_summary(f"{label} ({rev if label == 'old' else 'this tree'})", rows[label]))
+    for what in ("wall", "cpu"):
+        ratio = _median([r[what] for r in rows["old"]]) / _median([r[what] for r in rows["new"]])
+        print(f"  {what}: {ratio:.2f}x less here")
+    print(f"load average at end {os.getloadavg()[0]:.2f}")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=5, help="solves per configuration (median)")
@@ -189,10 +300,15 @@ def main(argv=None) -> int:
     parser.add_argument("--graphs", nargs="+", default=["sx", "mx"])
     parser.add_argument("--brute", action="store_true", help="brute force over fixed switch points")
     parser.add_argument("--e2e", action="store_true", help="end-to-end runs in a fresh process")
-    parser.add_argument("--old-rev", help="with --e2e only: this tree against the code of this git revision")
+    parser.add_argument("--old-rev", help="with --e2e or --cell: this tree against the code of this git revision")
     parser.add_argument("--source", action="store_true",
                         help="with --old-rev: as PYTHONDONTWRITEBYTECODE says (default: byte code written and read)")
+    parser.add_argument("--cell", action="store_true", help="the warm solve from the search's best cell (issue 14)")
+    parser.add_argument("--rounds", type=int, default=4, help="with --cell --old-rev: processes of each tree")
     args = parser.parse_args(argv)
+    if args.cell:
+        cell_against(args.old_rev, args.runs, args.rounds)
+        return 0
     if args.e2e and args.old_rev:
         against(args.old_rev, args.runs, bytecode=not args.source)
         return 0

@@ -96,18 +96,26 @@ class _Evaluation:
     moment_where: str
 
 
-def _evaluate(built: BuiltNlp, x: np.ndarray) -> _Evaluation:
+def _evaluate(built: BuiltNlp, x: np.ndarray, nodes: bool = True) -> _Evaluation:
+    """The physics of ``x`` at the nodes and densely between them, with the dense re-check.
+
+    ``nodes`` False leaves ``nodes`` empty (a round's answer that the dense re-check may yet
+    send to another round needs only the dense points; :func:`_with_nodes` adds them once it
+    is the answer). A prescribed motion's moment check reads the nodes: always made there.
+    """
     problem, layout = built.problem, built.layout
+    nodes = nodes or layout.prescribed
     values = _stage_values(built, x)
     positions = _positions(built, x)
     contacts = moved_contacts(problem, positions)
-    nodes, dense, dense_interval, items = [], [], [], []
+    points, dense, dense_interval, items = [], [], [], []
     worst = 0.0
     moment_miss, moment_where = 0.0, ""
     for si, vals in enumerate(values):
         stage = vals.stage
-        pts = evaluate(problem, stage, contacts, *node_points(vals), prescribed=layout.prescribed)
-        nodes.append(pts)
+        if nodes:
+            pts = evaluate(problem, stage, contacts, *node_points(vals), prescribed=layout.prescribed)
+            points.append(pts)
         t, s, sdot, u, tension, interval = _dense_values(built, vals)
         dpts = evaluate(problem, stage, contacts, t, s, sdot, u, tension, prescribed=layout.prescribed,
                         project_tension=True)
@@ -127,8 +135,16 @@ def _evaluate(built: BuiltNlp, x: np.ndarray) -> _Evaluation:
                     f"t = {pts.t[j]:.4g} s (phase {problem.phases[stage.phase].name}) but the problem gives "
                     f"{given[j]:.4g} N m"
                 )
-    return _Evaluation(values, positions, contacts, nodes, dense, dense_interval, worst, items,
+    return _Evaluation(values, positions, contacts, points, dense, dense_interval, worst, items,
                        moment_miss, moment_where)
+
+
+def _with_nodes(built: BuiltNlp, ev: _Evaluation) -> _Evaluation:
+    """``ev`` with its node points (made by :func:`_evaluate` with ``nodes`` False)."""
+    if not ev.nodes:
+        ev.nodes = [evaluate(built.problem, vals.stage, ev.contacts, *node_points(vals),
+                             prescribed=built.layout.prescribed) for vals in ev.values]
+    return ev
 
 
 def _backoff(built: BuiltNlp, ubg: np.ndarray, items, weight: float) -> bool:

@@ -66,7 +66,7 @@ import numpy as np
 from models.corners import corner_impulse
 from models.errors import McsynthError
 from optimizer.nlp.build import _build_on, _objective_scale, build_nlp
-from optimizer.nlp.evaluate import _backoff, _evaluate, _Evaluation
+from optimizer.nlp.evaluate import _backoff, _evaluate, _Evaluation, _with_nodes
 from optimizer.nlp.options import DENSE_TOLERANCE_PER_WEIGHT, OBJECTIVE_UNITS, NlpOptions
 from optimizer.nlp.program import BuiltNlp
 from optimizer.nlp.result import (
@@ -268,7 +268,7 @@ def solve_nlp(built: BuiltNlp, warm_start: Solution | None = None) -> Solution:
         iterations += result["iterations"]
         ipopt_wall += result["wall"]
         status = _ipopt_status(result["status"], result["g"], built)
-        ev = _evaluate(built, result["x"])
+        ev = _evaluate(built, result["x"], nodes=False)
         tolerance = DENSE_TOLERANCE_PER_WEIGHT * weight
         while (status in (Status.OPTIMAL, Status.FEASIBLE) and ev.dense_worst > tolerance
                and rounds < options.dense_rounds and _backoff(built, ubg, ev.dense_items, weight)):
@@ -281,8 +281,9 @@ def solve_nlp(built: BuiltNlp, warm_start: Solution | None = None) -> Solution:
                 logger.info("refinement round %d ended %s; keeping the previous answer", rounds, again["status"])
                 break
             result, status = again, again_status
-            ev = _evaluate(built, result["x"])
+            ev = _evaluate(built, result["x"], nodes=False)
         x, g, ipopt_name = result["x"], result["g"], result["status"]
+        ev = _with_nodes(built, ev)
     solve_wall = time.perf_counter() - solve_started
 
     tol_moment = 1e-6 * weight

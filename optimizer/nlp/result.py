@@ -24,7 +24,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from models.contacts import Contact
-from models.force_rows import phase_rows
 from models.moment import moment_about_com
 from models.multicontact import planar_reaction_forces
 from models.single_contact import com_acceleration, cross_y, reaction_force
@@ -100,10 +99,15 @@ def evaluate(problem, stage: Stage, contacts: dict[str, Contact], t, s, sdot, u,
         tension = np.full(len(s), np.nan)
     else:
         if project_tension:
-            rows = phase_rows(p, dp, ddp, cs, mass, gravity, s)
-            alpha = rows.c0 + rows.cu * u[:, None] + rows.cb * b[:, None] + rows.cm * moment[:, None]
+            # the forces, so every row's margin, are affine in the tension (SPEC section 6):
+            # their values at f_t = 0 and at one body weight give margin = alpha + beta f_t
+            weight = mass * gravity
+            at_zero = planar_reaction_forces(cs[0], cs[1], p, mass, gravity, acc, moment, np.zeros(len(s)))
+            at_weight = planar_reaction_forces(cs[0], cs[1], p, mass, gravity, acc, moment, np.full(len(s), weight))
+            alpha = np.hstack([c.margins(f) for c, f in zip(cs, at_zero, strict=True)])
+            beta = (np.hstack([c.margins(f) for c, f in zip(cs, at_weight, strict=True)]) - alpha) / weight
             lo, hi = tension_bounds(problem)
-            tension, _ = best_tension(alpha, rows.ct, lo, hi, preferred=tension)
+            tension, _ = best_tension(alpha, beta, lo, hi, preferred=tension)
         f1, f2 = planar_reaction_forces(cs[0], cs[1], p, mass, gravity, acc, moment, tension)
         forces[cs[0].name] = np.asarray(f1, dtype=float).reshape(-1, 2)
         forces[cs[1].name] = np.asarray(f2, dtype=float).reshape(-1, 2)
