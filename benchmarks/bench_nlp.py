@@ -223,6 +223,7 @@ def cell_solves(runs: int) -> dict:
 
     originals = [(IpoptRun, "run", timed(IpoptRun, "run", "ipopt")),
                  (nlp_problem, "_evaluate", timed(nlp_problem, "_evaluate", "dense re-check")),
+                 (nlp_problem, "_with_nodes", timed(nlp_problem, "_with_nodes", "node points")),
                  (Solution, "check", timed(Solution, "check", "check"))]
     rows = []
     try:
