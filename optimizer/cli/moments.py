@@ -19,8 +19,9 @@ from pathlib import Path
 from typing import Any
 
 from models.errors import MomentConvergenceError, ProblemError, SolverError
-from optimizer.figures.drawing import DEFAULT_WORKERS, FigurePool, spawn_is_safe
+from optimizer.figures.drawing import FigurePool, spawn_is_safe
 from optimizer.figures.moments import WALKING_FIGURES, draw_walking_figure, tension_figures
+from optimizer.figures.moments import prepare as prepare_figures
 from optimizer.figures.poses import DEFAULT_HEIGHT, rule_kind
 from optimizer.io.output import check_out, write_folder
 from optimizer.recursion.plan import planner_kind
@@ -62,37 +63,75 @@ def run(args: argparse.Namespace) -> int:
     for label, value in (("--epsilon", args.epsilon), ("--height", args.height), ("--tolerance", args.tolerance)):
         if value is not None and not (math.isfinite(value) and value > 0):
             raise ProblemError(label, f"must be a finite number > 0, got {value}")
-    problem = load_problem(args.problem)
-    out = args.out if args.out is not None else f"results/{problem.name}/moments"
-    check_out(out)  # before any planning
-    kind = planner_kind(problem)
-    # worker processes for the studies that do not wait for each other, then the figures
     figures = _EarlyFigures()
     try:
-        with FigurePool(DEFAULT_WORKERS if spawn_is_safe() and kind == "walking" else 0) as pool:
+        # the worker starts first of all: its start-up (an interpreter, the study's modules)
+        # overlaps this process reading the problem (scipy's root finders among its imports)
+        with FigurePool(WORKERS if spawn_is_safe() else 0, warm=False) as pool:
+            pool.run("the study's modules", _load_study)
+            problem = load_problem(args.problem)
+            out = args.out if args.out is not None else f"results/{problem.name}/moments"
+            check_out(out)  # before any planning
+            kind = planner_kind(problem)
+            if kind != "walking":  # a prescribed study is quick and drawn here: no worker
+                pool.close()
+            # the worker takes the study's recursions that do not wait for the others, then
+            # the figures, which this process shares once it has nothing else to do
             figures.pool = pool
             return _run(args, problem, out, kind, pool, write_folder, figures)
     finally:  # the pool has stopped: no worker writes a draft any more
         figures.discard()
 
 
+def _load_study() -> None:
+    """The imports of the study (this module's, which a worker makes to find this function,
+    and scipy's root finders, which the planner loads on first use): a worker's first work,
+    while the command reads the problem."""
+    import scipy.optimize  # noqa: F401
+
+
+#: Worker processes of ``mcsynth moments``: one. Its start-up (an interpreter, the study's
+#: modules, matplotlib: about a second of CPU) is the largest cost after the recursions;
+#: the Eq. A.1 recursion (and brachiation's point-mass scan) and the figures fill one worker
+#: while this process runs the full recursion (and the scan with moments), and a second
+#: worker's start-up would take the cores the two of them need.
+WORKERS = 1
+
+#: The walking figures from the longest to draw to the shortest: the worker takes them from
+#: the front, this process (once it waits) from the back.
+_LONGEST_FIRST = ("moments_overview.png", "convergence.png", "poses.png", "state_space.png",
+                  "velocity_difference.png", "moment_profile.png")
+
+
 class _EarlyFigures:
-    """The walking figures, drawn as soon as the study's recursions are done (by the pool's
-    workers while the apex-speed scan runs; at the time of writing where the pool has no
-    workers) into a private folder, and moved into the result folder by their writers."""
+    """The walking figures, asked of the worker as soon as the study's recursions are done
+    (drawn while the apex-speed scan runs), into a private folder, and moved into the result
+    folder by their writers. Those still waiting for the worker when the result is written
+    are drawn by this process (:meth:`share`); without a worker, all of them."""
 
     def __init__(self) -> None:
         self.pool: FigurePool | None = None
         self.drafts: Path | None = None
         self.pending: dict[str, Any] = {}
 
+    def prepare(self) -> None:
+        """The worker imports the figures' plotting stack next (behind the recursions)."""
+        self.pool.run("plotting stack", prepare_figures)
+
     def draw(self, study: WalkingStudy) -> None:
         self.drafts = Path(tempfile.mkdtemp(prefix="mcsynth-moments-figures-"))
-        for name in WALKING_FIGURES:
+        for name in sorted(WALKING_FIGURES, key=_LONGEST_FIRST.index):
             self.pending[name] = self.pool.run(name, draw_walking_figure, study, name, str(self.drafts / name))
 
+    def share(self) -> None:
+        """Draw here, shortest first, every figure no worker has taken yet."""
+        for name in reversed(self.pending):
+            if self.pool.take_back(self.pending[name]):
+                self.pending[name].result()
+
     def writers(self) -> dict[str, Callable[[Path], object]]:
-        return {name: lambda path, name=name: _Placed(self, name, path) for name in self.pending}
+        return {name: lambda path, name=name: _Placed(self, name, path) for name in WALKING_FIGURES
+                if name in self.pending}
 
     def discard(self) -> None:
         """Remove the drafts folder (empty after a run that wrote its result)."""
@@ -107,6 +146,11 @@ class _Placed:
         self.figures, self.name, self.path = figures, name, path
 
     def result(self) -> None:
+        if sys.exc_info()[1] is not None:
+            # write_folder abandons the folder (a Ctrl-C, a writer's error): nothing more is
+            # drawn here, and no worker writes there (its drafts folder is discarded)
+            return
+        self.figures.share()
         self.figures.pending[self.name].result()
         shutil.move(self.figures.drafts / self.name, self.path)
 
@@ -120,7 +164,8 @@ def _run(args: argparse.Namespace, problem: Problem, out: str, kind: str, pool: 
         apex_scan = hanging if args.apex_scan is None else args.apex_scan
         try:
             study = walking_study(problem, args.height, args.tolerance, args.max_iterations, args.relaxation,
-                                  args.epsilon, spin_only=True, apex_scan=apex_scan, pool=pool, ready=figures.draw)
+                                  args.epsilon, spin_only=True, apex_scan=apex_scan, pool=pool, ready=figures.draw,
+                                  queued=figures.prepare)
         except MomentConvergenceError as exc:
             print(f"mcsynth: {exc}", file=sys.stderr)
             return exc.exit_status
@@ -163,7 +208,7 @@ def _run(args: argparse.Namespace, problem: Problem, out: str, kind: str, pool: 
                           f"{kind} problem")
     text = json.dumps(_jsonable(summary), indent=2) + "\n"
     writers["summary.json"] = lambda path: path.write_text(text)
+    print("\n".join(lines), flush=True)  # the answers, while the last figures are drawn
     write_folder(out, writers, verb="moments")
-    lines.append(f"  written to {out}/")
-    print("\n".join(lines))
+    print(f"  written to {out}/")
     return 0

@@ -97,8 +97,13 @@ class FigurePool:
     for before it moves the folder into place.
     """
 
-    def __init__(self, workers: int = DEFAULT_WORKERS) -> None:
-        """``workers = 0``: no workers, every figure is drawn in the calling process."""
+    def __init__(self, workers: int = DEFAULT_WORKERS, warm: bool = True) -> None:
+        """``workers = 0``: no workers, every figure is drawn in the calling process.
+
+        ``warm``: the workers import the standard figures' plotting stack at once, at a low
+        priority (:func:`_warm`); without, a worker takes the work it is given (:meth:`run`)
+        from the start, in the order given, and imports what that work needs itself.
+        """
         self._workers: list[ProcessPoolExecutor] = []  # one process each, in start order
         self._lock = threading.Lock()
         self._closed = False
@@ -127,7 +132,9 @@ class FigurePool:
         self._workers = started
         self._started = list(started)  # for _kill, whatever close() has taken out already
         self._forget = at_forced_exit(self._kill) if started else (lambda: None)
-        if self._warm_next(started):
+        if not warm and started:
+            log.info("%d worker process%s started", len(started), "" if len(started) == 1 else "es")
+        elif warm and self._warm_next(started):
             log.info("figures drawn by %d worker process%s", len(started), "" if len(started) == 1 else "es")
 
     def _warm_next(self, waiting: list[ProcessPoolExecutor]) -> bool:
@@ -296,6 +303,19 @@ class FigurePool:
         for and no worker could take it."""
         self._hurry()
         return PendingFigure(name, fn, args, self._submit_call(fn, args))
+
+    def take_back(self, pending: PendingFigure) -> bool:
+        """Take work asked of :meth:`run` back from the queue if no worker holds it yet: True
+        where it was still waiting, and ``pending.result()`` then makes the call in this
+        process (which has nothing better to do than take its share)."""
+        with self._lock:
+            for item in self._queue:
+                if item[2] is pending._future:
+                    self._queue.remove(item)
+                    self._jobs.remove(item[2])
+                    pending._future = None
+                    return True
+        return False
 
 
 class PendingFigure:

@@ -33,6 +33,21 @@ def _plt():
     return plt
 
 
+def prepare() -> None:
+    """Import the plotting stack of these figures and draw one small figure (loading the
+    fonts), so that a figure worker that has done this draws its first figure as fast as
+    its next: what a worker does while the recursions run."""
+    plt = _plt()
+    from matplotlib.collections import LineCollection  # noqa: F401  (the stick figures)
+
+    fig, ax = _figure(size=(2.0, 2.0))
+    ax.semilogy([1.0, 2.0], [1.0, 10.0], "o-")
+    ax.set_xlabel("x [m]")
+    ax.set_title("t")
+    fig.canvas.draw()
+    plt.close(fig)
+
+
 def _figure(rows: int = 1, cols: int = 1, size: tuple[float, float] = (7.0, 4.5), suptitle: bool = False,
             **kwargs):
     """A figure of ``rows`` x ``cols`` axes with margins fixed in inches (room for the tick

@@ -270,7 +270,8 @@ class WalkingStudy:
 def walking_study(problem: Problem, height: float = DEFAULT_HEIGHT, tolerance: float = 0.05,
                   max_iterations: int = 30, relaxation: float = 1.0, epsilon: float | None = None,
                   spin_only: bool = True, apex_scan: bool = False, pool: FigurePool | None = None,
-                  ready: Callable[[WalkingStudy], object] | None = None) -> WalkingStudy:
+                  ready: Callable[[WalkingStudy], object] | None = None,
+                  queued: Callable[[], object] | None = None) -> WalkingStudy:
     """Plan a walking-type problem as a point mass and with moments by the App. A recursion; compare.
 
     ``spin_only`` also runs the recursion with Eq. A.1 moments (as the thesis computed
@@ -280,7 +281,9 @@ def walking_study(problem: Problem, height: float = DEFAULT_HEIGHT, tolerance: f
     processes while this one plans the point mass, the full recursion and the scan with
     moments: the same computations, the same answers. ``ready`` is called with the study
     (its ``apex`` still None) once the recursions are done and before the apex-speed scan,
-    which the figures do not show: the command draws them meanwhile.
+    which the figures do not show: the command draws them meanwhile. ``queued`` is called once
+    the pool's work is asked for and before this process plans: the command asks the workers
+    to import the figures' plotting stack next, behind the recursions.
     """
     recursion = (height, tolerance, max_iterations, relaxation, epsilon)
     spin_job = point_mass_scan = None
@@ -290,6 +293,8 @@ def walking_study(problem: Problem, height: float = DEFAULT_HEIGHT, tolerance: f
                                 max_iterations, relaxation, epsilon, GRID_STEP, "spin")
         if apex_scan:
             point_mass_scan = pool.run("apex scan (point_mass)", apex_scan_of, problem, "point_mass", *recursion)
+    if queued is not None:
+        queued()
     point_mass = plan(without_moment(problem), epsilon)
     if point_mass.solution.status == Status.FAILED:
         log.warning("the point-mass plan of %s failed: %s", problem.name, point_mass.solution.message)

@@ -129,6 +129,19 @@ def test_figures_are_drawn_here_when_a_worker_dies(tmp_path, arc_line):
     assert all(os.path.getsize(out / n) > 1000 for n in figure_names(solution))
 
 
+@pytest.mark.slow
+def test_work_no_worker_holds_yet_can_be_taken_back_and_done_here():
+    import time
+
+    with FigurePool(workers=1, warm=False) as pool:
+        busy = pool.run("a second", time.sleep, 1.0)  # the worker holds this one
+        first, second = pool.run("pid", os.getpid), pool.run("pid", os.getpid)  # these wait in the queue
+        assert pool.take_back(second) and not pool.take_back(second)
+        assert second.result() == os.getpid()  # done here, at once
+        assert first.result() != os.getpid()  # done by the worker, after the second
+        assert not pool.take_back(busy) and busy.result() is None
+
+
 def test_a_result_reads_like_any_file_the_user_writes(tmp_path, arc_line):
     """Staged under mkstemp/mkdtemp names (0600/0700), the result gets the umask's modes."""
     _, solution = arc_line

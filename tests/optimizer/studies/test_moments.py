@@ -489,6 +489,63 @@ def test_moments_command_writes_the_brachiation_study(tmp_path, monkeypatch):
             "with_moments_solution.json"} <= {p.name for p in out.iterdir()}
 
 
+def _command(*argv: str, cwd, **kwargs):
+    """``python -m optimizer.cli`` as a user runs it: with its figure worker, temporary files in
+    ``cwd/tmp`` (where the figures are drafted)."""
+    import os
+    import subprocess
+    import sys
+
+    from builders import REPO
+
+    (cwd / "tmp").mkdir(exist_ok=True)
+    env = {**os.environ, "PYTHONPATH": str(REPO), "MPLBACKEND": "Agg", "TMPDIR": str(cwd / "tmp")}
+    return subprocess.Popen([sys.executable, "-m", "optimizer.cli", *argv], cwd=cwd, env=env, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, **kwargs)
+
+
+@pytest.mark.slow
+def test_moments_command_with_its_worker_writes_the_answers_made_in_one_process(tmp_path, stairs_runs):
+    # the worker makes the Eq. A.1 recursion and some of the figures, this process the rest
+    proc = _command("moments", "stairs", "--out", "o", cwd=tmp_path)
+    out, err = proc.communicate(timeout=600)
+    assert proc.returncode == 0 and err == "", err
+    lines = out.splitlines()
+    assert lines[0].startswith("stairs: App. A recursion converged in 7 iterations") and lines[-1] == "  written to o/"
+    _, point_mass, full, spin = stairs_runs
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert summary["recursion"]["changes_Nm"] == full.changes and summary["spin_only"]["final_change_Nm"] == \
+        spin.final_change  # bit for bit
+    assert [t["speed"] for t in summary["with_moments"]["transitions"]] == [
+        t.speed for t in full.plan.solution.transitions]
+    names = {p.name for p in (tmp_path / "o").iterdir()}
+    assert {"moments_overview.png", "state_space.png", "velocity_difference.png", "moment_profile.png", "poses.png",
+            "convergence.png", "summary.json", "point_mass_solution.json", "with_moments_solution.json"} <= names
+    assert not list((tmp_path / "tmp").iterdir())  # no drafts left
+
+
+@pytest.mark.slow
+def test_ctrl_c_during_the_apex_scan_is_one_line_and_leaves_nothing(tmp_path):
+    import os
+    import signal
+    import time
+
+    proc = _command("-v", "moments", "brachiation", "--out", "o", cwd=tmp_path, start_new_session=True)
+    seen = 0
+    for line in proc.stderr:  # the full recursion's seven iterations, then the scan's
+        seen += "App. A iteration" in line
+        if seen == 10:
+            break
+    assert seen == 10, proc.communicate()
+    sent = time.perf_counter()
+    os.killpg(proc.pid, signal.SIGINT)  # as Ctrl-C does: the whole group, the worker too
+    _, err = proc.communicate(timeout=120)
+    assert time.perf_counter() - sent < 15.0
+    assert proc.returncode == 130, err
+    assert err.splitlines()[-1:] == ["mcsynth: interrupted"] and "Traceback" not in err, err
+    assert not (tmp_path / "o").exists() and not list((tmp_path / "tmp").iterdir())
+
+
 def test_the_least_apex_speed_scale_prints_to_three_digits():
     from optimizer.cli.moments import _scale
 
