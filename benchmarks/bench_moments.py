@@ -7,6 +7,7 @@
     python benchmarks/bench_moments.py --old-rev REV --traces [--runs 5]  # one moment trace, both trees
     python benchmarks/bench_moments.py --profile [--problems ...]       # CPU-time profile, one process
     python benchmarks/bench_moments.py --stages [--old-rev REV]         # CPU time of each stage, one process
+    python benchmarks/bench_moments.py --timeline [--old-rev REV]       # the stages in each process, wall and CPU
 
 Each run is a fresh process (``python -m optimizer.cli moments P --out <empty folder>``),
 the old code (``git archive REV`` into a temporary folder) and this tree taking turns, so
@@ -25,6 +26,11 @@ at the method's noise floor apart (:data:`NOISE_FLOOR`).
 wrapped by timers (:data:`STAGES_SNIPPET`): the CPU time of the imports, of the recursion
 plans, the moment traces and their pose placements, the figures and their ``savefig``, the
 problem rebuilt with each moment profile; without the profiler's overhead on small calls.
+
+``--timeline`` runs the command as a user does (its worker included) with a ``sitecustomize``
+(:data:`TIMELINE_SNIPPET`) that has every process note its start, its exit and the study's
+stages with the wall time since the command started and its own CPU time: which process
+waits for which, and where each one's CPU goes.
 
 ``--perturb N`` runs the command (in this process's interpreter, without figure workers)
 with the planned CoM that the pose rules place the body on nudged by N units in the last
@@ -228,6 +234,83 @@ print(f"  {'the rest (matplotlib, writing, ...)':32s} {rest:6.2f} s")
 """
 
 
+#: A ``sitecustomize`` for ``--timeline``: every process of the command (this one, its workers)
+#: notes, in one file, the wall time since the command started, its own CPU time and its pid
+#: at its start and exit, and around the study's stages (wrapped when their module is imported).
+TIMELINE_SNIPPET = r"""
+import atexit, functools, importlib.abc, importlib.util, os, sys, time
+_t0 = float(os.environ["TIMELINE_T0"])
+_log = open(os.environ["TIMELINE_FILE"], "a", buffering=1)
+
+def _mark(what):
+    _log.write(f"{time.time() - _t0:8.3f} {time.process_time():7.2f} {os.getpid():>7} {what}\n")
+
+_mark("start")
+atexit.register(_mark, "exit (atexit)")
+_TARGETS = {"optimizer.studies.moments": ["iterate_moments", "apex_scan_of"],
+            "optimizer.figures.moments": ["draw_walking_figure", "prepare"],
+            "optimizer.io.output": ["write_folder"], "problems.loader": ["load_problem"]}
+
+def _wrap(module, name):
+    real = getattr(module, name, None)
+    if real is None:  # a tree without this stage
+        return
+
+    @functools.wraps(real)
+    def wrapper(*args, **kwargs):
+        label = name
+        if name == "draw_walking_figure":
+            label += f" {args[1]}"
+        elif name == "iterate_moments":
+            label += f" ({kwargs.get('form', args[8] if len(args) > 8 else 'full')})"
+        elif name == "apex_scan_of":
+            label += f" ({args[1]})"
+        _mark("> " + label)
+        try:
+            return real(*args, **kwargs)
+        finally:
+            _mark("< " + label)
+    setattr(module, name, wrapper)
+
+class _Hook(importlib.abc.MetaPathFinder):
+    def find_spec(self, fullname, path, target=None):
+        if fullname not in _TARGETS:
+            return None
+        sys.meta_path.remove(self)
+        try:
+            spec = importlib.util.find_spec(fullname)
+        finally:
+            sys.meta_path.insert(0, self)
+        run = spec.loader.exec_module
+
+        def exec_module(module):
+            run(module)
+            for name in _TARGETS[fullname]:
+                _wrap(module, name)
+            _mark(f"imported {fullname}")
+        spec.loader.exec_module = exec_module
+        return spec
+
+sys.meta_path.insert(0, _Hook())
+"""
+
+
+def timeline(tree: Path, problem: str) -> str:
+    """The command's events in every process, in the order of their wall time (``--timeline``)."""
+    hooks = Path(tempfile.mkdtemp(prefix="mcsynth-timeline-"))
+    (hooks / "sitecustomize.py").write_text(TIMELINE_SNIPPET)
+    log = hooks / "events.txt"
+    out = Path(tempfile.mkdtemp(prefix="mcsynth-moments-")) / "out"
+    env = {**os.environ, "PYTHONPATH": f"{hooks}{os.pathsep}{tree}", "TIMELINE_FILE": str(log),
+           "TIMELINE_T0": repr(time.time())}
+    start = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "optimizer.cli", "moments", problem, "--out", str(out)], cwd=tree,
+                   check=True, capture_output=True, env=env)
+    wall = time.perf_counter() - start
+    lines = sorted(log.read_text().splitlines(), key=lambda line: float(line.split()[0]))
+    return "\n".join(["    wall [s]  CPU [s]     pid  event", *lines, f"{wall:8.3f}  (the command returned)"])
+
+
 def trace_once(tree: Path, problem: str) -> float:
     done = subprocess.run([sys.executable, "-c", TRACE_SNIPPET, problem], cwd=tree, check=True, capture_output=True,
                           text=True, env={**os.environ, "PYTHONPATH": str(tree)})
@@ -257,6 +340,8 @@ def main() -> None:
     ap.add_argument("--traces", action="store_true", help="time one moment trace per tree instead of the command")
     ap.add_argument("--profile", action="store_true", help="CPU-time profile of the command in this process")
     ap.add_argument("--stages", action="store_true", help="CPU time of the command's stages, one process")
+    ap.add_argument("--timeline", action="store_true",
+                    help="the command's stages in each of its processes, by wall and CPU time (--old-rev: both trees)")
     ap.add_argument("--perturb", type=int, metavar="ULPS",
                     help="with --record/--check: the pose rules' planned CoM nudged by ULPS ulps (the noise floor)")
     args = ap.parse_args()
@@ -273,6 +358,13 @@ def main() -> None:
             profiler.runcall(command, ["moments", problem, "--out", str(out)])
             print(f"{problem}: load average {os.getloadavg()}")
             pstats.Stats(profiler).sort_stats("cumulative").print_stats(30)
+        return
+    if args.timeline:
+        trees = [("old", extract(args.old_rev)), ("new", ROOT)] if args.old_rev else [("this tree", ROOT)]
+        for problem in args.problems:
+            for label, tree in trees:
+                print(f"{problem}, {label} (load average {os.getloadavg()[0]:.1f}):")
+                print(timeline(tree, problem))
         return
     if args.stages:
         trees = [("old", extract(args.old_rev)), ("new", ROOT)] if args.old_rev else [("this tree", ROOT)]
