@@ -21,8 +21,10 @@ def test_the_compressed_columns_are_scipys_duplicates_summed_and_zeros_kept(m, n
     ref.sum_duplicates()
     assert mine.shape == ref.shape and mine.has_canonical_format
     assert np.array_equal(mine.indptr, ref.indptr) and np.array_equal(mine.indices, ref.indices)
-    # the same sums (to rounding where three or more triplets meet: their order may differ)
-    assert np.allclose(mine.data, ref.data, rtol=1e-15, atol=1e-15)
+    # the same sums (to rounding where three or more triplets meet: their order may differ,
+    # each of the k additions off by at most eps times the sum of magnitudes)
+    bound = 2.0 * max(k, 1) * np.finfo(float).eps * max(float(np.abs(vals).sum()), 1.0)
+    assert np.allclose(mine.data, ref.data, rtol=0.0, atol=bound)
     back = mine.to_scipy()
     assert np.array_equal(back.data, mine.data) and np.array_equal(back.indices, mine.indices)
     dense = np.zeros((m, n))
