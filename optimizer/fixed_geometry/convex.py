@@ -53,10 +53,13 @@ is exact and linear: the phase's b are increasing affine functions of its entry 
 its duration falls as the entry speed rises and the floor is a bound on the entry b
 (:func:`one_contact_entry_bound`).
 
-The cone matrices are built once per structure (points per phase, where the zero-length
-stages lie, which points carry a tension) with a fixed sparsity pattern, so a new
-geometry of the same structure (other switch points or contact positions, the same
-points per phase) is a data update of the same Clarabel solver: :class:`ConvexProgram`.
+The cone matrices keep only their nonzero entries (a coefficient that is zero for this
+geometry, such as b's in the forces where the path is straight, costs the interior-point
+method as much as any), so their pattern is fixed by the structure (points per phase, where
+the zero-length stages lie, which points carry a tension) and by where those zeros fall. A
+new geometry with the same pattern (other switch points or contact positions, the same
+points per phase, on the same kind of path piece) is a data update of the same Clarabel
+solver (:meth:`ConvexProgram.update`); another is set up afresh.
 """
 
 from __future__ import annotations
@@ -110,7 +113,7 @@ class ConvexResult:
 
 
 def structure_of(grid: FixedGrid) -> tuple:
-    """What fixes the sparsity pattern of a grid's cone program."""
+    """What fixes the sparsity pattern of a grid's cone program, but for where its zero coefficients fall."""
     two = tuple(r.two_contacts for r in grid.rows)
     nrows = tuple(len(r.names) for r in grid.rows)
     sizes = tuple(sl.stop - sl.start for sl in grid.slices)
@@ -451,7 +454,8 @@ class ConvexProgram:
         imposed by the speed cap of the module docstring.
 
     :meth:`solve` solves it; :meth:`update` takes another grid of the same
-    :func:`structure_of` and re-solves with the new data only.
+    :func:`structure_of` and re-solves with the new data only (where its zero coefficients
+    fall in the same places: module docstring).
     """
 
     def __init__(self, grid: FixedGrid, objective: str = "effort", floors: Mapping[str, float] | None = None,
@@ -588,7 +592,10 @@ class ConvexProgram:
                 bld.block(np.repeat(r[:, :1], 3, axis=1), w, np.full((K, 3), -1.0))
                 bld.block(np.repeat(r[:, 2:], 3, axis=1), w, np.tile([-1.0, 1.0, 1.0], (K, 1)))
             soc += [dim] * K
-        A = _csc(np.concatenate(bld.ri), np.concatenate(bld.ci), np.concatenate(bld.vv), (bld.rows, lay.nx))
+        vals = np.concatenate(bld.vv)
+        nonzero = vals != 0.0  # e.g. b's coefficients in the forces where the path is straight (p'' = 0)
+        A = _csc(np.concatenate(bld.ri)[nonzero], np.concatenate(bld.ci)[nonzero], vals[nonzero],
+                 (bld.rows, lay.nx))
         bvec = np.concatenate(bld.b)
         bld.apply_shifts(bvec)
         q = np.zeros(lay.nx)
@@ -642,7 +649,8 @@ class ConvexProgram:
     def update(self, grid: FixedGrid) -> ConvexResult:
         """Load a grid of the same structure and solve again (data update, no new setup).
 
-        A grid of another structure is set up afresh.
+        A grid of another structure, or whose zero coefficients fall elsewhere (module
+        docstring), is set up afresh.
         """
         old = (self._A.indptr, self._A.indices, self._P.indptr, self._P.indices, self._cones)
         self._load(grid)

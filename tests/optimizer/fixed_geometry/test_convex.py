@@ -62,7 +62,9 @@ def test_least_time_is_no_longer_than_least_effort_and_data_updates_match(pinned
     assert structure_of(other) == structure_of(moved)
     prog = ConvexProgram(other)
     prog.solve()
+    solver = prog._solver
     again = prog.update(moved)
+    assert prog._solver is solver  # the same pattern: a data update of the same solver
     fresh = ConvexProgram(moved).solve()
     assert again.status == fresh.status == Status.OPTIMAL
     assert again.value == pytest.approx(fresh.value, rel=1e-6)  # both solved to a gap of 1e-9 W^2 s
