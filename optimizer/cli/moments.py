@@ -69,16 +69,22 @@ def run(args: argparse.Namespace) -> int:
         # overlaps this process reading the problem (scipy's root finders among its imports)
         with FigurePool(WORKERS if spawn_is_safe() else 0, warm=False) as pool:
             pool.run("the study's modules", _load_study)
-            problem = load_problem(args.problem)
-            out = args.out if args.out is not None else f"results/{problem.name}/moments"
-            check_out(out)  # before any planning
-            kind = planner_kind(problem)
-            if kind != "walking":  # a prescribed study is quick and drawn here: no worker
-                pool.close()
-            # the worker takes the study's recursions that do not wait for the others, then
-            # the figures, which this process shares once it has nothing else to do
-            figures.pool = pool
-            return _run(args, problem, out, kind, pool, write_folder, figures)
+            status = 1
+            try:
+                problem = load_problem(args.problem)
+                out = args.out if args.out is not None else f"results/{problem.name}/moments"
+                check_out(out)  # before any planning
+                kind = planner_kind(problem)
+                if kind != "walking":  # a prescribed study is quick and drawn here: no worker
+                    pool.close(abandon=True)
+                # the worker takes the study's recursions that do not wait for the others, then
+                # the figures, which this process shares once it has nothing else to do
+                figures.pool = pool
+                status = _run(args, problem, out, kind, pool, write_folder, figures)
+            finally:
+                if status != 0:  # bad input, a failure: the worker's work is wanted no more
+                    pool.close(abandon=True)
+            return status
     finally:  # the pool has stopped: no worker writes a draft any more
         figures.discard()
 
