@@ -546,6 +546,31 @@ def test_ctrl_c_during_the_apex_scan_is_one_line_and_leaves_nothing(tmp_path):
     assert not (tmp_path / "o").exists() and not list((tmp_path / "tmp").iterdir())
 
 
+@pytest.mark.parametrize("delay", [0.3, 1.0, 2.5])
+@pytest.mark.slow
+def test_ctrl_c_at_any_moment_of_the_command_is_one_line_and_writes_nothing(tmp_path, delay):
+    """Start-up, the worker starting while the problem is read, the recursions: exit 130 (or
+    killed by the signal before Python handles it), one line at most, nothing written."""
+    import os
+    import re
+    import signal
+    import time
+    from pathlib import Path
+
+    from builders import REPO
+
+    proc = _command("moments", "stairs", "--out", "o", cwd=tmp_path, start_new_session=True)
+    time.sleep(delay)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    ours = [f for f in re.findall(r'File "([^"]+)"', err)
+            if any(Path(f).is_relative_to(REPO / package) for package in ("models", "problems", "optimizer"))]
+    in_start_up = err.rstrip().endswith("KeyboardInterrupt") and not ours  # site, runpy: before any line of ours
+    assert proc.returncode in (130, -2), (proc.returncode, err)
+    assert err in ("", "mcsynth: interrupted\n") or in_start_up, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["tmp"] and not list((tmp_path / "tmp").iterdir())
+
+
 def test_the_least_apex_speed_scale_prints_to_three_digits():
     from optimizer.cli.moments import _scale
 
