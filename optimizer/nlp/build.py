@@ -15,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+import threading
 import time
 from typing import Any
 
@@ -425,12 +426,46 @@ def _assemble(problem, options: NlpOptions, layout: Layout) -> dict[str, Any]:
         first["max_cpu_time"] = min(float(options.ipopt.get("max_cpu_time", math.inf)), fast_cap)
     opts = {"ipopt": first, "print_time": options.verbose, "error_on_fail": False}
     try:
+        if options.graph == "sx" and ipopt["hessian_approximation"] == "exact":
+            opts.update(_derivatives(nlp))
         with captured(enabled=not options.verbose):
             solver = ca.nlpsol("nlp", "ipopt", nlp, opts)
     except RuntimeError as exc:
         raise SolverError(f"IPOPT refused the NLP or its options: {' '.join(str(exc).split())[:300]}") from exc
     fields["ipopt"] = IpoptRun(nlp, ipopt, options, solver, fast_cap, lbx, ubx, lbg)
     return fields
+
+
+def _derivatives(nlp: dict[str, Any]) -> dict[str, ca.Function]:
+    """IPOPT's derivative functions of the NLP, made as ``nlpsol`` makes them (the same
+    factory calls on the same graph: the same instructions, the same answers to the bit),
+    but the Lagrangian's Hessian on a second thread while this one makes the gradient and
+    the constraints' Jacobian: CasADi lets go of Python's lock inside ``Function.factory``.
+
+    On the leap (1140 variables, 2362 rows; benchmarks/README.md) the Hessian is about 0.3 s
+    of CPU, the other two 0.12 s: on two cores that much less wall time before the first
+    IPOPT iteration. Returned as ``nlpsol``'s ``hess_lag``, ``jac_g`` and ``grad_f`` options.
+    """
+    oracle = ca.Function("nlp", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]], ["x", "p"], ["f", "g"])
+    made: dict[str, Any] = {}
+
+    def hessian() -> None:
+        try:
+            made["hess_lag"] = oracle.factory("nlp_hess_l", ["x", "p", "lam:f", "lam:g"], ["triu:hess:gamma:x:x"],
+                                              {"gamma": ["f", "g"]})
+        except BaseException as exc:  # noqa: BLE001 - raised below, in the building thread
+            made["error"] = exc
+
+    thread = threading.Thread(target=hessian, name="mcsynth-nlp-hessian", daemon=True)
+    thread.start()
+    try:
+        jac_g = oracle.factory("nlp_jac_g", ["x", "p"], ["g", "jac:g:x"])
+        grad_f = oracle.factory("nlp_grad_f", ["x", "p"], ["f", "grad:f:x"])
+    finally:
+        thread.join()
+    if "error" in made:
+        raise made["error"]
+    return {"hess_lag": made["hess_lag"], "jac_g": jac_g, "grad_f": grad_f}
 
 
 def _links(problem, layout: Layout, symbols, stage_blocks, positions, reg: _Registry, fixed, mass) -> None:

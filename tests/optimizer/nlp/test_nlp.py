@@ -294,6 +294,25 @@ def test_nothing_but_finite_numbers_reach_ipopt(name):
         assert np.all(np.isfinite(np.asarray(built._g_fn(x))))
 
 
+def test_the_derivatives_made_beside_each_other_are_those_nlpsol_makes(leap):
+    """build._derivatives (the Hessian on a second thread) against nlpsol's own functions:
+    the same instructions and, at a random point with random multipliers, the same bits."""
+    built = build_nlp(leap, NlpOptions.from_problem(leap))
+    nlp = built.ipopt._nlp
+    own = ca.nlpsol("own", "ipopt", nlp, {"ipopt": {"print_level": 0, "sb": "yes"}, "print_time": False})
+    rng = np.random.default_rng(5)
+    x = np.asarray(built.initial_point(built.guide)) * (1.0 + 0.01 * rng.normal(size=built.n_variables))
+    lam = rng.normal(size=built.n_constraints)
+    for name, args in (("nlp_hess_l", (x, 0.7, 1.3, lam)), ("nlp_jac_g", (x, 0.7)), ("nlp_grad_f", (x, 0.7))):
+        mine, theirs = built.ipopt.solver.get_function(name), own.get_function(name)
+        assert mine.n_instructions() == theirs.n_instructions()
+        for a, b in zip(mine(*args) if mine.n_out() > 1 else [mine(*args)],
+                        theirs(*args) if theirs.n_out() > 1 else [theirs(*args)], strict=True):
+            assert a.sparsity() == b.sparsity()
+            values = np.asarray(ca.DM(a).nonzeros())
+            assert np.all(np.isfinite(values)) and np.array_equal(values, np.asarray(ca.DM(b).nonzeros()))
+
+
 def test_warm_start_from_its_own_answer_converges_at_once(leap):
     built = build_nlp(leap, NlpOptions.from_problem(leap, nodes_per_phase=50))
     first = solve_nlp(built)
