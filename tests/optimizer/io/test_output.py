@@ -285,3 +285,17 @@ def test_a_folder_that_became_foreign_while_solving_is_not_replaced(tmp_path, ar
         write_result(target, solution, {})
     assert sorted(p.name for p in target.iterdir()) == ["mine.txt"]
     assert _leftovers(tmp_path) == []
+
+
+def test_the_pool_asks_for_the_longest_figures_first(monkeypatch):
+    import optimizer.figures.drawing as drawing
+
+    names = ["animation.gif", "phase_portrait.png", "path.png", "forces.png", "trajectories.png", "tension.png",
+             "search.png", "report.html", "animation.mp4"]
+    monkeypatch.setattr(drawing, "figure_names", lambda solution: list(names))
+    with FigurePool(workers=0) as pool:
+        order = list(pool.figures(None))
+    assert sorted(order) == sorted(names)
+    assert order[0] == "animation.mp4"  # not priced: taken as the longest
+    costs = [drawing.DRAW_COST[n] for n in order[1:]]
+    assert costs == sorted(costs, reverse=True) and order[-1] == "report.html"
