@@ -58,6 +58,7 @@ class SolveOutput:
         this call, default :data:`BASELINE_WAIT`; a plan still running then is stopped)."""
         later, self.pending_baseline = self.pending_baseline, None
         if later is not None:
+            later.hurry()
             try:
                 baseline = later.result() if later.ready(BASELINE_WAIT if wait is None else wait) else None
             finally:
@@ -221,6 +222,10 @@ SEARCH_POLISH_BUDGET = 8.0
 #: variants tries 60 flight seeds, 11 s of CPU, for no plan; the shipped leap's plan takes
 #: 0.3 s).
 BASELINE_WAIT = 2.0
+#: how much lower the recursion baseline's priority is while the NLP builds and solves (its
+#: Hessian is made on a second thread: build._derivatives); it gets the normal one back when
+#: the figures ask for it (SolveOutput.overlay)
+BASELINE_NICE = 10
 
 
 def _search_options(options: QpOptions | NlpOptions):
@@ -306,11 +311,12 @@ class NlpSolver:
         source = options.start
         if source == "recursion" and _wants_search(problem, options):
             # the baseline (a fallback start, and the figures' overlay) is planned on a
-            # second core once the search, whose cells take both, is done; the answer does
-            # not wait for it: SolveOutput.overlay does, for the figures (an error stops it)
-            later = Background(_recursion_baseline, problem, deferred=True)
+            # second core once the search, whose cells take both, is done, at a lower
+            # priority than the NLP's build and its Hessian's thread; the answer does not
+            # wait for it: SolveOutput.overlay does, for the figures (an error stops it)
+            later = Background(_recursion_baseline, problem, deferred=True, nice=BASELINE_NICE)
             try:
-                solution = _search_and_polish(problem, options, later.result, later.start)
+                solution = _search_and_polish(problem, options, lambda: _hurried(later), later.start)
             except BaseException:
                 later.cancel()
                 raise
@@ -327,6 +333,12 @@ class NlpSolver:
         solution = solve_problem(problem, options, warm_start=warm)
         solution.solve = solution.solve.with_(warm_start_from=source if warm is not None else "none")
         return SolveOutput(solution, baseline=overlay)
+
+
+def _hurried(later):
+    """A background call's answer, wanted now (its priority back first: it is a start)."""
+    later.hurry()
+    return later.result()
 
 
 def _recursion_baseline(problem: Problem) -> Solution | None:

@@ -118,10 +118,14 @@ class Background:
     ``deferred``: the fork waits for :meth:`start` (or the first :meth:`result`), so that
     the child starts only once the core it would share is free (the leap's recursion
     baseline: after the search, whose cells take both cores, while the NLP takes one).
+    ``nice``: the child's scheduling priority lowered by this much (Linux), so that it takes
+    only what this process leaves of the cores; :meth:`hurry` gives it this process's
+    priority back where the system permits (see :func:`restore_priority`).
     """
 
-    def __init__(self, fn: Callable[..., Any], *args: Any, deferred: bool = False) -> None:
+    def __init__(self, fn: Callable[..., Any], *args: Any, deferred: bool = False, nice: int = 0) -> None:
         self._fn, self._args = fn, args
+        self._nice = nice
         self._proc = self._conn = None
         self._done: tuple[bool, Any] | None = None
         self._started = False
@@ -137,7 +141,8 @@ class Background:
             return
         ctx = multiprocessing.get_context("fork")
         self._conn, child = ctx.Pipe(duplex=False)
-        self._proc = ctx.Process(target=_background_child, args=(child, self._fn, self._args), daemon=True)
+        self._proc = ctx.Process(target=_background_child, args=(child, self._fn, self._args, self._nice),
+                                 daemon=True)
         self._proc.start()
         child.close()
 
@@ -171,6 +176,12 @@ class Background:
         if self._proc is None:
             return False
         return bool(self._conn.poll(max(timeout, 0.0)))
+
+    def hurry(self) -> None:
+        """The answer is wanted now: a child started at a lowered priority gets this
+        process's back, where the system permits."""
+        if self._proc is not None and self._nice:
+            restore_priority(self._proc.pid)
 
     def cancel(self) -> None:
         self._started = True  # a deferred call cancelled before it started never starts
@@ -288,8 +299,11 @@ def _helper_child(conn: Any, parents_end: Any, fn: Callable[..., Any], args: tup
     conn.close()
 
 
-def _background_child(conn: Any, fn: Callable[..., Any], args: tuple) -> None:
+def _background_child(conn: Any, fn: Callable[..., Any], args: tuple, nice: int = 0) -> None:
     ignore_in_this_process()
+    if nice and hasattr(os, "nice"):
+        with contextlib.suppress(OSError):
+            os.nice(nice)
     try:
         out = (True, fn(*args))
     except BaseException as exc:  # noqa: BLE001 - handed to the parent, raised there

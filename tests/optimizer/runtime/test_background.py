@@ -212,3 +212,39 @@ def test_a_helper_job_asked_for_twice_or_never_sent_is_an_error():
         with pytest.raises(RuntimeError):
             helper.submit([2])
         assert helper.result()[1] == [1]
+
+
+def _own_nice():
+    return os.getpriority(os.PRIO_PROCESS, 0)
+
+
+def _nice_after(ready_path, release_path):
+    import pathlib
+
+    pathlib.Path(ready_path).write_text(str(os.getpriority(os.PRIO_PROCESS, 0)))
+    for _ in range(1000):
+        if pathlib.Path(release_path).exists():
+            break
+        time.sleep(0.01)
+    return os.getpriority(os.PRIO_PROCESS, 0)
+
+
+@forks
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="Linux priorities")
+def test_a_background_call_at_a_lower_priority_and_hurried(tmp_path):
+    before = os.getpriority(os.PRIO_PROCESS, 0)
+    with Background(_own_nice, nice=4) as later:
+        assert later.result() == min(19, before + 4)
+    assert os.getpriority(os.PRIO_PROCESS, 0) == before  # this process keeps its own
+    if os.geteuid() != 0:
+        return  # raising a priority back needs a privilege (here: root)
+    ready, release = tmp_path / "ready", tmp_path / "release"
+    with Background(_nice_after, str(ready), str(release), nice=6) as later:
+        for _ in range(1000):
+            if ready.exists() and ready.read_text():
+                break
+            time.sleep(0.01)
+        assert int(ready.read_text()) == min(19, before + 6)
+        later.hurry()
+        release.write_text("go")
+        assert later.result() == before
