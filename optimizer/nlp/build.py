@@ -39,13 +39,13 @@ from optimizer.nlp.native_output import captured
 from optimizer.nlp.options import (
     DURATION_MAX,
     DURATION_MIN,
-    FAST_IPOPT,
     FAST_WALL_MIN,
     FAST_WALL_PER_VARIABLE,
     MIN_CLEARANCE,
     SDOT_MAX,
     SLIVER_DURATION_MIN,
     NlpOptions,
+    fast_ipopt,
 )
 from optimizer.nlp.program import BuiltNlp, IpoptRun, _StageSymbols
 from optimizer.nlp.trajectory import Trajectory, cold_trajectory, motion_trajectory, trajectory_from_solution
@@ -420,9 +420,10 @@ def _assemble(problem, options: NlpOptions, layout: Layout) -> dict[str, Any]:
     nlp = {"x": w, "f": f_scaled, "g": g_all, "p": inverse_scale}
     first = dict(ipopt)
     fast_cap = 0.0
-    if options.fast_first and not set(FAST_IPOPT) & set(options.ipopt):
+    fast = fast_ipopt(prescribed)
+    if options.fast_first and not set(fast) & set(options.ipopt):
         fast_cap = max(FAST_WALL_MIN, FAST_WALL_PER_VARIABLE * reg.nx)
-        first.update(FAST_IPOPT)
+        first.update(fast)
         first["max_cpu_time"] = min(float(options.ipopt.get("max_cpu_time", math.inf)), fast_cap)
     opts = {"ipopt": first, "print_time": options.verbose, "error_on_fail": False}
     try:

@@ -87,6 +87,23 @@ MAX_BACKOFF_PER_WEIGHT = 0.05
 FAST_IPOPT = {"mu_oracle": "probing", "mumps_scaling": 0, "mumps_permuting_scaling": 0, "min_refinement_steps": 0}
 
 
+#: Added to :data:`FAST_IPOPT` where the motion is free (no ``[motion]``): an affine-scaling
+#: corrector step each iteration (one more solve with the factor the iteration has made).
+#: From the search's best cell, 11 IPOPT iterations instead of 14 on the shipped leap (the
+#: effort within 7e-12 relative), 231 instead of 282 over twelve seeded leap variants
+#: (issue 14). Not on a prescribed motion, a small QP in the tensions whose optimum IPOPT's
+#: tolerance pins only to about 1e-6 relative (the swing: 585512.88 and 585512.42 N^2 s at
+#: tol 1e-8 and 1e-10): there any other path moves the answer by more than 1e-9 and gains
+#: little (the swing converges in 10 iterations, 7 with the corrector).
+FAST_IPOPT_FREE_MOTION = {"corrector_type": "affine"}
+
+
+def fast_ipopt(prescribed: bool) -> dict[str, Any]:
+    """The IPOPT settings of a fast first attempt (:data:`FAST_IPOPT`, and
+    :data:`FAST_IPOPT_FREE_MOTION` unless the motion is ``prescribed``)."""
+    return dict(FAST_IPOPT) if prescribed else {**FAST_IPOPT, **FAST_IPOPT_FREE_MOTION}
+
+
 #: [s] cap of the first attempt, in CPU time (IPOPT's max_cpu_time: the same attempt ends
 #: the same way on a busy machine, where a wall-time cap cut off solves that were going
 #: well and solved them again with the defaults): this much, or 1 ms per variable if more.
@@ -135,8 +152,9 @@ class NlpOptions:
     explore_breaks: :func:`solve_problem` tries moving every free phase switch that ends
         up on a break of the path (where the stage layout pins it) to the other side of
         the break, and keeps any improvement (see :func:`solve_problem`).
-    fast_first: solve first with :data:`FAST_IPOPT` under a short CPU-time cap, and
-        again from the same start with IPOPT's default barrier settings if that attempt
+    fast_first: solve first with :func:`fast_ipopt` (:data:`FAST_IPOPT`, on a free motion
+        with :data:`FAST_IPOPT_FREE_MOTION`) under a short CPU-time cap, and again from the same
+        start with IPOPT's default barrier settings if that attempt
         does not end in an answer (``solve.attempts`` lists both). Off where ``ipopt``
         sets any of those options itself.
     start: where :func:`optimizer.solve` given no warm start takes the initial guess from:
