@@ -221,10 +221,10 @@ def cell_solves(runs: int) -> dict:
         setattr(owner, name, call)
         return inner
 
-    originals = [(IpoptRun, "run", timed(IpoptRun, "run", "ipopt")),
-                 (nlp_problem, "_evaluate", timed(nlp_problem, "_evaluate", "dense re-check")),
-                 (nlp_problem, "_with_nodes", timed(nlp_problem, "_with_nodes", "node points")),
-                 (Solution, "check", timed(Solution, "check", "check"))]
+    # the parts an older tree has (it may make the node points inside _evaluate)
+    wrapped = ((IpoptRun, "run", "ipopt"), (nlp_problem, "_evaluate", "dense re-check"),
+               (nlp_problem, "_with_nodes", "node points"), (Solution, "check", "check"))
+    originals = [(owner, name, timed(owner, name, key)) for owner, name, key in wrapped if hasattr(owner, name)]
     rows = []
     try:
         for k in range(runs + 1):
