@@ -22,19 +22,23 @@ where along it). The search lays a grid over them:
 Before any cone program, the screens of :mod:`optimizer.fixed_geometry.screen` leave out the cells that cannot hold
 whatever the motion (a one-contact phase over a place where its contact alone cannot
 carry the CoM at any speed, or whose entry speeds lead nowhere the next phase can take,
-or which cannot last its ``min_duration``; a place out of reach; the map is made for the
-grid's placements, the few cells of the other placements only pass the dead-place test).
+or which cannot last its ``min_duration``; a place out of reach; a phase that misses its
+apex, or whose apex speed, the ``[search] apex_speed`` range where it is free, leads
+nowhere; the map is made for the grid's placements, the few cells of the other
+placements only pass the dead-place test).
 The cells go to the sweeps' executor (Dask with a scheduler; else this process, or a
 local process pool for a stage of more than ``pool_cells``).
 
 The cells are upper bounds on the best motion up to their grid's discretisation (each
 is an achievable motion; floors are met exactly on one contact, by the restrictions of
 :func:`optimizer.fixed_geometry.convex.solve_with_floors` on two) and the best cell
-starts the NLP, which then frees everything. Walking problems (one phase per step, apex
-speeds given, switch points where the steps' curves cross) and prescribed motions have
-nothing to gain from it and keep their own paths: the search applies to free-motion
-problems with free switch points, two or three phases (one of them on two contacts), and
-an effort or time objective.
+starts the NLP, which then frees everything. The search applies to free-motion problems
+with free switch points, two or three phases and an effort or time objective: a leap (a
+phase on two contacts), and a walk of two or three steps whose apex speeds ``[search]
+apex_speed`` frees (the brachiation), whose switch points are then as free as a leap's. A
+walk whose apex speeds are given (each step one phase curve, the switches where the
+curves cross), a longer walk and a prescribed motion have nothing to gain from it and
+keep their own paths (qp takes a walk's switch points from the recursion baseline).
 """
 
 from __future__ import annotations
@@ -125,10 +129,17 @@ class SearchOptions:
 
 def applies(problem: Any) -> bool:
     """Whether the search has anything to add (see the module docstring)."""
-    # a walk (every phase on one contact) switches where its steps' curves cross
     return (problem.motion is None and bool(problem.search.switch_points)
             and 2 <= len(problem.phases) <= 3 and problem.objective.kind in SEARCH_OBJECTIVES
-            and any(len(ph.contacts) == 2 for ph in problem.phases))
+            and not _curves_fixed(problem))
+
+
+def _curves_fixed(problem: Any) -> bool:
+    """Whether every phase is on one contact with its apex speed given: each phase's curve
+    is then one curve, and the switch points are where neighbouring curves cross (a walk
+    whose apex speeds ``[search] apex_speed`` frees has its switch points as free as a leap's)."""
+    return problem.search.apex_speed is None and all(
+        len(ph.contacts) == 1 and ph.apex is not None for ph in problem.phases)
 
 
 # ---------------------------------------------------------------------------
@@ -428,8 +439,9 @@ def _search(problem: Any, options: SearchOptions, progress: Callable[[str], None
     """:func:`search`, splitting its stages with ``second``."""
     if not applies(problem):
         raise SolverError(
-            f"the search needs a free motion with free switch points, two or three phases and an effort or time "
-            f"objective; problem {problem.name} has {len(problem.phases)} phases, objective {problem.objective.kind}"
+            f"the search needs a free motion with free switch points, two or three phases, a two-contact phase or "
+            f"free apex speeds, and an effort or time objective; problem {problem.name} has {len(problem.phases)} "
+            f"phases, objective {problem.objective.kind}"
         )
     started = time.perf_counter()
     objective = problem.objective.kind

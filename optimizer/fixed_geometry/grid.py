@@ -440,10 +440,11 @@ def _make_phase_part(problem: Any, i: int, a: float, b: float, n_i: int, speed_c
     s_i = np.linspace(a, b, n_i)
     if problem.phases[i].apex is not None:
         s_apex = problem.apex_s(i)
-        if a <= s_apex <= b:
-            k = int(np.argmin(np.abs(s_i - s_apex)))
-            if 0 < k < n_i - 1:
-                s_i[k] = s_apex
+        if a + 1e-9 < s_apex < b - 1e-9 and n_i > 2:
+            # the nearest interior point: an apex within half a step of the phase's edge
+            # moves the point next to the edge, not the edge
+            k = min(max(int(np.argmin(np.abs(s_i - s_apex))), 1), n_i - 2)
+            s_i[k] = s_apex
     phase_corners = [c for c in corners if a < c.s < b]
     phase_breaks = [v for v in curvature_breaks if a < v < b and all(abs(v - c.s) > 1e-9 for c in phase_corners)]
     splits = sorted([(c.s, c) for c in phase_corners] + [(v, None) for v in phase_breaks], key=lambda t: t[0])

@@ -8,12 +8,17 @@ Two screens, both necessary conditions (a cell they pass may still fail its prog
   pull), where the leg lies nearly along the path (|sin(angle of attack)| <
   :data:`ATTACK_MARGIN`, SPEC section 4), or where a contact is out of reach. The
   recursion reads it to seed its flight, the search to drop switch places.
+  :func:`screen_cells` leaves out a cell with a dead place inside a phase, or a phase
+  whose apex lies outside it.
 * :class:`FeasibilityMap`: the sets of b a first phase can reach from the start and a
-  last phase can bring to the end (the band, :func:`optimizer.fixed_geometry.band.phase_band`,
-  over the whole path), and for a one-contact middle phase, whose b is an increasing
-  affine map of its entry value, the entry interval and the longest duration from every
-  start to every end. A pair of switch places is left out where these sets do not meet
-  (or the middle phase cannot last its ``min_duration``), up to :data:`MAP_SLACK`.
+  last phase can bring to the end, whether or not the end's speed is given (the band,
+  :func:`optimizer.fixed_geometry.band.sets_from_rows`, over the whole path; a phase's
+  apex a point of the map, b there within the ``[search] apex_speed`` range where it is
+  free, else the phase's own apex speed, widened by :data:`MAP_SLACK`), and for a
+  one-contact middle phase, whose b is an increasing affine map of its entry value, the
+  entry interval and the longest duration from every start to every end. A pair of
+  switch places is left out where these sets do not meet (or the middle phase cannot
+  last its ``min_duration``), up to :data:`MAP_SLACK`.
 
 Units: s in m, b in m^2/s^2 of path parameter, durations in s.
 """
@@ -111,13 +116,23 @@ def _some_b(c0: np.ndarray, cb: np.ndarray, tol: float) -> bool:
 
 def screen_cells(problem: Any, switches: np.ndarray, dead: list[np.ndarray], s_fine: np.ndarray) -> list[str | None]:
     """Per cell (a row of ``switches``, (K, phases - 1)), why it cannot hold whatever the
-    motion: the first phase with a dead place between its edges (None where none is)."""
+    motion: the first phase whose apex lies outside its edges (a cell's grid holds each
+    phase's apex), else the first with a dead place between them (None where none is)."""
     k = len(switches)
     if not k:
         return []
     switches = np.asarray(switches, float).reshape(k, -1)
     edges = np.column_stack([np.full(k, problem.s_start), switches, np.full(k, problem.s_stop)])
     out: list[str | None] = [None] * k
+    for i, ph in enumerate(problem.phases):
+        if ph.apex is None:
+            continue
+        # the phase holds its apex (a cell's grid places it there, and cannot where it is outside)
+        s_apex = problem.apex_s(i)
+        for c in np.flatnonzero((edges[:, i] > s_apex) | (edges[:, i + 1] < s_apex)):
+            if out[c] is None:
+                out[c] = (f"phase {ph.name} from s = {edges[c, i]:.4g} to {edges[c, i + 1]:.4g} m misses its apex "
+                          f"at s = {s_apex:.4g} m")
     for i, d in enumerate(dead):
         counts = _dead_counts(d)
         a = np.searchsorted(s_fine, edges[:, i], side="left")
@@ -150,7 +165,8 @@ class FeasibilityMap:
 
     For a first phase the set of b reachable at s from the start does not depend on where
     the phase ends, nor for a last phase the set controllable to the end on where it
-    starts (:func:`optimizer.fixed_geometry.band.phase_band` over the whole path). On a middle phase
+    starts (the band over the whole path, each apex bounding b where it lies: a phase's
+    apex is inside it, or :func:`screen_cells` leaves the cell out). On a middle phase
     with one contact, b follows from its entry value by an increasing affine map, so the
     entry interval of every start is pushed through the phase's own sets at once, with
     the least duration its lowest track can take (never below the phase's real one).
@@ -223,33 +239,63 @@ class FeasibilityMap:
 def feasibility_map(problem: Any, s: np.ndarray) -> FeasibilityMap:
     """The :class:`FeasibilityMap` of a problem (two or three phases) on the grid ``s``."""
     # the programs load when a search runs: dead_places, read by the recursion, needs none
-    from optimizer.fixed_geometry.band import phase_band
+    from optimizer.fixed_geometry.band import sets_from_rows
+    from optimizer.fixed_geometry.grid import SPEED_CAP, sorted_unique
 
+    n_ph = len(problem.phases)
+    apex_s = {i: problem.apex_s(i) for i in range(n_ph) if problem.phases[i].apex is not None}
+    if apex_s:  # each apex a point of the map, where its speed bounds b
+        s, at = np.asarray(s, float), np.array(list(apex_s.values()))
+        far = np.min(np.abs(s[:, None] - at[None, :]), axis=1) > 1e-9
+        s = sorted_unique(np.concatenate([s[far], at]))
     p, dp, ddp = (np.asarray(v, float).reshape(-1, 2) for v in problem.path.evaluate(s))
     mass, gravity = problem.body.mass, problem.body.gravity
     weight = mass * gravity
     scale = np.linalg.norm(dp, axis=1)
     limits = problem.limits.tension
-    n_ph = len(problem.phases)
-    b_start = None if problem.start.speed is None else (problem.start.speed / scale[0]) ** 2
-    b_end = None if problem.end.speed is None else (problem.end.speed / scale[-1]) ** 2
+    n = s.size
 
     def rows_of(i: int):
         return phase_rows(p, dp, ddp, problem.phase_contacts(i), mass, gravity, s)
 
-    def sets(i: int, start, end) -> np.ndarray:
-        band = phase_band(rows_of(i), s, scale, weight, 0.0, limits, b_start=start, b_end=end)
-        return band.reachable if end is None else band.controllable
+    def sets(i: int, start: float | None, end: float | None) -> tuple[np.ndarray, ...]:
+        """(X, L, K) of phase i over the whole path: the speed cap everywhere, the start's
+        and the end's speed where given, the apex speed (or the search's range) at its apex."""
+        b_lo, b_hi = np.zeros(n), (SPEED_CAP / scale) ** 2
+        for j, speed in ((0, start), (n - 1, end)):
+            if speed is not None:
+                b_lo[j] = b_hi[j] = (speed / scale[j]) ** 2
+        if i in apex_s:
+            lo, hi = _apex_speeds(problem, i)
+            j = int(np.argmin(np.abs(s - apex_s[i])))
+            b_lo[j] = max(b_lo[j], (lo / scale[j]) ** 2 / (1 + MAP_SLACK))
+            b_hi[j] = min(b_hi[j], (hi / scale[j]) ** 2 * (1 + MAP_SLACK))
+        return sets_from_rows([rows_of(i)], [0.0], b_lo, b_hi, weight, np.diff(s), limits)
 
-    first = sets(0, b_start, None)
-    last = sets(n_ph - 1, None, b_end)
+    # the first phase's set is the one reachable from the start, the last one's the one
+    # controllable to the end (whether or not the end's speed is given)
+    first = sets(0, problem.start.speed, None)[1]
+    last = sets(n_ph - 1, None, problem.end.speed)[2]
     middle = middle_time = None
     if n_ph == 3 and len(problem.phase_contacts(1)) == 1:
-        middle, middle_time = _middle_sets(problem, rows_of(1), s, scale, weight, limits, first, last)
+        middle, middle_time = _middle_sets(problem, rows_of(1), sets(1, None, None)[0], s, scale, first, last)
     return FeasibilityMap(s, first, last, middle, middle_time)
 
 
-def _middle_sets(problem, rows, s, scale, weight, limits, first, last):
+def _apex_speeds(problem: Any, i: int) -> tuple[float, float]:
+    """[m/s] the least and the greatest speed of phase i at its apex: the ``[search]
+    apex_speed`` range where it frees them, else the phase's own (to a cell's tolerance)."""
+    # the programs load when a search runs: dead_places, read by the recursion, needs none
+    from optimizer.fixed_geometry.grid import APEX_SPEED_RTOL
+
+    if problem.search.apex_speed is not None:
+        lo, hi = problem.search.apex_speed
+        return float(lo), float(hi)
+    speed = float(problem.phases[i].apex.speed)
+    return speed * (1.0 - APEX_SPEED_RTOL), speed * (1.0 + APEX_SPEED_RTOL)
+
+
+def _middle_sets(problem, rows, X, s, scale, first, last):
     """Entry intervals and longest durations of a one-contact middle phase, every (i, k).
 
     b_j = A_ij b_i + C_ij along the phase (its own dynamics, u = ua + ub b), so the
@@ -258,11 +304,8 @@ def _middle_sets(problem, rows, s, scale, weight, limits, first, last):
     longest the phase can last from i to k (a lower b is slower everywhere).
     """
     # the programs load when a search runs: dead_places, read by the recursion, needs none
-    from optimizer.fixed_geometry.band import phase_band
     from optimizer.fixed_geometry.programs import SPEED_CAP
 
-    band = phase_band(rows, s, scale, weight, 0.0, limits)
-    X = band.feasible
     ua, ub, _ = rows.u_single
     n = s.size
     d = np.diff(s)

@@ -1,6 +1,8 @@
 """The search over switch places and placements, and the NLP polishing from it (optimizer/search.py)."""
 
 
+import collections
+
 import numpy as np
 import pytest
 from builders import REPO
@@ -23,9 +25,15 @@ def found(leap):
     return search(leap, SearchOptions(workers=1))
 
 
-def test_the_search_applies_to_free_leaps_only(leap):
+def test_the_search_applies_to_free_leaps_and_to_walks_with_free_apex_speeds(leap):
     assert applies(leap)
     assert not applies(load_problem("stairs")) and not applies(load_problem("swing"))
+    # a walk of three swings whose apex speeds [search] frees; with them fixed (or on the
+    # arc_line walk, whose apex speeds are given) each switch is where two curves cross
+    brachiation = load_problem("brachiation")
+    assert applies(brachiation)
+    assert not applies(brachiation.with_overrides({"search.apex_speed": None}))
+    assert not applies(load_problem("arc_line"))
     assert not applies(leap.with_overrides({"search.switch_points": False, "phases[0].s_end": 0.33,
                                             "phases[1].s_end": 0.42}))
     # the board's box: its corners and centre (the problem's own placement is the centre)
@@ -95,6 +103,45 @@ def test_the_screen_leaves_out_only_cells_without_a_motion(leap):
         res, _ = solve_with_floors(grid)
         assert res.status != Status.OPTIMAL, (s1, s2, fmap.why_not(leap, [s1, s2]))
         checked += 1
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("apex_speed", [(1.0, 2.5), (1.2, 1.5)])
+def test_a_walks_screens_leave_out_only_cells_without_a_motion(apex_speed):
+    """Property over random cells of the brachiation (three swings, one hand each), its apex
+    speeds free in the file's range and in a narrow one: a cell the screens leave out (a
+    hold out of reach, a phase that misses its apex, no speed the map lets through) is one
+    where the qp, solving it directly on a finer grid with reach checked, finds no motion."""
+    from models.errors import McsynthError
+    from optimizer.fixed_geometry.programs import solve_on_grid
+    from optimizer.fixed_geometry.screen import dead_places, screen_cells
+
+    problem = load_problem("brachiation").with_overrides({"search.apex_speed": list(apex_speed)})
+    s_fine = np.linspace(problem.s_start, problem.s_stop, 2276)
+    dead = dead_places(problem, s_fine)
+    fmap = feasibility_map(problem, np.linspace(problem.s_start, problem.s_stop, 1138))
+    rng = np.random.default_rng(3)
+    cells = np.column_stack([rng.uniform(0.35, 0.95, 40), rng.uniform(1.3, 1.75, 40)])
+    on_dead = screen_cells(problem, cells, dead, s_fine)
+    on_map = fmap.why_not_many(problem, cells)
+    seen = collections.Counter()
+    for cell, a, b in zip(cells, on_dead, on_map, strict=True):
+        why = a or b
+        try:
+            sol = solve_on_grid(build_grid(problem, 180, switch_s=list(cell)), "effort", with_band=False)
+        except McsynthError as exc:  # a cell's grid holds each phase's apex
+            assert why is not None and "misses its apex" in why, (cell, exc)
+            continue
+        assert why is None or not sol.is_feasible_status, (cell, why, sol.message)
+        seen["dead" if a else "map" if b else "held" if sol.is_feasible_status else "passed, no motion"] += 1
+    print(apex_speed, dict(seen))
+    # both screens and the programs had cells to decide
+    assert seen["dead"] > 5 and seen["held"] > 0
+    assert seen["map"] > 0 if apex_speed == (1.2, 1.5) else True
+    if apex_speed == (1.0, 2.5):
+        # the map's last set is the one controllable to the free end (it was the one reachable
+        # from the path's start, empty where hold3 is out of reach): qp's own switch points pass
+        assert fmap.why_not(problem, [0.7816, 1.4937]) is None
 
 
 def nlp(problem, **options):

@@ -393,7 +393,7 @@ def test_qp_effort_on_a_walk_with_fixed_apex_speeds_is_the_only_motion():
     from problems import load
 
     problem = load("arc_line")
-    assert not applies(problem)  # a walk switches where its steps' curves cross
+    assert not applies(problem)  # a walk with its apex speeds given switches where its steps' curves cross
     qp = solve(problem, "qp")
     nlp = solve(problem, "nlp")
     assert qp.status.value == "optimal" and qp.report.passed, qp.message
@@ -429,14 +429,17 @@ def test_qp_answers_a_pinned_walk_where_both_cone_programs_stop_short():
     assert qp.metrics.duration_s == pytest.approx(nlp.metrics.duration_s, rel=1e-3)
 
 
-def test_qp_says_its_walk_verdict_rests_on_the_baselines_switch_points():
+def test_qp_on_a_walk_with_free_apex_speeds_takes_its_switch_points_from_the_search():
     """A redrawn brachiation (bench_families.py, brachiation variant 5, its holds moved by a
-    few cm): at the recursion baseline's switch points hold2 is out of reach before the
-    switch, so qp finds no motion; the NLP, which frees the switch points, finds one. qp's
-    "infeasible" is true of those switch points only, and says so."""
+    few cm; apex speeds free in [1.0, 2.5] m/s): at the recursion baseline's switch points,
+    planned with the file's apex speeds, hold2 is out of reach before the switch, so qp
+    without the search finds no motion there, and says its verdict is of those switch
+    points only; with the search (the default) qp answers, checked, within 0.2 % of the NLP,
+    which also starts from the search's best cell."""
     import copy
 
     from optimizer import solve
+    from optimizer.solvers import QpOptions
     from problems import load, problem_from_dict
 
     raw = copy.deepcopy(load("brachiation").raw)
@@ -448,6 +451,12 @@ def test_qp_says_its_walk_verdict_rests_on_the_baselines_switch_points():
     problem = problem_from_dict(raw)
     qp, nlp = solve(problem, "qp"), solve(problem, "nlp")
     assert nlp.status.value == "optimal" and nlp.report.passed, nlp.message
-    assert qp.status.value == "infeasible" and qp.failure.constraint == "reach" and qp.failure.contact == "hold2"
-    assert "at the recursion baseline's switch points s = " in qp.message
-    assert qp.message.endswith("which qp keeps (the nlp solver chooses them)")
+    assert qp.status.value == "optimal" and qp.report.passed, qp.message
+    assert nlp.solve.warm_start_from.startswith("search cell")
+    # the NLP frees what qp fixes (the switch points): no worse, and qp is close behind
+    assert nlp.objective.value <= qp.objective.value <= nlp.objective.value * 1.002
+    assert qp.solve.search.best_cell.switch_s == pytest.approx([t.s for t in qp.transitions], abs=1e-9)
+    kept = solve(problem, "qp", QpOptions.from_problem(problem, search=False))
+    assert kept.status.value == "infeasible" and kept.failure.constraint == "reach" and kept.failure.contact == "hold2"
+    assert "at the recursion baseline's switch points s = " in kept.message
+    assert kept.message.endswith("which qp keeps (the nlp solver chooses them)")
