@@ -204,15 +204,49 @@ def switch_places(problem: Any, options: SearchOptions, dead: list[np.ndarray], 
     return arr[(arr > lo + 1e-6) & (arr < hi - 1e-6)]
 
 
+def _combinations(problem: Any, places: np.ndarray, n_sw: int, dead: list[np.ndarray],
+                  s_fine: np.ndarray) -> list[tuple[float, ...]]:
+    """The grid's cells: every ordered tuple of switch places. On a walk (every phase on one
+    contact) its grid spans the whole path (brachiation's 2.3 m: 30 000 pairs, all but a
+    few thousand with a hand out of reach), so each switch's places are first cut to those
+    where the phases on either side hold and which lie between their apexes: the cells left
+    out are ones :func:`screen_cells` would leave out, unrecorded (a leap's keep their record)."""
+    if any(len(problem.phase_contacts(i)) != 1 for i in range(len(problem.phases))):
+        return list(itertools.combinations(places, n_sw))
+    counts = [np.concatenate([[0], np.cumsum(d)]) for d in dead]
+    a = np.searchsorted(s_fine, places, side="left")
+    b = np.searchsorted(s_fine, places, side="right")
+    last = len(problem.phases) - 1
+    options = []
+    for k in range(n_sw):
+        ok = (counts[k][b] == counts[k][a]) & (counts[k + 1][b] == counts[k + 1][a])
+        if k == 0:
+            ok &= counts[0][b] == 0  # the first phase from the start
+        if k == n_sw - 1:
+            ok &= counts[last][-1] == counts[last][a]  # the last phase to the end
+        for i in (k, k + 1):
+            if problem.phases[i].apex is not None:
+                ok &= (places >= problem.apex_s(i)) if i == k else (places <= problem.apex_s(i))
+        options.append(places[ok])
+    return [sw for sw in itertools.product(*options) if all(x < y for x, y in zip(sw, sw[1:], strict=False))]
+
+
 def _thin(todo: list[tuple[str, tuple[float, ...]]], most: int) -> list[tuple[str, tuple[float, ...]]]:
     """At most ``most`` of the cells, spread evenly: a cell is kept where no kept one lies
-    within d in every switch place, d growing from 1 cm until few enough are kept."""
-    pts = np.array([sw for _, sw in todo], float)
+    within d in every switch place, d growing from 1 cm until few enough are kept. A kept
+    cell that close lies in the same box of side d or a neighbouring one: only those are
+    compared (a walk's thousand cells)."""
+    pts = [tuple(float(v) for v in sw) for _, sw in todo]
     for d in (0.01, 0.015, 0.02, 0.03, 0.04, 0.06, 0.08, 0.12):
         kept: list[int] = []
-        for k in range(len(pts)):
-            if not kept or np.min(np.max(np.abs(pts[kept] - pts[k]), axis=1)) >= d - 1e-9:
+        boxes: dict[tuple[int, ...], list[int]] = {}
+        for k, p in enumerate(pts):
+            home = tuple(math.floor(v / d) for v in p)
+            if all(max(abs(a - b) for a, b in zip(pts[j], p, strict=True)) >= d - 1e-9
+                   for off in itertools.product((-1, 0, 1), repeat=len(p))
+                   for j in boxes.get(tuple(h + o for h, o in zip(home, off, strict=True)), ())):
                 kept.append(k)
+                boxes.setdefault(home, []).append(k)
         if len(kept) <= most:
             break
     return [todo[k] for k in kept]
@@ -508,7 +542,7 @@ def _search(problem: Any, options: SearchOptions, progress: Callable[[str], None
             dead_of[pkey] = dead_places(_placed(problem, position), s_fine)
         dead = dead_of[pkey]
         places = switch_places(problem, options, dead, s_fine)
-        combos = list(itertools.combinations(places, n_sw))
+        combos = _combinations(problem, places, n_sw, dead, s_fine)
         if not screening:
             plan(position, combos, "grid")
             return

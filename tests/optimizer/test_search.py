@@ -144,6 +144,34 @@ def test_a_walks_screens_leave_out_only_cells_without_a_motion(apex_speed):
         assert fmap.why_not(problem, [0.7816, 1.4937]) is None
 
 
+def test_a_walks_grid_leaves_out_only_cells_the_screen_leaves_out():
+    """The brachiation's grid is cut, switch by switch, to the places where the phases on
+    either side hold and which lie between their apexes: of its 30 000 pairs about 4 000
+    remain, and every pair cut is one the dead-place screen leaves out."""
+    import itertools
+    import math
+
+    from optimizer.fixed_geometry.screen import dead_places, screen_cells
+    from optimizer.search import _combinations, switch_places
+
+    problem = load_problem("brachiation")
+    s_fine = np.linspace(problem.s_start, problem.s_stop,
+                         int(math.ceil((problem.s_stop - problem.s_start) / 1e-3)) + 1)
+    dead = dead_places(problem, s_fine)
+    places = switch_places(problem, SearchOptions(), dead, s_fine)
+    every = list(itertools.combinations(places, 2))
+    kept = _combinations(problem, places, 2, dead, s_fine)
+    assert len(every) > 25000 and 1000 < len(kept) < len(every) / 6
+    assert set(kept) <= set(every)
+    cut = np.array(sorted(set(every) - set(kept)))
+    assert all(why is not None for why in screen_cells(problem, cut, dead, s_fine))
+    # and what is kept is what the screen keeps, besides cells it leaves out for a dead place
+    # inside the middle phase
+    passed = {sw for sw, why in zip(every, screen_cells(problem, np.array(every), dead, s_fine), strict=True)
+              if why is None}
+    assert passed <= set(kept)
+
+
 def nlp(problem, **options):
     """The NLP's answer through optimizer.solve (options over the problem file's)."""
     import optimizer
