@@ -643,3 +643,53 @@ def test_native_output_is_logged_not_printed(capfd, caplog):
     assert out == "after\n" and err == ""
     assert [r.getMessage() for r in caplog.records] == ["casadi: WARNING(NLP is overconstrained)",
                                                         "casadi: from a second window"]
+
+
+def test_the_dense_recheck_projects_the_tension_on_the_rows_phase_rows_builds(leap):
+    """The dense re-check (result.evaluate) reads every cone row's margin as alpha + beta f_t
+    from the forces at two tensions; models.force_rows.phase_rows builds the same rows from
+    five unit evaluations. At random states of each two-contact stage, the tension it picks is
+    the one best_tension picks from phase_rows' rows, and the forces at it keep the balance."""
+    from models.force_rows import phase_rows
+    from optimizer.nlp.layout import stage_geometry
+    from optimizer.nlp.result import evaluate
+    from optimizer.nlp.trajectory import best_tension, tension_bounds
+
+    built = build_nlp(leap, NlpOptions.from_problem(leap, nodes_per_phase=15))
+    rng = np.random.default_rng(14)
+    weight = leap.body.mass * leap.body.gravity
+    stages = [st for st in built.layout.stages if len(st.contacts) == 2]
+    assert stages
+    for stage in stages:
+        n = 60
+        s = np.sort(rng.uniform(*stage.s_bounds, n))
+        sdot, u = rng.uniform(0.2, 1.5, n), rng.uniform(-3.0, 3.0, n)
+        preferred = rng.uniform(-0.3, 0.3, n) * weight
+        t = np.linspace(0.0, 0.5, n)
+        pts = evaluate(leap, stage, leap.contacts, t, s, sdot, u, preferred, prescribed=False, project_tension=True)
+        p, dp, ddp = stage_geometry(leap, stage, s)
+        cs = [leap.contacts[name] for name in stage.contacts]
+        rows = phase_rows(p, dp, ddp, cs, leap.body.mass, leap.body.gravity, s)
+        alpha = rows.c0 + rows.cu * u[:, None] + rows.cb * (sdot**2)[:, None] + rows.cm * pts.moment[:, None]
+        expected, _ = best_tension(alpha, rows.ct, *tension_bounds(leap), preferred=preferred)
+        np.testing.assert_allclose(pts.tension, expected, rtol=0, atol=1e-9 * weight)
+        total = sum(pts.forces.values())
+        need = leap.body.mass * (pts.acceleration + np.array([0.0, leap.body.gravity]))
+        np.testing.assert_allclose(total, need, rtol=0, atol=1e-9 * weight)
+
+
+def test_a_users_corrector_setting_turns_the_fast_attempt_off_on_free_motions_only():
+    """The fast first attempt adds an affine corrector step on free motions only
+    (options.fast_ipopt): there a user's own corrector_type is kept as given (no fast
+    attempt), while a prescribed motion's fast attempt, which leaves it alone, still runs."""
+    own = {"corrector_type": "none"}
+    free = problem_from_dict(lip_problem(1.0, nodes=30))
+    fast = solve_problem(free)
+    assert [a["settings"] for a in fast.solve.attempts] == ["fast"]
+    plain = solve_problem(free, NlpOptions.from_problem(free, ipopt=own))
+    assert plain.solve.attempts is None
+    assert fast.status is plain.status is Status.OPTIMAL
+    assert plain.objective.value == pytest.approx(fast.objective.value, rel=1e-7)
+    swing = load_problem("swing")
+    kept = solve_problem(swing, NlpOptions.from_problem(swing, ipopt=own))
+    assert kept.status is Status.OPTIMAL and [a["settings"] for a in kept.solve.attempts] == ["fast"]
