@@ -588,8 +588,8 @@ def _grid(problem: Any, switches: list[float], grid_points: int | None, speed_ca
             speed = float(ph.apex.speed)
             lo, hi = speed * (1.0 - APEX_SPEED_RTOL), speed * (1.0 + APEX_SPEED_RTOL)
             pins += [(int(j), speed) for j in idx]
-        for j in idx:
-            b_lo[j] = max(b_lo[j], (lo / scale[j]) ** 2) if lo > 0 else 0.0
+        for j in idx:  # an apex range from 0 m/s leaves the point's floor as it is
+            b_lo[j] = max(b_lo[j], (lo / scale[j]) ** 2)
             b_hi[j] = min(b_hi[j], (hi / scale[j]) ** 2)
     moment = _moment_on_s(problem, s)
     # A moment varies along s: the rows hold c_m, so it enters at solve time.

@@ -460,3 +460,24 @@ def test_qp_on_a_walk_with_free_apex_speeds_takes_its_switch_points_from_the_sea
     assert kept.status.value == "infeasible" and kept.failure.constraint == "reach" and kept.failure.contact == "hold2"
     assert "at the recursion baseline's switch points s = " in kept.message
     assert kept.message.endswith("which qp keeps (the nlp solver chooses them)")
+
+
+@pytest.mark.parametrize("low", [0.0, 0.5])
+def test_an_apex_range_keeps_the_speed_floor_of_its_point(low):
+    """[search] apex_speed = [low, 2.5] m/s bounds b at each apex by the range, but never below
+    the grid's speed floor (SPEED_FLOOR, which keeps the time 1/s_dot finite): a range from
+    0 m/s used to set the apex's lower bound to 0."""
+    import copy
+
+    from optimizer.fixed_geometry.grid import SPEED_FLOOR
+    from problems import load, problem_from_dict
+
+    raw = copy.deepcopy(load("brachiation").raw)
+    raw["search"]["apex_speed"] = [low, 2.5]
+    grid = build_grid(problem_from_dict(raw), 240, [0.7816, 1.4937])
+    scale = np.linalg.norm(grid.dp, axis=1)
+    for i in range(3):
+        j = int(np.argmin(np.abs(grid.s - grid.problem.apex_s(i))))
+        assert grid.s[j] == pytest.approx(grid.problem.apex_s(i), abs=1e-9)
+        assert grid.b_lo[j] == pytest.approx(max(SPEED_FLOOR, low) ** 2 / scale[j] ** 2, rel=1e-12)
+        assert grid.b_hi[j] <= 2.5**2 / scale[j] ** 2 * (1 + 1e-12)
