@@ -18,6 +18,7 @@ if __name__ == "__main__":  # a Ctrl-C before main() runs: one line, no tracebac
     signal.signal(signal.SIGINT, lambda *_: (sys.stderr.write("mcsynth: interrupted\n"), os._exit(130)))
 
 import argparse  # noqa: E402
+import contextlib  # noqa: E402
 import importlib  # noqa: E402
 import logging  # noqa: E402
 import threading  # noqa: E402
@@ -330,7 +331,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             interrupt.install()
         if argv is None:  # the command itself: a Ctrl-C stops it within a second or so, whatever runs
             interrupt.start_watchdog()
-        return _run(list(sys.argv[1:] if argv is None else argv))
+        status = _run(list(sys.argv[1:] if argv is None else argv))
     except SystemExit:  # argparse: usage errors and --help
         raise
     except KeyboardInterrupt:
@@ -345,6 +346,34 @@ def main(argv: Sequence[str] | None = None) -> int:
         if in_main_thread:
             # the command itself: a second Ctrl-C while the interpreter winds down prints nothing
             signal.signal(signal.SIGINT, signal.SIG_IGN if argv is None else previous)
+    if argv is None and in_main_thread:
+        _end_without_teardown(status)
+    return status
+
+
+def _end_without_teardown(status: int) -> None:
+    """End the command, all its output written, without the interpreter's teardown.
+
+    Freeing the ~1100 modules a verb loads (CasADi's, numpy's, matplotlib's) takes 0.1-0.5 s
+    of CPU after the last line: `mcsynth moments stairs` 5.08 s against 4.56 s of wall,
+    `solve leap --no-figures` 1.70 against 1.58 s (benchmarks/README.md). What the teardown
+    does that matters is done first, in its order: the threads that are not daemons are
+    joined and the executors' exit hooks run (``threading._shutdown``), then the ``atexit``
+    handlers (logging's flush, multiprocessing's finalizers, Dask's clusters closed), then
+    the streams are flushed.
+    """
+    try:
+        threading._shutdown()  # what Py_FinalizeEx runs first
+        import atexit
+
+        atexit._run_exitfuncs()
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except BrokenPipeError:
+        status = _broken_pipe()
+        with contextlib.suppress(Exception):
+            sys.stderr.flush()
+    os._exit(status)
 
 
 def _run(argv: list[str]) -> int:
