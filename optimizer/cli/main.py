@@ -355,8 +355,8 @@ def _end_without_teardown(status: int) -> None:
     """End the command, all its output written, without the interpreter's teardown.
 
     Freeing the ~1100 modules a verb loads (CasADi's, numpy's, matplotlib's) takes 0.1-0.5 s
-    of CPU after the last line: `mcsynth moments stairs` 5.08 s against 4.56 s of wall,
-    `solve leap --no-figures` 1.70 against 1.58 s (benchmarks/README.md). What the teardown
+    of CPU after the last line: `moments stairs` 4.81 s against 4.35 s of wall, `solve leap
+    --no-figures` 1.64 against 1.52 s (benchmarks/bench_exit.py, benchmarks/README.md). What the teardown
     does that matters is done first, in its order: the threads that are not daemons are
     joined and the executors' exit hooks run (``threading._shutdown``), then the ``atexit``
     handlers (logging's flush, multiprocessing's finalizers, Dask's clusters closed), then
