@@ -116,3 +116,12 @@ def test_names_in_the_physics_reference_exist():
         if not found:
             missing.append(name)
     assert not missing, f"docs/physics.md names what the code does not have: {missing}"
+
+
+def test_no_citation_of_a_page_users_do_not_have():
+    """The physics reference ships with the code, as docs/physics.md; nothing cites the
+    project's private specification (its name in capitals, or its file), which users never see."""
+    private = re.compile(r"\bSP" + r"EC(?:\.md)?\b")  # split, so that this line is no citation itself
+    found = [f"{path.relative_to(ROOT)}:{k + 1}" for path in text_files()
+             for k, line in enumerate(path.read_text(encoding="utf-8").splitlines()) if private.search(line)]
+    assert not found, f"citations of a specification users do not have: {found}"

@@ -597,6 +597,7 @@ def test_polyline_without_corner_rule(leap_dict: dict):
                                   r'vertex 1, s = ')
     assert err.field == "path.corner_rule"
     assert 'kind = "rounded"' in str(err)
+    assert "(docs/physics.md §3.1)" in str(err)  # the corner rules' section (tests/test_docs.py: it exists)
 
 
 @pytest.mark.parametrize("points", [[[-0.3, 1.0], [0.3, 1.0]], [[-0.3, 1.0], [0.0, 1.0], [0.3, 1.0]]],
