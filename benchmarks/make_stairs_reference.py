@@ -1,6 +1,6 @@
 """Write problems/stairs_reference.csv: the synthetic phase curve that the stairs fit matches.
 
-There is no human data in this project (SPEC section 11), so the fit objective is tested
+There is no human data in this project (docs/physics.md §11), so the fit objective is tested
 as parameter recovery: this script solves the stairs problem with *known* footholds and
 apex speeds (the file's values moved by the offsets below, all within the +/- 5 cm boxes
 and the apex-speed bounds), and writes the CoM speed along the path (columns s [m],

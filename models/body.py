@@ -3,16 +3,16 @@
 Thesis appendix A computes the moment about the CoM from the body's segments with
 Eq. A.1, ``m = sum_i J_i theta''_i``, which keeps only each segment's spin about its
 own CoM. The rate of change of angular momentum about the whole-body CoM ``p`` also
-has the segments' orbital terms (SPEC section 10.7)::
+has the segments' orbital terms (docs/physics.md §10.7)::
 
     m_y = sum_i [ J_i theta''_i + m_i ((r_i - p) x (r''_i - p''))_y ],
 
-with ``r_i`` the segment CoMs and ``(a x b)_y = a_z b_x - a_x b_z`` (SPEC section 2).
+with ``r_i`` the segment CoMs and ``(a x b)_y = a_z b_x - a_x b_z`` (docs/physics.md §2).
 This module uses the full form; :meth:`SegmentChain.moment_parts` returns the two
 parts apart, so that Eq. A.1 can be compared with it. Units: lengths [m], masses [kg],
 inertias [kg m^2], angles [rad], their rates [rad/s] and [rad/s^2], moments [N m].
 
-Angle convention (SPEC section 2)
+Angle convention (docs/physics.md §2)
 ---------------------------------
 A segment's angle ``theta`` is the direction of its axis, from its start point to
 its end point, ``d(theta) = (cos theta, -sin theta)``: measured from +x and growing
@@ -129,7 +129,7 @@ def angle_of(vector: Any) -> np.ndarray:
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Planar cross product ``(a x b)_y = a_z b_x - a_x b_z`` (SPEC section 2), over the last axis."""
+    """Planar cross product ``(a x b)_y = a_z b_x - a_x b_z`` (docs/physics.md §2), over the last axis."""
     return a[..., 1] * b[..., 0] - a[..., 0] * b[..., 1]
 
 
@@ -184,7 +184,7 @@ class ChainMotion:
 
 
 class SegmentChain:
-    """A planar tree of rigid segments hanging from one root point (thesis App. A, SPEC 10.7).
+    """A planar tree of rigid segments hanging from one root point (thesis App. A, docs/physics.md §10.7).
 
     Segment ``i`` starts at the root (parent -1) or at ``attach`` along its parent, and
     points along ``d(theta_i)`` (module docstring). The CoM of segment i is
@@ -355,7 +355,7 @@ class SegmentChain:
     def angular_momentum(self, theta: Any, theta_dot: Any) -> np.ndarray:
         """Angular momentum about the whole-body CoM [kg m^2/s], (N,) (or a float).
 
-        ``H_y = sum_i [ J_i theta'_i + m_i ((r_i - p) x (r'_i - p'))_y ]`` (SPEC 2, 10.7).
+        ``H_y = sum_i [ J_i theta'_i + m_i ((r_i - p) x (r'_i - p'))_y ]`` (docs/physics.md §2, §10.7).
         Translation of the whole chain does not change it, so the root's motion is not needed.
         """
         th, single = self._angles(theta)
@@ -394,10 +394,10 @@ class SegmentChain:
         return spin, orbital, momentum
 
     def moment(self, theta: Any, theta_dot: Any, theta_ddot: Any) -> np.ndarray:
-        """Rate of change of angular momentum about the whole-body CoM, m_y [N m] (SPEC 10.7).
+        """Rate of change of angular momentum about the whole-body CoM, m_y [N m] (docs/physics.md §10.7).
 
-        ``sum_i [ J_i theta''_i + m_i ((r_i - p) x (r''_i - p''))_y ]``; the sign of SPEC
-        section 2 (positive turns the body clockwise as drawn), so it is the m_y that the
+        ``sum_i [ J_i theta''_i + m_i ((r_i - p) x (r''_i - p''))_y ]``; the sign of docs/physics.md
+        §2 (positive turns the body clockwise as drawn), so it is the m_y that the
         contacts must supply, ``sum_c (c - p) x f_c``.
 
         Parameters

@@ -1,4 +1,4 @@
-"""Contacts and their force sets (SPEC section 7).
+"""Contacts and their force sets (docs/physics.md §7).
 
 A contact is a point where the environment pushes (a foot or a back on a
 surface: friction cone) or where a hand holds (a grasp: a force box in the

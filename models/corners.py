@@ -1,4 +1,4 @@
-"""Crossing a sharp polyline corner (SPEC sections 3 and 10.3).
+"""Crossing a sharp polyline corner (docs/physics.md §3 and §10.3).
 
 At a vertex of a polyline the path's unit tangent jumps from ``t_in`` to ``t_out``; the
 CoM velocity ``v = p' s_dot`` cannot follow without an impulse, and the path alone does
@@ -13,7 +13,7 @@ not say how the speed carries over. A corner rule does (``path.corner_rule``):
 
 Each rule is ``s_dot+ den = s_dot- num`` (:func:`corner_terms`, for numbers and CasADi
 symbols alike), the speed ratio ``s_dot+ / s_dot- = num / den`` [-] (:func:`corner_ratio`).
-A rule is refused where it divides by zero, stops or reverses the motion (SPEC 10.3: "reject
+A rule is refused where it divides by zero, stops or reverses the motion (docs/physics.md §10.3: "reject
 the rule where it would"). The impulse and the speeds either side are what every solver
 reports at the corner (:func:`corner_impulse`).
 """

@@ -88,8 +88,8 @@ class OutputError(McsynthError):
 
 class SingularConfigurationError(McsynthError):
     """The dynamics are singular at a configuration: angle of attack zero
-    (SPEC section 4), CoM collinear with two contacts in the 3-D Multi-Contact
-    Matrix, or coincident contacts (SPEC section 6).
+    (docs/physics.md §4), CoM collinear with two contacts in the 3-D Multi-Contact
+    Matrix, or coincident contacts (docs/physics.md §6).
 
     Exit status 2: the planners turn a singular point met along a motion into a failed
     answer (status "failed", exit 1 through the answer); what reaches the command as this
@@ -98,7 +98,7 @@ class SingularConfigurationError(McsynthError):
 
 
 class CornerRuleError(SolverError):
-    """A polyline corner's rule (SPEC section 10.3) cannot carry the motion across it: it
+    """A polyline corner's rule (docs/physics.md §10.3) cannot carry the motion across it: it
     divides by zero, reverses the motion, needs one active contact where there are two, or
     an impulse outside the contact's force set. The problem asks for what the rule cannot
     do (exit status 2): round the corner or choose another rule."""

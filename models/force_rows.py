@@ -1,14 +1,14 @@
-"""Force-set rows of a phase along a fixed path, affine in the motion (SPEC sections 6, 8).
+"""Force-set rows of a phase along a fixed path, affine in the motion (docs/physics.md §6, §8).
 
 For a fixed configuration the reaction forces are affine in the path
 acceleration u, in b = s_dot^2, in the tension f_t and in the moment m_y
-(SPEC section 6), so every row of every active contact's force set
+(docs/physics.md §6), so every row of every active contact's force set
 (:meth:`models.contacts.Contact.rows`) has a signed margin
 
     margin = c0 + cu u + cb b + ct f_t + cm m_y      (>= 0 where the row holds)
 
 at each grid point. With one contact u is not free: the moment balance fixes it,
-u = ua + ub b + um m_y (SPEC section 4), and the rows are written with u
+u = ua + ub b + um m_y (docs/physics.md §4), and the rows are written with u
 substituted (cu = 0). This table is what the fixed-geometry LP, the feasible band,
 the closed-form tension interval (:mod:`optimizer.fixed_geometry.tension`) and the recursion's
 two-contact rule all read.

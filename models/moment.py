@@ -1,9 +1,9 @@
-"""The prescribed moment about the CoM, m_y(s) or m_y(t) (SPEC section 2, sign of T2.10).
+"""The prescribed moment about the CoM, m_y(s) or m_y(t) (docs/physics.md §2, sign of T2.10).
 
 A problem's ``[moment]`` (PROBLEM_FORMAT.md) is what the body's segments add to the point
 mass: ``m_y = sum_i (c_i - p) x f_i`` [N m], the rate of change of the angular momentum
-about the CoM, entering the single-contact moment balance (SPEC section 4) and the
-Multi-Contact Matrix (section 6). It is
+about the CoM, entering the single-contact moment balance (docs/physics.md §4) and the
+Multi-Contact Matrix (§6). It is
 
 - ``constant``: ``m_y = value`` everywhere;
 - ``table``: the C2 cubic spline (scipy's ``CubicSpline``, not-a-knot ends) through

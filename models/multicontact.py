@@ -1,9 +1,9 @@
-"""The Multi-Contact Matrix: reaction forces of a two-contact stance (SPEC section 6,
+"""The Multi-Contact Matrix: reaction forces of a two-contact stance (docs/physics.md §6,
 thesis chapter 4).
 
 Two point contacts ``p1``, ``p2`` hold a body whose CoM is at ``p_c``. Force and
 moment balance give five independent equations for the six force components;
-the internal tension between the contacts (SPEC section 2)::
+the internal tension between the contacts (docs/physics.md §2)::
 
     f_t = e12 . (f1 - f2),    e12 = (p2 - p1) / |p2 - p1|,
 
@@ -22,7 +22,7 @@ Two forms are provided:
 Derivation of the planar closed form: write ``f1 = F/2 + q``, ``f2 = F/2 - q`` with
 ``F = M (a + g_vec)``. The force rows hold for any ``q``; the tension row gives
 ``e12 . q = f_t / 2``; with ``d = p2 - p1 = L e12`` and ``n = (e_z, -e_x)`` (so that
-``e12 x n = 1`` in the y-cross of SPEC section 2) the moment row gives
+``e12 x n = 1`` in the y-cross of docs/physics.md §2) the moment row gives
 ``r_mid x F - L (n . q) = m_y``, ``r_mid = (p1 + p2)/2 - p_c``. Hence::
 
     f1 = F/2 + (f_t/2) e12 + beta n,   f2 = F - f1,   beta = (r_mid x F - m_y) / L.
@@ -112,7 +112,7 @@ def _separation_check(p1: np.ndarray, p2: np.ndarray, names: tuple[str, str]) ->
 
 
 def w_com(p1: Any, p2: Any, pc: Any) -> np.ndarray:
-    """Wrench matrix ``W_com = [[I, I], [P1 - Pc, P2 - Pc]]`` (6x6) (SPEC section 6, T4.6).
+    """Wrench matrix ``W_com = [[I, I], [P1 - Pc, P2 - Pc]]`` (6x6) (docs/physics.md §6, T4.6).
 
     ``W_com @ [f1; f2]`` is the total force (3) and the moment about the CoM (3) of the
     two reaction forces.
@@ -135,7 +135,7 @@ def virtual_linkage_rotation(p1: Any, p2: Any, names: tuple[str, str] = DEFAULT_
     """Rotation ``R`` from the world into the virtual-linkage frame (thesis T4.5).
 
     Rows are the frame's axes ``x_VL, y_VL, z_VL``; ``x_VL = (p1 - p2)/|p1 - p2| = -e12``
-    so that ``S_t R Delta_t [f1; f2] = e12 . (f1 - f2)`` (SPEC section 6). ``y_VL`` is the
+    so that ``S_t R Delta_t [f1; f2] = e12 . (f1 - f2)`` (docs/physics.md §6). ``y_VL`` is the
     world's lateral axis made orthogonal to ``x_VL`` (the world's z axis when the contacts
     lie along y), ``z_VL = x_VL x y_VL``.
 
@@ -159,7 +159,7 @@ def virtual_linkage_rotation(p1: Any, p2: Any, names: tuple[str, str] = DEFAULT_
 
 
 def w_int(p1: Any, p2: Any, names: tuple[str, str] = DEFAULT_NAMES) -> np.ndarray:
-    """Tension row ``W_int = S_t R Delta_t`` (1x6) (SPEC section 6, T4.4, T4.5, T4.7).
+    """Tension row ``W_int = S_t R Delta_t`` (1x6) (docs/physics.md §6, T4.4, T4.5, T4.7).
 
     ``Delta_t = [-I, I]`` gives ``f2 - f1``; ``S_t`` keeps the virtual-linkage x axis,
     which points from contact 2 to contact 1, so ``W_int @ [f1; f2] = e12 . (f1 - f2)``.
@@ -199,7 +199,7 @@ def c7x6(p1: Any, p2: Any, pc: Any, names: tuple[str, str] = DEFAULT_NAMES) -> n
 
 
 def collinearity_measure(p1: Any, p2: Any, pc: Any) -> float:
-    """``|(r1 x r2)_y| / (|r1| |r2|)``, ``r_i = p_i - p_c`` [-] (SPEC section 6).
+    """``|(r1 x r2)_y| / (|r1| |r2|)``, ``r_i = p_i - p_c`` [-] (docs/physics.md §6).
 
     The lateral-force block of C_6x6 has determinant ``(r1 x r2)_y``, so this is the
     dimensionless distance of the 3-D Multi-Contact Matrix from singularity. For points
@@ -216,7 +216,7 @@ def collinearity_measure(p1: Any, p2: Any, pc: Any) -> float:
 
 
 def c6x6(p1: Any, p2: Any, pc: Any, names: tuple[str, str] = DEFAULT_NAMES, check: bool = True) -> np.ndarray:
-    """The square Multi-Contact Matrix ``C_6x6 = S_VL C_7x6`` (SPEC section 6, T4.11).
+    """The square Multi-Contact Matrix ``C_6x6 = S_VL C_7x6`` (docs/physics.md §6, T4.11).
 
     Parameters
     ----------
@@ -286,7 +286,7 @@ def reaction_forces_3d(
     tension: float,
     names: tuple[str, str] = DEFAULT_NAMES,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Reaction forces from the 3-D Multi-Contact Matrix (SPEC section 6, T4.14).
+    """Reaction forces from the 3-D Multi-Contact Matrix (docs/physics.md §6, T4.14).
 
     ``[f1; f2] = C_f S_xz (f_com + M g_vec) + C_m m_com + C_t f_t``, with
     ``f_com = M a`` and ``g_vec = (0, 0, +g)``. The lateral component of the force
@@ -366,11 +366,11 @@ def _unit_e12(pos1: Any, pos2: Any, names: tuple[str, str]) -> tuple[Any, Any, A
 
 
 def planar_matrix(c1: Any, c2: Any, com: Any, names: tuple[str, str] | None = None) -> np.ndarray:
-    """Planar Multi-Contact Matrix (4x4) (SPEC section 6).
+    """Planar Multi-Contact Matrix (4x4) (docs/physics.md §6).
 
     ``planar_matrix @ [f1x, f1z, f2x, f2z] = [F_x, F_z, m_y, f_t]``: rows are the x and z
     force balance (``F = M (a + g_vec)``), the y moment about the CoM
-    (``(c_i - p) x f_i``, SPEC section 2) and the tension ``e12 . (f1 - f2)``.
+    (``(c_i - p) x f_i``, docs/physics.md §2) and the tension ``e12 . (f1 - f2)``.
 
     Parameters
     ----------
@@ -419,7 +419,7 @@ def planar_reaction_forces(
     tension: Any = 0.0,
     names: tuple[str, str] | None = None,
 ) -> tuple[Any, Any]:
-    """Reaction forces of a planar two-contact stance, in closed form (SPEC section 6).
+    """Reaction forces of a planar two-contact stance, in closed form (docs/physics.md §6).
 
     Solves the planar 4x4 system (:func:`planar_matrix`) without a linear solve::
 
@@ -471,7 +471,7 @@ def planar_reaction_forces(
 
 
 def tension_of(f1: Any, f2: Any, c1: Any, c2: Any) -> Any:
-    """Internal tension ``f_t = e12 . (f1 - f2)`` [N] (SPEC section 2).
+    """Internal tension ``f_t = e12 . (f1 - f2)`` [N] (docs/physics.md §2).
 
     Parameters
     ----------
@@ -496,7 +496,7 @@ def tension_of(f1: Any, f2: Any, c1: Any, c2: Any) -> Any:
 
 @dataclass(frozen=True)
 class PlanarForceMap:
-    """The constant affine map from stance loads to reaction forces (SPEC sections 6, 8).
+    """The constant affine map from stance loads to reaction forces (docs/physics.md §6, §8).
 
     For a fixed configuration (contacts and CoM)::
 
@@ -517,7 +517,7 @@ class PlanarForceMap:
     def on_path(self, dp: Any, ddp: Any) -> tuple[np.ndarray, np.ndarray]:
         """The map in path terms: ``[f1; f2] = B @ [u, b, m_y, f_t] + offset``.
 
-        With ``a = p' u + p'' b`` (SPEC section 3).
+        With ``a = p' u + p'' b`` (docs/physics.md §3).
 
         Parameters
         ----------
@@ -535,9 +535,9 @@ class PlanarForceMap:
 def planar_affine_map(
     c1: Any, c2: Any, com: Any, mass: float, gravity: float, names: tuple[str, str] | None = None
 ) -> PlanarForceMap:
-    """The constant matrices of the planar closed form for one configuration (SPEC section 6).
+    """The constant matrices of the planar closed form for one configuration (docs/physics.md §6).
 
-    Used by the fixed-geometry LP/QP (SPEC section 8), where forces are affine in
+    Used by the fixed-geometry LP/QP (docs/physics.md §8), where forces are affine in
     (u, b, f_t, m_y).
 
     Parameters

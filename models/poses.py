@@ -2,7 +2,7 @@
 
 A plan gives the CoM path and the contacts, not the limbs. A pose rule turns the planned
 CoM position p(s) [m] and the contacts of the phase into the angles theta [rad] of a
-:class:`models.body.SegmentChain` (angle convention of :mod:`models.body`, SPEC section 2):
+:class:`models.body.SegmentChain` (angle convention of :mod:`models.body`, docs/physics.md §2):
 
 - a two-link limb (thigh and shank, upper arm and forearm; lengths u, l [m]) reaches from
   its base b to a target t by the law of cosines: with the span ``r = limb_span(|t - b|)``,

@@ -1,8 +1,8 @@
-"""Single-contact dynamics of a point mass on a seeded CoM path (SPEC section 4).
+"""Single-contact dynamics of a point mass on a seeded CoM path (docs/physics.md §4).
 
 The CoM moves on a path ``p(s)`` with state ``(s, sdot)``; ``u = sddot`` and
 ``b = sdot**2``. One contact at ``c`` carries the whole reaction
-``f = M (a_com + g_vec)``, ``g_vec = (0, +g)`` (SPEC section 2), and the moment
+``f = M (a_com + g_vec)``, ``g_vec = (0, +g)`` (docs/physics.md §2), and the moment
 balance ``(c - p) x f = m_y`` about the CoM fixes ``u`` in closed form.
 
 Backends
@@ -19,7 +19,7 @@ Singularity checks that raise are done only on numeric inputs: a symbolic
 caller must keep the normalised denominators (:func:`attack_denominator`) away
 from zero with its own constraints.
 
-Planar cross product (SPEC section 2): ``(r x f)_y = r_z f_x - r_x f_z``.
+Planar cross product (docs/physics.md §2): ``(r x f)_y = r_z f_x - r_x f_z``.
 """
 
 from __future__ import annotations
@@ -90,7 +90,7 @@ def sqrt(x: Any) -> Any:
 
 
 def cross_y(ax: Any, az: Any, bx: Any, bz: Any) -> Any:
-    """Planar cross product ``(a x b)_y = a_z b_x - a_x b_z`` (SPEC section 2)."""
+    """Planar cross product ``(a x b)_y = a_z b_x - a_x b_z`` (docs/physics.md §2)."""
     return az * bx - ax * bz
 
 
@@ -156,14 +156,14 @@ def _result(value: np.ndarray) -> np.ndarray | float:
 
 
 # ---------------------------------------------------------------------------
-# Path dynamics (SPEC section 4)
+# Path dynamics (docs/physics.md §4)
 # ---------------------------------------------------------------------------
 
 
 def attack_denominator(p: Any, dp: Any, contact: Any) -> Any:
     """Normalised denominator of the path acceleration: ``(r x p') / (|r| |p'|)``.
 
-    It is the sine of the angle of attack (SPEC section 4, thesis T5.1), zero when
+    It is the sine of the angle of attack (docs/physics.md §4, thesis T5.1), zero when
     the path tangent is parallel or antiparallel to the leg. Symbolic callers bound
     its magnitude away from zero to keep :func:`path_acceleration` regular.
 
@@ -200,7 +200,7 @@ def attack_denominator(p: Any, dp: Any, contact: Any) -> Any:
 def angle_of_attack(p: Any, dp: Any, contact: Any) -> Any:
     """Angle of attack [rad]: angle of the path tangent minus angle of ``p - c``.
 
-    Wrapped to (-pi, pi] (SPEC section 4, thesis T5.1); computed as
+    Wrapped to (-pi, pi] (docs/physics.md §4, thesis T5.1); computed as
     ``atan2(q x_std p', q . p')`` with ``q = p - c`` so that the same line serves
     both backends, and ``sin`` of it equals :func:`attack_denominator`.
 
@@ -229,7 +229,7 @@ def angle_of_attack(p: Any, dp: Any, contact: Any) -> Any:
 
 def acceleration_terms(p: Any, dp: Any, ddp: Any, contact: Any, mass: float, gravity: float,
                        moment: Any = 0.0) -> tuple[Any, Any, Any]:
-    """The parts of the single-contact path acceleration, ``u = (n0 + n1 b) / d`` (SPEC section 4).
+    """The parts of the single-contact path acceleration, ``u = (n0 + n1 b) / d`` (docs/physics.md §4).
 
     ``n0 = m_y/M + r_x g``, ``n1 = r_x p''_z - r_z p''_x``, ``d = r_z p'_x - r_x p'_z = r x p'``,
     ``r = c - p``. Where ``d`` vanishes (angle of attack zero) a finite u needs
@@ -266,14 +266,14 @@ def path_acceleration(
     moment: Any = 0.0,
     s: Any = None,
 ) -> Any:
-    """Path acceleration ``u = sddot`` of a point mass on one contact (SPEC section 4).
+    """Path acceleration ``u = sddot`` of a point mass on one contact (docs/physics.md §4).
 
     From the moment balance ``(c - p) x M (p' u + p'' b + g_vec) = m_y``::
 
         u = [ m_y/M - r_z p''_x b + r_x (p''_z b + g) ] / ( r_z p'_x - r_x p'_z ),
 
     ``r = c - p``, ``b = sdot^2``. With ``s = x`` this is thesis Eqs. 2.10, 2.14 and
-    2.16-2.20; the moment sign follows T2.10 (SPEC section 10.6).
+    2.16-2.20; the moment sign follows T2.10 (docs/physics.md §10.6).
 
     Parameters
     ----------
@@ -324,7 +324,7 @@ def path_acceleration(
 
 
 def com_acceleration(dp: Any, ddp: Any, u: Any, sdot_sq: Any) -> Any:
-    """CoM acceleration ``a = p' u + p'' b`` (SPEC section 3).
+    """CoM acceleration ``a = p' u + p'' b`` (docs/physics.md §3).
 
     Parameters
     ----------
@@ -343,7 +343,7 @@ def com_acceleration(dp: Any, ddp: Any, u: Any, sdot_sq: Any) -> Any:
 
 
 def reaction_force(mass: float, gravity: float, acc: Any) -> Any:
-    """Single-contact reaction force on the body ``f = M (a + (0, g))`` (SPEC section 4, T4.1).
+    """Single-contact reaction force on the body ``f = M (a + (0, g))`` (docs/physics.md §4, T4.1).
 
     Parameters
     ----------
@@ -370,7 +370,7 @@ def straight_segment_acceleration(
     """Horizontal CoM acceleration on a straight segment ``z = a x + b`` (thesis T2.14).
 
     ``xddot = beta (x - c_x) - m_y / (M D)``, ``D = b + a c_x - c_z`` (the segment's
-    height above the contact at ``x = c_x``), ``beta = g / D`` (SPEC section 4).
+    height above the contact at ``x = c_x``), ``beta = g / D`` (docs/physics.md §4).
 
     Parameters
     ----------
@@ -410,7 +410,7 @@ def straight_segment_acceleration(
 
 
 # ---------------------------------------------------------------------------
-# Feasibility (SPEC sections 4 and 7)
+# Feasibility (docs/physics.md §4 and §7)
 # ---------------------------------------------------------------------------
 
 
@@ -436,7 +436,7 @@ class ContactViolation:
 
 
 def single_contact_violation(contact: Contact, forces: Any, tol: float = 0.0) -> ContactViolation | None:
-    """First violation of a contact's force set over samples (SPEC section 4).
+    """First violation of a contact's force set over samples (docs/physics.md §4).
 
     Parameters
     ----------
@@ -497,14 +497,14 @@ NOTHING = AccelerationInterval(math.inf, -math.inf, empty=True)
 def board_acceleration_interval(
     normal: Any, slope: float, mass: float, gravity: float, f_min: float = 0.0
 ) -> AccelerationInterval:
-    """Horizontal accelerations that keep a board's normal force >= f_min (SPEC section 7).
+    """Horizontal accelerations that keep a board's normal force >= f_min (docs/physics.md §7).
 
     On a straight segment of slope ``a`` with one contact, ``f = M (xddot, a xddot + g)``
     and ``f . n >= f_min`` give the undivided form of thesis T5.13::
 
         M xddot (n_x + a n_z) >= f_min - M g n_z.
 
-    The divisor's sign picks the side (SPEC section 10.2): ``n_x + a n_z > 0`` gives a
+    The divisor's sign picks the side (docs/physics.md §10.2): ``n_x + a n_z > 0`` gives a
     lower bound, ``< 0`` an upper bound. When ``n_x + a n_z`` is zero (relative to
     ``|(1, a)|``, tolerance :data:`BOARD_DIVISOR_TOL`) the condition does not depend on
     ``xddot``: the interval is everything if ``f_min <= M g n_z`` and empty otherwise.

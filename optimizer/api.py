@@ -9,7 +9,7 @@ the problem file where none are given (``<Options>.from_problem``), and re-check
 answer once (:meth:`~optimizer.solution.Solution.check`): a "feasible" or "optimal"
 answer that fails its physics check comes back "failed", naming the invariant, and
 ``solution.report`` holds the check; the answer then gets the feasible band of its own
-geometry (SPEC section 8), as solution.json carries it. :func:`solve_output` keeps what a result folder
+geometry (docs/physics.md §8), as solution.json carries it. :func:`solve_output` keeps what a result folder
 draws beside the answer (the baseline to overlay, phase curves); ``mcsynth solve`` and
 ``mcsynth compare`` both write what it returns.
 """

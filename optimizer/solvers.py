@@ -106,7 +106,7 @@ RULES = ("fastest", "least_effort")
 
 @options_class("recursion")
 class RecursionOptions:
-    """Settings of the phase-curve recursion (SPEC section 5).
+    """Settings of the phase-curve recursion (docs/physics.md §5).
 
     epsilon: [s] time step magnitude (> 0); the problem's ``[baseline] epsilon``.
     rule: the (u, f_t) choice in two-contact phases, ``"fastest"`` or ``"least_effort"``;
@@ -129,7 +129,7 @@ QP_OBJECTIVES = ("feasibility", "max_speed", "effort", "time", "tension", "path_
 
 @options_class("qp")
 class QpOptions:
-    """Settings of the fixed-geometry LP / cone program (SPEC section 8).
+    """Settings of the fixed-geometry LP / cone program (docs/physics.md §8).
 
     objective: one of :data:`QP_OBJECTIVES`: effort [N^2 s] and time [s] are cone programs,
         path_effort the integral of |f|^2 over s [N^2 m]; by default the problem's
@@ -170,7 +170,7 @@ class RecursionSolver:
     """The thesis's phase-curve recursion baseline."""
 
     name = "recursion"
-    summary = "the thesis's phase-curve recursion baseline (docs/physics.md)"
+    summary = "the thesis's phase-curve recursion baseline (docs/physics.md §5)"
     Options = RecursionOptions
 
     def solve(self, problem: Problem, options: RecursionOptions, warm_start: Solution | None = None) -> SolveOutput:
@@ -246,7 +246,7 @@ class QpSolver:
     """The fixed-geometry LP / cone program with the feasible band."""
 
     name = "qp"
-    summary = "the fixed-geometry LP / cone program (exact effort and time) with the feasible band (docs/physics.md)"
+    summary = "the fixed-geometry LP / cone program (exact effort and time) with the feasible band (docs/physics.md §8)"
     Options = QpOptions
 
     def solve(self, problem: Problem, options: QpOptions, warm_start: Solution | None = None) -> SolveOutput:
@@ -288,7 +288,7 @@ class NlpSolver:
     """The multi-phase direct-collocation NLP (CasADi + IPOPT), from the search's cells."""
 
     name = "nlp"
-    summary = "the multi-phase direct-collocation NLP in CasADi + IPOPT (docs/physics.md)"
+    summary = "the multi-phase direct-collocation NLP in CasADi + IPOPT (docs/physics.md §9)"
 
     @property
     def Options(self) -> type[NlpOptions]:  # noqa: N802 - a class, named as one
@@ -503,7 +503,7 @@ def get_solver(name: str) -> Solver:
 
 
 def attach_band(problem: Problem, solution: Solution) -> None:
-    """Give a solution without one the feasible band of its own geometry (SPEC section 8): the
+    """Give a solution without one the feasible band of its own geometry (docs/physics.md §8): the
     problem with the solution's contact positions and switch points, for the phase portrait;
     on a prescribed motion, the feasible tension at each sample instead.
 

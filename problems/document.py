@@ -313,7 +313,7 @@ class _PathTable(Doc):
             c = path.corners()[0]
             raise rule(f"is required for a polyline with corners (the first at vertex {c.index}, s = {c.s:.4g} m): "
                        f"every solver refuses a sharp corner without a rule; give one of {', '.join(CORNER_RULES)} "
-                       '(docs/physics.md, corners), or use kind = "rounded" with a corner_radius', key="corner_rule")
+                       '(docs/physics.md §3.1), or use kind = "rounded" with a corner_radius', key="corner_rule")
         self._path = path
         return self
 
@@ -327,7 +327,7 @@ class PolylinePath(_PathTable):
     kind: Literal["polyline"]
     points: _POINTS_FIELD = Field(description="[m] vertices (x, z), at least 2")
     corner_rule: Literal[CORNER_RULES] | None = Field(None, description="how the speed passes a corner "
-                                                                          "(docs/physics.md, corners)")
+                                                                          "(docs/physics.md §3.1)")
 
 
 class RoundedPath(_PathTable):

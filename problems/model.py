@@ -2,7 +2,7 @@
 
 A :class:`Problem` is built from a validated document by ``problems.build`` (never by hand:
 the builder enforces the rules between tables); every length is in m, time in s, speed
-(a CoM speed |v|) in m/s, force in N, moment in N*m (SPEC section 2). The prescribed motion
+(a CoM speed |v|) in m/s, force in N, moment in N*m (docs/physics.md §2). The prescribed motion
 and the moment table are C2 cubic splines (not-a-knot) through the file's samples.
 """
 
@@ -34,7 +34,7 @@ class Body:
     Parameters
     ----------
     mass: [kg], > 0.
-    gravity: [m/s^2], > 0; gravity acts along -z (SPEC section 2).
+    gravity: [m/s^2], > 0; gravity acts along -z (docs/physics.md §2).
     """
 
     mass: float
@@ -43,7 +43,7 @@ class Body:
 
 @dataclass(frozen=True)
 class Apex:
-    """A place on the path where a phase's speed is given (SPEC section 3).
+    """A place on the path where a phase's speed is given (docs/physics.md §3).
 
     Parameters
     ----------
@@ -66,7 +66,7 @@ class Phase:
     ----------
     name: the phase's name.
     contacts: names of the one or two active contacts, in file order (the first
-        is contact 1 of the tension f_t = e12 . (f1 - f2), SPEC section 2).
+        is contact 1 of the tension f_t = e12 . (f1 - f2), docs/physics.md §2).
     s_end: [m] path parameter where the phase ends (None on the last phase, or
         where switch points are free and no seed was given).
     t_end: [s] time where the phase ends, with a prescribed ``[motion]`` only.
@@ -127,7 +127,7 @@ class ContactSearch:
 
 @dataclass(frozen=True)
 class Search:
-    """What the optimizer may choose (SPEC section 9); absent means fixed.
+    """What the optimizer may choose (docs/physics.md §9); absent means fixed.
 
     Parameters
     ----------
@@ -143,7 +143,7 @@ class Search:
 
 @dataclass(frozen=True)
 class Objective:
-    """What the optimizer minimises (SPEC section 9).
+    """What the optimizer minimises (docs/physics.md §9).
 
     Parameters
     ----------
@@ -162,7 +162,7 @@ class Objective:
 
 @dataclass(frozen=True)
 class SolverOptions:
-    """Settings of the collocation NLP (SPEC section 9).
+    """Settings of the collocation NLP (docs/physics.md §9).
 
     Parameters
     ----------
@@ -182,7 +182,7 @@ class SolverOptions:
 
 @dataclass(frozen=True)
 class BaselineOptions:
-    """Settings of the phase-curve recursion planner (SPEC section 5).
+    """Settings of the phase-curve recursion planner (docs/physics.md §5).
 
     Parameters
     ----------
@@ -293,7 +293,7 @@ class Motion:
 
 @dataclass(frozen=True)
 class Moment:
-    """The moment m_y about the CoM (SPEC section 2, sign of T2.10; App. A-C).
+    """The moment m_y about the CoM (docs/physics.md §2, sign of T2.10; App. A-C).
 
     Parameters
     ----------
@@ -333,8 +333,8 @@ class Problem:
 
     The CoM moves on ``path`` p(s), s in [0, path.s_max]; phase k has one or
     two active contacts; in a phase with one contact the path acceleration is
-    fixed by the moment balance (SPEC section 4), with two the internal tension
-    f_t is free within ``limits.tension`` (SPEC sections 6 and 8). Speeds are CoM
+    fixed by the moment balance (docs/physics.md §4), with two the internal tension
+    f_t is free within ``limits.tension`` (docs/physics.md §6 and §8). Speeds are CoM
     speeds |v| [m/s]. Either the motion is free (``start``, ``end``, phase ends
     at ``s_end``, apex states) or it is prescribed (``motion``, phase ends at
     ``t_end``).
@@ -412,7 +412,7 @@ class Problem:
         return float(t0), float(t1)
 
     def apex_s(self, i: int) -> float:
-        """[m] the path parameter of phase ``i``'s apex (SPEC section 3).
+        """[m] the path parameter of phase ``i``'s apex (docs/physics.md §3).
 
         ``x`` is converted with the path's inverse; ``over_contact`` is the s
         where p_x(s) = c_x inside the phase's range (the root nearest the middle

@@ -1,4 +1,4 @@
-"""Centre-of-mass paths (SPEC section 3).
+"""Centre-of-mass paths (docs/physics.md §3).
 
 A CoM path is a regular parametric curve ``p(s) = (x(s), z(s))``,
 ``s in [0, s_max]``, with ``p'(s) != 0`` and ``p''(s)`` available. Five kinds:
@@ -10,7 +10,7 @@ A CoM path is a regular parametric curve ``p(s) = (x(s), z(s))``,
 - ``sinusoid``: ``z = z0 + A sin(2 pi x / lambda + phi)`` over an x range; s = x - a;
 - ``spline``: a natural C2 cubic through points; s = cumulative chord length.
 
-Every formula downstream (``a_com = p' u + p'' b``, SPEC section 3) holds for any
+Every formula downstream (``a_com = p' u + p'' b``, docs/physics.md §3) holds for any
 regular parameter, so only the three first kinds have ``|p'| = 1``
 (:attr:`Path.s_is_arc_length`).
 
@@ -21,8 +21,8 @@ clipped. Construction checks the geometry and raises
 so that a problem file reports the key at fault.
 
 The smooth kinds also give CasADi expressions (:meth:`Path.symbolic`) of the very
-same curve for the collocation NLP (SPEC section 9); a polyline refuses, since its
-tangent jumps at the corners (SPEC section 10.3).
+same curve for the collocation NLP (docs/physics.md §9); a polyline refuses, since its
+tangent jumps at the corners (docs/physics.md §10.3).
 
 The package's modules:
 

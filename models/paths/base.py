@@ -1,4 +1,4 @@
-"""What every CoM path shares (SPEC section 3): the :class:`Path` interface, its checks and helpers.
+"""What every CoM path shares (docs/physics.md §3): the :class:`Path` interface, its checks and helpers.
 
 A path is ``p(s) = (x(s), z(s))`` [m] over ``s in [0, s_max]``; a kind (the subclasses in
 :mod:`models.paths.polylines` and :mod:`models.paths.curves`) gives ``p, p', p''`` at many s
@@ -34,9 +34,9 @@ from models.errors import PathError, ProblemError
 S_TOL = 1e-9
 #: Tolerance [m] within which an ``x`` outside the path's x range is clipped.
 X_TOL = 1e-9
-#: The corner rules of SPEC section 10.3.
+#: The corner rules of docs/physics.md §10.3.
 CORNER_RULES = ("keep_xdot", "keep_zdot", "leg_impulse")
-#: The path kinds of PROBLEM_FORMAT.md, in the order of SPEC section 3.
+#: The path kinds of PROBLEM_FORMAT.md, in the order of docs/physics.md §3.
 PATH_KINDS = ("polyline", "rounded", "arc", "sinusoid", "spline")
 
 # Below this length [m] a segment counts as zero; below this angle [rad] a vertex is straight.
@@ -218,7 +218,7 @@ def _no_top_error(what: str) -> PathError:
 
 
 class Path(abc.ABC):
-    """A regular planar CoM path ``p(s) = (x(s), z(s))``, ``s in [0, s_max]`` (SPEC section 3).
+    """A regular planar CoM path ``p(s) = (x(s), z(s))``, ``s in [0, s_max]`` (docs/physics.md §3).
 
     Attributes
     ----------
@@ -257,7 +257,7 @@ class Path(abc.ABC):
 
     @abc.abstractmethod
     def highest_s(self) -> float:
-        """Parameter [unit of s] of the top of the path (SPEC section 3, apex ``highest``).
+        """Parameter [unit of s] of the top of the path (docs/physics.md §3, apex ``highest``).
 
         The highest point where ``p'_z = 0`` and z has a local maximum (the first one
         along s if several are equally high, and the start of a flat top); for a
@@ -304,7 +304,7 @@ class Path(abc.ABC):
     # -- evaluation ----------------------------------------------------------------
 
     def evaluate(self, s: Any) -> Triple:
-        """Position, tangent and second derivative of the path (SPEC section 3).
+        """Position, tangent and second derivative of the path (docs/physics.md §3).
 
         Parameters
         ----------
@@ -336,7 +336,7 @@ class Path(abc.ABC):
 
     def sdot_from_speed(self, s: Any, speed: Any) -> Any:
         """The path speed ``s_dot = |v| / |p'(s)|`` [unit of s / s] that moves the CoM at
-        ``speed`` |v| [m/s] at ``s`` (SPEC section 3: ``v = p'(s) s_dot``); ``s`` and
+        ``speed`` |v| [m/s] at ``s`` (docs/physics.md §3: ``v = p'(s) s_dot``); ``s`` and
         ``speed`` scalars (a float back) or broadcastable arrays.
 
         At a polyline vertex ``p'`` is the outgoing segment's (as :meth:`evaluate`).
@@ -391,7 +391,7 @@ class Path(abc.ABC):
     def s_from_x(self, x: Any) -> float | np.ndarray:
         """Parameter [unit of s] where the path has abscissa ``x`` [m] (scalar or (N,)).
 
-        Only on a path where x is strictly monotone (SPEC section 3); ``x`` must lie in
+        Only on a path where x is strictly monotone (docs/physics.md §3); ``x`` must lie in
         the path's x range (clipped within :data:`X_TOL`). Raises :class:`PathError`.
         """
         if not self.x_is_monotone:

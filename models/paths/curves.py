@@ -1,4 +1,4 @@
-"""The smooth closed-form paths: circle arc, sinusoid, natural cubic spline (SPEC section 3).
+"""The smooth closed-form paths: circle arc, sinusoid, natural cubic spline (docs/physics.md §3).
 
 - ``arc``: ``p(s) = c + r (cos theta, sin theta)`` with ``theta = theta_from + sigma s / r``
   (thesis Eq. 2.15); s is the arc length [m] in either sense, ``|p''| = 1/r``;
@@ -41,7 +41,7 @@ from models.paths.base import (
 
 
 class CircularArc(Path):
-    """A circle arc from angle ``from`` to angle ``to`` (SPEC section 3, thesis Eq. 2.15).
+    """A circle arc from angle ``from`` to angle ``to`` (docs/physics.md §3, thesis Eq. 2.15).
 
     ``p(s) = c + r (cos theta, sin theta)``, ``theta = theta_from + sigma s / r``,
     ``sigma = sign(to - from)``: s is the arc length from ``from`` towards ``to``, in
@@ -154,7 +154,7 @@ class CircularArc(Path):
 
 
 class Sinusoid(Path):
-    """``z = z0 + A sin(2 pi x / lambda + phi)`` over ``x in [a, b]`` (SPEC section 3).
+    """``z = z0 + A sin(2 pi x / lambda + phi)`` over ``x in [a, b]`` (docs/physics.md §3).
 
     The parameter is ``s = x - a`` (``s_max = b - a``), so ``p' = (1, h')`` and
     ``p'' = (0, h'')`` as in the thesis's ``z = h(x)`` form; ``|p'| >= 1``. The arc
@@ -270,7 +270,7 @@ class Sinusoid(Path):
 
 class CubicSpline(Path):
     """Natural C2 cubic spline through points, parametrised by cumulative chord length
-    (SPEC section 3).
+    (docs/physics.md §3).
 
     On knot interval i, ``p(s) = sum_j c[j, i] (s - t_i)^(3 - j)`` with ``t`` the
     cumulative chord lengths and ``p'' = 0`` at both ends; ``s_max`` is the total chord,

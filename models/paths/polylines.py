@@ -1,9 +1,9 @@
-"""Polylines and rounded polylines (SPEC section 3, thesis Eq. 2.11), parametrised by arc length [m].
+"""Polylines and rounded polylines (docs/physics.md §3, thesis Eq. 2.11), parametrised by arc length [m].
 
 - ``polyline``: straight segments through vertices; ``p'' = 0`` and the tangent jumps at
   every vertex that turns. Those vertices are its :class:`Corner` list (arc length, vertex,
   unit tangents in and out, signed turn [deg]), where a solver applies the problem's corner
-  rule (SPEC section 10.3); a polyline gives no CasADi expression, since no smooth
+  rule (docs/physics.md §10.3); a polyline gives no CasADi expression, since no smooth
   expression has that jump.
 - ``rounded``: the same vertices with every turning corner replaced by a circular blend of
   one radius r [m] tangent to both segments (its :class:`Blend` list): C1, ``|p''| = 1/r``
@@ -69,7 +69,7 @@ def _polyline_tops(points: np.ndarray) -> list[tuple[str, int]]:
 
 @dataclass(frozen=True)
 class Corner:
-    """A corner of a polyline, where the velocity direction jumps (SPEC sections 3, 10.3).
+    """A corner of a polyline, where the velocity direction jumps (docs/physics.md §3, §10.3).
 
     Attributes
     ----------
@@ -91,12 +91,12 @@ class Corner:
 
 
 class Polyline(Path):
-    """Straight segments through vertices, parametrised by arc length (SPEC section 3,
+    """Straight segments through vertices, parametrised by arc length (docs/physics.md §3,
     thesis Eq. 2.11).
 
     At a vertex, :meth:`evaluate` uses the outgoing segment (right-continuous) and the
     last segment at ``s_max``; ``p'' = 0`` everywhere. A path with corners needs a
-    corner rule (SPEC section 10.3) before any solver moves on it.
+    corner rule (docs/physics.md §10.3) before any solver moves on it.
 
     Parameters
     ----------
@@ -161,7 +161,7 @@ class Polyline(Path):
         return p, dp.copy(), np.zeros_like(p)
 
     def symbolic(self, s: Any) -> tuple[Any, Any, Any]:
-        """Refused: a polyline's tangent jumps at its corners (SPEC sections 9, 10.3)."""
+        """Refused: a polyline's tangent jumps at its corners (docs/physics.md §9, §10.3)."""
         raise PathError(
             "a polyline has corners where p' jumps, so it has no smooth symbolic form; "
             'use kind = "rounded" (corner_radius = ...) for the optimizer, or declare a '
@@ -254,7 +254,7 @@ class Blend:
 
 
 class RoundedPolyline(Path):
-    """A polyline whose corners are replaced by circular blends of one radius (SPEC section 3).
+    """A polyline whose corners are replaced by circular blends of one radius (docs/physics.md §3).
 
     Each interior corner of turn ``theta`` gets a circle of radius ``r`` tangent to both
     segments, touching them ``r tan(|theta| / 2)`` from the vertex; s is the arc length

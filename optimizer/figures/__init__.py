@@ -1,4 +1,4 @@
-"""Figures and the report page (SPEC section 12): matplotlib, SVG, HTML.
+"""Figures and the report page (docs/physics.md §12): matplotlib, SVG, HTML.
 
 - :mod:`optimizer.figures.plots`: the standard figures of a Solution
   (:func:`standard_figures`), drawn by worker processes in :mod:`optimizer.figures.drawing`

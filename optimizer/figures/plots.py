@@ -1,4 +1,4 @@
-"""Figures of a Solution (SPEC section 12): phase portrait, path with contacts and
+"""Figures of a Solution (docs/physics.md §12): phase portrait, path with contacts and
 cones, reaction forces against their cone limits, tension, time trajectories, and the
 animation of the motion (:mod:`optimizer.figures.animation`).
 

@@ -1,4 +1,4 @@
-"""Figures of a sweep, drawn from cells streamed past them (SPEC section 8).
+"""Figures of a sweep, drawn from cells streamed past them (docs/physics.md §8).
 
 A sweep may hold 10^7 cells; its figures never hold them all. Each figure is an
 accumulator fed the cells in sweep order:

@@ -1,4 +1,4 @@
-"""Programs on a fixed geometry: path, contacts and switch points given (SPEC section 8).
+"""Programs on a fixed geometry: path, contacts and switch points given (docs/physics.md §8).
 
 - :mod:`optimizer.fixed_geometry.grid`: s discretised along the path (:class:`FixedGrid`,
   :func:`build_grid`), read by every program below.

@@ -1,4 +1,4 @@
-"""The numerical backends of the fixed-geometry LP/QP, through qpsolvers (SPEC section 8).
+"""The numerical backends of the fixed-geometry LP/QP, through qpsolvers (docs/physics.md §8).
 
 ``min 1/2 x'Px + q'x  s.t.  Gx <= h, Ax = beq`` (scaled: forces in body weights W = M g)
 goes to Clarabel (interior point) by default, chosen by measurement (benchmarks/README.md:

@@ -1,4 +1,4 @@
-"""The feasible phase-plane band of a fixed geometry (SPEC section 8).
+"""The feasible phase-plane band of a fixed geometry (docs/physics.md §8).
 
 For every grid point, the interval of b = s_dot^2 (drawn as CoM speed) that is
 both reachable from the start and controllable to the end, the tension free
@@ -21,7 +21,7 @@ solved in closed form:
    a convex polygon. A half-plane that holds at the corner of the polygon's
    bounding box lowest on its form ``au u + ab b`` holds at every vertex (rounding
    is monotone), so it is skipped without touching the vertices. On one contact u
-   is fixed by b (SPEC section 4) and the "polygon" is a segment.
+   is fixed by b (docs/physics.md §4) and the "polygon" is a segment.
 3. forward: ``L_{j+1} = {rho b + 2 delta u : (u, b) in P_j, b in L_j} & X_{j+1}``
    with ``X`` the polygons' b ranges; backward:
    ``K_j = {b : (u, b) in P_j, rho b + 2 delta u in K_{j+1}}``. Each is two more
@@ -309,7 +309,7 @@ def _scaled(e: EliminatedRows, weight: float) -> EliminatedRows:
 
 def reachability(stages: Stages, delta: np.ndarray, ratio: np.ndarray | None = None,
                  offset: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
-    """Feasible, reachable and controllable sets of b at every point (SPEC section 8).
+    """Feasible, reachable and controllable sets of b at every point (docs/physics.md §8).
 
     Parameters
     ----------
@@ -535,7 +535,7 @@ def feasible_band(
     grid_points: int | None = None,
     switch_s: Sequence[float] | None = None,
 ) -> dict[str, Any]:
-    """The feasible band of a problem, in the SOLUTION_SCHEMA "band" shape (SPEC section 8).
+    """The feasible band of a problem, in the SOLUTION_SCHEMA "band" shape (docs/physics.md §8).
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""Exact effort and time on a fixed geometry, as second-order cone programs (SPEC section 8).
+"""Exact effort and time on a fixed geometry, as second-order cone programs (docs/physics.md §8).
 
 With the path, the contacts and the switch points fixed, every reaction force at a grid
 point j is affine in (u_j, b_j, f_t,j) (:mod:`models.force_rows`), b = s_dot^2. The time a

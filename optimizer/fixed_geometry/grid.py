@@ -1,4 +1,4 @@
-"""The grid of the fixed-geometry layer: s discretised along a fixed path (SPEC section 8).
+"""The grid of the fixed-geometry layer: s discretised along a fixed path (docs/physics.md §8).
 
 With the path, the contacts and the phase-switch points fixed, :func:`build_grid` lays
 grid points s_j [m] along the path and gives a :class:`FixedGrid`: per point the force
@@ -6,7 +6,7 @@ rows of its active contacts (affine in the path acceleration u_j, b_j = s_dot_j^
 tension, :mod:`models.force_rows`), the speed scale |p'(s_j)| and the bounds on b_j.
 Phase switches are grid points taken twice, once per phase, with the same s and b;
 corners of a polyline are taken twice too, with the corner rule's jump ``b+ = rho b-``
-(:class:`CornerJump`, SPEC section 10.3), and so are the points where p'' jumps (the ends
+(:class:`CornerJump`, docs/physics.md §10.3), and so are the points where p'' jumps (the ends
 of a rounded corner's blend). Where a phase's apex speed is given, its grid point carries
 that speed; a switch point the problem frees is settled onto the crossing of the grid's
 own phase curves (Newton steps, :func:`_settle_switches`).
@@ -61,7 +61,7 @@ _CORNER_SNAP, _CORNER_SETBACK = 1e-9, 1e-7
 
 @dataclass(frozen=True)
 class CornerJump:
-    """A polyline corner crossed by a corner rule (SPEC section 10.3).
+    """A polyline corner crossed by a corner rule (docs/physics.md §10.3).
 
     Attributes
     ----------
@@ -84,7 +84,7 @@ class CornerJump:
 
 @dataclass(frozen=True)
 class FixedGrid:
-    """The discretisation of a fixed-geometry problem (SPEC section 8).
+    """The discretisation of a fixed-geometry problem (docs/physics.md §8).
 
     Attributes
     ----------
@@ -281,7 +281,7 @@ def _moment_on_s(problem: Any, s: np.ndarray) -> np.ndarray:
     if needs_time(problem.moment):
         raise SolverError(
             "the fixed-geometry layer takes a moment given over s only (moment.over = \"t\" needs the NLP, "
-            "docs/physics.md)"
+            "docs/physics.md §8)"
         )
     return moment_about_com(problem.moment, s)
 
@@ -291,7 +291,7 @@ def _stage_maps(problem: Any, contacts: Sequence[Any], s: np.ndarray, rows: Forc
     """The exact step of a one-contact phase curve over each stage, (n-1, 2) (NaN where s repeats).
 
     On one contact b = s_dot^2 obeys the linear ODE ``db/ds = 2 u = 2 (ua + ub b + um m)``
-    (SPEC section 4). One classical Runge-Kutta step over [s_j, s_{j+1}], with the
+    (docs/physics.md §4). One classical Runge-Kutta step over [s_j, s_{j+1}], with the
     closed form at both ends (each point's own side of a corner or blend end) and at the
     midpoint, is affine in b_j: ``b_{j+1} = phi_j b_j + gamma_j``, fourth order in the
     spacing. Forward Euler (the two-contact dynamics) is first order, and a first-order
@@ -330,7 +330,7 @@ def build_grid(
     switch_window: float = 0.0,
     phase_points: Sequence[int] | None = None,
 ) -> FixedGrid:
-    """Discretise a fixed-geometry problem (SPEC section 8).
+    """Discretise a fixed-geometry problem (docs/physics.md §8).
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""The LP/QP of a fixed geometry: its rows, and its answer read back into samples (SPEC section 8).
+"""The LP/QP of a fixed geometry: its rows, and its answer read back into samples (docs/physics.md §8).
 
 :func:`_assemble` writes the program of a :class:`~optimizer.fixed_geometry.grid.FixedGrid`
 (a :class:`_Program`), scaled: forces in body weights W = M g, tension tau = f_t / W. Per

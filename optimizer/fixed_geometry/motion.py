@@ -1,4 +1,4 @@
-"""A prescribed motion on a fixed geometry: only the tensions are free (SPEC sections 8, 11).
+"""A prescribed motion on a fixed geometry: only the tensions are free (docs/physics.md §8, §11).
 
 With ``[motion]`` (the swing, brachiation) the path, its timing and every contact are
 given; the motion may reverse along the path, and nothing here needs it monotone, since u
@@ -42,7 +42,7 @@ MOTION_SAMPLES = 401
 
 @dataclass(frozen=True)
 class MotionSamples:
-    """A prescribed motion sampled in time, with each sample's phase (SPEC section 8).
+    """A prescribed motion sampled in time, with each sample's phase (docs/physics.md §8).
 
     Switch instants appear twice, once at the end of a phase and once at the
     start of the next, so that both force sets are checked there.
@@ -120,7 +120,7 @@ def motion_tension_interval(
     times: Any = None,
     tol: float | None = None,
 ) -> dict[str, Any]:
-    """The feasible tension at each instant of a prescribed motion (SPEC section 8; thesis 5.2).
+    """The feasible tension at each instant of a prescribed motion (docs/physics.md §8; thesis 5.2).
 
     The forces of a two-contact phase are affine in the tension for a given
     motion, whatever its direction (u = s_ddot, b = s_dot^2 from
@@ -457,7 +457,7 @@ def _motion_effort_qp(problem, ms, two, lo, hi, f0, ft, backend, tension_only=Fa
     """Least sum_k w_k sum_c |f_c|^2 (or f_t^2) + rho sum (df_t/dt)^2 dt over the tensions, in their intervals.
 
     w_k are trapezoid weights in time; rho is ``objective.tension_rate_weight``. The
-    forces are affine in each sample's tension (SPEC section 8), so this is a QP in
+    forces are affine in each sample's tension (docs/physics.md §8), so this is a QP in
     the tensions alone, with the closed-form intervals as bounds.
     """
     weight = problem.body.mass * problem.body.gravity

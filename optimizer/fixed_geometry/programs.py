@@ -1,4 +1,4 @@
-"""The fixed-geometry convex layer: LP and QP along a fixed path (SPEC section 8).
+"""The fixed-geometry convex layer: LP and QP along a fixed path (docs/physics.md §8).
 
 With the path, the contacts and the phase-switch points fixed, s is discretised
 on a grid (:class:`FixedGrid`). Per grid point j the unknowns are the path
@@ -20,7 +20,7 @@ Hence
 Phase switches are grid points taken twice, once per phase, with the same s and
 b (the state must be feasible in both phases at the instant of the switch);
 corners of a polyline are taken twice too, with the corner rule's jump
-``b+ = rho b-`` (SPEC section 10.3), and so are the points where p'' jumps (the
+``b+ = rho b-`` (docs/physics.md §10.3), and so are the points where p'' jumps (the
 ends of a rounded corner's blend), so that each sample's acceleration is that of
 its own side. Where the apex speed of a phase is given,
 its grid point carries that speed (or the ``[search] apex_speed`` bounds).
@@ -109,7 +109,7 @@ def solve_fixed_geometry(
     with_band: bool = True,
     switch_window: float = 0.0,
 ) -> Solution:
-    """Solve the fixed-geometry LP/QP of a problem (SPEC section 8); solver "qp".
+    """Solve the fixed-geometry LP/QP of a problem (docs/physics.md §8); solver "qp".
 
     Parameters
     ----------

@@ -6,7 +6,7 @@ Two screens, both necessary conditions (a cell they pass may still fail its prog
   b = s-dot^2, so each force row is c0(s) + cb(s) b >= 0; a place is dead for a phase
   where these half-lines of b >= 0 have no common point (the contact alone would have to
   pull), where the leg lies nearly along the path (|sin(angle of attack)| <
-  :data:`ATTACK_MARGIN`, SPEC section 4), or where a contact is out of reach. The
+  :data:`ATTACK_MARGIN`, docs/physics.md §4), or where a contact is out of reach. The
   recursion reads it to seed its flight, the search to drop switch places.
   :func:`screen_cells` leaves out a cell with a dead place inside a phase, or a phase
   whose apex lies outside it.
@@ -65,8 +65,8 @@ def dead_places(problem: Any, s: np.ndarray) -> list[np.ndarray]:
         reach = np.column_stack([c.reach_margin(p) for c in contacts]).min(axis=1)
         dead = reach < -1e-6
         if len(contacts) == 1:
-            # a one-contact phase cannot pass a place where the leg lies along the path (SPEC
-            # section 4), nor come close to it on a cell's grid (ATTACK_MARGIN)
+            # a one-contact phase cannot pass a place where the leg lies along the path (docs/physics.md
+            # §4), nor come close to it on a cell's grid (ATTACK_MARGIN)
             sine = np.asarray(attack_denominator(p, dp, contacts[0]), float).reshape(-1)
             dead |= np.abs(sine) < ATTACK_MARGIN
             try:

@@ -1,4 +1,4 @@
-"""Closed-form tension and acceleration intervals (SPEC section 8).
+"""Closed-form tension and acceleration intervals (docs/physics.md §8).
 
 For a fixed configuration every row of every active contact's force set is
 affine in the motion and the tension (:mod:`models.force_rows`):
@@ -21,8 +21,8 @@ with u = s_ddot and b = s_dot^2. Three questions follow in closed form:
 The tension limits of the problem (the actor's strength) enter as two more rows,
 named :data:`TENSION_LOWER` and :data:`TENSION_UPPER`.
 
-The same closed forms over a prescribed motion sampled in time (``[motion]``, SPEC
-section 11: the swing), the tension interval over time and every margin as a line in a
+The same closed forms over a prescribed motion sampled in time (``[motion]``, docs/physics.md
+§11: the swing), the tension interval over time and every margin as a line in a
 tension scale, are :mod:`optimizer.fixed_geometry.motion`.
 """
 
@@ -82,7 +82,7 @@ def tension_interval(
     limits: tuple[float, float] | None = None,
     tol: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray, list[str], list[str]]:
-    """Feasible tension at each point of a two-contact phase for a given motion (SPEC section 8).
+    """Feasible tension at each point of a two-contact phase for a given motion (docs/physics.md §8).
 
     Each row reads ``ct_r f_t >= -a_r`` with ``a_r = c0 + cu u + cb b + cm m``: a
     lower bound where ``ct_r > 0``, an upper bound where ``ct_r < 0``; the
@@ -150,7 +150,7 @@ def tension_interval(
 
 @dataclass(frozen=True)
 class EliminatedRows:
-    """Constraints on (u, b) of one phase once the tension is eliminated (SPEC section 8).
+    """Constraints on (u, b) of one phase once the tension is eliminated (docs/physics.md §8).
 
     At point k, ``au[k, q] u + ab[k, q] b + a0[k, q] >= 0`` for every q, in
     newtons: a pair constraint is the weighted mean of the two rows' margins
@@ -194,7 +194,7 @@ def eliminate_tension(
     pair; a row whose ``ct`` vanishes at some points is also kept alone there.
 
     For a one-contact phase there is nothing to eliminate: u is fixed by b
-    (SPEC section 4) and the rows, written with u substituted, are constraints
+    (docs/physics.md §4) and the rows, written with u substituted, are constraints
     on b alone (``au = 0``).
 
     Parameters
@@ -325,8 +325,8 @@ def u_interval(
     Two contacts: every pair (row bounding f_t from below, row bounding it from
     above) must leave room for a tension, one linear condition on u each
     (Fourier-Motzkin, as :func:`eliminate_tension`); rows without the tension
-    bound u directly. One contact: u is fixed by the moment balance (SPEC
-    section 4), and the interval is that single value if every row holds.
+    bound u directly. One contact: u is fixed by the moment balance (docs/physics.md
+    §4), and the interval is that single value if every row holds.
 
     Plain Python floats throughout: one call costs tens of microseconds, which
     suits one call per integration step.

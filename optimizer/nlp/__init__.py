@@ -1,4 +1,4 @@
-"""The multi-phase direct-collocation NLP, in CasADi, solved by IPOPT (SPEC section 9).
+"""The multi-phase direct-collocation NLP, in CasADi, solved by IPOPT (docs/physics.md §9).
 
 - :mod:`optimizer.nlp.problem`: the mathematics of the program and the solve
   (:func:`solve_nlp`, :func:`solve_problem`: starts, dense rounds, the exploration of

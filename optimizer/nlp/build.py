@@ -1,4 +1,4 @@
-"""Building the collocation NLP of a problem (SPEC section 9; the mathematics: :mod:`optimizer.nlp.problem`).
+"""Building the collocation NLP of a problem (docs/physics.md §9; the mathematics: :mod:`optimizer.nlp.problem`).
 
 :func:`build_nlp` places the stages on a guide trajectory (:mod:`optimizer.nlp.layout`),
 refuses geometry the dynamics cannot move on (:func:`_check_clearance`), and
@@ -130,7 +130,7 @@ def build_nlp(problem, options: NlpOptions | None = None, *, guide=None) -> Buil
     path = problem.path
     if isinstance(path, Polyline) and path.corners() and path.corner_rule is None:
         raise SolverError(
-            "path.corner_rule is required: a polyline with corners needs a corner rule (docs/physics.md, corners); "
+            "path.corner_rule is required: a polyline with corners needs a corner rule (docs/physics.md §3.1); "
             'or use kind = "rounded" with a corner_radius'
         )
     if problem.motion is not None:
@@ -483,11 +483,11 @@ def _links(problem, layout: Layout, symbols, stage_blocks, positions, reg: _Regi
             reg.con(f"{name}.sdot", "link", sb.sdot[0] - sa.sdot[-1], 0.0, 0.0, "1/s", 1.0, [0], **meta)
             continue
         t_in, t_out = corner.t_in, corner.t_out
-        # s_dot+ den = s_dot- num (SPEC 10.3), the contact where the search places it
+        # s_dot+ den = s_dot- num (docs/physics.md §10.3), the contact where the search places it
         num, den = corner_terms(rule, corner, positions[a.contacts[0]] if rule == "leg_impulse" else None)
         expr = sb.sdot[0] * den - sa.sdot[-1] * num
         if rule == "leg_impulse":
-            # The impulse along the leg must push and lie in the contact's cone (SPEC 10.3).
+            # The impulse along the leg must push and lie in the contact's cone (docs/physics.md §10.3).
             contact: Contact = problem.contacts[a.contacts[0]]
             if contact.kind != GRASP:
                 impulse = mass * (sb.sdot[0] * ca.DM(t_out.tolist()) - sa.sdot[-1] * ca.DM(t_in.tolist()))
@@ -505,7 +505,7 @@ def _links(problem, layout: Layout, symbols, stage_blocks, positions, reg: _Regi
 
 def _apexes(problem, layout: Layout, symbols, stage_blocks, positions, apex_blocks, reg: _Registry, fixed,
             get) -> None:
-    """Apex place (over a contact, where it is free) and apex speed (SPEC section 3)."""
+    """Apex place (over a contact, where it is free) and apex speed (docs/physics.md §3)."""
     for node in layout.apexes:
         stage = layout.stages[node.stage]
         sym = symbols[node.stage]

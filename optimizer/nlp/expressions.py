@@ -1,9 +1,9 @@
-"""The physics of one node, as CasADi expressions (SPEC sections 4, 6, 9).
+"""The physics of one node, as CasADi expressions (docs/physics.md §4, §6, §9).
 
 The path piece of a stage, the moment about the CoM along it (a piecewise cubic in s or
 t), and :func:`_node_function`: at one node, every row of every active contact's force
-set (from the planar Multi-Contact Matrix on two contacts, the closed form of SPEC
-section 4 as a moment balance on one), reach, the angle-of-attack guard, and the
+set (from the planar Multi-Contact Matrix on two contacts, the closed form of docs/physics.md
+§4 as a moment balance on one), reach, the angle-of-attack guard, and the
 objective's integrands. Rows of a reach that never binds on a stage are left out
 (:func:`_reach_never_binds`); a fit objective's reference speed is a B-spline through its
 CSV (:func:`_reference_function`).

@@ -1,11 +1,11 @@
-"""Stage layout and starting points of the collocation NLP (SPEC section 9).
+"""Stage layout and starting points of the collocation NLP (docs/physics.md §9).
 
 The NLP of :mod:`optimizer.nlp.problem` cuts the motion into *stages*: time intervals
 with a fixed contact set and one smooth piece of path, each with its own free
 duration and its own collocation grid. A phase of the problem is one stage, or
 several where it holds a cut:
 
-- an apex (SPEC section 3): the apex node is a stage end, so its place and
+- an apex (docs/physics.md §3): the apex node is a stage end, so its place and
   speed are plain node constraints;
 - a break of a piecewise path: every stage lies on one analytic *piece* (a
   straight line or a circular blend of a rounded polyline, a segment of a
@@ -14,7 +14,7 @@ several where it holds a cut:
   only C1) and a constraint that jumps stalls IPOPT; on a spline (C2) the cut only
   keeps each stage's expressions one polynomial. The stage ends at the break with
   its s fixed there;
-- a corner of a polyline with a declared corner rule (SPEC section 10.3): a
+- a corner of a polyline with a declared corner rule (docs/physics.md §10.3): a
   break where the link between the stages applies the rule's velocity jump.
 
 Where a cut falls relative to the (free) phase switches is read from a guide
@@ -58,7 +58,7 @@ END_FRACTION = 1e-6
 
 @dataclass(frozen=True)
 class Piece:
-    """One analytic piece of the path, ``s in [start, end]`` (SPEC section 3).
+    """One analytic piece of the path, ``s in [start, end]`` (docs/physics.md §3).
 
     kind "line": ``p = origin + tangent (s - start)``; "arc": ``p = center + r e(phi)``,
     ``phi = phi0 + sense (s - start) / r``; "cubic": ``p = sum_j coeffs[j] (s - start)^j``
@@ -202,7 +202,7 @@ class Stage:
     piece: the piece of path the stage lies on (:func:`path_pieces`).
     s_bounds: [m], (lo, hi) bounds of the stage's s (the piece's ends).
     attack_sign: +1 or -1, the sign kept for the angle-of-attack denominator of a
-        one-contact stage (SPEC section 4); 0 for two contacts.
+        one-contact stage (docs/physics.md §4); 0 for two contacts.
     end_cut: the cut at the stage's end, None where the stage ends its phase.
     sliver: the stage lies between a free phase switch and a polyline corner; its
         duration may shrink much further than other stages' (the switch may fall on the
@@ -554,7 +554,7 @@ def hs_midpoints(s, v, u, u_mid, h) -> tuple[np.ndarray, np.ndarray]:
 
 
 def closed_form_u(problem, stage, s, sdot, t, contacts, mass, gravity, fallback) -> np.ndarray:
-    """u of a one-contact stage from the closed form (SPEC section 4), else ``fallback``."""
+    """u of a one-contact stage from the closed form (docs/physics.md §4), else ``fallback``."""
     p, dp, ddp = stage_geometry(problem, stage, s)
     c = contacts[stage.contacts[0]]
     m_y = moment_about_com(problem.moment, s, t, clip=True)

@@ -1,4 +1,4 @@
-"""The options of the collocation NLP and the constants of its program (SPEC section 9).
+"""The options of the collocation NLP and the constants of its program (docs/physics.md §9).
 
 :class:`NlpOptions` is frozen, one per solve: the transcription, nodes per phase, the graph
 (SX or MX), IPOPT's tolerance and budgets, the starts tried and the refinement rounds;

@@ -1,4 +1,4 @@
-"""The multi-phase direct-collocation NLP, in CasADi, solved by IPOPT (SPEC section 9).
+"""The multi-phase direct-collocation NLP, in CasADi, solved by IPOPT (docs/physics.md §9).
 
 Mathematics
 -----------
@@ -14,8 +14,8 @@ nodes evenly spaced in time, ``h_j = T_j/(n_j - 1)``.
   midpoints.
 - Two-contact stages: the path acceleration ``u`` and the tension ``f_t`` are free
   at every node; the reaction forces come from the planar Multi-Contact Matrix
-  (SPEC section 6, :func:`models.multicontact.planar_reaction_forces`).
-- One-contact stages: ``u`` is the closed form of SPEC section 4. It is imposed as
+  (docs/physics.md §6, :func:`models.multicontact.planar_reaction_forces`).
+- One-contact stages: ``u`` is the closed form of docs/physics.md §4. It is imposed as
   the moment balance ``(c - p) x M (p' u + p'' sdot^2 + g_vec) = m_y`` at every node,
   which is the closed form multiplied by its denominator ``r x p'``; the normalised
   denominator (the sine of the angle of attack,
@@ -28,7 +28,7 @@ nodes evenly spaced in time, ``h_j = T_j/(n_j - 1)``.
   box; :meth:`models.contacts.Contact.rows`), reach ``|p - c| <= max_reach``,
   tension bounds (the actor's strength).
 - Links between stages: ``s`` and ``sdot`` continuous, except across a polyline
-  corner, where the declared corner rule sets the jump of ``sdot`` (SPEC 10.3).
+  corner, where the declared corner rule sets the jump of ``sdot`` (docs/physics.md §10.3).
 - Boundary conditions, fixed or free switch points, apex place and speed (fixed
   or free within ``[search] apex_speed``), contact positions free within their
   boxes or along their segments.
@@ -204,7 +204,7 @@ def _ipopt_status(name: str, g: np.ndarray, built: BuiltNlp) -> Status:
 
 
 def solve_nlp(built: BuiltNlp, warm_start: Solution | None = None) -> Solution:
-    """Solve a built NLP (SPEC section 9) and return its checked :class:`Solution`.
+    """Solve a built NLP (docs/physics.md §9) and return its checked :class:`Solution`.
 
     Parameters
     ----------
@@ -376,7 +376,7 @@ def _objective_unit(problem) -> str:
 
 
 def _balance_residual(samples: Samples, problem) -> float:
-    """[N] the worst force-balance miss over the samples (SPEC section 2)."""
+    """[N] the worst force-balance miss over the samples (docs/physics.md §2)."""
     p = samples.position
     total = np.zeros((len(samples), 2))
     for f in samples.forces.values():

@@ -1,5 +1,5 @@
 """From an NLP decision vector to a Solution: samples, dense re-check, messages
-(SPEC section 9, SOLUTION_SCHEMA.md).
+(docs/physics.md §9, SOLUTION_SCHEMA.md).
 
 Everything here is numeric. The physics of every sample is recomputed from the
 state with the models (closed-form u in one-contact stages, the planar
@@ -13,7 +13,7 @@ states; Hermite-Simpson: quadratic controls, cubic states). The tension is an
 internal force that does not move the body, so between nodes it is not bound
 to the interpolated profile: the dense re-check uses the interpolated tension
 clipped into the interval of tensions that keep every cone at that instant
-(SPEC section 8), and reports a violation only where no tension would do.
+(docs/physics.md §8), and reports a violation only where no tension would do.
 """
 
 from __future__ import annotations
@@ -71,7 +71,7 @@ class Points:
 
 def evaluate(problem, stage: Stage, contacts: dict[str, Contact], t, s, sdot, u, tension, *,
              prescribed: bool, project_tension: bool = False) -> Points:
-    """The physics of a stage at points (SPEC sections 3, 4, 6).
+    """The physics of a stage at points (docs/physics.md §3, §4, §6).
 
     One contact: u is the closed form at (s, sdot) for a free motion (the given u
     where it is singular); for a prescribed motion the given u stays and the moment
@@ -99,7 +99,7 @@ def evaluate(problem, stage: Stage, contacts: dict[str, Contact], t, s, sdot, u,
         tension = np.full(len(s), np.nan)
     else:
         if project_tension:
-            # the forces, so every row's margin, are affine in the tension (SPEC section 6):
+            # the forces, so every row's margin, are affine in the tension (docs/physics.md §6):
             # their values at f_t = 0 and at one body weight give margin = alpha + beta f_t
             weight = mass * gravity
             at_zero = planar_reaction_forces(cs[0], cs[1], p, mass, gravity, acc, moment, np.zeros(len(s)))

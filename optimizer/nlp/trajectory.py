@@ -6,7 +6,7 @@ Solution, :func:`trajectory_from_solution`) or a prescribed ``[motion]``
 (:func:`motion_trajectory`) gives, and what the NLP's own cold guess makes
 (:func:`cold_trajectory`): switch points and apexes placed from the problem, one-contact
 phases stepped along their phase curves from where their contact can carry the CoM
-(:func:`one_contact_curve`, SPEC section 4), two-contact phases joined between them, each
+(:func:`one_contact_curve`, docs/physics.md §4), two-contact phases joined between them, each
 sample's tension chosen in its feasible interval (:func:`best_tension`, within
 :func:`tension_bounds`). The stage layout placed on a trajectory is :mod:`optimizer.nlp.layout`.
 """
@@ -96,7 +96,7 @@ def trajectory_from_solution(problem, solution) -> Trajectory:
     """A :class:`Trajectory` from any solver's :class:`~optimizer.solution.Solution`.
 
     ``sdot = p' . v / |p'|^2`` and ``u = p' . (a - p'' sdot^2) / |p'|^2`` are recovered
-    from the CoM velocity and acceleration (SPEC section 3), so the samples of any
+    from the CoM velocity and acceleration (docs/physics.md §3), so the samples of any
     solver (recursion baseline, QP, NLP) can start the NLP.
 
     Raises
@@ -217,7 +217,7 @@ def best_tension(
     hi: float,
     preferred: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Tension per point from rows affine in it: ``margin_r = alpha_r + beta_r f_t`` (SPEC section 8).
+    """Tension per point from rows affine in it: ``margin_r = alpha_r + beta_r f_t`` (docs/physics.md §8).
 
     Where the feasible interval of f_t (all margins >= 0, inside [lo, hi]) is not empty,
     ``preferred`` clipped into it (or the tension of the largest least margin when
@@ -273,8 +273,8 @@ def tension_bounds(problem) -> tuple[float, float]:
 
 
 def fill_guess_physics(problem, traj: Trajectory) -> None:
-    """Set a trajectory's one-contact u to the closed form (SPEC section 4) and its
-    two-contact tension to the tension of the largest least cone margin (SPEC section 8).
+    """Set a trajectory's one-contact u to the closed form (docs/physics.md §4) and its
+    two-contact tension to the tension of the largest least cone margin (docs/physics.md §8).
 
     In place. Where the closed form is singular the guessed u is kept.
     """
@@ -308,7 +308,7 @@ def _carrying_runs(
 ) -> list[tuple[float, float, float]]:
     """Stretches of path where phase k's one contact can carry the CoM alone.
 
-    At each grid point: |sin(angle of attack)| > ``margin`` (SPEC section 4) and the
+    At each grid point: |sin(angle of attack)| > ``margin`` (docs/physics.md §4) and the
     single-contact force of the closed-form motion at the guessed ``b`` inside its force
     set. Returns maximal runs (s_lo, s_hi, sign) of constant attack sign.
     """
@@ -390,7 +390,7 @@ GUESS_POINTS = 2001
 def one_contact_curve(problem, k: int, grid: np.ndarray, s_from: float, b_from: float) -> np.ndarray:
     """``b = sdot^2`` (N,) of phase k's one-contact motion through ``(s_from, b_from)``.
 
-    With one contact, ``u = ua(s) + ub(s) b + um(s) m_y`` (SPEC section 4) and
+    With one contact, ``u = ua(s) + ub(s) b + um(s) m_y`` (docs/physics.md §4) and
     ``db/ds = 2 u``, a linear ODE in b, integrated both ways from ``s_from`` with the
     trapezoidal rule (implicit in b, so stable). NaN where the curve stops: b <= 0 (the
     CoM turns back), or the angle of attack too close to zero. A moment given over time
@@ -459,7 +459,7 @@ def _crossing(grid: np.ndarray, a: np.ndarray, b: np.ndarray, lo: float, hi: flo
 
 
 def cold_trajectory(problem) -> Trajectory:
-    """A guess of a free motion made without any planner (SPEC sections 4, 5).
+    """A guess of a free motion made without any planner (docs/physics.md §4, §5).
 
     On a grid along the path, ``b = sdot^2`` is:
 

@@ -1,4 +1,4 @@
-"""The thesis's recursion baseline: phase curves integrated and joined (SPEC section 5).
+"""The thesis's recursion baseline: phase curves integrated and joined (docs/physics.md §5).
 
 - :mod:`optimizer.recursion.plan`: the planners (``plan``, :func:`plan_walking`,
   :func:`plan_leap`, :func:`plan_prescribed`) and their :class:`RecursionPlan`.

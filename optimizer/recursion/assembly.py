@@ -1,4 +1,4 @@
-"""From the recursion's phase curves to a checked Solution (SPEC sections 5 and 12).
+"""From the recursion's phase curves to a checked Solution (docs/physics.md §5 and §12).
 
 The planners of :mod:`optimizer.recursion.plan` integrate pieces (in integration order)
 that :func:`_join` puts in time order as one :class:`Curve` (a corner jump is two samples

@@ -1,7 +1,7 @@
-"""Phase-curve integration of the recursion baseline (SPEC section 5, thesis Eqs. 2.22-2.23).
+"""Phase-curve integration of the recursion baseline (docs/physics.md §5, thesis Eqs. 2.22-2.23).
 
 The state is (s, s_dot) on a CoM path; the path acceleration u = s_ddot comes
-from a callback (the single-contact closed form of SPEC section 4, or the
+from a callback (the single-contact closed form of docs/physics.md §4, or the
 two-contact rule of the leap planner). One step of length epsilon [s] is
 
     s_dot[k+1] = s_dot[k] + u[k] epsilon

@@ -1,4 +1,4 @@
-"""The recursion baseline: phase-curve planning as in the thesis (SPEC section 5).
+"""The recursion baseline: phase-curve planning as in the thesis (docs/physics.md §5).
 
 Two planners, chosen by the shape of the problem:
 
@@ -6,7 +6,7 @@ Two planners, chosen by the shape of the problem:
   Each step's phase curve is integrated forward and backward from its apex with
   the T2.23 update (:mod:`optimizer.recursion.phase_curve`) over the span between its
   neighbours' apexes; polyline corners are crossed by the problem's corner rule
-  (SPEC section 10.3); neighbouring curves meet at the transitions
+  (docs/physics.md §10.3); neighbouring curves meet at the transitions
   (:mod:`optimizer.recursion.transitions`).
 - **leap** (thesis section 5.3, Algorithms 1 and 2): two contacts, one, two; start
   and end at rest. The single-contact phase is integrated from a seed state whose
@@ -18,7 +18,7 @@ Two planners, chosen by the shape of the problem:
   * ``fastest`` (default): the largest path acceleration in the direction of
     travel, i.e. the largest u forward in time (fastest takeoff) and the smallest
     u backward in time (hardest braking, seen backward), with the tension the
-    middle of its feasible interval at that u. SPEC section 5 finds this u by
+    middle of its feasible interval at that u. docs/physics.md §5 finds this u by
     bisection on u with the tension interval at each trial; here the feasible u
     interval is computed exactly by eliminating the tension from the cone rows
     (:func:`optimizer.fixed_geometry.tension.u_interval`), which gives the same u without a
@@ -388,7 +388,7 @@ def plan_leap_at(problem: Problem, seed: float, epsilon: float | None = None,
     flight_accel = single_contact_rule(problem, flight_c[0], moment)
     s_apex = problem.apex_s(1) if flight_phase.apex is not None else None
     if s_apex is not None:
-        # a one-contact curve cannot pass a point where its leg is along the path (SPEC section 4)
+        # a one-contact curve cannot pass a point where its leg is along the path (docs/physics.md §4)
         for x in singular_points(problem, flight_c[0], s_start, s_end):
             if min(seed, s_apex) < x < max(seed, s_apex):
                 raise PlanningError(
@@ -515,7 +515,7 @@ def plan_prescribed(problem: Problem, epsilon: float | None = None) -> Recursion
     """Thesis section 5.1 on a prescribed motion (the swing): forces by Eq. 4.14 for a tension.
 
     The motion s(t) is sampled every epsilon [s]. At each sample the feasible tension is an
-    interval (each cone row is affine in f_t, SPEC section 8). The thesis tried tension values
+    interval (each cone row is affine in f_t, docs/physics.md §8). The thesis tried tension values
     until the forces fit the cones; here the constant tensions that fit at every sample are the
     intersection of those intervals, and the plan uses its middle. Where no constant fits but
     every sample has some tension, the middle of each sample's interval is used; where a sample

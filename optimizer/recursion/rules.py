@@ -1,9 +1,9 @@
-"""The recursion's rules: what the phase-curve integrator asks at each state (SPEC sections 4-5).
+"""The recursion's rules: what the phase-curve integrator asks at each state (docs/physics.md §4-§5).
 
 - the moment about the CoM along the path, m_y(s) [N m] (the problem's ``[moment]``;
   :func:`_moment_function`, many s at once by :func:`_moment_values`);
 - on one contact, the path acceleration u = s_ddot [m/s^2 of s] in closed form from the
-  contact's balance (SPEC section 4, :func:`single_contact_rule`), tabulated along the path
+  contact's balance (docs/physics.md §4, :func:`single_contact_rule`), tabulated along the path
   as u = n0(s) + n1(s) s_dot^2 over d(s) for the compiled stepper (:func:`single_contact_table`);
 - on two contacts, a feasible (u, f_t) pair chosen by the two-contact rule (``fastest`` or
   ``least_effort``, :func:`two_contact_rule`) from the exact feasible u interval with the
@@ -71,7 +71,7 @@ def _moment_values(moment: Callable[[float], float], s: np.ndarray) -> np.ndarra
 
 
 def single_contact_rule(problem: Problem, contact: Contact, moment: Callable[[float], float]):
-    """u(s, s_dot) of the closed form of SPEC section 4 on the problem's path."""
+    """u(s, s_dot) of the closed form of docs/physics.md §4 on the problem's path."""
     path, mass, g = problem.path, problem.body.mass, problem.body.gravity
 
     def accel(s: float, sdot: float) -> float:
@@ -99,7 +99,7 @@ class AccelerationTable:
 
 def single_contact_table(problem: Problem, contact: Contact, moment: Callable[[float], float],
                          lo: float, hi: float, points: int = 4001) -> AccelerationTable:
-    """Tabulate the closed form of SPEC section 4 over [lo, hi] for :func:`integrate_table`.
+    """Tabulate the closed form of docs/physics.md §4 over [lo, hi] for :func:`integrate_table`.
 
     Knots sit on both sides of every break of the path (polyline vertices, blend ends), so
     that linear interpolation never mixes two pieces; between breaks n0, n1 and d are linear
@@ -260,7 +260,7 @@ def speed_cap(
     On a grid between the anchor and the horizon, the largest b = s_dot^2 at each point from
     which some sequence of feasible (u, f_t) carries the state to the horizon (any speed there),
     moving along b_{i+1} = b_i + 2 u_i ds: the controllable sets of the fixed-geometry band
-    (:func:`optimizer.fixed_geometry.band.sets_from_rows`, SPEC section 8) for a forward phase, the reachable
+    (:func:`optimizer.fixed_geometry.band.sets_from_rows`, docs/physics.md §8) for a forward phase, the reachable
     sets from the horizon for a phase integrated backward. A phase that stays below this
     bound can always go on; one that rises above it must leave its force sets before the
     horizon (the fastest greedy choice does exactly that on a tight bend). The bound is scaled

@@ -1,4 +1,4 @@
-"""Transitions between neighbouring phase curves (SPEC section 5, thesis section 3.1).
+"""Transitions between neighbouring phase curves (docs/physics.md §5, thesis section 3.1).
 
 Two neighbouring phase curves meet where both position and speed agree: the
 state at which the contacts change. Two methods are offered and reported side

@@ -1,4 +1,4 @@
-"""The one result type of every solver (SOLUTION_SCHEMA.md, SPEC section 12).
+"""The one result type of every solver (SOLUTION_SCHEMA.md, docs/physics.md §12).
 
 - :mod:`optimizer.solution.record`: :class:`Solution` (path, contacts, phases, samples and
   the blocks below; ``solution.json`` read and written) and its :class:`Status`;

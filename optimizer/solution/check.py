@@ -1,4 +1,4 @@
-"""The physics check every answer passes (SOLUTION_SCHEMA.md's invariants, SPEC sections 2-7).
+"""The physics check every answer passes (SOLUTION_SCHEMA.md's invariants, docs/physics.md §2-§7).
 
 :func:`check_solution` recomputes, from a solution's samples alone and whatever its solver
 claimed, the balance of forces [N] and moments [N m], every force-set row of every active
@@ -144,10 +144,10 @@ class _Checker:
         idx = np.where(self.valid, self.samples.phase, len(self.phases))
         return act[idx]
 
-    # -- balance (SPEC sections 2 and 4, T4.1) -------------------------------
+    # -- balance (docs/physics.md §2 and §4, T4.1) -------------------------------
 
     def balance(self, force: _Worst, moment: _Worst) -> None:
-        """sum f_i = M (a + (0, g)) [N] and sum (c_i - p) x f_i = m_y [N m] (SPEC section 2, T4.1, T2.10)."""
+        """sum f_i = M (a + (0, g)) [N] and sum (c_i - p) x f_i = m_y [N m] (docs/physics.md §2, T4.1, T2.10)."""
         smp = self.samples
         n = len(smp)
         p = smp.position
@@ -178,10 +178,10 @@ class _Checker:
             ),
         )
 
-    # -- cones and bounds (SPEC section 7) -----------------------------------
+    # -- cones and bounds (docs/physics.md §7) -----------------------------------
 
     def cones(self, cone: _Worst) -> None:
-        """Every row G f <= h of every active contact (SPEC section 7), shortfall in [N]."""
+        """Every row G f <= h of every active contact (docs/physics.md §7), shortfall in [N]."""
         for name, f in self.samples.forces.items():
             contact = self.contacts[name]
             idx = np.flatnonzero(self.active_mask(name))
@@ -199,7 +199,7 @@ class _Checker:
             cone.offer(worst, self.force_tol, "N", describe)
 
     def reach(self, reach: _Worst) -> None:
-        """|p - c| <= max_reach [m] where the contact is active (SPEC section 7)."""
+        """|p - c| <= max_reach [m] where the contact is active (docs/physics.md §7)."""
         p = self.samples.position
         for name in self.samples.forces:
             contact = self.contacts[name]
@@ -219,10 +219,10 @@ class _Checker:
 
             reach.offer(excess, REACH_TOLERANCE, "m", describe)
 
-    # -- tension (SPEC section 2) -------------------------------------------
+    # -- tension (docs/physics.md §2) -------------------------------------------
 
     def tension(self, tension: _Worst) -> None:
-        """f_t = e12 . (f1 - f2) [N] in two-contact phases, e12 from contact 1 to 2 (SPEC section 2)."""
+        """f_t = e12 . (f1 - f2) [N] in two-contact phases, e12 from contact 1 to 2 (docs/physics.md §2)."""
         smp = self.samples
         for j, names in enumerate(self.phase_contacts):
             if len(names) != 2:
@@ -387,10 +387,10 @@ class _Checker:
 
             ph.offer(magnitude, self.force_tol, "N", describe)
 
-    # -- path (SPEC section 3) -----------------------------------------------
+    # -- path (docs/physics.md §3) -----------------------------------------------
 
     def path(self, pth: _Worst) -> None:
-        """(x, z) = p(s) and (x, z) on the embedded path, within 1e-6 m (SPEC section 3)."""
+        """(x, z) = p(s) and (x, z) on the embedded path, within 1e-6 m (docs/physics.md §3)."""
         smp = self.samples
         if len(smp) == 0:
             return
@@ -441,7 +441,7 @@ def check_solution(solution: Solution, dense: bool = False) -> CheckReport:
 
     - ``balance_force``: |sum f_i - M (a + (0, g))| <= 1e-6 W [N];
     - ``balance_moment``: |sum (c_i - p) x f_i - m_y| <= 1e-6 W x 1 m
-      [N m] (SPEC section 2: (r x f)_y = r_z f_x - r_x f_z);
+      [N m] (docs/physics.md §2: (r x f)_y = r_z f_x - r_x f_z);
     - ``cone``: every row of every active contact's force set
       (:meth:`Contact.rows`, friction and unilateral for surfaces, the box
       for grasps, f_max) short by at most 1e-6 W [N];

@@ -8,7 +8,7 @@ None left out, unknown keys kept in ``extra``):
 - :class:`Phase`: a phase as solved, its one or two contacts and its span t0, t1 [s];
 - :class:`Transition` (with the recursion's :class:`Polyfit`): where two phases meet, its
   path parameter s [m] and the CoM speed [m/s] there;
-- :class:`CornerImpulse`: a polyline corner crossed (SPEC section 10.3), the CoM speeds
+- :class:`CornerImpulse`: a polyline corner crossed (docs/physics.md §10.3), the CoM speeds
   [m/s] either side and the impulse M (v+ - v-) [N s] the contacts must give.
 """
 
@@ -34,7 +34,7 @@ class Phase:
 
     name: the problem's phase name.
     contacts: the active contacts' names, one or two; of two, the first is contact 1 of the
-        tension f_t = e12 . (f1 - f2) (SPEC section 2).
+        tension f_t = e12 . (f1 - f2) (docs/physics.md §2).
     t0, t1: [s], when the phase begins and ends.
     extra: further keys, kept on a round trip.
     """
@@ -153,7 +153,7 @@ class Transition:
 
 @dataclass(frozen=True)
 class CornerImpulse:
-    """The crossing of a polyline corner, as every solver reports it (SPEC section 10.3).
+    """The crossing of a polyline corner, as every solver reports it (docs/physics.md §10.3).
 
     s: [m], path parameter of the vertex.
     speed_before, speed_after: [m/s], CoM speed |v| either side of the corner.

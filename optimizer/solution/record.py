@@ -141,7 +141,7 @@ class Solution:
     contacts: name -> ``Contact.to_dict()``, every contact as solved.
     phases: in time order, each a :class:`~optimizer.solution.phases.Phase` (name, contacts,
         t0, t1 [s]); the first of two contacts is contact 1 of the tension
-        f_t = e12 . (f1 - f2) (SPEC section 2).
+        f_t = e12 . (f1 - f2) (docs/physics.md §2).
     samples: the nodes where the solver enforced its constraints.
     transitions: where phases meet, each a :class:`~optimizer.solution.phases.Transition`.
     corner_impulses: polyline corners crossed, each a :class:`~optimizer.solution.phases.CornerImpulse`
@@ -150,7 +150,7 @@ class Solution:
     metrics: figures the solver measured (:class:`~optimizer.solution.blocks.Metrics`).
     solve: how the solve ran, with the search record (:class:`~optimizer.solution.blocks.SolveInfo`).
     dense: optional samples refined between the nodes.
-    band, tension_interval: optional blocks (SPEC section 8).
+    band, tension_interval: optional blocks (docs/physics.md §8).
     limits: the problem's ``[limits]`` as solved (:class:`~optimizer.solution.blocks.Limits`,
         the tension's bounds [N]), or None where the problem has none; the check holds every
         two-contact sample's tension inside them. Files written before the field existed

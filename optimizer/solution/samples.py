@@ -4,7 +4,7 @@
 (x, z) [m], velocity [m/s] and acceleration [m/s^2], the phase index, the moment m_y
 [N m], the tension f_t [N] (NaN where fewer than two contacts are active) and each
 contact's reaction force [N]. :meth:`Samples.from_path_motion` builds them from s(t) and
-its derivatives along a path (SPEC section 3). The same type is a solution's ``samples``
+its derivatives along a path (docs/physics.md §3). The same type is a solution's ``samples``
 and its optional ``dense`` block (SOLUTION_SCHEMA.md).
 """
 
@@ -148,7 +148,7 @@ class Samples:
         tension: Any = None,
         moment: Any = None,
     ) -> Samples:
-        """Samples of a motion along a path, from s(t) and its derivatives (SPEC section 3).
+        """Samples of a motion along a path, from s(t) and its derivatives (docs/physics.md §3).
 
         ``p = p(s)``, ``v = p'(s) sdot``, ``a = p'(s) sddot + p''(s) sdot^2``.
 

@@ -5,7 +5,7 @@ phase portrait and ``report.html`` (the report page with every solver overlaid,
 :mod:`optimizer.figures.page`) into one folder (whole or not at all), and each solver's own
 result folder beside it. What is compared: the feasibility verdicts, objectives
 (each solver's own and, recomputed from the samples, the effort integral of
-SPEC section 9 so that the numbers mean the same thing), durations, transition
+docs/physics.md §9 so that the numbers mean the same thing), durations, transition
 points, the worst cone margins and the solve times.
 """
 

@@ -1,7 +1,7 @@
 """Thesis App. C: the reaction forces of a prescribed two-contact motion at constant tensions, with and without moments.
 
 On a prescribed motion (a ``[motion]``, two contacts in every phase) the CoM acceleration is
-known at every sample, and the planar Multi-Contact balance (SPEC section 6, thesis Eq. 4.14)
+known at every sample, and the planar Multi-Contact balance (docs/physics.md §6, thesis Eq. 4.14)
 fixes both contacts' forces [N] once the internal tension f_t = e12 . (f1 - f2) [N] is chosen
 (:func:`constant_tension_forces`). :func:`tension_study` takes a few constant tensions with the
 moment m_y [N m] of the file's ``[moment]`` or of the segment model (the hanging rule on the
@@ -135,7 +135,7 @@ def constant_tension_forces(problem: Problem, states: MotionStates, moment: np.n
                             ) -> dict[str, np.ndarray]:
     """Reaction forces [N], (N, 2) per contact, of a prescribed motion at one constant tension [N].
 
-    The planar Multi-Contact balance of SPEC section 6 (thesis Eq. 4.14) in every
+    The planar Multi-Contact balance of docs/physics.md §6 (thesis Eq. 4.14) in every
     two-contact phase; contacts not active in a sample carry zero.
     """
     path, mass, g = problem.path, problem.body.mass, problem.body.gravity

@@ -8,7 +8,7 @@ circle by iterating:
 2. derive the segment motion from the planned CoM motion and the contacts by a pose
    rule (:class:`models.poses.StanceRule` for walking, :class:`HangingRule` for
    brachiation);
-3. recompute the moment from the segments (the full form of SPEC section 10.7);
+3. recompute the moment from the segments (the full form of docs/physics.md §10.7);
 4. replan with it, until the moment fed in and the moment computed agree.
 
 The planner is the recursion baseline (:func:`optimizer.recursion.plan.plan`): walking and
@@ -114,7 +114,7 @@ def iterate_moments(
     relaxation: the next profile is ``fed + relaxation (computed - fed)``, in (0, 1].
     epsilon: [s] recursion time step (default the problem's ``[baseline]``).
     grid_step: [m], spacing of the s grid of the profile.
-    form: ``"full"`` (SPEC 10.7, the default) or ``"spin"`` (Eq. A.1 as the thesis used it).
+    form: ``"full"`` (docs/physics.md §10.7, the default) or ``"spin"`` (Eq. A.1 as the thesis used it).
 
     Raises
     ------

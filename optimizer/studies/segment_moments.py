@@ -1,4 +1,4 @@
-"""The moment about the CoM that the segment model makes along a motion (thesis App. A, SPEC section 10.7).
+"""The moment about the CoM that the segment model makes along a motion (thesis App. A, docs/physics.md §10.7).
 
 A moment profile m_y(s) [N m] is tabulated on a uniform grid of s [m] (:class:`MomentProfile`,
 spaced :data:`GRID_STEP`) and reaches the planner as the problem's ``[moment]`` table over s.
@@ -138,7 +138,7 @@ class MomentTrace:
     ----------
     states: the motion (t, s, s_dot, s_ddot, phase).
     theta, theta_dot, theta_ddot: [rad], [rad/s], [rad/s^2], (N, S), segment angles.
-    moment: [N m], (N,), m_y in the full form of SPEC 10.7.
+    moment: [N m], (N,), m_y in the full form of docs/physics.md §10.7.
     spin: [N m], (N,), its Eq. A.1 part, sum J_i theta''_i; orbital = moment - spin.
     angular_momentum: [kg m^2/s], (N,), about the CoM.
     com_error: [m], (N,), |segment-model CoM - planned CoM|.
@@ -179,7 +179,7 @@ class MomentTrace:
         the App. A map continuous (a plain interpolation flips a knot's value when a switch
         moves past a sample, and the recursion can then cycle).
 
-        ``form``: ``"full"`` (SPEC 10.7) or ``"spin"`` (the thesis's Eq. A.1, spin terms only).
+        ``form``: ``"full"`` (docs/physics.md §10.7) or ``"spin"`` (the thesis's Eq. A.1, spin terms only).
         """
         return MomentProfile(*cell_averages(self.states.s, self.of_form(form), _grid(problem, step)))
 

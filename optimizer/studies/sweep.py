@@ -1,4 +1,4 @@
-"""Feasibility maps over tension and problem parameters (SPEC section 8; issues 5, 15).
+"""Feasibility maps over tension and problem parameters (docs/physics.md §8; issues 5, 15).
 
 ``mcsynth sweep PROBLEM --tension LO:HI:STEP [--param NAME=LO:HI:STEP ...]``
 evaluates a grid of cells, one per combination of a tension value and of the

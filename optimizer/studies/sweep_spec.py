@@ -1,4 +1,4 @@
-"""What a sweep sweeps: its axes, the fields they name, the profile it scales (SPEC section 8).
+"""What a sweep sweeps: its axes, the fields they name, the profile it scales (docs/physics.md §8).
 
 A :class:`SweepSpec` holds the tension axis (or the scale of a tension profile read from a
 CSV, :func:`read_profile`) and the swept problem fields, each an :class:`Axis` of values

@@ -1,6 +1,6 @@
 """The cells of a sweep: columnar batches, the SQLite store, the exported tables.
 
-A *cell* is one evaluation of a sweep (SPEC section 8): a combination of swept
+A *cell* is one evaluation of a sweep (docs/physics.md §8): a combination of swept
 problem fields (a *group*, identified by :attr:`CellBatch`-independent key, the
 hash of the problem, its parameters, the evaluation settings and the code) and
 one tension value. Its columns:

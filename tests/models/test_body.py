@@ -1,4 +1,4 @@
-"""The planar segment model (models/body.py): CoM, angular momentum and its rate (SPEC 2, 10.7)."""
+"""The planar segment model (models/body.py): CoM, angular momentum and its rate (docs/physics.md §2, §10.7)."""
 
 import math
 
@@ -86,7 +86,7 @@ def test_two_point_masses_on_a_rod():
 
 
 def test_rotation_sense_clockwise_as_drawn_is_positive():
-    # SPEC section 2: y points into the page, a positive m_y (and H) turns the body clockwise
+    # docs/physics.md §2: y points into the page, a positive m_y (and H) turns the body clockwise
     chain = SegmentChain([
         Segment("hub", mass=1.0, length=0.0, com=0.0, inertia=0.0),
         Segment("arm", mass=1.0, length=1.0, com=1.0, inertia=0.0),
@@ -102,7 +102,7 @@ def test_rotation_sense_clockwise_as_drawn_is_positive():
 
 
 def test_full_form_exceeds_eq_A1_on_a_swinging_leg():
-    # SPEC 10.7: on a two-segment leg Eq. A.1's spin terms are the smaller part
+    # docs/physics.md §10.7: on a two-segment leg Eq. A.1's spin terms are the smaller part
     chain = human_walker(M, H)
     legs = [chain.index("thigh_a"), chain.index("shank_a")]
     sub = SegmentChain([chain.segments[legs[0]], Segment(**{**chain.segments[legs[1]].__dict__, "parent": 0})])

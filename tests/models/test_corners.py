@@ -1,4 +1,4 @@
-"""The corner rules of a polyline (models/corners.py, SPEC section 10.3) against closed forms."""
+"""The corner rules of a polyline (models/corners.py, docs/physics.md §10.3) against closed forms."""
 
 from __future__ import annotations
 
@@ -87,7 +87,7 @@ def test_a_corner_without_a_rule_is_refused_as_a_solver_error():
 
 @given(st.floats(-1.2, 1.2), st.floats(-1.2, 1.2), st.floats(0.2, 2.0), st.floats(-1.0, 1.0), st.floats(0.3, 1.5))
 def test_leg_impulse_keeps_the_angular_momentum_about_the_contact(ax, az, bx, cx, cz):
-    # SPEC 10.3: an impulse along the leg has no moment about the contact
+    # docs/physics.md §10.3: an impulse along the leg has no moment about the contact
     points = np.array([[ax - 1.0, az], [0.0, 0.0], [bx, 0.5 * az]])
     assume(np.linalg.norm(points[0] - points[1]) > 0.1)
     corners = Polyline(points, "leg_impulse").corners()

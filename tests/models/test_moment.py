@@ -1,4 +1,4 @@
-"""The moment lookup (models/moment.py, SPEC section 2) against the table it comes from."""
+"""The moment lookup (models/moment.py, docs/physics.md §2) against the table it comes from."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Tests of models.multicontact: the Multi-Contact Matrix (SPEC section 6, thesis ch. 4)."""
+"""Tests of models.multicontact: the Multi-Contact Matrix (docs/physics.md §6, thesis ch. 4)."""
 
 from __future__ import annotations
 
@@ -95,7 +95,7 @@ def test_selection_matrices():
 
 
 # ---------------------------------------------------------------------------
-# 3-D vs planar (SPEC section 6)
+# 3-D vs planar (docs/physics.md §6)
 # ---------------------------------------------------------------------------
 
 
@@ -177,7 +177,7 @@ def test_3d_singularity_is_the_lateral_cross_product_not_only_collinearity():
 
 
 # ---------------------------------------------------------------------------
-# Tension sign and wedged stances (SPEC section 2)
+# Tension sign and wedged stances (docs/physics.md §2)
 # ---------------------------------------------------------------------------
 
 

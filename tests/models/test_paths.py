@@ -1,4 +1,4 @@
-"""Tests of models/paths/ (SPEC section 3): the five CoM path kinds."""
+"""Tests of models/paths/ (docs/physics.md §3): the five CoM path kinds."""
 
 from __future__ import annotations
 
@@ -726,7 +726,7 @@ def test_direct_construction_validates_too() -> None:
     assert issubclass(ProblemError, McsynthError) and issubclass(PathError, McsynthError)
 
 
-# --------------------------------------------------------------------------- speed to s-dot (SPEC section 3)
+# --------------------------------------------------------------------------- speed to s-dot (docs/physics.md §3)
 
 
 def test_sdot_from_speed_on_a_straight_line_is_the_speed():

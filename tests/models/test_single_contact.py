@@ -1,4 +1,4 @@
-"""Tests of models.single_contact (SPEC sections 4 and 7)."""
+"""Tests of models.single_contact (docs/physics.md §4 and §7)."""
 
 from __future__ import annotations
 
@@ -86,7 +86,7 @@ def integrate(geometry, contact, s0, sdot0, t_end, moment=0.0):
 
 
 # ---------------------------------------------------------------------------
-# Closed forms on a straight path (SPEC section 4, T2.14)
+# Closed forms on a straight path (docs/physics.md §4, T2.14)
 # ---------------------------------------------------------------------------
 
 SLOPE, INTERCEPT = 0.25, 0.95
@@ -108,7 +108,7 @@ def test_straight_path_orbital_energy_and_closed_form(parametrisation, moment):
     x = np.array([geometry(si)[0][0] for si in s])
     xdot = sdot * (1.0 if parametrisation == "x" else 1.0 / stretch)
 
-    centre = CONTACT[0] + moment / (MASS * G)  # shifted centre x0 (SPEC section 4)
+    centre = CONTACT[0] + moment / (MASS * G)  # shifted centre x0 (docs/physics.md §4)
     energy = xdot**2 - BETA * (x - centre) ** 2
     assert np.max(np.abs(energy - energy[0])) < 1e-9 * abs(energy[0])
 
@@ -361,7 +361,7 @@ def test_single_contact_violation_rejects_nan():
 
 
 # ---------------------------------------------------------------------------
-# Board interval (SPEC section 7, T5.13)
+# Board interval (docs/physics.md §7, T5.13)
 # ---------------------------------------------------------------------------
 
 

@@ -256,7 +256,7 @@ def test_arc_line_geometry_and_apexes():
     z_j, slope = math.sqrt(0.98**2 - 0.2**2), -0.2 / math.sqrt(0.98**2 - 0.2**2)
     intended = np.where(x <= 0.2, np.sqrt(np.clip(0.98**2 - x**2, 0.0, None)), z_j + slope * (x - 0.2))
     assert np.max(np.abs(z - intended)) < 1e-3
-    # Adult geometry (SPEC section 11): CoM 0.9-1.0 m above both feet at their apexes.
+    # Adult geometry (docs/physics.md §11): CoM 0.9-1.0 m above both feet at their apexes.
     for i in (0, 1):
         height = path.evaluate(problem.apex_s(i))[0][1] - problem.phase_contacts(i)[0].position[1]
         assert 0.9 <= height <= 1.0
@@ -835,7 +835,7 @@ def test_x_to_s_on_random_monotone_polylines(dx: list[float], dz: list[float], f
 def _planar_tension_band(problem: Problem, n: int = 321) -> tuple[np.ndarray, np.ndarray]:
     """Feasible tension interval per sample of a prescribed two-contact motion.
 
-    Independent of models.multicontact: the planar force balance of SPEC section 6
+    Independent of models.multicontact: the planar force balance of docs/physics.md §6
     solved directly (sum of forces, moment about the CoM, tension), then each cone
     row, affine in f_t, bounds f_t.
     """
@@ -902,7 +902,7 @@ def test_two_hand_brachiation_constant_tensions():
 def _straight_segment_curves(problem: Problem, i: int, x: np.ndarray) -> np.ndarray:
     """x-dot^2 along a polyline for phase i from its apex, keep_xdot at the vertices.
 
-    Closed form on each segment z = a x + b (T2.14, SPEC section 4): with D the
+    Closed form on each segment z = a x + b (T2.14, docs/physics.md §4): with D the
     path's height above the contact at x = c_x, x-dot^2 - (g/D)(x - c_x)^2 is
     constant; keep_xdot carries x-dot through a vertex.
     """

@@ -1,4 +1,4 @@
-"""The feasible phase-plane band (SPEC section 8) against the LP, the baseline and closed forms."""
+"""The feasible phase-plane band (docs/physics.md §8) against the LP, the baseline and closed forms."""
 
 from __future__ import annotations
 
@@ -114,7 +114,7 @@ def test_band_contains_the_recursion_baseline(leap):
 
 
 def test_one_contact_band_is_the_orbital_energy_curve():
-    """Inverted pendulum on a level path (SPEC section 4): v^2 - (g/h)(x - c)^2 is constant.
+    """Inverted pendulum on a level path (docs/physics.md §4): v^2 - (g/h)(x - c)^2 is constant.
 
     With the start speed fixed, a one-contact phase has no freedom: the band is one curve.
     Its steps are the grid's Runge-Kutta steps (those of the LP), exact here, where

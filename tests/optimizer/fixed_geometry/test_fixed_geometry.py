@@ -1,4 +1,4 @@
-"""The fixed-geometry LP/QP (SPEC section 8): answers rechecked, statuses, errors, cross-checks."""
+"""The fixed-geometry LP/QP (docs/physics.md §8): answers rechecked, statuses, errors, cross-checks."""
 
 from __future__ import annotations
 
@@ -97,7 +97,7 @@ def test_max_speed_converges_at_first_order(leap):
 
 @pytest.mark.slow
 def test_lp_and_nlp_agree_on_feasibility_and_largest_final_speed(leap):
-    """SPEC section 8: the layers' efforts differ; feasibility and the largest final speed must agree."""
+    """docs/physics.md §8: the layers' efforts differ; feasibility and the largest final speed must agree."""
     nlp = pytest.importorskip("optimizer.nlp.problem")
     fixed = leap.with_overrides({"search.switch_points": False, "search.contacts": {},
                                  "phases[0].s_end": SWITCH[0], "phases[1].s_end": SWITCH[1]})
@@ -271,7 +271,7 @@ def test_prescribed_motion_without_a_tension():
 
 
 def test_one_contact_speeds_that_cannot_all_be_met():
-    """An inverted pendulum's speed follows from its start (SPEC section 4): fixing the end too
+    """An inverted pendulum's speed follows from its start (docs/physics.md §4): fixing the end too
     over-determines it, and the answer says which speeds are fixed."""
     d = {
         "name": "pendulum", "description": "one foot, level CoM path", "body": {"mass": 70.0},

@@ -1,4 +1,4 @@
-"""Closed-form tension and acceleration intervals (SPEC section 8) against LPs and each other."""
+"""Closed-form tension and acceleration intervals (docs/physics.md §8) against LPs and each other."""
 
 from __future__ import annotations
 
@@ -160,7 +160,7 @@ def test_u_interval_single_contact_is_the_closed_form():
     p, dp, ddp = np.array([[0.1, 1.0]]), np.array([[1.0, 0.0]]), np.zeros((1, 2))
     rows = phase_rows(p, dp, ddp, (c,), MASS, G)
     lo, hi, _, _ = u_interval(rows, 0.3)
-    # inverted pendulum on a level path: x_ddot = g (x - c_x) / h (SPEC section 4)
+    # inverted pendulum on a level path: x_ddot = g (x - c_x) / h (docs/physics.md §4)
     assert lo == hi == pytest.approx(G * 0.1 / 1.0)
     # far out the foot slips: the interval is empty and names the friction row
     rows_far = phase_rows(np.array([[1.5, 1.0]]), dp, ddp, (c,), MASS, G)

@@ -1,4 +1,4 @@
-"""The multi-phase collocation NLP (SPEC section 9): known answers, convergence,
+"""The multi-phase collocation NLP (docs/physics.md §9): known answers, convergence,
 independent cross-checks, every shipped problem, failures and bad options."""
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ MASS = 70.0
 
 def lip_problem(v0: float, height: float = 1.0, slope: float = 0.0, nodes: int = 40,
                 transcription: str = "trapezoidal", x_range=(-0.3, 0.3)) -> dict:
-    """One foot at the origin under a straight CoM line z = height + slope x (SPEC section 4)."""
+    """One foot at the origin under a straight CoM line z = height + slope x (docs/physics.md §4)."""
     x0, x1 = x_range
     return {
         "name": "lip",
@@ -92,7 +92,7 @@ def test_inverted_pendulum_duration_converges_to_the_closed_form_at_the_transcri
 
 def test_inverted_pendulum_keeps_its_orbital_energy_on_a_sloped_line():
     # z = 1.0 + 0.1 x: D = 1.0, beta = g / D; with s-dot^2 (1 + a^2) = |v|^2 and x = x0 + s / sqrt(1 + a^2),
-    # xd^2 - beta x^2 is constant along the motion (SPEC section 4)
+    # xd^2 - beta x^2 is constant along the motion (docs/physics.md §4)
     slope, height = 0.1, 1.0
     sol = solve_problem(problem_from_dict(lip_problem(1.1, height=height, slope=slope, nodes=80)))
     assert sol.status is Status.OPTIMAL
@@ -104,7 +104,7 @@ def test_inverted_pendulum_keeps_its_orbital_energy_on_a_sloped_line():
 
 def test_prescribed_tensions_match_the_fixed_geometry_qp():
     # the two-hand swing: the motion is given, only tensions are free, and both layers
-    # minimise int sum |f|^2 dt + w (M g)^2 int (df_t/dt)^2 dt, a convex QP (SPEC sections 8, 9)
+    # minimise int sum |f|^2 dt + w (M g)^2 int (df_t/dt)^2 dt, a convex QP (docs/physics.md §8, §9)
     fixed_geometry = pytest.importorskip("optimizer.fixed_geometry.programs")
     problem = load_problem("brachiation_two_hand")
     qp = fixed_geometry.solve_fixed_geometry(problem, objective="effort", backend="clarabel")
@@ -270,7 +270,7 @@ def test_built_nlp_names_its_blocks_and_their_sizes_add_up(leap):
     assert built.constraint(cone.name).row in ("unilateral", "friction+", "friction-", "f_max")
     with pytest.raises(SolverError, match="no NLP variable 'nope'"):
         built.variable("nope")
-    # every one-contact node carries the angle-of-attack guard (SPEC section 4)
+    # every one-contact node carries the angle-of-attack guard (docs/physics.md §4)
     guards = [b for b in built.constraints if b.kind == "attack"]
     one_contact_nodes = sum(st.nodes for st in built.layout.stages if len(st.contacts) == 1)
     assert sum(b.size for b in guards) == one_contact_nodes

@@ -15,7 +15,7 @@ BETA = G / HEIGHT
 
 
 def lipm(s: float, sdot: float) -> float:
-    """x'' = beta x: a point mass on a level line above a contact at x = 0 (SPEC section 4)."""
+    """x'' = beta x: a point mass on a level line above a contact at x = 0 (docs/physics.md §4)."""
     return BETA * s
 
 

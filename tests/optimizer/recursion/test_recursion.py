@@ -1,4 +1,4 @@
-"""The recursion baseline (SPEC section 5): closed forms, shipped plans, infeasibility."""
+"""The recursion baseline (docs/physics.md §5): closed forms, shipped plans, infeasibility."""
 
 import math
 
@@ -27,7 +27,7 @@ def walking_problem(path: dict, apex_speed: float, contact=(0.0, 0.0), epsilon=1
 
 def test_straight_path_phase_curve_is_first_order_in_epsilon():
     # z = 0.1 x + 0.95 over a foot at the origin: orbital energy xd^2 - beta x^2 is constant
-    # with beta = g / D, D the line's height above the foot at x = 0 (SPEC section 4)
+    # with beta = g / D, D the line's height above the foot at x = 0 (docs/physics.md §4)
     d = walking_problem({"kind": "polyline", "points": [[-0.4, 0.91], [0.4, 0.99]], "corner_rule": "keep_xdot"}, 0.6)
     problem = problem_from_dict(d)
     accel = single_contact_rule(problem, problem.contacts["foot"], lambda s: 0.0)
@@ -92,7 +92,7 @@ def test_sinusoid_slow_is_feasible():
 def test_arc_line_transition():
     # adult geometry (problems/arc_line.toml): apex states (x 0, 0.6 m/s) and (x 0.4, 0.45 m/s);
     # the steps meet at x = 0.186 m, 0.84 m/s, where the thesis reports (0.3, 0.7) for a
-    # geometry no adult has (SPEC section 11, README)
+    # geometry no adult has (docs/physics.md §11, README)
     problem = load_problem("arc_line")
     sol = plan(problem).solution
     assert sol.status == Status.FEASIBLE
@@ -148,7 +148,7 @@ def test_corner_rule_that_reverses_is_refused():
 
 @pytest.mark.parametrize("valley", [True, False])
 def test_leg_impulse_pushes_at_a_valley_and_is_refused_at_a_crest(valley):
-    # SPEC 10.3: an impulse along the leg keeps the angular momentum about the foot; at a valley
+    # docs/physics.md §10.3: an impulse along the leg keeps the angular momentum about the foot; at a valley
     # corner it pushes (feasible), at a crest it would have to pull (refused, naming the cone)
     z = (1.00, 0.95, 1.00) if valley else (0.95, 1.00, 0.95)
     d = walking_problem({"kind": "polyline", "points": [[-0.4, z[0]], [0.0, z[1]], [0.4, z[2]]],

@@ -1,9 +1,9 @@
 """Tests of optimizer/solution/ (the face): the Solution type, its JSON form and check().
 
 Two hand-built solutions are valid by construction: a linear inverted pendulum
-on a straight path (closed form, SPEC section 4) and a static two-contact
+on a straight path (closed form, docs/physics.md §4) and a static two-contact
 stance whose forces solve the planar 4x4 balance with a given tension
-(SPEC sections 2 and 6). check() must pass on both and fail, naming the
+(docs/physics.md §2 and §6). check() must pass on both and fail, naming the
 invariant, contact and sample, on each kind of corruption.
 """
 
@@ -64,7 +64,7 @@ def lip_line() -> Polyline:
 
 
 def lip_closed_form(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """x, xd, xdd [m, m/s, m/s^2] of the pendulum: xdd = (g/D)(x - c_x), SPEC section 4."""
+    """x, xd, xdd [m, m/s, m/s^2] of the pendulum: xdd = (g/D)(x - c_x), docs/physics.md §4."""
     height = OFFSET + SLOPE * FOOT.position[0] - FOOT.position[1]  # D
     w = math.sqrt(GRAVITY / height)
     x = FOOT.position[0] + LIP_A * np.cosh(w * t) + LIP_B * np.sinh(w * t)
@@ -131,7 +131,7 @@ def lip_solution(
 def stance_forces(com: np.ndarray, tension: float) -> tuple[np.ndarray, np.ndarray]:
     """Foot and board forces [N] (2,) holding the CoM at rest with tension f_t [N].
 
-    Rows: x force, z force, y moment about the CoM, tension (SPEC sections 2 and 6).
+    Rows: x force, z force, y moment about the CoM, tension (docs/physics.md §2 and §6).
     """
     c1, c2 = FOOT.position, BOARD.position
     e12 = (c2 - c1) / np.linalg.norm(c2 - c1)
@@ -244,7 +244,7 @@ def test_from_path_motion_reproduces_the_closed_form():
     np.testing.assert_allclose(smp.zdd, SLOPE * xdd, atol=1e-12)
     assert np.isnan(smp.tension).all() and not smp.moment.any()
     # The pendulum force M(a + g) lies along the leg: its moment about the CoM
-    # vanishes because (g/D) D = g (SPEC section 4).
+    # vanishes because (g/D) D = g (docs/physics.md §4).
     r = FOOT.position - smp.position
     f = smp.forces["foot"]
     torque = r[:, 1] * f[:, 0] - r[:, 0] * f[:, 1]

@@ -93,7 +93,7 @@ def _one_step(moment: dict | None, epsilon: float) -> dict:
 def test_constant_moment_on_a_straight_path_matches_the_closed_form():
     # z = 0.1 x + 0.95 over a foot at the origin: x'' = beta (x - c_x) - m / (M D), D = 0.95,
     # beta = g / D, so x'' = beta (x - x0) with x0 = c_x + m / (M g) and
-    # x'^2 - beta (x - x0)^2 is constant (SPEC section 4)
+    # x'^2 - beta (x - x0)^2 is constant (docs/physics.md §4)
     m = 25.0
     beta, x0 = G / 0.95, m / (M * G)
     errors = []
@@ -247,7 +247,7 @@ def test_app_a_converges_on_stairs_with_a_moderate_velocity_change(stairs_runs):
     # a fixed point: the moment computed again from the final plan is the one fed to it
     again = trace_of_plan(full.problem, full.plan.solution).profile_over_s(full.problem)
     assert np.max(np.abs(again.value - full.profile.value)) <= full.tolerance
-    # the full form (SPEC 10.7) peaks near 50 N m; its Eq. A.1 spin part near 5 (thesis: about 3)
+    # the full form (docs/physics.md §10.7) peaks near 50 N m; its Eq. A.1 spin part near 5 (thesis: about 3)
     assert 35.0 < np.max(np.abs(full.trace.moment)) < 70.0
     assert np.max(np.abs(full.trace.spin)) < 8.0
     change = velocity_change(point_mass, full.plan.solution)
