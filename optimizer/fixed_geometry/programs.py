@@ -263,7 +263,8 @@ def _solve_cone(prog: _Program, objective: str, with_band: bool, start: float) -
     floors = problem_floors(grid.problem)
     res, how = solve_with_floors(grid, objective, floors)
     only_motion = ""  # how the one motion the dynamics leave was found, where it was
-    if res.status != Status.OPTIMAL and objective == "effort" and _pinned(grid):
+    pinned_grid = _pinned(grid)
+    if res.status != Status.OPTIMAL and objective == "effort" and pinned_grid:
         # One motion is all the dynamics leave (see _pinned): the effort program has no
         # interior, and Clarabel may call it infeasible; the time program finds the motion,
         # whose effort is then the least.
@@ -271,11 +272,13 @@ def _solve_cone(prog: _Program, objective: str, with_band: bool, start: float) -
         if pinned.status == Status.OPTIMAL:
             res, how, only_motion = pinned, pinned_how, "found by the time program"
     backend = BackendResult(res.x, None, res.status, res.raw, "clarabel-socp", res.solve_time)
-    if res.status != Status.OPTIMAL and not floors and _pinned(grid):
+    elastic = None  # the elastic LP's answer, where it was solved (_not_found reads it then)
+    if res.status != Status.OPTIMAL and not floors and pinned_grid:
         # Neither program has an interior to step through, and Clarabel may stop short of
         # the motion; the elastic LP finds it where it exists, and a motion that holds every
         # row is the answer (the recheck below still decides).
-        x, short, _, _ = _elastic(prog, "clarabel")
+        elastic = _elastic(prog, "clarabel")
+        x, short, _, _ = elastic
         if x is not None and short <= FORCE_TOLERANCE * prog.weight:
             backend = BackendResult(x, None, Status.OPTIMAL, res.raw, "clarabel-socp", res.solve_time)
             only_motion = "found by an elastic LP that holds every row"
@@ -296,7 +299,7 @@ def _solve_cone(prog: _Program, objective: str, with_band: bool, start: float) -
                               f"guarantee the phase floors ({names}), though one exists without them; the floors "
                               "may still be met by a motion they exclude (the NLP takes the exact floor)")
     else:
-        sol = _not_found(prog, backend)
+        sol = _not_found(prog, backend, elastic)
     details = {"backend_status": res.raw, "grid_points": grid.n, "objective": objective,
                "switch_s": list(grid.switch_s), "program_value": res.value if res.status == Status.OPTIMAL else None}
     if floors:
@@ -392,11 +395,12 @@ def _accept(prog: _Program, res: BackendResult, objective: str) -> Solution:
     return sol
 
 
-def _not_found(prog: _Program, res: BackendResult) -> Solution:
-    """No answer from the backend: an elastic LP tells infeasible from a numerical failure."""
+def _not_found(prog: _Program, res: BackendResult, elastic: tuple | None = None) -> Solution:
+    """No answer from the backend: an elastic LP tells infeasible from a numerical failure
+    (``elastic``: that LP's answer where the caller solved it already)."""
     problem = prog.grid.problem
     if res.status in (Status.INFEASIBLE, Status.FAILED):
-        x, short, what, failure = _elastic(prog, "clarabel")
+        x, short, what, failure = elastic if elastic is not None else _elastic(prog, "clarabel")
         tol = FORCE_TOLERANCE * prog.weight
         if x is not None and short > tol:
             samples = None
