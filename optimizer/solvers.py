@@ -58,13 +58,14 @@ class SolveOutput:
         this call, default :data:`BASELINE_WAIT`; a plan still running then is stopped)."""
         later, self.pending_baseline = self.pending_baseline, None
         if later is not None:
+            wait = BASELINE_WAIT if wait is None else wait
             later.hurry()
             try:
-                baseline = later.result() if later.ready(BASELINE_WAIT if wait is None else wait) else None
+                baseline = later.result() if later.ready(wait) else None
             finally:
                 later.cancel()
             if baseline is None:
-                log.info("recursion baseline not planned %.1f s after the answer: drawn without it", BASELINE_WAIT)
+                log.info("recursion baseline not planned %.1f s after the answer: drawn without it", wait)
             self.baseline = baseline if baseline is not None and len(baseline.samples.t) else None
         return self.baseline
 
