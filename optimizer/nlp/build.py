@@ -42,6 +42,7 @@ from optimizer.nlp.options import (
     FAST_WALL_MIN,
     FAST_WALL_PER_VARIABLE,
     MIN_CLEARANCE,
+    NO_LAGRANGIAN_GRADIENT,
     SDOT_MAX,
     SLIVER_DURATION_MIN,
     NlpOptions,
@@ -425,7 +426,7 @@ def _assemble(problem, options: NlpOptions, layout: Layout) -> dict[str, Any]:
         fast_cap = max(FAST_WALL_MIN, FAST_WALL_PER_VARIABLE * reg.nx)
         first.update(fast)
         first["max_cpu_time"] = min(float(options.ipopt.get("max_cpu_time", math.inf)), fast_cap)
-    opts = {"ipopt": first, "print_time": options.verbose, "error_on_fail": False}
+    opts = {"ipopt": first, "print_time": options.verbose, "error_on_fail": False, **NO_LAGRANGIAN_GRADIENT}
     try:
         if options.graph == "sx" and ipopt["hessian_approximation"] == "exact":
             opts.update(_derivatives(nlp))

@@ -104,6 +104,16 @@ def fast_ipopt(prescribed: bool) -> dict[str, Any]:
     return dict(FAST_IPOPT) if prescribed else {**FAST_IPOPT, **FAST_IPOPT_FREE_MOTION}
 
 
+#: CasADi options of every IPOPT instance of the NLP: no ``nlp_grad`` function (the
+#: Lagrangian's gradient in x and p, by which CasADi would recompute f, g and the bound
+#: multipliers after each solve). IPOPT's own f, g and bound multipliers are kept instead;
+#: making that function is a reverse sweep of the whole graph, 0.09-0.12 s of CPU for
+#: each instance on the leap (1140 variables; two instances a solve: the first and the
+#: warm-restart one), for the same answer to the last bit (issue 14, benchmarks/README.md).
+NO_LAGRANGIAN_GRADIENT = {"no_nlp_grad": True, "calc_lam_p": False, "calc_lam_x": False, "calc_f": False,
+                          "calc_g": False}
+
+
 #: [s] cap of the first attempt, in CPU time (IPOPT's max_cpu_time: the same attempt ends
 #: the same way on a busy machine, where a wall-time cap cut off solves that were going
 #: well and solved them again with the defaults): this much, or 1 ms per variable if more.

@@ -25,7 +25,13 @@ from models.errors import SolverError
 from optimizer.nlp.blocks import ConstraintBlock, VariableBlock
 from optimizer.nlp.layout import Layout, Stage, StageStart, closed_form_u, hs_midpoints, stage_geometry, stage_starts
 from optimizer.nlp.native_output import captured
-from optimizer.nlp.options import DURATION_MIN, OBJECTIVE_UNITS, SLIVER_DURATION_MIN, NlpOptions
+from optimizer.nlp.options import (
+    DURATION_MIN,
+    NO_LAGRANGIAN_GRADIENT,
+    OBJECTIVE_UNITS,
+    SLIVER_DURATION_MIN,
+    NlpOptions,
+)
 from optimizer.nlp.trajectory import Trajectory, moved_contacts
 from optimizer.runtime.interrupt import raised_after
 from optimizer.solution import Solution
@@ -294,8 +300,8 @@ class IpoptRun:
         # Made on a thread beside a solve: nothing is captured here (a window of this thread
         # could outlast the solve and swallow what the command prints next); making an
         # instance prints nothing, its solves are captured in _run.
-        return ca.nlpsol(name, "ipopt", self._nlp,
-                         {"ipopt": ipopt, "print_time": self._options.verbose, "error_on_fail": False, **shared})
+        return ca.nlpsol(name, "ipopt", self._nlp, {"ipopt": ipopt, "print_time": self._options.verbose,
+                                                    "error_on_fail": False, **NO_LAGRANGIAN_GRADIENT, **shared})
 
     def default_solver(self) -> ca.Function:
         """An instance with the barrier settings of IPOPT's defaults (no :data:`FAST_IPOPT`)

@@ -313,6 +313,26 @@ def test_the_derivatives_made_beside_each_other_are_those_nlpsol_makes(leap):
             assert np.all(np.isfinite(values)) and np.array_equal(values, np.asarray(ca.DM(b).nonzeros()))
 
 
+def test_ipopts_own_objective_constraints_and_multipliers_are_the_nlps(leap):
+    """Without CasADi's nlp_grad (NO_LAGRANGIAN_GRADIENT), f, g and the bound multipliers
+    are IPOPT's: f and g those of the NLP's functions at the answer, and the multipliers
+    stationary: grad f + J' lam_g + lam_x = 0 within IPOPT's tolerance (they start the
+    refinement rounds)."""
+    built = build_nlp(leap, NlpOptions.from_problem(leap, nodes_per_phase=30))
+    run = built.ipopt
+    assert not run.solver.has_function("nlp_grad") and not run.warm_solver().has_function("nlp_grad")
+    result = run.run(built.initial_point(built.guide), built.ubg.copy())
+    assert result["status"] == "Solve_Succeeded"
+    x, p = result["x"], 1.0 / run.scale
+    assert result["f"] == pytest.approx(float(built._objective_fn(x)) * p, rel=1e-12)
+    np.testing.assert_allclose(result["g"], np.asarray(built._g_fn(x)).reshape(-1), rtol=0, atol=1e-12)
+    grad = np.asarray(run.solver.get_function("nlp_grad_f")(x, p)[1]).reshape(-1)
+    jac = run.solver.get_function("nlp_jac_g")(x, p)[1].sparse()
+    stationarity = grad + jac.T @ result["lam_g"] + result["lam_x"]
+    assert np.abs(stationarity).max() < 1e-6  # of terms up to 1e6 (grad f, lam_x) on the scaled NLP
+    assert np.abs(result["lam_x"]).max() > 1.0  # bounds bind: the multipliers are there
+
+
 def test_warm_start_from_its_own_answer_converges_at_once(leap):
     built = build_nlp(leap, NlpOptions.from_problem(leap, nodes_per_phase=50))
     first = solve_nlp(built)
