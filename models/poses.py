@@ -36,7 +36,7 @@ moment about the CoM.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -172,6 +172,148 @@ def _two_link_directions(b: np.ndarray, t: np.ndarray, upper: float, lower: floa
     return cos_u, sin_u, reach_x / length, -reach_z / length
 
 
+# --------------------------------------------------------------------------- the placement's loops, point by point
+#
+# The same arithmetic as :func:`_two_link_directions` and :func:`_two_link`, one point at a time,
+# for the limbs of a placement at once (L limbs: ``targets`` (L, N, 2), ``lengths`` (L, 2) of
+# upper and lower links, ``bends`` (L,), ``columns`` (L, 2) of their segments). Written for numba
+# (:mod:`optimizer.studies.segment_moments` compiles them once a process has placed enough
+# points and hands them to :meth:`_Rule.pose` as ``loops``); every operation is the one the
+# array code does, in its order, so the two give the same bits: ``math.hypot``, ``sqrt``,
+# ``atan2``, ``acos``, ``cos`` and ``sin`` are the C library's, as numpy's are here. Only the
+# saturated span's ``tanh`` stays with numpy (its vectorised tanh rounds some arguments
+# differently from the C library's): :func:`_limb_reach` gathers its arguments for the caller.
+
+
+def _limb_reach(root: np.ndarray, targets: np.ndarray, lengths: np.ndarray, dist: np.ndarray, span: np.ndarray,
+                far: np.ndarray) -> np.ndarray:
+    """``dist = |target - root|`` and ``span = max(dist, floor)`` (the floor of :func:`_span`) of
+    every limb and point, and the saturation's arguments ``(dist - r1) / (r2 - r1)`` of the points
+    beyond ``r1 = REACH_SOFT`` of the limb's length, in order, at the front of ``far`` (L, N).
+    Returns (L, 2): the first point whose target is on the root (-1 if none) and how many
+    points lie beyond r1 (whose tanh the caller takes, then :func:`_limb_saturate`)."""
+    count = targets.shape[0]
+    found = np.empty((count, 2), np.int64)
+    for j in range(count):
+        upper, lower = lengths[j, 0], lengths[j, 1]
+        length = upper + lower
+        r1, r2 = REACH_SOFT * length, REACH_HARD * length
+        floor = max(0.02 * length, abs(upper - lower) + 1e-6 * length)
+        first, m = -1, 0
+        for i in range(root.shape[0]):
+            d = math.hypot(targets[j, i, 0] - root[i, 0], targets[j, i, 1] - root[i, 1])
+            dist[j, i] = d
+            span[j, i] = d if (d >= floor or d != d) else floor  # np.maximum: NaN stays NaN
+            if d <= 0.0 and first < 0:
+                first = i
+            if d > r1:
+                far[j, m] = (d - r1) / (r2 - r1)
+                m += 1
+        found[j, 0], found[j, 1] = first, m
+    return found
+
+
+def _limb_saturate(dist: np.ndarray, lengths: np.ndarray, far: np.ndarray, span: np.ndarray) -> None:
+    """The saturated span ``max(r1 + (r2 - r1) tanh, floor)`` of the points beyond r1, from the
+    tanh of :func:`_limb_reach`'s arguments in ``far`` (the same points in the same order)."""
+    for j in range(dist.shape[0]):
+        upper, lower = lengths[j, 0], lengths[j, 1]
+        length = upper + lower
+        r1, r2 = REACH_SOFT * length, REACH_HARD * length
+        floor = max(0.02 * length, abs(upper - lower) + 1e-6 * length)
+        m = 0
+        for i in range(dist.shape[1]):
+            if dist[j, i] > r1:
+                value = r1 + (r2 - r1) * far[j, m]
+                span[j, i] = value if (value >= floor or value != value) else floor
+                m += 1
+
+
+def _limb_directions(root: np.ndarray, targets: np.ndarray, lengths: np.ndarray, bends: np.ndarray,
+                     dist: np.ndarray, span: np.ndarray, columns: np.ndarray, cos_t: np.ndarray,
+                     sin_t: np.ndarray) -> np.ndarray:
+    """:func:`_two_link_directions` of every limb into its columns of ``cos_t``, ``sin_t`` (N, S);
+    returns (L,): the first point where the limb folds onto its base or is not finite (-1 if none)."""
+    count = targets.shape[0]
+    folded = np.empty(count, np.int64)
+    for j in range(count):
+        upper, lower, bend = lengths[j, 0], lengths[j, 1], bends[j]
+        uu, ll, twice = upper * upper, lower * lower, 2.0 * upper
+        cu, cl = columns[j, 0], columns[j, 1]
+        first = -1
+        for i in range(root.shape[0]):
+            d, sp = dist[j, i], span[j, i]
+            cos_psi = (targets[j, i, 0] - root[i, 0]) / d
+            sin_psi = -(targets[j, i, 1] - root[i, 1]) / d
+            cos_alpha = (uu + sp * sp - ll) / (twice * sp)
+            cos_alpha = -1.0 if cos_alpha < -1.0 else (1.0 if cos_alpha > 1.0 else cos_alpha)  # np.clip
+            sin_bend = bend * math.sqrt((1.0 - cos_alpha) * (1.0 + cos_alpha))
+            cos_u = cos_psi * cos_alpha - sin_psi * sin_bend
+            sin_u = sin_psi * cos_alpha + cos_psi * sin_bend
+            reach_x = sp * cos_psi - upper * cos_u
+            reach_z = upper * sin_u - sp * sin_psi
+            norm = math.hypot(reach_x, reach_z)
+            if not (norm > 0.0 and norm < math.inf) and first < 0:
+                first = i
+            cos_t[i, cu], sin_t[i, cu] = cos_u, sin_u
+            cos_t[i, cl], sin_t[i, cl] = reach_x / norm, -reach_z / norm
+        folded[j] = first
+    return folded
+
+
+def _limb_angles(root: np.ndarray, targets: np.ndarray, lengths: np.ndarray, bends: np.ndarray,
+                 dist: np.ndarray, span: np.ndarray, columns: np.ndarray, theta: np.ndarray, cos_t: np.ndarray,
+                 sin_t: np.ndarray, gap: np.ndarray) -> np.ndarray:
+    """:func:`_two_link` of every limb: its angles into ``theta`` (N, S), their cosines and sines
+    into ``cos_t``, ``sin_t``, the shortfall into ``gap`` (L, N); returns (L,): the first point
+    where the limb folds onto its base or is not finite (-1 if none)."""
+    count = targets.shape[0]
+    folded = np.empty(count, np.int64)
+    for j in range(count):
+        upper, lower, bend = lengths[j, 0], lengths[j, 1], bends[j]
+        uu, ll, twice = upper * upper, lower * lower, 2.0 * upper
+        cu, cl = columns[j, 0], columns[j, 1]
+        first = -1
+        for i in range(root.shape[0]):
+            d, sp = dist[j, i], span[j, i]
+            psi = math.atan2(-(targets[j, i, 1] - root[i, 1]), targets[j, i, 0] - root[i, 0])
+            cos_alpha = (uu + sp * sp - ll) / (twice * sp)
+            cos_alpha = -1.0 if cos_alpha < -1.0 else (1.0 if cos_alpha > 1.0 else cos_alpha)  # np.clip
+            th_upper = psi + bend * math.acos(cos_alpha)
+            cos_u, sin_u = math.cos(th_upper), math.sin(th_upper)
+            reach_x = sp * math.cos(psi) - upper * cos_u
+            reach_z = sp * -math.sin(psi) - upper * -sin_u
+            if (((reach_x == 0.0 and reach_z == 0.0) or not (abs(reach_x) < math.inf)
+                 or not (abs(reach_z) < math.inf)) and first < 0):
+                first = i
+            th_lower = math.atan2(-reach_z, reach_x)
+            theta[i, cu], theta[i, cl] = th_upper, th_lower
+            cos_t[i, cu], sin_t[i, cu] = cos_u, sin_u
+            cos_t[i, cl], sin_t[i, cl] = math.cos(th_lower), math.sin(th_lower)
+            gap[j, i] = d - sp
+        folded[j] = first
+    return folded
+
+
+def _attitude_steps(steps: np.ndarray, start: np.ndarray, slope: np.ndarray, lag: np.ndarray, end: np.ndarray,
+                    decays: np.ndarray, omega: float, theta: np.ndarray, rate: np.ndarray) -> None:
+    """The steps of :func:`follow_attitude` from ``theta[0]``, ``rate[0]``: the same operations as its loop."""
+    th, w = theta[0], rate[0]
+    for i in range(steps.shape[0]):
+        h = steps[i]
+        if h > 0:
+            a = th - start[i] + lag[i]
+            b = w - slope[i] + omega * a
+            ab = a + b * h
+            th = end[i] + ab * decays[i]
+            w = slope[i] + (b - omega * ab) * decays[i]
+        theta[i + 1], rate[i + 1] = th, w
+
+
+#: The loops above, callees before callers, for a compiler (:class:`optimizer.runtime.tiered.TieredKernels`).
+COMPILED_LOOPS = ("_limb_reach", "_limb_saturate", "_limb_directions", "_limb_angles", "_attitude_steps")
+
+
 @dataclass(frozen=True)
 class Limb:
     """A two-link limb of a pose rule: its segments, its target and the way its middle joint bends.
@@ -269,10 +411,12 @@ class _Rule:
         """Segment angles [rad], (N, S), at path parameters s [m] (N,) in phase k."""
         return self.pose(s, k, attitude).theta
 
-    def pose(self, s: Any, k: int, attitude: Any = None) -> Pose:  # pragma: no cover - interface
+    def pose(self, s: Any, k: int, attitude: Any = None,
+             loops: Mapping[str, Callable[..., Any]] | None = None) -> Pose:  # pragma: no cover - interface
         raise NotImplementedError
 
-    def _place(self, com: np.ndarray, root0: np.ndarray, fixed: dict[int, Any], limbs: Sequence[Limb]) -> Pose:
+    def _place(self, com: np.ndarray, root0: np.ndarray, fixed: dict[int, Any], limbs: Sequence[Limb],
+               loops: Mapping[str, Callable[..., Any]] | None = None) -> Pose:
         """Fixed-point placement: root <- root + (planned CoM - chain CoM), ``placement_iterations`` times.
 
         ``fixed``: segment index -> its angle [rad] (a number, or (N,)) that does not depend on
@@ -282,6 +426,10 @@ class _Rule:
         :func:`_two_link_directions` (square roots, no angle); the angles themselves come
         from :func:`_two_link` once, at the placed root. The same mathematics as taking every
         angle afresh each round; the numbers agree to rounding (a few 1e-16 rad).
+
+        ``loops``: the point-by-point loops of :data:`COMPILED_LOOPS`, compiled, to run the
+        limbs' arithmetic with (:meth:`_place_compiled`); None runs it as array operations.
+        Both give the same numbers.
         """
         chain = self.chain
         n = len(com)
@@ -292,6 +440,8 @@ class _Rule:
             theta[:, j] = value
             cos_t[:, j] = np.cos(theta[:, j])
             sin_t[:, j] = np.sin(theta[:, j])
+        if loops is not None:
+            return self._place_compiled(com, root0, limbs, loops, theta, cos_t, sin_t)
         lengths = chain.lengths
         root = root0.copy()
         offset = np.empty((n, 2))
@@ -318,6 +468,63 @@ class _Rule:
             k = int(np.argmax(~np.isfinite(theta).all(axis=1)))
             raise McsynthError(f"pose rule: non-finite segment angles at sample {k}")
         return Pose(theta, root, err, short)
+
+    def _place_compiled(self, com: np.ndarray, root0: np.ndarray, limbs: Sequence[Limb],
+                        loops: Mapping[str, Callable[..., Any]], theta: np.ndarray, cos_t: np.ndarray,
+                        sin_t: np.ndarray) -> Pose:
+        """:meth:`_place` with the limbs' arithmetic in the compiled loops (the fixed segments'
+        columns filled): the same operations in the same order, so the same numbers. The CoM
+        sums stay ``np.matmul`` (the same BLAS call as the array code) and the saturated
+        spans numpy's ``tanh``."""
+        chain = self.chain
+        n = len(com)
+        lengths = chain.lengths
+        targets = np.empty((len(limbs), n, 2))
+        for j, limb in enumerate(limbs):
+            targets[j] = limb.target
+        links = np.array([[lengths[limb.upper], lengths[limb.lower]] for limb in limbs])
+        bends = np.array([float(limb.bend) for limb in limbs])
+        columns = np.array([[limb.upper, limb.lower] for limb in limbs], np.int64)
+        dist = np.empty((len(limbs), n))
+        span = np.empty_like(dist)
+
+        far = np.empty_like(dist)
+
+        def spans(root: np.ndarray) -> np.ndarray:
+            found = loops["_limb_reach"](root, targets, links, dist, span, far)
+            if found[:, 1].any():  # the saturation: numpy's tanh, as :func:`_span` takes it
+                for j, m in enumerate(found[:, 1]):
+                    np.tanh(far[j, :m], out=far[j, :m])
+                loops["_limb_saturate"](dist, links, far, span)
+            return found[:, 0]
+
+        def check(on_base: np.ndarray, folded: np.ndarray) -> None:  # in the array code's order
+            for j in range(len(limbs)):
+                if on_base[j] >= 0:
+                    raise McsynthError(f"two_link: target on the limb's base at sample {int(on_base[j])}")
+                if folded[j] >= 0:
+                    raise McsynthError(f"two_link: the limb folds onto its base or is not finite at sample "
+                                       f"{int(folded[j])}")
+
+        root = np.ascontiguousarray(root0, dtype=float).copy()
+        offset = np.empty((n, 2))
+        for _ in range(self.placement_iterations):
+            on_base = spans(root)
+            check(on_base, loops["_limb_directions"](root, targets, links, bends, dist, span, columns, cos_t, sin_t))
+            np.matmul(cos_t, chain._mean, out=offset[:, 0])  # SegmentChain._com_offset, term by term
+            np.matmul(sin_t, -chain._mean, out=offset[:, 1])
+            root = root + (com - (root + offset))
+        gap = np.empty((len(limbs), n))
+        on_base = spans(root)
+        check(on_base, loops["_limb_angles"](root, targets, links, bends, dist, span, columns, theta, cos_t, sin_t,
+                                             gap))
+        np.matmul(cos_t, chain._mean, out=offset[:, 0])
+        np.matmul(sin_t, -chain._mean, out=offset[:, 1])
+        err = np.hypot(*(root + offset - com).T)
+        if not np.all(np.isfinite(theta)):
+            k = int(np.argmax(~np.isfinite(theta).all(axis=1)))
+            raise McsynthError(f"pose rule: non-finite segment angles at sample {k}")
+        return Pose(theta, root, err, {limb.name: gap[j] for j, limb in enumerate(limbs)})
 
 
 class StanceRule(_Rule):
@@ -369,8 +576,10 @@ class StanceRule(_Rule):
         point[:, 1] += self.lift * np.sin(np.pi * w)
         return point
 
-    def pose(self, s: Any, k: int, attitude: Any = None) -> Pose:
-        """The walking pose at path parameters s [m] (N,) in phase k (``attitude`` is not used)."""
+    def pose(self, s: Any, k: int, attitude: Any = None, loops: Mapping[str, Callable[..., Any]] | None = None
+             ) -> Pose:
+        """The walking pose at path parameters s [m] (N,) in phase k (``attitude`` is not used;
+        ``loops`` as in :meth:`_place`)."""
         lay = self._layout(k)
         s_arr = np.atleast_1d(np.asarray(s, float))
         com = _path_points(self.path, s_arr)
@@ -389,13 +598,14 @@ class StanceRule(_Rule):
         standing[[ix["thigh_a"], ix["shank_a"], ix["thigh_b"], ix["shank_b"], ix["arm_a"], ix["arm_b"]]] = 0.5 * np.pi
         standing[ix["trunk"]] = -0.5 * np.pi
         root0 = com - self.chain.com_offset(standing)[None, :]
-        return self._place(com, root0, fixed, limbs)
+        return self._place(com, root0, fixed, limbs, loops)
 
 
 
 
-def follow_attitude(t: Any, target: Any, omega: float, theta0: float | None = None,
-                    rate0: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def follow_attitude(t: Any, target: Any, omega: float, theta0: float | None = None, rate0: float = 0.0,
+                    loops: Mapping[str, Callable[..., Any]] | None = None) -> tuple[np.ndarray, np.ndarray,
+                                                                                    np.ndarray]:
     """A critically damped follower of a target angle: ``theta'' = omega^2 (target - theta) - 2 omega theta'``.
 
     Integrated exactly on the sample times with the target linear between samples. Two
@@ -408,6 +618,8 @@ def follow_attitude(t: Any, target: Any, omega: float, theta0: float | None = No
     target: [rad], (N,), the angle to follow.
     omega: [rad/s], > 0, natural frequency.
     theta0: [rad], start angle (default the first target); rate0: [rad/s], start rate.
+    loops: the compiled loops of :data:`COMPILED_LOOPS` to step with (:func:`_attitude_steps`,
+        the same operations), or None for a Python loop.
 
     Returns
     -------
@@ -433,6 +645,13 @@ def follow_attitude(t: Any, target: Any, omega: float, theta0: float | None = No
     lag = 2.0 * slope / omega
     particular = phi[:-1] + slope * dt - lag  # at the step's end
     decays = np.exp(-omega * dt)
+    if loops is not None:
+        theta_arr, rate_arr = np.empty(len(tt)), np.empty(len(tt))
+        theta_arr[0], rate_arr[0] = th, w
+        loops["_attitude_steps"](dt, phi[:-1], slope, lag, particular, decays, float(omega), theta_arr,
+                                 rate_arr)
+        accel = omega * omega * (phi - theta_arr) - 2.0 * omega * rate_arr
+        return theta_arr, rate_arr, accel
     for h, p0, r, r_lag, end, decay in zip(dt.tolist(), phi[:-1].tolist(), slope.tolist(), lag.tolist(),
                                            particular.tolist(), decays.tolist(), strict=True):
         if h > 0:
@@ -525,9 +744,10 @@ class HangingRule(_Rule):
         held = np.broadcast_to(hold, (n, 2))
         return (held, free) if lay.limb == 0 else (free, held)
 
-    def pose(self, s: Any, k: int, attitude: Any = None) -> Pose:
+    def pose(self, s: Any, k: int, attitude: Any = None, loops: Mapping[str, Callable[..., Any]] | None = None
+             ) -> Pose:
         """The hanging pose at s [m] (N,) in phase k with the body at ``attitude`` [rad] (N,)
-        (default: on the hang line)."""
+        (default: on the hang line; ``loops`` as in :meth:`_place`)."""
         s_arr = np.atleast_1d(np.asarray(s, float))
         com = _path_points(self.path, s_arr)
         n = len(s_arr)
@@ -545,4 +765,4 @@ class HangingRule(_Rule):
         for name in ("upper_arm_a", "forearm_a", "upper_arm_b", "forearm_b"):
             guess[:, ix[name]] = body + np.pi
         root0 = com - self.chain.com_offset(guess)
-        return self._place(com, root0, fixed, limbs)
+        return self._place(com, root0, fixed, limbs, loops)

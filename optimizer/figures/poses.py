@@ -20,7 +20,7 @@ Light on purpose: the figure workers import it beside matplotlib, not the planne
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -238,11 +238,13 @@ def _wrap(angle: np.ndarray) -> np.ndarray:
     return (angle + np.pi) % (2 * np.pi) - np.pi
 
 
-def attitude_of(rule: HangingRule, states: MotionStates) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def attitude_of(rule: HangingRule, states: MotionStates, loops: Mapping[str, Callable[..., Any]] | None = None
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The body attitude [rad], its rate [rad/s] and acceleration [rad/s^2] along a motion (N,) each.
 
     Each sample's target is its phase's hang line; the attitude follows it as the critically
     damped pendulum of :class:`models.poses.HangingRule`, starting on the line with its rate.
+    ``loops``: compiled loops to step it with, as :func:`models.poses.follow_attitude` takes them.
     """
     target = np.empty(len(states.s))
     for k in np.unique(states.phase):
@@ -253,7 +255,7 @@ def attitude_of(rule: HangingRule, states: MotionStates) -> tuple[np.ndarray, np
     s0 = states.s[:1]
     line = rule.hang_line(np.concatenate([s0 - h, s0 + h]), int(states.phase[0]))
     rate0 = float(_wrap(line[1] - line[0]) / (2 * h) * states.sdot[0])
-    return follow_attitude(states.t, target, rule.attitude_frequency, rate0=rate0)
+    return follow_attitude(states.t, target, rule.attitude_frequency, rate0=rate0, loops=loops)
 
 
 def solution_poses(solution: Solution, height: float = DEFAULT_HEIGHT) -> tuple[SegmentChain, np.ndarray,

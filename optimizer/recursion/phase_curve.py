@@ -265,6 +265,14 @@ COMPILE_AFTER_STEPS = 100_000
 _KERNELS = TieredKernels(globals(), ("_run_table",), COMPILE_AFTER_STEPS)
 
 
+def expect_steps(steps: int) -> bool:
+    """Count ``steps`` that the caller will step over its next plans (the App. A recursion
+    replans some seven times or more), so that the stepper compiles now where they pass
+    :data:`COMPILE_AFTER_STEPS`, not after the first of them have run as Python. Both tiers
+    give the same numbers. Returns True where the stepper is compiled."""
+    return _KERNELS.select(steps).compiled
+
+
 def integrate_table(
     knots: np.ndarray, n0: np.ndarray, n1: np.ndarray, d: np.ndarray, d_min: np.ndarray,
     s0: float, sdot0: float, epsilon: float, s_range: tuple[float, float], max_steps: int = 200_000,

@@ -45,9 +45,18 @@ import numpy as np
 from models.errors import McsynthError, MomentConvergenceError, SolverError
 from optimizer.figures.drawing import FigurePool
 from optimizer.figures.poses import DEFAULT_HEIGHT, rule_kind
+from optimizer.recursion.phase_curve import COMPILE_AFTER_STEPS, expect_steps
 from optimizer.recursion.plan import RecursionPlan, plan, planner_kind
 from optimizer.solution import Solution, Status
-from optimizer.studies.segment_moments import GRID_STEP, MomentProfile, MomentTrace, trace_of_plan, without_moment
+from optimizer.studies.segment_moments import (
+    COMPILE_AFTER_POINTS,
+    GRID_STEP,
+    MomentProfile,
+    MomentTrace,
+    placement_loops,
+    trace_of_plan,
+    without_moment,
+)
 from problems import Problem
 
 if TYPE_CHECKING:
@@ -136,6 +145,7 @@ def iterate_moments(
     if form not in ("full", "spin"):
         raise SolverError(f"moment form must be \"full\" or \"spin\", got {form!r}")
     started = time.perf_counter()
+    compile_loops()
     fed = guess if guess is not None else MomentProfile.of_problem(problem, grid_step)
     changes: list[float] = []
     profiles: list[MomentProfile] = []
@@ -167,6 +177,17 @@ def iterate_moments(
         f"change was still {changes[-1]:.4g} N m > {tolerance:g} N m (history: {history}); try a smaller relaxation",
         changes,
     )
+
+
+def compile_loops() -> None:
+    """Have the recursion's two inner loops compiled from its first iteration on: the phase-curve
+    stepper (some 10^4 steps a plan) and the placement of the body (some 2 x 10^4 points a
+    trace). As Python they cost some 60 and 30 ms an iteration on the shipped problems; loading
+    them compiled costs about half a second once a process (numba's import among it), which
+    seven iterations repay. Both tiers give the same numbers
+    (:mod:`optimizer.runtime.tiered`)."""
+    expect_steps(COMPILE_AFTER_STEPS)
+    placement_loops(COMPILE_AFTER_POINTS)
 
 
 # --------------------------------------------------------------------------- comparing plans

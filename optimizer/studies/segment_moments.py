@@ -32,6 +32,7 @@ import numpy as np
 
 from models.errors import McsynthError, ProblemError, SolverError
 from models.moment import moment_about_com, needs_time
+import models.poses as poses
 from models.poses import HangingRule, StanceRule
 from optimizer.figures.poses import (
     DEFAULT_HEIGHT,
@@ -42,11 +43,30 @@ from optimizer.figures.poses import (
     make_rule,
     plan_states,
 )
+from optimizer.runtime.tiered import KernelSet, TieredKernels
 from optimizer.solution import Solution
 from problems import Moment, Problem, problem_from_dict
 
 #: [m] spacing of the s grid on which a moment profile is tabulated for the planner
 GRID_STEP = 0.005
+
+#: Points placed (of all the traces' stencils) after which a process compiles the placement's
+#: loops (:data:`models.poses.COMPILED_LOOPS`, :mod:`optimizer.runtime.tiered`): as array
+#: operations a point costs about 2 us (ten rounds of two limbs), compiled about a quarter of
+#: that; loading the compiled loops costs 0.05-0.1 s in a process that has numba loaded
+#: already, 0.5 s in one that has not. A trace places 1.5-2 x 10^4 points (a shipped
+#: problem's plan, three points a sample, three attitudes a point while hanging); the
+#: App. A recursion makes seven traces or more (:func:`placement_loops`).
+COMPILE_AFTER_POINTS = 100_000
+_LOOPS = TieredKernels(vars(poses), poses.COMPILED_LOOPS, COMPILE_AFTER_POINTS, error_model="numpy")
+
+
+def placement_loops(points: int = 0) -> KernelSet:
+    """The placement's loops for ``points`` more points: compiled once the process's placements
+    pass :data:`COMPILE_AFTER_POINTS` (the App. A recursion asks for them with its expected
+    work at its start), else plain Python, which :func:`moment_trace` does not run (it places
+    by array operations then). Either way the same numbers."""
+    return _LOOPS.select(points)
 
 
 def without_moment(problem: Problem) -> Problem:
@@ -98,14 +118,19 @@ class MomentProfile:
         App. A recursion makes on :func:`_grid`), the frozen problem is copied with the new
         :class:`problems.Moment` (the same knots and values, so the same spline) instead of
         validating the whole document again (:meth:`Problem.with_overrides`, some 5 ms, once
-        an iteration); any other profile goes through the builder and its rules.
+        an iteration); any other profile goes through the builder and its rules. The copy
+        shares the problem's apexes found so far (and finds the rest for both): where an apex
+        lies does not depend on the moment, and the recursion would otherwise look for every
+        apex again (a root finder per phase) at every iteration.
         """
         table = self.table()
         s_max = float(problem.path.s_max)
         if (problem.motion is None and self.s[0] <= 0.0 and self.s[-1] >= s_max
                 and bool(np.all(np.diff(self.s) > 0))):
             moment = Moment("table", "s", tuple(table["at"]), tuple(table["value"]))
-            return dataclasses.replace(problem, moment=moment, raw={**problem.raw, "moment": table})
+            copied = dataclasses.replace(problem, moment=moment, raw={**problem.raw, "moment": table})
+            object.__setattr__(copied, "_apex_cache", problem._apex_cache)  # a frozen dataclass's cache
+            return copied
         return problem.with_overrides({"moment": table})
 
 
@@ -260,8 +285,10 @@ def moment_trace(problem: Problem, states: MotionStates, rule: StanceRule | Hang
     com_error = np.empty(n)
     shortfall: dict[str, np.ndarray] = {}
     h = step
+    compiled = placement_loops(n * 3 * (3 if rule.uses_attitude else 1))
+    loops = compiled if compiled.compiled else None
     if rule.uses_attitude:
-        att, att_rate, att_acc = attitude_of(rule, states)
+        att, att_rate, att_acc = attitude_of(rule, states, loops)
         hb = step
         att_offsets = np.array([-hb, 0.0, hb])
     else:
@@ -275,7 +302,7 @@ def moment_trace(problem: Problem, states: MotionStates, rule: StanceRule | Hang
         offsets, kind, base = _stencils(problem, s, h)
         pts = (s[:, None] + offsets)[:, :, None] * np.ones(len(att_offsets))  # (m, 3, B)
         bodies = att[idx][:, None, None] + att_offsets[None, None, :] + 0 * pts
-        pose = rule.pose(pts.reshape(-1), int(k), bodies.reshape(-1) if rule.uses_attitude else None)
+        pose = rule.pose(pts.reshape(-1), int(k), bodies.reshape(-1) if rule.uses_attitude else None, loops)
         f = pose.theta.reshape(m, 3, len(att_offsets), S)
         rows = np.arange(m)
         jb = len(att_offsets) // 2

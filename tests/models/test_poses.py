@@ -16,6 +16,7 @@ from models.poses import (
     REACH_HARD,
     REACH_SOFT,
     HangingRule,
+    Limb,
     PhaseLayout,
     StanceRule,
     follow_attitude,
@@ -102,6 +103,8 @@ def test_follow_attitude_gives_the_numbers_of_its_plain_loop(steps, omega, theta
     target = np.array([0.0] + [v for _, v in steps])
     got = follow_attitude(t, target, omega, theta0, rate0)
     for x, y in zip(got, _reference_follow_attitude(t, target, omega, theta0, rate0), strict=True):
+        assert np.array_equal(x, y)
+    for x, y in zip(follow_attitude(t, target, omega, theta0, rate0, _compiled_loops()), got, strict=True):
         assert np.array_equal(x, y)
 
 
@@ -199,7 +202,7 @@ def _reference_place(rule, com, root0, fixed, limbs):
 def _assert_same_placement(rule, s, attitude=None):
     seen = []
     place = rule._place
-    rule._place = lambda *args: seen.append(args) or place(*args)
+    rule._place = lambda *args: seen.append(args[:4]) or place(*args)
     pose = rule.pose(s, 0, attitude)
     theta, root, short, err = _reference_place(rule, *seen[0])
     # the same fixed point, its rounds by algebra instead of angles: the same numbers up to
@@ -209,6 +212,24 @@ def _assert_same_placement(rule, s, attitude=None):
     assert np.max(np.abs(pose.com_error - err)) <= 1e-13
     assert pose.shortfall.keys() == short.keys()
     assert all(np.max(np.abs(pose.shortfall[k] - short[k])) <= 1e-13 for k in short)
+
+
+def _compiled_loops():
+    from optimizer.studies.segment_moments import _LOOPS
+
+    with _LOOPS.forced(True):
+        loops = _LOOPS.select()
+    assert loops.compiled
+    return loops
+
+
+def _assert_compiled_placement_is_the_same(rule, s, attitude=None):
+    """The compiled loops run the array code's operations in its order: the same bits."""
+    plain, compiled = rule.pose(s, 0, attitude), rule.pose(s, 0, attitude, _compiled_loops())
+    for name in ("theta", "root", "com_error"):
+        assert np.array_equal(getattr(plain, name), getattr(compiled, name))
+    assert plain.shortfall.keys() == compiled.shortfall.keys()
+    assert all(np.array_equal(plain.shortfall[k], compiled.shortfall[k]) for k in plain.shortfall)
 
 
 coordinate = st.floats(-0.6, 0.6)
@@ -228,6 +249,7 @@ def test_stance_placement_gives_the_numbers_of_the_plain_placement(height, foot,
                              np.array([ahead, 0.05]), limb)
     rule = StanceRule(human_walker(M, H), path, [layout], forward=1.0 if ahead >= back else -1.0, lift=lift)
     _assert_same_placement(rule, np.linspace(0.0, path.s_max, 23))
+    _assert_compiled_placement_is_the_same(rule, np.linspace(0.0, path.s_max, 23))
 
 
 @settings(max_examples=30, deadline=None)
@@ -242,6 +264,8 @@ def test_hanging_placement_gives_the_numbers_of_the_plain_placement(height, hold
     s = np.linspace(0.0, path.s_max, 19)
     _assert_same_placement(rule, s)
     _assert_same_placement(rule, s, rule.hang_line(s, 0) + tilt)
+    _assert_compiled_placement_is_the_same(rule, s)
+    _assert_compiled_placement_is_the_same(rule, s, rule.hang_line(s, 0) + tilt)
 
 
 # --------------------------------------------------------------------------- bad input
@@ -252,3 +276,23 @@ def test_bad_rules_and_inputs_are_refused():
         StanceRule(SegmentChain([Segment("x", 1.0, 1.0, 0.5, 0.1)]), Polyline([[0, 1], [1, 1]]), _walk_layouts())
     with pytest.raises(McsynthError, match="non-decreasing"):
         follow_attitude([0.0, 1.0, 0.5], [0.0, 0.0, 0.0], 2.0)
+
+
+def test_compiled_placement_refuses_what_the_array_code_refuses():
+    """A target on the shoulder, or a non-finite CoM: the same message from both placements."""
+    path = Polyline([[-0.3, 1.2], [0.3, 1.2]])
+    chain = human_hanger(M, H)
+    hold = np.array([0.0, 2.1])
+    rule = HangingRule(chain, path, [PhaseLayout(0.0, 0.6, hold[None, :], None, None, 0)])
+    s = np.linspace(0.1, 0.5, 5)
+    pose = rule.pose(s, 0)
+    limb = Limb("arm_a", chain.index("upper_arm_a"), chain.index("forearm_a"), pose.root + 0.0, -1.0)
+    com = path.position(s)
+    for loops in (None, _compiled_loops()):
+        with pytest.raises(McsynthError, match="target on the limb's base at sample 0"):
+            rule._place(com, pose.root.copy(), {}, [limb], loops)
+        bad = com.copy()
+        bad[3] = np.nan
+        with pytest.raises(McsynthError, match="not finite at sample 3"):
+            rule._place(bad, pose.root.copy(), {}, [Limb("arm_a", limb.upper, limb.lower, np.tile(hold, (5, 1)),
+                                                        -1.0)], loops)
