@@ -42,7 +42,7 @@ pose rules of App. A). Numpy only: the segment model is not used inside the CasA
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -376,21 +376,34 @@ class SegmentChain:
             return np.asarray(spin[0]), np.asarray(orbital[0])
         return spin, orbital
 
-    def moment_terms(self, theta: Any, theta_dot: Any, theta_ddot: Any) -> tuple[np.ndarray, np.ndarray,
-                                                                                   np.ndarray]:
+    def moment_terms(self, theta: Any, theta_dot: Any, theta_ddot: Any,
+                     loops: Mapping[str, Callable[..., Any]] | None = None) -> tuple[np.ndarray, np.ndarray,
+                                                                                    np.ndarray]:
         """(spin part, orbital part) of m_y [N m] and the angular momentum H_y [kg m^2/s], (N,) each,
         for angles (N, S) [rad] with their rates and accelerations.
 
         The numbers of :meth:`moment_parts` and :meth:`angular_momentum`, from one pass over the
-        segments' relative motion.
+        segments' relative motion. ``loops``: :data:`COMPILED_LOOPS` compiled, to take the
+        segments' relative motion and its cross products with (:func:`_relative_crosses`, the
+        same operations in the same order: the same numbers), or None for array operations.
         """
-        _, w, a, d, vel, acc = self._checked_axes("moment_terms", theta, theta_dot, theta_ddot)
-        position = np.einsum("ij,njk->nik", self._rel, d)
-        velocity = np.einsum("ij,njk->nik", self._rel, vel)
-        acceleration = np.einsum("ij,njk->nik", self._rel, acc)
+        th, w, a = (self._angles(v, label)[0] for v, label in
+                    ((theta, "theta"), (theta_dot, "theta_dot"), (theta_ddot, "theta_ddot")))
+        if not th.shape == w.shape == a.shape:
+            raise McsynthError(f"SegmentChain.moment_terms: theta {th.shape}, theta_dot {w.shape} and theta_ddot "
+                               f"{a.shape} must have one shape")
+        if loops is not None:
+            across_a, across_v = np.empty(th.shape), np.empty(th.shape)
+            loops["_relative_crosses"](np.ascontiguousarray(th), np.ascontiguousarray(w), np.ascontiguousarray(a),
+                                       self._rel, across_a, across_v)
+        else:
+            d, vel, acc = self._axes(th, w, a)
+            position = np.einsum("ij,njk->nik", self._rel, d)
+            across_a = _cross(position, np.einsum("ij,njk->nik", self._rel, acc))
+            across_v = _cross(position, np.einsum("ij,njk->nik", self._rel, vel))
         spin = a @ self.inertias
-        orbital = np.einsum("i,ni->n", self.masses, _cross(position, acceleration))
-        momentum = w @ self.inertias + np.einsum("i,ni->n", self.masses, _cross(position, velocity))
+        orbital = np.einsum("i,ni->n", self.masses, across_a)
+        momentum = w @ self.inertias + np.einsum("i,ni->n", self.masses, across_v)
         return spin, orbital, momentum
 
     def moment(self, theta: Any, theta_dot: Any, theta_ddot: Any) -> np.ndarray:
@@ -411,6 +424,44 @@ class SegmentChain:
         spin, orbital = self.moment_parts(theta, theta_dot, theta_ddot)
         total = spin + orbital
         return float(total) if np.ndim(total) == 0 else total
+
+
+# --------------------------------------------------------------------------- the moment's loop, sample by sample
+
+
+def _relative_crosses(theta: np.ndarray, rate: np.ndarray, accel: np.ndarray, rel: np.ndarray,
+                      across_a: np.ndarray, across_v: np.ndarray) -> None:
+    """``(r_i - p) x (r''_i - p'')`` and ``(r_i - p) x (r'_i - p')`` (N, S) of every segment and sample,
+    from the angles, rates and accelerations (N, S) and the levers ``rel`` (S, S) of
+    :meth:`SegmentChain.motion`: the operations of :meth:`SegmentChain.moment_terms`'s array code
+    in its order (``einsum`` sums the levers' terms one segment after the other from zero), one
+    sample at a time. Written for numba; ``cos`` and ``sin`` are the C library's, as numpy's are."""
+    count = theta.shape[1]
+    axes = np.empty((count, 6))  # d, d' theta', d' theta'' - d theta'^2: x and z of each
+    for n in range(theta.shape[0]):
+        for j in range(count):
+            c, s = math.cos(theta[n, j]), math.sin(theta[n, j])
+            w, a = rate[n, j], accel[n, j]
+            ww = w * w
+            axes[j, 0], axes[j, 1] = c, -s
+            axes[j, 2], axes[j, 3] = -s * w, -c * w
+            axes[j, 4], axes[j, 5] = -s * a - c * ww, -c * a - -s * ww
+        for i in range(count):
+            px = pz = vx = vz = ax = az = 0.0
+            for j in range(count):
+                lever = rel[i, j]
+                px += lever * axes[j, 0]
+                pz += lever * axes[j, 1]
+                vx += lever * axes[j, 2]
+                vz += lever * axes[j, 3]
+                ax += lever * axes[j, 4]
+                az += lever * axes[j, 5]
+            across_a[n, i] = pz * ax - px * az
+            across_v[n, i] = pz * vx - px * vz
+
+
+#: The loop above, for a compiler (:class:`optimizer.runtime.tiered.TieredKernels`).
+COMPILED_LOOPS = ("_relative_crosses",)
 
 
 # --------------------------------------------------------------------------- human chains

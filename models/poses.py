@@ -411,8 +411,11 @@ class _Rule:
         """Segment angles [rad], (N, S), at path parameters s [m] (N,) in phase k."""
         return self.pose(s, k, attitude).theta
 
-    def pose(self, s: Any, k: int, attitude: Any = None,
-             loops: Mapping[str, Callable[..., Any]] | None = None) -> Pose:  # pragma: no cover - interface
+    def pose(self, s: Any, k: int, attitude: Any = None, loops: Mapping[str, Callable[..., Any]] | None = None,
+             com: np.ndarray | None = None) -> Pose:  # pragma: no cover - interface
+        """The pose at path parameters s [m] (N,) in phase k. ``loops``: as in :meth:`_place`;
+        ``com``: [m], (N, 2), the planned CoM at s where the caller has it already (the path at
+        s, as :func:`_path_points` gives it), else found here."""
         raise NotImplementedError
 
     def _place(self, com: np.ndarray, root0: np.ndarray, fixed: dict[int, Any], limbs: Sequence[Limb],
@@ -436,8 +439,13 @@ class _Rule:
         theta = np.empty((n, len(chain)))
         cos_t = np.empty_like(theta)
         sin_t = np.empty_like(theta)
+        taken: dict[int, int] = {}  # id of a fixed angle -> the first column holding it
         for j, value in fixed.items():
             theta[:, j] = value
+            if id(value) in taken:  # the hanging body's three segments: one angle, its cosine taken once
+                cos_t[:, j], sin_t[:, j] = cos_t[:, taken[id(value)]], sin_t[:, taken[id(value)]]
+                continue
+            taken[id(value)] = j
             cos_t[:, j] = np.cos(theta[:, j])
             sin_t[:, j] = np.sin(theta[:, j])
         if loops is not None:
@@ -576,13 +584,13 @@ class StanceRule(_Rule):
         point[:, 1] += self.lift * np.sin(np.pi * w)
         return point
 
-    def pose(self, s: Any, k: int, attitude: Any = None, loops: Mapping[str, Callable[..., Any]] | None = None
-             ) -> Pose:
+    def pose(self, s: Any, k: int, attitude: Any = None, loops: Mapping[str, Callable[..., Any]] | None = None,
+             com: np.ndarray | None = None) -> Pose:
         """The walking pose at path parameters s [m] (N,) in phase k (``attitude`` is not used;
-        ``loops`` as in :meth:`_place`)."""
+        ``loops`` and ``com`` as in :meth:`_Rule.pose`)."""
         lay = self._layout(k)
         s_arr = np.atleast_1d(np.asarray(s, float))
-        com = _path_points(self.path, s_arr)
+        com = _path_points(self.path, s_arr) if com is None else com
         n = len(s_arr)
         stance = np.broadcast_to(lay.supports[0], (n, 2))
         if len(lay.supports) == 2:
@@ -744,12 +752,12 @@ class HangingRule(_Rule):
         held = np.broadcast_to(hold, (n, 2))
         return (held, free) if lay.limb == 0 else (free, held)
 
-    def pose(self, s: Any, k: int, attitude: Any = None, loops: Mapping[str, Callable[..., Any]] | None = None
-             ) -> Pose:
+    def pose(self, s: Any, k: int, attitude: Any = None, loops: Mapping[str, Callable[..., Any]] | None = None,
+             com: np.ndarray | None = None) -> Pose:
         """The hanging pose at s [m] (N,) in phase k with the body at ``attitude`` [rad] (N,)
-        (default: on the hang line; ``loops`` as in :meth:`_place`)."""
+        (default: on the hang line; ``loops`` and ``com`` as in :meth:`_Rule.pose`)."""
         s_arr = np.atleast_1d(np.asarray(s, float))
-        com = _path_points(self.path, s_arr)
+        com = _path_points(self.path, s_arr) if com is None else com
         n = len(s_arr)
         body = self.hang_line(s_arr, k) if attitude is None else np.broadcast_to(
             np.asarray(attitude, float).reshape(-1), (n,))
@@ -764,5 +772,19 @@ class HangingRule(_Rule):
         guess[:, ix["trunk"]] = guess[:, ix["thighs"]] = guess[:, ix["shanks"]] = body
         for name in ("upper_arm_a", "forearm_a", "upper_arm_b", "forearm_b"):
             guess[:, ix[name]] = body + np.pi
-        root0 = com - self.chain.com_offset(guess)
+        if np.all(np.isfinite(guess[:, ix["trunk"]])) and np.all(np.isfinite(guess[:, ix["upper_arm_a"]])):
+            # SegmentChain.com_offset(guess) with the cosines and sines of its two angles taken once
+            cos_g, sin_g = np.empty_like(guess), np.empty_like(guess)
+            for j in (ix["trunk"], ix["upper_arm_a"]):
+                cos_g[:, j], sin_g[:, j] = np.cos(guess[:, j]), np.sin(guess[:, j])
+            for j in (ix["thighs"], ix["shanks"]):
+                cos_g[:, j], sin_g[:, j] = cos_g[:, ix["trunk"]], sin_g[:, ix["trunk"]]
+            for name in ("forearm_a", "upper_arm_b", "forearm_b"):
+                cos_g[:, ix[name]], sin_g[:, ix[name]] = cos_g[:, ix["upper_arm_a"]], sin_g[:, ix["upper_arm_a"]]
+            offset = np.empty((n, 2))
+            np.matmul(cos_g, self.chain._mean, out=offset[:, 0])
+            np.matmul(sin_g, -self.chain._mean, out=offset[:, 1])
+        else:
+            offset = self.chain.com_offset(guess)  # names the sample that is not finite
+        root0 = com - offset
         return self._place(com, root0, fixed, limbs, loops)

@@ -30,9 +30,10 @@ from typing import Any
 
 import numpy as np
 
+import models.body as body
+import models.poses as poses
 from models.errors import McsynthError, ProblemError, SolverError
 from models.moment import moment_about_com, needs_time
-import models.poses as poses
 from models.poses import HangingRule, StanceRule
 from optimizer.figures.poses import (
     DEFAULT_HEIGHT,
@@ -59,14 +60,19 @@ GRID_STEP = 0.005
 #: App. A recursion makes seven traces or more (:func:`placement_loops`).
 COMPILE_AFTER_POINTS = 100_000
 _LOOPS = TieredKernels(vars(poses), poses.COMPILED_LOOPS, COMPILE_AFTER_POINTS, error_model="numpy")
+#: the moment's loop over the samples (:data:`models.body.COMPILED_LOOPS`), compiled with the placement's
+_MOMENT_LOOPS = TieredKernels(vars(body), body.COMPILED_LOOPS, COMPILE_AFTER_POINTS)
 
 
-def placement_loops(points: int = 0) -> KernelSet:
-    """The placement's loops for ``points`` more points: compiled once the process's placements
-    pass :data:`COMPILE_AFTER_POINTS` (the App. A recursion asks for them with its expected
-    work at its start), else plain Python, which :func:`moment_trace` does not run (it places
-    by array operations then). Either way the same numbers."""
-    return _LOOPS.select(points)
+def placement_loops(points: int = 0) -> tuple[KernelSet, KernelSet]:
+    """The loops of a trace for ``points`` more points placed: the placement's and the
+    moment's, compiled once the process's placements pass :data:`COMPILE_AFTER_POINTS` (the
+    App. A recursion asks for them with its expected work at its start), else plain Python,
+    which :func:`moment_trace` does not run (it takes array operations then). Either way the
+    same numbers."""
+    placement = _LOOPS.select(points)
+    with _MOMENT_LOOPS.forced(placement.compiled):
+        return placement, _MOMENT_LOOPS.select()
 
 
 def without_moment(problem: Problem) -> Problem:
@@ -285,8 +291,8 @@ def moment_trace(problem: Problem, states: MotionStates, rule: StanceRule | Hang
     com_error = np.empty(n)
     shortfall: dict[str, np.ndarray] = {}
     h = step
-    compiled = placement_loops(n * 3 * (3 if rule.uses_attitude else 1))
-    loops = compiled if compiled.compiled else None
+    placement, moment_loops = placement_loops(n * 3 * (3 if rule.uses_attitude else 1))
+    loops = placement if placement.compiled else None
     if rule.uses_attitude:
         att, att_rate, att_acc = attitude_of(rule, states, loops)
         hb = step
@@ -302,7 +308,9 @@ def moment_trace(problem: Problem, states: MotionStates, rule: StanceRule | Hang
         offsets, kind, base = _stencils(problem, s, h)
         pts = (s[:, None] + offsets)[:, :, None] * np.ones(len(att_offsets))  # (m, 3, B)
         bodies = att[idx][:, None, None] + att_offsets[None, None, :] + 0 * pts
-        pose = rule.pose(pts.reshape(-1), int(k), bodies.reshape(-1) if rule.uses_attitude else None, loops)
+        # the planned CoM once per stencil point, not once per attitude
+        com = np.repeat(poses._path_points(rule.path, (s[:, None] + offsets).reshape(-1)), len(att_offsets), axis=0)
+        pose = rule.pose(pts.reshape(-1), int(k), bodies.reshape(-1) if rule.uses_attitude else None, loops, com)
         f = pose.theta.reshape(m, 3, len(att_offsets), S)
         rows = np.arange(m)
         jb = len(att_offsets) // 2
@@ -326,7 +334,8 @@ def moment_trace(problem: Problem, states: MotionStates, rule: StanceRule | Hang
         com_error[idx] = pose.com_error.reshape(m, 3, len(att_offsets))[rows, base, jb]
         for name, gap in pose.shortfall.items():
             shortfall.setdefault(name, np.zeros(n))[idx] = gap.reshape(m, 3, len(att_offsets))[rows, base, jb]
-    spin, orbital, momentum = chain.moment_terms(theta, theta_dot, theta_ddot)
+    spin, orbital, momentum = chain.moment_terms(theta, theta_dot, theta_ddot,
+                                                 moment_loops if moment_loops.compiled else None)
     moment = spin + orbital
     bad = ~np.isfinite(moment)
     if bad.any():
