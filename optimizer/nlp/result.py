@@ -100,15 +100,22 @@ def evaluate(problem, stage: Stage, contacts: dict[str, Contact], t, s, sdot, u,
     else:
         if project_tension:
             # the forces, so every row's margin, are affine in the tension (docs/physics.md §6):
-            # their values at f_t = 0 and at one body weight give margin = alpha + beta f_t
-            weight = mass * gravity
-            at_zero = planar_reaction_forces(cs[0], cs[1], p, mass, gravity, acc, moment, np.zeros(len(s)))
-            at_weight = planar_reaction_forces(cs[0], cs[1], p, mass, gravity, acc, moment, np.full(len(s), weight))
+            # their values at f_t = 0 and at one body weight (one evaluation of both) give
+            # margin = alpha + beta f_t, and the forces at the projected tension
+            weight, n = mass * gravity, len(s)
+            both = planar_reaction_forces(cs[0], cs[1], np.vstack([p, p]), mass, gravity, np.vstack([acc, acc]),
+                                          np.tile(np.broadcast_to(moment, (n,)), 2),
+                                          np.concatenate([np.zeros(n), np.full(n, weight)]))
+            at_zero, at_weight = ([np.asarray(f, dtype=float).reshape(-1, 2)[part] for f in both]
+                                  for part in (slice(None, n), slice(n, None)))
             alpha = np.hstack([c.margins(f) for c, f in zip(cs, at_zero, strict=True)])
             beta = (np.hstack([c.margins(f) for c, f in zip(cs, at_weight, strict=True)]) - alpha) / weight
             lo, hi = tension_bounds(problem)
             tension, _ = best_tension(alpha, beta, lo, hi, preferred=tension)
-        f1, f2 = planar_reaction_forces(cs[0], cs[1], p, mass, gravity, acc, moment, tension)
+            share = (tension / weight)[:, None]
+            f1, f2 = (f0 + share * (fw - f0) for f0, fw in zip(at_zero, at_weight, strict=True))
+        else:
+            f1, f2 = planar_reaction_forces(cs[0], cs[1], p, mass, gravity, acc, moment, tension)
         forces[cs[0].name] = np.asarray(f1, dtype=float).reshape(-1, 2)
         forces[cs[1].name] = np.asarray(f2, dtype=float).reshape(-1, 2)
     return Points(t, s, sdot, u, p, dp * sdot[:, None], acc, tension, np.asarray(moment, float).reshape(-1),
