@@ -157,21 +157,26 @@ def _backoff(built: BuiltNlp, ubg: np.ndarray, items, weight: float) -> bool:
     """
     index = {b.name: b for b in built.constraints}
     amounts: dict[int, float] = {}
+    # (stage, contact, row) -> [(block, entries-after-interval, factor)]: the many dense items
+    # of one row share them
+    places: dict[tuple[int, str, str], list] = {}
     for si, interval, contact, row, short in items:
-        stage = built.layout.stages[si]
+        key = (si, contact, row)
+        if key not in places:
+            stage = built.layout.stages[si]
+            # a row the NLP leaves out (implied by others) is tightened through the rows that imply it
+            targets = built.problem.contacts[contact].implied_by(row) or ((row, 1.0),)
+            places[key] = [(block, offsets, factor) for target, factor in targets
+                           for name, offsets in ((f"{stage.name}.cone.{contact}.{target}", (0, 1)),
+                                                 (f"{stage.name}.cone.{contact}.{target}@mid", (0,)))
+                           if (block := index.get(name)) is not None]
         amount = min(1.5 * short, MAX_BACKOFF_PER_WEIGHT * weight) / weight
-        # a row the NLP leaves out (implied by others) is tightened through the rows that imply it
-        targets = built.problem.contacts[contact].implied_by(row) or ((row, 1.0),)
-        for target, factor in targets:
-            for name, entries in ((f"{stage.name}.cone.{contact}.{target}", (interval, interval + 1)),
-                                  (f"{stage.name}.cone.{contact}.{target}@mid", (interval,))):
-                block = index.get(name)
-                if block is None:
-                    continue
-                for e in entries:
-                    if 0 <= e < block.size:
-                        j = block.offset + e
-                        amounts[j] = max(amounts.get(j, 0.0), factor * amount)
+        for block, offsets, factor in places[key]:
+            for e in offsets:
+                e += interval
+                if 0 <= e < block.size:
+                    j = block.offset + e
+                    amounts[j] = max(amounts.get(j, 0.0), factor * amount)
     for j, amount in amounts.items():
         ubg[j] -= amount
     return bool(amounts)
