@@ -44,7 +44,6 @@ from optimizer.nlp.options import (
     MIN_CLEARANCE,
     NO_LAGRANGIAN_GRADIENT,
     SDOT_MAX,
-    SLIVER_DURATION_MIN,
     NlpOptions,
     fast_ipopt,
 )
@@ -190,8 +189,7 @@ def _assemble(problem, options: NlpOptions, layout: Layout) -> dict[str, Any]:
             if hs:
                 blocks["u_mid"] = reg.var(f"{stage.name}.u_mid", "u", n - 1, -math.inf, math.inf,
                                           "1/s^2 (d2s/dt2)", **meta)
-            least = SLIVER_DURATION_MIN if stage.sliver else DURATION_MIN
-            blocks["duration"] = reg.var(f"{stage.name}.duration", "duration", 1, least, DURATION_MAX,
+            blocks["duration"] = reg.var(f"{stage.name}.duration", "duration", 1, stage.least_duration, DURATION_MAX,
                                          "s", **meta)
         if two:
             blocks["tension"] = reg.var(f"{stage.name}.tension", "tension", n, lo_t / weight, hi_t / weight,

@@ -42,6 +42,7 @@ from models.errors import McsynthError, SolverError
 from models.moment import moment_about_com
 from models.paths import Corner, CubicSpline, Polyline, RoundedPolyline
 from models.single_contact import attack_denominator, path_acceleration
+from optimizer.nlp.options import DURATION_MIN, SDOT_MAX, SLIVER_DURATION_MIN
 from optimizer.nlp.trajectory import Trajectory
 
 logger = logging.getLogger(__name__)
@@ -207,6 +208,12 @@ class Stage:
     sliver: the stage lies between a free phase switch and a polyline corner; its
         duration may shrink much further than other stages' (the switch may fall on the
         corner itself).
+    least_duration: [s] the lower bound of the stage's duration: DURATION_MIN, or
+        SLIVER_DURATION_MIN for a sliver and for a stage between a switch that fixed phase
+        curves place and a fixed cut (the switch may fall just past a break); for a stage whose two ends are fixed
+        cuts (a break and an apex placed by x or s, say) its length over SDOT_MAX where
+        that is less, since such a stage cannot collapse and may be as short as its length
+        (an apex a few micrometres from a spline's knot takes some 1e-5 s at walking speed).
     """
 
     name: str
@@ -219,6 +226,7 @@ class Stage:
     attack_sign: float
     end_cut: Cut | None
     sliver: bool = False
+    least_duration: float = DURATION_MIN
 
 
 @dataclass(frozen=True)
@@ -448,8 +456,9 @@ def make_layout(problem, traj: Trajectory, nodes_per_phase: int) -> tuple[Layout
             end_cut = cuts[j] if j < len(cuts) else None
             if stages:
                 corners.append(_link_corner(stages[-1], piece, breaks))
+            sliver = _is_sliver(problem, k, j, cuts)
             stages.append(Stage(name, k, j, tuple(phase.contacts), nodes, piece, (piece.start, piece.end), sign,
-                                end_cut, sliver=_is_sliver(problem, k, j, cuts)))
+                                end_cut, sliver=sliver, least_duration=_least_duration(problem, k, j, cuts, sliver)))
             if end_cut is not None and end_cut.kind.startswith("apex"):
                 apexes.append(ApexNode(k, len(stages) - 1, -1))
         if apex_ends[k] == "start":
@@ -466,6 +475,32 @@ def make_layout(problem, traj: Trajectory, nodes_per_phase: int) -> tuple[Layout
 def _on_break(cut: Cut) -> bool:
     """Whether a cut lies on a break of the path (its s fixed there)."""
     return cut.kind in ("corner", "break") or cut.kind.startswith("apex+")
+
+
+def _least_duration(problem, k: int, j: int, cuts: list[Cut], sliver: bool) -> float:
+    """[s] the lower bound of the duration of stage j of phase k, cut at ``cuts`` (see Stage)."""
+    if sliver:
+        return SLIVER_DURATION_MIN
+    if 0 < j < len(cuts) and cuts[j - 1].fixed and cuts[j].fixed:
+        # the s bounds pin both ends: sdot <= SDOT_MAX already keeps the duration above this
+        return max(min(DURATION_MIN, (cuts[j].s - cuts[j - 1].s) / SDOT_MAX), SLIVER_DURATION_MIN)
+    if cuts and problem.search.switch_points and _curves_fixed(problem) and (
+            (j == 0 and k > 0 and cuts[0].fixed)
+            or (j == len(cuts) and k < len(problem.phases) - 1 and cuts[-1].fixed)):
+        # between a switch and a fixed cut, where the switch is where two fixed phase curves
+        # cross: the stage lasts what the crossing leaves it (0.6 ms at 0.9 m/s for 0.5 mm past
+        # a break). Where the curves are free the floor stays: a stage let shrink to nothing
+        # there would carry any tension at no cost (the leap's takeoff, from its cold guess).
+        return SLIVER_DURATION_MIN
+    return DURATION_MIN
+
+
+def _curves_fixed(problem) -> bool:
+    """Whether every phase is on one contact with its apex speed given (and not searched):
+    each phase curve is then one curve and a switch is where neighbours cross (as
+    optimizer.search tells the walks whose switch points it has nothing to add to)."""
+    return problem.search.apex_speed is None and all(
+        len(ph.contacts) == 1 and ph.apex is not None for ph in problem.phases)
 
 
 def _is_sliver(problem, k: int, j: int, cuts: list[Cut]) -> bool:

@@ -26,10 +26,8 @@ from optimizer.nlp.blocks import ConstraintBlock, VariableBlock
 from optimizer.nlp.layout import Layout, Stage, StageStart, closed_form_u, hs_midpoints, stage_geometry, stage_starts
 from optimizer.nlp.native_output import captured
 from optimizer.nlp.options import (
-    DURATION_MIN,
     NO_LAGRANGIAN_GRADIENT,
     OBJECTIVE_UNITS,
-    SLIVER_DURATION_MIN,
     NlpOptions,
 )
 from optimizer.nlp.trajectory import Trajectory, moved_contacts
@@ -213,8 +211,7 @@ class BuiltNlp:
                     tm = 0.5 * (start.t[:-1] + start.t[1:])
                     u_mid = closed_form_u(problem, stage, s_m, v_m, tm, contacts, mass, gravity, u_mid)
                 x[blocks["u_mid"].slice] = u_mid
-            x[blocks["duration"].slice] = max(start.t[-1] - start.t[0],
-                                              SLIVER_DURATION_MIN if stage.sliver else DURATION_MIN)
+            x[blocks["duration"].slice] = max(start.t[-1] - start.t[0], stage.least_duration)
         weight = mass * gravity
         if "tension" in blocks:
             x[blocks["tension"].slice] = start.tension / weight
