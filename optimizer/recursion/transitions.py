@@ -26,6 +26,12 @@ from numpy.polynomial import polyutils as pu
 from models.errors import NoTransitionError
 
 POLYFIT_DEGREE = 5
+#: [m of s] samples of the merged grid closer than this are one place: a velocity jump, the
+#: two sides of a corner crossed by its rule (optimizer.recursion.assembly.CORNER_NUDGE,
+#: 1e-12 m, apart). A forward curve jumps from s = c to c + nudge, a backward one from
+#: c - nudge to c, so between those grid points one curve is past its jump and the other not:
+#: the curves are compared on either side of the jump only, never inside it.
+JUMP_WIDTH = 1e-10
 
 
 @dataclass(frozen=True)
@@ -71,6 +77,9 @@ def exact_crossings(s_a, v_a, s_b, v_b) -> tuple[list[tuple[float, float]], floa
         )
     grid = np.union1d(s_a[(s_a >= lo) & (s_a <= hi)], s_b[(s_b >= lo) & (s_b <= hi)])
     grid = np.union1d(grid, [lo, hi])
+    close = np.diff(grid) <= JUMP_WIDTH
+    inside = np.concatenate(([False], close[:-1] & close[1:], [False]))
+    grid = grid[~inside]
 
     # On every interval of the merged grid both curves are linear (np.interp between their
     # own samples), so their difference is linear there too and a sign change gives the

@@ -261,12 +261,16 @@ def test_app_a_converges_on_stairs_with_a_moderate_velocity_change(stairs_runs):
 #: The App. A answers of stairs and brachiation as the code gave them before it was made faster
 #: (commit e67b48b): transitions (s [m], speed [m/s]) and duration [s] of the plan with moments,
 #: the velocity change (max, rms) [m/s] against the point mass, with full and Eq. A.1 moments.
+#: Stairs' plan with full moments since the recursion stopped taking a crossing inside a corner's
+#: velocity jump (its second switch was 1e-7 m before the corner at s = 1.21208 m, inside the
+#: jump, and its samples' x-dot drift 0.0189 of range against the check's 0.02; now 1.8 mm past
+#: the corner, where the curves cross, and 0.0021): the rest as before.
 PINNED = {
     "stairs": {
-        "transitions": [(0.599029041984835, 0.9619529775495712), (1.212079628939615, 0.9800692911377648),
-                        (1.806528875708966, 0.9482417256318108), (2.418483023157879, 0.9863672593911003),
-                        (3.009935071610589, 0.9779038603006117), (3.624215124242205, 0.9899752158830369)],
-        "duration": 6.923329796314883, "change": (0.109979720424351, 0.053366098883484155),
+        "transitions": [(0.5990639697766498, 0.9620531146491906), (1.2138955083262708, 0.9702870039679646),
+                        (1.8065902721794875, 0.9480553908187864), (2.4184847346039384, 0.986362478416562),
+                        (3.009935137406572, 0.9779036774179095), (3.6242151261377917, 0.9899752108688625)],
+        "duration": 6.924307957120472, "change": (0.1099797209763087, 0.053406872532891045),
         "spin_change": (0.011513282452856988, 0.005889277186876968), "iterations": (7, 3),
         "peak": 52.20580942372866,
     },
