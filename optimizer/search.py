@@ -276,6 +276,7 @@ def _evaluate(problem: Any, task: SearchTask) -> list[dict[str, Any]]:
     """The cells of a task on ``problem`` (the problem the task was made from)."""
     # the programs load when a search runs: dead_places, read by the recursion, needs none
     from optimizer.fixed_geometry.convex import phase_durations, solve_with_floors
+    from optimizer.fixed_geometry.lp import _reach_failure
     from optimizer.fixed_geometry.programs import build_grid
 
     problem = _placed(problem, task.position)
@@ -285,6 +286,10 @@ def _evaluate(problem: Any, task: SearchTask) -> list[dict[str, Any]]:
         cell = {"key": key, "switch_s": list(sw), "position": task.position}
         try:
             grid = build_grid(problem, switch_s=sw, phase_points=[task.nodes_per_phase] * n)
+            reach = _reach_failure(grid)
+            if reach is not None:  # the screen tests the places on its own grid only
+                out.append({**cell, "status": "infeasible", "value": None, "why": reach[0]})
+                continue
             res, how = solve_with_floors(grid, task.objective)
         except McsynthError as exc:
             out.append({**cell, "status": "error", "value": None, "why": str(exc).splitlines()[0]})
