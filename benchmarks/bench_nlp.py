@@ -25,6 +25,11 @@ Measures, for the leap with free switch points and the board free in its box:
    IPOPT iterations of each attempt. With ``--old-rev REV``, this tree against REV's code in
    fresh processes taking turns (``--rounds`` each, every one building its own NLP), and
    the ratios of the medians.
+6. ``--overlap``: whether the NLP's build could hide behind the search (issue 14): the wall
+   time of the search (its default two processes) then the build on the best cell, against
+   the build on a thread of this process while the search runs, ``--runs`` rounds taking
+   turns after one of each left out, with each alone for reference. (The command cannot do
+   this as it stands: the build's stage layout comes from the best cell.)
 
 Targets (issue 4): the warm-started solve at 100 nodes per phase under 0.2 s median
 on this 2-core machine; end to end under 3 s; the free-switch objective no worse
@@ -33,6 +38,7 @@ printed first.
 
 Run by hand:  python benchmarks/bench_nlp.py [--runs 5] [--brute] [--e2e]
               python benchmarks/bench_nlp.py --cell --runs 9 [--old-rev main --rounds 4]
+              python benchmarks/bench_nlp.py --overlap --runs 4
 """
 
 from __future__ import annotations
@@ -255,6 +261,47 @@ def _cell_summary(label: str, rows: list[dict]) -> str:
             f"(medians of {len(rows)})")
 
 
+def overlap(runs: int) -> None:
+    """The search then the build, against the build on a thread during the search (see 6.)."""
+    import threading
+
+    from optimizer.search import cell_solution, search
+    from optimizer.solvers import _search_options
+
+    print(f"load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f}, {os.cpu_count()} cores")
+    problem = load_problem("leap")
+    options = NlpOptions.from_problem(problem)
+    found = search(problem, _search_options(options))
+    warm = cell_solution(problem, found.best, found.nodes_per_phase)
+
+    def build() -> None:
+        build_nlp(problem, options, guide=warm)
+
+    def searched() -> None:
+        search(problem, _search_options(options))
+
+    def both() -> None:
+        thread = threading.Thread(target=build)
+        thread.start()
+        searched()
+        thread.join()
+
+    ways = {"search alone": searched, "build alone": build, "search, then build": lambda: (searched(), build()),
+            "both at once": both}
+    times: dict[str, list[float]] = {k: [] for k in ways}
+    for k in range(runs + 1):
+        for label, way in ways.items() if k % 2 == 0 else reversed(ways.items()):
+            started = time.perf_counter()
+            way()
+            if k:
+                times[label].append(time.perf_counter() - started)
+    for label, values in times.items():
+        print(f"{label:<20} wall median {_median(values):.3f} s of {len(values)} "
+              f"({', '.join(f'{v:.2f}' for v in values)})")
+    print(f"both at once: {_median(times['search, then build']) / _median(times['both at once']):.2f}x "
+          f"the wall of one after the other; load average at end {os.getloadavg()[0]:.2f}")
+
+
 def cell_against(rev: str | None, runs: int, rounds: int) -> None:
     """The cell's warm solve here, or here against REV in fresh processes taking turns."""
     import json
@@ -306,7 +353,11 @@ def main(argv=None) -> int:
                         help="with --old-rev: as PYTHONDONTWRITEBYTECODE says (default: byte code written and read)")
     parser.add_argument("--cell", action="store_true", help="the warm solve from the search's best cell (issue 14)")
     parser.add_argument("--rounds", type=int, default=4, help="with --cell --old-rev: processes of each tree")
+    parser.add_argument("--overlap", action="store_true", help="the build on a thread during the search (issue 14)")
     args = parser.parse_args(argv)
+    if args.overlap:
+        overlap(args.runs)
+        return 0
     if args.cell:
         cell_against(args.old_rev, args.runs, args.rounds)
         return 0
