@@ -276,12 +276,14 @@ def _evaluate(problem: Any, task: SearchTask) -> list[dict[str, Any]]:
     """The cells of a task on ``problem`` (the problem the task was made from)."""
     # the programs load when a search runs: dead_places, read by the recursion, needs none
     from optimizer.fixed_geometry.convex import phase_durations, solve_with_floors
+    from optimizer.fixed_geometry.grid import lay_out_phases
     from optimizer.fixed_geometry.lp import _reach_failure
     from optimizer.fixed_geometry.programs import build_grid
 
     problem = _placed(problem, task.position)
     out = []
     n = len(problem.phases)
+    lay_out_phases(problem, task.switches, [task.nodes_per_phase] * n)  # the cells' phases together
     for key, sw in zip(task.keys, task.switches, strict=True):
         cell = {"key": key, "switch_s": list(sw), "position": task.position}
         try:

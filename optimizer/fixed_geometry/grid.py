@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from models.corners import corner_ratio
-from models.errors import SolverError
+from models.errors import McsynthError, SolverError
 from models.force_rows import ForceRows, phase_rows
 from models.moment import moment_about_com, needs_time
 from models.paths import Corner, Polyline
@@ -286,9 +286,11 @@ def _moment_on_s(problem: Any, s: np.ndarray) -> np.ndarray:
     return moment_about_com(problem.moment, s)
 
 
-def _stage_maps(problem: Any, contacts: Sequence[Any], s: np.ndarray, rows: ForceRows,
-                moment: np.ndarray) -> np.ndarray:
-    """The exact step of a one-contact phase curve over each stage, (n-1, 2) (NaN where s repeats).
+def _stage_maps_of(problem: Any, contacts: Sequence[Any], points: Sequence[np.ndarray],
+                   rows: Sequence[ForceRows]) -> list[np.ndarray]:
+    """The exact step of a one-contact phase curve over each stage, (n-1, 2) (NaN where s
+    repeats), for each of several layouts ``points`` of one phase (their rows ``rows``): the
+    midpoints' rows of all of them in one evaluation.
 
     On one contact b = s_dot^2 obeys the linear ODE ``db/ds = 2 u = 2 (ua + ub b + um m)``
     (docs/physics.md §4). One classical Runge-Kutta step over [s_j, s_{j+1}], with the
@@ -298,27 +300,34 @@ def _stage_maps(problem: Any, contacts: Sequence[Any], s: np.ndarray, rows: Forc
     curve from a fixed apex cannot meet a neighbour's at the switch point of the exact
     curves: the discretisation would make every walk with fixed apex speeds infeasible.
     """
-    d = np.diff(s)
-    out = np.full((d.size, 2), np.nan)
-    j = np.flatnonzero(d > 0)
-    if j.size == 0:
-        return out
-    ua, ub, um = rows.u_single
-    a = 2.0 * (ua + um * moment)
-    c = 2.0 * ub
-    mid = 0.5 * (s[j] + s[j + 1])
-    p, dp, ddp = (np.asarray(v, float).reshape(-1, 2) for v in problem.path.evaluate(mid))
-    ma, mb, mm = phase_rows(p, dp, ddp, contacts, problem.body.mass, problem.body.gravity, mid).u_single
-    am = 2.0 * (ma + mm * _moment_on_s(problem, mid))
-    cm = 2.0 * mb
-    h = d[j]
-    # Each Runge-Kutta stage k = kb b_j + k0, carried as (kb, k0).
-    k1 = (c[j], a[j])
-    k2 = (cm * (1.0 + 0.5 * h * k1[0]), am + 0.5 * h * cm * k1[1])
-    k3 = (cm * (1.0 + 0.5 * h * k2[0]), am + 0.5 * h * cm * k2[1])
-    k4 = (c[j + 1] * (1.0 + h * k3[0]), a[j + 1] + h * c[j + 1] * k3[1])
-    out[j, 0] = 1.0 + h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
-    out[j, 1] = h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
+    steps = [np.flatnonzero(np.diff(s) > 0) for s in points]
+    mids = [0.5 * (s[j] + s[j + 1]) for s, j in zip(points, steps, strict=True)]
+    cuts = np.cumsum([0, *(m.size for m in mids)])
+    if cuts[-1]:
+        mid = np.concatenate(mids)
+        p, dp, ddp = (np.asarray(v, float).reshape(-1, 2) for v in problem.path.evaluate(mid))
+        ma, mb, mm = phase_rows(p, dp, ddp, contacts, problem.body.mass, problem.body.gravity, mid).u_single
+        am_all = 2.0 * (ma + mm * _moment_on_s(problem, mid))
+        cm_all = 2.0 * mb
+    out = []
+    for k, (s, r) in enumerate(zip(points, rows, strict=True)):
+        maps = np.full((s.size - 1, 2), np.nan)
+        out.append(maps)
+        j = steps[k]
+        if j.size == 0:
+            continue
+        ua, ub, um = r.u_single
+        a = 2.0 * (ua + um * _moment_on_s(problem, s))
+        c = 2.0 * ub
+        am, cm = am_all[cuts[k]:cuts[k + 1]], cm_all[cuts[k]:cuts[k + 1]]
+        h = np.diff(s)[j]
+        # Each Runge-Kutta stage k = kb b_j + k0, carried as (kb, k0).
+        k1 = (c[j], a[j])
+        k2 = (cm * (1.0 + 0.5 * h * k1[0]), am + 0.5 * h * cm * k1[1])
+        k3 = (cm * (1.0 + 0.5 * h * k2[0]), am + 0.5 * h * cm * k2[1])
+        k4 = (c[j + 1] * (1.0 + h * k3[0]), a[j + 1] + h * c[j + 1] * k3[1])
+        maps[j, 0] = 1.0 + h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
+        maps[j, 1] = h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
     return out
 
 
@@ -434,9 +443,14 @@ def _keep(key: tuple, problem: Any, part: _PhasePart) -> None:
 
 def _make_phase_part(problem: Any, i: int, a: float, b: float, n_i: int, speed_cap: float, corners: list,
                      rule: str | None, curvature_breaks: list[float]) -> _PhasePart:
-    path = problem.path
-    mass, gravity = problem.body.mass, problem.body.gravity
-    jumps: list[CornerJump] = []
+    return _make_phase_parts(problem, i, [(a, b, n_i)], speed_cap, corners, rule, curvature_breaks)[0]
+
+
+def _part_points(problem: Any, i: int, a: float, b: float, n_i: int, corners: list,
+                 curvature_breaks: list[float]) -> tuple[np.ndarray, list[tuple[int, float, Any]]]:
+    """Phase i's points on [a, b] (``n_i`` of them, an apex of the phase on one, each corner
+    and curvature jump taken twice) and, per corner or jump, (its first point, s, corner or
+    None for a curvature jump)."""
     s_i = np.linspace(a, b, n_i)
     if problem.phases[i].apex is not None:
         s_apex = problem.apex_s(i)
@@ -458,49 +472,88 @@ def _make_phase_part(problem: Any, i: int, a: float, b: float, n_i: int, speed_c
     # A corner (tangent jump) or a curvature jump is taken twice at one s:
     # first with the incoming segment's derivatives, then with the outgoing.
     order = np.repeat(np.arange(s_i.size), [2 if k in split_pos else 1 for k in range(s_i.size)])
-    s_i = s_i[order]
-    p, dp, ddp = (np.asarray(v, float).reshape(-1, 2).copy() for v in path.evaluate(s_i))
+    marks = [(int(np.searchsorted(order, k, side="left")), v, corner)
+             for (v, corner), k in zip(splits, split_pos, strict=True)]
+    return s_i[order], marks
+
+
+def _make_phase_parts(problem: Any, i: int, spans: Sequence[tuple[float, float, int]], speed_cap: float,
+                      corners: list, rule: str | None, curvature_breaks: list[float]) -> list[_PhasePart]:
+    """Phase i laid out on each (a, b, points) of ``spans``: the path, the force rows and
+    the one-contact stage maps of all of them evaluated together (every quantity is one
+    point's own, so each part is what it is alone; a call has about 1 ms of overhead and
+    a search asks for dozens of parts)."""
+    path = problem.path
+    mass, gravity = problem.body.mass, problem.body.gravity
     contacts = problem.phase_contacts(i)
-    for (v, corner), k in zip(splits, split_pos, strict=True):
-        pos = int(np.searchsorted(order, k, side="left"))
-        if corner is not None:
-            dp[pos] = corner.t_in
-            jumps.append(CornerJump(pos, corner.s, rule, corner_ratio(rule, corner, contacts),
-                                    corner.t_in.copy(), corner.t_out.copy(), corner))
-        else:
-            ddp[pos] = np.asarray(path.evaluate(max(v - 1e-9, a))[2], float)
-    n_i = s_i.shape[0]
-    rows = phase_rows(p, dp, ddp, contacts, mass, gravity, s_i)
-    if not rows.two_contacts:
-        stage_map = _stage_maps(problem, contacts, s_i, rows, _moment_on_s(problem, s_i))
+    laid = [_part_points(problem, i, a, b, n_i, corners, curvature_breaks) for a, b, n_i in spans]
+    sizes = [s_i.size for s_i, _ in laid]
+    cuts = np.cumsum([0, *sizes])
+    s_all = np.concatenate([s_i for s_i, _ in laid])
+    p, dp, ddp = (np.asarray(v, float).reshape(-1, 2).copy() for v in path.evaluate(s_all))
+    jumps: list[list[CornerJump]] = [[] for _ in spans]
+    breaks = [(cuts[k] + pos, max(v - 1e-9, spans[k][0]))
+              for k, (_, marks) in enumerate(laid) for pos, v, corner in marks if corner is None]
+    if breaks:
+        ddp[[j for j, _ in breaks]] = np.asarray(path.evaluate(np.array([v for _, v in breaks]))[2],
+                                                 float).reshape(-1, 2)
+    for k, (_, marks) in enumerate(laid):
+        for pos, _, corner in marks:
+            if corner is not None:
+                dp[cuts[k] + pos] = corner.t_in
+                jumps[k].append(CornerJump(pos, corner.s, rule, corner_ratio(rule, corner, contacts),
+                                           corner.t_in.copy(), corner.t_out.copy(), corner))
+    rows_all = phase_rows(p, dp, ddp, contacts, mass, gravity, s_all)
+    rows = [_rows_slice(rows_all, slice(cuts[k], cuts[k + 1])) for k in range(len(spans))]
+    if rows_all.two_contacts:
+        maps = [np.full((n - 1, 2), np.nan) for n in sizes]
     else:
-        stage_map = np.full((n_i - 1, 2), np.nan)
-    r = np.ones(n_i - 1)
-    for jmp in jumps:
-        if 0 <= jmp.stage < n_i - 1:
-            r[jmp.stage] = jmp.speed_ratio**2
-    scale = np.linalg.norm(dp, axis=1)
-    b_hi = (speed_cap / scale) ** 2
-    b_lo = np.minimum((SPEED_FLOOR / scale) ** 2, b_hi)
-    margins = np.column_stack([c.reach_margin(p) for c in contacts])
-    kmin = np.argmin(margins, axis=1)
-    reach_contact = np.array([contacts[k].name if np.isfinite(margins[j, k]) else "" for j, k in enumerate(kmin)],
-                             dtype=object)
-    return _PhasePart(s=s_i, p=p, dp=dp, ddp=ddp, rows=rows, stage_map=stage_map, delta=np.diff(s_i), ratio=r,
-                      b_lo=b_lo, b_hi=b_hi, reach_margin=margins[np.arange(n_i), kmin], reach_contact=reach_contact,
-                      jumps=tuple(jumps))
+        maps = _stage_maps_of(problem, contacts, [s_i for s_i, _ in laid], rows)
+    margins_all = np.column_stack([c.reach_margin(p) for c in contacts])
+    scale_all = np.linalg.norm(dp, axis=1)
+    out = []
+    for k, (s_i, _) in enumerate(laid):
+        sl = slice(cuts[k], cuts[k + 1])
+        n_i = sizes[k]
+        r = np.ones(n_i - 1)
+        for jmp in jumps[k]:
+            if 0 <= jmp.stage < n_i - 1:
+                r[jmp.stage] = jmp.speed_ratio**2
+        scale = scale_all[sl]
+        b_hi = (speed_cap / scale) ** 2
+        b_lo = np.minimum((SPEED_FLOOR / scale) ** 2, b_hi)
+        margins = margins_all[sl]
+        kmin = np.argmin(margins, axis=1)
+        reach_contact = np.array([contacts[m].name if np.isfinite(margins[j, m]) else "" for j, m in enumerate(kmin)],
+                                 dtype=object)
+        out.append(_PhasePart(s=s_i, p=p[sl], dp=dp[sl], ddp=ddp[sl], rows=rows[k], stage_map=maps[k],
+                              delta=np.diff(s_i), ratio=r, b_lo=b_lo, b_hi=b_hi,
+                              reach_margin=margins[np.arange(n_i), kmin], reach_contact=reach_contact,
+                              jumps=tuple(jumps[k])))
+    return out
 
 
-def _grid(problem: Any, switches: list[float], grid_points: int | None, speed_cap: float,
-          phase_points: Sequence[int] | None = None) -> FixedGrid:
-    """The grid of :func:`build_grid` on checked switch points."""
-    n_phases = len(problem.phases)
-    edges = [problem.s_start, *switches, problem.s_stop]
-    total = edges[-1] - edges[0]
-    if grid_points is None:
-        grid_points = DEFAULT_POINTS_PER_PHASE * n_phases
-    if grid_points < MIN_POINTS_PER_PHASE * n_phases:
-        raise SolverError(f"grid_points must be at least {MIN_POINTS_PER_PHASE * n_phases}, got {grid_points}")
+def _rows_slice(rows: ForceRows, sl: slice) -> ForceRows:
+    """The rows of ``rows``'s points ``sl`` (their own copies)."""
+    return ForceRows(
+        contacts=rows.contacts, names=rows.names, row_contact=rows.row_contact,
+        c0=rows.c0[sl].copy(), cu=rows.cu[sl].copy(), cb=rows.cb[sl].copy(), ct=rows.ct[sl].copy(),
+        cm=rows.cm[sl].copy(),
+        force={name: {t: v[sl].copy() for t, v in f.items()} for name, f in rows.force.items()},
+        u_single=None if rows.u_single is None else tuple(v[sl].copy() for v in rows.u_single),
+        reach_margin=rows.reach_margin[sl].copy(),
+    )
+
+
+def _path_breaks(problem: Any, edges: Sequence[float]) -> tuple[list, str | None, list[float]]:
+    """The polyline corners between the path's ends ``edges[0]``, ``edges[-1]``, its corner
+    rule, and where p'' jumps (the ends of a rounded corner's blend, where the acceleration
+    jumps too).
+
+    Raises
+    ------
+    SolverError: a corner on a switch point (``edges[1:-1]``), corners without a rule.
+    """
     path = problem.path
     corners = []
     rule = None
@@ -515,11 +568,65 @@ def _grid(problem: Any, switches: list[float], grid_points: int | None, speed_ca
                 f"the polyline has corners (first at s = {corners[0].s:.4g} m) and no path.corner_rule; "
                 "give one (keep_xdot, keep_zdot, leg_impulse) or use kind = \"rounded\""
             )
-    # Where p'' jumps (the ends of a rounded corner's blend) the acceleration jumps too.
     curvature_breaks: list[float] = []
     if hasattr(path, "blends"):
         for blend in path.blends():
             curvature_breaks += [float(blend.s_start), float(blend.s_end)]
+    return corners, rule, curvature_breaks
+
+
+def lay_out_phases(problem: Any, switch_sets: Sequence[Sequence[float]], phase_points: Sequence[int],
+                   speed_cap: float = SPEED_CAP) -> None:
+    """Lay out ahead, together, the phases of the grids ``build_grid(problem, switch_s=sw,
+    phase_points=phase_points)`` of each ``sw`` in ``switch_sets`` will ask for (kept as
+    :data:`_PARTS`; the grids are the same as without it). A phase's points are laid out in
+    one evaluation of the path and the force rows for all the cells: a search's stage of
+    dozens of cells, each of whose phases costs about 1.2 ms alone (the evaluation's
+    overhead) and a few microseconds a point. Cells whose switch points the grid refuses
+    are left to :func:`build_grid` to refuse."""
+    n_phases = len(problem.phases)
+    wanted: dict[int, dict[tuple, tuple[float, float, int]]] = {i: {} for i in range(n_phases)}
+    breaks = None
+    for sw in switch_sets:
+        try:
+            edges = [problem.s_start, *(_off_corner(problem, v) for v in _switch_points(problem, sw)),
+                     problem.s_stop]
+            if breaks is None:
+                breaks = _path_breaks(problem, [edges[0], edges[-1]])
+            _path_breaks(problem, edges)  # a corner on a switch: refused by build_grid
+        except McsynthError:
+            continue
+        for i in range(n_phases):
+            a, b = edges[i], edges[i + 1]
+            n_i = max(MIN_POINTS_PER_PHASE, int(phase_points[i]))
+            key = (id(problem), i, a, b, n_i, speed_cap)
+            hit = _PARTS.get(key)
+            if hit is None or hit[0] is not problem:
+                wanted[i][key] = (a, b, n_i)
+    if breaks is None:
+        return
+    for i, spans in wanted.items():
+        if len(spans) < 2:
+            continue  # nothing gained: build_grid lays it out
+        try:
+            parts = _make_phase_parts(problem, i, list(spans.values()), speed_cap, *breaks)
+        except McsynthError:
+            continue  # e.g. a singular point in one of them: build_grid says where
+        for key, part in zip(spans, parts, strict=True):
+            _keep(key, problem, part)
+
+
+def _grid(problem: Any, switches: list[float], grid_points: int | None, speed_cap: float,
+          phase_points: Sequence[int] | None = None) -> FixedGrid:
+    """The grid of :func:`build_grid` on checked switch points."""
+    n_phases = len(problem.phases)
+    edges = [problem.s_start, *switches, problem.s_stop]
+    total = edges[-1] - edges[0]
+    if grid_points is None:
+        grid_points = DEFAULT_POINTS_PER_PHASE * n_phases
+    if grid_points < MIN_POINTS_PER_PHASE * n_phases:
+        raise SolverError(f"grid_points must be at least {MIN_POINTS_PER_PHASE * n_phases}, got {grid_points}")
+    corners, rule, curvature_breaks = _path_breaks(problem, edges)
     s_parts, phase_parts, delta_parts, ratio_parts = [], [], [], []
     p_parts, dp_parts, ddp_parts = [], [], []
     rows: list[ForceRows] = []

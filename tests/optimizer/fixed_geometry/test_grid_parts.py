@@ -60,3 +60,53 @@ def test_sorted_unique_is_numpys_unique_on_numbers():
         values[rng.random(values.size) < 0.2] = 0.0
         got = sorted_unique(values)
         assert got.dtype == np.float64 and np.array_equal(got, np.unique(values.astype(float)))
+
+
+def _every_array(g):
+    out = [g.s, g.phase, g.delta, g.ratio, g.p, g.dp, g.ddp, g.moment, g.b_lo, g.b_hi, g.reach_margin, g.stage_map]
+    for r in g.rows:
+        out += [r.c0, r.cu, r.cb, r.ct, r.cm, r.reach_margin]
+        out += [v for f in r.force.values() for v in f.values()]
+        out += list(r.u_single or ())
+    out.append(np.array([(c.stage, c.s, c.speed_ratio) for c in g.corners], float).reshape(-1))
+    return out
+
+
+def test_phases_laid_out_together_are_each_the_phase_laid_out_alone():
+    # the leap (a rounded path: curvature jumps inside the phases, one-contact stage maps)
+    # and the stairs (a polyline: corners crossed by its rule, seven phases)
+    rng = np.random.default_rng(7)
+    for name in ("leap", "stairs"):
+        problem = load_problem(name)
+        n = len(problem.phases)
+        base = [0.3138, 0.4025] if name == "leap" else np.linspace(problem.s_start, problem.s_stop, n + 1)[1:-1]
+        cells = [sorted(float(v) for v in np.asarray(base) + rng.normal(0.0, 0.01, n - 1)) for _ in range(12)]
+        for points in (10, 30):
+            grid_module.forget_phase_parts()
+            alone = []
+            for sw in cells:
+                grid_module.forget_phase_parts()
+                alone.append(build_grid(problem, switch_s=sw, phase_points=[points] * n))
+            grid_module.forget_phase_parts()
+            grid_module.lay_out_phases(problem, cells, [points] * n)
+            assert len(grid_module._PARTS) > n  # laid out ahead
+            for sw, one in zip(cells, alone, strict=True):
+                together = build_grid(problem, switch_s=sw, phase_points=[points] * n)
+                assert together.corners or name == "leap"
+                for x, y in zip(_every_array(one), _every_array(together), strict=True):
+                    assert np.array_equal(x, y, equal_nan=True)
+
+
+def test_cells_the_grid_refuses_are_left_to_build_grid_to_refuse():
+    import pytest
+
+    from models.errors import SolverError
+
+    leap = load_problem("leap")
+    grid_module.forget_phase_parts()
+    grid_module.lay_out_phases(leap, [[0.3138, 0.4025], [0.5, 0.4], [0.3138, 0.41]], [10, 10, 10])
+    # the flights and landings of the two good cells; the takeoff, the same in both, is left
+    # to build_grid (nothing gained by laying one part out ahead), and the bad cell gives none
+    assert sorted(key[1] for key in grid_module._PARTS) == [1, 1, 2, 2]
+    with pytest.raises(SolverError, match="switch point 0 at s = 0.5 must lie strictly between"):
+        build_grid(leap, switch_s=[0.5, 0.4], phase_points=[10, 10, 10])
