@@ -6,9 +6,13 @@ cores), the best cell's motion (the NLP's start), the NLP built and solved from 
 check and the band. Each run is a fresh process; with ``--old-rev REV`` the code of REV
 (``git archive``) runs in turns with this tree. Prints each run and the medians, and how
 many scipy modules the run loaded. CPU time (``time.process_time``), so that a shared
-machine's load matters less than to wall times; the load average is printed.
+machine's load matters less than to wall times; the load average is printed. Byte code is
+written and read (``__pycache__``) as an installed command does, whatever
+``PYTHONDONTWRITEBYTECODE`` says (``--source`` keeps it: every module compiled afresh in
+each run, 0.15-0.2 s of the search's step and more of the imports'). The search's step
+includes the first use of its modules (their import and Clarabel's), as a command's does.
 
-Run by hand:  python benchmarks/bench_leap_steps.py [--old-rev REV] [--runs 3]
+Run by hand:  python benchmarks/bench_leap_steps.py [--old-rev REV] [--runs 3] [--source]
 """
 
 from __future__ import annotations
@@ -58,12 +62,21 @@ for name, t in marks:
 print("scipy_modules", sum(m.split(".")[0] == "scipy" for m in sys.modules))
 print("objective", repr(sol.objective.value))
 print("best_cell", found.best["switch_s"], repr(found.best["value"]))
+rec = found.summary()
+print("search_cells", f"{rec.cells_tried} laid out, {rec.cells_on_screen} on the screen, {rec.cells_solved} at full "
+      f"resolution")
 '''
 
 
-def run(tree: str) -> dict[str, str]:
-    done = subprocess.run([sys.executable, "-c", CHILD, tree], capture_output=True, text=True, check=True,
-                          env={**os.environ, "PYTHONPATH": tree})
+#: What a run prints that is not a time.
+TEXT = ("objective", "best_cell", "scipy_modules", "search_cells")
+
+
+def run(tree: str, bytecode: bool = True) -> dict[str, str]:
+    env = {**os.environ, "PYTHONPATH": tree}
+    if bytecode:
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
+    done = subprocess.run([sys.executable, "-c", CHILD, tree], capture_output=True, text=True, check=True, env=env)
     return dict(line.split(" ", 1) for line in done.stdout.splitlines())
 
 
@@ -71,7 +84,10 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--old-rev", help="also time the code of this git revision, in turns")
     parser.add_argument("--runs", type=int, default=3)
+    parser.add_argument("--source", action="store_true",
+                        help="as PYTHONDONTWRITEBYTECODE says (default: byte code written and read)")
     args = parser.parse_args(argv)
+    bytecode = not args.source
     root = str(Path(__file__).resolve().parents[1])
     trees = [("this tree", root)]
     if args.old_rev:
@@ -79,19 +95,20 @@ def main(argv=None) -> int:
         archive = subprocess.run(["git", "-C", root, "archive", args.old_rev], capture_output=True, check=True).stdout
         subprocess.run(["tar", "-x", "-C", old], input=archive, check=True)
         trees.insert(0, (args.old_rev, old))
-        for _, tree in trees:  # byte-compiled once, left out
-            run(tree)
+    for _, tree in trees:  # byte-compiled once (with byte code), left out
+        run(tree, bytecode)
     print(f"load average at start {os.getloadavg()[0]:.2f}")
     got: dict[str, list[dict[str, str]]] = {label: [] for label, _ in trees}
     for k in range(args.runs):
         for label, tree in trees if k % 2 == 0 else trees[::-1]:
-            got[label].append(run(tree))
-            print(label, {key: (f"{float(v):.3f}" if key not in ("objective", "best_cell", "scipy_modules") else v)
+            got[label].append(run(tree, bytecode))
+            print(label, {key: (f"{float(v):.3f}" if key not in TEXT else v)
                           for key, v in got[label][-1].items()})
     for label, rows in got.items():
-        steps = [k for k in rows[0] if k not in ("objective", "best_cell", "scipy_modules")]
+        steps = [k for k in rows[0] if k not in TEXT]
         med = ", ".join(f"{k} {statistics.median(float(r[k]) for r in rows):.3f} s" for k in steps)
-        print(f"{label}: CPU medians of {len(rows)}: {med}; scipy modules {rows[0]['scipy_modules']}")
+        print(f"{label}: CPU medians of {len(rows)}: {med}; scipy modules {rows[0]['scipy_modules']}; "
+              f"search cells {rows[0].get('search_cells', '?')}")
     print(f"load average at end {os.getloadavg()[0]:.2f}")
     return 0
 
