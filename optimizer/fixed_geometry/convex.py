@@ -193,18 +193,20 @@ def one_contact_entry_bound(grid: FixedGrid, name: str, least: float) -> tuple[i
     for k in range(a.size):
         C[k + 1] = a[k] * C[k] + c[k]
 
-    moving = d > 0
+    moving = np.flatnonzero(d > 0)
+    after = moving + 1
     twice = 2.0 * d[moving]
+    least_of, total = np.minimum.reduce, np.add.reduce  # b.min(), np.sum: the same, less wrapped
 
-    def duration(b0: float) -> float:  # called some 60 times a cell: kept lean
+    def duration(b0: float) -> float:  # called some 50 times a cell: kept lean
         b = A * b0 + C
-        if b.min() < 0:
+        if least_of(b) < 0:
             return math.inf
         r = np.sqrt(b)
-        w = (r[:-1] + r[1:])[moving]
-        if w.size and w.min() <= 0:
+        w = r[moving] + r[after]
+        if w.size and least_of(w) <= 0:
             return math.inf
-        return float(np.sum(twice / w))
+        return float(total(twice / w))
 
     if np.any(den <= 0) or np.any(a <= 0) or duration(hi_b) >= least:
         return sl.start, hi_b
