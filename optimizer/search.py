@@ -264,6 +264,10 @@ class SearchTask:
     nodes_per_phase: int
     keys: tuple[str, ...]
     params: dict = field(default_factory=dict)
+    #: switch places of the cells of the stage this task is part of (its own where empty):
+    #: their phases are laid out together before its first cell (a task shared out cell
+    #: by cell still lays out the stage's phases once)
+    ahead: tuple[tuple[float, ...], ...] = ()
 
 
 def evaluate_cells(task: SearchTask) -> list[dict[str, Any]]:
@@ -276,14 +280,13 @@ def _evaluate(problem: Any, task: SearchTask) -> list[dict[str, Any]]:
     """The cells of a task on ``problem`` (the problem the task was made from)."""
     # the programs load when a search runs: dead_places, read by the recursion, needs none
     from optimizer.fixed_geometry.convex import phase_durations, solve_with_floors
-    from optimizer.fixed_geometry.grid import lay_out_phases
     from optimizer.fixed_geometry.lp import _reach_failure
     from optimizer.fixed_geometry.programs import build_grid
 
     problem = _placed(problem, task.position)
     out = []
     n = len(problem.phases)
-    lay_out_phases(problem, task.switches, [task.nodes_per_phase] * n)  # the cells' phases together
+    _lay_out_ahead(problem, task.ahead or task.switches, task.nodes_per_phase)
     for key, sw in zip(task.keys, task.switches, strict=True):
         cell = {"key": key, "switch_s": list(sw), "position": task.position}
         try:
@@ -306,6 +309,23 @@ def _evaluate(problem: Any, task: SearchTask) -> list[dict[str, Any]]:
     return out
 
 
+_AHEAD: dict[tuple, Any] = {}
+
+
+def _lay_out_ahead(problem: Any, switches: tuple[tuple[float, ...], ...], nodes: int) -> None:
+    """The phases of cells ``switches`` laid out together (:func:`lay_out_phases`), once per
+    problem and set of cells (a stage shared out cell by cell asks for them at every cell)."""
+    from optimizer.fixed_geometry.grid import lay_out_phases
+
+    key = (id(problem), nodes, switches)
+    if _AHEAD.get(key) is problem:
+        return
+    lay_out_phases(problem, switches, [nodes] * len(problem.phases))
+    _AHEAD[key] = problem
+    if len(_AHEAD) > 16:
+        _AHEAD.pop(next(iter(_AHEAD)))
+
+
 def _evaluate_all(problem: Any, tasks: Sequence[SearchTask]) -> list[dict[str, Any]]:
     return [cell for task in tasks for cell in _evaluate(problem, task)]
 
@@ -322,6 +342,36 @@ def _halves(tasks: Sequence[SearchTask]) -> tuple[list[SearchTask], list[SearchT
             if keys:
                 part.append(dataclasses.replace(task, switches=task.switches[start::2], keys=keys))
     return mine, theirs
+
+
+def _shared(problem: Any, tasks: Sequence[SearchTask], helper: Any) -> list[dict[str, Any]]:
+    """The tasks' cells shared out between this process and ``helper`` as they go: the helper
+    takes them from the front, a third of those left at a time (the last ones one by one),
+    this process one at a time from the back, until they meet. A cell's cost varies five
+    times over (a bound that fails costs no cone program, a cone program that fails stops
+    early), so halves fixed in advance leave one process waiting; here the two end within
+    about a cell of each other. Each cell's answer is its own, whichever process solves it."""
+    units = [dataclasses.replace(t, switches=(sw,), keys=(key,), ahead=t.ahead or t.switches)
+             for t in tasks for sw, key in zip(t.switches, t.keys, strict=True)]
+    front, back = 0, len(units)
+    cells: list[dict[str, Any]] = []
+    busy = False
+    while True:
+        if busy and helper.ready():
+            cells += helper.result()
+            busy = False
+        if not busy and front < back:
+            take = max(1, (back - front) // 3)
+            helper.submit(units[front:front + take])
+            front += take
+            busy = True
+        if front >= back:
+            break
+        back -= 1
+        cells += _evaluate_all(problem, units[back:back + 1])
+    if busy:
+        cells += helper.result()
+    return cells
 
 
 class _Second:
@@ -374,13 +424,10 @@ def _run(tasks: list[SearchTask], options: SearchOptions, problem: Any = None,
         if count > options.pool_cells and len(tasks) > 1 and options.workers > 1:
             run_tasks(tasks, evaluate_cells, collect, workers=options.workers)
         elif problem is not None and options.workers > 1 and count >= max(options.split_cells, 2):
-            mine, theirs = _halves(tasks)
             if second is not None:
-                helper = second.get()
-                helper.submit(theirs)
-                cells = _evaluate_all(problem, mine)
-                cells += helper.result()
+                cells = _shared(problem, tasks, second.get())
             else:
+                mine, theirs = _halves(tasks)
                 with Background(_evaluate_all, problem, theirs) as other:
                     cells = _evaluate_all(problem, mine)
                     cells += other.result()

@@ -239,6 +239,18 @@ class Helper:
             except (OSError, ValueError):  # the child is gone: result() runs the job here
                 self._stop()
 
+    def ready(self) -> bool:
+        """Whether the answer to the job submitted last is waiting to be read (:meth:`result`
+        returns at once); True where there is no child (:meth:`result` runs the job here)."""
+        if not self._pending:
+            return False
+        if self._conn is None:
+            return True
+        try:
+            return self._conn.poll()
+        except (OSError, ValueError):  # the child is gone: result() runs the job here
+            return True
+
     def result(self) -> Any:
         """The answer to the job submitted last (raised where it raised)."""
         if not self._pending:

@@ -405,3 +405,48 @@ def test_the_dead_place_test_of_many_points_at_once_is_the_scalar_test_of_each()
         cb[rng.random((n, r)) < 0.2] = 0.0  # rows that do not depend on b
         c0[rng.random((n, r)) < 0.05] = np.nan
         assert np.array_equal(_some_b_each(c0, cb, 1e-9), [_some_b(c0[j], cb[j], 1e-9) for j in range(n)])
+
+
+class _SlowHelper:
+    """A stand-in for the search's second process: it answers a job only after ``lag``
+    questions (the process it stands for busy for that long), and records what it got."""
+
+    def __init__(self, problem, lag):
+        self.problem, self.lag, self.jobs, self._job, self._asked = problem, lag, [], None, 0
+
+    def submit(self, job):
+        assert self._job is None
+        self._job, self._asked = job, 0
+        self.jobs.append([k for t in job for k in t.keys])
+
+    def ready(self):
+        self._asked += 1
+        return self._job is not None and self._asked > self.lag
+
+    def result(self):
+        from optimizer.search import _evaluate_all
+
+        job, self._job = self._job, None
+        return _evaluate_all(self.problem, job)
+
+
+@pytest.mark.parametrize("lag", [0, 1, 3, 100])
+def test_cells_shared_out_as_they_go_are_each_solved_once_and_as_in_one_process(leap, lag):
+    from optimizer.search import SearchTask, _evaluate_all, _shared
+
+    sws = [(0.313803527, 0.41), (0.313803527, 0.4025), (0.3163, 0.405), (0.35, 0.41), (0.3138, 0.39),
+           (0.32, 0.42), (0.313803527, 0.415)]
+    tasks = [SearchTask(leap.raw, None, {}, tuple(sws[:4]), "effort", 10, tuple(f"a{k}" for k in range(4))),
+             SearchTask(leap.raw, None, {}, tuple(sws[4:]), "effort", 10, tuple(f"b{k}" for k in range(3)))]
+    helper = _SlowHelper(leap, lag)
+    got = _shared(leap, tasks, helper)
+    alone = _evaluate_all(leap, tasks)
+    assert sorted(c["key"] for c in got) == sorted(c["key"] for c in alone)  # each cell once
+    by_key = {c["key"]: c for c in alone}
+    for c in got:
+        assert c == by_key[c["key"]]  # the same answer, whoever solved it
+    theirs = [k for job in helper.jobs for k in job]
+    assert theirs and len(theirs) < 7  # both took a share
+    assert theirs == ["a0", "a1", "a2", "a3", "b0", "b1", "b2"][:len(theirs)]  # from the front, in order
+    if lag == 100:  # a helper that never answers before the end gets its first third only
+        assert helper.jobs == [["a0", "a1"]]

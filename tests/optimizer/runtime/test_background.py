@@ -202,6 +202,28 @@ def test_a_helper_killed_during_a_job_gives_it_to_this_process():
         assert helper.result() == (os.getpid(), [2])
 
 
+@forks
+def test_a_helper_says_when_its_answer_is_waiting():
+    from optimizer.runtime.executor import Helper
+
+    with Helper(_sleep_then_scaled, 0.3) as helper:
+        assert not helper.ready()  # no job
+        helper.submit([5])
+        assert not helper.ready()  # asleep in the child
+        for _ in range(200):
+            if helper.ready():
+                break
+            time.sleep(0.01)
+        assert helper.ready()
+        pid, out = helper.result()
+        assert pid != os.getpid() and out == [5] and not helper.ready()
+        helper._proc.terminate()
+        helper._proc.join()
+        helper.submit([6])
+        assert helper.ready()  # the child is gone: result() answers here, at once
+        assert helper.result() == (os.getpid(), [6])
+
+
 def test_a_helper_job_asked_for_twice_or_never_sent_is_an_error():
     from optimizer.runtime.executor import Helper
 
