@@ -315,6 +315,7 @@ _AHEAD: dict[tuple, Any] = {}
 def _lay_out_ahead(problem: Any, switches: tuple[tuple[float, ...], ...], nodes: int) -> None:
     """The phases of cells ``switches`` laid out together (:func:`lay_out_phases`), once per
     problem and set of cells (a stage shared out cell by cell asks for them at every cell)."""
+    # the grid loads when a search runs: dead_places, read by the recursion, needs none of it
     from optimizer.fixed_geometry.grid import lay_out_phases
 
     key = (id(problem), nodes, switches)
@@ -560,7 +561,7 @@ def _search(problem: Any, options: SearchOptions, progress: Callable[[str], None
         fresh = []
         for sw in combos:
             sw = tuple(float(v) for v in sw)
-            key = _key(position, sw)
+            key = pkey + ",".join(f"{v:.6f}" for v in sw)  # _key(position, sw), its placement's part once
             if key not in seen:
                 seen.add(key)
                 fresh.append((key, sw))
