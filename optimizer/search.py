@@ -100,11 +100,12 @@ class SearchOptions:
         second process gains (the leap's 49 cells: 1.9 s in this process, 2.3 s on two
         workers; benchmarks/README.md).
     split_cells: a stage of at least this many cells (and at least 2) and at most
-        ``pool_cells`` (with ``workers`` > 1) gives half of them to the search's second
-        process and solves the other half here: a fork of this process
-        (:class:`optimizer.runtime.executor.Helper`: the problem is not re-read), made at the
-        first such stage and kept for the later ones (a fork costs about 25 ms, a stage's
-        cells sent to it and back well under 1 ms).
+        ``pool_cells`` (with ``workers`` > 1) is shared between this process and the
+        search's second process as they go (:func:`_shared`): a fork of this process
+        (:class:`optimizer.runtime.executor.Helper`: the problem is not re-read), made when
+        the search starts and kept for all its stages (a fork costs about 25 ms, a stage's
+        cells sent to it and back well under 1 ms); it makes the grid's feasibility map
+        while this process lays out the grid's cells.
     scheduler: a Dask scheduler address (or ``distributed.Client``): cells go there.
     chunk: cells per task.
     map_step: [m] spacing of the :class:`FeasibilityMap`.
@@ -375,9 +376,24 @@ def _shared(problem: Any, tasks: Sequence[SearchTask], helper: Any) -> list[dict
     return cells
 
 
+@dataclass(frozen=True)
+class _MapJob:
+    """The feasibility map of a placement on the map's points ``s``, made by the helper."""
+
+    position: dict[str, list[float]]
+    s: np.ndarray
+
+
+def _helper_job(problem: Any, job: Any) -> Any:
+    """What the search's second process does with a job: a map, or the cells of tasks."""
+    if isinstance(job, _MapJob):
+        return feasibility_map(_placed(problem, job.position), job.s)
+    return _evaluate_all(problem, job)
+
+
 class _Second:
     """The search's second process (:class:`optimizer.runtime.executor.Helper`), forked when
-    a stage is first split and kept for the search's later stages."""
+    first asked for and kept for the search's later stages."""
 
     def __init__(self, problem: Any) -> None:
         self.problem = problem
@@ -388,7 +404,7 @@ class _Second:
         from optimizer.runtime.executor import Helper
 
         if self.helper is None:
-            self.helper = Helper(_evaluate_all, self.problem)
+            self.helper = Helper(_helper_job, self.problem)
         return self.helper
 
     def close(self) -> None:
@@ -544,7 +560,9 @@ def _search(problem: Any, options: SearchOptions, progress: Callable[[str], None
     dead_of: dict[str, list[np.ndarray]] = {}
 
     maps: dict[str, FeasibilityMap] = {}
+    mapping: dict[str, Any] = {}  # placement -> the helper making its map
     stages: dict[str, str] = {}
+    helping = options.scheduler is None and options.workers > 1
 
     def plan(position: dict[str, list[float]], combos, stage: str, nodes: int | None = None) -> None:
         placed = _placed(problem, position)
@@ -552,11 +570,6 @@ def _search(problem: Any, options: SearchOptions, progress: Callable[[str], None
         if pkey not in dead_of:
             dead_of[pkey] = dead_places(placed, s_fine)
         dead = dead_of[pkey]
-        # the map (0.1 s a placement on the leap) pays only where it screens many cells:
-        # the few cells of another placement go to the cone programs as they are
-        if pkey not in maps and stage == "grid":
-            maps[pkey] = feasibility_map(placed, s_map)
-        fmap = maps.get(pkey)
         todo = []
         fresh = []
         for sw in combos:
@@ -566,6 +579,11 @@ def _search(problem: Any, options: SearchOptions, progress: Callable[[str], None
                 seen.add(key)
                 fresh.append((key, sw))
         whys = screen_cells(placed, np.array([sw for _, sw in fresh], float).reshape(len(fresh), n_sw), dead, s_fine)
+        # the map (0.07 s a placement on the leap) pays only where it screens many cells:
+        # the few cells of another placement go to the cone programs as they are
+        if pkey not in maps and stage == "grid":
+            maps[pkey] = mapping.pop(pkey).result() if pkey in mapping else feasibility_map(placed, s_map)
+        fmap = maps.get(pkey)
         if fmap is not None:
             rest = [c for c, why in enumerate(whys) if why is None]
             for c, why in zip(rest, fmap.why_not_many(placed, np.array([fresh[c][1] for c in rest], float).reshape(
@@ -593,6 +611,10 @@ def _search(problem: Any, options: SearchOptions, progress: Callable[[str], None
     def coarse(position: dict[str, list[float]]) -> None:
         nonlocal tasks
         pkey = _key(position, ())
+        if helping and pkey not in maps:  # the map made beside this process's layout of the cells
+            helper = second.get()
+            helper.submit(_MapJob(position, s_map))
+            mapping[pkey] = helper
         if pkey not in dead_of:
             dead_of[pkey] = dead_places(_placed(problem, position), s_fine)
         dead = dead_of[pkey]

@@ -450,3 +450,14 @@ def test_cells_shared_out_as_they_go_are_each_solved_once_and_as_in_one_process(
     assert theirs == ["a0", "a1", "a2", "a3", "b0", "b1", "b2"][:len(theirs)]  # from the front, in order
     if lag == 100:  # a helper that never answers before the end gets its first third only
         assert helper.jobs == [["a0", "a1"]]
+
+
+def test_the_search_on_two_processes_is_the_search_on_one_to_the_bit(leap, found, monkeypatch):
+    import optimizer.search as search_module
+
+    made_here = []
+    real = search_module.feasibility_map
+    monkeypatch.setattr(search_module, "feasibility_map", lambda *a: made_here.append(1) or real(*a))
+    two = search(leap, SearchOptions(workers=2))
+    assert not made_here  # the grid's map came from the second process
+    assert two.cells == found.cells and two.best == found.best
