@@ -12,7 +12,11 @@ written and read (``__pycache__``) as an installed command does, whatever
 each run, 0.15-0.2 s of the search's step and more of the imports'). The search's step
 includes the first use of its modules (their import and Clarabel's), as a command's does.
 
-Run by hand:  python benchmarks/bench_leap_steps.py [--old-rev REV] [--runs 3] [--source]
+With ``--split`` each run is the search alone as ``mcsynth solve`` runs it, on two processes:
+its wall time, this process's CPU over it (the critical path where both cores are free) and
+its helper's.
+
+Run by hand:  python benchmarks/bench_leap_steps.py [--old-rev REV] [--runs 3] [--source] [--split]
 """
 
 from __future__ import annotations
@@ -72,11 +76,35 @@ print("search_cells", f"{rec.cells_tried} laid out, {rec.cells_on_screen} on the
 TEXT = ("objective", "best_cell", "scipy_modules", "search_cells")
 
 
-def run(tree: str, bytecode: bool = True) -> dict[str, str]:
+#: The search alone as ``mcsynth solve`` runs it (two processes), in a fresh process: its wall
+#: time, this process's CPU (the critical path on two free cores) and the helper's.
+SPLIT = r'''
+import sys, time, os
+tree = sys.argv[1]
+sys.path.insert(0, tree)
+os.chdir(tree)
+import optimizer.solvers as S
+from problems import load_problem
+from optimizer.nlp.problem import NlpOptions
+from optimizer.search import search
+p = load_problem("leap")
+options = S._search_options(NlpOptions.from_problem(p))
+before, wall = os.times(), time.perf_counter()
+found = search(p, options)
+wall, after = time.perf_counter() - wall, os.times()
+print("search_wall", wall)
+print("search_parent_cpu", after.user + after.system - before.user - before.system)
+print("search_helper_cpu", after.children_user + after.children_system - before.children_user - before.children_system)
+print("best_cell", found.best["switch_s"], repr(found.best["value"]))
+'''
+
+
+def run(tree: str, bytecode: bool = True, split: bool = False) -> dict[str, str]:
     env = {**os.environ, "PYTHONPATH": tree}
     if bytecode:
         env.pop("PYTHONDONTWRITEBYTECODE", None)
-    done = subprocess.run([sys.executable, "-c", CHILD, tree], capture_output=True, text=True, check=True, env=env)
+    done = subprocess.run([sys.executable, "-c", SPLIT if split else CHILD, tree], capture_output=True, text=True,
+                          check=True, env=env)
     return dict(line.split(" ", 1) for line in done.stdout.splitlines())
 
 
@@ -84,6 +112,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--old-rev", help="also time the code of this git revision, in turns")
     parser.add_argument("--runs", type=int, default=3)
+    parser.add_argument("--split", action="store_true",
+                        help="the search alone on two processes (its default): wall, this process's CPU, the helper's")
     parser.add_argument("--source", action="store_true",
                         help="as PYTHONDONTWRITEBYTECODE says (default: byte code written and read)")
     args = parser.parse_args(argv)
@@ -96,18 +126,18 @@ def main(argv=None) -> int:
         subprocess.run(["tar", "-x", "-C", old], input=archive, check=True)
         trees.insert(0, (args.old_rev, old))
     for _, tree in trees:  # byte-compiled once (with byte code), left out
-        run(tree, bytecode)
+        run(tree, bytecode, args.split)
     print(f"load average at start {os.getloadavg()[0]:.2f}")
     got: dict[str, list[dict[str, str]]] = {label: [] for label, _ in trees}
     for k in range(args.runs):
         for label, tree in trees if k % 2 == 0 else trees[::-1]:
-            got[label].append(run(tree, bytecode))
+            got[label].append(run(tree, bytecode, args.split))
             print(label, {key: (f"{float(v):.3f}" if key not in TEXT else v)
                           for key, v in got[label][-1].items()})
     for label, rows in got.items():
         steps = [k for k in rows[0] if k not in TEXT]
         med = ", ".join(f"{k} {statistics.median(float(r[k]) for r in rows):.3f} s" for k in steps)
-        print(f"{label}: CPU medians of {len(rows)}: {med}; scipy modules {rows[0]['scipy_modules']}; "
+        print(f"{label}: medians of {len(rows)}: {med}; scipy modules {rows[0].get('scipy_modules', '?')}; "
               f"search cells {rows[0].get('search_cells', '?')}")
     print(f"load average at end {os.getloadavg()[0]:.2f}")
     return 0
