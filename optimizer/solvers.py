@@ -180,7 +180,28 @@ class RecursionSolver:
 
         _no_warm_start(self.name, warm_start)
         result = plan(problem, epsilon=options.epsilon, rule=options.rule)
+        if result.solution.status in (Status.INFEASIBLE, Status.FAILED):  # no plan, or curves that do not cross
+            result.solution.message += kept_by_the_recursion(problem)
         return SolveOutput(result.solution, curves=result.curve_dicts(problem))
+
+
+def kept_by_the_recursion(problem: Problem) -> str:
+    """What the problem frees and the recursion keeps as the file gives it, said after its
+    "infeasible" (a verdict on those values, not on the motion the problem asks for); empty
+    where the problem frees neither apex speeds nor contacts."""
+    kept = []
+    speeds = ", ".join(f"{ph.name} {ph.apex.speed:g}" for ph in problem.phases if ph.apex is not None)
+    if problem.search.apex_speed is not None and speeds:
+        lo, hi = problem.search.apex_speed
+        kept.append(f"the apex speeds the file gives ({speeds} m/s), which [search] apex_speed frees in "
+                    f"[{lo:g}, {hi:g}] m/s")
+    if problem.search.contacts:
+        kept.append(f"the contact positions the file gives, which [search.contacts] frees for "
+                    f"{', '.join(problem.search.contacts)}")
+    if not kept:
+        return ""
+    return (f"; this holds for {' and '.join(kept)}: the recursion keeps them, the qp and nlp solvers "
+            "choose them")
 
 
 def baseline_switch_points(problem: Problem) -> list[float]:
