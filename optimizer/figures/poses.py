@@ -235,7 +235,11 @@ def plan_states(problem: Problem | PosePlan, solution: Solution) -> MotionStates
 
 
 def _wrap(angle: np.ndarray) -> np.ndarray:
-    return (angle + np.pi) % (2 * np.pi) - np.pi
+    """Angles [rad] wrapped into [-pi, pi): ``(angle + pi) % (2 pi) - pi``."""
+    shifted = angle + np.pi
+    if bool(np.all((shifted >= 0.0) & (shifted < 2 * np.pi))):  # the remainder of these is themselves
+        return shifted - np.pi
+    return shifted % (2 * np.pi) - np.pi
 
 
 def attitude_of(rule: HangingRule, states: MotionStates, loops: Mapping[str, Callable[..., Any]] | None = None

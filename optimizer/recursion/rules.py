@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -97,6 +98,28 @@ class AccelerationTable:
     d_min: np.ndarray
 
 
+#: path object -> {(lo, hi, points): the knots of :func:`single_contact_table` and the path on them}.
+#: A path does not change once built, and the App. A recursion replans on one path with a new
+#: moment each iteration: the knots and the path's values there are found once per path and span.
+_KNOTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _knots_on(path, lo: float, hi: float, points: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The knots over [lo, hi] of :func:`single_contact_table` (``points`` evenly spaced, and both
+    sides of every break) and the path's (p, p', p'') there, read-only, kept per path object."""
+    found = _KNOTS.setdefault(path, {})
+    key = (float(lo), float(hi), int(points))
+    if key not in found:
+        breaks = [b for b in path.breakpoints() if lo < b < hi]
+        gap = 1e-9
+        knots = np.unique(np.concatenate([np.linspace(lo, hi, points), [b - gap for b in breaks], breaks]))
+        arrays = (knots, *path.evaluate(knots))
+        for arr in arrays:
+            arr.setflags(write=False)
+        found[key] = arrays
+    return found[key]
+
+
 def single_contact_table(problem: Problem, contact: Contact, moment: Callable[[float], float],
                          lo: float, hi: float, points: int = 4001) -> AccelerationTable:
     """Tabulate the closed form of docs/physics.md §4 over [lo, hi] for :func:`integrate_table`.
@@ -106,10 +129,7 @@ def single_contact_table(problem: Problem, contact: Contact, moment: Callable[[f
     on polylines (exact) and smooth elsewhere (second-order error, about 1e-8 relative here).
     """
     path, mass, g = problem.path, problem.body.mass, problem.body.gravity
-    breaks = [b for b in path.breakpoints() if lo < b < hi]
-    gap = 1e-9
-    knots = np.unique(np.concatenate([np.linspace(lo, hi, points), [b - gap for b in breaks], breaks]))
-    p, dp, ddp = path.evaluate(knots)
+    knots, p, dp, ddp = _knots_on(path, lo, hi, points)
     mom = _moment_values(moment, knots)
     n0, n1, d = (np.asarray(v, float) * np.ones(len(knots)) for v in
                  acceleration_terms(p, dp, ddp, contact, mass, g, mom))

@@ -190,3 +190,24 @@ def test_prescribed_swing_over_its_tension_limit_is_infeasible(tmp_path):
     path.write_text(json.dumps(forged))
     assert not Solution.read(path).check().passed
     assert main(["check-solution", str(path)]) == 1
+
+
+def test_one_contact_tables_share_their_knots_per_path_and_not_across_paths():
+    """The knots and the path's values on them are kept per path object and span (the App. A
+    recursion replans on one path with a new moment every iteration): the same table again,
+    from arrays no caller can write, and a table of a new path made afresh."""
+    from optimizer.recursion.rules import _KNOTS, _moment_function, single_contact_table
+
+    problem = load_problem("brachiation")
+    contact = problem.phase_contacts(0)[0]
+    moment = _moment_function(problem)
+    first = single_contact_table(problem, contact, moment, 0.0, 1.0)
+    again = single_contact_table(problem, contact, moment, 0.0, 1.0)
+    assert again.knots is first.knots and not first.knots.flags.writeable
+    for name in ("n0", "n1", "d", "d_min"):
+        assert np.array_equal(getattr(first, name), getattr(again, name))
+    other = load_problem("brachiation")  # the same path, built again: a path object of its own
+    fresh = single_contact_table(other, other.phase_contacts(0)[0], _moment_function(other), 0.0, 1.0)
+    assert fresh.knots is not first.knots and np.array_equal(fresh.knots, first.knots)
+    assert np.array_equal(fresh.n0, first.n0)
+    assert other.path in _KNOTS and problem.path in _KNOTS

@@ -586,3 +586,16 @@ def test_moments_command_refuses_the_leap(tmp_path):
     with pytest.raises(SolverError, match="leap problem"):
         run(_args("leap", "--out", str(tmp_path / "leap")))
     assert not (tmp_path / "leap").exists()
+
+
+def test_wrapping_angles_gives_the_remainders_bits():
+    """Differences of nearby angles are wrapped without a remainder where none is needed:
+    the same numbers as ``(a + pi) % (2 pi) - pi``, jumps of 2 pi among them or not."""
+    from optimizer.figures.poses import _wrap
+
+    rng = np.random.default_rng(7)
+    for spread in (1e-4, 3.0, 7.0):
+        a = rng.uniform(-spread, spread, 10_000)
+        a[:3] = [np.pi, -np.pi, 0.0]
+        got, want = _wrap(a), (a + np.pi) % (2 * np.pi) - np.pi
+        assert np.array_equal(got, want) and np.array_equal(np.signbit(got), np.signbit(want))
