@@ -145,7 +145,6 @@ def iterate_moments(
     if form not in ("full", "spin"):
         raise SolverError(f"moment form must be \"full\" or \"spin\", got {form!r}")
     started = time.perf_counter()
-    compile_loops()
     fed = guess if guess is not None else MomentProfile.of_problem(problem, grid_step)
     changes: list[float] = []
     profiles: list[MomentProfile] = []
@@ -180,12 +179,16 @@ def iterate_moments(
 
 
 def compile_loops() -> None:
-    """Have the recursion's two inner loops compiled from its first iteration on: the phase-curve
-    stepper (some 10^4 steps a plan) and the placement of the body (some 2 x 10^4 points a
-    trace). As Python they cost some 60 and 30 ms an iteration on the shipped problems; loading
-    them compiled costs about half a second once a process (numba's import among it), which
-    seven iterations repay. Both tiers give the same numbers
-    (:mod:`optimizer.runtime.tiered`)."""
+    """Have the App. A recursion's inner loops compiled from now on: the phase-curve stepper (some
+    10^4 steps a plan) and the placement of the body and its moment (some 2 x 10^4 points a
+    trace). Compiled, they save some 60 and 30 ms an iteration on the shipped problems; loading
+    them costs about half a second once a process (numba's import among it). One recursion
+    (seven iterations) barely repays that, the apex-speed scan with moments (some forty more)
+    does: the scan asks for them (:func:`apex_scan_of`, and :func:`walking_study` before its
+    recursion where a scan follows); otherwise the budgets of
+    :data:`optimizer.recursion.phase_curve.COMPILE_AFTER_STEPS` and
+    :data:`optimizer.studies.segment_moments.COMPILE_AFTER_POINTS` decide. Both tiers give the
+    same numbers (:mod:`optimizer.runtime.tiered`)."""
     expect_steps(COMPILE_AFTER_STEPS)
     placement_loops(COMPILE_AFTER_POINTS)
 
@@ -316,6 +319,8 @@ def walking_study(problem: Problem, height: float = DEFAULT_HEIGHT, tolerance: f
             point_mass_scan = pool.run("apex scan (point_mass)", apex_scan_of, problem, "point_mass", *recursion)
     if queued is not None:
         queued()
+    if apex_scan:  # the scan with moments follows this process's recursion: some fifty iterations in all
+        compile_loops()
     point_mass = plan(without_moment(problem), epsilon)
     if point_mass.solution.status == Status.FAILED:
         log.warning("the point-mass plan of %s failed: %s", problem.name, point_mass.solution.message)
@@ -399,6 +404,7 @@ def apex_scan_of(problem: Problem, label: str, height: float = DEFAULT_HEIGHT, t
         def ok(scale: float) -> bool:
             return plan(_scaled_apexes(point_mass, scale), epsilon).solution.status != Status.FAILED
     else:
+        compile_loops()  # some forty App. A iterations
         seed: dict[str, MomentProfile | None] = {"profile": None}
 
         def ok(scale: float) -> bool:

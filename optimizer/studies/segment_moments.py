@@ -52,13 +52,15 @@ from problems import Moment, Problem, problem_from_dict
 GRID_STEP = 0.005
 
 #: Points placed (of all the traces' stencils) after which a process compiles the placement's
-#: loops (:data:`models.poses.COMPILED_LOOPS`, :mod:`optimizer.runtime.tiered`): as array
-#: operations a point costs about 2 us (ten rounds of two limbs), compiled about a quarter of
-#: that; loading the compiled loops costs 0.05-0.1 s in a process that has numba loaded
-#: already, 0.5 s in one that has not. A trace places 1.5-2 x 10^4 points (a shipped
+#: loops and the moment's (:data:`models.poses.COMPILED_LOOPS`, :data:`models.body.COMPILED_LOOPS`,
+#: :mod:`optimizer.runtime.tiered`): a trace of brachiation's plan takes some 45 ms as array
+#: operations and 30 ms compiled, one of stairs' 70 and 40 ms (benchmarks/README.md); loading
+#: the compiled loops costs about half a second in a process (numba's import among it). A
+#: trace places 1.5-2 x 10^4 points (a shipped
 #: problem's plan, three points a sample, three attitudes a point while hanging); the
-#: App. A recursion makes seven traces or more (:func:`placement_loops`).
-COMPILE_AFTER_POINTS = 100_000
+#: App. A recursion makes seven traces, the apex-speed scan with moments some forty more
+#: (:func:`optimizer.studies.moments.compile_loops`).
+COMPILE_AFTER_POINTS = 200_000
 _LOOPS = TieredKernels(vars(poses), poses.COMPILED_LOOPS, COMPILE_AFTER_POINTS, error_model="numpy")
 #: the moment's loop over the samples (:data:`models.body.COMPILED_LOOPS`), compiled with the placement's
 _MOMENT_LOOPS = TieredKernels(vars(body), body.COMPILED_LOOPS, COMPILE_AFTER_POINTS)
@@ -67,7 +69,7 @@ _MOMENT_LOOPS = TieredKernels(vars(body), body.COMPILED_LOOPS, COMPILE_AFTER_POI
 def placement_loops(points: int = 0) -> tuple[KernelSet, KernelSet]:
     """The loops of a trace for ``points`` more points placed: the placement's and the
     moment's, compiled once the process's placements pass :data:`COMPILE_AFTER_POINTS` (the
-    App. A recursion asks for them with its expected work at its start), else plain Python,
+    apex-speed scan asks for them at its start with its expected work), else plain Python,
     which :func:`moment_trace` does not run (it takes array operations then). Either way the
     same numbers."""
     placement = _LOOPS.select(points)
