@@ -5,6 +5,7 @@
     python benchmarks/bench_moments.py --check FILE [--problems ...]    # this tree's numbers against FILE
     python benchmarks/bench_moments.py --check FILE --perturb 1         # the same, the CoM nudged by 1 ulp
     python benchmarks/bench_moments.py --old-rev REV --traces [--runs 5]  # one moment trace, both trees
+    python benchmarks/bench_moments.py --old-rev REV --iterations [--runs 3]  # CPU per App. A iteration, both trees
     python benchmarks/bench_moments.py --profile [--problems ...]       # CPU-time profile, one process
     python benchmarks/bench_moments.py --stages [--old-rev REV]         # CPU time of each stage, one process
     python benchmarks/bench_moments.py --timeline [--old-rev REV]       # the stages in each process, wall and CPU
@@ -15,8 +16,12 @@ that both see the same load. Printed per problem and code: the median wall time 
 median CPU time of the process and its children [s], and the ratio old / new of the
 wall medians. ``--traces`` times one moment trace instead (the segment poses and the moment
 at every sample of the point-mass plan, ``moment_trace``), as the median CPU time of 5 in a
-fresh process per tree and turn. ``--profile`` runs the command in this process (no workers:
-their figures are drawn here) under cProfile with a CPU-time timer and prints its top lines.
+fresh process per tree and turn. ``--iterations`` times the App. A recursion in a fresh process
+per tree and turn (:data:`ITERATION_SNIPPET`): three recursions first (so that each tree's
+loops are in the tier its budgets give a long run: compiled where the tree compiles them), then
+the median over five recursions of their CPU time per iteration. ``--profile`` runs the command
+in this process (no workers: their figures are drawn here) under cProfile with a CPU-time timer
+and prints its top lines.
 Every number the two write (summary.json and the solution.json files, timings
 left out) is compared too: the largest difference relative to the largest magnitude of the
 same array (or of the number itself), and where it is, for the answers and for the numbers
@@ -182,6 +187,23 @@ print(statistics.median(times))
 """
 
 
+#: CPU time per App. A iteration of a problem in steady state, in the tree on sys.path.
+ITERATION_SNIPPET = """
+import statistics, sys, time
+from problems import load_problem
+from optimizer.studies.moments import iterate_moments
+problem = load_problem(sys.argv[1])
+for _ in range(3):
+    iterate_moments(problem)
+times = []
+for _ in range(5):
+    start = time.process_time()
+    done = iterate_moments(problem)
+    times.append((time.process_time() - start) / done.iterations)
+print(statistics.median(times))
+"""
+
+
 #: The command in one process (no workers), its stages timed by wrapping the functions that make them.
 STAGES_SNIPPET = """
 import collections, functools, sys, tempfile, time
@@ -311,8 +333,8 @@ def timeline(tree: Path, problem: str) -> str:
     return "\n".join(["    wall [s]  CPU [s]     pid  event", *lines, f"{wall:8.3f}  (the command returned)"])
 
 
-def trace_once(tree: Path, problem: str) -> float:
-    done = subprocess.run([sys.executable, "-c", TRACE_SNIPPET, problem], cwd=tree, check=True, capture_output=True,
+def trace_once(tree: Path, problem: str, snippet: str = TRACE_SNIPPET) -> float:
+    done = subprocess.run([sys.executable, "-c", snippet, problem], cwd=tree, check=True, capture_output=True,
                           text=True, env={**os.environ, "PYTHONPATH": str(tree)})
     return float(done.stdout.strip().splitlines()[-1])
 
@@ -338,6 +360,8 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--problems", nargs="+", default=["stairs", "brachiation"])
     ap.add_argument("--traces", action="store_true", help="time one moment trace per tree instead of the command")
+    ap.add_argument("--iterations", action="store_true",
+                    help="CPU per App. A iteration (steady state) per tree instead of the command")
     ap.add_argument("--profile", action="store_true", help="CPU-time profile of the command in this process")
     ap.add_argument("--stages", action="store_true", help="CPU time of the command's stages, one process")
     ap.add_argument("--timeline", action="store_true",
@@ -393,14 +417,15 @@ def main() -> None:
         ap.error("--old-rev, --record or --check is needed")
     old = extract(args.old_rev)
     print(f"load average at start: {os.getloadavg()}")
-    if args.traces:
+    if args.traces or args.iterations:
+        what, snippet = ("moment trace", TRACE_SNIPPET) if args.traces else ("App. A iteration", ITERATION_SNIPPET)
         for problem in args.problems:
             runs: dict[str, list[float]] = {"old": [], "new": []}
             for _ in range(args.runs):
                 for label, tree in (("old", old), ("new", ROOT)):
-                    runs[label].append(trace_once(tree, problem))
+                    runs[label].append(trace_once(tree, problem, snippet))
             med = {k: statistics.median(v) for k, v in runs.items()}
-            print(f"{problem}: moment trace {1e3 * med['old']:.1f} ms CPU old, {1e3 * med['new']:.1f} ms new: "
+            print(f"{problem}: {what} {1e3 * med['old']:.1f} ms CPU old, {1e3 * med['new']:.1f} ms new: "
                   f"{med['old'] / med['new']:.2f}x (medians of {args.runs} processes each)")
         print(f"load average at end: {os.getloadavg()}")
         return
