@@ -291,7 +291,14 @@ class QpSolver:
                 log.info("switch points and placement from the search: %s %s", switch_s, found.best["position"])
         if free and switch_s is None:
             # The baseline's crossings are estimates: the qp may settle them onto its own curves.
-            switch_s = baseline_switch_points(problem)
+            try:
+                switch_s = baseline_switch_points(problem)
+            except SolverError as exc:
+                if found is None:
+                    raise
+                # no cell of the search holds, nor do the baseline's curves cross: the
+                # search's verdict, as the NLP gives it, not a demand for --switch-s
+                return SolveOutput(_no_cell_holds(problem, found, str(exc)))
             window = BASELINE_SWITCH_WINDOW
             log.info("switch points from the recursion baseline: %s", switch_s)
         solution = solve_fixed_geometry(geometry, objective=objective, grid_points=options.grid_points,
@@ -304,6 +311,25 @@ class QpSolver:
         if found is not None:
             solution.solve = solution.solve.with_(search=found.summary())
         return SolveOutput(solution)
+
+
+def _no_cell_holds(problem: Problem, found, baseline_failure: str) -> Solution:
+    """qp's infeasible where no cell of the search holds and the recursion baseline gives no
+    switch points: the closest cell's motion and what breaks there."""
+    # a solver's modules load when it runs: optimizer.solve imports none it does not use
+    from optimizer.search import cell_solution, closest_cell, describe_cell
+
+    cell, why = closest_cell(problem, found)
+    if cell is None:
+        raise SolverError(f"the qp solver found no switch points: no cell of the search holds ({why}) and "
+                          f"{baseline_failure}")
+    solution = cell_solution(problem, cell, found.nodes_per_phase)
+    solution.status = Status.INFEASIBLE
+    record = found.summary()
+    solution.message = (f"infeasible: no cell of the search ({record.cells_tried} cells) holds; closest cell "
+                        f"{describe_cell(cell)}: {why}")
+    solution.solve = solution.solve.with_(search=record)
+    return solution
 
 
 class NlpSolver:

@@ -45,3 +45,15 @@ def test_no_feasible_cell_starts_a_phase_out_of_reach_and_qp_answers():
     assert qp.status.value == "optimal", qp.message
     assert qp.report.passed
     assert qp.transitions[0].s >= edge
+
+
+def test_qp_where_no_cell_holds_and_the_baseline_has_no_switch_points_answers_infeasible():
+    problem = load_problem(DATA / "brachiation_no_cell.toml")
+    qp = optimizer.solve(problem, "qp")
+    assert qp.status.value == "infeasible"
+    assert qp.message.startswith("infeasible: no cell of the search (")
+    assert "closest cell s = " in qp.message and "hold2" in qp.message
+    assert qp.solve.search is not None and qp.solve.search.cells_feasible == 0
+    nlp = optimizer.solve(problem, "nlp")  # the same verdict
+    assert nlp.status.value == "infeasible"
+    assert nlp.message.startswith("infeasible: no cell of the search (")
