@@ -36,10 +36,11 @@ another solver's answer passes its check (a wrong verdict, unless the methods di
 they may choose: the recursion and qp keep fixed apex speeds where the NLP may free them, so
 the flag is a lead to read, not a verdict), when an answer fails its own check, when a run
 times out or exceeds 10 s of CPU, when a motion lasts less than 0.1 s or more than 10 s a
-phase, when qp's and the NLP's checked answers (both free in the same things) differ by more
-than 10 % in their objective or 25 % in duration, when a bad input's message does not start
-with the field it names, and when an infeasible answer's message names no sample, node or
-place.
+phase, when qp's and the NLP's checked answers differ by more than 10 % in their objective or 25 %
+in duration where both are free in the same things (qp searched, or no contact is placed
+freely: a walk of seven steps keeps its footholds and the recursion's switch points in qp),
+when a bad input's message does not start with the field it names, and when an infeasible
+answer's message names no sample, node or place.
 """
 
 from __future__ import annotations
@@ -193,7 +194,9 @@ def flags(row: dict, solvers: list[str], phases: int) -> list[str]:
         if status == "infeasible" and not PLACE.search(message):
             out.append(f"{s}: an infeasible names no sample or place")
     qp, nlp = row.get("qp", {}), row.get("nlp", {})
-    if "qp" in answered and "nlp" in answered:
+    # the same freedoms: qp searched (switch places, apex speeds, placements) or nothing is placed freely
+    same = qp.get("search") is not None or not row.get("free_contacts")
+    if "qp" in answered and "nlp" in answered and same:
         if qp.get("objective") and nlp.get("objective") and max(qp["objective"], nlp["objective"]) > 1.1 * min(
                 qp["objective"], nlp["objective"]):
             out.append(f"qp/nlp objective {qp['objective']:.4g} / {nlp['objective']:.4g}")
@@ -282,7 +285,8 @@ def main() -> None:
             if args.toml:
                 raw["name"] = f"{SHIPPED[family]}_{args.seed}_{k}"
                 write_toml(raw, Path(args.toml) / f"{family}_{args.seed}_{k}.toml")
-            row = {"family": family, "variant": k, "drawn": drawn}
+            row = {"family": family, "variant": k, "drawn": drawn,
+                   "free_contacts": bool(raw.get("search", {}).get("contacts"))}
             cells = []
             for solver in solvers:
                 res = run_one(raw, solver, args.timeout)
