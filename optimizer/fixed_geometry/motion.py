@@ -439,14 +439,16 @@ def _time_effort(
     problem: Any, ms: Any, forces: dict[str, np.ndarray], tension: np.ndarray, tension_only: bool = False
 ) -> float:
     """[N^2 s] the integral over time (trapezoid) of sum_c |f_c|^2 (or of f_t^2 where
-    ``tension_only``; zero on one contact), plus the tension-rate penalty."""
+    ``tension_only``; zero on one contact), plus the tension-rate penalty
+    w (M g)^2 int (df_t/dt)^2 dt (docs/physics.md §9), the one :func:`_motion_effort_qp`
+    minimises and the NLP reports."""
     if tension_only:
         f2 = np.where(np.isfinite(tension), tension, 0.0) ** 2
     else:
         f2 = sum(np.sum(f**2, axis=1) for f in forces.values())
     dt = np.diff(ms.t)
     value = float(np.sum(0.5 * (f2[1:] + f2[:-1]) * dt))
-    rho = float(problem.objective.tension_rate_weight)
+    rho = float(problem.objective.tension_rate_weight) * (problem.body.mass * problem.body.gravity) ** 2
     ok = (dt > 0) & np.isfinite(tension[1:]) & np.isfinite(tension[:-1]) & (ms.phase[1:] == ms.phase[:-1])
     if rho > 0 and ok.any():
         value += rho * float(np.sum((np.diff(tension)[ok] / dt[ok]) ** 2 * dt[ok]))
