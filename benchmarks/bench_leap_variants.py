@@ -25,11 +25,15 @@ import copy
 import json
 import multiprocessing as mp
 import os
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
-from problems import load_problem, problem_from_dict
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree's code, not an installed one
+
+from problems import load_problem, problem_from_dict  # noqa: E402
 
 SOLVERS = ("nlp", "nlp-alone", "recursion", "qp")
 
