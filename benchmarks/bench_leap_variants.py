@@ -1,6 +1,6 @@
 """Seeded leap variants, as a new user would write them: every solver on each (issue 11).
 
-Run: python benchmarks/bench_leap_variants.py [--count 30] [--outside 4] [--seed 11]
+Run: python benchmarks/bench_leap_variants.py [--count 30] [--outside 4] [--wide 0] [--seed 11]
                                              [--solvers nlp,nlp-alone,recursion,qp] [--timeout 90]
 
 Each variant is the shipped leap with its numbers drawn afresh (numpy's default_rng from
@@ -8,7 +8,11 @@ the seed): mass 50-90 kg, the board moved by up to 3 cm and tilted 22-38 deg (it
 search box moved with it), each rung moved by up to 7 cm, friction 0.55-0.9, tension
 limits +/- 1000-2000 N, every path vertex moved by up to 2 cm, corner radius 0.04-0.07 m,
 no ``[baseline]`` table and no ``min_duration``. ``--outside`` more are drawn past those
-ranges (friction 0.35-0.5, tilt 40-48 deg, mass 100-120 kg, rungs moved 8-12 cm).
+ranges (friction 0.35-0.5, tilt 40-48 deg, mass 100-120 kg, rungs moved 8-12 cm). ``--wide``
+more change the leap's geometry (:func:`wide_variant`): rung 3 from 0.25 m below rung 2 (a
+leap down) to 0.45 m above it (rungs far apart), the path's last vertex raised or lowered
+with it, the board moved by up to 5 cm along x and 15 cm up or down and tilted 15-45 deg,
+mass 40-130 kg, friction 0.35-0.9, tension limits +/- 600-2000 N.
 
 Solvers: ``nlp`` (``mcsynth solve``: the search, then the NLP from its best cells),
 ``nlp-alone`` (``--no-search``: the NLP from the recursion baseline or its own guess, as
@@ -73,6 +77,40 @@ def variant(base_raw: dict, rng: np.random.Generator, outside: bool) -> tuple[di
     return raw, drawn
 
 
+def wide_variant(base_raw: dict, rng: np.random.Generator) -> tuple[dict, dict]:
+    """A leap of another geometry than the shipped one (the module docstring), and what was drawn."""
+    raw = copy.deepcopy(base_raw)
+    mass = float(rng.uniform(40, 130))
+    raw["body"]["mass"] = mass
+    board = raw["contacts"]["board"]
+    shift = [float(rng.uniform(-0.05, 0.05)), float(rng.uniform(-0.15, 0.15))]
+    board["position"] = [board["position"][0] + shift[0], board["position"][1] + shift[1]]
+    box = raw["search"]["contacts"]["board"]["position_box"]
+    raw["search"]["contacts"]["board"]["position_box"] = [[box[0][0] + shift[0], box[0][1] + shift[1]],
+                                                          [box[1][0] + shift[0], box[1][1] + shift[1]]]
+    tilt = float(rng.uniform(15, 45))
+    board["normal_angle_deg"] = tilt
+    rung2, rung3 = raw["contacts"]["rung2"], raw["contacts"]["rung3"]
+    rung2["position"] = [float(v + d) for v, d in zip(rung2["position"], rng.uniform(-0.03, 0.03, 2), strict=True)]
+    gap = float(rng.uniform(-0.25, 0.45))  # rung 3 above rung 2 [m]; the shipped leap's is 0.30
+    rung3["position"] = [float(rung3["position"][0] + rng.uniform(-0.05, 0.05)), rung2["position"][1] + gap]
+    for name in ("board", "rung2", "rung3"):
+        raw["contacts"][name]["mu"] = float(rng.uniform(0.35, 0.9))
+    limit = float(rng.uniform(600, 2000))
+    raw["limits"]["tension"] = [-limit, limit]
+    points = [[float(x + dx), float(z + dz)] for (x, z), (dx, dz) in
+              zip(raw["path"]["points"], rng.uniform(-0.02, 0.02, (len(raw["path"]["points"]), 2)), strict=True)]
+    points[-1][1] += gap - 0.30  # the CoM ends as high over rung 3 as the shipped leap's
+    raw["path"]["points"] = points
+    raw["path"]["corner_radius"] = float(rng.uniform(0.04, 0.07))
+    raw.pop("baseline", None)
+    for ph in raw["phases"]:
+        ph.pop("min_duration", None)
+    drawn = {"mass": mass, "tilt": tilt, "mu_board": board["mu"], "tension": limit,
+             "radius": raw["path"]["corner_radius"], "gap": gap, "board_dz": shift[1]}
+    return raw, drawn
+
+
 def _child(raw: dict, solver: str, queue) -> None:
     import optimizer
     from models.errors import McsynthError
@@ -123,6 +161,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--count", type=int, default=30)
     ap.add_argument("--outside", type=int, default=4)
+    ap.add_argument("--wide", type=int, default=0, help="variants of other geometries (wide_variant)")
     ap.add_argument("--seed", type=int, default=11)
     ap.add_argument("--solvers", default=",".join(SOLVERS))
     ap.add_argument("--timeout", type=float, default=90.0)
@@ -132,12 +171,17 @@ def main() -> None:
     base = load_problem("leap").raw
     rng = np.random.default_rng(args.seed)
     rows = []
-    print(f"# {args.count} + {args.outside} leap variants, seed {args.seed}, load {os.getloadavg()[0]:.1f}", flush=True)
+    print(f"# {args.count} + {args.outside} + {args.wide} wide leap variants, seed {args.seed}, "
+          f"load {os.getloadavg()[0]:.1f}", flush=True)
     print("| # | drawn | " + " | ".join(solvers) + " |")
     print("|---|---|" + "---|" * len(solvers))
-    for k in range(args.count + args.outside):
-        raw, drawn = variant(base, rng, outside=k >= args.count)
-        row = {"variant": k, "outside": k >= args.count, "drawn": drawn}
+    wide_rng = np.random.default_rng([args.seed, 1])  # its own stream: --wide leaves the others as they were
+    for k in range(args.count + args.outside + args.wide):
+        if k < args.count + args.outside:
+            raw, drawn = variant(base, rng, outside=k >= args.count)
+        else:
+            raw, drawn = wide_variant(base, wide_rng)
+        row = {"variant": k, "outside": k >= args.count, "wide": k >= args.count + args.outside, "drawn": drawn}
         cells = []
         for solver in solvers:
             res = run_one(raw, solver, args.timeout)
@@ -157,7 +201,10 @@ def main() -> None:
             cells.append(text)
         rows.append(row)
         d = drawn
-        print(f"| {k}{'*' if row['outside'] else ''} | {d['mass']:.0f} kg, {d['tilt']:.0f} deg, mu {d['mu_board']:.2f}"
+        mark = "w" if row["wide"] else "*" if row["outside"] else ""
+        extra = (f", rung 3 {d['gap']:+.2f} m, board {d['board_dz']:+.2f} m, +/-{d['tension']:.0f} N"
+                 if row["wide"] else "")
+        print(f"| {k}{mark} | {d['mass']:.0f} kg, {d['tilt']:.0f} deg, mu {d['mu_board']:.2f}{extra}"
               f" | " + " | ".join(cells) + " |", flush=True)
     if args.json:
         with open(args.json, "w") as fh:
