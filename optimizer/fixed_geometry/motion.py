@@ -458,9 +458,17 @@ def _time_effort(
 def _motion_effort_qp(problem, ms, two, lo, hi, f0, ft, backend, tension_only=False):
     """Least sum_k w_k sum_c |f_c|^2 (or f_t^2) + rho sum (df_t/dt)^2 dt over the tensions, in their intervals.
 
-    w_k are trapezoid weights in time; rho is ``objective.tension_rate_weight``. The
+    w_k are trapezoid weights in time; rho is ``objective.tension_rate_weight`` (M g)^2. The
     forces are affine in each sample's tension (docs/physics.md §8), so this is a QP in
     the tensions alone, with the closed-form intervals as bounds.
+
+    The rate term is lifted: one residual r_j = sqrt(rho / dt_j) (tau_{j+1} - tau_j) per
+    step, tied to the tensions by an equality row, so the Hessian is diagonal and the rate's
+    weight enters the rows at its square root. Written as one tridiagonal Hessian, the rate
+    outweighed the force term by up to 1e10 (w = 0.5 s^2/N^2 of a 70 kg body at 401
+    samples), and Clarabel stopped on that scale with the force term unresolved: a swing's
+    least constant tension 445.1 N came back as 462.9 N, 8 % over in objective
+    (bench_swing_variants.py --family swing --seed 3, variant 1).
     """
     weight = problem.body.mass * problem.body.gravity
     idx = np.flatnonzero(two)
@@ -478,26 +486,32 @@ def _motion_effort_qp(problem, ms, two, lo, hi, f0, ft, backend, tension_only=Fa
         for name in f0:
             a2 += np.sum(ft[name][idx] ** 2, axis=1)
             a1 += np.sum(ft[name][idx] * f0[name][idx], axis=1)
-    # in units of W: tau = f_t / W
+    # in units of W: tau = f_t / W; the objective divided by the force term's largest weight
     diag = 2.0 * w[idx] * a2
+    scale = max(float(np.max(np.abs(diag), initial=0.0)), 1e-12)
     q = 2.0 * w[idx] * a1 / weight
-    P = sp.diags(diag)
     rho = float(problem.objective.tension_rate_weight) * weight**2
+    steps = []  # (a, sqrt(rho / dt)) of each step between consecutive samples of one phase
     if rho > 0:
-        ri, ci, vv = [], [], []
         for a in range(n - 1):
             j, k = idx[a], idx[a + 1]
-            if k != j + 1 or ms.phase[j] != ms.phase[k] or t[k] - t[j] <= 0:
-                continue
-            c = 2.0 * rho / (t[k] - t[j])
-            ri += [a, a, a + 1, a + 1]
-            ci += [a, a + 1, a, a + 1]
-            vv += [c, -c, -c, c]
-        if vv:
-            P = P + sp.csc_matrix((vv, (ri, ci)), shape=(n, n))
-    scale = max(float(np.max(np.abs(P.diagonal()))), 1e-12)
+            if k == j + 1 and ms.phase[j] == ms.phase[k] and t[k] - t[j] > 0:
+                steps.append((a, math.sqrt(rho / (t[k] - t[j]))))
+    m = len(steps)
+    P = sp.diags(np.concatenate([diag, np.full(m, 2.0)]) / scale)
+    q = np.concatenate([q, np.zeros(m)]) / scale
+    if m:
+        first = np.array([a for a, _ in steps])
+        root = np.array([c for _, c in steps]) / math.sqrt(scale)
+        rows = np.arange(m)
+        A = sp.csr_matrix((np.concatenate([root, -root, -np.ones(m)]),
+                           (np.concatenate([rows, rows, rows]), np.concatenate([first + 1, first, n + rows]))),
+                          shape=(m, n + m))
+        beq = np.zeros(m)
+    else:
+        A, beq = None, None
     rows, h = [], []
-    eye = sp.eye(n, format="csr")
+    eye = sp.eye(n, n + m, format="csr")
     fl, fh = np.isfinite(lo[idx]), np.isfinite(hi[idx])
     if fl.any():
         rows.append(-eye[fl])
@@ -506,11 +520,11 @@ def _motion_effort_qp(problem, ms, two, lo, hi, f0, ft, backend, tension_only=Fa
         rows.append(eye[fh])
         h.append(hi[idx][fh] / weight)
     if not rows:
-        rows, h = [sp.csr_matrix((0, n))], [np.zeros(0)]
-    res = _run_backend(backend, P / scale, q / scale, sp.vstack(rows), np.concatenate(h), None, None)
+        rows, h = [sp.csr_matrix((0, n + m))], [np.zeros(0)]
+    res = _run_backend(backend, P, q, sp.vstack(rows), np.concatenate(h), A, beq)
     if res.x is None or res.status != Status.OPTIMAL:
         raise SolverError(f"the tension QP did not solve ({res.backend}: {res.raw})")
-    tau = np.clip(res.x, np.where(fl, lo[idx], -np.inf) / weight, np.where(fh, hi[idx], np.inf) / weight)
+    tau = np.clip(res.x[:n], np.where(fl, lo[idx], -np.inf) / weight, np.where(fh, hi[idx], np.inf) / weight)
     tension = np.full(ms.t.shape[0], np.nan)
     tension[idx] = tau * weight
     return tension, math.nan, res.backend

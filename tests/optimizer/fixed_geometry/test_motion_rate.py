@@ -58,3 +58,32 @@ def test_qp_and_nlp_agree_on_the_rate_weighted_swing():
     # the same profile and objective, up to the grids: the rate integral of 401 samples against
     # that of 200 nodes differs by 0.4 % here (the qp reported a thousandth of the NLP's)
     assert qp.objective.value == pytest.approx(nlp.objective.value, rel=1e-2)
+
+
+# bench_swing_variants.py --family swing --seed 3, variant 1 (rounded): the rate weight holds
+# the tension constant, so the best profile is the least constant tension that every sample
+# allows, the largest lower end of the samples' intervals
+STIFF = {
+    "body.mass": 81.34,
+    "contacts.board.normal_angle_deg": 27.92,
+    "contacts.board.mu": 0.614,
+    "contacts.rung2.mu": 0.769,
+    "contacts.rung2.position": [0.8956, 0.2784],
+    "motion.amplitude": 0.1178,
+    "motion.period": 1.975,
+    "limits.tension": [87.8, 501.5],
+    "objective.tension_rate_weight": 0.973,
+}
+
+
+def test_qp_finds_the_least_constant_tension_under_a_stiff_rate_weight():
+    problem = load_problem("swing").with_overrides(STIFF)
+    qp = optimizer.solve(problem, "qp")
+    assert qp.status.value == "optimal" and qp.report.passed, qp.message
+    lower = np.array([np.nan if v is None else v for v in qp.tension_interval["lo"]], float)
+    least = float(np.nanmax(lower))  # 445.1 N; the qp answered 462.9 N before the lifted QP
+    tension = np.asarray(qp.samples.tension)
+    assert np.all(tension >= lower - 1e-6)
+    assert float(np.max(tension)) == pytest.approx(least, abs=0.05)
+    nlp = optimizer.solve(problem, "nlp")  # IPOPT on the same objective, another method
+    assert qp.objective.value == pytest.approx(nlp.objective.value, rel=1e-4)
