@@ -82,7 +82,9 @@ def markdown(problem: Problem, rows: list[dict]) -> str:
         eff = f"{r['effort_N2s']:.4g}" if r["effort_N2s"] is not None else "-"
         dur = f"{r['duration_s']:.3f}" if r["duration_s"] is not None else "-"
         solve = f"{r['solve_time_s']:.3f}" if r["solve_time_s"] is not None else "-"
-        lines.append(f"| {r['solver']} | {r['status']} | {'passed' if r['check_passed'] else 'FAILED'} | {eff} "
+        # a solver that gave no motion has nothing to check: its report passes vacuously
+        check = "no motion" if r["duration_s"] is None else ("passed" if r["check_passed"] else "FAILED")
+        lines.append(f"| {r['solver']} | {r['status']} | {check} | {eff} "
                      f"| {dur} | {tr} | {margin} | {solve} |")
     return "\n".join(lines) + "\n"
 
