@@ -380,7 +380,21 @@ class NlpSolver:
                 raise SolverError(f"the qp warm start is not feasible: {warm.message}")
         solution = solve_problem(problem, options, warm_start=warm)
         solution.solve = solution.solve.with_(warm_start_from=source if warm is not None else "none")
+        if solution.status == Status.INFEASIBLE and problem.motion is None:
+            solution.message += _local_verdict(problem, options)
         return SolveOutput(solution, baseline=overlay)
+
+
+def _local_verdict(problem: Problem, options: NlpOptions) -> str:
+    """What an NLP's "infeasible" on a free motion rests on: IPOPT's end from its starts, a
+    local verdict (the search's cells, convex programs, are what can show that none holds)."""
+    from optimizer.search import applies
+
+    text = "; this is IPOPT's verdict from its start, a local one, not a proof that no motion exists"
+    if not options.search and applies(problem):
+        text += ("; the search (the default, which --no-search or search=False turns off) prices every cell "
+                 "by an exact convex program")
+    return text
 
 
 def _hurried(later):

@@ -260,6 +260,7 @@ def test_a_leap_the_nlp_alone_gets_wrong_is_solved_from_the_search(leap):
     problem = problem_from_dict(raw)
     alone = nlp(problem, search=False)
     assert alone.status == Status.INFEASIBLE  # the false verdict this issue is about
+    assert "a local one, not a proof" in alone.message and "--no-search" in alone.message
     sol = nlp(problem)
     assert sol.status == Status.OPTIMAL, sol.message
     assert sol.check().passed
