@@ -388,6 +388,7 @@ class NlpSolver:
 def _local_verdict(problem: Problem, options: NlpOptions) -> str:
     """What an NLP's "infeasible" on a free motion rests on: IPOPT's end from its starts, a
     local verdict (the search's cells, convex programs, are what can show that none holds)."""
+    # a solver's modules load when it runs: optimizer.solve imports none it does not use
     from optimizer.search import applies
 
     text = "; this is IPOPT's verdict from its start, a local one, not a proof that no motion exists"
