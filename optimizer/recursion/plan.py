@@ -504,7 +504,12 @@ def plan_leap_at(problem: Problem, seed: float, epsilon: float | None = None,
     }
     sol = _solution(problem, samples, phases, trs, impulses, time.perf_counter() - started, eps, extra)
     if chosen is None:
-        sol.message += f" (none of {len(seeds)} flight seeds gave a feasible plan)"
+        # The seeds and crossings are the recursion's picks among many: a violation on each of
+        # its plans says nothing of the motions that switch elsewhere (a leap variant at the
+        # file's board, which qp answers switching 0.14 m later, read "infeasible").
+        sol.status = Status.FAILED
+        sol.message += (f" (none of {len(seeds)} flight seeds gave a feasible plan: a verdict on the recursion's "
+                        "own flight seeds and switch points, not a proof that no motion exists)")
     return RecursionPlan(sol, [takeoff, flight, landing], transitions)
 
 
