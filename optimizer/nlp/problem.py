@@ -340,6 +340,8 @@ def solve_nlp(built: BuiltNlp, warm_start: Solution | None = None) -> Solution:
                  "graph": options.graph, "n_variables": built.n_variables, "n_constraints": built.n_constraints},
     )
     message = _message(built, status, ipopt_name, iterations, value, duration, ev, g, rounds)
+    if status in (Status.OPTIMAL, Status.FEASIBLE):
+        message += _vanishing_phases(built, ev)
     solution = Solution.for_problem(
         problem, "nlp", status, message, _phase_table(built, ev), samples, contacts=ev.contacts,
         transitions=_transitions(built, ev),
@@ -414,6 +416,36 @@ def _message(built: BuiltNlp, status: Status, ipopt_name: str, iterations: int, 
     if not worst:
         return f"{lead}; no constraint is violated at the last iterate"
     return f"{lead}; worst at the last iterate: " + "; ".join(text for _, text, _ in worst)
+
+
+#: [s] a phase of a free motion shorter than this, with no ``min_duration`` of its own, is
+#: named in the message: the optimum has all but removed it (a leap without its flight)
+SHORT_PHASE = 0.01
+
+
+def _vanishing_phases(built: BuiltNlp, ev: _Evaluation) -> str:
+    """A note naming each phase the answer all but removed, where nothing in the problem keeps
+    it: free switch points and no ``min_duration``. Such an answer is legal for the problem as
+    written (two contacts share the load better than one, so least effort shrinks a flight),
+    but it is not the maneuver the phases describe."""
+    problem = built.problem
+    if built.layout.prescribed or not problem.search.switch_points:
+        return ""
+    notes = []
+    for k, phase in enumerate(problem.phases):
+        if phase.min_duration is not None:
+            continue
+        parts = [v for v in ev.values if v.stage.phase == k]
+        if not parts:
+            continue
+        lasts = float(parts[-1].t[-1] - parts[0].t[0])
+        if lasts < SHORT_PHASE:
+            length = abs(float(parts[-1].s[-1] - parts[0].s[0]))
+            notes.append(f"phase {phase.name} lasts {1e3 * lasts:.3g} ms over {1e3 * length:.3g} mm of path")
+    if not notes:
+        return ""
+    return ("; " + "; ".join(notes) + ": nothing in the problem keeps "
+            + ("it" if len(notes) == 1 else "them") + " longer ([[phases]] min_duration [s] sets a floor)")
 
 
 def _pinned_switches(built: BuiltNlp, solution: Solution) -> list[tuple[int, float, str]]:
