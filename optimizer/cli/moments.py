@@ -203,7 +203,15 @@ def _run(args: argparse.Namespace, problem: Problem, out: str, kind: str, pool: 
         lines.append(f"{problem.name}: constant tensions with moments ({study_t.moment_source}, peak "
                      f"{summary['moment_peak_abs_Nm']:.1f} N m) and without")
         for label, (lo, hi) in summary["constant_tension_range_N"].items():
-            lines.append(f"  feasible constant tensions {label} moments: [{lo:.1f}, {hi:.1f}] N")
+            blocked = summary["constant_tension_blocked_by"][label]
+            if blocked is not None:
+                lines.append(f"  feasible constant tensions {label} moments: none, whatever the tension: {blocked} "
+                             f"(the cones and the tension limit alone allow [{lo:.1f}, {hi:.1f}] N)")
+            elif lo > hi:
+                lines.append(f"  feasible constant tensions {label} moments: none (the cones and the tension limit "
+                             f"need at least {lo:.1f} N and allow at most {hi:.1f} N)")
+            else:
+                lines.append(f"  feasible constant tensions {label} moments: [{lo:.1f}, {hi:.1f}] N")
         for row in summary["tensions"]:
             w, wo = row["with"], row["without"]
             lines.append(f"  f_t = {row['tension_N']:g} N: with {'feasible' if w['feasible'] else 'infeasible'}, "

@@ -27,6 +27,7 @@ from models.moment import moment_about_com
 from models.multicontact import planar_reaction_forces
 from optimizer.figures.poses import DEFAULT_HEIGHT, MotionStates, make_rule
 from optimizer.recursion.plan import plan
+from optimizer.solution import Status
 from optimizer.studies.segment_moments import MomentTrace, moment_trace, motion_states, without_moment
 from problems import Problem, problem_from_dict
 
@@ -46,7 +47,11 @@ class TensionStudy:
     violations: "with"/"without" -> tension -> None (feasible) or the first violation, one sentence.
     external_work: "with"/"without" -> tension -> [J], sum over contacts of the integral of f_x dx.
     constant_range: "with"/"without" -> [N] (lo, hi), the constant tensions feasible throughout
-        (from the prescribed baseline); lo > hi where none is.
+        (from the prescribed baseline); lo > hi where none is. It bounds the tension only (the
+        cones and the tension limit at every sample): the motion itself may break a rule no
+        tension changes (a hold out of reach), for which see ``constant_blocked``.
+    constant_blocked: "with"/"without" -> None, or the baseline's verdict (one sentence) where the
+        motion is infeasible whatever the constant tension (a reach exceeded).
     """
 
     problem: Problem
@@ -62,6 +67,7 @@ class TensionStudy:
     external_work: dict[str, dict[float, float]]
     constant_range: dict[str, tuple[float, float]]
     height: float
+    constant_blocked: dict[str, str | None]
 
     def summary(self) -> dict[str, Any]:
         names = list(self.forces["with"][self.tensions[0]])
@@ -86,6 +92,7 @@ class TensionStudy:
             "problem": self.problem.name, "study": "constant_tension", "moment_source": self.moment_source,
             "moment_peak_abs_Nm": float(np.max(np.abs(self.moment))),
             "constant_tension_range_N": {k: list(v) for k, v in self.constant_range.items()},
+            "constant_tension_blocked_by": dict(self.constant_blocked),
             "tensions": rows,
             "x_work_from_kinematics_J": _x_work_closed_form(self),
         }
@@ -226,9 +233,12 @@ def tension_study(problem: Problem, tensions: Sequence[float] = (-100.0, -250.0,
             violations[label][T] = _first_violation(problem, states, p, f)
             fx = sum(v[:, 0] for v in f.values())
             work[label][T] = float(np.sum(0.5 * (fx[1:] + fx[:-1]) * np.diff(p[:, 0])))
-    ranges = {}
+    ranges, blocked = {}, {}
     for label, prob in (("with", with_problem), ("without", point_mass)):
         sol = plan(prob, epsilon).solution
         ranges[label] = tuple(sol.extra.get("baseline", {}).get("constant_tension_range_N", (math.nan, math.nan)))
+        # a verdict no tension changes (a hold out of reach) empties the range whatever its ends
+        tension_only = sol.failure is not None and sol.failure.constraint == "tension"
+        blocked[label] = sol.message if sol.status == Status.INFEASIBLE and not tension_only else None
     return TensionStudy(problem, states, p, acc, moment, source, trace, [float(v) for v in tensions], forces,
-                        violations, work, ranges, height)
+                        violations, work, ranges, height, blocked)

@@ -3,6 +3,7 @@
 import argparse
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -22,6 +23,7 @@ from optimizer.studies.segment_moments import (
     MomentProfile,
     cell_averages,
     moment_trace,
+    motion_states,
     trace_of_plan,
     without_moment,
 )
@@ -212,6 +214,38 @@ def test_two_hand_study_forces_work_balance_and_tensions():
     lo, hi = study.constant_range["with"]
     assert (lo, hi) == pytest.approx(study.constant_range["without"])
     assert hi == pytest.approx(-158.2, abs=0.5) and lo == pytest.approx(-600.0)
+
+
+def test_two_hand_study_reports_no_feasible_tension_where_a_hold_is_out_of_reach(tmp_path, capsys):
+    # A redrawn two-hand swing (bench_families --family two_hand --seed 101, variant 4) moved its
+    # right hold 4 cm away: out of reach at t = 0 whatever the tension, while the cones and the
+    # tension limit alone still leave a range of constant tensions. The study printed that range
+    # as "feasible constant tensions" beside three in-range tensions each reported infeasible.
+    problem = load_problem("brachiation_two_hand")
+    states = motion_states(problem)
+    hold = np.array(problem.contacts["right"].position)
+    p, _, _ = problem.path.evaluate(states.s)
+    farthest = float(np.max(np.linalg.norm(p - hold, axis=1)))
+    raw = dict(problem.raw)
+    raw["contacts"] = {**raw["contacts"], "right": {**raw["contacts"]["right"], "max_reach": farthest - 0.005}}
+    short = problem_from_dict(raw, problem.source)
+    study = tension_study(short)
+    lo, hi = study.constant_range["with"]
+    assert lo < -250.0 < hi  # the cones alone would allow -250 N and -400 N
+    for label in ("with", "without"):
+        assert study.constant_blocked[label].startswith("reach of right exceeded")
+        assert all(study.violations[label][T].startswith("reach of right exceeded") for T in (-250.0, -400.0))
+    assert tension_study(problem).constant_blocked == {"with": None, "without": None}
+    head, tail = Path(problem.source).read_text().split("[contacts.right]")
+    assert "max_reach = 1.15" in tail
+    path = tmp_path / "short.toml"
+    tail = tail.replace("max_reach = 1.15", f"max_reach = {farthest - 0.005!r}", 1)
+    path.write_text(head + "[contacts.right]" + tail)
+    assert run(_args(str(path), "--out", str(tmp_path / "out"))) == 0
+    text = capsys.readouterr().out
+    assert "feasible constant tensions with moments: none, whatever the tension: reach of right exceeded" in text
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["constant_tension_blocked_by"]["without"].startswith("reach of right exceeded")
 
 
 # --------------------------------------------------------------------------- the App. A recursion
