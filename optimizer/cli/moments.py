@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from models.errors import MomentConvergenceError, ProblemError, SolverError
+from optimizer.cli.arguments import _fraction, _positive, _positive_int
 from optimizer.figures.drawing import FigurePool, spawn_is_safe
 from optimizer.figures.moments import WALKING_FIGURES, draw_walking_figure, tension_figures
 from optimizer.figures.moments import prepare as prepare_figures
@@ -41,9 +42,10 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--height", type=float, default=DEFAULT_HEIGHT,
                         help=f"[m] body height of the segment model (default {DEFAULT_HEIGHT})")
     parser.add_argument("--epsilon", type=float, help="[s] recursion time step (overrides [baseline])")
-    parser.add_argument("--tolerance", type=float, default=0.05, help="[N m] App. A convergence threshold")
-    parser.add_argument("--max-iterations", type=int, default=30, help="App. A iterations at most")
-    parser.add_argument("--relaxation", type=float, default=1.0, help="App. A under-relaxation in (0, 1]")
+    # checked here, before the study hands work to its worker processes
+    parser.add_argument("--tolerance", type=_positive, default=0.05, help="[N m] App. A convergence threshold")
+    parser.add_argument("--max-iterations", type=_positive_int, default=30, help="App. A iterations at most")
+    parser.add_argument("--relaxation", type=_fraction, default=1.0, help="App. A under-relaxation in (0, 1]")
     parser.add_argument("--tensions", type=float, nargs="+", default=[-100.0, -250.0, -400.0],
                         help="[N] constant tensions of a prescribed two-contact study")
     parser.add_argument("--moment-source", choices=["problem", "segments"],

@@ -495,6 +495,20 @@ def _args(*argv):
     return parser.parse_args(list(argv))
 
 
+@pytest.mark.parametrize(("option", "value", "rule"), [("--relaxation", "0", "must be in (0, 1], got 0"),
+                                                       ("--relaxation", "1.5", "must be in (0, 1], got 1.5"),
+                                                       ("--tolerance", "0", "must be a finite number > 0"),
+                                                       ("--max-iterations", "0", "must be >= 1, got 0")])
+def test_moments_command_refuses_bad_recursion_settings_before_any_work(option, value, rule, capsys):
+    # `mcsynth moments walk_101_1.toml --relaxation 0` (bench_families --family walk --seed 101)
+    # hung with no CPU: the study's check ran in the main process after the Eq. A.1 recursion and
+    # the point-mass scan were queued on the worker pool, and the refusal left them waiting.
+    with pytest.raises(SystemExit) as exc:
+        _args("stairs", option, value)
+    assert exc.value.code == 2
+    assert f"argument {option}: {rule}" in capsys.readouterr().err
+
+
 @pytest.mark.slow
 def test_moments_command_writes_the_two_hand_study(tmp_path, capsys):
     out = tmp_path / "two_hand"
