@@ -190,6 +190,11 @@ class FigurePool:
         with self._lock:
             self._closed = True
             workers, self._workers = self._workers, []
+            # no worker takes work still queued now: whoever waits for it makes the call
+            stranded = [f for *_, f in self._queue]
+            self._queue.clear()
+        for future in stranded:
+            future.set_exception(BrokenProcessPool("the pool closed before a worker took this work"))
         if abandon:
             self._kill()
         for job in [] if abandon else self._jobs:
@@ -265,7 +270,9 @@ class FigurePool:
         def done(finished: Future) -> None:
             with self._lock:
                 self._busy.discard(worker)
-            error = finished.exception()
+            # a worker stopped before it began the call cancels it: whoever waits makes it
+            error = BrokenProcessPool("the pool closed before a worker began this work") \
+                if finished.cancelled() else finished.exception()
             if error is None:
                 future.set_result(finished.result())
             else:

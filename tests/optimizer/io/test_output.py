@@ -109,6 +109,25 @@ def test_a_pending_figure_that_fails_writes_nothing(tmp_path, arc_line):
     assert _leftovers(tmp_path) == []
 
 
+def test_closing_a_pool_with_work_still_queued_returns(tmp_path):
+    # `mcsynth moments walk_101_1.toml --relaxation 0` (bench_families --family walk --seed 101)
+    # hung with no CPU: the study's refusal closed the pool (abandoning its worker) with work still
+    # queued behind the running one, and the closing on leaving the `with` waited for that work,
+    # which no worker would ever take.
+    import threading
+    import time
+
+    pool = FigurePool(workers=1, warm=False)
+    pool.run("a long call", time.sleep, 3.0)
+    queued = pool.run("a queued call", os.getpid)
+    pool.close(abandon=True)
+    closing = threading.Thread(target=pool.close, daemon=True)
+    closing.start()
+    closing.join(timeout=20.0)
+    assert not closing.is_alive()
+    assert queued.result() == os.getpid()  # made in this process, no worker having taken it
+
+
 @pytest.mark.slow
 def test_figures_are_drawn_here_when_the_workers_are_gone(tmp_path, arc_line):
     problem, solution = arc_line
