@@ -23,8 +23,9 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
                              "starting below zero needs '=': --tension=-400:-100:150; required where a phase "
                              "has two contacts, refused where none has")
     parser.add_argument("--param", action="append", default=[], metavar="NAME=LO:HI:STEP",
-                        help="a numeric problem field to sweep, e.g. contacts.board.mu=0.4:0.8:0.1, "
-                             "contacts.board.position[0]=-0.05:0.05:0.01 (repeatable)")
+                        help="a numeric problem field to sweep, set to each value (not moved by it), "
+                             "e.g. contacts.board.mu=0.4:0.8:0.1, contacts.board.position[0]=-0.05:0.05:0.01 "
+                             "(the swing's board stands at x = 0) (repeatable)")
     parser.add_argument("--profile", metavar="CSV", help="a tension profile (columns t, tension) to scale")
     parser.add_argument("--out", metavar="DIR", help="sweep folder (default results/<problem>/sweep)")
     parser.add_argument("--workers", type=int, default=None,
