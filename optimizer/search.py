@@ -519,7 +519,12 @@ class SearchResult:
 
 def _key(position: dict[str, list[float]], sw: Sequence[float]) -> str:
     pos = ";".join(f"{k}={v[0]:.6f},{v[1]:.6f}" for k, v in sorted(position.items()))
-    return f"{pos}|{','.join(f'{v:.6f}' for v in sw)}"
+    return f"{pos}|{_switch_key(sw)}"
+
+
+def _switch_key(sw: Sequence[float]) -> str:
+    """The switch places' part of a cell's :func:`_key` (after its placement's)."""
+    return ",".join(f"{v:.6f}" for v in sw)
 
 
 def search(problem: Any, options: SearchOptions | None = None,
@@ -574,7 +579,7 @@ def _search(problem: Any, options: SearchOptions, progress: Callable[[str], None
         fresh = []
         for sw in combos:
             sw = tuple(float(v) for v in sw)
-            key = pkey + ",".join(f"{v:.6f}" for v in sw)  # _key(position, sw), its placement's part once
+            key = pkey + _switch_key(sw)  # _key(position, sw), its placement's part made once
             if key not in seen:
                 seen.add(key)
                 fresh.append((key, sw))
