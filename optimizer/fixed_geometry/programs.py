@@ -144,7 +144,7 @@ def solve_fixed_geometry(
 
     Raises
     ------
-    SolverError: unknown objective or backend, free switch points without
+    SolverError: unknown objective or backend, tension on a free motion, free switch points without
         ``switch_s``, a moment over time, max_speed with a fixed end speed.
     """
     if problem.motion is not None:
@@ -152,6 +152,9 @@ def solve_fixed_geometry(
             raise SolverError(f"objective {objective!r} needs a free motion; a prescribed one ([motion]) takes "
                               "feasibility, effort or tension")
         return _solve_motion(problem, objective, grid_points, backend)
+    if objective == "tension":
+        raise SolverError(f"objective 'tension' needs a prescribed motion ([motion]); problem {problem.name} plans "
+                          f"its own, which takes {', '.join(OBJECTIVES)}")
     if objective not in OBJECTIVES:
         raise SolverError(f"unknown objective {objective!r}; known: {', '.join(OBJECTIVES)}")
     start = time.perf_counter()

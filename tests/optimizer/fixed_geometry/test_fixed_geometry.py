@@ -147,6 +147,11 @@ def test_bad_requests(leap, wedge):
         solve_fixed_geometry(leap, "fastest", switch_s=SWITCH)
     with pytest.raises(SolverError, match="fixes it"):
         solve_fixed_geometry(leap, "max_speed", switch_s=SWITCH)
+    # the command line offers --objective tension (a prescribed motion's program): on a free
+    # motion it is refused as such, not as an unknown objective
+    with pytest.raises(SolverError, match=r"objective 'tension' needs a prescribed motion \(\[motion\]\); "
+                                          r"problem leap plans its own, which takes feasibility, max_speed"):
+        solve_fixed_geometry(leap, "tension", switch_s=SWITCH)
     with pytest.raises(SolverError, match="needs 2 values"):
         solve_fixed_geometry(leap, switch_s=[0.3])
     with pytest.raises(SolverError, match="strictly between"):
