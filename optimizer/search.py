@@ -305,10 +305,13 @@ def _evaluate(problem: Any, task: SearchTask) -> list[dict[str, Any]]:
             out.append({**cell, "status": "feasible", "value": res.value, "duration": res.duration,
                         "phase_durations": durations.tolist(), "restriction": how})
         else:
-            why = ("only without the floors' restrictions" if how == "restricted" else res.raw)
+            why = FLOORS_ONLY if how == "restricted" else res.raw
             out.append({**cell, "status": "infeasible", "value": None, "why": why})
     return out
 
+
+#: a cell's "why" where the cone program has a motion, but only without the restrictions of the phase floors
+FLOORS_ONLY = "only without the floors' restrictions"
 
 _AHEAD: dict[tuple, Any] = {}
 
@@ -730,9 +733,11 @@ def cell_solution(problem: Any, cell: dict[str, Any], nodes_per_phase: int = 100
     return solve_on_grid(grid, problem.objective.kind, with_band=with_band)
 
 
-def closest_cell(problem: Any, result: SearchResult, limit: int = 24) -> tuple[dict[str, Any] | None, str]:
+def closest_cell(problem: Any, result: SearchResult, limit: int = 24) -> tuple[dict[str, Any] | None, str, bool]:
     """Where no cell is feasible: the cell with the largest worst margin (an LP each, on up
-    to ``limit`` of the solved cells), and what breaks there (the elastic LP's sentence)."""
+    to ``limit`` of the solved cells), what breaks there (the elastic LP's sentence), and
+    whether a motion there holds every force row after all (the cell fell to the phase
+    floors' restrictions or its cone program's end, which proves no infeasibility)."""
     # the programs load when a search runs: dead_places, read by the recursion, needs none
     from optimizer.fixed_geometry.programs import build_grid, max_margin, solve_on_grid
 
@@ -740,9 +745,9 @@ def closest_cell(problem: Any, result: SearchResult, limit: int = 24) -> tuple[d
     if not pool:
         pool = [c for c in result.cells if c["status"] == "screened"]
         if not pool:
-            return None, "no cell could be laid out"
+            return None, "no cell could be laid out", False
         c = pool[len(pool) // 2]
-        return c, c["why"]
+        return c, c["why"], False
     pick = pool if len(pool) <= limit else [pool[int(k)] for k in np.linspace(0, len(pool) - 1, limit)]
     best, best_margin = None, -math.inf
     n = len(problem.phases)
@@ -755,11 +760,23 @@ def closest_cell(problem: Any, result: SearchResult, limit: int = 24) -> tuple[d
         if math.isfinite(margin) and margin > best_margin:
             best, best_margin = c, margin
     if best is None:
-        return pool[0], pool[0].get("why", "")
+        return pool[0], pool[0].get("why", ""), False
     placed = _placed(problem, best["position"])
     grid = build_grid(placed, result.nodes_per_phase * n, switch_s=best["switch_s"])
     sol = solve_on_grid(grid, "feasibility", with_band=False)
-    return best, sol.message
+    if sol.is_feasible_status:
+        # every row holds there: what the cell's cone program could not meet is the floors or its own end
+        return best, _why_cone_failed(problem, best, result.objective), True
+    return best, sol.message, False
+
+
+def _why_cone_failed(problem: Any, cell: dict[str, Any], objective: str) -> str:
+    """What stopped a cell whose motion holds every row (the feasibility LP) from counting as feasible."""
+    floors = ", ".join(f"{ph.name} >= {ph.min_duration:g} s" for ph in problem.phases if ph.min_duration)
+    if cell.get("why") == FLOORS_ONLY:
+        return (f"a motion holds every force row there, but none the convex restrictions admit meets the phase "
+                f"floors ({floors})")
+    return f"a motion holds every force row there, but its {objective} cone program ended {cell.get('why')}"
 
 
 def describe_cell(cell: dict[str, Any]) -> str:

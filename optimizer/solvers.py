@@ -315,19 +315,21 @@ class QpSolver:
 
 def _no_cell_holds(problem: Problem, found, baseline_failure: str) -> Solution:
     """qp's infeasible where no cell of the search holds and the recursion baseline gives no
-    switch points: the closest cell's motion and what breaks there."""
+    switch points: the closest cell's motion and what breaks there (failed instead, where a
+    motion there holds every force row and only the phase floors' restrictions or the cone
+    program's end kept the cell out)."""
     # a solver's modules load when it runs: optimizer.solve imports none it does not use
     from optimizer.search import cell_solution, closest_cell, describe_cell
 
-    cell, why = closest_cell(problem, found)
+    cell, why, holds = closest_cell(problem, found)
     if cell is None:
         raise SolverError(f"the qp solver found no switch points: no cell of the search holds ({why}) and "
                           f"{baseline_failure}")
     solution = cell_solution(problem, cell, found.nodes_per_phase)
-    solution.status = Status.INFEASIBLE
+    solution.status = Status.FAILED if holds else Status.INFEASIBLE
     record = found.summary()
-    solution.message = (f"infeasible: no cell of the search ({record.cells_tried} cells) holds; closest cell "
-                        f"{describe_cell(cell)}: {why}")
+    solution.message = (f"{solution.status.value}: no cell of the search ({record.cells_tried} cells) holds; "
+                        f"closest cell {describe_cell(cell)}: {why}")
     solution.solve = solution.solve.with_(search=record)
     return solution
 
@@ -537,13 +539,14 @@ def _search_and_polish(problem: Problem, options: NlpOptions, baseline: Callable
                               "proven optimal: the NLP found no answer from any start")
             answer.solve = answer.solve.with_(search=record)
             return answer
-    cell, why = closest_cell(problem, found)
+    cell, why, holds = closest_cell(problem, found)
     solution = last if last is not None else cell_solution(problem, cell, found.nodes_per_phase)
     if found.best is None:
-        solution.status = Status.INFEASIBLE
+        # a closest cell whose motion holds every force row proves nothing infeasible: the NLP's starts failed
+        solution.status = Status.FAILED if holds else Status.INFEASIBLE
         where = f"closest cell {describe_cell(cell)}: {why}" if cell is not None else why
-        solution.message = (f"infeasible: no cell of the search ({record.cells_tried} cells) holds and the NLP "
-                            f"fails from every start; {where}")
+        solution.message = (f"{solution.status.value}: no cell of the search ({record.cells_tried} cells) holds "
+                            f"and the NLP fails from every start; {where}")
     solution.solve = solution.solve.with_(search=record)
     return solution
 

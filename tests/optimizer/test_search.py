@@ -381,6 +381,42 @@ def test_where_the_nlp_fails_from_every_start_the_best_cells_motion_is_the_answe
     assert sol.objective.value <= min(cells) * (1 + 1e-12)
 
 
+def test_where_only_the_floors_restrictions_keep_every_cell_out_the_nlp_failed_not_infeasible(monkeypatch):
+    """Floors of 0.32, 0.39 and 0.33 s on the leap's phases (bench_features.py --features mindur):
+    every cell that solves has a motion holding every force row, but none the floors' convex
+    restrictions admit. The closest cell's feasibility LP holds; the message said "infeasible
+    ...: feasible: a feasible motion, duration 1.607 s". Where the NLP fails from every start
+    too, that proves nothing: failed, naming the floors."""
+    import optimizer.nlp.problem as nlp_problem
+    import optimizer.search as search_module
+    from optimizer.nlp.options import NlpOptions
+    from optimizer.search import cell_solution, closest_cell
+    from optimizer.solvers import _search_and_polish
+
+    floors = load_problem(REPO / "tests/optimizer/data/leap_floors_only.toml")
+    found = search(floors, SearchOptions(workers=1))
+    assert found.best is None and not found.feasible
+    whys = collections.Counter(c["why"] for c in found.cells if c["status"] == "infeasible")
+    assert whys[search_module.FLOORS_ONLY] > 0
+    cell, why, holds = closest_cell(floors, found)
+    assert holds and why == ("a motion holds every force row there, but none the convex restrictions admit meets "
+                             "the phase floors (takeoff >= 0.32 s, flight >= 0.39 s, landing >= 0.33 s)")
+    assert cell_solution(floors, cell, found.nodes_per_phase).check().passed
+
+    def solve_problem(problem, options, warm_start=None):  # every start runs out of its cap
+        sol = cell_solution(floors, cell, found.nodes_per_phase)
+        sol.status = Status.TIME_LIMIT
+        return sol
+
+    monkeypatch.setattr(nlp_problem, "solve_problem", solve_problem)
+    monkeypatch.setattr(search_module, "search", lambda problem, options=None: found)
+    sol = _search_and_polish(floors, NlpOptions.from_problem(floors), lambda: None)
+    assert sol.status == Status.FAILED
+    assert sol.message.startswith(f"failed: no cell of the search ({len(found.cells)} cells) holds and the NLP "
+                                  "fails from every start; closest cell s = ")
+    assert sol.message.endswith(why)
+
+
 @pytest.mark.slow
 def test_the_search_on_a_dask_cluster_and_a_pool_gives_the_cells_of_this_process(leap, found):
     distributed = pytest.importorskip("distributed")
