@@ -8,7 +8,8 @@ curves are cut at the transitions (:func:`_slice`); every sample gets its path a
 u [m/s^2 of s], tension [N], moment [N m] and every contact's reaction force [N], recomputed
 from the motion, and each corner crossed its impulse [N s] (:func:`_samples`); the plan is
 "feasible" only if every force lies in its set, every tension in its limits and every leg
-within its reach at every sample, else "infeasible" naming the first violation (contact,
+within its reach at every sample, and the speeds the file gives at the start and the end are
+met (:func:`_boundary_violation`), else "infeasible" naming the first violation (contact,
 row, sample, margin: :func:`_first_violation`, :func:`_solution`).
 """
 
@@ -196,11 +197,36 @@ def _first_violation(problem: Problem, samples: Samples, phases: list[dict]) -> 
     return None if first is None else (first[1], first[2])
 
 
+#: how far a plan's speed at the start or the end may be from the one the file gives: an
+#: absolute [m/s] and a relative part (the phase curves are first order in the time step)
+BOUNDARY_SPEED_ATOL = 1e-3
+BOUNDARY_SPEED_RTOL = 1e-2
+
+
+def _boundary_violation(problem: Problem, samples: Samples) -> tuple[str, Failure] | None:
+    """A speed the file gives at the start or the end ([start] / [end] speed) that the plan
+    misses: a walk's phase curves follow from its apex states alone, so a boundary speed is
+    met only if it is the one they lead to. One sentence, and the failure it records."""
+    if len(samples.t) == 0:
+        return None
+    for end, k in (("start", 0), ("end", len(samples.t) - 1)):
+        given = getattr(problem, end).speed
+        if given is None:
+            continue
+        planned = float(np.hypot(samples.xd[k], samples.zd[k]))
+        if abs(planned - given) > BOUNDARY_SPEED_ATOL + BOUNDARY_SPEED_RTOL * given:
+            phase = problem.phases[int(samples.phase[k])].name
+            text = (f"{end}.speed {given:.4g} m/s is not met: the plan's phase curves, from the apex states the "
+                    f"file gives, reach s = {samples.s[k]:.4g} m at {planned:.4g} m/s (sample {k}, phase {phase})")
+            return text, Failure(f"{end} speed", None, k, phase, abs(planned - given))
+    return None
+
+
 def _solution(
     problem: Problem, samples: Samples, phases: list[dict], transitions: list[PhaseSwitch], impulses: list[dict],
     wall: float, epsilon: float, extra: dict,
 ) -> Solution:
-    violation = _first_violation(problem, samples, phases)
+    violation = _first_violation(problem, samples, phases) or _boundary_violation(problem, samples)
     status = Status.INFEASIBLE if violation else Status.FEASIBLE
     count = f"{len(phases)} phase" + ("s" if len(phases) != 1 else "")
     crossed = {0: "no transition", 1: "one transition"}.get(len(transitions), f"{len(transitions)} transitions")

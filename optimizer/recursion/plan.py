@@ -364,8 +364,8 @@ def plan_leap(problem: Problem, epsilon: float | None = None, rule: str | None =
 
 def plan_leap_at(problem: Problem, seed: float, epsilon: float | None = None,
                  rule: str | None = None) -> RecursionPlan:
-    """Thesis Algorithms 1 and 2: takeoff forward from rest, flight through a seed, landing backward
-    from rest; transitions at the crossings.
+    """Thesis Algorithms 1 and 2: takeoff forward from rest (or the file's ``[start] speed``), flight
+    through a seed, landing backward from rest (or ``[end] speed``); transitions at the crossings.
 
     The flight's seed speed: with an apex in the flight phase of the file, the thesis's bisection
     for the speed that reaches it with the apex speed asked; without one (on a smooth top the
@@ -416,9 +416,12 @@ def plan_leap_at(problem: Problem, seed: float, epsilon: float | None = None,
     }
     tables = {0: RowTable.build(problem, takeoff_c, s_start, seed), 2: RowTable.build(problem, landing_c, seed, s_end)}
     to_accel = two_contact_rule(problem, takeoff_c, moment, True, rule, caps[0], eps, tables[0])
-    takeoff = _join([integrate(to_accel, s_start, 0.0, eps, (s_start, seed), budget)], names[0])
+    # the takeoff starts, and the landing ends, at the speeds the file gives there (at rest where it gives none)
+    sdot_start = path.sdot_from_speed(s_start, problem.start.speed) if problem.start.speed else 0.0
+    sdot_end = path.sdot_from_speed(s_end, problem.end.speed) if problem.end.speed else 0.0
+    takeoff = _join([integrate(to_accel, s_start, sdot_start, eps, (s_start, seed), budget)], names[0])
     la_accel = two_contact_rule(problem, landing_c, moment, False, rule, caps[2], -eps, tables[2])
-    landing = _join([integrate(la_accel, s_end, 0.0, -eps, (seed, s_end), budget)], names[2])
+    landing = _join([integrate(la_accel, s_end, sdot_end, -eps, (seed, s_end), budget)], names[2])
     if seeds is None:
         # Without an apex to aim at, the flight curves are tried through states of the takeoff
         # curve between the flight's lower end and the seed: each candidate then meets the
@@ -473,7 +476,7 @@ def plan_leap_at(problem: Problem, seed: float, epsilon: float | None = None,
                                       prefer=c1[0])
                 tr2 = find_transition(flight.s, flight.sdot, landing.s, landing.sdot, names=(names[1], names[2]),
                                       prefer=c2[0])
-                bounds = [(s_start, 0.0), (tr1.s, tr1.sdot), (tr2.s, tr2.sdot), (s_end, 0.0)]
+                bounds = [(s_start, sdot_start), (tr1.s, tr1.sdot), (tr2.s, tr2.sdot), (s_end, sdot_end)]
                 slices = [_slice(c, bounds[k][0], bounds[k + 1][0], bounds[k], bounds[k + 1])
                           for k, c in enumerate((takeoff, flight, landing))]
                 samples, phases, impulses = _samples(problem, slices, [to_accel, flight_accel, la_accel], moment)

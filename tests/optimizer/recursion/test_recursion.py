@@ -211,3 +211,32 @@ def test_one_contact_tables_share_their_knots_per_path_and_not_across_paths():
     assert fresh.knots is not first.knots and np.array_equal(fresh.knots, first.knots)
     assert np.array_equal(fresh.n0, first.n0)
     assert other.path in _KNOTS and problem.path in _KNOTS
+
+
+def test_a_walks_start_speed_that_its_apex_states_miss_is_infeasible():
+    """arc_line's curves from its apex states reach s = 0 at 1.132 m/s: a file asking for
+    0.603 m/s there was "feasible" (the start and end speeds were never looked at)."""
+    walk = load_problem("arc_line")
+    free = plan(walk).solution
+    v0 = math.hypot(free.samples.xd[0], free.samples.zd[0])
+    assert free.status == Status.FEASIBLE and v0 == pytest.approx(1.132, abs=1e-3)
+    slow = plan(walk.with_overrides({"start.speed": 0.603})).solution
+    assert slow.status == Status.INFEASIBLE
+    assert slow.message == ("start.speed 0.603 m/s is not met: the plan's phase curves, from the apex states "
+                            f"the file gives, reach s = {free.samples.s[0]:.4g} m at 1.132 m/s (sample 0, phase "
+                            "arc_step)")
+    assert (slow.failure.constraint, slow.failure.sample) == ("start speed", 0)
+    assert slow.failure.value == pytest.approx(v0 - 0.603, rel=1e-12)
+    # the speed the curves lead to, as a file would give it (to the mm/s), is met
+    met = plan(walk.with_overrides({"start.speed": round(v0, 3), "end.speed": 1.1})).solution
+    assert met.status == Status.FEASIBLE, met.message
+
+
+def test_a_leap_starts_and_ends_at_the_speeds_the_file_gives():
+    """The takeoff was integrated from rest and the landing back from rest whatever
+    [start] and [end] said: a leap starting at 0.3 m/s began at 0."""
+    leap = load_problem("leap").with_overrides({"start.speed": 0.3, "end.speed": 0.15})
+    sol = plan(leap).solution
+    assert sol.status == Status.FEASIBLE and sol.check().passed
+    assert math.hypot(sol.samples.xd[0], sol.samples.zd[0]) == pytest.approx(0.3, rel=1e-12)
+    assert math.hypot(sol.samples.xd[-1], sol.samples.zd[-1]) == pytest.approx(0.15, rel=1e-12)
