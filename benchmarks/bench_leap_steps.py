@@ -1,6 +1,7 @@
 """CPU time of each step of `mcsynth solve leap`, in one process, for this tree and another in turns.
 
-The steps as ``mcsynth solve`` runs them (optimizer/solvers.py): the imports, the search with
+The steps as ``mcsynth solve`` runs them (optimizer/solvers.py): the imports (in the command's
+start-up, ``optimizer.cli.main._start_up``, where the tree has one), the search with
 every cell in this process (``workers=1``: the CPU of the cells, not their split over two
 cores), the best cell's motion (the NLP's start), the NLP built and solved from it, the
 check and the band. Each run is a fresh process; with ``--old-rev REV`` the code of REV
@@ -35,13 +36,17 @@ import sys, time, os, dataclasses
 tree = sys.argv[1]
 sys.path.insert(0, tree)
 os.chdir(tree)
+import contextlib
 start = time.process_time()
 marks = []
-import numpy as np
-import optimizer.solvers as S
-from problems import load_problem
-from optimizer.nlp.problem import solve_problem, NlpOptions
-from optimizer.search import search, cell_solution
+import optimizer.cli.main as M
+start_up = getattr(M, "_start_up", None)  # the command's start-up (its garbage collection), where the tree has one
+with start_up(True) if start_up is not None else contextlib.nullcontext():
+    import numpy as np
+    import optimizer.solvers as S
+    from problems import load_problem
+    from optimizer.nlp.problem import solve_problem, NlpOptions
+    from optimizer.search import search, cell_solution
 marks.append(("imports", time.process_time()))
 p = load_problem("leap")
 opts = NlpOptions.from_problem(p)
@@ -83,10 +88,14 @@ import sys, time, os
 tree = sys.argv[1]
 sys.path.insert(0, tree)
 os.chdir(tree)
-import optimizer.solvers as S
-from problems import load_problem
-from optimizer.nlp.problem import NlpOptions
-from optimizer.search import search
+import contextlib
+import optimizer.cli.main as M
+start_up = getattr(M, "_start_up", None)  # the command's start-up (its garbage collection), where the tree has one
+with start_up(True) if start_up is not None else contextlib.nullcontext():
+    import optimizer.solvers as S
+    from problems import load_problem
+    from optimizer.nlp.problem import NlpOptions
+    from optimizer.search import search
 p = load_problem("leap")
 options = S._search_options(NlpOptions.from_problem(p))
 before, wall = os.times(), time.perf_counter()

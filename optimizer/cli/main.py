@@ -19,6 +19,7 @@ if __name__ == "__main__":  # a Ctrl-C before main() runs: one line, no tracebac
 
 import argparse  # noqa: E402
 import contextlib  # noqa: E402
+import gc  # noqa: E402
 import importlib  # noqa: E402
 import logging  # noqa: E402
 import threading  # noqa: E402
@@ -331,7 +332,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             interrupt.install()
         if argv is None:  # the command itself: a Ctrl-C stops it within a second or so, whatever runs
             interrupt.start_watchdog()
-        status = _run(list(sys.argv[1:] if argv is None else argv))
+        status = _run(list(sys.argv[1:] if argv is None else argv), own_process=argv is None)
     except SystemExit:  # argparse: usage errors and --help
         raise
     except KeyboardInterrupt:
@@ -376,10 +377,11 @@ def _end_without_teardown(status: int) -> None:
     os._exit(status)
 
 
-def _run(argv: list[str]) -> int:
+def _run(argv: list[str], own_process: bool = False) -> int:
     command = next((a for a in argv if not a.startswith("-")), None)
-    parser = build_parser(command if command in COMMANDS else None)
-    args = parser.parse_args(argv)
+    with _start_up(own_process):
+        parser = build_parser(command if command in COMMANDS else None)  # `solve`'s imports the solvers
+        args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(message)s")
     if sys.stderr.isatty():
         # the long iterative verbs report each round on a terminal (sweeps draw their own bar)
@@ -392,6 +394,25 @@ def _run(argv: list[str]) -> int:
     except McsynthError as exc:  # one line; the error's class says bad input (2) or a failure (1)
         print(f"mcsynth: error: {exc}", file=sys.stderr)
         return exc.exit_status
+
+
+@contextlib.contextmanager
+def _start_up(own_process: bool):
+    """The command's start-up (its parser, and the modules the verb's parser imports) with
+    the garbage collector off, then every object made so far frozen (``gc.freeze``): the
+    modules' objects live as long as the process, and a full collection during the solve
+    no longer walks them (on `solve leap`: 20 ms of collections during the imports, and one
+    full collection of 25 ms in the search). Only where this process is the command
+    (``own_process``), not in a script's or a test's process calling :func:`main`."""
+    if not own_process:
+        yield
+        return
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.freeze()
+        gc.enable()
 
 
 def _interrupted(command: bool) -> int:

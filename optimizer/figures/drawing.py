@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import gc
 import logging
 import math
 import multiprocessing
@@ -52,8 +53,16 @@ DRAW_COST = {"animation.gif": 0.37, "search.png": 0.31, "trajectories.png": 0.27
 def _warm() -> int:
     """Import the plotting stack (run once in each worker, while the solver works), at a
     low priority: on two cores the solver's processes come first, the import takes what
-    they leave (the figures themselves are drawn at the normal priority, once asked for)."""
-    at_low_priority(_import_plotting)
+    they leave (the figures themselves are drawn at the normal priority, once asked for).
+    The garbage collector is off meanwhile and what the import made is frozen after it
+    (``gc.freeze``): the modules live as long as the worker, and collecting while they are
+    made cost 0.06-0.1 s of the import's 0.6 s of CPU."""
+    gc.disable()
+    try:
+        at_low_priority(_import_plotting)
+    finally:
+        gc.freeze()
+        gc.enable()
     return os.getpid()
 
 
