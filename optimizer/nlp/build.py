@@ -5,9 +5,11 @@ refuses geometry the dynamics cannot move on (:func:`_check_clearance`), and
 :func:`_assemble` writes the program: variables per stage and contact, the nodes' rows
 (:mod:`optimizer.nlp.expressions`), the dynamics of the transcription, the links and
 corner jumps between stages, apexes, durations and the objective, then makes the first
-IPOPT instance. ``_assemble`` stays one function of some 280 lines: it threads one
-registry and one set of symbols through the program's blocks in their order, and the
-blocks' offsets are that order.
+IPOPT instance. On an SX graph with the trapezoidal rule the program is first written on
+symbols of the nodes' outputs, from which the Lagrangian's Hessian is assembled node by
+node (:func:`_separable_hessian`), then the outputs are substituted in. ``_assemble``
+stays one function of some 300 lines: it threads one registry and one set of symbols
+through the program's blocks in their order, and the blocks' offsets are that order.
 """
 
 from __future__ import annotations
@@ -276,6 +278,8 @@ def _assemble(problem, options: NlpOptions, layout: Layout) -> dict[str, Any]:
     weights = problem.objective.weights
     terms = {k: 0 for k in ("effort", "tension", "acceleration", "time", "fit", "tension_rate")}
     symbols: list[_StageSymbols] = []
+    separable = options.graph == "sx" and not hs
+    node_parts: list[_NodePart] = []
     t_start: Any = 0.0
     for si, (stage, blocks) in enumerate(zip(layout.stages, stage_blocks, strict=True)):
         n = stage.nodes
@@ -304,7 +308,17 @@ def _assemble(problem, options: NlpOptions, layout: Layout) -> dict[str, Any]:
                       and not _reach_never_binds(problem, stage, name))
         fn, rows = _node_function(problem, stage, uses_fit, reference, ref_range, options.attack_margin, reach)
         cpos = [positions[name] for name in stage.contacts]
-        G, Q = fn.map(n)(s.T, v.T, u.T, tau.T, t_nodes.T, *cpos)
+        if separable:
+            # the integrands come weighted by the step, and the graph is written on symbols of the
+            # node outputs (substituted below): the node-separable Hessian (_separable_hessian)
+            fn = _weighted(fn)
+            inputs = [s.T, v.T, u.T, tau.T, t_nodes.T, *cpos, h]
+            G_nodes, Q_nodes = fn.map(n)(*inputs)
+            G = ca.SX.sym(f"{stage.name}.g", G_nodes.shape)
+            Q = ca.SX.sym(f"{stage.name}.q", Q_nodes.shape)
+            node_parts.append(_NodePart(fn, inputs, n, G, Q, G_nodes, Q_nodes))
+        else:
+            G, Q = fn.map(n)(s.T, v.T, u.T, tau.T, t_nodes.T, *cpos)
         meta = {"stage": stage.name, "phase": phase_name}
         for r, info in enumerate(rows):
             reg.con(f"{stage.name}.{info.name}", info.kind, G[r, :].T, info.lower, info.upper, info.unit,
@@ -340,7 +354,8 @@ def _assemble(problem, options: NlpOptions, layout: Layout) -> dict[str, Any]:
         if hs:
             quad = [h / 6.0 * (ca.sum2(Q[r, :-1]) + 4.0 * ca.sum2(Qm[r, :]) + ca.sum2(Q[r, 1:])) for r in range(4)]
         else:
-            quad = [h / 2.0 * (ca.sum2(Q[r, :-1]) + ca.sum2(Q[r, 1:])) for r in range(4)]
+            step = 1.0 if separable else h  # separable: Q is the integrands times h
+            quad = [step / 2.0 * (ca.sum2(Q[r, :-1]) + ca.sum2(Q[r, 1:])) for r in range(4)]
         terms["effort"] += quad[0]
         terms["tension"] += quad[1]
         terms["acceleration"] += quad[2]
@@ -385,6 +400,12 @@ def _assemble(problem, options: NlpOptions, layout: Layout) -> dict[str, Any]:
     lbg = np.concatenate([b.lower for b in reg.cons]) if reg.cons else np.zeros(0)
     term_vec = ca.vertcat(*[terms[k] + 0.0 * ca.sum1(w) if reg.nx else terms[k]
                             for k in ("effort", "tension", "acceleration", "time", "fit", "tension_rate")])
+    lifted = None
+    if node_parts:
+        lifted = (f_scaled, g_all, node_parts)
+        y = ca.vertcat(*[part.symbols for part in node_parts])
+        values = ca.vertcat(*[part.values for part in node_parts])
+        f_raw, f_scaled, g_all, term_vec = ca.substitute([f_raw, f_scaled, g_all, term_vec], [y], [values])
     fields = {
         "variables": reg.vars, "constraints": reg.cons, "n_variables": reg.nx, "n_constraints": reg.ng,
         "lbx": lbx, "ubx": ubx, "lbg": lbg,
@@ -427,7 +448,7 @@ def _assemble(problem, options: NlpOptions, layout: Layout) -> dict[str, Any]:
     opts = {"ipopt": first, "print_time": options.verbose, "error_on_fail": False, **NO_LAGRANGIAN_GRADIENT}
     try:
         if options.graph == "sx" and ipopt["hessian_approximation"] == "exact":
-            opts.update(_derivatives(nlp))
+            opts.update(_derivatives(nlp, lifted))
         with captured(enabled=not options.verbose):
             solver = ca.nlpsol("nlp", "ipopt", nlp, opts)
     except RuntimeError as exc:
@@ -436,23 +457,63 @@ def _assemble(problem, options: NlpOptions, layout: Layout) -> dict[str, Any]:
     return fields
 
 
-def _derivatives(nlp: dict[str, Any]) -> dict[str, ca.Function]:
-    """IPOPT's derivative functions of the NLP, made as ``nlpsol`` makes them (the same
-    factory calls on the same graph: the same instructions, the same answers to the bit),
-    but the Lagrangian's Hessian on a second thread while this one makes the gradient and
-    the constraints' Jacobian: CasADi lets go of Python's lock inside ``Function.factory``.
+@dataclasses.dataclass(frozen=True)
+class _NodePart:
+    """One stage's node function as the graph uses it: ``fn`` mapped over the ``nodes`` at
+    ``inputs`` gives ``g_values`` (constraint entries, rows x nodes) and ``q_values`` (the
+    integrands times the step); the graph is first written on the symbols ``g`` and ``q``."""
 
-    On the leap (1140 variables, 2362 rows; benchmarks/README.md) the Hessian is about 0.3 s
-    of CPU, the other two 0.12 s: on two cores that much less wall time before the first
-    IPOPT iteration. Returned as ``nlpsol``'s ``hess_lag``, ``jac_g`` and ``grad_f`` options.
+    fn: ca.Function
+    inputs: list
+    nodes: int
+    g: Any
+    q: Any
+    g_values: Any
+    q_values: Any
+
+    @property
+    def symbols(self) -> Any:
+        return ca.vertcat(ca.vec(self.g), ca.vec(self.q))
+
+    @property
+    def values(self) -> Any:
+        return ca.vertcat(ca.vec(self.g_values), ca.vec(self.q_values))
+
+
+def _weighted(fn: ca.Function) -> ca.Function:
+    """A node function with the collocation step h as a last input and its integrands times h:
+    the objective is then linear in the node outputs with weights free of the variables."""
+    args = [ca.SX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in())]
+    step = ca.SX.sym("h")
+    g, q = fn(*args)
+    return ca.Function(fn.name(), [*args, step], [g, step * q])
+
+
+def _derivatives(nlp: dict[str, Any], lifted=None) -> dict[str, ca.Function]:
+    """IPOPT's derivative functions of the NLP (``nlpsol``'s ``hess_lag``, ``jac_g`` and
+    ``grad_f`` options).
+
+    The gradient and the constraints' Jacobian are made as ``nlpsol`` makes them (the same
+    factory calls on the same graph). The Lagrangian's Hessian, where the graph was written
+    on node symbols (``lifted``: the objective and constraints on them, and the stages'
+    :class:`_NodePart`), is assembled node by node (:func:`_separable_hessian`) on a second
+    thread; else (Hermite-Simpson's midpoints are not affine in the variables, an MX graph)
+    it is CasADi's factory on the whole graph, on that thread (CasADi lets go of Python's lock
+    inside ``Function.factory``).
     """
     oracle = ca.Function("nlp", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]], ["x", "p"], ["f", "g"])
     made: dict[str, Any] = {}
 
     def hessian() -> None:
         try:
-            made["hess_lag"] = oracle.factory("nlp_hess_l", ["x", "p", "lam:f", "lam:g"], ["triu:hess:gamma:x:x"],
-                                              {"gamma": ["f", "g"]})
+            if lifted is not None:
+                try:
+                    made["hess_lag"] = _separable_hessian(nlp["x"], nlp["p"], *lifted)
+                    return
+                except ValueError as exc:
+                    logger.info("the Hessian node by node does not apply (%s): CasADi's factory", exc)
+            made["hess_lag"] = oracle.factory("nlp_hess_l", ["x", "p", "lam:f", "lam:g"],
+                                              ["triu:hess:gamma:x:x"], {"gamma": ["f", "g"]})
         except BaseException as exc:  # noqa: BLE001 - raised below, in the building thread
             made["error"] = exc
 
@@ -466,6 +527,88 @@ def _derivatives(nlp: dict[str, Any]) -> dict[str, ca.Function]:
     if "error" in made:
         raise made["error"]
     return {"hess_lag": made["hess_lag"], "jac_g": jac_g, "grad_f": grad_f}
+
+
+def _separable_hessian(w: Any, inverse_scale: Any, f: Any, g: Any, parts: list[_NodePart]) -> ca.Function:
+    """The upper triangle of the Lagrangian's Hessian, ``sigma f + lam' g``, node by node.
+
+    ``f`` and ``g`` are written on the node outputs y (the parts' symbols), in which they are
+    linear with weights free of the variables w (:func:`_weighted`): the Lagrangian is
+    ``L0(w) + mu' y(w)``, ``mu`` the multipliers and the quadrature weights. Its Hessian is
+    then L0's (the dynamics, links, apexes: a small graph) plus, for every node, ``A' H A``:
+    H the Hessian of ``mu_k' y_k`` in the node's own inputs z_k (one small function per stage,
+    differentiated once and mapped over its nodes) and A the constant Jacobian of
+    ``z_k = A w + b``. CasADi's factory on the whole graph differentiates every inlined copy
+    of the node expressions instead: 0.2 s of CPU on the leap against 0.1 s here, for the
+    same sparsity and values to rounding (benchmarks/README.md). The result is an MX function
+    of three steps: an SX function for L0's Hessian, the node inputs and their weights; each
+    stage's node Hessians, mapped; an SX function that adds them up in the Hessian's
+    sparsity (the mapped calls cost some 10 % more to evaluate than the factory's one SX
+    function, about 0.15 ms an IPOPT iteration on the leap). Raises ValueError where a premise
+    fails (:func:`_derivatives` then falls back to the factory).
+    """
+    sigma = ca.SX.sym("lam_f")
+    lam = ca.SX.sym("lam_g", g.numel())
+    y = ca.vertcat(*[part.symbols for part in parts])
+    lagrangian = sigma * f + ca.dot(lam, g)
+    mu = ca.gradient(lagrangian, y)
+    if ca.depends_on(mu, ca.vertcat(w, y)):
+        raise ValueError("the Lagrangian is not linear in the node outputs with constant weights")
+    rest = ca.triu(ca.hessian(lagrangian, w)[0])
+    total = ca.SX.sym("rest", rest.sparsity())
+    prepared, blocks, mapped = [rest], [total], []
+    at = 0
+    for part in parts:
+        rows, count = part.g.shape[0], part.nodes
+        weights = ca.vertcat(ca.reshape(mu[at: at + rows * count], rows, count),
+                             ca.reshape(mu[at + rows * count: at + (rows + 4) * count], 4, count))
+        at += (rows + 4) * count
+        used = sorted(set(weights.sparsity().row()))  # an integrand the objective does not weigh is left out
+        local, columns, jacobian, moving = _node_hessian(part, w, used)
+        a = jacobian[moving, :]
+        block = ca.SX.sym(f"{part.fn.name()}.hessian", ca.repmat(local.sparsity_out(0), 1, count))
+        square = ca.triu2symm(ca.diagcat(*ca.horzsplit(block, local.size_out(0)[1])))
+        total = total + ca.mtimes(a.T, ca.mtimes(square, a))
+        prepared += [columns, weights[used, :]]
+        blocks.append(block)
+        mapped.append(local.map(count))
+    prepare = ca.Function("nlp_hess_parts", [w, inverse_scale, sigma, lam], prepared)
+    assemble = ca.Function("nlp_hess_sum", blocks, [ca.triu(total)])
+    x, p, lam_f, lam_g = (ca.MX.sym(name, prepare.sparsity_in(i))
+                          for i, name in enumerate(("x", "p", "lam_f", "lam_g")))
+    got = prepare(x, p, lam_f, lam_g)
+    hessian = assemble(got[0], *[fn(got[1 + 2 * i], got[2 + 2 * i]) for i, fn in enumerate(mapped)])
+    return ca.Function("nlp_hess_l", [x, p, lam_f, lam_g], [hessian], ["x", "p", "lam_f", "lam_g"],
+                       ["triu_hess_gamma_x_x"])
+
+
+def _node_hessian(part: _NodePart, w: Any, used: list[int]) -> tuple[ca.Function, Any, ca.DM, list[int]]:
+    """A stage's node Hessian: the function ``(z, m) -> d2(m' y_used(z))/dz2`` in the node
+    inputs that move with the variables; the node inputs z as columns, node by node (SX in
+    w); their constant Jacobian in w (rows node by node) and its rows of the moving inputs.
+    An input that is one constant at every node (a fixed contact's position) is written into
+    the function."""
+    fn, n = part.fn, part.nodes
+    args, inputs = [], []
+    for i, given in enumerate(part.inputs):
+        given = ca.SX(given)
+        if given.shape[1] != n and given.is_constant():
+            args.append(ca.evalf(given))
+        else:
+            args.append(ca.SX.sym(fn.name_in(i), fn.sparsity_in(i)))
+            inputs.append((args[-1], given if given.shape[1] == n else ca.repmat(given, 1, n)))
+    z = ca.vertcat(*[arg for arg, _ in inputs])
+    columns = ca.vertcat(*[given for _, given in inputs])
+    jacobian = ca.jacobian(ca.vec(columns), w)
+    if ca.depends_on(jacobian, w):
+        raise ValueError("a node input is not affine in the variables")
+    a = ca.evalf(jacobian)
+    width = z.numel()
+    moving = sorted({r % width for r in a.sparsity().row()})
+    out = ca.vertcat(*fn(*args))[used]
+    m = ca.SX.sym("m", out.numel())
+    local = ca.Function(f"{fn.name()}_hessian", [z, m], [ca.triu(ca.hessian(ca.dot(m, out), z[moving])[0])])
+    return local, columns, a, [k * width + i for k in range(n) for i in moving]
 
 
 def _links(problem, layout: Layout, symbols, stage_blocks, positions, reg: _Registry, fixed, mass) -> None:

@@ -295,22 +295,53 @@ def test_nothing_but_finite_numbers_reach_ipopt(name):
 
 
 def test_the_derivatives_made_beside_each_other_are_those_nlpsol_makes(leap):
-    """build._derivatives (the Hessian on a second thread) against nlpsol's own functions:
-    the same instructions and, at a random point with random multipliers, the same bits."""
+    """build._derivatives against nlpsol's own functions at a random point with random
+    multipliers: the gradient and the constraints' Jacobian the same instructions and bits
+    (the same factory calls), the Hessian assembled node by node (build._separable_hessian)
+    the same sparsity and the same values to rounding."""
     built = build_nlp(leap, NlpOptions.from_problem(leap))
     nlp = built.ipopt._nlp
     own = ca.nlpsol("own", "ipopt", nlp, {"ipopt": {"print_level": 0, "sb": "yes"}, "print_time": False})
     rng = np.random.default_rng(5)
     x = np.asarray(built.initial_point(built.guide)) * (1.0 + 0.01 * rng.normal(size=built.n_variables))
     lam = rng.normal(size=built.n_constraints)
-    for name, args in (("nlp_hess_l", (x, 0.7, 1.3, lam)), ("nlp_jac_g", (x, 0.7)), ("nlp_grad_f", (x, 0.7))):
+    for name, args in (("nlp_jac_g", (x, 0.7)), ("nlp_grad_f", (x, 0.7))):
         mine, theirs = built.ipopt.solver.get_function(name), own.get_function(name)
         assert mine.n_instructions() == theirs.n_instructions()
-        for a, b in zip(mine(*args) if mine.n_out() > 1 else [mine(*args)],
-                        theirs(*args) if theirs.n_out() > 1 else [theirs(*args)], strict=True):
+        for a, b in zip(mine(*args), theirs(*args), strict=True):
             assert a.sparsity() == b.sparsity()
             values = np.asarray(ca.DM(a).nonzeros())
             assert np.all(np.isfinite(values)) and np.array_equal(values, np.asarray(ca.DM(b).nonzeros()))
+    assert _same_hessian(built, own, x, lam)  # the same pattern for IPOPT on the leap
+
+
+def _same_hessian(built, own, x, lam):
+    """The NLP's Hessian of the Lagrangian against nlpsol's own at one point: every entry of
+    nlpsol's pattern in it (a few more may be, holding zeros), the same values to rounding."""
+    mine = built.ipopt.solver.get_function("nlp_hess_l")(x, 0.7, 1.3, lam)
+    theirs = own.get_function("nlp_hess_l")(x, 0.7, 1.3, lam)
+    assert set(zip(*theirs.sparsity().get_triplet(), strict=True)) <= set(zip(*mine.sparsity().get_triplet(),
+                                                                               strict=True))
+    a, b = mine.full(), theirs.full()
+    assert np.all(np.isfinite(a)) and np.max(np.abs(b)) > 1.0
+    np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-12 * np.max(np.abs(b)))
+    return mine.sparsity() == theirs.sparsity()
+
+
+@pytest.mark.parametrize("name, transcription", [("stairs", "trapezoidal"), ("swing", "trapezoidal"),
+                                                 ("brachiation", "trapezoidal"), ("leap", "hermite_simpson")])
+def test_the_hessian_node_by_node_is_the_whole_graphs(name, transcription):
+    """The node-by-node Hessian on a fit objective (stairs), a prescribed motion (swing: only
+    the tensions move) and grasps (brachiation) against CasADi's factory on the whole graph;
+    Hermite-Simpson (midpoints not affine in the variables) keeps the factory's."""
+    problem = load_problem(name)
+    built = build_nlp(problem, NlpOptions.from_problem(problem, nodes_per_phase=12, transcription=transcription))
+    own = ca.nlpsol("own", "ipopt", built.ipopt._nlp, {"ipopt": {"print_level": 0, "sb": "yes"}, "print_time": False})
+    hessian = built.ipopt.solver.get_function("nlp_hess_l")
+    assert hessian.class_name() == ("SXFunction" if transcription == "hermite_simpson" else "MXFunction")
+    rng = np.random.default_rng(7)
+    x = np.asarray(built.initial_point(built.guide)) * (1.0 + 0.01 * rng.normal(size=built.n_variables))
+    _same_hessian(built, own, x, rng.normal(size=built.n_constraints))
 
 
 def test_ipopts_own_objective_constraints_and_multipliers_are_the_nlps(leap):
