@@ -22,7 +22,8 @@ Measures, for the leap with free switch points and the board free in its box:
    (issue 14): one NLP built on the cell's motion, solved ``--runs`` times from it after one
    solve left out; medians of the wall and CPU time of ``solve_nlp`` (IPOPT, the dense
    re-check, its refinement round, the Solution and its check), the CPU of its parts and the
-   IPOPT iterations of each attempt. With ``--old-rev REV``, this tree against REV's code in
+   IPOPT iterations of each attempt, and the CPU of the NLP's build (the process's first, as
+   the command makes it, and a second). With ``--old-rev REV``, this tree against REV's code in
    fresh processes taking turns (``--rounds`` each, every one building its own NLP), and
    the ratios of the medians.
 6. ``--overlap``: whether the NLP's build could hide behind the search (issue 14): the wall
@@ -30,6 +31,10 @@ Measures, for the leap with free switch points and the board free in its box:
    the build on a thread of this process while the search runs, ``--runs`` rounds taking
    turns after one of each left out, with each alone for reference. (The command cannot do
    this as it stands: the build's stage layout comes from the best cell.)
+
+7. ``--hessian``: the Lagrangian's Hessian node by node (``build._separable_hessian``) against
+   CasADi's factory on the whole graph, in one process taking turns, on the best cell's NLP:
+   the build's CPU, the warm solve's CPU and the Hessian's evaluation (``--runs`` rounds).
 
 Targets (issue 4): the warm-started solve at 100 nodes per phase under 0.2 s median
 on this 2-core machine; end to end under 3 s; the free-switch objective no worse
@@ -39,6 +44,7 @@ printed first.
 Run by hand:  python benchmarks/bench_nlp.py [--runs 5] [--brute] [--e2e]
               python benchmarks/bench_nlp.py --cell --runs 9 [--old-rev main --rounds 4]
               python benchmarks/bench_nlp.py --overlap --runs 4
+              python benchmarks/bench_nlp.py --hessian --runs 8
 """
 
 from __future__ import annotations
@@ -212,7 +218,11 @@ def cell_solves(runs: int) -> dict:
     found = search(problem, _search_options(options))
     cell = _distinct_cells(found)[0]
     warm = cell_solution(problem, cell, found.nodes_per_phase)
-    built = build_nlp(problem, options, guide=warm)
+    builds = []
+    for _ in range(2):  # the first as the command makes it (IPOPT's plugin loads), then one more
+        cpu = time.process_time()
+        built = build_nlp(problem, options, guide=warm)
+        builds.append(time.process_time() - cpu)
     parts: dict[str, float] = {}
 
     def timed(owner, name, key):
@@ -247,6 +257,8 @@ def cell_solves(runs: int) -> dict:
     finally:
         for owner, name, inner in originals:
             setattr(owner, name, inner)
+    for row in rows:
+        row["build_cpu"] = builds
     return {"cell": cell["key"], "build_s": built.build_time_s, "rows": rows}
 
 
@@ -258,7 +270,9 @@ def _cell_summary(label: str, rows: list[dict]) -> str:
             f"(" + ", ".join(f"{k} {v * 1e3:.1f}" for k, v in parts.items()) + f", rest {rest * 1e3:.1f} ms), "
             f"IPOPT iterations {last['first']} + {last['iterations'] - last['first']} in {last['rounds']} "
             f"refinement round(s), effort {last['objective']!r} N^2 s, {last['status']} "
-            f"(medians of {len(rows)})")
+            f"(medians of {len(rows)}); the NLP's build, CPU: first "
+            f"{_median([r['build_cpu'][0] for r in rows]):.3f} s, "
+            f"second {_median([r['build_cpu'][1] for r in rows]):.3f} s")
 
 
 def overlap(runs: int) -> None:
@@ -300,6 +314,59 @@ def overlap(runs: int) -> None:
               f"({', '.join(f'{v:.2f}' for v in values)})")
     print(f"both at once: {_median(times['search, then build']) / _median(times['both at once']):.2f}x "
           f"the wall of one after the other; load average at end {os.getloadavg()[0]:.2f}")
+
+
+def hessians(runs: int) -> None:
+    """The Hessian node by node against the factory's, in one process (see 7.)."""
+    import casadi as ca
+
+    import optimizer.nlp.build as build
+    from optimizer.search import cell_solution, search
+    from optimizer.solvers import _distinct_cells, _search_options
+
+    print(f"load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f}, {os.cpu_count()} cores")
+    problem = load_problem("leap")
+    options = NlpOptions.from_problem(problem)
+    found = search(problem, _search_options(options))
+    warm = cell_solution(problem, _distinct_cells(found)[0], found.nodes_per_phase)
+    derivatives = build._derivatives
+    ways = {"node by node": True, "factory": False}
+    builds: dict[str, list[float]] = {k: [] for k in ways}
+    solves: dict[str, list[float]] = {k: [] for k in ways}
+    evaluations: dict[str, list[float]] = {k: [] for k in ways}
+    built = {}
+    try:
+        for k in range(runs + 1):
+            for label, node in ways.items() if k % 2 == 0 else reversed(ways.items()):
+                build._derivatives = (derivatives if node else (lambda nlp, lifted=None: derivatives(nlp)))
+                cpu = time.process_time()
+                built[label] = build_nlp(problem, options, guide=warm)
+                spent = time.process_time() - cpu
+                sol = solve_nlp(built[label], warm)
+                cpu = time.process_time()
+                sol = solve_nlp(built[label], warm)
+                solved = time.process_time() - cpu
+                hessian = built[label].ipopt.solver.get_function("nlp_hess_l")
+                x = ca.DM(built[label].ipopt.last[1]["x"])
+                lam = ca.DM(built[label].ipopt.last[1]["lam_g"])
+                cpu = time.process_time()
+                for _ in range(200):
+                    hessian(x, 1.0, 1.0, lam)
+                evaluated = (time.process_time() - cpu) / 200
+                if k:
+                    builds[label].append(spent)
+                    solves[label].append(solved)
+                    evaluations[label].append(evaluated)
+                    last = (sol.objective.value, sol.solve.iterations)
+                print(f"{label:<13} build {spent:.3f} s, warm solve {solved:.4f} s, an evaluation "
+                      f"{evaluated * 1e3:.3f} ms, effort {sol.objective.value!r}, {sol.solve.iterations} iterations"
+                      + ("" if k else " (left out)"), flush=True)
+    finally:
+        build._derivatives = derivatives
+    for label in ways:
+        print(f"{label:<13} medians of {runs}: build CPU {_median(builds[label]):.3f} s, warm solve CPU "
+              f"{_median(solves[label]):.4f} s, the Hessian {_median(evaluations[label]) * 1e3:.3f} ms an evaluation")
+    print(f"load average at end {os.getloadavg()[0]:.2f}; last effort and iterations {last}")
 
 
 def cell_against(rev: str | None, runs: int, rounds: int) -> None:
@@ -354,7 +421,11 @@ def main(argv=None) -> int:
     parser.add_argument("--cell", action="store_true", help="the warm solve from the search's best cell (issue 14)")
     parser.add_argument("--rounds", type=int, default=4, help="with --cell --old-rev: processes of each tree")
     parser.add_argument("--overlap", action="store_true", help="the build on a thread during the search (issue 14)")
+    parser.add_argument("--hessian", action="store_true", help="the Hessian node by node against the factory's")
     args = parser.parse_args(argv)
+    if args.hessian:
+        hessians(args.runs)
+        return 0
     if args.overlap:
         overlap(args.runs)
         return 0
