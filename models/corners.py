@@ -63,7 +63,7 @@ def corner_terms(rule: str, corner: Corner, contact_position: Any = None) -> tup
         return float(t_in[1]), float(t_out[1])
     if rule == "leg_impulse":
         if contact_position is None:
-            raise CornerRuleError(f"corner rule leg_impulse at {_where(corner)} needs one active contact")
+            raise CornerRuleError(f"path.corner_rule leg_impulse at {_where(corner)} needs one active contact")
         rx = float(corner.vertex[0]) - contact_position[0]
         rz = float(corner.vertex[1]) - contact_position[1]
         num = rx * float(t_in[1]) - rz * float(t_in[0])
@@ -95,7 +95,7 @@ def corner_ratio(rule: str, corner: Corner, contacts: Sequence[Contact] = (), *,
     """
     if rule == "leg_impulse" and len(contacts) != 1:
         raise CornerRuleError(
-            f"corner rule leg_impulse at {_where(corner)} needs one active contact, got {len(contacts)}"
+            f"path.corner_rule leg_impulse at {_where(corner)} needs one active contact, got {len(contacts)}"
         )
     position = contacts[0].position if rule == "leg_impulse" else None
     num, den = corner_terms(rule, corner, position)
@@ -103,16 +103,16 @@ def corner_ratio(rule: str, corner: Corner, contacts: Sequence[Contact] = (), *,
     if abs(den) <= _SINGULAR * scale:
         what = {"keep_xdot": "the outgoing segment is vertical", "keep_zdot": "the outgoing segment is horizontal",
                 "leg_impulse": "the outgoing segment runs along the leg"}[rule]
-        raise CornerRuleError(f"corner rule {rule} at {_where(corner)} divides by zero: {what}")
+        raise CornerRuleError(f"path.corner_rule {rule} at {_where(corner)} divides by zero: {what}")
     ratio = float(num / den)
     if not ratio > 0:
         raise CornerRuleError(
-            f"corner rule {rule} at {_where(corner)} would reverse the motion "
+            f"path.corner_rule {rule} at {_where(corner)} would reverse the motion "
             f"(sdot after / before = {ratio:.3g}); use kind = \"rounded\" or another rule"
         )
     if abs(num) <= _SINGULAR * scale:
         raise CornerRuleError(
-            f"corner rule {rule} at {_where(corner)} would stop the motion (sdot after / before = {ratio:.3g}); "
+            f"path.corner_rule {rule} at {_where(corner)} would stop the motion (sdot after / before = {ratio:.3g}); "
             "use kind = \"rounded\" or another rule"
         )
     if rule == "leg_impulse" and check_cone:
@@ -139,7 +139,7 @@ def check_leg_impulse(corner: Corner, ratio: float, contact: Contact) -> None:
     for k, name in enumerate(contact.row_names):
         if name.startswith(("unilateral", "friction")) and margins[k] < -1e-12:
             raise CornerRuleError(
-                f"corner rule leg_impulse at {_where(corner)} needs an impulse outside the cone of "
+                f"path.corner_rule leg_impulse at {_where(corner)} needs an impulse outside the cone of "
                 f"{contact.name} ({name})"
             )
 

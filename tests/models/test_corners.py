@@ -37,7 +37,7 @@ def test_keep_xdot_onto_a_steeper_segment_speeds_up_by_one_over_its_cosine():
 
 def test_keep_zdot_on_a_symmetric_valley_would_reverse_the_motion():
     corner = corner_of([[-1.0, 1.0], [0.0, 0.0], [1.0, 1.0]])
-    with pytest.raises(CornerRuleError, match=r"^corner rule keep_zdot at vertex 1 \(s = 1.41421 m\) would reverse"):
+    with pytest.raises(CornerRuleError, match=r"^path.corner_rule keep_zdot at vertex 1 \(s = 1.41421 m\) would reverse"):
         corner_ratio("keep_zdot", corner)
 
 
@@ -46,7 +46,7 @@ def test_keep_zdot_on_a_symmetric_valley_would_reverse_the_motion():
     ("keep_zdot", [[-1.0, -1.0], [0.0, 0.0], [1.0, 0.0]], "the outgoing segment is horizontal"),
 ])
 def test_a_rule_that_divides_by_zero_is_refused(rule, points, what):
-    with pytest.raises(CornerRuleError, match=f"corner rule {rule} at vertex 1 .* divides by zero: {what}$"):
+    with pytest.raises(CornerRuleError, match=f"^path.corner_rule {rule} at vertex 1 .* divides by zero: {what}$"):
         corner_ratio(rule, corner_of(points))
 
 

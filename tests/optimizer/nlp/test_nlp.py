@@ -532,7 +532,7 @@ def test_a_polyline_corner_rule_that_reverses_the_motion_is_refused():
     d = lip_problem(1.0)
     # keep_xdot across a corner into a segment that runs back in x would reverse s-dot
     d["path"]["points"] = [[-0.3, 1.0], [0.0, 1.0], [-0.2, 1.3]]
-    with pytest.raises(SolverError, match=r"corner rule keep_xdot at vertex 1 .* would reverse the motion"):
+    with pytest.raises(SolverError, match=r"path.corner_rule keep_xdot at vertex 1 .* would reverse the motion"):
         build_nlp(problem_from_dict(d))
 
 
