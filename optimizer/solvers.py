@@ -233,8 +233,11 @@ SEARCH_ATTEMPT_CPU = 4.0
 SEARCH_ACCEPT = 5e-3
 
 
-#: [s] once an answer is known and this much CPU time of this process has gone into the
-#: solve, no further start is tried (the first, the best cell's or else the next, always is).
+#: [s] once an answer is known (the NLP's, or a cell's checked motion) and this much CPU time
+#: of this process has gone into the solve, no further start is tried (the first, the best
+#: cell's or else the next, always is). A leap with floors on all three phases, whose every
+#: start fails after IPOPT's fast and default attempts (4 s of CPU each), took 24 s before
+#: the cells' motions counted as an answer.
 SEARCH_POLISH_BUDGET = 8.0
 
 #: [s] how long the figures wait for the recursion baseline (their overlay, planned on a
@@ -488,9 +491,11 @@ def _search_and_polish(problem: Problem, options: NlpOptions, baseline: Callable
     for k, (label, which) in enumerate(starts):
         if time.perf_counter() - started > options.max_wall_time:
             break
+        spent = time.process_time() - cpu_started > SEARCH_POLISH_BUDGET
         if k >= always and best is not None and (
-                found.best is None or best.objective.value <= found.best["value"] * (1 + SEARCH_ACCEPT)
-                or time.process_time() - cpu_started > SEARCH_POLISH_BUDGET):
+                found.best is None or best.objective.value <= found.best["value"] * (1 + SEARCH_ACCEPT) or spent):
+            break
+        if k >= always and spent and cell_answers:  # no start answered; a cell's checked motion will
             break
         warm = None
         if label == "recursion":

@@ -381,6 +381,35 @@ def test_where_the_nlp_fails_from_every_start_the_best_cells_motion_is_the_answe
     assert sol.objective.value <= min(cells) * (1 + 1e-12)
 
 
+def test_once_the_polish_budget_is_spent_a_cells_motion_ends_the_starts(leap, found, monkeypatch):
+    """No start answers and the first one spends the CPU budget: the best cell's checked
+    motion is the answer, without the other starts (a leap with floors on all three phases
+    spent 24 s of CPU on four starts, each a fast and a default IPOPT attempt)."""
+    import copy
+
+    import optimizer.nlp.problem as nlp_problem
+    import optimizer.search as search_module
+    import optimizer.solvers as solvers
+    from optimizer.nlp.options import NlpOptions
+    from optimizer.search import cell_solution
+
+    stalled = cell_solution(leap, found.best, found.nodes_per_phase)
+    stalled.status = Status.TIME_LIMIT
+    tried = []
+
+    def solve_problem(problem, options, warm_start=None):
+        tried.append(warm_start)
+        return copy.deepcopy(stalled)
+
+    monkeypatch.setattr(nlp_problem, "solve_problem", solve_problem)
+    monkeypatch.setattr(search_module, "search", lambda problem, options=None: found)
+    monkeypatch.setattr(solvers, "SEARCH_POLISH_BUDGET", 0.0)
+    sol = solvers._search_and_polish(leap, NlpOptions.from_problem(leap), lambda: None)
+    assert len(tried) == 1 and [s.status for s in sol.solve.search.starts] == ["time_limit"]
+    assert sol.status == Status.FEASIBLE and sol.check().passed and "not proven optimal" in sol.message
+    assert sol.objective.value == cell_solution(leap, found.best, found.nodes_per_phase).objective.value
+
+
 def test_where_only_the_floors_restrictions_keep_every_cell_out_the_nlp_failed_not_infeasible(monkeypatch):
     """Floors of 0.32, 0.39 and 0.33 s on the leap's phases (bench_features.py --features mindur):
     every cell that solves has a motion holding every force row, but none the floors' convex
