@@ -313,7 +313,22 @@ class QpSolver:
                                  "(the nlp solver chooses them)")
         if found is not None:
             solution.solve = solution.solve.with_(search=found.summary())
+        if solution.is_feasible_status:
+            solution.message += _left_out_by_qp(problem, objective)
         return SolveOutput(solution)
+
+
+def _left_out_by_qp(problem: Problem, objective: str) -> str:
+    """What of the file's [objective] the qp's program did not minimise, said after its
+    answer (empty where it minimised all of it)."""
+    kind = problem.objective.kind
+    if objective == "feasibility" and QpOptions.from_problem(problem).objective == "feasibility":
+        return (f"; the file's objective ({kind}) is not one of qp's programs, which found a feasible motion: the "
+                "nlp solver minimises it")
+    if problem.motion is None and problem.objective.tension_rate_weight > 0 and objective in ("effort", "time"):
+        return ("; objective.tension_rate_weight is left out: qp's cone programs on a free motion have no "
+                "tension-rate term (the nlp solver takes it)")
+    return ""
 
 
 def _no_cell_holds(problem: Problem, found, baseline_failure: str) -> Solution:

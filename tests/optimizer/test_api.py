@@ -200,3 +200,24 @@ def test_a_baseline_still_planned_is_waited_for_only_by_the_overlay():
     stopped = Background(_slow_baseline, 60.0, answer)
     SolveOutput(answer, pending_baseline=stopped).close()
     assert stopped._proc is None
+
+
+def test_qp_says_what_of_the_files_objective_it_left_out():
+    """qp minimised effort (or found a feasible motion) and called it optimal where the file
+    also asked for a tension-rate penalty or an objective it has no program for: a leap with
+    tension_rate_weight 0.0041 read "optimal: effort 385734 N^2 s" where the NLP, which takes
+    the rate, answered 401838."""
+    fixed = problems.load("leap").with_overrides({"search.switch_points": False, "phases[0].s_end": 0.33,
+                                                  "phases[1].s_end": 0.42})
+    plain = optimizer.solve(fixed, "qp")
+    assert plain.status == Status.OPTIMAL and plain.message.endswith("s")  # nothing left out
+    rated = optimizer.solve(fixed.with_overrides({"objective.tension_rate_weight": 0.01}), "qp")
+    assert rated.status == Status.OPTIMAL and rated.objective.value == plain.objective.value
+    assert rated.message.endswith("; objective.tension_rate_weight is left out: qp's cone programs on a free "
+                                  "motion have no tension-rate term (the nlp solver takes it)")
+    smooth = optimizer.solve(fixed.with_overrides({"objective.kind": "acceleration"}), "qp")
+    assert smooth.status == Status.FEASIBLE
+    assert smooth.message.endswith("; the file's objective (acceleration) is not one of qp's programs, which "
+                                   "found a feasible motion: the nlp solver minimises it")
+    asked = optimizer.solve(fixed, "qp", optimizer.SOLVERS["qp"].Options.from_problem(fixed, objective="feasibility"))
+    assert asked.status == Status.FEASIBLE and "not one of qp's programs" not in asked.message
