@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import multiprocessing
 import shutil
 import sys
 import tempfile
@@ -67,18 +68,17 @@ def run(args: argparse.Namespace) -> int:
             raise ProblemError(label, f"must be a finite number > 0, got {value}")
     figures = _EarlyFigures()
     try:
-        # the worker starts first of all: its start-up (an interpreter, the study's modules)
-        # overlaps this process reading the problem (scipy's root finders among its imports)
-        with FigurePool(WORKERS if spawn_is_safe() else 0, warm=False) as pool:
-            pool.run("the study's modules", _load_study)
+        problem = load_problem(args.problem)
+        out = args.out if args.out is not None else f"results/{problem.name}/moments"
+        check_out(out)  # before any planning
+        kind = planner_kind(problem)
+        # a prescribed study is quick and drawn here; a walking study's worker is a fork of this
+        # process with the problem read, so that it starts its work at once (see WORKERS)
+        workers = WORKERS if kind == "walking" and spawn_is_safe() else 0
+        start = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+        with FigurePool(workers, warm=False, start=start) as pool:
             status = 1
             try:
-                problem = load_problem(args.problem)
-                out = args.out if args.out is not None else f"results/{problem.name}/moments"
-                check_out(out)  # before any planning
-                kind = planner_kind(problem)
-                if kind != "walking":  # a prescribed study is quick and drawn here: no worker
-                    pool.close(abandon=True)
                 # the worker takes the study's recursions that do not wait for the others, then
                 # the figures, which this process shares once it has nothing else to do
                 figures.pool = pool
@@ -91,18 +91,12 @@ def run(args: argparse.Namespace) -> int:
         figures.discard()
 
 
-def _load_study() -> None:
-    """The imports of the study (this module's, which a worker makes to find this function,
-    and scipy's root finders, which the planner loads on first use): a worker's first work,
-    while the command reads the problem."""
-    import scipy.optimize  # noqa: F401
-
-
-#: Worker processes of ``mcsynth moments``: one. Its start-up (an interpreter, the study's
-#: modules, matplotlib: about a second of CPU) is the largest cost after the recursions;
-#: the Eq. A.1 recursion (and brachiation's point-mass scan) and the figures fill one worker
-#: while this process runs the full recursion (and the scan with moments), and a second
-#: worker's start-up would take the cores the two of them need.
+#: Worker processes of ``mcsynth moments``: one, forked once the problem is read (where the
+#: system forks): it has this process's modules and the problem already, where a spawned one
+#: spent about a second of CPU on an interpreter, the study's modules and scipy's before its
+#: first recursion (benchmarks/README.md). The Eq. A.1 recursion (and brachiation's point-mass
+#: scan) and the figures fill it while this process runs the full recursion (and the scan with
+#: moments); a second worker would take the cores the two of them need.
 WORKERS = 1
 
 #: The walking figures from the longest to draw to the shortest: the worker takes them from

@@ -8,8 +8,10 @@ draws the figures in parallel once the Solution exists. The figures are the same
 :func:`optimizer.figures.plots.standard_figures` draws in the calling process.
 
 The workers are spawned (a fresh interpreter each, never a fork of a process that may
-hold solver threads). A pool that cannot start, or a worker that dies, leaves the figures
-to the calling process: drawing in parallel is a saving, never a condition of the result.
+hold solver threads), unless the caller asks for forks (``mcsynth moments``, whose worker
+runs recursions before it draws, forks once its problem is read). A pool that cannot start,
+or a worker that dies, leaves the figures to the calling process: drawing in parallel is a
+saving, never a condition of the result.
 """
 
 from __future__ import annotations
@@ -31,7 +33,12 @@ from typing import TYPE_CHECKING
 
 from optimizer.figures.names import figure_names
 from optimizer.runtime.executor import at_low_priority, restore_priority
-from optimizer.runtime.interrupt import at_forced_exit, ignore_in_this_process, ignored_by_children
+from optimizer.runtime.interrupt import (
+    at_forced_exit,
+    blocked_for_forks,
+    ignore_in_this_process,
+    ignored_by_children,
+)
 
 if TYPE_CHECKING:  # the pool starts before the solver's modules are imported
     from optimizer.solution import Solution
@@ -74,6 +81,13 @@ def _import_plotting() -> None:
     import optimizer.figures.poses  # noqa: F401  (the stick figure's pose rules)
 
 
+def _forked_worker() -> None:
+    """A forked worker's initializer: Ctrl-C is the parent's, and the log lines are the
+    parent's to write (a spawned worker has no handlers either: it writes warnings only)."""
+    ignore_in_this_process()
+    logging.getLogger().handlers.clear()
+
+
 def _draw(name: str, path: str, solution: Solution, baseline: Solution | None,
           tension_limits: tuple[float, float] | None, curves: Sequence[dict] | None,
           animation_speed: float = 1.0, check: dict | None = None) -> str:
@@ -114,8 +128,12 @@ class FigurePool:
     for before it moves the folder into place.
     """
 
-    def __init__(self, workers: int = DEFAULT_WORKERS, warm: bool = True) -> None:
+    def __init__(self, workers: int = DEFAULT_WORKERS, warm: bool = True, start: str = "spawn") -> None:
         """``workers = 0``: no workers, every figure is drawn in the calling process.
+
+        ``start``: how the workers start, ``"spawn"`` (a fresh interpreter) or ``"fork"`` (a
+        copy of this process, its modules loaded: for a caller that holds no solver's threads
+        and whose work needs its own modules, not the plotting stack's first).
 
         ``warm``: the workers import the standard figures' plotting stack at once, at a low
         priority (:func:`_warm`); without, a worker takes the work it is given (:meth:`run`)
@@ -135,11 +153,12 @@ class FigurePool:
         # The processes start here, in the calling (main) thread, with SIGINT ignored: a
         # Ctrl-C is this process's to act on (it stops them), not theirs to print about.
         started: list[ProcessPoolExecutor] = []
-        with ignored_by_children():
+        with ignored_by_children(), blocked_for_forks() if start == "fork" else contextlib.nullcontext():
             for _ in range(workers):
                 try:
-                    worker = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
-                                                 initializer=ignore_in_this_process)
+                    initializer = _forked_worker if start == "fork" else ignore_in_this_process
+                    worker = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context(start),
+                                                 initializer=initializer)
                     # starts its process now; it does nothing else (its number: see _hurry)
                     self._pids.append(worker.submit(os.getpid))
                 except (OSError, RuntimeError) as exc:  # no processes here: the others (or this process) draw

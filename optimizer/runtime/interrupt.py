@@ -143,6 +143,23 @@ def ignored_by_children() -> Iterator[None]:
         mp_util.spawnv_passfds = launch
 
 
+@contextlib.contextmanager
+def blocked_for_forks() -> Iterator[None]:
+    """SIGINT blocked in this thread for the block: a process forked in it starts with SIGINT
+    blocked (a fork keeps its parent's handler, which would raise in the child until its
+    initializer, :func:`ignore_in_this_process`, ignores it). A Ctrl-C that comes meanwhile
+    is taken by another thread or waits for the block's end: this process still gets it.
+    Keep the block short (the forks); elsewhere than POSIX a no-op."""
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
 def quiet_when_abandoned(args) -> list:
     """The command line of a spawned worker, with its start-up handshake made quiet.
 

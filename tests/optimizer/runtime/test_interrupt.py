@@ -183,3 +183,26 @@ def test_other_command_lines_are_left_as_they_are():
     from optimizer.runtime.interrupt import quiet_when_abandoned
 
     assert quiet_when_abandoned(["python", "-m", "thing", "-c"]) == ["python", "-m", "thing", "-c"]
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="forks")
+def test_a_fork_in_the_block_starts_deaf_and_the_parent_still_gets_its_ctrl_c():
+    """A child forked in ``blocked_for_forks`` has SIGINT blocked from its first instant (its
+    parent's handler would raise there); the parent's mask is restored after the block, and
+    a Ctrl-C that came during the block is raised (by the end of the block, or at once where
+    another thread of the process takes it), not lost."""
+    read, write = os.pipe()
+    with pytest.raises(KeyboardInterrupt):
+        with interrupt.blocked_for_forks():
+            pid = os.fork()
+            if pid == 0:  # the child: report its mask, then leave without any of pytest's teardown
+                os.write(write, b"1" if signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, []) else b"0")
+                os._exit(0)
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(10**5):
+                pass
+    os.waitpid(pid, 0)
+    assert os.read(read, 1) == b"1"
+    assert signal.SIGINT not in signal.pthread_sigmask(signal.SIG_BLOCK, [])
+    os.close(read)
+    os.close(write)
