@@ -59,7 +59,7 @@ import numpy as np
 from models.errors import SolverError
 from optimizer.fixed_geometry.backends import DEFAULT_BACKEND, BackendResult, _run_backend, sp
 from optimizer.fixed_geometry.band import band_on_grid
-from optimizer.fixed_geometry.convex import problem_floors, solve_with_floors
+from optimizer.fixed_geometry.convex import phase_durations, problem_floors, solve_with_floors
 from optimizer.fixed_geometry.grid import DEFAULT_POINTS_PER_PHASE, SPEED_CAP, FixedGrid, build_grid
 from optimizer.fixed_geometry.lp import (
     ROUGHNESS_WEIGHT_EFFORT,
@@ -276,13 +276,15 @@ def _solve_cone(prog: _Program, objective: str, with_band: bool, start: float) -
             res, how, only_motion = pinned, pinned_how, "found by the time program"
     backend = BackendResult(res.x, None, res.status, res.raw, "clarabel-socp", res.solve_time)
     elastic = None  # the elastic LP's answer, where it was solved (_not_found reads it then)
-    if res.status != Status.OPTIMAL and not floors and pinned_grid:
+    floor_miss = None  # the floors the one motion the dynamics leave does not last, where it holds every row
+    if res.status != Status.OPTIMAL and pinned_grid:
         # Neither program has an interior to step through, and Clarabel may stop short of
         # the motion; the elastic LP finds it where it exists, and a motion that holds every
-        # row is the answer (the recheck below still decides).
+        # row and lasts each phase's floor is the answer (the recheck below still decides).
         elastic = _elastic(prog, "clarabel")
         x, short, _, _ = elastic
-        if x is not None and short <= FORCE_TOLERANCE * prog.weight:
+        floor_miss = _floor_miss(prog, x, floors) if x is not None else None
+        if x is not None and short <= FORCE_TOLERANCE * prog.weight and floor_miss is None:
             backend = BackendResult(x, None, Status.OPTIMAL, res.raw, "clarabel-socp", res.solve_time)
             only_motion = "found by an elastic LP that holds every row"
     if backend.status == Status.OPTIMAL:
@@ -295,6 +297,10 @@ def _solve_cone(prog: _Program, objective: str, with_band: bool, start: float) -
                          else "second-order cone program")
             sol.message = (f"{sol.status.value}: {what} ({how_found}), "
                            f"duration {sol.metrics.duration_s:.4g} s")
+    elif floor_miss is not None and elastic[1] <= FORCE_TOLERANCE * prog.weight:
+        sol = _solution_shell(grid.problem, None, Status.INFEASIBLE,
+                              f"infeasible: the only motion the fixed speeds allow holds every row but lasts "
+                              f"{floor_miss}")
     elif how == "restricted":
         names = ", ".join(f"{k} >= {v:g} s" for k, v in floors.items())
         sol = _solution_shell(grid.problem, None, Status.FAILED,
@@ -312,6 +318,17 @@ def _solve_cone(prog: _Program, objective: str, with_band: bool, start: float) -
     if with_band:
         sol.band = band_on_grid(grid).to_dict()
     return sol
+
+
+def _floor_miss(prog: _Program, x: np.ndarray, floors: dict[str, float]) -> str | None:
+    """The phases whose floor [s] the motion ``x`` of the LP does not last ("step2 0.853 s,
+    under its min_duration 1.2 s"), None where it lasts every floor."""
+    grid = prog.grid
+    durations = phase_durations(grid, np.clip(prog.b(x), grid.b_lo, grid.b_hi)) if floors else []
+    names = [ph.name for ph in grid.problem.phases]
+    short = [f"{k} {durations[names.index(k)]:.4g} s, under its min_duration {v:g} s" for k, v in floors.items()
+             if durations[names.index(k)] < v]
+    return "; ".join(short) or None
 
 
 def _pinned(grid: FixedGrid) -> bool:

@@ -144,3 +144,24 @@ def test_the_reduced_program_answers_every_row_it_leaves_out(pinned, objective):
     else:
         value = float(np.sum(2.0 * d / w))
     assert res.value == pytest.approx(value, rel=1e-8), (res.value - value) / value
+
+
+def test_the_one_motion_fixed_speeds_allow_is_the_answer_where_it_lasts_its_floors():
+    """arc_line's apex speeds leave one motion (0.6705 s and 0.8527 s a phase): with floors it
+    lasts (bench_features.py --features mindur, seed 11: 0.294 and 0.301 s) qp read "failed:
+    clarabel-socp stopped with status PrimalInfeasible, yet an elastic LP holds every row", and
+    with a floor it cannot last the same "failed"; the first is that motion, the second infeasible."""
+    import optimizer
+
+    walk = load_problem("arc_line")
+    free = optimizer.solve(walk, "qp")
+    assert free.status == Status.OPTIMAL
+    kept = optimizer.solve(walk.with_overrides({"phases[0].min_duration": 0.294,
+                                                "phases[1].min_duration": 0.301}), "qp")
+    assert kept.status == Status.OPTIMAL and kept.check().passed
+    assert kept.objective.value == pytest.approx(free.objective.value, rel=1e-5)
+    assert kept.metrics.duration_s == pytest.approx(free.metrics.duration_s, rel=1e-5)
+    short = optimizer.solve(walk.with_overrides({"phases[1].min_duration": 1.2}), "qp")
+    assert short.status == Status.INFEASIBLE
+    assert short.message.startswith("infeasible: the only motion the fixed speeds allow holds every row but lasts "
+                                    "line_step 0.8527 s, under its min_duration 1.2 s; at the recursion baseline's")
