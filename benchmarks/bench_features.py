@@ -37,7 +37,6 @@ import argparse
 import copy
 import json
 import os
-import re
 import resource
 import signal
 import subprocess
