@@ -177,13 +177,19 @@ def _interrupt(args: list[str], cwd: Path, after: str | float) -> tuple[subproce
     return subprocess.CompletedProcess(proc.args, proc.returncode, out, err), stopped, err.splitlines()
 
 
+#: what runs of the project before the command's first line (optimizer/cli/__main__.py sets
+#: its Ctrl-C handler there): the packages' faces, imported first by ``python -m optimizer.cli``
+_BEFORE_THE_COMMAND = {ROOT / "optimizer" / "__init__.py", ROOT / "optimizer" / "_faces.py",
+                       ROOT / "optimizer" / "cli" / "__init__.py"}
+
+
 def _before_the_project_ran(stderr: str) -> bool:
-    """A KeyboardInterrupt traceback from the interpreter's own start-up (site, runpy), before
-    any line of models/, problems/ or optimizer/ ran: on a loaded machine 0.15 s can end
-    there, and no program can catch a Ctrl-C before its first line."""
-    frames = re.findall(r'File "([^"]+)"', stderr)
-    ours = [f for f in frames if any(Path(f).is_relative_to(ROOT / package) for package in ("models", "problems",
-                                                                                              "optimizer"))]
+    """A KeyboardInterrupt traceback from the interpreter's own start-up (site, runpy, the
+    parent packages' ``__init__``), before the command's first line ran: on a loaded machine
+    0.15 s can end there, and no program can catch a Ctrl-C before its first line."""
+    frames = [Path(f) for f in re.findall(r'File "([^"]+)"', stderr)]
+    ours = [f for f in frames if f not in _BEFORE_THE_COMMAND
+            and any(f.is_relative_to(ROOT / package) for package in ("models", "problems", "optimizer"))]
     return stderr.rstrip().endswith("KeyboardInterrupt") and not ours
 
 
