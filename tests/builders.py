@@ -13,10 +13,27 @@ from __future__ import annotations
 
 import copy
 import pathlib
+import re
 
 from problems import problem_from_dict
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
+
+#: what runs of the project before the command's first line (optimizer/cli/__main__.py sets
+#: its Ctrl-C handler there): the packages' faces, imported first by ``python -m optimizer.cli``
+_BEFORE_THE_COMMAND = {REPO / "optimizer" / "__init__.py", REPO / "optimizer" / "_faces.py",
+                       REPO / "optimizer" / "cli" / "__init__.py"}
+
+
+def interrupted_before_the_command(stderr: str) -> bool:
+    """Whether ``stderr`` is a KeyboardInterrupt traceback from the interpreter's own start-up
+    (site, runpy, the parent packages' ``__init__``), before the command's first line ran: on
+    a loaded machine a Ctrl-C 0.15 s in can end there, and no program catches a Ctrl-C
+    before its first line."""
+    frames = [pathlib.Path(f) for f in re.findall(r'File "([^"]+)"', stderr)]
+    ours = [f for f in frames if f not in _BEFORE_THE_COMMAND
+            and any(f.is_relative_to(REPO / package) for package in ("models", "problems", "optimizer"))]
+    return stderr.rstrip().endswith("KeyboardInterrupt") and not ours
 
 WEDGE_STANCE = {
     "name": "wedge",

@@ -37,6 +37,11 @@ EXIT_BAD_INPUT = BAD_INPUT
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, as a shell reports a command stopped by Ctrl-C
 EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE
 
+#: ``solve --solver``'s choices: the names of :data:`optimizer.solvers.SOLVERS`, in its order
+#: (a test keeps the two equal). Spelled here so that the parser does not import the solvers:
+#: ``solve`` starts its figure workers first, and they warm up while it imports them.
+SOLVER_NAMES = ("nlp", "recursion", "qp")
+
 
 class _Parser(argparse.ArgumentParser):
     """argparse that reports usage errors in our one-line form."""
@@ -121,10 +126,11 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     # first of all: the figure workers import matplotlib while this process loads and solves
     with FigurePool(DEFAULT_WORKERS if spawn_is_safe() and args.figures else 0) as pool:
-        from optimizer.api import figure_arguments, solve_output
-        from optimizer.io.output import check_out, write_result
-        from optimizer.solvers import attach_band, default_solver
-        from problems import load_problem
+        with _start_up(args.own_process):  # numpy, pydantic, casadi: 0.4 s, the workers' warm-up beside it
+            from optimizer.api import figure_arguments, solve_output
+            from optimizer.io.output import check_out, write_result
+            from optimizer.solvers import attach_band, default_solver
+            from problems import load_problem
 
         problem = load_problem(args.problem)
         solver_name = args.solver or default_solver()
@@ -282,10 +288,8 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         if name == "show":
             p.add_argument("problem", help="a shipped problem name (see `mcsynth list`) or a TOML path")
         elif name == "solve":
-            from optimizer.solvers import SOLVERS  # the registry: only `solve` lists its solvers
-
             p.add_argument("problem", help="a shipped problem name (see `mcsynth list`) or a TOML path")
-            p.add_argument("--solver", choices=list(SOLVERS), help="which solver (default: the best available)")
+            p.add_argument("--solver", choices=SOLVER_NAMES, help="which solver (default: the best available)")
             p.add_argument("--out", help="result folder (default results/<problem>/<solver>)")
             add_figure_arguments(p)
             p.add_argument("--epsilon", type=_positive, help="[s] recursion time step (overrides [baseline])")
@@ -380,8 +384,8 @@ def _end_without_teardown(status: int) -> None:
 def _run(argv: list[str], own_process: bool = False) -> int:
     command = next((a for a in argv if not a.startswith("-")), None)
     with _start_up(own_process):
-        parser = build_parser(command if command in COMMANDS else None)  # `solve`'s imports the solvers
-        args = parser.parse_args(argv)
+        parser = build_parser(command if command in COMMANDS else None)
+        args = parser.parse_args(argv, namespace=argparse.Namespace(own_process=own_process))
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(message)s")
     if sys.stderr.isatty():
         # the long iterative verbs report each round on a terminal (sweeps draw their own bar)
@@ -398,12 +402,14 @@ def _run(argv: list[str], own_process: bool = False) -> int:
 
 @contextlib.contextmanager
 def _start_up(own_process: bool):
-    """The command's start-up (its parser, and the modules the verb's parser imports) with
+    """The command's start-up (its parser and the modules its verb's parser imports; in
+    ``solve``, the solvers' modules, imported once its figure workers have started) with
     the garbage collector off, then every object made so far frozen (``gc.freeze``): the
     modules' objects live as long as the process, and a full collection during the solve
     no longer walks them (on `solve leap`: 20 ms of collections during the imports, and one
     full collection of 25 ms in the search). Only where this process is the command
-    (``own_process``), not in a script's or a test's process calling :func:`main`."""
+    (``own_process``, on the parsed arguments), not in a script's or a test's process
+    calling :func:`main`."""
     if not own_process:
         yield
         return

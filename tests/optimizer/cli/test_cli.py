@@ -145,3 +145,17 @@ def test_check_solution_bad_file_exit_2(tmp_path, text, match, capsys):
     f.write_text(text)
     assert main(["check-solution", str(f)]) == 2
     assert "mcsynth: error:" in capsys.readouterr().err
+
+
+def test_solve_parser_names_the_registry_without_importing_it():
+    """`solve --solver` offers the registry's names, in its order, but its parser does not
+    import the solvers (the figure workers start before them)."""
+    from optimizer.cli.main import SOLVER_NAMES
+    from optimizer.solvers import SOLVERS
+
+    assert SOLVER_NAMES == tuple(SOLVERS)
+    probe = ("import sys; from optimizer.cli.main import build_parser; "
+             "args = build_parser('solve').parse_args(['solve', 'leap', '--solver', 'qp']); "
+             "print(args.solver, 'optimizer.solvers' in sys.modules, 'numpy' in sys.modules)")
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert done.stdout.split() == ["qp", "False", "False"], done.stderr

@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import hashlib
 import os
-import re
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 from builders import REPO as ROOT
+from builders import interrupted_before_the_command
 
 LEAP = (ROOT / "problems" / "leap.toml").read_text()
 
@@ -177,20 +177,6 @@ def _interrupt(args: list[str], cwd: Path, after: str | float) -> tuple[subproce
     return subprocess.CompletedProcess(proc.args, proc.returncode, out, err), stopped, err.splitlines()
 
 
-#: what runs of the project before the command's first line (optimizer/cli/__main__.py sets
-#: its Ctrl-C handler there): the packages' faces, imported first by ``python -m optimizer.cli``
-_BEFORE_THE_COMMAND = {ROOT / "optimizer" / "__init__.py", ROOT / "optimizer" / "_faces.py",
-                       ROOT / "optimizer" / "cli" / "__init__.py"}
-
-
-def _before_the_project_ran(stderr: str) -> bool:
-    """A KeyboardInterrupt traceback from the interpreter's own start-up (site, runpy, the
-    parent packages' ``__init__``), before the command's first line ran: on a loaded machine
-    0.15 s can end there, and no program can catch a Ctrl-C before its first line."""
-    frames = [Path(f) for f in re.findall(r'File "([^"]+)"', stderr)]
-    ours = [f for f in frames if f not in _BEFORE_THE_COMMAND
-            and any(f.is_relative_to(ROOT / package) for package in ("models", "problems", "optimizer"))]
-    return stderr.rstrip().endswith("KeyboardInterrupt") and not ours
 
 
 #: [s] a bound on stopping after Ctrl-C, loose enough for a loaded 2-core CI machine; the
@@ -222,7 +208,7 @@ def test_ctrl_c_at_any_moment_is_one_line_and_writes_nothing(home, delay):
     before = snapshot(home)
     res, stopped, after = _interrupt(["solve", "stairs", "--nodes", "400", "--out", "o"], home, after=delay)
     assert res.returncode in (130, -2), (res.returncode, res.stderr)
-    assert res.stderr in ("", "mcsynth: interrupted\n") or _before_the_project_ran(res.stderr), res.stderr
+    assert res.stderr in ("", "mcsynth: interrupted\n") or interrupted_before_the_command(res.stderr), res.stderr
     assert stopped < STOP_BOUND_S
     assert snapshot(home) == before
 

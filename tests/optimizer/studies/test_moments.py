@@ -604,22 +604,17 @@ def test_ctrl_c_at_any_moment_of_the_command_is_one_line_and_writes_nothing(tmp_
     """Start-up, the worker starting while the problem is read, the recursions: exit 130 (or
     killed by the signal before Python handles it), one line at most, nothing written."""
     import os
-    import re
     import signal
     import time
-    from pathlib import Path
 
-    from builders import REPO
+    from builders import interrupted_before_the_command
 
     proc = _command("moments", "stairs", "--out", "o", cwd=tmp_path, start_new_session=True)
     time.sleep(delay)
     os.killpg(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=120)
-    ours = [f for f in re.findall(r'File "([^"]+)"', err)
-            if any(Path(f).is_relative_to(REPO / package) for package in ("models", "problems", "optimizer"))]
-    in_start_up = err.rstrip().endswith("KeyboardInterrupt") and not ours  # site, runpy: before any line of ours
     assert proc.returncode in (130, -2), (proc.returncode, err)
-    assert err in ("", "mcsynth: interrupted\n") or in_start_up, err
+    assert err in ("", "mcsynth: interrupted\n") or interrupted_before_the_command(err), err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["tmp"] and not list((tmp_path / "tmp").iterdir())
 
 
