@@ -344,6 +344,26 @@ def test_the_hessian_node_by_node_is_the_whole_graphs(name, transcription):
     _same_hessian(built, own, x, rng.normal(size=built.n_constraints))
 
 
+def test_where_the_node_by_node_premises_fail_the_factory_makes_the_hessian(monkeypatch):
+    """A graph the node-by-node Hessian refuses (build._separable_hessian raises ValueError
+    where the Lagrangian is not linear in the node outputs, or a node input not affine in the
+    variables) gets CasADi's factory on the whole graph: the same pattern and values."""
+    from optimizer.nlp import build as nlp_build
+
+    def refuse(*_args):
+        raise ValueError("a node input is not affine in the variables")
+
+    monkeypatch.setattr(nlp_build, "_separable_hessian", refuse)
+    problem = load_problem("stairs")
+    built = build_nlp(problem, NlpOptions.from_problem(problem, nodes_per_phase=12))
+    hessian = built.ipopt.solver.get_function("nlp_hess_l")
+    assert hessian.class_name() == "SXFunction"
+    own = ca.nlpsol("own", "ipopt", built.ipopt._nlp, {"ipopt": {"print_level": 0, "sb": "yes"}, "print_time": False})
+    rng = np.random.default_rng(11)
+    x = np.asarray(built.initial_point(built.guide)) * (1.0 + 0.01 * rng.normal(size=built.n_variables))
+    assert _same_hessian(built, own, x, rng.normal(size=built.n_constraints))
+
+
 def test_ipopts_own_objective_constraints_and_multipliers_are_the_nlps(leap):
     """Without CasADi's nlp_grad (NO_LAGRANGIAN_GRADIENT), f, g and the bound multipliers
     are IPOPT's: f and g those of the NLP's functions at the answer, and the multipliers
