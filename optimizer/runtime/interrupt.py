@@ -144,13 +144,9 @@ def ignored_by_children() -> Iterator[None]:
 
 
 @contextlib.contextmanager
-def blocked_for_forks() -> Iterator[None]:
-    """SIGINT blocked in this thread for the block: a process forked in it starts with SIGINT
-    blocked (a fork keeps its parent's handler, which would raise in the child until its
-    initializer, :func:`ignore_in_this_process`, ignores it). A Ctrl-C that comes meanwhile
-    is taken by another thread or waits for the block's end: this process still gets it.
-    Keep the block short (the forks); elsewhere than POSIX a no-op."""
-    if not hasattr(signal, "pthread_sigmask"):
+def _sigint_blocked(here: bool = True) -> Iterator[None]:
+    """SIGINT blocked in this thread for the block, where ``here`` and POSIX allow."""
+    if not here or not hasattr(signal, "pthread_sigmask"):
         yield
         return
     previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
@@ -158,6 +154,15 @@ def blocked_for_forks() -> Iterator[None]:
         yield
     finally:
         signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+def blocked_for_forks() -> contextlib.AbstractContextManager[None]:
+    """SIGINT blocked in this thread for the block: a process forked in it starts with SIGINT
+    blocked (a fork keeps its parent's handler, which would raise in the child until its
+    initializer, :func:`ignore_in_this_process`, ignores it). A Ctrl-C that comes meanwhile
+    is taken by another thread or waits for the block's end: this process still gets it.
+    Keep the block short (the forks); elsewhere than POSIX a no-op."""
+    return _sigint_blocked()
 
 
 def quiet_when_abandoned(args) -> list:
@@ -179,18 +184,10 @@ def quiet_when_abandoned(args) -> list:
     return args
 
 
-@contextlib.contextmanager
-def deferred() -> Iterator[None]:
+def deferred() -> contextlib.AbstractContextManager[None]:
     """Hold a Ctrl-C back until the block ends (a few renames that must not be torn apart);
     main thread only, elsewhere a no-op."""
-    if not _main_thread() or not hasattr(signal, "pthread_sigmask"):
-        yield
-        return
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+    return _sigint_blocked(_main_thread())
 
 
 def announce() -> bool:

@@ -350,16 +350,14 @@ def test_a_start_that_fails_gives_way_to_the_next_cell_before_the_recursion(leap
     assert sol.objective.value <= found.best["value"] * 1.005
 
 
-def test_where_the_nlp_fails_from_every_start_the_best_cells_motion_is_the_answer(leap, found, monkeypatch):
-    """No start answers (each runs out of its cap): the answer is the best cell's own checked
-    motion, "feasible", naming every start tried and how it ended."""
+def _every_start_stalls(leap, found, monkeypatch) -> list:
+    """The NLP runs out of its cap from every start (it returns the best cell's motion as a
+    time limit) and the search finds ``found``; returns the list of starts it is given."""
     import copy
 
     import optimizer.nlp.problem as nlp_problem
     import optimizer.search as search_module
-    from optimizer.nlp.options import NlpOptions
     from optimizer.search import cell_solution
-    from optimizer.solvers import _search_and_polish
 
     stalled = cell_solution(leap, found.best, found.nodes_per_phase)
     stalled.status = Status.TIME_LIMIT
@@ -371,6 +369,17 @@ def test_where_the_nlp_fails_from_every_start_the_best_cells_motion_is_the_answe
 
     monkeypatch.setattr(nlp_problem, "solve_problem", solve_problem)
     monkeypatch.setattr(search_module, "search", lambda problem, options=None: found)
+    return tried
+
+
+def test_where_the_nlp_fails_from_every_start_the_best_cells_motion_is_the_answer(leap, found, monkeypatch):
+    """No start answers (each runs out of its cap): the answer is the best cell's own checked
+    motion, "feasible", naming every start tried and how it ended."""
+    from optimizer.nlp.options import NlpOptions
+    from optimizer.search import cell_solution
+    from optimizer.solvers import _search_and_polish
+
+    tried = _every_start_stalls(leap, found, monkeypatch)
     sol = _search_and_polish(leap, NlpOptions.from_problem(leap), lambda: None)  # no recursion plan
     assert sol.status == Status.FEASIBLE and sol.check().passed
     assert "not proven optimal" in sol.message
@@ -385,24 +394,11 @@ def test_once_the_polish_budget_is_spent_a_cells_motion_ends_the_starts(leap, fo
     """No start answers and the first one spends the CPU budget: the best cell's checked
     motion is the answer, without the other starts (a leap with floors on all three phases
     spent 24 s of CPU on four starts, each a fast and a default IPOPT attempt)."""
-    import copy
-
-    import optimizer.nlp.problem as nlp_problem
-    import optimizer.search as search_module
     import optimizer.solvers as solvers
     from optimizer.nlp.options import NlpOptions
     from optimizer.search import cell_solution
 
-    stalled = cell_solution(leap, found.best, found.nodes_per_phase)
-    stalled.status = Status.TIME_LIMIT
-    tried = []
-
-    def solve_problem(problem, options, warm_start=None):
-        tried.append(warm_start)
-        return copy.deepcopy(stalled)
-
-    monkeypatch.setattr(nlp_problem, "solve_problem", solve_problem)
-    monkeypatch.setattr(search_module, "search", lambda problem, options=None: found)
+    tried = _every_start_stalls(leap, found, monkeypatch)
     monkeypatch.setattr(solvers, "SEARCH_POLISH_BUDGET", 0.0)
     sol = solvers._search_and_polish(leap, NlpOptions.from_problem(leap), lambda: None)
     assert len(tried) == 1 and [s.status for s in sol.solve.search.starts] == ["time_limit"]
