@@ -46,6 +46,7 @@ from optimizer.nlp.options import (
     MIN_CLEARANCE,
     NO_LAGRANGIAN_GRADIENT,
     SDOT_MAX,
+    TENSION_COMPLEMENTARITY,
     NlpOptions,
     fast_ipopt,
 )
@@ -436,6 +437,8 @@ def _assemble(problem, options: NlpOptions, layout: Layout) -> dict[str, Any]:
         "acceptable_tol": max(1e-6, options.tolerance),
         "acceptable_constr_viol_tol": 1e-6,
     }
+    if problem.objective.weights.get("tension", 0.0) > 0:
+        ipopt["compl_inf_tol"] = TENSION_COMPLEMENTARITY  # its limit may bind where its slope is 0
     ipopt.update(options.ipopt)
     nlp = {"x": w, "f": f_scaled, "g": g_all, "p": inverse_scale}
     first = dict(ipopt)

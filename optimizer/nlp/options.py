@@ -76,6 +76,16 @@ DENSE_TOLERANCE_PER_WEIGHT = 0.5e-6
 MAX_BACKOFF_PER_WEIGHT = 0.05
 
 
+#: IPOPT's complementarity test (``compl_inf_tol``) where the objective weighs the tension:
+#: the integral of f_t^2 has no slope at f_t = 0, so where a tension limit binds there the
+#: bound's multiplier vanishes with it, and IPOPT's default test (1e-4) ends the solve with the
+#: tension sqrt(mu) inside the limit instead of on it: a swing whose board is grasped held
+#: 3.3 N throughout (34.4 N^2 s) where qp's tension program holds 0.01 N (0.00044 N^2 s); with
+#: this test 9.2e-5 N^2 s, in 19 IPOPT iterations instead of 9. The shipped swing and two-hand
+#: brachiation end 2.1e-7 and 2.4e-8 lower, one to three iterations more.
+TENSION_COMPLEMENTARITY = 1e-12
+
+
 #: IPOPT settings of the first attempt of a solve (``NlpOptions.fast_first``): the probing
 #: barrier oracle (the default quality-function oracle solves the KKT system several
 #: times an iteration) and MUMPS without its own scaling of the (already scaled) KKT

@@ -764,3 +764,26 @@ def test_a_users_corrector_setting_turns_the_fast_attempt_off_on_free_motions_on
     swing = load_problem("swing")
     kept = solve_problem(swing, NlpOptions.from_problem(swing, ipopt=own))
     assert kept.status is Status.OPTIMAL and [a["settings"] for a in kept.solve.attempts] == ["fast"]
+
+
+def test_a_tension_limit_that_binds_where_the_tension_has_no_slope_is_held():
+    """A swing whose board is grasped needs no tension: its least sits on the limit f_t >= 0,
+    where the integral of f_t^2 has no slope. The NLP holds it there, as qp's tension program
+    does; IPOPT's default complementarity test ended 3.3 N inside the limit (34.4 N^2 s)."""
+    import tomllib
+
+    from builders import REPO
+
+    import optimizer
+
+    raw = tomllib.loads((REPO / "problems" / "swing.toml").read_text())
+    board = raw["contacts"]["board"]
+    del board["mu"]
+    board.update(kind="grasp", normal_force=[-393.0, 817.0], tangential_force=[-455.0, 455.0])
+    problem = problem_from_dict(raw)
+    exact = optimizer.solve(problem, "qp")
+    sol = optimizer.solve(problem, "nlp")
+    assert exact.status is Status.OPTIMAL and exact.objective.value < 1e-2
+    assert sol.status is Status.OPTIMAL and sol.report.passed
+    assert sol.objective.value < 1e-2
+    assert np.max(np.abs(np.asarray(sol.samples.tension))) < 0.05  # [N], of a limit of 1000 N
