@@ -17,7 +17,6 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
-import threading
 import time
 from typing import Any
 
@@ -499,37 +498,29 @@ def _derivatives(nlp: dict[str, Any], lifted=None) -> dict[str, ca.Function]:
     The gradient and the constraints' Jacobian are made as ``nlpsol`` makes them (the same
     factory calls on the same graph). The Lagrangian's Hessian, where the graph was written
     on node symbols (``lifted``: the objective and constraints on them, and the stages'
-    :class:`_NodePart`), is assembled node by node (:func:`_separable_hessian`) on a second
-    thread; else (Hermite-Simpson's midpoints are not affine in the variables, an MX graph)
-    it is CasADi's factory on the whole graph, on that thread (CasADi lets go of Python's lock
-    inside ``Function.factory``).
+    :class:`_NodePart`), is assembled node by node (:func:`_separable_hessian`); else
+    (Hermite-Simpson's midpoints are not affine in the variables, an MX graph) it is CasADi's
+    factory on the whole graph.
+
+    All three in this thread, one after the other. CasADi's symbolic expressions share their
+    nodes and count their references without locks: the Hessian made on a second thread
+    while this one ran the Jacobian's factory (which lets go of Python's lock) crashed the
+    process now and then (a segmentation fault in ``_node_hessian`` beside ``factory``, one
+    full test run in four), for some 0.14 s of wall time saved on the leap.
     """
     oracle = ca.Function("nlp", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]], ["x", "p"], ["f", "g"])
-    made: dict[str, Any] = {}
-
-    def hessian() -> None:
+    hess_lag = None
+    if lifted is not None:
         try:
-            if lifted is not None:
-                try:
-                    made["hess_lag"] = _separable_hessian(nlp["x"], nlp["p"], *lifted)
-                    return
-                except ValueError as exc:
-                    logger.info("the Hessian node by node does not apply (%s): CasADi's factory", exc)
-            made["hess_lag"] = oracle.factory("nlp_hess_l", ["x", "p", "lam:f", "lam:g"],
-                                              ["triu:hess:gamma:x:x"], {"gamma": ["f", "g"]})
-        except BaseException as exc:  # noqa: BLE001 - raised below, in the building thread
-            made["error"] = exc
-
-    thread = threading.Thread(target=hessian, name="mcsynth-nlp-hessian", daemon=True)
-    thread.start()
-    try:
-        jac_g = oracle.factory("nlp_jac_g", ["x", "p"], ["g", "jac:g:x"])
-        grad_f = oracle.factory("nlp_grad_f", ["x", "p"], ["f", "grad:f:x"])
-    finally:
-        thread.join()
-    if "error" in made:
-        raise made["error"]
-    return {"hess_lag": made["hess_lag"], "jac_g": jac_g, "grad_f": grad_f}
+            hess_lag = _separable_hessian(nlp["x"], nlp["p"], *lifted)
+        except ValueError as exc:
+            logger.info("the Hessian node by node does not apply (%s): CasADi's factory", exc)
+    if hess_lag is None:
+        hess_lag = oracle.factory("nlp_hess_l", ["x", "p", "lam:f", "lam:g"], ["triu:hess:gamma:x:x"],
+                                  {"gamma": ["f", "g"]})
+    jac_g = oracle.factory("nlp_jac_g", ["x", "p"], ["g", "jac:g:x"])
+    grad_f = oracle.factory("nlp_grad_f", ["x", "p"], ["f", "grad:f:x"])
+    return {"hess_lag": hess_lag, "jac_g": jac_g, "grad_f": grad_f}
 
 
 def _separable_hessian(w: Any, inverse_scale: Any, f: Any, g: Any, parts: list[_NodePart]) -> ca.Function:
