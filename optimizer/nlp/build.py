@@ -537,8 +537,8 @@ def _separable_hessian(w: Any, inverse_scale: Any, f: Any, g: Any, parts: list[_
     same sparsity and values to rounding (benchmarks/README.md). The result is an MX function
     of three steps: an SX function for L0's Hessian, the node inputs and their weights; each
     stage's node Hessians, mapped; an SX function that adds them up in the Hessian's
-    sparsity (the mapped calls cost some 10 % more to evaluate than the factory's one SX
-    function, about 0.15 ms an IPOPT iteration on the leap). Raises ValueError where a premise
+    sparsity (the mapped calls cost 0.24-0.4 ms more an evaluation than the factory's one SX
+    function on the leap, about 5 ms a warm solve of 13 iterations). Raises ValueError where a premise
     fails (:func:`_derivatives` then falls back to the factory).
     """
     sigma = ca.SX.sym("lam_f")
